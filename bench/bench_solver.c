@@ -4,7 +4,7 @@
  *
  * Cages are built here and filled into struct cd_cage directly (src/
  * internal.h), so the benchmark needs only the solver and context objects. */
-#include "cage_solver_internal.h"
+#include "solver/solver_internal.h"
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>

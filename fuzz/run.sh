@@ -25,7 +25,7 @@ SAN="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-fram
 
 command -v "$CLANG" >/dev/null || { echo "fuzz: $CLANG not found (apt-get install clang libclang-rt-14-dev)" >&2; exit 2; }
 
-# clang has no quadmath.h of its own (src/mvc_reference.c uses __float128): GCC's
+# clang has no quadmath.h of its own (src/mvc/reference.c uses __float128): GCC's
 GCCINC=$(gcc -print-file-name=include 2>/dev/null)
 QUAD=""
 [ -n "$GCCINC" ] && [ -f "$GCCINC/quadmath.h" ] && QUAD="-idirafter $GCCINC"
@@ -35,10 +35,10 @@ echo "fuzz: building the library with $CLANG"
 make -s BUILD=$B CC="$CLANG $QUAD" CXX="$CLANGXX" OPT=-O1 SAN="-fsanitize=fuzzer-no-link $SAN" $B/libcagedeform.a ||
     { echo "fuzz: library build failed" >&2; exit 2; }
 
-CPPFLAGS="-Iinclude -Isrc -Isrc/cli -I/usr/include/suitesparse -D_POSIX_C_SOURCE=200809L -DCL_TARGET_OPENCL_VERSION=120"
+CPPFLAGS="-Iinclude -Isrc -I. -I/usr/include/suitesparse -D_POSIX_C_SOURCE=200809L -DCL_TARGET_OPENCL_VERSION=120"
 LIBS="-lOpenCL -lcholmod -lsuitesparseconfig -lcjson -lpng -lquadmath -lm -lpthread"
 # target -> extra sources (front-end files that are not in the library)
-declare -A EXTRA=([obj]="" [handles]="src/cli/handles.c" [bindfile]="" [scene]="src/cli/scene.c")
+declare -A EXTRA=([obj]="" [handles]="cli/handles.c" [bindfile]="" [scene]="cli/scene.c")
 
 built=()
 for t in "${TARGETS[@]}"; do

@@ -55,27 +55,18 @@ const char *test_tmpdir(void)
     return tmpdir;
 }
 
-/* Test files added later register through weak symbols: a missing file
- * simply registers nothing. */
-#define OPTIONAL_SUITE(name) void name(void) __attribute__((weak));
-OPTIONAL_SUITE(register_scene_tests)
-OPTIONAL_SUITE(register_api_tests)
-OPTIONAL_SUITE(register_robust_tests)
-OPTIONAL_SUITE(register_autocage_tests)
-OPTIONAL_SUITE(register_batch_tests)
-OPTIONAL_SUITE(register_mvc_tests)
-
 int main(int argc, char **argv)
 {
     register_cage_tests();
-    if (register_mvc_tests) register_mvc_tests();
+    register_mvc_tests();
     register_binding_tests();
     register_obj_tests();
     register_solver_tests();
-    void (*optional[])(void) = {register_scene_tests, register_api_tests, register_robust_tests,
-                                register_autocage_tests, register_batch_tests};
-    for (size_t i = 0; i < sizeof optional / sizeof *optional; i++)
-        if (optional[i]) optional[i]();
+    register_scene_tests();
+    register_api_tests();
+    register_robust_tests();
+    register_autocage_tests();
+    register_batch_tests();
     int passed = 0, failed = 0, skipped = 0;
     for (int i = 0; i < test_count; i++) {
         if (argc > 1 && !strstr(tests[i].name, argv[1])) continue;

@@ -30,4 +30,9 @@ void register_solver_tests(void);
 void register_mvc_tests(void);
 void register_cage_tests(void);
 void register_binding_tests(void);
+void register_scene_tests(void);
+void register_api_tests(void);
+void register_robust_tests(void);
+void register_autocage_tests(void);
+void register_batch_tests(void);
 #endif

@@ -1,15 +1,16 @@
 /* Scene files, keyframes, PC2 caches, the preview rasterizer, and the
  * linearity of the Laplacian cage solve that `animate`'s affine shortcut
- * relies on.  The CLI sources are compiled in here (they depend on cJSON,
- * libpng and the public API only). */
+ * relies on.  The test runner links the CLI's scene, PC2 and render objects (they
+ * depend on cJSON, libpng and the public API only). */
 #include "test.h"
 #include "geometry.h"
 #include "cagedeform.h"
-#include "cli/scene.c"
-#include "cli/pc2.c"
-#include "cli/render.c"
+#include "cli/scene.h"
+#include "cli/pc2.h"
+#include "cli/render.h"
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 /* the demo cage: 9 square rings of 4 vertices along x */
 static void ring_cage(double *v)
@@ -252,8 +253,8 @@ static void test_scene_keys_exact(void)
                 if (K->has_translate) CHECK(!memcmp(t, K->translate, sizeof t));
                 if (K->has_scale) CHECK(!memcmp(s, K->scale, sizeof s));
                 if (K->has_rotate) {
-                    if (G->rotate_form == SCENE_ROT_AXIS) axis_angle_matrix(K->axis, K->angle, Rk);
-                    else euler_matrix(K->euler, G->euler_order, Rk);
+                    if (G->rotate_form == SCENE_ROT_AXIS) scene_axis_angle_matrix(K->axis, K->angle, Rk);
+                    else scene_euler_matrix(K->euler, G->euler_order, Rk);
                     CHECK(!memcmp(R, Rk, sizeof R));
                 }
                 /* the targets are the key's transform of the rest handles, exactly */
@@ -357,13 +358,13 @@ static void test_scene_euler(void)
 {
     double R[9];
     double e[3] = {90, 0, 90};
-    euler_matrix(e, "xyz", R); /* x first: y -> z, then z: z stays */
+    scene_euler_matrix(e, "xyz", R); /* x first: y -> z, then z: z stays */
     double y[3] = {0, 1, 0}, out[3];
     for (int i = 0; i < 3; i++) out[i] = R[3 * i] * y[0] + R[3 * i + 1] * y[1] + R[3 * i + 2] * y[2];
     CHECK_NEAR(out[0], 0, 1e-15);
     CHECK_NEAR(out[1], 0, 1e-15);
     CHECK_NEAR(out[2], 1, 1e-15);
-    euler_matrix(e, "zyx", R); /* z first: y -> -x, then x: -x stays */
+    scene_euler_matrix(e, "zyx", R); /* z first: y -> -x, then x: -x stays */
     for (int i = 0; i < 3; i++) out[i] = R[3 * i] * y[0] + R[3 * i + 1] * y[1] + R[3 * i + 2] * y[2];
     CHECK_NEAR(out[0], -1, 1e-15);
     CHECK_NEAR(out[1], 0, 1e-15);

@@ -2,7 +2,7 @@
  * Cages are built here and filled into struct cd_cage directly, so these
  * tests do not depend on cd_cage_create. */
 #include "test.h"
-#include "cage_solver_internal.h"
+#include "solver/solver_internal.h"
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>

@@ -1,7 +1,7 @@
 /* Cage solver geometry: 1-ring adjacency, Laplacian and ARAP weights, the
  * sparse matrices L^T L and the weighted graph Laplacian, and the 3x3
  * rotation fit of the ARAP local step.  Used by cage_solver.c. */
-#include "cage_solver_internal.h"
+#include "solver/solver_internal.h"
 #include <float.h>
 #include <math.h>
 #include <stdlib.h>

@@ -2,7 +2,7 @@
 #ifndef CD_BINDING_H
 #define CD_BINDING_H
 #include "internal.h"
-#include "mvc.h"
+#include "mvc/mvc.h"
 
 #define CD_TILE 16
 

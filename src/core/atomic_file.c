@@ -1,5 +1,5 @@
 /* Atomic output files (see atomic_file.h). */
-#include "atomic_file.h"
+#include "core/atomic_file.h"
 #include <errno.h>
 #include <stdlib.h>
 #include <string.h>

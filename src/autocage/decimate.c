@@ -14,7 +14,7 @@
  * A collapse refused only for clearance is retried with the vertex pushed
  * outward by the deficit.  After the budget is met, vertices are moved
  * inward along their normals as far as the same checks allow (tightening). */
-#include "autocage.h"
+#include "autocage/autocage.h"
 #include <float.h>
 #include <stdlib.h>
 #include <string.h>

@@ -32,7 +32,7 @@
  * cholmod_analyze runs once per solver and cd_solver_set_handles only
  * refactors numerically.  Handles are written exactly at their targets in
  * exact mode. */
-#include "cage_solver_internal.h"
+#include "solver/solver_internal.h"
 #include <float.h>
 #include <math.h>
 #include <stdlib.h>

@@ -1,5 +1,5 @@
 /* The reference backend: plain double-precision C bind and interpolation. */
-#include "binding.h"
+#include "bind/binding.h"
 #include <stdlib.h>
 #include <string.h>
 

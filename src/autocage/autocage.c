@@ -15,7 +15,7 @@
  *  5. Final validation, independent of the construction: cd_cage_create,
  *     all-pairs self-intersection test, winding number and clearance of every
  *     point. */
-#include "autocage.h"
+#include "autocage/autocage.h"
 #include <float.h>
 #include <stdlib.h>
 #include <string.h>

@@ -9,9 +9,9 @@
  * the shortest decimal of at most 15 significant digits that converts back
  * to the value (found with exact double arithmetic, no printf), else
  * "%.17g" in the C locale. */
-#include "atomic_file.h"
+#include "core/atomic_file.h"
 #include "internal.h"
-#include "obj_io.h"
+#include "io/obj_io.h"
 
 #include <errno.h>
 #include <fcntl.h>

@@ -1,7 +1,7 @@
 /* Double-precision reference of the mean value coordinates, with exact
  * handling of points on the cage and a quadruple-precision path for the
  * pairs where the double formula cancels (point near a triangle's plane). */
-#include "mvc.h"
+#include "mvc/mvc.h"
 #include <float.h>
 #include <math.h>
 #include <quadmath.h>
@@ -12,7 +12,7 @@
 #define MVC_SQRT sqrt
 #define MVC_ATAN2 atan2
 #define MVC_NAME mvc_triangle_double
-#include "mvc_formula.h"
+#include "mvc/formula.h"
 #undef MVC_REAL
 #undef MVC_SQRT
 #undef MVC_ATAN2
@@ -21,7 +21,7 @@
 #define MVC_SQRT sqrtq
 #define MVC_ATAN2 atan2q
 #define MVC_NAME mvc_triangle_quad
-#include "mvc_formula.h"
+#include "mvc/formula.h"
 
 /* Below this sine of the elevation of x over a triangle's plane the double
  * formula loses more than ~1e-12 (its error grows as eps / elevation). */

@@ -1,6 +1,6 @@
 /* Geometry for the automatic cage: point/segment/triangle distances, a
  * triangle-triangle proximity test, solid angles, triangle-cube overlap. */
-#include "autocage.h"
+#include "autocage/autocage.h"
 #include <float.h>
 #include <stdlib.h>
 

@@ -1,6 +1,6 @@
 /* Binding object: allocation, memory checks, dispatch to the backends,
  * queries and deformed-cage checks. */
-#include "binding.h"
+#include "bind/binding.h"
 #include <inttypes.h>
 #include <math.h>
 #include <stdio.h>

@@ -9,7 +9,7 @@
  *    one solid-angle sum decides the whole node.
  *  - ac_bvh_validate: the same for a whole cage.
  *  - ac_bvh_nearest: nearest point distance (cage-to-model distances). */
-#include "autocage.h"
+#include "autocage/autocage.h"
 #include <float.h>
 #include <stdlib.h>
 #include <string.h>

@@ -1,5 +1,5 @@
 /* OpenCL platform, device, queue and program set-up, with error names. */
-#include "cl_runtime.h"
+#include "opencl/runtime.h"
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>

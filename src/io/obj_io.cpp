@@ -57,7 +57,7 @@
 #pragma GCC visibility pop
 #endif
 
-#include "obj_io.h"
+#include "io/obj_io.h"
 
 #include <cerrno>
 #include <cmath>

@@ -12,7 +12,6 @@
 #include <string.h>
 #include <sys/stat.h>
 
-#define SCENE_PI 3.14159265358979323846
 #define MAX_FRAME 999999999
 
 typedef struct parser {
@@ -827,7 +826,7 @@ static void eval_numeric(const scene_group *g, const int *idx, int n, double fra
     }
 }
 
-static void axis_angle_matrix(const double axis[3], double degrees, double R[9])
+void scene_axis_angle_matrix(const double axis[3], double degrees, double R[9])
 {
     double a = degrees * (SCENE_PI / 180), c = cos(a), s = sin(a), t = 1 - c;
     double x = axis[0], y = axis[1], z = axis[2];
@@ -844,7 +843,7 @@ static void matmul3(const double A[9], const double B[9], double C[9])
     memcpy(C, T, sizeof T);
 }
 
-static void euler_matrix(const double e[3], const char *order, double R[9])
+void scene_euler_matrix(const double e[3], const char *order, double R[9])
 {
     static const double I[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
     memcpy(R, I, sizeof I);
@@ -852,7 +851,7 @@ static void euler_matrix(const double e[3], const char *order, double R[9])
         int ax = order[i] - 'x';
         double a[3] = {0, 0, 0}, M[9];
         a[ax] = 1;
-        axis_angle_matrix(a, e[ax], M);
+        scene_axis_angle_matrix(a, e[ax], M);
         matmul3(M, R, R); /* later rotations apply after earlier ones */
     }
 }
@@ -879,9 +878,9 @@ static void eval_axis_rotation(const scene_group *g, double frame, double R[9])
     const int *idx = g->rotate_keys;
     int n = g->rotate_count, at;
     int i = locate(g, idx, n, frame, &at);
-    if (at >= 0) { axis_angle_matrix(g->keys[idx[at]].axis, g->keys[idx[at]].angle, R); return; }
+    if (at >= 0) { scene_axis_angle_matrix(g->keys[idx[at]].axis, g->keys[idx[at]].angle, R); return; }
     const scene_key *a = &g->keys[idx[i]], *b = &g->keys[idx[i + 1]];
-    if (g->interpolation == SCENE_STEP) { axis_angle_matrix(a->axis, a->angle, R); return; }
+    if (g->interpolation == SCENE_STEP) { scene_axis_angle_matrix(a->axis, a->angle, R); return; }
     double u = (frame - a->frame) / (b->frame - a->frame);
     if (g->interpolation == SCENE_SMOOTH) u = u * u * (3 - 2 * u);
     double d = a->axis[0] * b->axis[0] + a->axis[1] * b->axis[1] + a->axis[2] * b->axis[2];
@@ -890,7 +889,7 @@ static void eval_axis_rotation(const scene_group *g, double frame, double R[9])
         const double *axis = a->angle != 0 ? a->axis : b->axis;
         double aa = a->angle, ab = b->angle;
         if (a->angle != 0 && b->angle != 0 && d < 0) ab = -ab;
-        axis_angle_matrix(axis, aa + u * (ab - aa), R);
+        scene_axis_angle_matrix(axis, aa + u * (ab - aa), R);
         return;
     }
     /* different axes: shortest arc between the two orientations */
@@ -928,7 +927,7 @@ void scene_group_transform(const scene_group *g, double frame, double t[3], doub
         if (g->rotate_form == SCENE_ROT_EULER) {
             double e[3];
             eval_numeric(g, g->rotate_keys, g->rotate_count, frame, CH_EULER, e);
-            euler_matrix(e, g->euler_order, R);
+            scene_euler_matrix(e, g->euler_order, R);
         } else {
             eval_axis_rotation(g, frame, R);
         }

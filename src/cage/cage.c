@@ -1,6 +1,6 @@
 /* Cage validation (closed, edge-manifold, consistently oriented, no
  * degenerate or duplicate triangles), orientation fix, winding numbers. */
-#include "binding.h"
+#include "bind/binding.h"
 #include <inttypes.h>
 #include <math.h>
 #include <stdlib.h>

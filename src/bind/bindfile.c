@@ -14,8 +14,8 @@
  *          model triangles f*3 i32, weights n*m (row-major, point by point),
  *          zero padding to a multiple of 8 bytes.
  * All little-endian. */
-#include "atomic_file.h"
-#include "binding.h"
+#include "core/atomic_file.h"
+#include "bind/binding.h"
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>

@@ -11,7 +11,7 @@
  *    reach, minus solid pieces holding no point, optionally closed by a ball,
  *    then made well-composed (no edge or vertex critical configurations), so
  *    the boundary of the solid is a closed 2-manifold. */
-#include "autocage.h"
+#include "autocage/autocage.h"
 #include <float.h>
 #include <stdlib.h>
 #include <string.h>
