@@ -57,24 +57,38 @@ $(BUILD)/gen/kernels_embedded.c: $(KERNELS) $(BUILD)/embed
 $(BUILD)/obj/kernels_embedded.o: $(BUILD)/gen/kernels_embedded.c
 	$(CC) $(CFLAGS) -c $< -o $@
 
-$(BUILD)/libcagedeform.a: $(LIB_OBJ)
-	rm -f $@ && ar rcs $@ $^
-# only the functions declared in the public header are exported
-$(BUILD)/exports.map: include/cagedeform.h
+# Symbol hygiene: the public libraries define no global symbol that is not in
+# include/cagedeform.h (an internal name such as ac_decimate or a std::
+# template instance would clash in a user's static link).  The static library
+# is one relocatable object (ld -r, comdat groups resolved) whose other globals
+# objcopy makes local; the shared one exports through a version script.  Both
+# take the names from $(BUILD)/public.syms, the functions the header declares.
+# Tests, benchmarks and fuzzers call internals: they link the internal archive.
+$(BUILD)/public.syms: include/cagedeform.h
 	@mkdir -p $(BUILD)
-	{ echo 'CAGEDEFORM_0 { global:'; grep -oE '\bcd_[a-z0-9_]+\(' $< | tr -d '(' | sort -u | sed 's/$$/;/'; echo 'local: *; };'; } > $@
+	$(CC) -E -P -x c $< | grep -oE '[ *]cd_[a-z0-9_]+ *\(' | tr -d ' *(' | sort -u > $@
+$(BUILD)/libcagedeform-internal.a: $(LIB_OBJ)
+	rm -f $@ && ar rcs $@ $^
+$(BUILD)/libcagedeform.a: $(LIB_OBJ) $(BUILD)/public.syms
+	$(LD) -r --force-group-allocation -o $(BUILD)/obj/cagedeform.o $(LIB_OBJ)
+	objcopy --keep-global-symbols=$(BUILD)/public.syms $(BUILD)/obj/cagedeform.o
+	rm -f $@ && ar rcs $@ $(BUILD)/obj/cagedeform.o
+$(BUILD)/exports.map: $(BUILD)/public.syms
+	{ echo 'CAGEDEFORM_0 { global:'; sed 's/$$/;/' $<; echo 'local: *; };'; } > $@
 $(BUILD)/libcagedeform.so: $(LIB_OBJ) $(BUILD)/exports.map
-	$(CC) -shared -Wl,-soname,libcagedeform.so.$(SOVERSION) -Wl,--version-script,$(BUILD)/exports.map $(LDFLAGS) -o $@.$(VERSION) $(LIB_OBJ) $(LIBS)
+	$(CC) -shared -Wl,-soname,libcagedeform.so.$(SOVERSION) -Wl,--version-script,$(BUILD)/exports.map $(LDFLAGS) \
+	    -o $@.$(VERSION) $(LIB_OBJ) $(LIBS)
 	ln -sf libcagedeform.so.$(VERSION) $(BUILD)/libcagedeform.so.$(SOVERSION)
 	ln -sf libcagedeform.so.$(VERSION) $@
 
 $(BUILD)/cagedeform: $(CLI_OBJ) $(BUILD)/libcagedeform.a
 	$(CC) $(LDFLAGS) -o $@ $(CLI_OBJ) $(BUILD)/libcagedeform.a $(LIBS)
-$(BUILD)/test_runner: $(TEST_OBJ) $(CLI_LIB_OBJ) $(BUILD)/libcagedeform.a
-	$(CC) $(LDFLAGS) -o $@ $(TEST_OBJ) $(CLI_LIB_OBJ) $(BUILD)/libcagedeform.a $(LIBS)
+$(BUILD)/test_runner: $(TEST_OBJ) $(CLI_LIB_OBJ) $(BUILD)/libcagedeform-internal.a
+	$(CC) $(LDFLAGS) -o $@ $(TEST_OBJ) $(CLI_LIB_OBJ) $(BUILD)/libcagedeform-internal.a $(LIBS)
 # benchmarks: native code for the machine-limit loops (bench/limits.h)
-$(BUILD)/bench_%: bench/bench_%.c $(BUILD)/libcagedeform.a $(wildcard bench/*.h) tests/geometry.c
-	$(CC) $(CPPFLAGS) $(CFLAGS) -O3 -march=native -ffp-contract=fast -o $@ $< tests/geometry.c $(BUILD)/libcagedeform.a $(LIBS)
+$(BUILD)/bench_%: bench/bench_%.c $(BUILD)/libcagedeform-internal.a $(wildcard bench/*.h) tests/geometry.c
+	$(CC) $(CPPFLAGS) $(CFLAGS) -O3 -march=native -ffp-contract=fast -o $@ $< tests/geometry.c \
+	    $(BUILD)/libcagedeform-internal.a $(LIBS)
 # only bench_peers (the sgemm comparison) links OpenBLAS
 $(BUILD)/bench_peers: private LIBS += -lopenblas
 

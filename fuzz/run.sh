@@ -32,7 +32,7 @@ QUAD=""
 
 # The library, instrumented for coverage (no fuzzer main) and sanitizers.
 echo "fuzz: building the library with $CLANG"
-make -s BUILD=$B CC="$CLANG $QUAD" CXX="$CLANGXX" OPT=-O1 SAN="-fsanitize=fuzzer-no-link $SAN" $B/libcagedeform.a ||
+make -s BUILD=$B CC="$CLANG $QUAD" CXX="$CLANGXX" OPT=-O1 SAN="-fsanitize=fuzzer-no-link $SAN" $B/libcagedeform-internal.a ||
     { echo "fuzz: library build failed" >&2; exit 2; }
 
 CPPFLAGS="-Iinclude -Isrc -I. -I/usr/include/suitesparse -D_POSIX_C_SOURCE=200809L -DCL_TARGET_OPENCL_VERSION=120"
@@ -55,7 +55,7 @@ for t in "${TARGETS[@]}"; do
         "$CLANG" $CPPFLAGS -std=c99 -Wall -Wextra -g -O1 -fsanitize=fuzzer-no-link $SAN -c "$f" -o "$o" || { ok=0; break; }
         objs+=("$o")
     done
-    if [ $ok = 1 ] && "$CLANGXX" -fsanitize=fuzzer $SAN -o $B/fuzz_$t "${objs[@]}" $B/libcagedeform.a $LIBS; then
+    if [ $ok = 1 ] && "$CLANGXX" -fsanitize=fuzzer $SAN -o $B/fuzz_$t "${objs[@]}" $B/libcagedeform-internal.a $LIBS; then
         built+=("$t")
     else
         echo "fuzz: building fuzz_$t failed" >&2

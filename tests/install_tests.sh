@@ -62,8 +62,18 @@ done
 # the CLI uses only the public API: its objects call no other cd_ function
 cli_private=$(nm -u "$BUILD"/obj/cli/*.o 2>/dev/null | awk '{print $2}' | grep '^cd_' | sort -u | comm -23 - <(echo "$decl") | tr '\n' ' ')
 [ -z "$cli_private" ] && ok || bad "the CLI calls functions that are not in cagedeform.h: $cli_private"
-internal=$(comm -13 <(echo "$decl") <(nm -D --defined-only "$P/lib/libcagedeform.so.$VERSION" | awk '$2 == "T" {sub(/@.*/, "", $3); print $3}' | sort -u) | tr '\n' ' ')
-[ -z "$internal" ] && ok || bad "the shared library exports functions that are not in the header: $internal"
+# symbol hygiene: every global symbol either library defines (functions, data,
+# weak C++ template instances) is declared in the header; the shared library's
+# version node (type A) is no symbol of the code
+exported() { # LIBRARY
+    if [ "${1##*.}" = a ]; then nm --defined-only --extern-only "$1" 2>/dev/null | awk 'NF == 3 {print $3}'
+    else nm -D --defined-only --extern-only "$1" | awk 'NF == 3 && $2 != "A" {sub(/@.*/, "", $3); print $3}'; fi
+}
+for lib in "$P/lib/libcagedeform.so.$VERSION" "$P/lib/libcagedeform.a"; do
+    internal=$(comm -13 <(echo "$decl") <(exported "$lib" | sort -u) | head -20 | tr '\n' ' ')
+    [ -z "$internal" ] && ok || bad "$(basename "$lib") defines global symbols that are not in the header: $internal"
+done
+[ "$(exported "$P/lib/libcagedeform.a" | wc -l)" -gt 0 ] && ok || bad "nm lists no symbol of libcagedeform.a"
 
 # --- pkg-config
 export PKG_CONFIG_PATH="$P/lib/pkgconfig"
