@@ -17,6 +17,7 @@ CXXFLAGS += -std=c++11 -Wall -Wextra $(OPT) -g -fPIC $(SAN)
 LDFLAGS += $(SAN)
 LIBS := -lOpenCL -lcholmod -lsuitesparseconfig -lcjson -lpng -lquadmath -lstdc++ -lm -lpthread
 
+APT_INSTALL := apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends
 DEB_PACKAGES := pocl-opencl-icd ocl-icd-opencl-dev opencl-c-headers libsuitesparse-dev \
     libtinyobjloader-dev libcjson-dev libpng-dev libopenblas-dev gcc g++ make pkg-config \
     valgrind
@@ -35,7 +36,7 @@ TEST_OBJ := $(patsubst tests/%.c,$(BUILD)/obj/tests/%.o,$(wildcard tests/*.c))
 BENCH_SRC := $(wildcard bench/*.c)
 BENCH_BIN := $(BENCH_SRC:bench/%.c=$(BUILD)/%)
 
-.PHONY: all lib test demo deps bench install uninstall clean asan test-asan
+.PHONY: all lib test demo deps bench install uninstall clean asan test-asan format format-check format-deps
 all: lib $(BUILD)/cagedeform $(BUILD)/test_runner $(BENCH_BIN)
 lib: $(BUILD)/libcagedeform.a $(BUILD)/libcagedeform.so
 
@@ -115,12 +116,13 @@ bench-deps:
 	@if ! command -v gnuplot >/dev/null 2>&1; then \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    echo "installing: gnuplot-nox"; export DEBIAN_FRONTEND=noninteractive; \
-	    apt-get update -qq && apt-get install -y -qq --no-install-recommends gnuplot-nox || echo "bench-deps: gnuplot-nox not installed: no plots" >&2; \
+	    $(APT_INSTALL) gnuplot-nox || echo "bench-deps: gnuplot-nox not installed: no plots" >&2; \
 	  else echo "bench-deps: gnuplot missing and not root: no plots" >&2; fi; \
 	fi
 
 asan:
-	$(MAKE) BUILD=build-asan OPT=-O1 SAN="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" all
+	$(MAKE) BUILD=build-asan OPT=-O1 \
+	    SAN="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" all
 # tests/lsan.supp: leaks inside PoCL/LLVM when PoCL compiles a kernel (see there).
 test-asan: deps asan
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 UBSAN_OPTIONS=print_stacktrace=1 \
@@ -142,7 +144,23 @@ fuzz-deps:
 	if [ -n "$$missing" ] || ! command -v clang >/dev/null 2>&1; then \
 	  echo "installing (fuzzing):$$missing"; \
 	  if [ "$$(id -u)" != 0 ]; then echo "make fuzz: need root to install:$$missing" >&2; exit 1; fi; \
-	  export DEBIAN_FRONTEND=noninteractive; apt-get update -qq && apt-get install -y -qq --no-install-recommends $(FUZZ_PACKAGES); \
+	  $(APT_INSTALL) $(FUZZ_PACKAGES); \
+	fi
+
+# Formatting (.clang-format): `make format` rewrites the C, C++ and header
+# files in place, `make format-check` lists the files that differ and fails.
+# clang-format is installed here only (building does not need it).
+FORMAT_FILES = $(shell git ls-files '*.c' '*.h' '*.cpp' 2>/dev/null)
+format: format-deps
+	clang-format -i $(FORMAT_FILES)
+format-check: format-deps
+	@bad=""; for f in $(FORMAT_FILES); do clang-format --dry-run --Werror "$$f" >/dev/null 2>&1 || bad="$$bad $$f"; done; \
+	if [ -n "$$bad" ]; then echo "format-check: not formatted (make format):$$bad" >&2; exit 1; fi
+format-deps:
+	@if ! command -v clang-format >/dev/null 2>&1; then \
+	  echo "installing (formatting): clang-format"; \
+	  if [ "$$(id -u)" != 0 ]; then echo "make format: need root to install clang-format" >&2; exit 1; fi; \
+	  $(APT_INSTALL) clang-format; \
 	fi
 
 deps:
@@ -150,7 +168,7 @@ deps:
 	if [ -n "$$missing" ]; then \
 	  echo "installing:$$missing"; \
 	  if [ "$$(id -u)" != 0 ]; then echo "make deps: need root to install:$$missing" >&2; exit 1; fi; \
-	  export DEBIAN_FRONTEND=noninteractive; apt-get update -qq && apt-get install -y -qq --no-install-recommends $$missing; \
+	  $(APT_INSTALL) $$missing; \
 	fi
 
 # pkg-config: a dependency with its own .pc goes to Requires.private, the
@@ -159,7 +177,8 @@ deps:
 PC_MODULES := OpenCL=-lOpenCL libcjson=-lcjson libpng=-lpng
 pc_name = $(word 1,$(subst =, ,$(1)))
 pc_flag = $(word 2,$(subst =, ,$(1)))
-PC_FOUND = $(foreach m,$(PC_MODULES),$(if $(filter $(call pc_flag,$(m)),$(LIBS)),$(if $(shell pkg-config --exists $(call pc_name,$(m)) 2>/dev/null && echo y),$(m))))
+pc_exists = $(shell pkg-config --exists $(call pc_name,$(1)) 2>/dev/null && echo y)
+PC_FOUND = $(foreach m,$(PC_MODULES),$(if $(filter $(call pc_flag,$(m)),$(LIBS)),$(if $(call pc_exists,$(m)),$(m))))
 PC_REQUIRES_PRIVATE = $(foreach m,$(PC_FOUND),$(call pc_name,$(m)))
 PC_LIBS_PRIVATE = $(filter-out $(foreach m,$(PC_FOUND),$(call pc_flag,$(m))),$(LIBS))
 
