@@ -8,8 +8,8 @@ CC ?= cc
 CXX ?= c++
 OPT ?= -O2
 SAN ?=
-VERSION := 0.1.0
-SOVERSION := 0
+VERSION := 0.2.0
+SOVERSION := 0.2
 
 CPPFLAGS += -Iinclude -Isrc -I. -I/usr/include/suitesparse -D_POSIX_C_SOURCE=200809L -DCL_TARGET_OPENCL_VERSION=120
 CFLAGS += -std=c99 -Wall -Wextra $(OPT) -g -fPIC $(SAN)
@@ -75,7 +75,7 @@ $(BUILD)/libcagedeform.a: $(LIB_OBJ) $(BUILD)/public.syms
 	objcopy --keep-global-symbols=$(BUILD)/public.syms $(BUILD)/obj/cagedeform.o
 	rm -f $@ && ar rcs $@ $(BUILD)/obj/cagedeform.o
 $(BUILD)/exports.map: $(BUILD)/public.syms
-	{ echo 'CAGEDEFORM_0 { global:'; sed 's/$$/;/' $<; echo 'local: *; };'; } > $@
+	{ echo 'CAGEDEFORM_$(SOVERSION) { global:'; sed 's/$$/;/' $<; echo 'local: *; };'; } > $@
 $(BUILD)/libcagedeform.so: $(LIB_OBJ) $(BUILD)/exports.map
 	$(CC) -shared -Wl,-soname,libcagedeform.so.$(SOVERSION) -Wl,--version-script,$(BUILD)/exports.map $(LDFLAGS) \
 	    -o $@.$(VERSION) $(LIB_OBJ) $(LIBS)

@@ -90,7 +90,7 @@ static int check(cd_context *ctx, const double *mv, int32_t mn, const double *cv
                  int32_t cnt, int32_t budget, int64_t *outside)
 {
     cd_cage *cage = NULL;
-    cd_cage_report rep;
+    cd_cage_report rep = {.struct_size = sizeof rep};
     *outside = -1;
     if (cnt > budget || cd_cage_create(ctx, cv, cnv, ct, cnt, &cage, &rep) != CD_OK || rep.flipped) {
         cd_cage_destroy(cage);
@@ -156,7 +156,7 @@ static int quick(void)
         o.max_triangles = budgets[i];
         double *cv = NULL;
         int32_t *ct = NULL, cnv = 0, cnt = 0;
-        cd_autocage_report r;
+        cd_autocage_report r = {.struct_size = sizeof r};
         double t0 = now();
         cd_status st = cd_autocage(ctx, mv, mn, mt, mnt, &o, &cv, &cnv, &ct, &cnt, &r);
         double el = now() - t0;
@@ -261,7 +261,7 @@ static int pairs(void)
             int32_t *wt, wn;
             weld(cd_mesh_vertices(pc), cd_mesh_vertex_count(pc), cd_mesh_triangles(pc), cd_mesh_triangle_count(pc), &wv, &wn, &wt);
             int32_t budget = cd_mesh_triangle_count(pc);
-            cd_autocage_report pr;
+            cd_autocage_report pr = {.struct_size = sizeof pr};
             int pub = cd_autocage_measure(ctx, cd_mesh_vertices(m), cd_mesh_vertex_count(m), cd_mesh_triangles(m),
                                           cd_mesh_triangle_count(m), wv, wn, wt, budget, &pr) == CD_OK;
             cd_autocage_options o;
@@ -270,7 +270,7 @@ static int pairs(void)
             o.margin = margin;
             double *cv = NULL;
             int32_t *ct = NULL, cnv = 0, cnt = 0;
-            cd_autocage_report r;
+            cd_autocage_report r = {.struct_size = sizeof r};
             double t0 = now();
             cd_status st = cd_autocage(ctx, cd_mesh_vertices(m), cd_mesh_vertex_count(m), cd_mesh_triangles(m),
                                        cd_mesh_triangle_count(m), &o, &cv, &cnv, &ct, &cnt, &r);

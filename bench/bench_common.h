@@ -22,6 +22,10 @@
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
 #endif
+/* Values in a deformed cage of binding b (arrays sized from the binding). */
+#ifndef CAGE_LEN
+#define CAGE_LEN(b) (3 * (size_t)cd_binding_cage_vertex_count(b))
+#endif
 
 /* ------------------------------------------------------------------ */
 /* Statistics and memory                                                */

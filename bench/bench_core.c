@@ -37,7 +37,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     printf("== %s: %s%s\n   model: %s\n   cage: %s (%d vertices)\n", def->name, def->label,
            c.real ? "" : " (no data directory: generated stand-in of the same size)", c.model_desc, c.cage_desc, m);
     cd_cage *cage = NULL;
-    cd_cage_report rep;
+    cd_cage_report rep = {.struct_size = sizeof rep};
     if (cd_cage_create(ref, c.cage.v, m, c.cage.t, T, &cage, &rep) != CD_OK) bench_die(ref, "cd_cage_create");
 
     /* warm-up: kernel build (or PoCL's cache), first-touch of the queue */
@@ -46,7 +46,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         int64_t k = n < 64 ? n : 64;
         if (cd_bind(ocl, cage, c.points, k, &w) != CD_OK) bench_die(ocl, "cd_bind (warm-up)");
         double *o = bench_alloc(sizeof(double) * 3 * (size_t)k);
-        if (cd_evaluate(ocl, w, c.cage.v, o, 3 * (size_t)k) != CD_OK) bench_die(ocl, "cd_evaluate (warm-up)");
+        if (cd_evaluate(ocl, w, c.cage.v, CAGE_LEN(w), o, 3 * (size_t)k) != CD_OK) bench_die(ocl, "cd_evaluate (warm-up)");
         free(o);
         cd_binding_destroy(w);
     }
@@ -143,20 +143,20 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     const double read_now = bench_limit_now('r', threads, wbytes);
     for (int r = 0; r < R.interp; r++) {
         t0 = bench_now();
-        if (cd_evaluate(ocl, b, dc, out, 3 * (size_t)n) != CD_OK) bench_die(ocl, "cd_evaluate");
+        if (cd_evaluate(ocl, b, dc, CAGE_LEN(b), out, 3 * (size_t)n) != CD_OK) bench_die(ocl, "cd_evaluate");
         t[r] = bench_now() - t0;
     }
     bstats interp = bench_stats(t, R.interp);
     const double read_after = bench_limit_now('r', threads, wbytes);
     t0 = bench_now();
-    if (cd_evaluate(ref, b, dc, out_ref, 3 * (size_t)n) != CD_OK) bench_die(ref, "cd_evaluate (reference)");
+    if (cd_evaluate(ref, b, dc, CAGE_LEN(b), out_ref, 3 * (size_t)n) != CD_OK) bench_die(ref, "cd_evaluate (reference)");
     double tref_eval = bench_now() - t0;
     double e_interp = max_abs_diff_d(out, out_ref, 3 * (size_t)n);
     bench_check(e_interp <= 1e-5 * c.scale, def->name, "interpolation: largest difference to the reference (same weights)",
                 e_interp, 1e-5 * c.scale);
     /* end to end on the sample: double reference bind + reference evaluation */
     double *sref = bench_alloc(sizeof(double) * 3 * (size_t)nref), e_sample = 0;
-    if (cd_evaluate(ref, bref, dc, sref, 3 * (size_t)nref) != CD_OK) bench_die(ref, "cd_evaluate (reference sample)");
+    if (cd_evaluate(ref, bref, dc, CAGE_LEN(bref), sref, 3 * (size_t)nref) != CD_OK) bench_die(ref, "cd_evaluate (reference sample)");
     for (int64_t i = 0; i < nref; i++)
         for (int j = 0; j < 3; j++) e_sample = fmax(e_sample, fabs(sref[3 * i + j] - out[3 * idx[i] + j]));
     bench_check(e_sample <= 1e-4 * c.scale, def->name,
@@ -179,14 +179,14 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     int batch_reps = R.batch;
     for (int r = 0; r < batch_reps; r++) {
         t0 = bench_now();
-        if (cd_evaluate_batch(ocl, b, FRAMES, cages, outb, 3 * (size_t)n * FRAMES) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
+        if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), outb, 3 * (size_t)n * FRAMES) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
         t[r] = bench_now() - t0;
         if (r == 0 && t[0] > 4 && batch_reps > 3) batch_reps = 3;
     }
     bstats batch = bench_stats(t, batch_reps);
     const double fma_after = bench_limit_now('f', threads, 0);
     const double fma_limit = fmax(fmax(fma_now, fma_after), lim.fma_gflops);
-    if (cd_evaluate(ref, b, cages + (size_t)(FRAMES - 1) * 3 * (size_t)m, out_ref, 3 * (size_t)n) != CD_OK)
+    if (cd_evaluate(ref, b, cages + (size_t)(FRAMES - 1) * 3 * (size_t)m, CAGE_LEN(b), out_ref, 3 * (size_t)n) != CD_OK)
         bench_die(ref, "cd_evaluate (reference)");
     double e_batch = 0;
     const float *last = outb + (size_t)(FRAMES - 1) * 3 * (size_t)n;
@@ -205,7 +205,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         t0 = bench_now();
         bench_frame_targets(cv, handles, h, 100 + f, c.diag, targets);
         if (cd_solver_solve(ref, s, targets, cages, 3 * (size_t)m) != CD_OK) bench_die(ref, "cd_solver_solve");
-        if (cd_evaluate(ocl, b, cages, out, 3 * (size_t)n) != CD_OK) bench_die(ocl, "cd_evaluate");
+        if (cd_evaluate(ocl, b, cages, CAGE_LEN(b), out, 3 * (size_t)n) != CD_OK) bench_die(ocl, "cd_evaluate");
         t[f] = bench_now() - t0;
     }
     bstats e2e = bench_stats(t, R.e2e);
@@ -215,7 +215,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         if (cd_solver_solve(ref, s, targets, cages + (size_t)f * 3 * (size_t)m, 3 * (size_t)m) != CD_OK)
             bench_die(ref, "cd_solver_solve");
     }
-    if (cd_evaluate_batch(ocl, b, FRAMES, cages, outb, 3 * (size_t)n * FRAMES) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
+    if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), outb, 3 * (size_t)n * FRAMES) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
     double tb_e2e = bench_now() - t0;
     double peak = bench_peak_mb();
     printf("   end to end (solve + interpolate): %.2f ms/frame = %.1f frames/s (%.1f-%.1f); batched %d frames: %.1f frames/s; "

@@ -90,12 +90,12 @@ int main(int argc, char **argv)
         float *ours = bench_alloc(sizeof(float) * nout), *C = bench_alloc(sizeof(float) * nout);
         double t[32];
         /* warm-up both (OpenBLAS starts its threads, PoCL builds or loads the kernel) */
-        cd_evaluate_batch(ocl, b, FRAMES, cages, ours, nout);
+        cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), ours, nout);
         cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, (int)n, 3 * FRAMES, m, 1.0f, W, m, D, 3 * FRAMES, 0.0f, C, 3 * FRAMES);
         const double fma_before = bench_limit_now('f', threads, 0);
         for (int r = 0; r < reps; r++) {
             double t0 = bench_now();
-            if (cd_evaluate_batch(ocl, b, FRAMES, cages, ours, nout) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
+            if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), ours, nout) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
             t[r] = bench_now() - t0;
         }
         bstats so = bench_stats(t, reps);
@@ -117,7 +117,7 @@ int main(int argc, char **argv)
                                      (pts[3 * i + j] + (double)C[(size_t)i * 3 * FRAMES + 3 * (size_t)f + (size_t)j])));
         bench_check(e <= 1e-5 * c.scale, peer_cases[ci].name, "batched interpolation vs sgemm: largest difference", e, 1e-5 * c.scale);
         double *o = bench_alloc(sizeof(double) * 3 * (size_t)n), er = 0;
-        if (cd_evaluate(ref, b, cages + (size_t)(FRAMES - 1) * 3 * (size_t)m, o, 3 * (size_t)n) != CD_OK) bench_die(ref, "cd_evaluate");
+        if (cd_evaluate(ref, b, cages + (size_t)(FRAMES - 1) * 3 * (size_t)m, CAGE_LEN(b), o, 3 * (size_t)n) != CD_OK) bench_die(ref, "cd_evaluate");
         for (size_t i = 0; i < 3 * (size_t)n; i++) er = fmax(er, fabs(o[i] - (double)ours[(size_t)(FRAMES - 1) * 3 * (size_t)n + i]));
         bench_check(er <= 1e-5 * c.scale, peer_cases[ci].name, "batched interpolation vs the reference: largest difference", er,
                     1e-5 * c.scale);
@@ -127,10 +127,10 @@ int main(int argc, char **argv)
         for (int32_t v = 0; v < m; v++)
             for (int j = 0; j < 3; j++) D1[3 * v + j] = D[(size_t)v * 3 * FRAMES + (size_t)j];
         int reps1 = full ? 15 : 7;
-        cd_evaluate_f(ocl, b, cages, of, 3 * (size_t)n);
+        cd_evaluate_f(ocl, b, cages, CAGE_LEN(b), of, 3 * (size_t)n);
         for (int r = 0; r < reps1; r++) {
             double t0 = bench_now();
-            if (cd_evaluate_f(ocl, b, cages, of, 3 * (size_t)n) != CD_OK) bench_die(ocl, "cd_evaluate_f");
+            if (cd_evaluate_f(ocl, b, cages, CAGE_LEN(b), of, 3 * (size_t)n) != CD_OK) bench_die(ocl, "cd_evaluate_f");
             t[r] = bench_now() - t0;
         }
         bstats s1o = bench_stats(t, reps1);

@@ -166,7 +166,7 @@ static int anim_open(anim *a, scene *sc, cd_context *ctx, cli_options *o, int ev
         st = cli_load_cage_mesh(ctx, sc->cage, 0, NULL, &a->cm);
         if (st != CD_OK) return scene_error(sc, "cage", ctx, st);
     }
-    cd_cage_report rep;
+    cd_cage_report rep = {.struct_size = sizeof rep};
     st = cd_cage_create(ctx, a->cm.vertices, a->cm.vertex_count, a->cm.triangles, a->cm.triangle_count, &a->cage, &rep);
     if (st != CD_OK) {
         fprintf(stderr, "%s: %s: cage: %s: %s\n", cli_program, sc->file, sc->cage, cd_last_error(ctx));
@@ -300,14 +300,14 @@ static int compute_affine(anim *a)
             break;
         }
         const double *V = cd_binding_rest_points(am->binding);
-        st = cd_evaluate(a->ctx, am->binding, p0, out, 3 * n);
+        st = cd_evaluate(a->ctx, am->binding, p0, CAGE_LEN(am->binding), out, 3 * n);
         for (size_t p = 0; p < n && st == CD_OK; p++)
             for (int c = 0; c < 3; c++) am->base[(size_t)c * np + p] = (float)out[3 * p + c];
         for (int32_t k = 0; k < 3 * nh && st == CD_OK; k++) {
             if (separable && k % 3) continue;
             const double *r = R + (size_t)k * mv;
             for (size_t i = 0; i < mv; i++) cage[i] = a->rest[i] + step * r[i];
-            st = cd_evaluate(a->ctx, am->binding, cage, out, 3 * n);
+            st = cd_evaluate(a->ctx, am->binding, cage, CAGE_LEN(am->binding), out, 3 * n);
             if (st != CD_OK) break;
             if (separable) {
                 float *f = am->resp + (size_t)(k / 3) * np;
@@ -408,7 +408,7 @@ static cd_status anim_frames(anim *a, int frame, int count, double *cages, float
     for (int mi = 0; mi < a->nm; mi++) {
         anim_model *am = &a->models[mi];
         if (a->mode == MODE_DIRECT) {
-            cd_status st = cd_evaluate_batch(a->ctx, am->binding, count, cages, model_out[mi],
+            cd_status st = cd_evaluate_batch(a->ctx, am->binding, count, cages, (size_t)count * CAGE_LEN(am->binding), model_out[mi],
                                              (size_t)count * 3 * (size_t)am->n);
             if (st != CD_OK) { *failed_frame = frame; return st; }
         } else {
@@ -1169,7 +1169,7 @@ int cmd_render(int argc, char **argv)
                 anim_model *am = &a.models[mi];
                 pos[mi] = malloc(sizeof(double) * 3 * (size_t)(am->n ? am->n : 1));
                 if (!pos[mi]) { st = CD_ERR_MEMORY; break; }
-                st = cd_evaluate(ctx, am->binding, cage, pos[mi], 3 * (size_t)am->n);
+                st = cd_evaluate(ctx, am->binding, cage, CAGE_LEN(am->binding), pos[mi], 3 * (size_t)am->n);
                 int64_t nt = 0;
                 rm[mi].vertices = pos[mi];
                 rm[mi].vertex_count = (int32_t)am->n;

@@ -92,7 +92,7 @@ cd_status cli_autocage_make(cd_context *ctx, const cli_options *o, const cd_mesh
     memset(out, 0, sizeof *out);
     double *v = NULL;
     int32_t *t = NULL, nv = 0, nt = 0;
-    cd_autocage_report rep;
+    cd_autocage_report rep = {.struct_size = sizeof rep};
     cd_status st = cd_autocage(ctx, cd_mesh_vertices(model), cd_mesh_vertex_count(model), cd_mesh_triangles(model),
                                cd_mesh_triangle_count(model), &a->options, &v, &nv, &t, &nt, &rep);
     if (st != CD_OK) return st;
@@ -150,7 +150,7 @@ int cmd_autocage(int argc, char **argv)
     double t1 = cli_now();
     double *v = NULL;
     int32_t *t = NULL, nv = 0, nt = 0;
-    cd_autocage_report rep;
+    cd_autocage_report rep = {.struct_size = sizeof rep};
     st = cd_autocage(ctx, cd_mesh_vertices(model), cd_mesh_vertex_count(model), cd_mesh_triangles(model),
                      cd_mesh_triangle_count(model), &a.options, &v, &nv, &t, &nt, &rep);
     if (st != CD_OK) {

@@ -141,7 +141,7 @@ static int evaluate_and_write(cd_context *ctx, const cli_options *o, const cd_bi
     double *pos = malloc(sizeof(double) * 3 * (size_t)n);
     if (!pos) { fprintf(stderr, "%s: out of memory\n", cli_program); return EXIT_RESOURCE; }
     double t0 = cli_now();
-    cd_status st = cd_evaluate(ctx, b, cage, pos, 3 * (size_t)n);
+    cd_status st = cd_evaluate(ctx, b, cage, CAGE_LEN(b), pos, 3 * (size_t)n);
     double t1 = cli_now();
     if (st != CD_OK) { free(pos); return cli_report(ctx, st, "evaluate"); }
     cli_note(o, "interpolation: %.2f ms\n", 1e3 * (t1 - t0));
@@ -306,7 +306,7 @@ int cmd_check(int argc, char **argv)
     cd_status st = cli_load_cage_mesh(ctx, argv[0], o.weld, NULL, &cm);
     if (st != CD_OK) return finish(ctx, cli_report(ctx, st, NULL));
     cd_cage *cage = NULL;
-    cd_cage_report rep;
+    cd_cage_report rep = {.struct_size = sizeof rep};
     st = cd_cage_create(ctx, cm.vertices, cm.vertex_count, cm.triangles, cm.triangle_count, &cage, &rep);
     int code = EXIT_OK;
     if (st != CD_OK) {

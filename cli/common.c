@@ -288,7 +288,7 @@ cd_status cli_load_cage_mesh(cd_context *ctx, const char *path, int weld, const 
 
 cd_status cli_make_cage(cd_context *ctx, const cli_options *o, const char *path, const cli_mesh *m, cd_cage **cage)
 {
-    cd_cage_report rep;
+    cd_cage_report rep = {.struct_size = sizeof rep};
     cd_status st = cd_cage_create(ctx, m->vertices, m->vertex_count, m->triangles, m->triangle_count, cage, &rep);
     if (st != CD_OK) {
         char msg[2300];

@@ -4,6 +4,10 @@
 #include "cagedeform.h"
 #include <stdio.h>
 
+/* Values in a deformed cage of binding b: the length of cage arrays the CLI
+ * sizes from the binding (after cd_binding_check_cage). */
+#define CAGE_LEN(b) (3 * (size_t)cd_binding_cage_vertex_count(b))
+
 /* Exit codes (README "Exit codes"). */
 enum {
     EXIT_OK = 0,

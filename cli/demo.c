@@ -143,7 +143,7 @@ int cmd_demo(int argc, char **argv)
     printf("bind: %.3f s, %.1f M vertex-triangle pairs/s\n", t2 - t1, (double)nmv * nct / (t2 - t1) / 1e6);
     /* linear precision: an affine map of the cage maps the model the same way */
     for (int i = 0; i < 3 * 4 * RINGS; i++) dc[i] = 2 * cv[i] + (i % 3 + 1);
-    if ((st = cd_evaluate(ctx, b, dc, out, 3 * (size_t)nmv)) != CD_OK) goto fail;
+    if ((st = cd_evaluate(ctx, b, dc, CAGE_LEN(b), out, 3 * (size_t)nmv)) != CD_OK) goto fail;
     double err = 0;
     for (int32_t i = 0; i < 3 * nmv; i++) err = fmax(err, fabs(out[i] - (2 * mv[i] + (i % 3 + 1))));
     printf("scaled and moved cage maps the model the same way to %.2g (bounding-box diagonal %.2f)\n", err,
@@ -157,7 +157,7 @@ int cmd_demo(int argc, char **argv)
         path = join(dir, name);
         if ((st = cd_write_obj(ctx, path, dc, 4 * RINGS, ct, nct)) != CD_OK) goto fail;
         double t3 = cli_now();
-        if ((st = cd_evaluate(ctx, b, dc, out, 3 * (size_t)nmv)) != CD_OK) goto fail;
+        if ((st = cd_evaluate(ctx, b, dc, CAGE_LEN(b), out, 3 * (size_t)nmv)) != CD_OK) goto fail;
         double t4 = cli_now();
         snprintf(name, sizeof name, "model_%s.obj", poses[p]);
         free(path);
@@ -191,7 +191,7 @@ int cmd_demo(int argc, char **argv)
         cd_solver_destroy(solver);
         if (st != CD_OK) goto fail;
         double t4 = cli_now();
-        if ((st = cd_evaluate(ctx, b, dc, out, 3 * (size_t)nmv)) != CD_OK) goto fail;
+        if ((st = cd_evaluate(ctx, b, dc, CAGE_LEN(b), out, 3 * (size_t)nmv)) != CD_OK) goto fail;
         double t5 = cli_now();
         free(path);
         path = join(dir, "cage_lift.obj");

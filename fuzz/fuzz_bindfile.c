@@ -16,6 +16,7 @@
  *  - cd_evaluate (reference backend) failing on an accepted binding. */
 #define _GNU_SOURCE
 #include "cagedeform.h"
+#define CAGE_LEN(b) (3 * (size_t)cd_binding_cage_vertex_count(b))
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -117,7 +118,7 @@ static void check_binding(const cd_binding *b, const uint8_t *data, size_t size)
     if ((uint64_t)n * (uint64_t)m <= 100000 && rest_finite) {
         double *out = malloc(sizeof(double) * 3 * (size_t)n);
         if (!out) abort();
-        st = cd_evaluate(ctx, b, rc, out, 3 * (size_t)n);
+        st = cd_evaluate(ctx, b, rc, CAGE_LEN(b), out, 3 * (size_t)n);
         if (st != CD_OK) finding("cd_evaluate failed on an accepted binding", cd_last_error(ctx));
         free(out);
     }

@@ -16,6 +16,7 @@
  * src/cage.c and the double/quad reference). */
 #define _GNU_SOURCE
 #include "cagedeform.h"
+#define CAGE_LEN(b) (3 * (size_t)cd_binding_cage_vertex_count(b))
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -106,7 +107,7 @@ static void as_cage(const cd_mesh *m)
 {
     int32_t nv = cd_mesh_vertex_count(m), nt = cd_mesh_triangle_count(m);
     cd_cage *cage = NULL;
-    cd_cage_report rep;
+    cd_cage_report rep = {.struct_size = sizeof rep};
     cd_status st = cd_cage_create(ctx, cd_mesh_vertices(m), nv, cd_mesh_triangles(m), nt, &cage, &rep);
     if (st != CD_OK) {
         if (st != CD_ERR_INPUT && st != CD_ERR_MEMORY) finding("cd_cage_create: unexpected status", cd_last_error(ctx));
@@ -135,7 +136,7 @@ static void as_cage(const cd_mesh *m)
         if (st != CD_OK && st != CD_ERR_MEMORY) finding("cd_bind failed on a valid cage", cd_last_error(ctx));
         if (b) {
             double out[3 * 9];
-            st = cd_evaluate(ctx, b, cd_cage_vertices(cage), out, sizeof out / sizeof *out);
+            st = cd_evaluate(ctx, b, cd_cage_vertices(cage), CAGE_LEN(b), out, sizeof out / sizeof *out);
             if (st != CD_OK) finding("cd_evaluate failed", cd_last_error(ctx));
             cd_binding_destroy(b);
         }

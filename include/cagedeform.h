@@ -32,8 +32,14 @@
  *  - Arrays.  Inputs and outputs are flat caller-owned arrays: points and
  *    vertices "x y z" interleaved (double; float for cd_bind_f and the
  *    outputs of cd_evaluate_f / cd_evaluate_batch), triangles three 0-based
- *    int32 indices each.  Inputs are only read during the call (objects copy
- *    what they keep); nothing the caller passes is retained.  Outputs come
+ *    int32 indices each.  Every input array comes with its length: a count
+ *    of points, vertices or triangles, or (deformed cages in the evaluate
+ *    family, whose count is the bound cage's) its length in values; a
+ *    length shorter than the call needs is CD_ERR_ARGUMENT with a message,
+ *    and nothing past it is read.  Deformed cages may be double or float
+ *    (cd_evaluate_ff, cd_evaluate_batch_ff).  Inputs are only read during
+ *    the call (objects copy what they keep); nothing the caller passes is
+ *    retained.  Outputs come
  *    with their capacity in values (bytes for cd_binding_serialize); a
  *    capacity below what is needed is CD_ERR_ARGUMENT and nothing is
  *    written, never an overrun.  Sizes can be queried before allocating
@@ -41,6 +47,14 @@
  *    cd_binding_serialized_size).  Text buffers (cd_list_devices,
  *    cd_device_name, the err of cd_context_create) are truncated to their
  *    size and always NUL-terminated.
+ *  - Structs.  Option and report structs start with size_t struct_size,
+ *    the size of the struct the caller was compiled with: the *_options_init
+ *    functions set it (always start from them), a report's is set by the
+ *    caller (cd_cage_report r = {sizeof r}).  The library reads and writes
+ *    only the first struct_size bytes, so a program built against an older
+ *    0.x header with a smaller struct keeps working (later fields take their
+ *    defaults); a struct_size smaller than the 0.2.0 struct or larger than
+ *    the library knows is CD_ERR_ARGUMENT with a message.
  *  - Ownership.  Objects made by cd_cage_create, cd_bind*, cd_binding_load,
  *    cd_binding_deserialize, cd_solver_create and cd_mesh_load_obj belong to
  *    the caller and are freed with the matching *_destroy.  Pointers
@@ -80,7 +94,7 @@ extern "C" {
 #endif
 
 #define CAGEDEFORM_VERSION_MAJOR 0
-#define CAGEDEFORM_VERSION_MINOR 1
+#define CAGEDEFORM_VERSION_MINOR 2
 #define CAGEDEFORM_VERSION_PATCH 0
 
 /* Run-time version "MAJOR.MINOR.PATCH" of the library actually linked. */
@@ -128,6 +142,7 @@ typedef void (*cd_log_fn)(void *user, cd_log_level level, const char *message);
 typedef int (*cd_progress_fn)(void *user, const char *what, double fraction);
 
 typedef struct cd_context_options {
+    size_t struct_size;       /* sizeof(cd_context_options): set by cd_context_options_init */
     cd_backend backend;
     cd_precision precision;
     int device_index;         /* index into cd_list_devices order; -1 = first CPU, else first */
@@ -138,9 +153,10 @@ typedef struct cd_context_options {
     size_t memory_limit;      /* bytes the weights may use; 0 = physical memory */
 } cd_context_options;
 
-/* Fills the defaults: OpenCL, single precision, device -1, no callbacks,
- * memory_limit 0 (the available memory).  NULL is ignored.  Always start from this, so that
- * options added later get their defaults. */
+/* Fills the defaults: struct_size, OpenCL, single precision, device -1, no
+ * callbacks, memory_limit 0 (the available memory).  NULL is ignored.
+ * Always start from this, so that options added later get their defaults
+ * (see "Structs" in the conventions). */
 void cd_context_options_init(cd_context_options *options);
 
 /* Creates a context (options NULL: the defaults; the options are copied).
@@ -179,6 +195,7 @@ cd_status cd_device_name(cd_context *ctx, char *buf, size_t buf_size);
 typedef struct cd_cage cd_cage;
 
 typedef struct cd_cage_report {
+    size_t struct_size;     /* set by the caller: sizeof(cd_cage_report) */
     int flipped;            /* 1 if the cage was inward and has been reoriented */
     double diagonal;        /* bounding-box diagonal */
     double min_edge;        /* shortest edge */
@@ -278,25 +295,36 @@ cd_status cd_binding_check_cage(cd_context *ctx, const cd_binding *binding,
                                 const double *cage_vertices, int32_t vertex_count,
                                 const int32_t *triangles, int32_t triangle_count);
 
-/* Deformed points for a deformed cage (cage_vertex_count x 3 doubles) into
- * the caller's out (point_count x 3 doubles, or floats for cd_evaluate_f;
- * out_capacity in values).  Evaluated as V + W (P* - P) with the context's
- * backend.  Errors: CD_ERR_ARGUMENT (NULL ctx, binding, cage or out; out
- * shorter than point_count x 3: nothing written), CD_ERR_INPUT (a
- * non-finite cage coordinate), CD_ERR_MEMORY, CD_ERR_DEVICE. */
-cd_status cd_evaluate(cd_context *ctx, const cd_binding *binding,
-                      const double *deformed_cage, double *out, size_t out_capacity);
-cd_status cd_evaluate_f(cd_context *ctx, const cd_binding *binding,
-                        const double *deformed_cage, float *out, size_t out_capacity);
+/* Deformed points for a deformed cage into the caller's out (point_count x
+ * 3 doubles, or floats for cd_evaluate_f and cd_evaluate_ff; out_capacity
+ * in values).  deformed_cage holds cage_vertex_count x 3 coordinates
+ * (doubles; floats for cd_evaluate_ff), deformed_len says how many values
+ * the caller's array has: fewer than cage_vertex_count x 3 is
+ * CD_ERR_ARGUMENT (more is accepted, the rest is not read).  Evaluated as
+ * V + W (P* - P) with the context's backend (float cages are widened to
+ * double first, so cd_evaluate_ff equals cd_evaluate_f on the same values).
+ * Errors: CD_ERR_ARGUMENT (NULL ctx, binding, cage or out; deformed_len or
+ * out_capacity too small: nothing written), CD_ERR_INPUT (a non-finite cage
+ * coordinate), CD_ERR_MEMORY, CD_ERR_DEVICE. */
+cd_status cd_evaluate(cd_context *ctx, const cd_binding *binding, const double *deformed_cage,
+                      size_t deformed_len, double *out, size_t out_capacity);
+cd_status cd_evaluate_f(cd_context *ctx, const cd_binding *binding, const double *deformed_cage,
+                        size_t deformed_len, float *out, size_t out_capacity);
+cd_status cd_evaluate_ff(cd_context *ctx, const cd_binding *binding, const float *deformed_cage,
+                         size_t deformed_len, float *out, size_t out_capacity);
 
 /* Several frames in one pass over the weights (a matrix-matrix product):
- * cages holds frame_count deformed cages (each cage_vertex_count x 3), out
+ * cages holds frame_count deformed cages one after the other (each
+ * cage_vertex_count x 3; doubles, floats for cd_evaluate_batch_ff) in
+ * cages_len values at least frame_count x cage_vertex_count x 3; out
  * receives frame_count x point_count x 3 floats (capacity in values).
  * Results equal cd_evaluate_f frame by frame (to float rounding).
  * frame_count 0 does nothing.  Errors: as cd_evaluate; CD_ERR_ARGUMENT
  * also for frame_count < 0. */
 cd_status cd_evaluate_batch(cd_context *ctx, const cd_binding *binding, int32_t frame_count,
-                            const double *cages, float *out, size_t out_capacity);
+                            const double *cages, size_t cages_len, float *out, size_t out_capacity);
+cd_status cd_evaluate_batch_ff(cd_context *ctx, const cd_binding *binding, int32_t frame_count,
+                               const float *cages, size_t cages_len, float *out, size_t out_capacity);
 
 /* Bind files (format in README "Bind file"), from a path or from memory.
  * Save is atomic: the file appears whole or not at all.  Load and
@@ -327,6 +355,7 @@ typedef enum cd_laplacian { CD_LAPLACIAN_UNIFORM = 0, CD_LAPLACIAN_COTAN = 1 } c
 typedef enum cd_method { CD_METHOD_LAPLACIAN = 0, CD_METHOD_ARAP = 1 } cd_method;
 
 typedef struct cd_solver_options {
+    size_t struct_size;     /* sizeof(cd_solver_options): set by cd_solver_options_init */
     cd_method method;
     cd_laplacian laplacian;
     double weight;          /* handle weight w (penalty form); default 1 */
@@ -406,6 +435,7 @@ cd_status cd_write_obj(cd_context *ctx, const char *path, const double *vertices
  * margin x (bounding-box diagonal) from its surface.  Deterministic: the
  * same input and options give the same cage. */
 typedef struct cd_autocage_options {
+    size_t struct_size;    /* sizeof(cd_autocage_options): set by cd_autocage_options_init */
     int32_t max_triangles; /* most cage triangles; default 300; at least 12 */
     double margin;         /* clearance, relative to the model's bounding-box diagonal; default 0.01 */
     int resolution;        /* voxels on the longest axis; 0 (default) = chosen from the budget */
@@ -416,6 +446,7 @@ typedef struct cd_autocage_options {
 void cd_autocage_options_init(cd_autocage_options *options);
 
 typedef struct cd_autocage_report {
+    size_t struct_size;      /* set by the caller: sizeof(cd_autocage_report) */
     int32_t triangle_count, vertex_count;
     int32_t components;      /* connected pieces of the cage */
     int32_t genus;           /* total genus (handles) of the cage */

@@ -4,6 +4,7 @@
 
 #include "cagedeform.h"
 #include <stdarg.h>
+#include <stddef.h>
 
 #if defined(__GNUC__)
 #define CD_PRINTF(a, b) __attribute__((format(printf, a, b)))
@@ -36,6 +37,20 @@ struct cd_cage {
     double diagonal;      /* bounding-box diagonal */
     double volume;
 };
+
+/* Versioned structs (struct_size.c).  CD_STRUCT_MIN: the bytes up to and
+ * including the last field of the 0.2.0 layout; fields added later go after it. */
+#define CD_STRUCT_MIN(type, last_field) (offsetof(type, last_field) + sizeof(((type *)0)->last_field))
+/* CD_ERR_ARGUMENT with a message (to ctx and, if not NULL, err) unless the
+ * caller's struct_size is in min_size..full_size. */
+cd_status cd_struct_size_check(cd_context *ctx, char *err, size_t err_size, const char *what,
+                               const void *caller_struct, size_t min_size, size_t full_size);
+/* Copies the caller's first struct_size bytes over dst (which holds the
+ * defaults); dst->struct_size becomes full_size. */
+void cd_struct_read(void *dst, size_t full_size, const void *caller_struct);
+/* Copies a filled report into the caller's struct, struct_size bytes at most
+ * (the caller's struct_size is kept). */
+void cd_struct_write(void *caller_struct, const void *full, size_t full_size);
 
 /* Checked allocation helpers: NULL on overflow or failure. */
 void *cd_malloc_array(size_t count, size_t size);

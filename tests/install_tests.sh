@@ -41,11 +41,14 @@ for f in include/cagedeform.h lib/libcagedeform.a "lib/libcagedeform.so.$VERSION
          bin/cagedeform share/man/man1/cagedeform.1; do
     [ -f "$P/$f" ] && ok || bad "$f not installed"
 done
-for l in libcagedeform.so libcagedeform.so.${VERSION%%.*}; do
+# the soname: .so.MAJOR, and .so.0.MINOR before 1.0 (each 0.x minor release changes the ABI)
+SOVERSION=${VERSION%%.*}
+[ "$SOVERSION" = 0 ] && SOVERSION=$(echo "$VERSION" | cut -d. -f1,2)
+for l in libcagedeform.so libcagedeform.so.$SOVERSION; do
     [ "$(readlink "$P/lib/$l")" = "libcagedeform.so.$VERSION" ] && ok || bad "lib/$l is not a link to libcagedeform.so.$VERSION"
 done
 soname=$(readelf -d "$P/lib/libcagedeform.so.$VERSION" 2>/dev/null | sed -n 's/.*(SONAME).*\[\(.*\)\].*/\1/p')
-[ "$soname" = "libcagedeform.so.${VERSION%%.*}" ] && ok || bad "soname is '$soname'"
+[ "$soname" = "libcagedeform.so.$SOVERSION" ] && ok || bad "soname is '$soname', expected libcagedeform.so.$SOVERSION"
 for f in include/cagedeform.h lib/pkgconfig/cagedeform.pc share/man/man1/cagedeform.1 lib/libcagedeform.a; do
     [ "$(stat -c %a "$P/$f")" = 644 ] && ok || bad "$f has mode $(stat -c %a "$P/$f")"
 done

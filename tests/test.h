@@ -4,6 +4,10 @@
 #include <math.h>
 #include <stdio.h>
 
+/* Values in a deformed cage of binding b (the length argument of cd_evaluate*
+ * for arrays the tests size from the binding). */
+#define CAGE_LEN(b) (3 * (size_t)cd_binding_cage_vertex_count(b))
+
 typedef void (*test_fn)(void);
 void test_register(const char *name, test_fn fn);
 void test_check(int ok, const char *file, int line, const char *expr);
@@ -35,4 +39,5 @@ void register_api_tests(void);
 void register_robust_tests(void);
 void register_autocage_tests(void);
 void register_batch_tests(void);
+void register_api_lengths_tests(void);
 #endif

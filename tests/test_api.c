@@ -324,7 +324,12 @@ static void test_cage_errors(void)
     cd_context *ctx;
     CHECK(cd_context_create(&o, &ctx, NULL, 0) == CD_OK);
     cd_cage_report rep;
-    memset(&rep, 0, sizeof rep);
+    memset(&rep, 0, sizeof rep); /* a report without its struct_size is refused, and nothing is made */
+    CHECK(cd_cage_create(ctx, v, m.nv, t, m.nt, &cage, &rep) == CD_ERR_ARGUMENT && cage == NULL);
+    CHECK(strstr(cd_last_error(ctx), "struct_size") != NULL);
+    rep.struct_size = sizeof rep + 8; /* from a newer header */
+    CHECK(cd_cage_create(ctx, v, m.nv, t, m.nt, &cage, &rep) == CD_ERR_ARGUMENT && cage == NULL);
+    rep.struct_size = sizeof rep;
     CHECK(cd_cage_create(ctx, v, m.nv, t, m.nt, &cage, &rep) == CD_OK);
     CHECK(rep.flipped == 1 && rep.volume > 0 && rep.diagonal > 0 && rep.min_edge > 0);
     CHECK(logged >= 1);
@@ -489,35 +494,35 @@ static void test_binding_errors(void)
     for (int be = 0; be < 2; be++) {
         cd_backend B = be ? OCL : REF;
         if (be == 1 && !opencl_available()) break;
-        EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate(E, NULL, m.v, out, 3 * (size_t)n));
-        EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate(E, b, NULL, out, 3 * (size_t)n));
-        EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate(E, b, m.v, NULL, 3 * (size_t)n));
-        EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate(E, b, m.v, out_short, 3 * (size_t)n - 1));
-        EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate(E, b, m.v, out, 0));
-        EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_f(E, b, m.v, NULL, 3 * (size_t)n));
-        EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_f(E, b, m.v, outf, 3 * (size_t)n - 1));
-        EXPECT_FAIL(B, CD_ERR_INPUT, cd_evaluate(E, b, dc, out, 3 * (size_t)n));
-        EXPECT_FAIL(B, CD_ERR_INPUT, cd_evaluate_f(E, b, dc, outf, 3 * (size_t)n));
-        CHECK(cd_evaluate(NULL, b, m.v, out, 3 * (size_t)n) == CD_ERR_ARGUMENT);
+        EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate(E, NULL, m.v, CAGE_LEN(NULL), out, 3 * (size_t)n));
+        EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate(E, b, NULL, CAGE_LEN(b), out, 3 * (size_t)n));
+        EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate(E, b, m.v, CAGE_LEN(b), NULL, 3 * (size_t)n));
+        EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate(E, b, m.v, CAGE_LEN(b), out_short, 3 * (size_t)n - 1));
+        EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate(E, b, m.v, CAGE_LEN(b), out, 0));
+        EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_f(E, b, m.v, CAGE_LEN(b), NULL, 3 * (size_t)n));
+        EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_f(E, b, m.v, CAGE_LEN(b), outf, 3 * (size_t)n - 1));
+        EXPECT_FAIL(B, CD_ERR_INPUT, cd_evaluate(E, b, dc, CAGE_LEN(b), out, 3 * (size_t)n));
+        EXPECT_FAIL(B, CD_ERR_INPUT, cd_evaluate_f(E, b, dc, CAGE_LEN(b), outf, 3 * (size_t)n));
+        CHECK(cd_evaluate(NULL, b, m.v, CAGE_LEN(b), out, 3 * (size_t)n) == CD_ERR_ARGUMENT);
         {
             float *batch = malloc(sizeof(float) * 6 * (size_t)n);
             double *cages = malloc(sizeof(double) * 6 * (size_t)m.nv);
             memcpy(cages, m.v, sizeof(double) * 3 * (size_t)m.nv);
             memcpy(cages + 3 * m.nv, m.v, sizeof(double) * 3 * (size_t)m.nv);
-            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, NULL, 2, cages, batch, 6 * (size_t)n));
-            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, 2, NULL, batch, 6 * (size_t)n));
-            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, 2, cages, NULL, 6 * (size_t)n));
-            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, 2, cages, batch, 6 * (size_t)n - 1));
-            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, -1, cages, batch, 6 * (size_t)n));
+            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, NULL, 2, cages, (size_t)2 * CAGE_LEN(NULL), batch, 6 * (size_t)n));
+            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, 2, NULL, (size_t)2 * CAGE_LEN(b), batch, 6 * (size_t)n));
+            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, 2, cages, (size_t)2 * CAGE_LEN(b), NULL, 6 * (size_t)n));
+            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, 2, cages, (size_t)2 * CAGE_LEN(b), batch, 6 * (size_t)n - 1));
+            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, -1, cages, (size_t)1 * CAGE_LEN(b), batch, 6 * (size_t)n));
             cages[3 * m.nv + 4] = NAN;
-            EXPECT_FAIL(B, CD_ERR_INPUT, cd_evaluate_batch(E, b, 2, cages, batch, 6 * (size_t)n));
+            EXPECT_FAIL(B, CD_ERR_INPUT, cd_evaluate_batch(E, b, 2, cages, (size_t)2 * CAGE_LEN(b), batch, 6 * (size_t)n));
             free(batch);
             free(cages);
         }
     }
     /* the rest cage reproduces the points (into the caller's float and double buffers) */
-    CHECK(cd_evaluate(ctx, b, m.v, out, 3 * (size_t)n) == CD_OK);
-    CHECK(cd_evaluate_f(ctx, b, m.v, outf, 3 * (size_t)n) == CD_OK);
+    CHECK(cd_evaluate(ctx, b, m.v, CAGE_LEN(b), out, 3 * (size_t)n) == CD_OK);
+    CHECK(cd_evaluate_f(ctx, b, m.v, CAGE_LEN(b), outf, 3 * (size_t)n) == CD_OK);
     double err = 0, errf = 0;
     for (int i = 0; i < 3 * n; i++) {
         err = fmax(err, fabs(out[i] - p[i]));
@@ -823,7 +828,7 @@ static void test_null_context(void)
     cd_binding *b = NULL, *c = NULL;
     CHECK(cd_bind(ctx, cage, pt, 1, &b) == CD_OK);
     CHECK(cd_bind_f(NULL, cage, (const float[]){0, 0, 0}, 1, &c) == CD_ERR_ARGUMENT && c == NULL);
-    CHECK(cd_evaluate_f(NULL, b, m.v, (float[3]){0}, 3) == CD_ERR_ARGUMENT);
+    CHECK(cd_evaluate_f(NULL, b, m.v, CAGE_LEN(b), (float[3]){0}, 3) == CD_ERR_ARGUMENT);
     st = cd_binding_check_cage(NULL, b, m.v, m.nv, m.t, m.nt);
     CHECK(st == CD_OK || st == CD_ERR_ARGUMENT);
     CHECK(cd_binding_check_cage(NULL, b, m.v, 3, NULL, 0) != CD_OK);
@@ -844,7 +849,7 @@ static void test_null_context(void)
     CHECK(cd_mesh_load_obj(NULL, tmp_path("missing.obj"), &mesh) != CD_OK && mesh == NULL);
     CHECK(cd_mesh_save_obj(NULL, NULL, NULL, tmp_path("x.obj")) != CD_OK);
     CHECK(cd_write_obj(NULL, tmp_path("no/dir/x.obj"), m.v, m.nv, m.t, m.nt) != CD_OK);
-    CHECK(cd_evaluate_batch(NULL, b, 1, m.v, (float[3]){0}, 3) != CD_OK);
+    CHECK(cd_evaluate_batch(NULL, b, 1, m.v, (size_t)1 * CAGE_LEN(b), (float[3]){0}, 3) != CD_OK);
     cd_binding_destroy(b);
     cd_cage_destroy(cage);
     cd_context_destroy(ctx);
@@ -891,7 +896,7 @@ static void *run_job(void *arg)
     if (j->status == CD_OK)
         j->status = cd_cage_create(ctx, j->cage->v, j->cage->nv, j->cage->t, j->cage->nt, &cage, NULL);
     if (j->status == CD_OK) j->status = cd_bind(ctx, cage, j->points, j->n, &b);
-    if (j->status == CD_OK) j->status = cd_evaluate(ctx, b, j->deformed, j->evaluated, 3 * (size_t)j->n);
+    if (j->status == CD_OK) j->status = cd_evaluate(ctx, b, j->deformed, CAGE_LEN(b), j->evaluated, 3 * (size_t)j->n);
     if (j->status == CD_OK) {
         j->size = cd_binding_serialized_size(b);
         j->serialized = malloc((size_t)j->size);
@@ -997,7 +1002,7 @@ static void *run_eval(void *arg)
     cd_context *ctx = new_context(j->backend, CD_PRECISION_SINGLE);
     j->status = ctx ? CD_OK : CD_ERR_MEMORY;
     for (int r = 0; r < 5 && j->status == CD_OK; r++)
-        j->status = cd_evaluate(ctx, j->binding, j->deformed, j->out, j->cap);
+        j->status = cd_evaluate(ctx, j->binding, j->deformed, CAGE_LEN(j->binding), j->out, j->cap);
     cd_binding *b = NULL;
     if (j->status == CD_OK) j->status = cd_bind(ctx, j->cage, j->points, cd_binding_point_count(j->binding), &b);
     if (j->status == CD_OK) {
@@ -1027,7 +1032,7 @@ static void test_threads_shared_binding(void)
         CHECK(cd_cage_create(ctx, cage.v, cage.nv, cage.t, cage.nt, &c, NULL) == CD_OK);
         CHECK(cd_bind(ctx, c, p, n, &b) == CD_OK);
         double *want = malloc(sizeof(double) * 3 * n);
-        CHECK(cd_evaluate(ctx, b, deformed, want, 3 * (size_t)n) == CD_OK);
+        CHECK(cd_evaluate(ctx, b, deformed, CAGE_LEN(b), want, 3 * (size_t)n) == CD_OK);
         size_t size = (size_t)cd_binding_serialized_size(b);
         unsigned char *want_bytes = malloc(size);
         CHECK(cd_binding_serialize(ctx, b, want_bytes, size) == CD_OK);

@@ -399,7 +399,7 @@ static void check_cage(const char *name, const double *mv, int32_t mn, const int
     CHECK(signed_volume(r->v, r->t, r->nt) > 0); /* outward */
     cd_context *ctx = make_context(0);
     cd_cage *cage = NULL;
-    cd_cage_report cr;
+    cd_cage_report cr = {.struct_size = sizeof cr};
     cd_status st = cd_cage_create(ctx, r->v, r->nv, r->t, r->nt, &cage, &cr);
     if (st != CD_OK) fprintf(stderr, "    %s: cd_cage_create: %s\n", name, cd_last_error(ctx));
     CHECK(st == CD_OK);
@@ -429,6 +429,7 @@ static int make_cage(const double *mv, int32_t mn, const int32_t *mt, int32_t mn
                      cage_result *r)
 {
     memset(r, 0, sizeof *r);
+    r->rep.struct_size = sizeof r->rep;
     cd_context *ctx = make_context(0);
     cd_autocage_options o;
     cd_autocage_options_init(&o);
@@ -823,7 +824,7 @@ static void pair(const char *name, const char *cage_file)
         check_cage(label, cd_mesh_vertices(m), cd_mesh_vertex_count(m), cd_mesh_triangles(m), cd_mesh_triangle_count(m),
                    margin, budget, &r);
         cd_context *ctx = make_context(0);
-        cd_autocage_report pr;
+        cd_autocage_report pr = {.struct_size = sizeof pr};
         cd_status st = cd_autocage_measure(ctx, cd_mesh_vertices(m), cd_mesh_vertex_count(m), cd_mesh_triangles(m),
                                            cd_mesh_triangle_count(m), cd_mesh_vertices(pc), cd_mesh_vertex_count(pc),
                                            cd_mesh_triangles(pc), cd_mesh_triangle_count(pc), &pr);

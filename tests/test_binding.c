@@ -212,9 +212,9 @@ static void test_evaluators_agree(void)
         test_skip(cd_last_error(ocl));
     } else {
         CHECK(st == CD_OK);
-        CHECK(cd_evaluate(ref, b, cage2, o1, 3 * (size_t)n) == CD_OK);
-        CHECK(cd_evaluate(ocl, b, cage2, o2, 3 * (size_t)n) == CD_OK);
-        CHECK(cd_evaluate_f(ocl, b, cage2, of, 3 * (size_t)n) == CD_OK);
+        CHECK(cd_evaluate(ref, b, cage2, CAGE_LEN(b), o1, 3 * (size_t)n) == CD_OK);
+        CHECK(cd_evaluate(ocl, b, cage2, CAGE_LEN(b), o2, 3 * (size_t)n) == CD_OK);
+        CHECK(cd_evaluate_f(ocl, b, cage2, CAGE_LEN(b), of, 3 * (size_t)n) == CD_OK);
         double e = 0, ef = 0;
         for (int i = 0; i < 3 * n; i++) {
             e = fmax(e, fabs(o1[i] - o2[i]));
@@ -225,16 +225,16 @@ static void test_evaluators_agree(void)
         /* displacement form: a cage moved by 1e-6 moves points by ~1e-6, with float
          * error relative to the displacement, not to the coordinates */
         for (int i = 0; i < 3 * m.nv; i++) cage2[i] = m.v[i] + 1e-6 * (i % 3 == 0);
-        CHECK(cd_evaluate(ocl, b, cage2, o2, 3 * (size_t)n) == CD_OK);
+        CHECK(cd_evaluate(ocl, b, cage2, CAGE_LEN(b), o2, 3 * (size_t)n) == CD_OK);
         double worst = 0;
         for (int i = 0; i < n; i++) {
             worst = fmax(worst, fabs((o2[3 * i] - p[3 * i]) - 1e-6));
             worst = fmax(worst, fabs(o2[3 * i + 1] - p[3 * i + 1]));
         }
         CHECK(worst < 1e-11);
-        CHECK(cd_evaluate(ocl, b, cage2, o2, 3 * (size_t)n - 1) == CD_ERR_ARGUMENT);
+        CHECK(cd_evaluate(ocl, b, cage2, CAGE_LEN(b), o2, 3 * (size_t)n - 1) == CD_ERR_ARGUMENT);
         cage2[5] = NAN;
-        CHECK(cd_evaluate(ocl, b, cage2, o2, 3 * (size_t)n) == CD_ERR_INPUT);
+        CHECK(cd_evaluate(ocl, b, cage2, CAGE_LEN(b), o2, 3 * (size_t)n) == CD_ERR_INPUT);
     }
     cd_binding_destroy(b);
     cd_cage_destroy(cage);
@@ -322,7 +322,7 @@ static void test_api_errors(void)
     double p[3] = {0, 0, NAN};
     CHECK(cd_bind(ctx, cage, p, 1, &b) == CD_ERR_INPUT && b == NULL);
     CHECK(cd_bind(ctx, cage, p, 0, &b) == CD_ERR_ARGUMENT);
-    CHECK(cd_evaluate(ctx, NULL, m.v, NULL, 0) == CD_ERR_ARGUMENT);
+    CHECK(cd_evaluate(ctx, NULL, m.v, CAGE_LEN(NULL), NULL, 0) == CD_ERR_ARGUMENT);
     CHECK(strcmp(cd_status_name(CD_ERR_INPUT), "bad input") == 0);
     CHECK(cd_version()[0] == '0' + CAGEDEFORM_VERSION_MAJOR);
     cd_binding_destroy(NULL);

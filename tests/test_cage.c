@@ -36,7 +36,7 @@ static void test_valid_cube(void)
     test_mesh m = geom_cube();
     cd_context *ctx = reference_context();
     cd_cage *cage = NULL;
-    cd_cage_report rep;
+    cd_cage_report rep = {.struct_size = sizeof rep};
     CHECK(cd_cage_create(ctx, m.v, m.nv, m.t, m.nt, &cage, &rep) == CD_OK);
     CHECK(rep.flipped == 0);
     CHECK_NEAR(rep.volume, 8.0, 1e-12);
@@ -58,7 +58,7 @@ static void test_inward_cage_is_flipped(void)
     }
     cd_context *ctx = reference_context();
     cd_cage *cage = NULL;
-    cd_cage_report rep;
+    cd_cage_report rep = {.struct_size = sizeof rep};
     CHECK(cd_cage_create(ctx, m.v, m.nv, m.t, m.nt, &cage, &rep) == CD_OK);
     CHECK(rep.flipped == 1);
     CHECK(rep.volume > 0);

@@ -827,7 +827,7 @@ static void build_cases(void)
     for (int i = 0; i < C_COUNT; i++) finish_points(&cases[i]);
     for (int i = 0; i < C_COUNT; i++) {
         cage_t *c = &cases[i].cage;
-        cd_cage_report rep;
+        cd_cage_report rep = {.struct_size = sizeof rep};
         cd_status st = cd_cage_create(reference_ctx(), c->v, c->nv, c->t, c->nt, &cases[i].cd, &rep);
         CHECK(st == CD_OK); /* a valid closed, consistently oriented cage */
         if (st != CD_OK) fprintf(stderr, "    generated cage %s refused: %s\n", c->name, cd_last_error(reference_ctx()));
@@ -976,7 +976,7 @@ static void check_linear_precision(int b)
         /* cd_evaluate with the rest cage gives the points back */
         double *out = xmalloc(sizeof(double) * 3 * (size_t)cs->np);
         cd_context *ctx = backend_context(b);
-        CHECK(cd_evaluate(ctx, cs->bind[b], c->v, out, 3 * (size_t)cs->np) == CD_OK);
+        CHECK(cd_evaluate(ctx, cs->bind[b], c->v, CAGE_LEN(cs->bind[b]), out, 3 * (size_t)cs->np) == CD_OK);
         double emax = 0;
         for (int i = 0; i < cs->np; i++) {
             double r[3];
@@ -1016,7 +1016,7 @@ static void check_affine(int b)
                 P[3 * j + r] = A[3 * r] * c->v[3 * j] + A[3 * r + 1] * c->v[3 * j + 1] + A[3 * r + 2] * c->v[3 * j + 2] + t[r];
         double *out = xmalloc(sizeof(double) * 3 * (size_t)cs->np);
         cd_context *ctx = backend_context(b);
-        cd_status st = cd_evaluate(ctx, cs->bind[b], P, out, 3 * (size_t)cs->np);
+        cd_status st = cd_evaluate(ctx, cs->bind[b], P, CAGE_LEN(cs->bind[b]), out, 3 * (size_t)cs->np);
         CHECK(st == CD_OK);
         double emax = 0;
         int worst = -1;
@@ -1101,8 +1101,8 @@ static void check_translation(int b)
             cd_binding *bind0 = NULL;
             CHECK(cd_bind(ctx, cs->cd, P0, cs->np, &bind0) == CD_OK);
             if (bind && bind0) {
-                CHECK(cd_evaluate(ctx, bind, D, out, 3 * (size_t)cs->np) == CD_OK);
-                CHECK(cd_evaluate(ctx, bind0, D0, out0, 3 * (size_t)cs->np) == CD_OK);
+                CHECK(cd_evaluate(ctx, bind, D, CAGE_LEN(bind), out, 3 * (size_t)cs->np) == CD_OK);
+                CHECK(cd_evaluate(ctx, bind0, D0, CAGE_LEN(bind0), out0, 3 * (size_t)cs->np) == CD_OK);
                 for (int i = 0; i < cs->np; i++) {
                     double r[3];
                     for (int k = 0; k < 3; k++) r[k] = out[3 * i + k] - t[k] - out0[3 * i + k];
@@ -1463,7 +1463,7 @@ static void check_winding(int b)
     int32_t *tf = xmalloc(sizeof(int32_t) * 3 * (size_t)cube->nt);
     for (int32_t t = 0; t < cube->nt; t++) tf[3 * t] = cube->t[3 * t], tf[3 * t + 1] = cube->t[3 * t + 2], tf[3 * t + 2] = cube->t[3 * t + 1];
     cd_cage *inward = NULL;
-    cd_cage_report rep;
+    cd_cage_report rep = {.struct_size = sizeof rep};
     CHECK(cd_cage_create(ctx, cube->v, cube->nv, tf, cube->nt, &inward, &rep) == CD_OK);
     CHECK(rep.flipped == 1);
     const double pts[6] = {0.1, 0.2, 0.3, 3, 0.2, 0.3};
@@ -1604,7 +1604,7 @@ static void test_shared_pairs(void)
         CHECK(cd_mesh_vertex_count(defm) == ncv);
         CHECK(cd_mesh_triangle_count(defm) == cd_mesh_triangle_count(cagem));
         cd_cage *cage = NULL;
-        cd_cage_report rep;
+        cd_cage_report rep = {.struct_size = sizeof rep};
         st = cd_cage_create(ref, cd_mesh_vertices(cagem), ncv, cd_mesh_triangles(cagem), cd_mesh_triangle_count(cagem), &cage, &rep);
         CHECK(st == CD_OK);
         if (st != CD_OK) {
@@ -1661,9 +1661,9 @@ static void test_shared_pairs(void)
         /* both agree on the published deformed pose */
         double *od = xmalloc(sizeof(double) * 3 * (size_t)n), *of = xmalloc(sizeof(double) * 3 * (size_t)n);
         double ddiff = 0, moved = 0;
-        if (bd) CHECK(cd_evaluate(ref, bd, cd_mesh_vertices(defm), od, 3 * (size_t)n) == CD_OK);
+        if (bd) CHECK(cd_evaluate(ref, bd, cd_mesh_vertices(defm), CAGE_LEN(bd), od, 3 * (size_t)n) == CD_OK);
         if (bd && bf) {
-            CHECK(cd_evaluate(clf, bf, cd_mesh_vertices(defm), of, 3 * (size_t)n) == CD_OK);
+            CHECK(cd_evaluate(clf, bf, cd_mesh_vertices(defm), CAGE_LEN(bf), of, 3 * (size_t)n) == CD_OK);
             for (int i = 0; i < n; i++) {
                 double r[3];
                 sub3(od + 3 * i, of + 3 * i, r);

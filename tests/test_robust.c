@@ -95,7 +95,7 @@ static void child_reference_works(void)
         /* MVC reproduce affine maps: a translated cage translates the points */
         double moved[3 * 8], out[3 * 50];
         for (int i = 0; i < 3 * m.nv; i++) moved[i] = m.v[i] + (i % 3 + 1);
-        st = cd_evaluate(ref, b, moved, out, sizeof out / sizeof *out);
+        st = cd_evaluate(ref, b, moved, CAGE_LEN(b), out, sizeof out / sizeof *out);
         CHILD_CHECK(st == CD_OK, "reference evaluate: %s", cd_last_error(ref));
         double worst = 0;
         for (int i = 0; i < 3 * n; i++) worst = fmax(worst, fabs(out[i] - pts[i] - (i % 3 + 1)));

@@ -17,6 +17,7 @@
  *     point. */
 #include "autocage/autocage.h"
 #include <float.h>
+#include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
@@ -29,6 +30,7 @@ void cd_autocage_options_init(cd_autocage_options *o)
 {
     if (!o) return;
     memset(o, 0, sizeof *o);
+    o->struct_size = sizeof *o;
     o->max_triangles = 300;
     o->margin = 0.01;
     o->resolution = 0;
@@ -465,7 +467,7 @@ static int validate(cd_context *ctx, const ac_bvh *bvh, const double *v, int32_t
         return 0;
     }
     cd_cage *cage = NULL;
-    cd_cage_report rep;
+    cd_cage_report rep = {.struct_size = sizeof rep};
     int ok = cd_cage_create(check, v, nv, t, nt, &cage, &rep) == CD_OK && !rep.flipped;
     if (!ok) cd_log(ctx, CD_LOG_INFO, "autocage: candidate refused as a cage: %s", cd_last_error(check));
     cd_cage_destroy(cage);
@@ -487,10 +489,11 @@ static int validate(cd_context *ctx, const ac_bvh *bvh, const double *v, int32_t
     return ok;
 }
 
-cd_status cd_autocage(cd_context *ctx, const double *vertices, int32_t vertex_count, const int32_t *triangles,
-                      int32_t triangle_count, const cd_autocage_options *options, double **cage_vertices,
-                      int32_t *cage_vertex_count, int32_t **cage_triangles, int32_t *cage_triangle_count,
-                      cd_autocage_report *report)
+/* cd_autocage with the options checked for their size and a full-size report */
+static cd_status autocage_run(cd_context *ctx, const double *vertices, int32_t vertex_count, const int32_t *triangles,
+                              int32_t triangle_count, const cd_autocage_options *options, double **cage_vertices,
+                              int32_t *cage_vertex_count, int32_t **cage_triangles, int32_t *cage_triangle_count,
+                              cd_autocage_report *report)
 {
     double t_start = now();
     if (cage_vertices) *cage_vertices = NULL;
@@ -504,7 +507,7 @@ cd_status cd_autocage(cd_context *ctx, const double *vertices, int32_t vertex_co
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_autocage: bad triangle array");
     cd_autocage_options opt;
     cd_autocage_options_init(&opt);
-    if (options) opt = *options;
+    if (options) cd_struct_read(&opt, sizeof opt, options);
     if (opt.max_triangles < 12)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_autocage: the budget must allow at least 12 triangles, not %d",
                        opt.max_triangles);
@@ -658,9 +661,9 @@ cd_status cd_autocage(cd_context *ctx, const double *vertices, int32_t vertex_co
     return CD_OK;
 }
 
-cd_status cd_autocage_measure(cd_context *ctx, const double *vertices, int32_t vertex_count, const int32_t *triangles,
-                              int32_t triangle_count, const double *cage_vertices, int32_t cage_vertex_count,
-                              const int32_t *cage_triangles, int32_t cage_triangle_count, cd_autocage_report *report)
+static cd_status measure_run(cd_context *ctx, const double *vertices, int32_t vertex_count, const int32_t *triangles,
+                             int32_t triangle_count, const double *cage_vertices, int32_t cage_vertex_count,
+                             const int32_t *cage_triangles, int32_t cage_triangle_count, cd_autocage_report *report)
 {
     double t_start = now();
     if (!ctx || !report || !vertices || vertex_count < 1 || (triangle_count > 0 && !triangles) || triangle_count < 0 ||
@@ -719,4 +722,45 @@ cd_status cd_autocage_measure(cd_context *ctx, const double *vertices, int32_t v
     report->volume_ratio = model_volume > 0 ? report->cage_volume / model_volume : 0;
     report->seconds = report->seconds_validation = now() - t_start;
     return CD_OK;
+}
+
+#define REPORT_MIN CD_STRUCT_MIN(cd_autocage_report, seconds_validation)
+
+cd_status cd_autocage(cd_context *ctx, const double *vertices, int32_t vertex_count, const int32_t *triangles,
+                      int32_t triangle_count, const cd_autocage_options *options, double **cage_vertices,
+                      int32_t *cage_vertex_count, int32_t **cage_triangles, int32_t *cage_triangle_count,
+                      cd_autocage_report *report)
+{
+    if (cage_vertices) *cage_vertices = NULL;
+    if (cage_triangles) *cage_triangles = NULL;
+    if (options && cd_struct_size_check(ctx, NULL, 0, "cd_autocage: options", options,
+                                        CD_STRUCT_MIN(cd_autocage_options, closing), sizeof *options) != CD_OK)
+        return CD_ERR_ARGUMENT;
+    if (report && cd_struct_size_check(ctx, NULL, 0, "cd_autocage: report", report, REPORT_MIN, sizeof *report) != CD_OK)
+        return CD_ERR_ARGUMENT;
+    cd_autocage_report full;
+    cd_status st = autocage_run(ctx, vertices, vertex_count, triangles, triangle_count, options, cage_vertices,
+                                cage_vertex_count, cage_triangles, cage_triangle_count, report ? &full : NULL);
+    if (st == CD_OK && report) {
+        full.struct_size = sizeof full;
+        cd_struct_write(report, &full, sizeof full);
+    }
+    return st;
+}
+
+cd_status cd_autocage_measure(cd_context *ctx, const double *vertices, int32_t vertex_count, const int32_t *triangles,
+                              int32_t triangle_count, const double *cage_vertices, int32_t cage_vertex_count,
+                              const int32_t *cage_triangles, int32_t cage_triangle_count, cd_autocage_report *report)
+{
+    if (report && cd_struct_size_check(ctx, NULL, 0, "cd_autocage_measure: report", report, REPORT_MIN,
+                                       sizeof *report) != CD_OK)
+        return CD_ERR_ARGUMENT;
+    cd_autocage_report full;
+    cd_status st = measure_run(ctx, vertices, vertex_count, triangles, triangle_count, cage_vertices,
+                               cage_vertex_count, cage_triangles, cage_triangle_count, report ? &full : NULL);
+    if (st == CD_OK && report) {
+        full.struct_size = sizeof full;
+        cd_struct_write(report, &full, sizeof full);
+    }
+    return st;
 }

@@ -215,48 +215,129 @@ cd_status cd_binding_check_cage(cd_context *ctx, const cd_binding *b, const doub
     return CD_OK;
 }
 
-static cd_status evaluate_common(cd_context *ctx, const cd_binding *b, const double *cage, double *od,
-                                 float *of, size_t cap)
-{
-    if (!ctx || !b || !cage || (!od && !of)) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_evaluate: NULL argument");
-    if (cap < (size_t)b->point_count * 3)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_evaluate: output holds %zu values, %" PRId64 " needed",
-                       cap, b->point_count * 3);
-    for (int32_t i = 0; i < 3 * b->cage_vertex_count; i++)
-        if (!isfinite(cage[i]))
-            return cd_fail(ctx, CD_ERR_INPUT, "deformed cage vertex %d has a non-finite coordinate", i / 3 + 1);
-    return ctx->options.backend == CD_BACKEND_REFERENCE ? cd_evaluate_reference(ctx, b, cage, od, of)
-                                                        : cd_evaluate_opencl(ctx, b, cage, od, of);
-}
+/* A deformed cage of the caller: doubles or floats (one of the two is NULL)
+ * and the caller's length in values. */
+typedef struct cage_input {
+    const double *d;
+    const float *f;
+    size_t len;
+} cage_input;
 
-cd_status cd_evaluate(cd_context *ctx, const cd_binding *b, const double *cage, double *out, size_t cap)
+/* Refuses a NULL or too short cage array (frames cages of the binding's size)
+ * and non-finite coordinates; *need receives the values read. */
+static cd_status check_cages(cd_context *ctx, const char *fn, const cd_binding *b, int32_t frames,
+                             cage_input in, size_t *need)
 {
-    return evaluate_common(ctx, b, cage, out, NULL, cap);
-}
-
-cd_status cd_evaluate_f(cd_context *ctx, const cd_binding *b, const double *cage, float *out, size_t cap)
-{
-    return evaluate_common(ctx, b, cage, NULL, out, cap);
-}
-
-cd_status cd_evaluate_batch(cd_context *ctx, const cd_binding *b, int32_t frames, const double *cages, float *out,
-                            size_t cap)
-{
-    if (!ctx || !b || !cages || !out || frames < 0)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_evaluate_batch: NULL argument or negative frame count");
-    if (frames == 0) return CD_OK;
-    if (cap / 3 / (size_t)frames < (size_t)b->point_count)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_evaluate_batch: output holds %zu values, %d frames x %" PRId64 " x 3 needed",
-                       cap, frames, b->point_count);
-    for (size_t i = 0; i < (size_t)frames * 3 * (size_t)b->cage_vertex_count; i++)
-        if (!isfinite(cages[i]))
-            return cd_fail(ctx, CD_ERR_INPUT, "frame %zu: deformed cage vertex %zu has a non-finite coordinate",
-                           i / (3 * (size_t)b->cage_vertex_count) + 1, i % (3 * (size_t)b->cage_vertex_count) / 3 + 1);
-    if (ctx->options.backend == CD_BACKEND_OPENCL) return cd_evaluate_batch_opencl(ctx, b, frames, cages, out);
-    for (int32_t f = 0; f < frames; f++) {
-        cd_status st = cd_evaluate_reference(ctx, b, cages + (size_t)f * 3 * (size_t)b->cage_vertex_count, NULL,
-                                             out + (size_t)f * 3 * (size_t)b->point_count);
-        if (st != CD_OK) return st;
+    const size_t per = 3 * (size_t)b->cage_vertex_count;
+    *need = per * (size_t)frames;
+    if (!in.d && !in.f) return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: the deformed cage is NULL", fn);
+    if (in.len < *need) {
+        if (frames == 1)
+            return cd_fail(ctx, CD_ERR_ARGUMENT,
+                           "%s: the deformed cage has %zu values, the bound cage needs %zu (%d vertices x 3)",
+                           fn, in.len, *need, b->cage_vertex_count);
+        return cd_fail(ctx, CD_ERR_ARGUMENT,
+                       "%s: the deformed cages have %zu values, %d frames x %d vertices x 3 = %zu needed",
+                       fn, in.len, frames, b->cage_vertex_count, *need);
+    }
+    for (size_t i = 0; i < *need; i++) {
+        double v = in.d ? in.d[i] : (double)in.f[i];
+        if (isfinite(v)) continue;
+        if (frames == 1)
+            return cd_fail(ctx, CD_ERR_INPUT, "deformed cage vertex %zu has a non-finite coordinate", i / 3 + 1);
+        return cd_fail(ctx, CD_ERR_INPUT, "frame %zu: deformed cage vertex %zu has a non-finite coordinate",
+                       i / per + 1, i % per / 3 + 1);
     }
     return CD_OK;
+}
+
+/* The cages as doubles: the caller's array, or a widened copy of floats
+ * (*owned, freed by the caller). */
+static cd_status cages_as_double(cd_context *ctx, cage_input in, size_t need, const double **out, double **owned)
+{
+    *owned = NULL;
+    *out = in.d;
+    if (in.d) return CD_OK;
+    double *copy = cd_malloc_array(need, sizeof *copy);
+    if (!copy) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory (%zu cage values)", need);
+    for (size_t i = 0; i < need; i++) copy[i] = (double)in.f[i];
+    *out = *owned = copy;
+    return CD_OK;
+}
+
+static cd_status evaluate_common(cd_context *ctx, const char *fn, const cd_binding *b, cage_input in, double *od,
+                                 float *of, size_t cap)
+{
+    if (!ctx || !b || (!od && !of)) return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: NULL context, binding or output", fn);
+    if (cap < (size_t)b->point_count * 3)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: output holds %zu values, %" PRId64 " needed",
+                       fn, cap, b->point_count * 3);
+    size_t need;
+    cd_status st = check_cages(ctx, fn, b, 1, in, &need);
+    if (st != CD_OK) return st;
+    const double *cage;
+    double *owned;
+    if ((st = cages_as_double(ctx, in, need, &cage, &owned)) != CD_OK) return st;
+    st = ctx->options.backend == CD_BACKEND_REFERENCE ? cd_evaluate_reference(ctx, b, cage, od, of)
+                                                      : cd_evaluate_opencl(ctx, b, cage, od, of);
+    free(owned);
+    return st;
+}
+
+cd_status cd_evaluate(cd_context *ctx, const cd_binding *b, const double *cage, size_t cage_len, double *out,
+                      size_t cap)
+{
+    return evaluate_common(ctx, "cd_evaluate", b, (cage_input){cage, NULL, cage_len}, out, NULL, cap);
+}
+
+cd_status cd_evaluate_f(cd_context *ctx, const cd_binding *b, const double *cage, size_t cage_len, float *out,
+                        size_t cap)
+{
+    return evaluate_common(ctx, "cd_evaluate_f", b, (cage_input){cage, NULL, cage_len}, NULL, out, cap);
+}
+
+cd_status cd_evaluate_ff(cd_context *ctx, const cd_binding *b, const float *cage, size_t cage_len, float *out,
+                         size_t cap)
+{
+    return evaluate_common(ctx, "cd_evaluate_ff", b, (cage_input){NULL, cage, cage_len}, NULL, out, cap);
+}
+
+static cd_status evaluate_batch_common(cd_context *ctx, const char *fn, const cd_binding *b, int32_t frames,
+                                       cage_input in, float *out, size_t cap)
+{
+    if (!ctx || !b || !out || frames < 0)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: NULL context, binding or output, or a negative frame count", fn);
+    if (frames == 0) return CD_OK;
+    if (cap / 3 / (size_t)frames < (size_t)b->point_count)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: output holds %zu values, %d frames x %" PRId64 " x 3 needed",
+                       fn, cap, frames, b->point_count);
+    size_t need;
+    cd_status st = check_cages(ctx, fn, b, frames, in, &need);
+    if (st != CD_OK) return st;
+    const double *cages;
+    double *owned;
+    if ((st = cages_as_double(ctx, in, need, &cages, &owned)) != CD_OK) return st;
+    if (ctx->options.backend == CD_BACKEND_OPENCL) {
+        st = cd_evaluate_batch_opencl(ctx, b, frames, cages, out);
+    } else {
+        for (int32_t f = 0; f < frames && st == CD_OK; f++)
+            st = cd_evaluate_reference(ctx, b, cages + (size_t)f * 3 * (size_t)b->cage_vertex_count, NULL,
+                                       out + (size_t)f * 3 * (size_t)b->point_count);
+    }
+    free(owned);
+    return st;
+}
+
+cd_status cd_evaluate_batch(cd_context *ctx, const cd_binding *b, int32_t frames, const double *cages,
+                            size_t cages_len, float *out, size_t cap)
+{
+    return evaluate_batch_common(ctx, "cd_evaluate_batch", b, frames, (cage_input){cages, NULL, cages_len}, out,
+                                 cap);
+}
+
+cd_status cd_evaluate_batch_ff(cd_context *ctx, const cd_binding *b, int32_t frames, const float *cages,
+                               size_t cages_len, float *out, size_t cap)
+{
+    return evaluate_batch_common(ctx, "cd_evaluate_batch_ff", b, frames, (cage_input){NULL, cages, cages_len},
+                                 out, cap);
 }

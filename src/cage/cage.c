@@ -102,6 +102,9 @@ cd_status cd_cage_create(cd_context *ctx, const double *verts, int32_t nv, const
     if (!out) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_cage_create: out is NULL");
     *out = NULL;
     if (!verts || !tris) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_cage_create: NULL vertices or triangles");
+    if (report && cd_struct_size_check(ctx, NULL, 0, "cd_cage_create: report", report,
+                                       CD_STRUCT_MIN(cd_cage_report, volume), sizeof *report) != CD_OK)
+        return CD_ERR_ARGUMENT;
     if (nv < 4) return cd_fail(ctx, CD_ERR_INPUT, "a cage needs at least 4 vertices, this one has %d", nv < 0 ? 0 : nv);
     if (nt < 4) return cd_fail(ctx, CD_ERR_INPUT, "a closed cage needs at least 4 triangles, this one has %d", nt < 0 ? 0 : nt);
     for (int32_t i = 0; i < 3 * nv; i++)
@@ -168,10 +171,9 @@ cd_status cd_cage_create(cd_context *ctx, const double *verts, int32_t nv, const
     cage->volume = fabs(volume6) / 6;
     if (flipped) cd_log(ctx, CD_LOG_WARNING, "the cage was oriented inward; its triangles were flipped");
     if (report) {
-        report->flipped = flipped;
-        report->diagonal = diag;
-        report->min_edge = min_edge;
-        report->volume = cage->volume;
+        cd_cage_report full = {.struct_size = sizeof full, .flipped = flipped, .diagonal = diag,
+                               .min_edge = min_edge, .volume = cage->volume};
+        cd_struct_write(report, &full, sizeof full);
     }
     *out = cage;
     return CD_OK;

@@ -1,5 +1,6 @@
 /* Context: options, last-error message, log and progress callbacks. */
 #include "internal.h"
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -35,6 +36,7 @@ void cd_context_options_init(cd_context_options *o)
 {
     if (!o) return;
     memset(o, 0, sizeof *o);
+    o->struct_size = sizeof *o;
     o->backend = CD_BACKEND_OPENCL;
     o->precision = CD_PRECISION_SINGLE;
     o->device_index = -1;
@@ -54,10 +56,15 @@ cd_status cd_context_create(const cd_context_options *options, cd_context **out,
         if (err && err_size) snprintf(err, err_size, "cd_context_create: out of memory");
         return CD_ERR_MEMORY;
     }
-    if (options)
-        ctx->options = *options;
-    else
-        cd_context_options_init(&ctx->options);
+    cd_context_options_init(&ctx->options);
+    if (options) {
+        if (cd_struct_size_check(NULL, err, err_size, "cd_context_create: options", options,
+                                 CD_STRUCT_MIN(cd_context_options, memory_limit), sizeof *options) != CD_OK) {
+            free(ctx);
+            return CD_ERR_ARGUMENT;
+        }
+        cd_struct_read(&ctx->options, sizeof ctx->options, options);
+    }
     if (ctx->options.backend != CD_BACKEND_OPENCL && ctx->options.backend != CD_BACKEND_REFERENCE) {
         if (err && err_size) snprintf(err, err_size, "cd_context_create: unknown backend %d", (int)ctx->options.backend);
         free(ctx);

@@ -37,6 +37,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <stddef.h>
 #include <time.h>
 
 struct cd_solver {
@@ -79,6 +80,7 @@ void cd_solver_options_init(cd_solver_options *o)
 {
     if (!o) return;
     memset(o, 0, sizeof *o);
+    o->struct_size = sizeof *o;
     o->method = CD_METHOD_LAPLACIAN;
     o->laplacian = CD_LAPLACIAN_UNIFORM;
     o->weight = 1.0;
@@ -422,10 +424,13 @@ cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *
     *out = NULL;
     if (!cage) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_solver_create: cage is NULL");
     cd_solver_options opt;
-    if (options)
-        opt = *options;
-    else
-        cd_solver_options_init(&opt);
+    cd_solver_options_init(&opt);
+    if (options) {
+        if (cd_struct_size_check(ctx, NULL, 0, "cd_solver_create: options", options,
+                                 CD_STRUCT_MIN(cd_solver_options, arap_tolerance), sizeof opt) != CD_OK)
+            return CD_ERR_ARGUMENT;
+        cd_struct_read(&opt, sizeof opt, options);
+    }
     cd_status st = check_options(ctx, &opt);
     if (st != CD_OK) return st;
     if (handle_count < 1)
