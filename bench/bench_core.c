@@ -46,7 +46,8 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         int64_t k = n < 64 ? n : 64;
         if (cd_bind(ocl, cage, c.points, k, &w) != CD_OK) bench_die(ocl, "cd_bind (warm-up)");
         double *o = bench_alloc(sizeof(double) * 3 * (size_t)k);
-        if (cd_evaluate(ocl, w, c.cage.v, CAGE_LEN(w), o, 3 * (size_t)k) != CD_OK) bench_die(ocl, "cd_evaluate (warm-up)");
+        if (cd_evaluate(ocl, w, c.cage.v, CAGE_LEN(w), o, 3 * (size_t)k) != CD_OK)
+            bench_die(ocl, "cd_evaluate (warm-up)");
         free(o);
         cd_binding_destroy(w);
     }
@@ -149,14 +150,16 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     bstats interp = bench_stats(t, R.interp);
     const double read_after = bench_limit_now('r', threads, wbytes);
     t0 = bench_now();
-    if (cd_evaluate(ref, b, dc, CAGE_LEN(b), out_ref, 3 * (size_t)n) != CD_OK) bench_die(ref, "cd_evaluate (reference)");
+    if (cd_evaluate(ref, b, dc, CAGE_LEN(b), out_ref, 3 * (size_t)n) != CD_OK)
+        bench_die(ref, "cd_evaluate (reference)");
     double tref_eval = bench_now() - t0;
     double e_interp = max_abs_diff_d(out, out_ref, 3 * (size_t)n);
     bench_check(e_interp <= 1e-5 * c.scale, def->name, "interpolation: largest difference to the reference (same weights)",
                 e_interp, 1e-5 * c.scale);
     /* end to end on the sample: double reference bind + reference evaluation */
     double *sref = bench_alloc(sizeof(double) * 3 * (size_t)nref), e_sample = 0;
-    if (cd_evaluate(ref, bref, dc, CAGE_LEN(bref), sref, 3 * (size_t)nref) != CD_OK) bench_die(ref, "cd_evaluate (reference sample)");
+    if (cd_evaluate(ref, bref, dc, CAGE_LEN(bref), sref, 3 * (size_t)nref) != CD_OK)
+        bench_die(ref, "cd_evaluate (reference sample)");
     for (int64_t i = 0; i < nref; i++)
         for (int j = 0; j < 3; j++) e_sample = fmax(e_sample, fabs(sref[3 * i + j] - out[3 * idx[i] + j]));
     bench_check(e_sample <= 1e-4 * c.scale, def->name,
@@ -179,7 +182,8 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     int batch_reps = R.batch;
     for (int r = 0; r < batch_reps; r++) {
         t0 = bench_now();
-        if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), outb, 3 * (size_t)n * FRAMES) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
+        if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), outb,
+                              3 * (size_t)n * FRAMES) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
         t[r] = bench_now() - t0;
         if (r == 0 && t[0] > 4 && batch_reps > 3) batch_reps = 3;
     }
@@ -215,7 +219,8 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         if (cd_solver_solve(ref, s, targets, cages + (size_t)f * 3 * (size_t)m, 3 * (size_t)m) != CD_OK)
             bench_die(ref, "cd_solver_solve");
     }
-    if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), outb, 3 * (size_t)n * FRAMES) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
+    if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), outb,
+                          3 * (size_t)n * FRAMES) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
     double tb_e2e = bench_now() - t0;
     double peak = bench_peak_mb();
     printf("   end to end (solve + interpolate): %.2f ms/frame = %.1f frames/s (%.1f-%.1f); batched %d frames: %.1f frames/s; "

@@ -95,7 +95,8 @@ int main(int argc, char **argv)
         const double fma_before = bench_limit_now('f', threads, 0);
         for (int r = 0; r < reps; r++) {
             double t0 = bench_now();
-            if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), ours, nout) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
+            if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), ours,
+                                  nout) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
             t[r] = bench_now() - t0;
         }
         bstats so = bench_stats(t, reps);
@@ -117,7 +118,8 @@ int main(int argc, char **argv)
                                      (pts[3 * i + j] + (double)C[(size_t)i * 3 * FRAMES + 3 * (size_t)f + (size_t)j])));
         bench_check(e <= 1e-5 * c.scale, peer_cases[ci].name, "batched interpolation vs sgemm: largest difference", e, 1e-5 * c.scale);
         double *o = bench_alloc(sizeof(double) * 3 * (size_t)n), er = 0;
-        if (cd_evaluate(ref, b, cages + (size_t)(FRAMES - 1) * 3 * (size_t)m, CAGE_LEN(b), o, 3 * (size_t)n) != CD_OK) bench_die(ref, "cd_evaluate");
+        if (cd_evaluate(ref, b, cages + (size_t)(FRAMES - 1) * 3 * (size_t)m, CAGE_LEN(b), o,
+                        3 * (size_t)n) != CD_OK) bench_die(ref, "cd_evaluate");
         for (size_t i = 0; i < 3 * (size_t)n; i++) er = fmax(er, fabs(o[i] - (double)ours[(size_t)(FRAMES - 1) * 3 * (size_t)n + i]));
         bench_check(er <= 1e-5 * c.scale, peer_cases[ci].name, "batched interpolation vs the reference: largest difference", er,
                     1e-5 * c.scale);

@@ -75,7 +75,8 @@ static point_result measure(cd_context *ocl, cd_context *ref, const char *spec, 
         r.read_now = fmax(r.read_now, bench_limit_now('r', bench_threads(), (double)cd_binding_bytes(n, cm.nv, CD_PRECISION_SINGLE)));
         if (size_limits.ok) /* the best seen: other tenants only lower it */
             r.read_now = fmax(r.read_now, bench_read_limit_at(&size_limits, (double)cd_binding_bytes(n, cm.nv, CD_PRECISION_SINGLE) / 1e6));
-        if (cd_evaluate(ref, b, moved, CAGE_LEN(b), o2, 3 * (size_t)n) != CD_OK) bench_die(ref, "cd_evaluate (reference)");
+        if (cd_evaluate(ref, b, moved, CAGE_LEN(b), o2, 3 * (size_t)n) != CD_OK)
+            bench_die(ref, "cd_evaluate (reference)");
         for (size_t i = 0; i < 3 * (size_t)n; i++) r.e_interp = fmax(r.e_interp, fabs(o[i] - o2[i]));
         bench_check(r.e_interp <= 1e-5 * 3.5, where, "interpolation: largest difference to the reference", r.e_interp, 3.5e-5);
         free(moved);
@@ -274,13 +275,15 @@ static int run_threads(int full, const char *json, const char *limits, cd_contex
     int reps = full ? 5 : 3;
     for (int r = 0; r < reps; r++) {
         double t0 = bench_now();
-        if (cd_evaluate_batch(ocl, bq, frames, cg, (size_t)frames * CAGE_LEN(bq), out, 3 * (size_t)nq * frames) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
+        if (cd_evaluate_batch(ocl, bq, frames, cg, (size_t)frames * CAGE_LEN(bq), out,
+                              3 * (size_t)nq * frames) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
         t[r] = bench_now() - t0;
     }
     bstats bs = bench_stats(t, reps);
     const double fma_batch = fmax(fmax(fma_batch_before, bench_limit_now('f', threads, 0)), lim.fma_gflops);
     double *o = bench_alloc(sizeof(double) * 3 * (size_t)nq), e = 0;
-    if (cd_evaluate(ref, bq, cg + (size_t)(frames - 1) * 3 * (size_t)cm.nv, CAGE_LEN(bq), o, 3 * (size_t)nq) != CD_OK) bench_die(ref, "cd_evaluate");
+    if (cd_evaluate(ref, bq, cg + (size_t)(frames - 1) * 3 * (size_t)cm.nv, CAGE_LEN(bq), o,
+                    3 * (size_t)nq) != CD_OK) bench_die(ref, "cd_evaluate");
     for (size_t i = 0; i < 3 * (size_t)nq; i++) e = fmax(e, fabs(o[i] - out[(size_t)(frames - 1) * 3 * (size_t)nq + i]));
     bench_check(e <= 3.5e-5, "threads: batched interpolation", "largest difference to the reference", e, 3.5e-5);
     double gf = 6.0 * (double)nq * cm.nv * frames / bs.median / 1e9;

@@ -408,7 +408,8 @@ static cd_status anim_frames(anim *a, int frame, int count, double *cages, float
     for (int mi = 0; mi < a->nm; mi++) {
         anim_model *am = &a->models[mi];
         if (a->mode == MODE_DIRECT) {
-            cd_status st = cd_evaluate_batch(a->ctx, am->binding, count, cages, (size_t)count * CAGE_LEN(am->binding), model_out[mi],
+            cd_status st = cd_evaluate_batch(a->ctx, am->binding, count, cages,
+                                             (size_t)count * CAGE_LEN(am->binding), model_out[mi],
                                              (size_t)count * 3 * (size_t)am->n);
             if (st != CD_OK) { *failed_frame = frame; return st; }
         } else {

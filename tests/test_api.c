@@ -509,13 +509,19 @@ static void test_binding_errors(void)
             double *cages = malloc(sizeof(double) * 6 * (size_t)m.nv);
             memcpy(cages, m.v, sizeof(double) * 3 * (size_t)m.nv);
             memcpy(cages + 3 * m.nv, m.v, sizeof(double) * 3 * (size_t)m.nv);
-            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, NULL, 2, cages, (size_t)2 * CAGE_LEN(NULL), batch, 6 * (size_t)n));
-            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, 2, NULL, (size_t)2 * CAGE_LEN(b), batch, 6 * (size_t)n));
-            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, 2, cages, (size_t)2 * CAGE_LEN(b), NULL, 6 * (size_t)n));
-            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, 2, cages, (size_t)2 * CAGE_LEN(b), batch, 6 * (size_t)n - 1));
-            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, -1, cages, (size_t)1 * CAGE_LEN(b), batch, 6 * (size_t)n));
+            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, NULL, 2, cages, (size_t)2 * CAGE_LEN(NULL), batch,
+                                                              6 * (size_t)n));
+            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, 2, NULL, (size_t)2 * CAGE_LEN(b), batch,
+                                                              6 * (size_t)n));
+            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, 2, cages, (size_t)2 * CAGE_LEN(b), NULL,
+                                                              6 * (size_t)n));
+            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, 2, cages, (size_t)2 * CAGE_LEN(b), batch,
+                                                              6 * (size_t)n - 1));
+            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, -1, cages, (size_t)1 * CAGE_LEN(b), batch,
+                                                              6 * (size_t)n));
             cages[3 * m.nv + 4] = NAN;
-            EXPECT_FAIL(B, CD_ERR_INPUT, cd_evaluate_batch(E, b, 2, cages, (size_t)2 * CAGE_LEN(b), batch, 6 * (size_t)n));
+            EXPECT_FAIL(B, CD_ERR_INPUT, cd_evaluate_batch(E, b, 2, cages, (size_t)2 * CAGE_LEN(b), batch,
+                                                           6 * (size_t)n));
             free(batch);
             free(cages);
         }

@@ -29,14 +29,17 @@ static void batch_case(cd_backend backend, cd_precision precision)
         for (int f = 0; f < frames; f++)
             for (int i = 0; i < 3 * m.nv; i++) cages[(size_t)f * 3 * (size_t)m.nv + (size_t)i] = m.v[i] * (1 + 0.05 * f) + geom_random(&s, -0.1, 0.1);
         float *batch = malloc(sizeof(float) * 3 * (size_t)n * (size_t)frames), *one = malloc(sizeof(float) * 3 * (size_t)n);
-        CHECK(cd_evaluate_batch(ctx, b, frames, cages, (size_t)frames * CAGE_LEN(b), batch, 3 * (size_t)n * (size_t)frames) == CD_OK);
+        CHECK(cd_evaluate_batch(ctx, b, frames, cages, (size_t)frames * CAGE_LEN(b), batch,
+                                3 * (size_t)n * (size_t)frames) == CD_OK);
         double e = 0;
         for (int f = 0; f < frames; f++) {
-            CHECK(cd_evaluate_f(ctx, b, cages + (size_t)f * 3 * (size_t)m.nv, CAGE_LEN(b), one, 3 * (size_t)n) == CD_OK);
+            CHECK(cd_evaluate_f(ctx, b, cages + (size_t)f * 3 * (size_t)m.nv, CAGE_LEN(b), one,
+                                3 * (size_t)n) == CD_OK);
             for (int i = 0; i < 3 * n; i++) e = fmax(e, fabs(one[i] - batch[(size_t)f * 3 * (size_t)n + (size_t)i]));
         }
         CHECK(e < 2e-6);
-        CHECK(cd_evaluate_batch(ctx, b, frames, cages, (size_t)frames * CAGE_LEN(b), batch, 3 * (size_t)n * (size_t)frames - 1) == CD_ERR_ARGUMENT);
+        CHECK(cd_evaluate_batch(ctx, b, frames, cages, (size_t)frames * CAGE_LEN(b), batch,
+                                3 * (size_t)n * (size_t)frames - 1) == CD_ERR_ARGUMENT);
         CHECK(cd_evaluate_batch(ctx, b, 0, cages, (size_t)0 * CAGE_LEN(b), batch, 0) == CD_OK);
         free(cages);
         free(batch);

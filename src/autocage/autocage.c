@@ -736,7 +736,8 @@ cd_status cd_autocage(cd_context *ctx, const double *vertices, int32_t vertex_co
     if (options && cd_struct_size_check(ctx, NULL, 0, "cd_autocage: options", options,
                                         CD_STRUCT_MIN(cd_autocage_options, closing), sizeof *options) != CD_OK)
         return CD_ERR_ARGUMENT;
-    if (report && cd_struct_size_check(ctx, NULL, 0, "cd_autocage: report", report, REPORT_MIN, sizeof *report) != CD_OK)
+    if (report && cd_struct_size_check(ctx, NULL, 0, "cd_autocage: report", report, REPORT_MIN,
+                                       sizeof *report) != CD_OK)
         return CD_ERR_ARGUMENT;
     cd_autocage_report full;
     cd_status st = autocage_run(ctx, vertices, vertex_count, triangles, triangle_count, options, cage_vertices,
