@@ -171,6 +171,29 @@ deps:
 	  $(APT_INSTALL) $$missing; \
 	fi
 
+# The Slurm farm test (tests/farm_tests.sh): a private single-node Slurm from
+# Debian's slurm-wlm and munge, the scripts of examples/slurm on the 240-frame
+# example scene.  Skipped (and said why) where Slurm cannot start; never
+# needs a running systemd.  farm-deps installs the packages when missing
+# (root); while it does, a policy-rc.d (if there is none) keeps the packages
+# from starting system daemons: the test starts its own.
+FARM_PACKAGES := slurm-wlm munge
+.PHONY: test-farm farm-deps
+test-farm: all
+	@$(MAKE) --no-print-directory farm-deps || echo "test-farm: farm-deps failed; the test says what is missing" >&2
+	bash tests/farm_tests.sh $(BUILD)
+farm-deps:
+	@missing=""; for p in $(FARM_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing (farm test):$$missing"; \
+	  if [ "$$(id -u)" != 0 ]; then echo "make farm-deps: need root to install:$$missing" >&2; exit 1; fi; \
+	  policy=""; if [ ! -e /usr/sbin/policy-rc.d ]; then policy=/usr/sbin/policy-rc.d; \
+	    printf '#!/bin/sh\nexit 101\n' > $$policy && chmod 755 $$policy; fi; \
+	  export DEBIAN_FRONTEND=noninteractive; apt-get update -qq && \
+	    apt-get install -y -qq --no-install-recommends $(FARM_PACKAGES); rc=$$?; \
+	  [ -z "$$policy" ] || rm -f $$policy; exit $$rc; \
+	fi
+
 # pkg-config: a dependency with its own .pc goes to Requires.private, the
 # others (CHOLMOD has none on Debian 12) stay as -l flags in Libs.private.
 # Evaluated at install time only.
