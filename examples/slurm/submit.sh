@@ -107,7 +107,13 @@ status_report() {
             echo "rerun: $SELF --merge $out"
             echo "shot: FAILED"; return 1 ;;
         running) echo "merge: running, job $JOB" ;;
-        *) echo "merge: waiting for the chunks" ;;
+        *)  local merge_job; merge_job=$(awk 'END {print $2}' "$out/jobs" 2>/dev/null)
+            if [ -n "$merge_job" ] && [ -z "$(queue_state "$merge_job")" ] && squeue -h -o %i >/dev/null 2>&1; then
+                echo "merge: never ran (job $merge_job is no longer queued)"
+                echo "rerun: $SELF --merge $out"
+                echo "shot: FAILED"; return 1
+            fi
+            echo "merge: queued${merge_job:+, job $merge_job}" ;;
     esac
     echo "shot: in progress"
     return 3
@@ -254,6 +260,7 @@ case $mode in
             rm -f "$OUT/merge.status"
             merge=$(submit_job --job-name="cd-merge-$SHOT_NAME" --output="$OUT/logs/merge.job%j.log" \
                 "${SBATCH_ARGS[@]}" "$@" "$SCRIPTS/merge.sbatch" "$OUT") || die 4 "sbatch of the merge job failed"
+            echo "- $merge -" >> "$OUT/jobs"
             echo "submitted merge job $merge; follow: $SELF --status $OUT"
             WAIT_JOBS=$merge
         fi ;;
