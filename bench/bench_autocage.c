@@ -155,7 +155,8 @@ static int quick(void)
         cd_autocage_options_init(&o);
         o.max_triangles = budgets[i];
         double *cv = NULL;
-        int32_t *ct = NULL, cnv = 0, cnt = 0;
+        int32_t *ct = NULL;
+        int64_t cnv = 0, cnt = 0;
         cd_autocage_report r = {.struct_size = sizeof r};
         double t0 = now();
         cd_status st = cd_autocage(ctx, mv, mn, mt, mnt, &o, &cv, &cnv, &ct, &cnt, &r);
@@ -169,8 +170,9 @@ static int quick(void)
         int64_t outside;
         int ok = check(ctx, mv, mn, cv, cnv, ct, cnt, budgets[i], &outside);
         bad |= !ok;
-        printf("| %d | %d | %d | %d | %d | %.2f | %.2f / %.2f / %.2f | %.4f | %.4f | %.2f%s | %s |\n", budgets[i], cnt, cnv,
-               r.components, r.genus, el, r.seconds_voxels, r.seconds_decimation, r.seconds_validation,
+        printf("| %d | %d | %d | %d | %d | %.2f | %.2f / %.2f / %.2f | %.4f | %.4f | %.2f%s | %s |\n", budgets[i],
+               (int)cnt, (int)cnv, (int)r.components, (int)r.genus, el, r.seconds_voxels, r.seconds_decimation,
+               r.seconds_validation,
                r.max_distance / r.diagonal, r.mean_distance / r.diagonal, r.volume_ratio,
                r.model_volume_voxel ? " (voxel)" : "", ok ? "pass" : "FAIL");
         cd_free(cv);
@@ -269,14 +271,15 @@ static int pairs(void)
             o.max_triangles = budget < 12 ? 12 : budget;
             o.margin = margin;
             double *cv = NULL;
-            int32_t *ct = NULL, cnv = 0, cnt = 0;
+            int32_t *ct = NULL;
+            int64_t cnv = 0, cnt = 0;
             cd_autocage_report r = {.struct_size = sizeof r};
             double t0 = now();
             cd_status st = cd_autocage(ctx, cd_mesh_vertices(m), cd_mesh_vertex_count(m), cd_mesh_triangles(m),
                                        cd_mesh_triangle_count(m), &o, &cv, &cnv, &ct, &cnt, &r);
             double el = now() - t0;
             if (st != CD_OK || !pub) {
-                printf("| %s (%d) | %s | %d | %s |\n", names[i], cd_mesh_triangle_count(m), cages[c], budget,
+                printf("| %s (%d) | %s | %d | %s |\n", names[i], (int)cd_mesh_triangle_count(m), cages[c], budget,
                        st != CD_OK ? cd_last_error(ctx) : "published cage not measurable");
                 bad |= st != CD_OK;
             } else {
@@ -287,7 +290,8 @@ static int pairs(void)
                 /* both ratios over the same model volume (cd_autocage_measure's) */
                 double gen_ratio = pr.model_volume > 0 ? r.cage_volume / pr.model_volume : r.volume_ratio;
                 printf("| %s (%d) | %s | %d / %d | %.2f%s | %.2f%s | %.3f | %.3f | %.3f | %.3f | %lld | %.2f s, %s |\n",
-                       names[i], cd_mesh_triangle_count(m), cages[c], budget, cnt, pr.volume_ratio, star, gen_ratio,
+                       names[i], (int)cd_mesh_triangle_count(m), cages[c], budget, (int)cnt, pr.volume_ratio, star,
+                       gen_ratio,
                        star, pr.max_distance / pr.diagonal, r.max_distance / r.diagonal, pr.mean_distance / pr.diagonal,
                        r.mean_distance / r.diagonal, (long long)pr.outside_count, el, ok ? "pass" : "FAIL");
                 if (pub && pr.volume_ratio > 0) {

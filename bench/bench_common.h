@@ -25,6 +25,9 @@
 /* Values in a deformed cage of binding b (arrays sized from the binding). */
 #ifndef CAGE_LEN
 #define CAGE_LEN(b) (3 * (size_t)cd_binding_cage_vertex_count(b))
+/* the same for solver targets and mesh positions */
+#define TARGETS_LEN(s) (3 * (size_t)cd_solver_handle_count(s))
+#define MESH_LEN(m) (3 * (size_t)cd_mesh_vertex_count(m))
 #endif
 
 /* ------------------------------------------------------------------ */
@@ -471,8 +474,8 @@ static double bench_weight_diff(const cd_binding *b, const cd_binding *ref, cons
     int32_t m = cd_binding_cage_vertex_count(b);
     double *w1 = bench_alloc(sizeof(double) * (size_t)m), *w2 = bench_alloc(sizeof(double) * (size_t)m), dw = 0;
     for (int64_t i = 0; i < k; i++) {
-        cd_binding_weights(b, idx[i], w1, (size_t)m);
-        cd_binding_weights(ref, i, w2, (size_t)m);
+        cd_binding_weights(NULL, b, idx[i], w1, (size_t)m);
+        cd_binding_weights(NULL, ref, i, w2, (size_t)m);
         for (int32_t v = 0; v < m; v++) dw = fmax(dw, fabs(w1[v] - w2[v]));
     }
     free(w1);
@@ -690,6 +693,6 @@ static void bench_json_str(FILE *js, const char *key, const char *value)
 static void bench_device(cd_context *ocl, char *dev, size_t size)
 {
     snprintf(dev, size, "?");
-    if (cd_device_name(ocl, dev, size) != CD_OK) bench_die(ocl, "OpenCL device");
+    if (cd_device_name(ocl, dev, size, NULL) != CD_OK) bench_die(ocl, "OpenCL device");
 }
 #endif

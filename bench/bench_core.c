@@ -126,7 +126,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     for (int f = 0; f < FRAMES; f++) {
         bench_frame_targets(cv, handles, h, f + 1, c.diag, targets);
         t0 = bench_now();
-        if (cd_solver_solve(ref, s, targets, cages + (size_t)f * 3 * (size_t)m, 3 * (size_t)m) != CD_OK)
+        if (cd_solver_solve(ref, s, targets, TARGETS_LEN(s), cages + (size_t)f * 3 * (size_t)m, 3 * (size_t)m) != CD_OK)
             bench_die(ref, "cd_solver_solve");
         solve_t[f] = bench_now() - t0;
     }
@@ -208,7 +208,8 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     for (int f = 0; f < R.e2e; f++) {
         t0 = bench_now();
         bench_frame_targets(cv, handles, h, 100 + f, c.diag, targets);
-        if (cd_solver_solve(ref, s, targets, cages, 3 * (size_t)m) != CD_OK) bench_die(ref, "cd_solver_solve");
+        if (cd_solver_solve(ref, s, targets, TARGETS_LEN(s), cages, 3 * (size_t)m) != CD_OK)
+            bench_die(ref, "cd_solver_solve");
         if (cd_evaluate(ocl, b, cages, CAGE_LEN(b), out, 3 * (size_t)n) != CD_OK) bench_die(ocl, "cd_evaluate");
         t[f] = bench_now() - t0;
     }
@@ -216,7 +217,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     t0 = bench_now();
     for (int f = 0; f < FRAMES; f++) {
         bench_frame_targets(cv, handles, h, 200 + f, c.diag, targets);
-        if (cd_solver_solve(ref, s, targets, cages + (size_t)f * 3 * (size_t)m, 3 * (size_t)m) != CD_OK)
+        if (cd_solver_solve(ref, s, targets, TARGETS_LEN(s), cages + (size_t)f * 3 * (size_t)m, 3 * (size_t)m) != CD_OK)
             bench_die(ref, "cd_solver_solve");
     }
     if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), outb,

@@ -71,7 +71,7 @@ int main(int argc, char **argv)
         float *W = bench_alloc(sizeof(float) * (size_t)n * (size_t)m);
         double *row = bench_alloc(sizeof(double) * (size_t)m);
         for (int64_t i = 0; i < n; i++) {
-            cd_binding_weights(b, i, row, (size_t)m);
+            cd_binding_weights(NULL, b, i, row, (size_t)m);
             for (int32_t v = 0; v < m; v++) W[(size_t)i * (size_t)m + (size_t)v] = (float)row[v];
         }
         free(row);

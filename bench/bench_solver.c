@@ -5,6 +5,7 @@
  * Cages are built here and filled into struct cd_cage directly (src/
  * internal.h), so the benchmark needs only the solver and context objects. */
 #include "solver/solver_internal.h"
+#define TARGETS_LEN(s) (3 * (size_t)cd_solver_handle_count(s))
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -205,12 +206,12 @@ static timing time_solves(cd_context *ctx, cd_solver *s, const cd_cage *c, const
     size_t cap = 3 * (size_t)c->vertex_count;
     for (int f = 0; f < 3; f++) { /* warm-up */
         frame_targets(c, handles, h, f, u);
-        if (cd_solver_solve(ctx, s, u, out, cap) != CD_OK) die("solve", ctx);
+        if (cd_solver_solve(ctx, s, u, TARGETS_LEN(s), out, cap) != CD_OK) die("solve", ctx);
     }
     for (int f = 0; f < frames; f++) {
         frame_targets(c, handles, h, f, u);
         double t0 = now();
-        if (cd_solver_solve(ctx, s, u, out, cap) != CD_OK) die("solve", ctx);
+        if (cd_solver_solve(ctx, s, u, TARGETS_LEN(s), out, cap) != CD_OK) die("solve", ctx);
         t[f] = 1e3 * (now() - t0);
     }
     timing r = summarize(t, frames);

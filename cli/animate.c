@@ -261,12 +261,12 @@ static int compute_affine(anim *a)
         }
     double step = sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) + (hi[2] - lo[2]) * (hi[2] - lo[2]));
     int code = EXIT_OK;
-    cd_status st = cd_solver_solve(a->ctx, a->solver, a->rest_targets, p0, mv);
+    cd_status st = cd_solver_solve(a->ctx, a->solver, a->rest_targets, TARGETS_LEN(a->solver), p0, mv);
     for (int32_t k = 0; k < 3 * nh && st == CD_OK; k++) {
         memcpy(u, a->rest_targets, sizeof(double) * 3 * (size_t)nh);
         u[k] += step;
         double *r = R + (size_t)k * mv;
-        st = cd_solver_solve(a->ctx, a->solver, u, r, mv);
+        st = cd_solver_solve(a->ctx, a->solver, u, TARGETS_LEN(a->solver), r, mv);
         for (size_t i = 0; i < mv && st == CD_OK; i++) r[i] = (r[i] - p0[i]) / step;
     }
     if (st != CD_OK) { code = scene_error(sc, "solver", a->ctx, st); goto out; }
@@ -389,7 +389,7 @@ AFFINE_CLONES static void affine_frames(const anim *a, const anim_model *am, int
 static cd_status anim_cage(anim *a, int frame, double *targets, double *cage)
 {
     scene_targets(a->sc, a->rest, frame, targets);
-    return cd_solver_solve(a->ctx, a->solver, targets, cage, 3 * (size_t)a->m);
+    return cd_solver_solve(a->ctx, a->solver, targets, TARGETS_LEN(a->solver), cage, 3 * (size_t)a->m);
 }
 
 /* count frames from `frame` on: cages (count x m x 3) and model positions
@@ -574,7 +574,7 @@ static int write_frame(writer *w, const batch_buf *b, int f)
             for (size_t i = 0; i < 3 * (size_t)am->n; i++) w->dbuf[i] = float_decimal(pos[i]);
             cd_status st;
             if (w->meshes[mi])
-                st = cd_mesh_save_obj(w->ctx, w->meshes[mi], w->dbuf, path);
+                st = cd_mesh_save_obj(w->ctx, w->meshes[mi], w->dbuf, MESH_LEN(w->meshes[mi]), path);
             else {
                 int64_t nt = 0;
                 const int32_t *t = cd_binding_triangles(am->binding, &nt);

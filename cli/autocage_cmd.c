@@ -78,9 +78,11 @@ static void summary(FILE *f, const char *what, const cd_autocage_report *r)
 {
     double d = r->diagonal > 0 ? r->diagonal : 1;
     fprintf(f,
-             "%s: %d triangles, %d vertices, %d piece%s, genus %d; clearance >= %.4g (margin %.4g); distance to the model "
+             "%s: %lld triangles, %lld vertices, %lld piece%s, genus %lld; clearance >= %.4g (margin %.4g); "
+             "distance to the model "
              "max %.4g, mean %.4g (%.4f, %.4f of the diagonal); volume %.4g = %.3f x the model's%s; %.2f s%s\n",
-             what, r->triangle_count, r->vertex_count, r->components, r->components == 1 ? "" : "s", r->genus,
+             what, (long long)r->triangle_count, (long long)r->vertex_count, (long long)r->components,
+             r->components == 1 ? "" : "s", (long long)r->genus,
              r->min_clearance, r->margin, r->max_distance, r->mean_distance, r->max_distance / d, r->mean_distance / d,
              r->cage_volume, r->volume_ratio, r->model_volume_voxel ? " (voxel estimate)" : "", r->seconds,
              r->fallback_box ? "; bounding box (budget too small for a tight cage)" : "");
@@ -91,7 +93,8 @@ cd_status cli_autocage_make(cd_context *ctx, const cli_options *o, const cd_mesh
 {
     memset(out, 0, sizeof *out);
     double *v = NULL;
-    int32_t *t = NULL, nv = 0, nt = 0;
+    int32_t *t = NULL;
+    int64_t nv = 0, nt = 0;
     cd_autocage_report rep = {.struct_size = sizeof rep};
     cd_status st = cd_autocage(ctx, cd_mesh_vertices(model), cd_mesh_vertex_count(model), cd_mesh_triangles(model),
                                cd_mesh_triangle_count(model), &a->options, &v, &nv, &t, &nt, &rep);
@@ -149,7 +152,8 @@ int cmd_autocage(int argc, char **argv)
     }
     double t1 = cli_now();
     double *v = NULL;
-    int32_t *t = NULL, nv = 0, nt = 0;
+    int32_t *t = NULL;
+    int64_t nv = 0, nt = 0;
     cd_autocage_report rep = {.struct_size = sizeof rep};
     st = cd_autocage(ctx, cd_mesh_vertices(model), cd_mesh_vertex_count(model), cd_mesh_triangles(model),
                      cd_mesh_triangle_count(model), &a.options, &v, &nv, &t, &nt, &rep);

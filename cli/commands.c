@@ -23,7 +23,7 @@ int cmd_devices(int argc, char **argv)
     (void)argv;
     char buf[8192];
     int count = 0;
-    cd_status st = cd_list_devices(buf, sizeof buf, &count);
+    cd_status st = cd_list_devices(NULL, buf, sizeof buf, NULL, &count);
     if (st != CD_OK) { fprintf(stderr, "%s: listing OpenCL devices failed\n", cli_program); return EXIT_RESOURCE; }
     if (count == 0) {
         printf("no OpenCL devices (install an ICD such as pocl-opencl-icd; --backend reference needs none)\n");
@@ -50,7 +50,7 @@ static cd_status solve_cage(cd_context *ctx, const cli_options *o, const cd_cage
     cd_status st = cd_solver_create(ctx, cage, h.index, h.count, &o->solver, &solver);
     double t1 = cli_now();
     if (st == CD_OK)
-        st = cd_solver_solve(ctx, solver, h.target, out, 3 * (size_t)cd_cage_vertex_count(cage));
+        st = cd_solver_solve(ctx, solver, h.target, TARGETS_LEN(solver), out, 3 * (size_t)cd_cage_vertex_count(cage));
     double t2 = cli_now();
     if (st != CD_OK)
         *exit_code = cli_report(ctx, st, handles_path);
@@ -147,7 +147,7 @@ static int evaluate_and_write(cd_context *ctx, const cli_options *o, const cd_bi
     cli_note(o, "interpolation: %.2f ms\n", 1e3 * (t1 - t0));
     cli_hold_signals();
     if (model)
-        st = cd_mesh_save_obj(ctx, model, pos, o->output);
+        st = cd_mesh_save_obj(ctx, model, pos, MESH_LEN(model), o->output);
     else {
         int64_t nt = 0;
         const int32_t *tris = cd_binding_triangles(b, &nt);
@@ -325,8 +325,8 @@ int cmd_check(int argc, char **argv)
                 st = cd_cage_winding(ctx, cage, cd_mesh_vertices(model), cd_mesh_vertex_count(model), NULL, &outside);
                 if (st != CD_OK) code = cli_report(ctx, st, NULL);
                 else
-                    printf("%s: %lld of %d vertices outside the cage\n", argv[1], (long long)outside,
-                           cd_mesh_vertex_count(model));
+                    printf("%s: %lld of %lld vertices outside the cage\n", argv[1], (long long)outside,
+                           (long long)cd_mesh_vertex_count(model));
             }
             cd_mesh_destroy(model);
         }

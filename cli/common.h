@@ -7,6 +7,9 @@
 /* Values in a deformed cage of binding b: the length of cage arrays the CLI
  * sizes from the binding (after cd_binding_check_cage). */
 #define CAGE_LEN(b) (3 * (size_t)cd_binding_cage_vertex_count(b))
+/* the same for solver targets and mesh positions */
+#define TARGETS_LEN(s) (3 * (size_t)cd_solver_handle_count(s))
+#define MESH_LEN(m) (3 * (size_t)cd_mesh_vertex_count(m))
 
 /* Exit codes (README "Exit codes"). */
 enum {

@@ -116,7 +116,7 @@ int cmd_demo(int argc, char **argv)
     cd_context *ctx;
     if (cli_context(&o, &ctx) != CD_OK) return EXIT_USAGE;
     char dev[512];
-    cd_status st = cd_device_name(ctx, dev, sizeof dev);
+    cd_status st = cd_device_name(ctx, dev, sizeof dev, NULL);
     if (st != CD_OK) { int c = cli_report(ctx, st, NULL); cd_context_destroy(ctx); return c; }
     printf("device: %s\n", dev);
     double t0 = cli_now();
@@ -186,7 +186,7 @@ int cmd_demo(int argc, char **argv)
         cd_solver *solver = NULL;
         double t3 = cli_now();
         st = cd_solver_create(ctx, cage, handles, 8, &so, &solver);
-        if (st == CD_OK) st = cd_solver_solve(ctx, solver, targets, dc, 3 * 4 * RINGS);
+        if (st == CD_OK) st = cd_solver_solve(ctx, solver, targets, TARGETS_LEN(solver), dc, 3 * 4 * RINGS);
         int iterations = solver ? cd_solver_last_iterations(solver) : 0;
         cd_solver_destroy(solver);
         if (st != CD_OK) goto fail;

@@ -42,7 +42,7 @@ int main(int argc, char **argv)
             const double *p = cage_xyz + 3 * handles[h];
             targets[3 * h] = s * p[0], targets[3 * h + 1] = s * p[1], targets[3 * h + 2] = p[2] + 0.5 * frame;
         }
-        TRY(cd_solver_solve(ctx, solver, targets, cage_now, 8 * 3));
+        TRY(cd_solver_solve(ctx, solver, targets, 4 * 3, cage_now, 8 * 3));
         TRY(cd_evaluate(ctx, bind, cage_now, 8 * 3, out, 4 * 3));
         for (int i = 0; i < 4; i++)
             printf("frame %d point %d: %.6f %.6f %.6f\n", frame, i, out[3 * i], out[3 * i + 1], out[3 * i + 2]);

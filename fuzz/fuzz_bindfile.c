@@ -17,6 +17,9 @@
 #define _GNU_SOURCE
 #include "cagedeform.h"
 #define CAGE_LEN(b) (3 * (size_t)cd_binding_cage_vertex_count(b))
+/* the same for solver targets and mesh positions */
+#define TARGETS_LEN(s) (3 * (size_t)cd_solver_handle_count(s))
+#define MESH_LEN(m) (3 * (size_t)cd_mesh_vertex_count(m))
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>

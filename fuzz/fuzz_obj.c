@@ -17,6 +17,9 @@
 #define _GNU_SOURCE
 #include "cagedeform.h"
 #define CAGE_LEN(b) (3 * (size_t)cd_binding_cage_vertex_count(b))
+/* the same for solver targets and mesh positions */
+#define TARGETS_LEN(s) (3 * (size_t)cd_solver_handle_count(s))
+#define MESH_LEN(m) (3 * (size_t)cd_mesh_vertex_count(m))
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -87,7 +90,7 @@ static void check_mesh(const cd_mesh *m)
 
 static void round_trip(const cd_mesh *m)
 {
-    cd_status st = cd_mesh_save_obj(ctx, m, NULL, out_path);
+    cd_status st = cd_mesh_save_obj(ctx, m, NULL, 0, out_path);
     if (st != CD_OK) finding("cd_mesh_save_obj failed on an accepted mesh", cd_last_error(ctx));
     cd_mesh *back = NULL;
     st = cd_mesh_load_obj(ctx, out_path, &back);

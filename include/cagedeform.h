@@ -17,9 +17,10 @@
  *    After a failure cd_last_error(ctx) is a message saying what was wrong
  *    (the argument, the file and line, the vertex or triangle, the bytes
  *    needed).  It stays until the next failing call on that context;
- *    successful calls leave it as it was.  cd_context_create writes its
- *    message into a caller buffer; cd_list_devices and cd_binding_weights
- *    take no context and return a status only.
+ *    successful calls leave it as it was.  Every function that can fail
+ *    takes a context for its message; cd_context_create, which has none
+ *    yet, writes it into a caller buffer (CD_ERROR_SIZE bytes always hold a
+ *    whole message).  A message is at most CD_ERROR_SIZE - 1 bytes.
  *  - NULL.  A NULL handle, array or out pointer is refused with
  *    CD_ERR_ARGUMENT, never dereferenced (an array may be NULL when its count
  *    is 0 where a function says so).  On failure a function that creates an
@@ -27,12 +28,15 @@
  *    *_destroy accepts NULL.  ctx may be NULL in calls that compute nothing
  *    with a backend (cages, the solver, bind files, meshes, checks): they
  *    work, but a failure then has no message.  cd_bind, cd_bind_f,
- *    cd_evaluate, cd_evaluate_f, cd_evaluate_batch, cd_cage_winding and
- *    cd_device_name need a context (CD_ERR_ARGUMENT without one).
+ *    the cd_evaluate family, cd_cage_winding and cd_device_name need a
+ *    context (CD_ERR_ARGUMENT without one).
  *  - Arrays.  Inputs and outputs are flat caller-owned arrays: points and
  *    vertices "x y z" interleaved (double; float for cd_bind_f and the
  *    outputs of cd_evaluate_f / cd_evaluate_batch), triangles three 0-based
- *    int32 indices each.  Every input array comes with its length: a count
+ *    int32 indices each.  Counts (points, vertices, triangles, handles,
+ *    frames) are int64_t everywhere; indices stay int32_t (half the memory
+ *    of the large triangle arrays, and what OBJ files and GPUs use), so a
+ *    vertex or triangle count above CD_MAX_COUNT is CD_ERR_ARGUMENT.  Every input array comes with its length: a count
  *    of points, vertices or triangles, or (deformed cages in the evaluate
  *    family, whose count is the bound cage's) its length in values; a
  *    length shorter than the call needs is CD_ERR_ARGUMENT with a message,
@@ -44,9 +48,14 @@
  *    capacity below what is needed is CD_ERR_ARGUMENT and nothing is
  *    written, never an overrun.  Sizes can be queried before allocating
  *    (cd_binding_point_count, cd_cage_vertex_count, cd_binding_bytes,
- *    cd_binding_serialized_size).  Text buffers (cd_list_devices,
- *    cd_device_name, the err of cd_context_create) are truncated to their
- *    size and always NUL-terminated.
+ *    cd_binding_serialized_size).
+ *  - Text.  Text outputs (cd_list_devices, cd_device_name) take buf,
+ *    buf_size and size_t *needed (may be NULL), which receives the bytes
+ *    the whole text needs with its NUL.  buf NULL with buf_size 0 only
+ *    queries (CD_OK).  A smaller buffer receives the text truncated and
+ *    NUL-terminated, and the call returns CD_ERR_ARGUMENT with a message
+ *    naming the size needed: truncation is never silent.  The err buffer of
+ *    cd_context_create is truncated silently (CD_ERROR_SIZE never is).
  *  - Structs.  Option and report structs start with size_t struct_size,
  *    the size of the struct the caller was compiled with: the *_options_init
  *    functions set it (always start from them), a report's is set by the
@@ -96,6 +105,13 @@ extern "C" {
 #define CAGEDEFORM_VERSION_MAJOR 0
 #define CAGEDEFORM_VERSION_MINOR 2
 #define CAGEDEFORM_VERSION_PATCH 0
+
+/* Bytes that always hold a whole error message (cd_last_error, the err of
+ * cd_context_create). */
+#define CD_ERROR_SIZE 2048
+/* Largest vertex or triangle count (indices are int32_t and the library
+ * computes 3 x count in them): INT32_MAX / 3. */
+#define CD_MAX_COUNT 715827882
 
 /* Run-time version "MAJOR.MINOR.PATCH" of the library actually linked. */
 const char *cd_version(void);
@@ -177,17 +193,20 @@ void cd_context_destroy(cd_context *ctx);
 const char *cd_last_error(const cd_context *ctx);
 
 /* Writes one line per OpenCL device ("INDEX: PLATFORM / DEVICE (type, fp64)")
- * into buf (truncated to buf_size, always NUL-terminated; buf may be NULL to
- * count only).  *count (count may be NULL) receives the number of devices;
- * no OpenCL platform installed is CD_OK with 0 devices.  Errors:
- * CD_ERR_DEVICE (the OpenCL platform query failed; no message: no context). */
-cd_status cd_list_devices(char *buf, size_t buf_size, int *count);
+ * into buf, a text buffer (see "Text" in the conventions: buf NULL and
+ * buf_size 0 only query; *needed, if not NULL, receives the bytes the text
+ * needs).  *count (count may be NULL) receives the number of devices; no
+ * OpenCL platform installed is CD_OK with 0 devices.  ctx may be NULL (then
+ * a failure has no message); it is only used for the message.  Errors:
+ * CD_ERR_ARGUMENT (buf too small: truncated text), CD_ERR_DEVICE (the
+ * OpenCL platform query failed), CD_ERR_MEMORY. */
+cd_status cd_list_devices(cd_context *ctx, char *buf, size_t buf_size, size_t *needed, int *count);
 
 /* Description of the device the context uses (sets it up if needed) into
- * buf (truncated, NUL-terminated).  Errors: CD_ERR_ARGUMENT (NULL ctx or
- * buf, buf_size 0), CD_ERR_DEVICE (no device, device_index out of range,
+ * buf, a text buffer as for cd_list_devices.  Errors: CD_ERR_ARGUMENT (NULL
+ * ctx, buf too small), CD_ERR_DEVICE (no device, device_index out of range,
  * OpenCL set-up failed), CD_ERR_MEMORY. */
-cd_status cd_device_name(cd_context *ctx, char *buf, size_t buf_size);
+cd_status cd_device_name(cd_context *ctx, char *buf, size_t buf_size, size_t *needed);
 
 /* ------------------------------------------------------------------ */
 /* Cage: a closed, edge-manifold, consistently oriented triangle mesh.  */
@@ -212,13 +231,13 @@ typedef struct cd_cage_report {
  * a warning to the log callback).  report (may be NULL) is filled on
  * success.  Other errors: CD_ERR_ARGUMENT (out, vertices or triangles
  * NULL), CD_ERR_MEMORY. */
-cd_status cd_cage_create(cd_context *ctx, const double *vertices, int32_t vertex_count,
-                         const int32_t *triangles, int32_t triangle_count,
+cd_status cd_cage_create(cd_context *ctx, const double *vertices, int64_t vertex_count,
+                         const int32_t *triangles, int64_t triangle_count,
                          cd_cage **out, cd_cage_report *report /* may be NULL */);
 void cd_cage_destroy(cd_cage *cage); /* NULL is accepted */
 /* Queries (0 / NULL for a NULL cage). */
-int32_t cd_cage_vertex_count(const cd_cage *cage);
-int32_t cd_cage_triangle_count(const cd_cage *cage);
+int64_t cd_cage_vertex_count(const cd_cage *cage);
+int64_t cd_cage_triangle_count(const cd_cage *cage);
 const double *cd_cage_vertices(const cd_cage *cage);   /* owned by the cage */
 const int32_t *cd_cage_triangles(const cd_cage *cage); /* as oriented by the cage */
 
@@ -238,7 +257,7 @@ typedef struct cd_binding cd_binding;
 /* Bytes the weights of a binding need (points, rounded up to a multiple of
  * 16, x cage vertices x 4 or 8): what cd_bind checks against the memory
  * limit.  0 for negative counts. */
-uint64_t cd_binding_bytes(int64_t point_count, int32_t cage_vertex_count, cd_precision precision);
+uint64_t cd_binding_bytes(int64_t point_count, int64_t cage_vertex_count, cd_precision precision);
 
 /* Binds points (point_count x 3, double; cd_bind_f: float) to the cage with
  * the context's backend and precision.  The binding copies the points and
@@ -259,8 +278,8 @@ int64_t cd_binding_point_count(const cd_binding *binding);
 /* Points that were within 1e-6 of the cage's bounding-box diagonal of its
  * surface when bound (also reported through the log callback). */
 int64_t cd_binding_near_surface_count(const cd_binding *binding);
-int32_t cd_binding_cage_vertex_count(const cd_binding *binding);
-int32_t cd_binding_cage_triangle_count(const cd_binding *binding);
+int64_t cd_binding_cage_vertex_count(const cd_binding *binding);
+int64_t cd_binding_cage_triangle_count(const cd_binding *binding);
 cd_precision cd_binding_precision(const cd_binding *binding);
 /* Rest cage the binding was made with (owned by the binding). */
 const double *cd_binding_rest_cage(const cd_binding *binding);
@@ -281,10 +300,10 @@ cd_status cd_binding_set_triangles(cd_context *ctx, cd_binding *binding, const i
 const int32_t *cd_binding_triangles(const cd_binding *binding, int64_t *triangle_count);
 
 /* Weights of one point: cage_vertex_count values (summing to 1) into row
- * (row_capacity values).  CD_ERR_ARGUMENT (no message: no context) for a
- * NULL binding or row, a point outside 0..point_count-1 or a row shorter
- * than cage_vertex_count. */
-cd_status cd_binding_weights(const cd_binding *binding, int64_t point,
+ * (row_capacity values).  ctx may be NULL (only used for the message).
+ * Errors: CD_ERR_ARGUMENT (NULL binding or row, a point outside
+ * 0..point_count-1, a row shorter than cage_vertex_count). */
+cd_status cd_binding_weights(cd_context *ctx, const cd_binding *binding, int64_t point,
                              double *row, size_t row_capacity);
 
 /* Checks a deformed cage against the bound one: vertex count, finite
@@ -292,8 +311,8 @@ cd_status cd_binding_weights(const cd_binding *binding, int64_t point,
  * winding).  Errors: CD_ERR_ARGUMENT (NULL binding or cage_vertices),
  * CD_ERR_INPUT (the message says what differs). */
 cd_status cd_binding_check_cage(cd_context *ctx, const cd_binding *binding,
-                                const double *cage_vertices, int32_t vertex_count,
-                                const int32_t *triangles, int32_t triangle_count);
+                                const double *cage_vertices, int64_t vertex_count,
+                                const int32_t *triangles, int64_t triangle_count);
 
 /* Deformed points for a deformed cage into the caller's out (point_count x
  * 3 doubles, or floats for cd_evaluate_f and cd_evaluate_ff; out_capacity
@@ -321,9 +340,9 @@ cd_status cd_evaluate_ff(cd_context *ctx, const cd_binding *binding, const float
  * Results equal cd_evaluate_f frame by frame (to float rounding).
  * frame_count 0 does nothing.  Errors: as cd_evaluate; CD_ERR_ARGUMENT
  * also for frame_count < 0. */
-cd_status cd_evaluate_batch(cd_context *ctx, const cd_binding *binding, int32_t frame_count,
+cd_status cd_evaluate_batch(cd_context *ctx, const cd_binding *binding, int64_t frame_count,
                             const double *cages, size_t cages_len, float *out, size_t out_capacity);
-cd_status cd_evaluate_batch_ff(cd_context *ctx, const cd_binding *binding, int32_t frame_count,
+cd_status cd_evaluate_batch_ff(cd_context *ctx, const cd_binding *binding, int64_t frame_count,
                                const float *cages, size_t cages_len, float *out, size_t out_capacity);
 
 /* Bind files (format in README "Bind file"), from a path or from memory.
@@ -375,20 +394,23 @@ void cd_solver_options_init(cd_solver_options *options);
  * CD_ERR_INPUT (a handle out of range or repeated, a cage component
  * without a handle), CD_ERR_SOLVER (CHOLMOD failed), CD_ERR_MEMORY. */
 cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *handles,
-                           int32_t handle_count, const cd_solver_options *options,
+                           int64_t handle_count, const cd_solver_options *options,
                            cd_solver **out);
 void cd_solver_destroy(cd_solver *solver); /* NULL is accepted */
 /* Replaces the handle set: numeric refactorisation, symbolic analysis
  * reused.  Errors as cd_solver_create; on failure the solver keeps its
  * previous handles and stays usable. */
 cd_status cd_solver_set_handles(cd_context *ctx, cd_solver *solver, const int32_t *handles,
-                                int32_t handle_count);
-/* targets: handle_count x 3 (in the order of the handle set); out: the
- * caller's cage_vertex_count x 3 doubles (capacity in values).  Errors:
- * CD_ERR_ARGUMENT (NULL solver, targets or out; out too small: nothing
- * written), CD_ERR_INPUT (a non-finite target), CD_ERR_SOLVER. */
-cd_status cd_solver_solve(cd_context *ctx, cd_solver *solver, const double *targets,
+                                int64_t handle_count);
+/* targets: handle_count x 3 (in the order of the handle set) in an array of
+ * targets_len values; out: the caller's cage_vertex_count x 3 doubles
+ * (capacity in values).  Errors: CD_ERR_ARGUMENT (NULL solver, targets or
+ * out; targets_len or out too small: nothing written), CD_ERR_INPUT (a
+ * non-finite target), CD_ERR_SOLVER. */
+cd_status cd_solver_solve(cd_context *ctx, cd_solver *solver, const double *targets, size_t targets_len,
                           double *out, size_t out_capacity);
+/* Handles of the current set (0 for NULL): targets hold 3 values each. */
+int64_t cd_solver_handle_count(const cd_solver *solver);
 /* Counters: numeric factorisations and symbolic analyses done so far (0 for
  * NULL). */
 int cd_solver_factorization_count(const cd_solver *solver);
@@ -407,22 +429,39 @@ typedef struct cd_mesh cd_mesh;
 cd_status cd_mesh_load_obj(cd_context *ctx, const char *path, cd_mesh **out);
 void cd_mesh_destroy(cd_mesh *mesh); /* NULL is accepted */
 /* Queries (0 / NULL for NULL); the arrays belong to the mesh. */
-int32_t cd_mesh_vertex_count(const cd_mesh *mesh);
-int32_t cd_mesh_triangle_count(const cd_mesh *mesh);
+int64_t cd_mesh_vertex_count(const cd_mesh *mesh);
+int64_t cd_mesh_triangle_count(const cd_mesh *mesh);
 const double *cd_mesh_vertices(const cd_mesh *mesh);
 const int32_t *cd_mesh_triangles(const cd_mesh *mesh);
-/* Writes the mesh with new vertex positions (vertex_count x 3; NULL: its
- * own), keeping texture coordinates, groups and materials of the input;
- * normals are recomputed if the input had normals.  Atomic (temporary +
- * rename).  Errors: CD_ERR_ARGUMENT (NULL mesh or path, a non-finite
- * position), CD_ERR_IO, CD_ERR_MEMORY. */
+/* Writes the mesh with new vertex positions (vertex_count x 3 in an array of
+ * positions_len values; NULL: its own), keeping texture coordinates, groups
+ * and materials of the input; normals are recomputed (as cd_mesh_normals)
+ * if the input had normals.  Atomic (temporary + rename).  Errors:
+ * CD_ERR_ARGUMENT (NULL mesh or path, positions_len too small, a
+ * non-finite position), CD_ERR_IO, CD_ERR_MEMORY. */
 cd_status cd_mesh_save_obj(cd_context *ctx, const cd_mesh *mesh, const double *positions,
-                           const char *path);
+                           size_t positions_len, const char *path);
+/* Unit vertex normals, area-weighted: each polygon of the mesh adds its
+ * vector area (the sum of its fan triangles' cross products) to each of its
+ * vertices; a vertex of no polygon or of zero total area gets 0 0 0.  These
+ * are the normals cd_mesh_save_obj writes.  positions as for
+ * cd_mesh_save_obj (NULL: the mesh's own); normals receives vertex_count x
+ * 3 doubles (capacity in values).  Errors: CD_ERR_ARGUMENT (NULL mesh or
+ * normals, an array too small: nothing written), CD_ERR_MEMORY. */
+cd_status cd_mesh_normals(cd_context *ctx, const cd_mesh *mesh, const double *positions,
+                          size_t positions_len, double *normals, size_t normals_capacity);
+/* The same from arrays (triangles only): vertices vertex_count x 3,
+ * triangles triangle_count x 3.  Errors: CD_ERR_ARGUMENT (a NULL array with
+ * a count, a negative or too large count, capacity too small), CD_ERR_INPUT
+ * (an index out of range, a non-finite vertex). */
+cd_status cd_vertex_normals(cd_context *ctx, const double *vertices, int64_t vertex_count,
+                            const int32_t *triangles, int64_t triangle_count, double *normals,
+                            size_t normals_capacity);
 /* Writes a plain mesh (v and f lines only) from arrays.  Atomic.  Errors:
  * CD_ERR_ARGUMENT (NULL path, a NULL array with a count, a negative count,
  * a non-finite vertex, an index out of range), CD_ERR_IO, CD_ERR_MEMORY. */
 cd_status cd_write_obj(cd_context *ctx, const char *path, const double *vertices,
-                       int32_t vertex_count, const int32_t *triangles, int32_t triangle_count);
+                       int64_t vertex_count, const int32_t *triangles, int64_t triangle_count);
 
 /* ------------------------------------------------------------------ */
 /* Automatic cages (section owned by src/autocage*.c).                  */
@@ -436,7 +475,7 @@ cd_status cd_write_obj(cd_context *ctx, const char *path, const double *vertices
  * same input and options give the same cage. */
 typedef struct cd_autocage_options {
     size_t struct_size;    /* sizeof(cd_autocage_options): set by cd_autocage_options_init */
-    int32_t max_triangles; /* most cage triangles; default 300; at least 12 */
+    int64_t max_triangles; /* most cage triangles; default 300; at least 12 */
     double margin;         /* clearance, relative to the model's bounding-box diagonal; default 0.01 */
     int resolution;        /* voxels on the longest axis; 0 (default) = chosen from the budget */
     double closing;        /* holes and gaps narrower than about 2 x closing x diagonal are closed;
@@ -447,9 +486,9 @@ void cd_autocage_options_init(cd_autocage_options *options);
 
 typedef struct cd_autocage_report {
     size_t struct_size;      /* set by the caller: sizeof(cd_autocage_report) */
-    int32_t triangle_count, vertex_count;
-    int32_t components;      /* connected pieces of the cage */
-    int32_t genus;           /* total genus (handles) of the cage */
+    int64_t triangle_count, vertex_count;
+    int64_t components;      /* connected pieces of the cage */
+    int64_t genus;           /* total genus (handles) of the cage */
     int resolution;          /* voxels on the longest axis actually used */
     int attempts;            /* 1 unless holes had to be closed further to meet the budget */
     int fallback_box;        /* 1 if the budget could only be met by the bounding box */
@@ -474,11 +513,11 @@ typedef struct cd_autocage_report {
  * they are NULL.  options and report may be NULL.  Distances in the report
  * are measured to the model's vertices (and to points sampled on model
  * triangles longer than the margin). */
-cd_status cd_autocage(cd_context *ctx, const double *vertices, int32_t vertex_count,
-                      const int32_t *triangles, int32_t triangle_count,
+cd_status cd_autocage(cd_context *ctx, const double *vertices, int64_t vertex_count,
+                      const int32_t *triangles, int64_t triangle_count,
                       const cd_autocage_options *options, double **cage_vertices,
-                      int32_t *cage_vertex_count, int32_t **cage_triangles,
-                      int32_t *cage_triangle_count, cd_autocage_report *report);
+                      int64_t *cage_vertex_count, int32_t **cage_triangles,
+                      int64_t *cage_triangle_count, cd_autocage_report *report);
 
 /* Measures any closed cage against a model, e.g. a published one to compare
  * with: fills the report's counts, components, genus, min_clearance (over
@@ -486,17 +525,17 @@ cd_status cd_autocage(cd_context *ctx, const double *vertices, int32_t vertex_co
  * (model volume exact if the model is closed, else a voxel estimate),
  * outside_count and seconds; diagonal is the model's.  Distances here are to
  * the model vertices only. */
-cd_status cd_autocage_measure(cd_context *ctx, const double *vertices, int32_t vertex_count,
-                              const int32_t *triangles, int32_t triangle_count,
-                              const double *cage_vertices, int32_t cage_vertex_count,
-                              const int32_t *cage_triangles, int32_t cage_triangle_count,
+cd_status cd_autocage_measure(cd_context *ctx, const double *vertices, int64_t vertex_count,
+                              const int32_t *triangles, int64_t triangle_count,
+                              const double *cage_vertices, int64_t cage_vertex_count,
+                              const int32_t *cage_triangles, int64_t cage_triangle_count,
                               cd_autocage_report *report);
 
 /* Frees memory the library allocated for the caller (NULL is accepted). */
 void cd_free(void *p);
 
 /* ------------------------------------------------------------------ */
-/* Version 0.1 API ends here.                                           */
+/* Version 0.2 API ends here.                                           */
 
 #ifdef __cplusplus
 }

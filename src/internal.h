@@ -16,7 +16,7 @@ struct cd_cl_state; /* OpenCL device, queue, programs (cl_runtime.c) */
 
 struct cd_context {
     cd_context_options options;
-    char error[2048];
+    char error[CD_ERROR_SIZE];
     struct cd_cl_state *cl; /* NULL until first OpenCL use */
 };
 
@@ -51,6 +51,10 @@ void cd_struct_read(void *dst, size_t full_size, const void *caller_struct);
 /* Copies a filled report into the caller's struct, struct_size bytes at most
  * (the caller's struct_size is kept). */
 void cd_struct_write(void *caller_struct, const void *full, size_t full_size);
+
+/* CD_ERR_ARGUMENT ("FN: WHAT count N is above CD_MAX_COUNT") for a count
+ * above CD_MAX_COUNT; negative counts are left to the caller. */
+cd_status cd_check_max_count(cd_context *ctx, const char *fn, const char *what, int64_t count);
 
 /* Checked allocation helpers: NULL on overflow or failure. */
 void *cd_malloc_array(size_t count, size_t size);

@@ -7,6 +7,9 @@
 /* Values in a deformed cage of binding b (the length argument of cd_evaluate*
  * for arrays the tests size from the binding). */
 #define CAGE_LEN(b) (3 * (size_t)cd_binding_cage_vertex_count(b))
+/* the same for solver targets and mesh positions */
+#define TARGETS_LEN(s) (3 * (size_t)cd_solver_handle_count(s))
+#define MESH_LEN(m) (3 * (size_t)cd_mesh_vertex_count(m))
 
 typedef void (*test_fn)(void);
 void test_register(const char *name, test_fn fn);

@@ -39,7 +39,7 @@ static int opencl_available(void)
     if (known < 0) {
         cd_context *ctx = new_context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
         char name[256];
-        known = ctx && cd_device_name(ctx, name, sizeof name) == CD_OK;
+        known = ctx && cd_device_name(ctx, name, sizeof name, NULL) == CD_OK;
         cd_context_destroy(ctx);
     }
     return known;
@@ -222,28 +222,42 @@ static void test_context_errors(void)
     /* device queries */
     char buf[4096];
     int count = -1;
-    CHECK(cd_list_devices(buf, sizeof buf, &count) == CD_OK);
+    CHECK(cd_list_devices(NULL, buf, sizeof buf, NULL, &count) == CD_OK);
     CHECK(count >= 0);
     CHECK(memchr(buf, 0, sizeof buf) != NULL);
-    CHECK(cd_list_devices(NULL, 0, &count) == CD_OK);
-    CHECK(cd_list_devices(NULL, 0, NULL) == CD_OK);
+    CHECK(cd_list_devices(NULL, NULL, 0, NULL, &count) == CD_OK);
+    CHECK(cd_list_devices(NULL, NULL, 0, NULL, NULL) == CD_OK);
     char tiny[8];
     memset(tiny, 'x', sizeof tiny);
-    CHECK(cd_list_devices(tiny, 3, NULL) == CD_OK);
-    CHECK(memchr(tiny, 0, 3) != NULL && tiny[3] == 'x');
+    /* text outputs report the size they need; a short buffer is truncated and refused, with a message */
+    size_t need = 0;
+    CHECK(cd_list_devices(NULL, NULL, 0, &need, NULL) == CD_OK && need == strlen(buf) + 1);
     ctx = new_context(REF, CD_PRECISION_SINGLE);
+    if (need > 3) {
+        CHECK(cd_list_devices(ctx, tiny, 3, NULL, NULL) == CD_ERR_ARGUMENT);
+        CHECK(memchr(tiny, 0, 3) != NULL && tiny[3] == 'x');
+        CHECK(strstr(cd_last_error(ctx), "bytes") != NULL);
+    }
     memset(tiny, 'x', sizeof tiny);
-    CHECK(cd_device_name(ctx, tiny, 5) == CD_OK);
+    size_t need_name = 0;
+    CHECK(cd_device_name(ctx, tiny, 5, &need_name) == CD_ERR_ARGUMENT);
     CHECK(strlen(tiny) == 4 && tiny[5] == 'x');
+    char want_msg[64];
+    snprintf(want_msg, sizeof want_msg, "needs %zu bytes", need_name);
+    CHECK(need_name > 5 && strstr(cd_last_error(ctx), want_msg) != NULL);
+    char *exact = malloc(need_name);
+    CHECK(cd_device_name(ctx, exact, need_name, NULL) == CD_OK && strlen(exact) == need_name - 1);
+    CHECK(cd_device_name(ctx, NULL, 0, &need) == CD_OK && need == need_name);
+    free(exact);
     cd_context_destroy(ctx);
-    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_device_name(E, NULL, 10));
-    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_device_name(E, buf, 0));
-    CHECK(cd_device_name(NULL, buf, sizeof buf) == CD_ERR_ARGUMENT);
+    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_device_name(E, NULL, 10, NULL));
+    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_device_name(E, buf, 0, NULL));
+    CHECK(cd_device_name(NULL, buf, sizeof buf, NULL) == CD_ERR_ARGUMENT);
     if (opencl_available()) {
         cd_context_options_init(&o);
         o.device_index = 1000;
         CHECK(cd_context_create(&o, &ctx, NULL, 0) == CD_OK);
-        CHECK(cd_device_name(ctx, buf, sizeof buf) == CD_ERR_DEVICE);
+        CHECK(cd_device_name(ctx, buf, sizeof buf, NULL) == CD_ERR_DEVICE);
         CHECK(cd_last_error(ctx)[0] != 0 && strstr(cd_last_error(ctx), "1000"));
         cd_context_destroy(ctx);
     }
@@ -446,16 +460,16 @@ static void test_binding_errors(void)
     CHECK(cd_binding_triangles(NULL, NULL) == NULL);
     /* weights rows: too small a row is refused; rows sum to 1 */
     double *row = malloc(sizeof(double) * (size_t)m.nv);
-    CHECK(cd_binding_weights(b, 0, row, (size_t)m.nv) == CD_OK);
+    CHECK(cd_binding_weights(NULL, b, 0, row, (size_t)m.nv) == CD_OK);
     double sum = 0;
     for (int i = 0; i < m.nv; i++) sum += row[i];
     CHECK_NEAR(sum, 1, 1e-12);
     double *short_row = malloc(sizeof(double) * (size_t)(m.nv - 1));
-    CHECK(cd_binding_weights(b, 0, short_row, (size_t)m.nv - 1) == CD_ERR_ARGUMENT);
-    CHECK(cd_binding_weights(b, -1, row, (size_t)m.nv) == CD_ERR_ARGUMENT);
-    CHECK(cd_binding_weights(b, n, row, (size_t)m.nv) == CD_ERR_ARGUMENT);
-    CHECK(cd_binding_weights(b, 0, NULL, (size_t)m.nv) == CD_ERR_ARGUMENT);
-    CHECK(cd_binding_weights(NULL, 0, row, (size_t)m.nv) == CD_ERR_ARGUMENT);
+    CHECK(cd_binding_weights(NULL, b, 0, short_row, (size_t)m.nv - 1) == CD_ERR_ARGUMENT);
+    CHECK(cd_binding_weights(NULL, b, -1, row, (size_t)m.nv) == CD_ERR_ARGUMENT);
+    CHECK(cd_binding_weights(NULL, b, n, row, (size_t)m.nv) == CD_ERR_ARGUMENT);
+    CHECK(cd_binding_weights(NULL, b, 0, NULL, (size_t)m.nv) == CD_ERR_ARGUMENT);
+    CHECK(cd_binding_weights(NULL, NULL, 0, row, (size_t)m.nv) == CD_ERR_ARGUMENT);
     free(short_row);
     /* model triangles */
     int32_t tris[6] = {0, 1, 2, 3, 4, 5};
@@ -742,12 +756,12 @@ static void test_solver_errors(void)
     double targets[9] = {0, 0, 0, 1, 1, 1, 2, 2, 2};
     double *out = malloc(sizeof(double) * 3 * (size_t)m.nv);
     double *out_short = malloc(sizeof(double) * (3 * (size_t)m.nv - 1));
-    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_solver_solve(E, NULL, targets, out, 3 * (size_t)m.nv));
-    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_solver_solve(E, s, NULL, out, 3 * (size_t)m.nv));
-    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_solver_solve(E, s, targets, NULL, 3 * (size_t)m.nv));
-    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_solver_solve(E, s, targets, out_short, 3 * (size_t)m.nv - 1));
+    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_solver_solve(E, NULL, targets, TARGETS_LEN(NULL), out, 3 * (size_t)m.nv));
+    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_solver_solve(E, s, NULL, TARGETS_LEN(s), out, 3 * (size_t)m.nv));
+    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_solver_solve(E, s, targets, TARGETS_LEN(s), NULL, 3 * (size_t)m.nv));
+    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_solver_solve(E, s, targets, TARGETS_LEN(s), out_short, 3 * (size_t)m.nv - 1));
     targets[4] = INFINITY;
-    EXPECT_FAIL(REF, CD_ERR_INPUT, cd_solver_solve(E, s, targets, out, 3 * (size_t)m.nv));
+    EXPECT_FAIL(REF, CD_ERR_INPUT, cd_solver_solve(E, s, targets, TARGETS_LEN(s), out, 3 * (size_t)m.nv));
     targets[4] = 1;
     EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_solver_set_handles(E, NULL, h, 3));
     EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_solver_set_handles(E, s, NULL, 3));
@@ -755,7 +769,7 @@ static void test_solver_errors(void)
     EXPECT_FAIL(REF, CD_ERR_INPUT, cd_solver_set_handles(E, s, repeated, 3));
     EXPECT_FAIL(REF, CD_ERR_INPUT, cd_solver_set_handles(E, s, out_of_range, 2));
     /* a failed set_handles leaves the solver usable with its old handles */
-    CHECK(cd_solver_solve(ctx, s, targets, out, 3 * (size_t)m.nv) == CD_OK);
+    CHECK(cd_solver_solve(ctx, s, targets, TARGETS_LEN(s), out, 3 * (size_t)m.nv) == CD_OK);
     for (int k = 0; k < 3; k++) CHECK(isfinite(out[3 * h[k]]) && isfinite(out[3 * h[k] + 2]));
     CHECK(cd_solver_factorization_count(s) >= 1 && cd_solver_analysis_count(s) >= 1);
     CHECK(cd_solver_factorization_count(NULL) == 0 && cd_solver_analysis_count(NULL) == 0);
@@ -795,10 +809,10 @@ static void test_mesh_errors(void)
     CHECK(cd_mesh_vertices(NULL) == NULL && cd_mesh_triangles(NULL) == NULL);
     double pos[9] = {0, 0, 0, 1, 0, 0, 0, NAN, 0};
     int32_t tri[3] = {0, 1, 2};
-    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_mesh_save_obj(E, NULL, NULL, tmp_path("o.obj")));
-    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_mesh_save_obj(E, mesh, NULL, NULL));
-    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_mesh_save_obj(E, mesh, pos, tmp_path("o.obj")));
-    EXPECT_FAIL(REF, CD_ERR_IO, cd_mesh_save_obj(E, mesh, NULL, tmp_path("no/dir/o.obj")));
+    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_mesh_save_obj(E, NULL, NULL, 0, tmp_path("o.obj")));
+    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_mesh_save_obj(E, mesh, NULL, 0, NULL));
+    EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_mesh_save_obj(E, mesh, pos, MESH_LEN(mesh), tmp_path("o.obj")));
+    EXPECT_FAIL(REF, CD_ERR_IO, cd_mesh_save_obj(E, mesh, NULL, 0, tmp_path("no/dir/o.obj")));
     EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_write_obj(E, NULL, pos, 3, tri, 1));
     EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_write_obj(E, tmp_path("w.obj"), NULL, 3, tri, 1));
     EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_write_obj(E, tmp_path("w.obj"), pos, 3, NULL, 1));
@@ -811,7 +825,7 @@ static void test_mesh_errors(void)
     EXPECT_FAIL(REF, CD_ERR_IO, cd_write_obj(E, tmp_path("no/dir/w.obj"), pos, 3, tri, 1));
     CHECK(access(tmp_path("w.obj"), F_OK) != 0 && access(tmp_path("o.obj"), F_OK) != 0);
     CHECK(cd_write_obj(ctx, tmp_path("w.obj"), pos, 3, tri, 1) == CD_OK);
-    CHECK(cd_mesh_save_obj(ctx, mesh, pos, tmp_path("o.obj")) == CD_OK);
+    CHECK(cd_mesh_save_obj(ctx, mesh, pos, MESH_LEN(mesh), tmp_path("o.obj")) == CD_OK);
     cd_mesh_destroy(mesh);
     cd_mesh_destroy(NULL);
     cd_context_destroy(ctx);
@@ -847,13 +861,13 @@ static void test_null_context(void)
     cd_solver *s = NULL;
     st = cd_solver_create(NULL, cage, &h, 1, NULL, &s);
     CHECK(st == CD_OK || st == CD_ERR_ARGUMENT);
-    if (s) CHECK(cd_solver_solve(NULL, s, pt, out, 3) != CD_OK); /* output too small */
+    if (s) CHECK(cd_solver_solve(NULL, s, pt, TARGETS_LEN(s), out, 3) != CD_OK); /* output too small */
     CHECK(cd_solver_set_handles(NULL, s, NULL, 0) != CD_OK);
     cd_solver_destroy(s);
     CHECK(cd_solver_create(NULL, cage, &h, 0, NULL, &s) != CD_OK && s == NULL);
     cd_mesh *mesh = NULL;
     CHECK(cd_mesh_load_obj(NULL, tmp_path("missing.obj"), &mesh) != CD_OK && mesh == NULL);
-    CHECK(cd_mesh_save_obj(NULL, NULL, NULL, tmp_path("x.obj")) != CD_OK);
+    CHECK(cd_mesh_save_obj(NULL, NULL, NULL, 0, tmp_path("x.obj")) != CD_OK);
     CHECK(cd_write_obj(NULL, tmp_path("no/dir/x.obj"), m.v, m.nv, m.t, m.nt) != CD_OK);
     CHECK(cd_evaluate_batch(NULL, b, 1, m.v, (size_t)1 * CAGE_LEN(b), (float[3]){0}, 3) != CD_OK);
     cd_binding_destroy(b);
@@ -917,7 +931,7 @@ static void *run_job(void *arg)
     so.method = CD_METHOD_ARAP;
     if (j->status == CD_OK) j->status = cd_solver_create(ctx, cage, handles, 4, &so, &solver);
     if (j->status == CD_OK)
-        j->status = cd_solver_solve(ctx, solver, targets, j->solved, 3 * (size_t)j->cage->nv);
+        j->status = cd_solver_solve(ctx, solver, targets, TARGETS_LEN(solver), j->solved, 3 * (size_t)j->cage->nv);
     if (j->status != CD_OK && ctx) snprintf(j->message, sizeof j->message, "%s", cd_last_error(ctx));
     cd_solver_destroy(solver);
     cd_binding_destroy(b);

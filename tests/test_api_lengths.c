@@ -3,7 +3,9 @@
 #include "cagedeform.h"
 #include "geometry.h"
 #include "test.h"
+#include <math.h>
 #include <stddef.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -16,7 +18,7 @@ static cd_context *context_for(cd_backend backend)
     if (cd_context_create(&o, &ctx, NULL, 0) != CD_OK) return NULL;
     if (backend == CD_BACKEND_OPENCL) {
         char name[256];
-        if (cd_device_name(ctx, name, sizeof name) != CD_OK) { cd_context_destroy(ctx); return NULL; }
+        if (cd_device_name(ctx, name, sizeof name, NULL) != CD_OK) { cd_context_destroy(ctx); return NULL; }
     }
     return ctx;
 }
@@ -179,7 +181,8 @@ static void test_struct_sizes(void)
     CHECK(ao.struct_size == sizeof ao);
     ao.struct_size = sizeof ao * 2;
     double *cv = NULL;
-    int32_t *ct = NULL, cnv = 0, cnt = 0;
+    int32_t *ct = NULL;
+    int64_t cnv = 0, cnt = 0;
     CHECK(cd_autocage(ctx, cube.v, cube.nv, cube.t, cube.nt, &ao, &cv, &cnv, &ct, &cnt, NULL) == CD_ERR_ARGUMENT);
     CHECK(cv == NULL && ct == NULL);
     /* a report of the oldest size is filled up to its size only */
@@ -205,9 +208,107 @@ static void test_struct_sizes(void)
     geom_free(&cube);
 }
 
+/* failures that had no message have one now; counts above CD_MAX_COUNT */
+static void test_messages_and_counts(void)
+{
+    cd_context *ctx = context_for(CD_BACKEND_REFERENCE);
+    test_mesh ico = geom_icosphere(1);
+    double *p = inner_points(10);
+    cd_cage *cage = NULL;
+    cd_binding *b = NULL;
+    CHECK(cd_cage_create(ctx, ico.v, ico.nv, ico.t, ico.nt, &cage, NULL) == CD_OK);
+    CHECK(cd_bind(ctx, cage, p, 10, &b) == CD_OK);
+    double row[64];
+    CHECK(cd_binding_weights(ctx, b, 10, row, 64) == CD_ERR_ARGUMENT);
+    CHECK(strstr(cd_last_error(ctx), "point 10") != NULL);
+    CHECK(cd_binding_weights(ctx, b, 0, row, 3) == CD_ERR_ARGUMENT);
+    CHECK(strstr(cd_last_error(ctx), "42 needed") != NULL);
+    CHECK(cd_binding_weights(NULL, b, 0, row, 64) == CD_OK);
+    double sum = 0;
+    for (int i = 0; i < ico.nv; i++) sum += row[i];
+    CHECK(fabs(sum - 1) < 1e-6);
+    /* counts are int64_t: one above CD_MAX_COUNT is refused before anything is read */
+    cd_cage *big = NULL;
+    CHECK(cd_cage_create(ctx, ico.v, (int64_t)CD_MAX_COUNT + 1, ico.t, ico.nt, &big, NULL) == CD_ERR_ARGUMENT);
+    CHECK(big == NULL && strstr(cd_last_error(ctx), "CD_MAX_COUNT") != NULL);
+    CHECK(cd_write_obj(ctx, "/nonexistent/x.obj", ico.v, ico.nv, ico.t, (int64_t)1 << 40) == CD_ERR_ARGUMENT);
+    CHECK(cd_binding_check_cage(ctx, b, ico.v, (int64_t)ico.nv + ((int64_t)1 << 32), NULL, 0) == CD_ERR_INPUT);
+    CHECK(cd_cage_vertex_count(cage) == ico.nv && cd_binding_cage_vertex_count(b) == ico.nv);
+    /* solver targets have their length too */
+    int32_t handles[2] = {0, 5};
+    cd_solver *solver = NULL;
+    CHECK(cd_solver_create(ctx, cage, handles, 2, NULL, &solver) == CD_OK);
+    CHECK(cd_solver_handle_count(solver) == 2);
+    double *out = malloc(sizeof(double) * 3 * (size_t)ico.nv);
+    double targets[6] = {0, 0, 1, 0, 1, 0};
+    CHECK(cd_solver_solve(ctx, solver, targets, 5, out, 3 * (size_t)ico.nv) == CD_ERR_ARGUMENT);
+    CHECK(strstr(cd_last_error(ctx), "5 values") != NULL);
+    CHECK(cd_solver_solve(ctx, solver, targets, 6, out, 3 * (size_t)ico.nv) == CD_OK);
+    free(out);
+    cd_solver_destroy(solver);
+    cd_binding_destroy(b);
+    cd_cage_destroy(cage);
+    cd_context_destroy(ctx);
+    free(p);
+    geom_free(&ico);
+}
+
+/* in-memory normals: radial on a sphere, equal to what cd_mesh_save_obj writes */
+static void test_normals(void)
+{
+    cd_context *ctx = context_for(CD_BACKEND_REFERENCE);
+    test_mesh s = geom_icosphere(2);
+    double *n = malloc(sizeof(double) * 3 * (size_t)s.nv);
+    CHECK(cd_vertex_normals(ctx, s.v, s.nv, s.t, s.nt, n, 3 * (size_t)s.nv - 1) == CD_ERR_ARGUMENT);
+    CHECK(cd_vertex_normals(ctx, s.v, s.nv, s.t, s.nt, n, 3 * (size_t)s.nv) == CD_OK);
+    double worst = 1;
+    for (int i = 0; i < s.nv; i++) {
+        const double *v = s.v + 3 * i, *m = n + 3 * i;
+        double len = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+        worst = fmin(worst, (v[0] * m[0] + v[1] * m[1] + v[2] * m[2]) / len);
+    }
+    CHECK(worst > 0.99); /* outward and close to radial */
+    /* a quad mesh with a normal: the saved vn lines are cd_mesh_normals */
+    char in[512], outp[512];
+    snprintf(in, sizeof in, "%s/quad_normals.obj", test_tmpdir());
+    snprintf(outp, sizeof outp, "%s/quad_normals_out.obj", test_tmpdir());
+    FILE *f = fopen(in, "w");
+    fprintf(f, "v 0 0 0\nv 1 0 0\nv 1 1 0.5\nv 0 1 0\nv 2 0 1\nvn 0 0 1\nf 1//1 2//1 3//1 4//1\nf 2//1 5//1 3//1\n");
+    fclose(f);
+    cd_mesh *mesh = NULL;
+    CHECK(cd_mesh_load_obj(ctx, in, &mesh) == CD_OK);
+    double pos[15], mn[15];
+    memcpy(pos, cd_mesh_vertices(mesh), sizeof pos);
+    pos[14] = 2; /* move a vertex: normals follow the new positions */
+    CHECK(cd_mesh_normals(ctx, mesh, pos, 14, mn, 15) == CD_ERR_ARGUMENT);
+    CHECK(cd_mesh_normals(ctx, mesh, pos, 15, mn, 14) == CD_ERR_ARGUMENT);
+    CHECK(cd_mesh_normals(ctx, mesh, pos, 15, mn, 15) == CD_OK);
+    CHECK(cd_mesh_save_obj(ctx, mesh, pos, 15, outp) == CD_OK);
+    f = fopen(outp, "r");
+    char line[256];
+    int k = 0;
+    double err = 0;
+    while (f && fgets(line, sizeof line, f)) {
+        double x, y, z;
+        if (sscanf(line, "vn %lf %lf %lf", &x, &y, &z) == 3 && k < 5) {
+            err = fmax(err, fabs(x - mn[3 * k]) + fabs(y - mn[3 * k + 1]) + fabs(z - mn[3 * k + 2]));
+            k++;
+        }
+    }
+    if (f) fclose(f);
+    CHECK(k == 5 && err < 1e-7);
+    CHECK(fabs(mn[2] - 1) > 1e-3); /* the quad is not flat: vertex 1's normal is tilted */
+    cd_mesh_destroy(mesh);
+    free(n);
+    geom_free(&s);
+    cd_context_destroy(ctx);
+}
+
 void register_api_lengths_tests(void)
 {
     test_register("api/short_deformed_cage", test_short_deformed_cage);
     test_register("api/float_deformed_cage", test_float_deformed_cage);
     test_register("api/struct_sizes", test_struct_sizes);
+    test_register("api/messages_and_counts", test_messages_and_counts);
+    test_register("api/normals", test_normals);
 }

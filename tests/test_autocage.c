@@ -345,7 +345,7 @@ static double diagonal(const double *v, int32_t n)
 typedef struct cage_result {
     double *v;
     int32_t *t;
-    int32_t nv, nt;
+    int64_t nv, nt;
     cd_autocage_report rep;
     double seconds;
 } cage_result;
@@ -421,7 +421,8 @@ static void check_cage(const char *name, const double *mv, int32_t mn, const int
     CHECK(fabs(clearance - r->rep.min_clearance) <= 1e-9 * diag + 1e-3 * clearance || r->rep.min_clearance <= clearance);
     CHECK_NEAR(r->rep.cage_volume, signed_volume(r->v, r->t, r->nt), 1e-9 * r->rep.cage_volume);
     fprintf(stderr, "    %-28s %5d tris %4d verts  %d piece(s) genus %d  max %.4f mean %.4f of diag  vol/model %.3f%s  %.2f s\n",
-            name, r->nt, r->nv, r->rep.components, r->rep.genus, r->rep.max_distance / diag, r->rep.mean_distance / diag,
+            name, (int)r->nt, (int)r->nv, (int)r->rep.components, (int)r->rep.genus, r->rep.max_distance / diag,
+            r->rep.mean_distance / diag,
             r->rep.volume_ratio, r->rep.model_volume_voxel ? " (voxel)" : "", r->seconds);
 }
 
@@ -704,7 +705,8 @@ static void test_deterministic_and_errors(void)
     cd_autocage_options_init(&o);
     CHECK(o.max_triangles >= 100 && o.max_triangles <= 1000 && o.margin > 0);
     double *v = (double *)1;
-    int32_t *t = (int32_t *)1, nv = 5, nt = 5;
+    int32_t *t = (int32_t *)1;
+    int64_t nv = 5, nt = 5;
     o.max_triangles = 8;
     CHECK(cd_autocage(ctx, m.v, m.nv, m.t, m.nt, &o, &v, &nv, &t, &nt, NULL) == CD_ERR_ARGUMENT);
     CHECK(v == NULL && t == NULL && nv == 0 && nt == 0);

@@ -75,10 +75,10 @@ static void test_bindfile_round_trip(void)
         double *r1 = malloc(sizeof(double) * (size_t)m.nv), *r2 = malloc(sizeof(double) * (size_t)m.nv);
         int same = 1;
         for (int i = 0; i < 37; i++) {
-            cd_binding_weights(b, i, r1, (size_t)m.nv);
-            cd_binding_weights(c, i, r2, (size_t)m.nv);
+            cd_binding_weights(NULL, b, i, r1, (size_t)m.nv);
+            cd_binding_weights(NULL, c, i, r2, (size_t)m.nv);
             same &= memcmp(r1, r2, sizeof(double) * (size_t)m.nv) == 0;
-            cd_binding_weights(d, i, r2, (size_t)m.nv);
+            cd_binding_weights(NULL, d, i, r2, (size_t)m.nv);
             same &= memcmp(r1, r2, sizeof(double) * (size_t)m.nv) == 0;
         }
         CHECK(same);

@@ -866,7 +866,7 @@ static const double *case_weights(case_t *cs, int b)
         int32_t nv = cs->cage.nv;
         cs->w[b] = xmalloc(sizeof(double) * (size_t)cs->np * (size_t)nv);
         for (int i = 0; i < cs->np; i++)
-            CHECK(cd_binding_weights(cs->bind[b], i, cs->w[b] + (size_t)i * nv, (size_t)nv) == CD_OK);
+            CHECK(cd_binding_weights(NULL, cs->bind[b], i, cs->w[b] + (size_t)i * nv, (size_t)nv) == CD_OK);
         cs->bind_state[b] = 1;
     }
     if (cs->bind_state[b] < 0) {
@@ -1082,7 +1082,7 @@ static void check_translation(int b)
             double emax = 0, enorm = 0;
             int bad = 0, worst = -1;
             for (int i = 0; bind && i < cs->np; i++) {
-                CHECK(cd_binding_weights(bind, i, row, (size_t)c->nv) == CD_OK);
+                CHECK(cd_binding_weights(NULL, bind, i, row, (size_t)c->nv) == CD_OK);
                 double e = row_diff(row, W0 + (size_t)i * c->nv, c->nv);
                 double tol = backends[b].wtol * tol_factor(cs, &cs->p[i]);
                 if (e / tol > enorm || worst < 0) enorm = e / tol, worst = i;
@@ -1270,7 +1270,7 @@ static double *bind_weights(int b, case_t *cs, const double *pts, int n)
     }
     int32_t nv = cs->cage.nv;
     double *w = xmalloc(sizeof(double) * (size_t)n * (size_t)nv);
-    for (int i = 0; i < n; i++) CHECK(cd_binding_weights(bind, i, w + (size_t)i * nv, (size_t)nv) == CD_OK);
+    for (int i = 0; i < n; i++) CHECK(cd_binding_weights(NULL, bind, i, w + (size_t)i * nv, (size_t)nv) == CD_OK);
     cd_binding_destroy(bind);
     return w;
 }
@@ -1632,7 +1632,7 @@ static void test_shared_pairs(void)
         double *row = xmalloc(sizeof(double) * (size_t)ncv), *rowf = xmalloc(sizeof(double) * (size_t)ncv);
         double rep_d = 0, rep_f = 0, wdiff = 0, qdiff = 0;
         for (int i = 0; bd && i < n; i++) {
-            CHECK(cd_binding_weights(bd, i, row, (size_t)ncv) == CD_OK);
+            CHECK(cd_binding_weights(NULL, bd, i, row, (size_t)ncv) == CD_OK);
             double s[3] = {0, 0, 0};
             for (int32_t j = 0; j < ncv; j++)
                 for (int k = 0; k < 3; k++) s[k] += row[j] * cv[3 * j + k];
@@ -1640,7 +1640,7 @@ static void test_shared_pairs(void)
             sub3(s, pts + 3 * i, r);
             rep_d = fmax(rep_d, norm3(r) / mdiag);
             if (bf) {
-                CHECK(cd_binding_weights(bf, i, rowf, (size_t)ncv) == CD_OK);
+                CHECK(cd_binding_weights(NULL, bf, i, rowf, (size_t)ncv) == CD_OK);
                 for (int k = 0; k < 3; k++) s[k] = 0;
                 for (int32_t j = 0; j < ncv; j++)
                     for (int k = 0; k < 3; k++) s[k] += rowf[j] * cv[3 * j + k];
@@ -1675,7 +1675,7 @@ static void test_shared_pairs(void)
         }
         fprintf(stderr, "    %s (%d of %d vertices, cage %d/%d): reproduction double %.2g float %.2g; |w_f - w_d| %.2g; "
                         "vs quad %.2g; deformed pose: float vs double %.2g of the diagonal (points moved up to %.2g)\n",
-                pairs[pi][0], n, nmv, ncv, cd_cage_triangle_count(cage), rep_d, rep_f, wdiff, qdiff, ddiff, moved);
+                pairs[pi][0], n, nmv, ncv, (int)cd_cage_triangle_count(cage), rep_d, rep_f, wdiff, qdiff, ddiff, moved);
         done++;
         free(od), free(of), free(row), free(rowf), free(pts);
         cd_binding_destroy(bd);

@@ -183,8 +183,8 @@ static void test_roundtrip_generated(void)
         CHECK(signbit(cd_mesh_vertices(m)[16]) && cd_mesh_vertices(m)[16] == 0); /* -0.0 */
 
         /* own positions, then new ones */
-        CHECK(cd_mesh_save_obj(ctx, m, NULL, path2) == CD_OK);
-        CHECK(cd_mesh_save_obj(ctx, m, v2, path3) == CD_OK);
+        CHECK(cd_mesh_save_obj(ctx, m, NULL, 0, path2) == CD_OK);
+        CHECK(cd_mesh_save_obj(ctx, m, v2, MESH_LEN(m), path3) == CD_OK);
         cd_mesh *a = NULL, *b = NULL;
         CHECK(cd_mesh_load_obj(ctx, path2, &a) == CD_OK);
         CHECK(cd_mesh_load_obj(ctx, path3, &b) == CD_OK);
@@ -239,7 +239,7 @@ static void test_numbers_exact(void)
         /* and written back unchanged */
         char out[512];
         tmp_path(out, sizeof out, "numbers_out.obj");
-        CHECK(cd_mesh_save_obj(ctx, m, NULL, out) == CD_OK);
+        CHECK(cd_mesh_save_obj(ctx, m, NULL, 0, out) == CD_OK);
         cd_mesh *m2 = NULL;
         CHECK(cd_mesh_load_obj(ctx, out, &m2) == CD_OK);
         if (m2) CHECK(same_doubles(cd_mesh_vertices(m2), cd_mesh_vertices(m), 3 * (size_t)n));
@@ -303,7 +303,7 @@ static void test_polygons_fan(void)
         /* the saved file keeps the polygons */
         char out[512];
         tmp_path(out, sizeof out, "polys_out.obj");
-        CHECK(cd_mesh_save_obj(ctx, m, NULL, out) == CD_OK);
+        CHECK(cd_mesh_save_obj(ctx, m, NULL, 0, out) == CD_OK);
         char *txt = slurp(out);
         CHECK(txt && strstr(txt, "\nf 1 2 3 4\nf 2 3 4 5 6\nf 6 5 4\nf 1 2 3 4 5 6\nf 7 8 9 "));
         CHECK(txt && strstr(txt, " 305 306\nf 1 3 5\n"));
@@ -347,7 +347,7 @@ static void test_negative_indices(void)
         CHECK(tris_equal(m, expect, 5));
         char out[512];
         tmp_path(out, sizeof out, "neg_out.obj");
-        CHECK(cd_mesh_save_obj(ctx, m, NULL, out) == CD_OK);
+        CHECK(cd_mesh_save_obj(ctx, m, NULL, 0, out) == CD_OK);
         char *txt = slurp(out);
         CHECK(txt && strstr(txt, "\nf 1 2 3 4\nf 5 6 7\nf 1 7 1\nf 7/2 6/2 5/1\n"));
         free(txt);
@@ -372,7 +372,7 @@ static void test_index_forms(void)
         CHECK(tris_equal(m, expect, 4));
         char out[512];
         tmp_path(out, sizeof out, "forms_out.obj");
-        CHECK(cd_mesh_save_obj(ctx, m, NULL, out) == CD_OK);
+        CHECK(cd_mesh_save_obj(ctx, m, NULL, 0, out) == CD_OK);
         char *txt = slurp(out);
         /* normals are one per vertex now; texcoords kept */
         CHECK(txt && strstr(txt, "\nf 1/1/1 2/2/2 3/3/3\nf 1//1 3//3 4//4\nf 4/4 1/1 3/3\nf 2 3 4\n"));
@@ -412,7 +412,7 @@ static void test_metadata_survives(void)
         char out[512], out2[512];
         tmp_path(out, sizeof out, "meta_out.obj");
         tmp_path(out2, sizeof out2, "meta_out2.obj");
-        CHECK(cd_mesh_save_obj(ctx, m, NULL, out) == CD_OK);
+        CHECK(cd_mesh_save_obj(ctx, m, NULL, 0, out) == CD_OK);
         char *txt = slurp(out);
         CHECK(txt != NULL);
         if (txt) {
@@ -436,7 +436,7 @@ static void test_metadata_survives(void)
         if (m2) {
             CHECK(same_doubles(cd_mesh_vertices(m2), cd_mesh_vertices(m), 15));
             CHECK(tris_equal(m2, cd_mesh_triangles(m), cd_mesh_triangle_count(m)));
-            CHECK(cd_mesh_save_obj(ctx, m2, NULL, out2) == CD_OK);
+            CHECK(cd_mesh_save_obj(ctx, m2, NULL, 0, out2) == CD_OK);
             char *txt2 = slurp(out2);
             CHECK(txt && txt2 && strcmp(txt, txt2) == 0);
             free(txt2);
@@ -488,7 +488,7 @@ static void test_normals_recomputed(void)
         }
         char out[512];
         tmp_path(out, sizeof out, "flat_out.obj");
-        CHECK(cd_mesh_save_obj(ctx, m, NULL, out) == CD_OK);
+        CHECK(cd_mesh_save_obj(ctx, m, NULL, 0, out) == CD_OK);
         char *txt = slurp(out);
         int k = txt ? read_normals(txt, n, 16) : 0;
         CHECK(k == 9);
@@ -499,7 +499,7 @@ static void test_normals_recomputed(void)
         }
         free(txt);
 
-        CHECK(cd_mesh_save_obj(ctx, m, moved, out) == CD_OK);
+        CHECK(cd_mesh_save_obj(ctx, m, moved, MESH_LEN(m), out) == CD_OK);
         txt = slurp(out);
         k = txt ? read_normals(txt, n, 16) : 0;
         CHECK(k == 9);
@@ -676,7 +676,7 @@ static void test_save_failures(void)
 
     cd_mesh *m = load_text(ctx, "tri.obj", TRI "f 1 2 3\n");
     if (m) {
-        CHECK(cd_mesh_save_obj(ctx, m, NULL, path) == CD_ERR_IO);
+        CHECK(cd_mesh_save_obj(ctx, m, NULL, 0, path) == CD_ERR_IO);
         CHECK(strstr(cd_last_error(ctx), path) != NULL);
         CHECK(!file_exists(path));
 
@@ -684,7 +684,7 @@ static void test_save_failures(void)
         char sub[600];
         tmp_path(sub, sizeof sub, "a_directory");
         CHECK(mkdir(sub, 0755) == 0);
-        CHECK(cd_mesh_save_obj(ctx, m, NULL, sub) == CD_ERR_IO);
+        CHECK(cd_mesh_save_obj(ctx, m, NULL, 0, sub) == CD_ERR_IO);
         CHECK(strstr(cd_last_error(ctx), sub) != NULL);
         CHECK(count_prefixed(test_tmpdir(), "a_directory.tmp.") == 0);
 
@@ -692,7 +692,7 @@ static void test_save_failures(void)
         double bad[9] = {0, 0, 0, 1, NAN, 0, 0, 1, 0};
         char out[512];
         tmp_path(out, sizeof out, "nan_out.obj");
-        CHECK(cd_mesh_save_obj(ctx, m, bad, out) == CD_ERR_ARGUMENT && !file_exists(out));
+        CHECK(cd_mesh_save_obj(ctx, m, bad, MESH_LEN(m), out) == CD_ERR_ARGUMENT && !file_exists(out));
         bad[4] = INFINITY;
         CHECK(cd_write_obj(ctx, out, bad, 3, t, 1) == CD_ERR_ARGUMENT && !file_exists(out));
         CHECK(count_prefixed(test_tmpdir(), "nan_out.obj") == 0);
@@ -702,7 +702,7 @@ static void test_save_failures(void)
         mode_t mask = umask(022);
         umask(mask);
         struct stat st;
-        CHECK(cd_mesh_save_obj(ctx, m, NULL, out) == CD_OK);
+        CHECK(cd_mesh_save_obj(ctx, m, NULL, 0, out) == CD_OK);
         CHECK(stat(out, &st) == 0 && (st.st_mode & 0777) == (0666 & ~mask));
     }
     cd_mesh_destroy(m);
@@ -714,7 +714,7 @@ static void test_save_failures(void)
     CHECK(cd_write_obj(ctx, path, v, -1, t, 1) == CD_ERR_ARGUMENT);
     CHECK(cd_write_obj(ctx, path, NULL, 3, t, 1) == CD_ERR_ARGUMENT);
     CHECK(cd_write_obj(ctx, NULL, v, 3, t, 1) == CD_ERR_ARGUMENT);
-    CHECK(cd_mesh_save_obj(ctx, NULL, NULL, path) == CD_ERR_ARGUMENT);
+    CHECK(cd_mesh_save_obj(ctx, NULL, NULL, 0, path) == CD_ERR_ARGUMENT);
     CHECK(!file_exists(path));
     cd_context_destroy(ctx);
 }
@@ -747,7 +747,7 @@ static void test_disk_full(void)
         if (!strstr(cd_last_error(ctx), path)) bad |= 2;
         cd_mesh *m = NULL;
         if (cd_mesh_load_obj(ctx, src, &m) == CD_OK) {
-            if (cd_mesh_save_obj(ctx, m, NULL, path) != CD_ERR_IO) bad |= 4;
+            if (cd_mesh_save_obj(ctx, m, NULL, 0, path) != CD_ERR_IO) bad |= 4;
             if (!strstr(cd_last_error(ctx), path)) bad |= 2;
         } else {
             bad |= 4;
@@ -880,7 +880,7 @@ static void test_shared_originals(void)
                 ok &= tris_equal(a, cd_mesh_triangles(b), cd_mesh_triangle_count(b));
         }
         snprintf(out, sizeof out, "%s/orig_%zu.obj", test_tmpdir(), i);
-        ok &= cd_mesh_save_obj(ctx, a, NULL, out) == CD_OK;
+        ok &= cd_mesh_save_obj(ctx, a, NULL, 0, out) == CD_OK;
         if (cd_mesh_load_obj(ctx, out, &r) == CD_OK) {
             ok &= same_doubles(cd_mesh_vertices(a), cd_mesh_vertices(r), 3 * (size_t)c->vertices);
             ok &= tris_equal(r, cd_mesh_triangles(a), cd_mesh_triangle_count(a));
@@ -934,7 +934,7 @@ static void test_shared_big_model(void)
         double *moved = malloc(sizeof(double) * 3 * (size_t)nv);
         for (size_t i = 0; i < 3 * (size_t)nv; i++) moved[i] = cd_mesh_vertices(m)[i] * 1.1 + 0.01;
         tmp_path(out, sizeof out, "igea_out.obj");
-        CHECK(cd_mesh_save_obj(ctx, m, moved, out) == CD_OK);
+        CHECK(cd_mesh_save_obj(ctx, m, moved, MESH_LEN(m), out) == CD_OK);
         CHECK(cd_mesh_load_obj(ctx, out, &r) == CD_OK);
         if (r) {
             CHECK(same_doubles(cd_mesh_vertices(r), moved, 3 * (size_t)nv));

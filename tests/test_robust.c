@@ -87,7 +87,7 @@ static void child_reference_works(void)
     if (cage) st = cd_bind(ref, cage, pts, n, &b);
     CHILD_CHECK(b && st == CD_OK, "reference bind: %s", cd_last_error(ref));
     char name[256];
-    CHILD_CHECK(cd_device_name(ref, name, sizeof name) == CD_OK, "reference device name");
+    CHILD_CHECK(cd_device_name(ref, name, sizeof name, NULL) == CD_OK, "reference device name");
     int64_t outside = -1;
     if (cage) CHILD_CHECK(cd_cage_winding(ref, cage, pts, n, NULL, &outside) == CD_OK && outside == 0,
                           "reference winding: %s", cd_last_error(ref));
@@ -113,7 +113,7 @@ static void child_no_device(void)
 {
     int count = -1;
     char list[1024];
-    CHILD_CHECK(cd_list_devices(list, sizeof list, &count) == CD_OK, "cd_list_devices failed");
+    CHILD_CHECK(cd_list_devices(NULL, list, sizeof list, NULL, &count) == CD_OK, "cd_list_devices failed");
     CHILD_CHECK(count == 0, "%d devices without an ICD", count);
     cd_context *ctx = make_ctx(CD_BACKEND_OPENCL, 0);
     CHILD_CHECK(ctx != NULL, "no context (OpenCL is set up lazily, creating one must work)");
@@ -134,7 +134,7 @@ static void child_no_device(void)
     st = cage ? cd_cage_winding(ctx, cage, pts, 20, NULL, &outside) : CD_ERR_INTERNAL;
     CHILD_CHECK(st == CD_ERR_DEVICE, "winding without a device: status %d", (int)st);
     char name[256];
-    CHILD_CHECK(cd_device_name(ctx, name, sizeof name) == CD_ERR_DEVICE, "device name without a device");
+    CHILD_CHECK(cd_device_name(ctx, name, sizeof name, NULL) == CD_ERR_DEVICE, "device name without a device");
     free(pts);
     cd_cage_destroy(cage);
     geom_free(&m);
@@ -201,7 +201,7 @@ static void child_file_size_limit(void)
         double *pos = malloc(sizeof(double) * 3 * (size_t)cd_mesh_vertex_count(mesh));
         for (int i = 0; pos && i < 3 * cd_mesh_vertex_count(mesh); i++) pos[i] = cd_mesh_vertices(mesh)[i] * 1.5;
         snprintf(path, sizeof path, "%s/saved.obj", dir);
-        st = cd_mesh_save_obj(ref, mesh, pos, path);
+        st = cd_mesh_save_obj(ref, mesh, pos, MESH_LEN(mesh), path);
         CHILD_CHECK(st == CD_ERR_IO, "cd_mesh_save_obj over the size limit: status %d", (int)st);
         free(pos);
         cd_mesh_destroy(mesh);
@@ -316,7 +316,8 @@ static void test_kernel_build_failure(void)
 {
     char list[8192];
     int count = 0;
-    if (cd_list_devices(list, sizeof list, &count) != CD_OK || !strstr(list, "Portable Computing Language")) {
+    if (cd_list_devices(NULL, list, sizeof list, NULL, &count) != CD_OK ||
+        !strstr(list, "Portable Computing Language")) {
         test_skip("needs PoCL (POCL_EXTRA_BUILD_FLAGS breaks the kernel build)");
         return;
     }
@@ -473,7 +474,7 @@ static void test_full_device(void)
     CHECK(cd_write_obj(ref, src, m.v, m.nv, m.t, m.nt) == CD_OK);
     cd_mesh *mesh = NULL;
     CHECK(cd_mesh_load_obj(ref, src, &mesh) == CD_OK);
-    CHECK(cd_mesh_save_obj(ref, mesh, NULL, path) == CD_ERR_IO);
+    CHECK(cd_mesh_save_obj(ref, mesh, NULL, 0, path) == CD_ERR_IO);
     struct stat st;
     CHECK(stat(path, &st) == 0 && S_ISCHR(st.st_mode)); /* still the device */
     cd_mesh_destroy(mesh);

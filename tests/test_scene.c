@@ -571,16 +571,16 @@ static void test_scene_solver_affine(void)
         int32_t m = ico.nv;
         double u0[9], u[9], p0[42 * 3], r[9][42 * 3], pu[42 * 3], q[42 * 3];
         for (int h = 0; h < 3; h++) memcpy(u0 + 3 * h, ico.v + 3 * handles[h], sizeof(double) * 3);
-        CHECK(cd_solver_solve(ctx, s, u0, p0, 3 * (size_t)m) == CD_OK);
+        CHECK(cd_solver_solve(ctx, s, u0, TARGETS_LEN(s), p0, 3 * (size_t)m) == CD_OK);
         for (int k = 0; k < 9; k++) {
             memcpy(u, u0, sizeof u);
             u[k] += 1;
-            CHECK(cd_solver_solve(ctx, s, u, r[k], 3 * (size_t)m) == CD_OK);
+            CHECK(cd_solver_solve(ctx, s, u, TARGETS_LEN(s), r[k], 3 * (size_t)m) == CD_OK);
             for (int i = 0; i < 3 * m; i++) r[k][i] -= p0[i];
         }
         unsigned seed = 7;
         for (int k = 0; k < 9; k++) u[k] = u0[k] + geom_random(&seed, -0.5, 0.5);
-        CHECK(cd_solver_solve(ctx, s, u, pu, 3 * (size_t)m) == CD_OK);
+        CHECK(cd_solver_solve(ctx, s, u, TARGETS_LEN(s), pu, 3 * (size_t)m) == CD_OK);
         double worst = 0;
         for (int i = 0; i < 3 * m; i++) {
             q[i] = p0[i];

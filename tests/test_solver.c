@@ -327,7 +327,7 @@ static double *solve_once(const cd_cage *c, const int32_t *handles, int h, const
     if (st != CD_OK) fprintf(stderr, "    create: %s\n", cd_last_error(ctx));
     CHECK(st == CD_OK);
     if (st == CD_OK) {
-        st = cd_solver_solve(ctx, s, targets, out, 3 * (size_t)c->vertex_count);
+        st = cd_solver_solve(ctx, s, targets, TARGETS_LEN(s), out, 3 * (size_t)c->vertex_count);
         if (st != CD_OK) fprintf(stderr, "    solve: %s\n", cd_last_error(ctx));
         CHECK(st == CD_OK);
     }
@@ -936,7 +936,7 @@ static void test_arap_rigid(void)
                 cd_solver *s = NULL;
                 double *x = malloc(sizeof(double) * 3 * (size_t)n);
                 CHECK(cd_solver_create(ctx, c, handles, h, &o, &s) == CD_OK);
-                CHECK(cd_solver_solve(ctx, s, targets, x, 3 * (size_t)n) == CD_OK);
+                CHECK(cd_solver_solve(ctx, s, targets, TARGETS_LEN(s), x, 3 * (size_t)n) == CD_OK);
                 double e = max_diff(x, expect, 3 * (size_t)n);
                 int its = cd_solver_last_iterations(s);
                 fprintf(stderr, "    cage %d lap %d exact %d: %d iterations, error %.3g\n", ci, lap,
@@ -1130,7 +1130,7 @@ static void test_factor_counts(void)
             int ok = 1;
             for (int frame = 0; frame < 100; frame++) {
                 random_targets(c, handles, h, 0.3, targets);
-                ok &= cd_solver_solve(ctx, s, targets, x, 3 * (size_t)n) == CD_OK;
+                ok &= cd_solver_solve(ctx, s, targets, TARGETS_LEN(s), x, 3 * (size_t)n) == CD_OK;
                 ok &= all_finite(x, 3 * (size_t)n);
                 if (m == 1) ok &= cd_solver_last_iterations(s) >= 1 && cd_solver_last_iterations(s) <= 10;
                 else ok &= cd_solver_last_iterations(s) == 0;
@@ -1151,7 +1151,7 @@ static void test_factor_counts(void)
             /* back to the first set, then solves: still no analysis */
             CHECK(cd_solver_set_handles(ctx, s, handles, h) == CD_OK);
             random_targets(c, handles, h, 0.3, targets);
-            CHECK(cd_solver_solve(ctx, s, targets, x, 3 * (size_t)n) == CD_OK);
+            CHECK(cd_solver_solve(ctx, s, targets, TARGETS_LEN(s), x, 3 * (size_t)n) == CD_OK);
             CHECK(cd_solver_factorization_count(s) == 3);
             CHECK(cd_solver_analysis_count(s) == 1);
             cd_solver_destroy(s);
@@ -1182,14 +1182,14 @@ static void test_set_handles(void)
             cd_solver *s = NULL;
             CHECK(cd_solver_create(ctx, c, first, 5, &o, &s) == CD_OK);
             CHECK(cd_solver_set_handles(ctx, s, second, 7) == CD_OK);
-            CHECK(cd_solver_solve(ctx, s, t2, x, 3 * (size_t)n) == CD_OK);
+            CHECK(cd_solver_solve(ctx, s, t2, TARGETS_LEN(s), x, 3 * (size_t)n) == CD_OK);
             double *fresh = solve_once(c, second, 7, t2, &o);
             if (fresh) CHECK(max_diff(x, fresh, 3 * (size_t)n) < 1e-11);
             free(fresh);
             /* a refused handle set leaves the solver as it was */
             int32_t bad[3] = {1, 2, 1};
             CHECK(cd_solver_set_handles(ctx, s, bad, 3) == CD_ERR_INPUT);
-            CHECK(cd_solver_solve(ctx, s, t2, y, 3 * (size_t)n) == CD_OK);
+            CHECK(cd_solver_solve(ctx, s, t2, TARGETS_LEN(s), y, 3 * (size_t)n) == CD_OK);
             CHECK(max_diff(x, y, 3 * (size_t)n) == 0);
             CHECK(cd_solver_factorization_count(s) == 2);
             cd_solver_destroy(s);
@@ -1277,17 +1277,17 @@ static void test_errors(void)
     double targets[9], *out = malloc(sizeof(double) * 3 * (size_t)n);
     rest_targets(c, handles, 3, targets);
     for (int k = 0; k < 3 * n; k++) out[k] = 42.0;
-    CHECK(cd_solver_solve(ctx, s, targets, out, 3 * (size_t)n - 1) == CD_ERR_ARGUMENT);
+    CHECK(cd_solver_solve(ctx, s, targets, TARGETS_LEN(s), out, 3 * (size_t)n - 1) == CD_ERR_ARGUMENT);
     CHECK(has_text(ctx, "out_capacity", "too small"));
-    CHECK(cd_solver_solve(ctx, s, NULL, out, 3 * (size_t)n) == CD_ERR_ARGUMENT);
-    CHECK(cd_solver_solve(ctx, s, targets, NULL, 3 * (size_t)n) == CD_ERR_ARGUMENT);
-    CHECK(cd_solver_solve(ctx, NULL, targets, out, 3 * (size_t)n) == CD_ERR_ARGUMENT);
+    CHECK(cd_solver_solve(ctx, s, NULL, TARGETS_LEN(s), out, 3 * (size_t)n) == CD_ERR_ARGUMENT);
+    CHECK(cd_solver_solve(ctx, s, targets, TARGETS_LEN(s), NULL, 3 * (size_t)n) == CD_ERR_ARGUMENT);
+    CHECK(cd_solver_solve(ctx, NULL, targets, TARGETS_LEN(NULL), out, 3 * (size_t)n) == CD_ERR_ARGUMENT);
     targets[4] = NAN;
-    CHECK(cd_solver_solve(ctx, s, targets, out, 3 * (size_t)n) == CD_ERR_INPUT);
+    CHECK(cd_solver_solve(ctx, s, targets, TARGETS_LEN(s), out, 3 * (size_t)n) == CD_ERR_INPUT);
     CHECK(has_text(ctx, "handle 1 (vertex 5)", "not finite"));
     targets[4] = c->vertices[3 * 5 + 1];
     targets[8] = -INFINITY;
-    CHECK(cd_solver_solve(ctx, s, targets, out, 3 * (size_t)n) == CD_ERR_INPUT);
+    CHECK(cd_solver_solve(ctx, s, targets, TARGETS_LEN(s), out, 3 * (size_t)n) == CD_ERR_INPUT);
     CHECK(has_text(ctx, "handle 2 (vertex 9)", "not finite"));
     int untouched = 1;
     for (int k = 0; k < 3 * n; k++) untouched &= out[k] == 42.0;
@@ -1303,7 +1303,7 @@ static void test_errors(void)
     CHECK(cd_solver_set_handles(ctx, s, NULL, 3) == CD_ERR_ARGUMENT);
     /* still works with its old handles */
     targets[8] = c->vertices[3 * 9 + 2];
-    CHECK(cd_solver_solve(ctx, s, targets, out, 3 * (size_t)n) == CD_OK);
+    CHECK(cd_solver_solve(ctx, s, targets, TARGETS_LEN(s), out, 3 * (size_t)n) == CD_OK);
     CHECK(max_diff(out, c->vertices, 3 * (size_t)n) < 1e-10);
     cd_solver_destroy(s);
     cd_solver_destroy(NULL);
@@ -1350,7 +1350,7 @@ static void test_components(void)
             for (int k = 0; k < 4; k++)
                 for (int q = 0; q < 3; q++)
                     targets[3 * k + q] = v[3 * both[k] + q] + (q == 1 ? shift[k >= 2] : 0.0);
-            CHECK(cd_solver_solve(ctx, s, targets, out, 72) == CD_OK);
+            CHECK(cd_solver_solve(ctx, s, targets, TARGETS_LEN(s), out, 72) == CD_OK);
             double e = 0;
             for (int i = 0; i < 24; i++)
                 for (int q = 0; q < 3; q++) {
@@ -1368,7 +1368,7 @@ static void test_components(void)
             for (int k = 0; k < 5; k++)
                 for (int q = 0; q < 3; q++) t5[3 * k + q] = v[3 * with_loose[k] + q];
             t5[14] += 1.0;
-            CHECK(cd_solver_solve(ctx, s, t5, out5, 75) == CD_OK);
+            CHECK(cd_solver_solve(ctx, s, t5, TARGETS_LEN(s), out5, 75) == CD_OK);
             CHECK_NEAR(out5[74], 10.0, 1e-9);
             CHECK(max_diff(out5, v, 72) < 1e-9);
             cd_solver_destroy(s);

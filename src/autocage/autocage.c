@@ -320,7 +320,10 @@ static void fill_measures(const ac_bvh *bvh, const double *v, int32_t nv, const 
     r->triangle_count = nt;
     r->vertex_count = nv;
     int64_t need;
-    topology(t, nv, nt, &r->components, &r->genus, &need);
+    int32_t components, genus;
+    topology(t, nv, nt, &components, &genus, &need);
+    r->components = components;
+    r->genus = genus;
     r->min_clearance = min_clearance(bvh, v, t, nt);
     cage_distances(bvh, v, nv, t, nt, &r->max_distance, &r->mean_distance);
     r->cage_volume = fabs(mesh_volume(v, t, nt));
@@ -509,8 +512,8 @@ static cd_status autocage_run(cd_context *ctx, const double *vertices, int32_t v
     cd_autocage_options_init(&opt);
     if (options) cd_struct_read(&opt, sizeof opt, options);
     if (opt.max_triangles < 12)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_autocage: the budget must allow at least 12 triangles, not %d",
-                       opt.max_triangles);
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_autocage: the budget must allow at least 12 triangles, not %lld",
+                       (long long)opt.max_triangles);
     if (!(opt.margin >= 0) || !isfinite(opt.margin) || opt.margin > 1)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_autocage: margin must be in [0, 1] (relative to the diagonal), not %g",
                        opt.margin);
@@ -538,7 +541,7 @@ static cd_status autocage_run(cd_context *ctx, const double *vertices, int32_t v
     if (!(diag > 0) || !isfinite(diag))
         return cd_fail(ctx, CD_ERR_INPUT, "the model has no extent (all vertices coincide)");
     double margin = fmax(opt.margin * diag, 1e-6 * diag);
-    const int32_t target = opt.max_triangles;
+    const int32_t target = (int32_t)opt.max_triangles; /* at most CD_MAX_COUNT (cd_autocage) */
     int res = opt.resolution;
     if (res == 0) {
         res = (int)(5 * sqrt((double)target));
@@ -726,39 +729,66 @@ static cd_status measure_run(cd_context *ctx, const double *vertices, int32_t ve
 
 #define REPORT_MIN CD_STRUCT_MIN(cd_autocage_report, seconds_validation)
 
-cd_status cd_autocage(cd_context *ctx, const double *vertices, int32_t vertex_count, const int32_t *triangles,
-                      int32_t triangle_count, const cd_autocage_options *options, double **cage_vertices,
-                      int32_t *cage_vertex_count, int32_t **cage_triangles, int32_t *cage_triangle_count,
+/* The public counts are int64_t; the construction works in int32_t. */
+static cd_status counts_in_range(cd_context *ctx, const char *fn, int64_t vertex_count, int64_t triangle_count)
+{
+    if (cd_check_max_count(ctx, fn, "vertex", vertex_count) != CD_OK ||
+        cd_check_max_count(ctx, fn, "triangle", triangle_count) != CD_OK)
+        return CD_ERR_ARGUMENT;
+    return CD_OK;
+}
+
+static int32_t narrow(int64_t count) { return count < 0 ? -1 : (int32_t)count; }
+
+cd_status cd_autocage(cd_context *ctx, const double *vertices, int64_t vertex_count, const int32_t *triangles,
+                      int64_t triangle_count, const cd_autocage_options *options, double **cage_vertices,
+                      int64_t *cage_vertex_count, int32_t **cage_triangles, int64_t *cage_triangle_count,
                       cd_autocage_report *report)
 {
     if (cage_vertices) *cage_vertices = NULL;
     if (cage_triangles) *cage_triangles = NULL;
+    if (cage_vertex_count) *cage_vertex_count = 0;
+    if (cage_triangle_count) *cage_triangle_count = 0;
+    if (counts_in_range(ctx, "cd_autocage", vertex_count, triangle_count) != CD_OK) return CD_ERR_ARGUMENT;
     if (options && cd_struct_size_check(ctx, NULL, 0, "cd_autocage: options", options,
                                         CD_STRUCT_MIN(cd_autocage_options, closing), sizeof *options) != CD_OK)
         return CD_ERR_ARGUMENT;
     if (report && cd_struct_size_check(ctx, NULL, 0, "cd_autocage: report", report, REPORT_MIN,
                                        sizeof *report) != CD_OK)
         return CD_ERR_ARGUMENT;
+    cd_autocage_options opt;
+    cd_autocage_options_init(&opt);
+    if (options) cd_struct_read(&opt, sizeof opt, options);
+    if (opt.max_triangles > CD_MAX_COUNT) opt.max_triangles = CD_MAX_COUNT; /* no budget is that large */
     cd_autocage_report full;
-    cd_status st = autocage_run(ctx, vertices, vertex_count, triangles, triangle_count, options, cage_vertices,
-                                cage_vertex_count, cage_triangles, cage_triangle_count, report ? &full : NULL);
-    if (st == CD_OK && report) {
+    int32_t nv = 0, nt = 0;
+    cd_status st = autocage_run(ctx, vertices, narrow(vertex_count), triangles, narrow(triangle_count), &opt,
+                                cage_vertices, cage_vertex_count ? &nv : NULL, cage_triangles,
+                                cage_triangle_count ? &nt : NULL, report ? &full : NULL);
+    if (st != CD_OK) return st;
+    *cage_vertex_count = nv;
+    *cage_triangle_count = nt;
+    if (report) {
         full.struct_size = sizeof full;
         cd_struct_write(report, &full, sizeof full);
     }
-    return st;
+    return CD_OK;
 }
 
-cd_status cd_autocage_measure(cd_context *ctx, const double *vertices, int32_t vertex_count, const int32_t *triangles,
-                              int32_t triangle_count, const double *cage_vertices, int32_t cage_vertex_count,
-                              const int32_t *cage_triangles, int32_t cage_triangle_count, cd_autocage_report *report)
+cd_status cd_autocage_measure(cd_context *ctx, const double *vertices, int64_t vertex_count, const int32_t *triangles,
+                              int64_t triangle_count, const double *cage_vertices, int64_t cage_vertex_count,
+                              const int32_t *cage_triangles, int64_t cage_triangle_count, cd_autocage_report *report)
 {
+    if (counts_in_range(ctx, "cd_autocage_measure", vertex_count, triangle_count) != CD_OK ||
+        counts_in_range(ctx, "cd_autocage_measure", cage_vertex_count, cage_triangle_count) != CD_OK)
+        return CD_ERR_ARGUMENT;
     if (report && cd_struct_size_check(ctx, NULL, 0, "cd_autocage_measure: report", report, REPORT_MIN,
                                        sizeof *report) != CD_OK)
         return CD_ERR_ARGUMENT;
     cd_autocage_report full;
-    cd_status st = measure_run(ctx, vertices, vertex_count, triangles, triangle_count, cage_vertices,
-                               cage_vertex_count, cage_triangles, cage_triangle_count, report ? &full : NULL);
+    cd_status st = measure_run(ctx, vertices, narrow(vertex_count), triangles, narrow(triangle_count), cage_vertices,
+                               narrow(cage_vertex_count), cage_triangles, narrow(cage_triangle_count),
+                               report ? &full : NULL);
     if (st == CD_OK && report) {
         full.struct_size = sizeof full;
         cd_struct_write(report, &full, sizeof full);

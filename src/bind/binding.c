@@ -9,7 +9,7 @@
 
 static size_t weight_size(cd_precision p) { return p == CD_PRECISION_DOUBLE ? sizeof(double) : sizeof(float); }
 
-uint64_t cd_binding_bytes(int64_t point_count, int32_t cage_vertex_count, cd_precision precision)
+uint64_t cd_binding_bytes(int64_t point_count, int64_t cage_vertex_count, cd_precision precision)
 {
     if (point_count < 0 || cage_vertex_count < 0) return 0;
     uint64_t tiles = ((uint64_t)point_count + CD_TILE - 1) / CD_TILE;
@@ -132,8 +132,8 @@ cd_status cd_bind_f(cd_context *ctx, const cd_cage *cage, const float *points, i
 
 int64_t cd_binding_point_count(const cd_binding *b) { return b ? b->point_count : 0; }
 int64_t cd_binding_near_surface_count(const cd_binding *b) { return b ? b->near_surface_count : 0; }
-int32_t cd_binding_cage_vertex_count(const cd_binding *b) { return b ? b->cage_vertex_count : 0; }
-int32_t cd_binding_cage_triangle_count(const cd_binding *b) { return b ? b->cage_triangle_count : 0; }
+int64_t cd_binding_cage_vertex_count(const cd_binding *b) { return b ? b->cage_vertex_count : 0; }
+int64_t cd_binding_cage_triangle_count(const cd_binding *b) { return b ? b->cage_triangle_count : 0; }
 cd_precision cd_binding_precision(const cd_binding *b) { return b ? b->precision : CD_PRECISION_SINGLE; }
 const double *cd_binding_rest_cage(const cd_binding *b) { return b ? b->rest_cage : NULL; }
 const int32_t *cd_binding_cage_triangles(const cd_binding *b) { return b ? b->cage_triangles : NULL; }
@@ -165,10 +165,15 @@ const int32_t *cd_binding_triangles(const cd_binding *b, int64_t *count)
     return b ? b->model_triangles : NULL;
 }
 
-cd_status cd_binding_weights(const cd_binding *b, int64_t point, double *row, size_t cap)
+cd_status cd_binding_weights(cd_context *ctx, const cd_binding *b, int64_t point, double *row, size_t cap)
 {
-    if (!b || !row || point < 0 || point >= b->point_count || cap < (size_t)b->cage_vertex_count)
-        return CD_ERR_ARGUMENT;
+    if (!b || !row) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_weights: NULL binding or row");
+    if (point < 0 || point >= b->point_count)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_weights: point %" PRId64 " is outside 0..%" PRId64,
+                       point, b->point_count - 1);
+    if (cap < (size_t)b->cage_vertex_count)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_weights: the row holds %zu values, %d needed", cap,
+                       b->cage_vertex_count);
     for (int32_t v = 0; v < b->cage_vertex_count; v++) {
         size_t k = cd_weight_index(point, v, b->cage_vertex_count);
         row[v] = b->precision == CD_PRECISION_DOUBLE ? ((const double *)b->weights)[k]
@@ -177,16 +182,16 @@ cd_status cd_binding_weights(const cd_binding *b, int64_t point, double *row, si
     return CD_OK;
 }
 
-cd_status cd_binding_check_cage(cd_context *ctx, const cd_binding *b, const double *verts, int32_t nv,
-                                const int32_t *tris, int32_t nt)
+cd_status cd_binding_check_cage(cd_context *ctx, const cd_binding *b, const double *verts, int64_t nv,
+                                const int32_t *tris, int64_t nt)
 {
     if (!b || !verts) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_check_cage: NULL argument");
     if (nv != b->cage_vertex_count)
-        return cd_fail(ctx, CD_ERR_INPUT, "the deformed cage has %d vertices, the bound cage %d",
+        return cd_fail(ctx, CD_ERR_INPUT, "the deformed cage has %" PRId64 " vertices, the bound cage %d",
                        nv, b->cage_vertex_count);
     if (tris) {
         if (nt != b->cage_triangle_count)
-            return cd_fail(ctx, CD_ERR_INPUT, "the deformed cage has %d triangles, the bound cage %d",
+            return cd_fail(ctx, CD_ERR_INPUT, "the deformed cage has %" PRId64 " triangles, the bound cage %d",
                            nt, b->cage_triangle_count);
         /* the bound cage may have been reoriented as a whole: accept all
          * triangles as bound or all flipped, not a mix */
@@ -225,7 +230,7 @@ typedef struct cage_input {
 
 /* Refuses a NULL or too short cage array (frames cages of the binding's size)
  * and non-finite coordinates; *need receives the values read. */
-static cd_status check_cages(cd_context *ctx, const char *fn, const cd_binding *b, int32_t frames,
+static cd_status check_cages(cd_context *ctx, const char *fn, const cd_binding *b, int64_t frames,
                              cage_input in, size_t *need)
 {
     const size_t per = 3 * (size_t)b->cage_vertex_count;
@@ -237,7 +242,7 @@ static cd_status check_cages(cd_context *ctx, const char *fn, const cd_binding *
                            "%s: the deformed cage has %zu values, the bound cage needs %zu (%d vertices x 3)",
                            fn, in.len, *need, b->cage_vertex_count);
         return cd_fail(ctx, CD_ERR_ARGUMENT,
-                       "%s: the deformed cages have %zu values, %d frames x %d vertices x 3 = %zu needed",
+                       "%s: the deformed cages have %zu values, %" PRId64 " frames x %d vertices x 3 = %zu needed",
                        fn, in.len, frames, b->cage_vertex_count, *need);
     }
     for (size_t i = 0; i < *need; i++) {
@@ -302,14 +307,16 @@ cd_status cd_evaluate_ff(cd_context *ctx, const cd_binding *b, const float *cage
     return evaluate_common(ctx, "cd_evaluate_ff", b, (cage_input){NULL, cage, cage_len}, NULL, out, cap);
 }
 
-static cd_status evaluate_batch_common(cd_context *ctx, const char *fn, const cd_binding *b, int32_t frames,
+static cd_status evaluate_batch_common(cd_context *ctx, const char *fn, const cd_binding *b, int64_t frames,
                                        cage_input in, float *out, size_t cap)
 {
     if (!ctx || !b || !out || frames < 0)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: NULL context, binding or output, or a negative frame count", fn);
     if (frames == 0) return CD_OK;
+    if (frames > INT32_MAX)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: %" PRId64 " frames in one call, at most %d", fn, frames, INT32_MAX);
     if (cap / 3 / (size_t)frames < (size_t)b->point_count)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: output holds %zu values, %d frames x %" PRId64 " x 3 needed",
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: output holds %zu values, %" PRId64 " frames x %" PRId64 " x 3 needed",
                        fn, cap, frames, b->point_count);
     size_t need;
     cd_status st = check_cages(ctx, fn, b, frames, in, &need);
@@ -318,9 +325,9 @@ static cd_status evaluate_batch_common(cd_context *ctx, const char *fn, const cd
     double *owned;
     if ((st = cages_as_double(ctx, in, need, &cages, &owned)) != CD_OK) return st;
     if (ctx->options.backend == CD_BACKEND_OPENCL) {
-        st = cd_evaluate_batch_opencl(ctx, b, frames, cages, out);
+        st = cd_evaluate_batch_opencl(ctx, b, (int32_t)frames, cages, out);
     } else {
-        for (int32_t f = 0; f < frames && st == CD_OK; f++)
+        for (int64_t f = 0; f < frames && st == CD_OK; f++)
             st = cd_evaluate_reference(ctx, b, cages + (size_t)f * 3 * (size_t)b->cage_vertex_count, NULL,
                                        out + (size_t)f * 3 * (size_t)b->point_count);
     }
@@ -328,14 +335,14 @@ static cd_status evaluate_batch_common(cd_context *ctx, const char *fn, const cd
     return st;
 }
 
-cd_status cd_evaluate_batch(cd_context *ctx, const cd_binding *b, int32_t frames, const double *cages,
+cd_status cd_evaluate_batch(cd_context *ctx, const cd_binding *b, int64_t frames, const double *cages,
                             size_t cages_len, float *out, size_t cap)
 {
     return evaluate_batch_common(ctx, "cd_evaluate_batch", b, frames, (cage_input){cages, NULL, cages_len}, out,
                                  cap);
 }
 
-cd_status cd_evaluate_batch_ff(cd_context *ctx, const cd_binding *b, int32_t frames, const float *cages,
+cd_status cd_evaluate_batch_ff(cd_context *ctx, const cd_binding *b, int64_t frames, const float *cages,
                                size_t cages_len, float *out, size_t cap)
 {
     return evaluate_batch_common(ctx, "cd_evaluate_batch_ff", b, frames, (cage_input){NULL, cages, cages_len},

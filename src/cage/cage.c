@@ -96,11 +96,16 @@ done:
     return st;
 }
 
-cd_status cd_cage_create(cd_context *ctx, const double *verts, int32_t nv, const int32_t *tris,
-                         int32_t nt, cd_cage **out, cd_cage_report *report)
+cd_status cd_cage_create(cd_context *ctx, const double *verts, int64_t vertex_count, const int32_t *tris,
+                         int64_t triangle_count, cd_cage **out, cd_cage_report *report)
 {
     if (!out) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_cage_create: out is NULL");
     *out = NULL;
+    if (cd_check_max_count(ctx, "cd_cage_create", "vertex", vertex_count) != CD_OK ||
+        cd_check_max_count(ctx, "cd_cage_create", "triangle", triangle_count) != CD_OK)
+        return CD_ERR_ARGUMENT;
+    const int32_t nv = vertex_count < 0 ? -1 : (int32_t)vertex_count;
+    const int32_t nt = triangle_count < 0 ? -1 : (int32_t)triangle_count;
     if (!verts || !tris) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_cage_create: NULL vertices or triangles");
     if (report && cd_struct_size_check(ctx, NULL, 0, "cd_cage_create: report", report,
                                        CD_STRUCT_MIN(cd_cage_report, volume), sizeof *report) != CD_OK)
@@ -187,8 +192,8 @@ void cd_cage_destroy(cd_cage *cage)
     free(cage);
 }
 
-int32_t cd_cage_vertex_count(const cd_cage *c) { return c ? c->vertex_count : 0; }
-int32_t cd_cage_triangle_count(const cd_cage *c) { return c ? c->triangle_count : 0; }
+int64_t cd_cage_vertex_count(const cd_cage *c) { return c ? c->vertex_count : 0; }
+int64_t cd_cage_triangle_count(const cd_cage *c) { return c ? c->triangle_count : 0; }
 const double *cd_cage_vertices(const cd_cage *c) { return c ? c->vertices : NULL; }
 const int32_t *cd_cage_triangles(const cd_cage *c) { return c ? c->triangles : NULL; }
 

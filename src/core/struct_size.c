@@ -1,4 +1,6 @@
-/* Versioned structs: option and report structs start with struct_size, the
+/* Argument checks shared by the API: versioned structs and count limits.
+ *
+ * Versioned structs: option and report structs start with struct_size, the
  * size the caller was compiled with, so that the structs can grow at the end
  * without breaking programs built against an older header. */
 #include "internal.h"
@@ -40,4 +42,11 @@ void cd_struct_write(void *caller_struct, const void *full, size_t full_size)
     memcpy(&given, caller_struct, sizeof given);
     memcpy((char *)caller_struct + sizeof given, (const char *)full + sizeof given,
            (given < full_size ? given : full_size) - sizeof given);
+}
+
+cd_status cd_check_max_count(cd_context *ctx, const char *fn, const char *what, int64_t count)
+{
+    if (count <= CD_MAX_COUNT) return CD_OK;
+    return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: %s count %lld is above %d (CD_MAX_COUNT: indices are int32)", fn,
+                   what, (long long)count, CD_MAX_COUNT);
 }

@@ -11,7 +11,9 @@
  * "%.17g" in the C locale. */
 #include "core/atomic_file.h"
 #include "internal.h"
+#include "io/normals.h"
 #include "io/obj_io.h"
+#include <inttypes.h>
 
 #include <errno.h>
 #include <fcntl.h>
@@ -61,8 +63,8 @@ void cd_mesh_destroy(cd_mesh *mesh)
     free(mesh);
 }
 
-int32_t cd_mesh_vertex_count(const cd_mesh *mesh) { return mesh ? mesh->obj->vertex_count : 0; }
-int32_t cd_mesh_triangle_count(const cd_mesh *mesh) { return mesh ? mesh->obj->triangle_count : 0; }
+int64_t cd_mesh_vertex_count(const cd_mesh *mesh) { return mesh ? mesh->obj->vertex_count : 0; }
+int64_t cd_mesh_triangle_count(const cd_mesh *mesh) { return mesh ? mesh->obj->triangle_count : 0; }
 const double *cd_mesh_vertices(const cd_mesh *mesh) { return mesh ? mesh->obj->positions : NULL; }
 const int32_t *cd_mesh_triangles(const cd_mesh *mesh) { return mesh ? mesh->obj->triangles : NULL; }
 
@@ -334,41 +336,18 @@ static cd_status save_body(writer *w, const void *varg, cd_context *ctx, const c
         w_done(w, p);
     }
     if (normals) {
-        /* Area-weighted vertex normals of the new positions: each polygon
-         * adds its vector area (sum of its fan's cross products) to each of
-         * its corners' vertices. */
-        double *acc = cd_calloc_array((size_t)o->vertex_count * 3, sizeof(double));
+        /* area-weighted vertex normals of the new positions (normals.c) */
+        double *acc = cd_malloc_array((size_t)o->vertex_count * 3, sizeof(double));
         if (!acc) return cd_fail(ctx, CD_ERR_MEMORY, "cannot write %s: out of memory for normals", path);
-        for (int64_t f = 0; f < o->face_count; f++) {
-            const int32_t *c = o->corner_vertex + o->face_start[f];
-            int64_t n = o->face_start[f + 1] - o->face_start[f];
-            const double *p0 = P + 3 * (size_t)c[0];
-            double nx = 0, ny = 0, nz = 0;
-            for (int64_t j = 1; j + 1 < n; j++) {
-                const double *p1 = P + 3 * (size_t)c[j], *p2 = P + 3 * (size_t)c[j + 1];
-                double ax = p1[0] - p0[0], ay = p1[1] - p0[1], az = p1[2] - p0[2];
-                double bx = p2[0] - p0[0], by = p2[1] - p0[1], bz = p2[2] - p0[2];
-                nx += ay * bz - az * by;
-                ny += az * bx - ax * bz;
-                nz += ax * by - ay * bx;
-            }
-            for (int64_t j = 0; j < n; j++) {
-                double *t = acc + 3 * (size_t)c[j];
-                t[0] += nx;
-                t[1] += ny;
-                t[2] += nz;
-            }
-        }
+        cd_polygon_normals(P, o->vertex_count, o->face_count, o->face_start, o->corner_vertex, acc);
         for (int32_t i = 0; i < o->vertex_count; i++) {
-            double *t = acc + 3 * (size_t)i;
-            double len = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
-            if (!(len > 0) || !isfinite(len)) len = 0; /* unused or degenerate: 0 0 0 */
+            const double *t = acc + 3 * (size_t)i;
             p = w_room(w);
             *p++ = 'v';
             *p++ = 'n';
             for (int c = 0; c < 3; c++) {
                 *p++ = ' ';
-                p = put_unit(p, len > 0 ? t[c] / len : 0.0);
+                p = put_unit(p, t[c]);
             }
             *p++ = '\n';
             w_done(w, p);
@@ -432,12 +411,41 @@ static cd_status save_body(writer *w, const void *varg, cd_context *ctx, const c
     return CD_OK;
 }
 
-cd_status cd_mesh_save_obj(cd_context *ctx, const cd_mesh *mesh, const double *positions,
+/* The positions to use: the caller's (checked for length) or the mesh's own. */
+static cd_status mesh_positions(cd_context *ctx, const char *fn, const cd_mesh *mesh, const double *positions,
+                                size_t positions_len, const double **out)
+{
+    size_t need = 3 * (size_t)mesh->obj->vertex_count;
+    *out = positions ? positions : mesh->obj->positions;
+    if (positions && positions_len < need)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: the positions have %zu values, the mesh's %d vertices need %zu",
+                       fn, positions_len, mesh->obj->vertex_count, need);
+    return CD_OK;
+}
+
+cd_status cd_mesh_normals(cd_context *ctx, const cd_mesh *mesh, const double *positions, size_t positions_len,
+                          double *normals, size_t normals_capacity)
+{
+    if (!mesh || !normals) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_mesh_normals: NULL mesh or normals");
+    const double *P;
+    cd_status st = mesh_positions(ctx, "cd_mesh_normals", mesh, positions, positions_len, &P);
+    if (st != CD_OK) return st;
+    const cd_obj_data *o = mesh->obj;
+    if (normals_capacity < 3 * (size_t)o->vertex_count)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_mesh_normals: normals hold %zu values, %d vertices need %zu",
+                       normals_capacity, o->vertex_count, 3 * (size_t)o->vertex_count);
+    cd_polygon_normals(P, o->vertex_count, o->face_count, o->face_start, o->corner_vertex, normals);
+    return CD_OK;
+}
+
+cd_status cd_mesh_save_obj(cd_context *ctx, const cd_mesh *mesh, const double *positions, size_t positions_len,
                            const char *path)
 {
     if (!mesh) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_mesh_save_obj: mesh is NULL");
     if (!path) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_mesh_save_obj: path is NULL");
-    const double *P = positions ? positions : mesh->obj->positions;
+    const double *P;
+    cd_status st = mesh_positions(ctx, "cd_mesh_save_obj", mesh, positions, positions_len, &P);
+    if (st != CD_OK) return st;
     for (size_t i = 0; i < (size_t)mesh->obj->vertex_count * 3; i++)
         if (!isfinite(P[i]))
             return cd_fail(ctx, CD_ERR_ARGUMENT,
@@ -490,12 +498,17 @@ static cd_status plain_body(writer *w, const void *varg, cd_context *ctx, const 
 }
 
 cd_status cd_write_obj(cd_context *ctx, const char *path, const double *vertices,
-                       int32_t vertex_count, const int32_t *triangles, int32_t triangle_count)
+                       int64_t vertex_count64, const int32_t *triangles, int64_t triangle_count64)
 {
     if (!path) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_write_obj: path is NULL");
-    if (vertex_count < 0 || triangle_count < 0)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_write_obj: %s: negative count (%d vertices, %d triangles)",
-                       path, (int)vertex_count, (int)triangle_count);
+    if (vertex_count64 < 0 || triangle_count64 < 0)
+        return cd_fail(ctx, CD_ERR_ARGUMENT,
+                       "cd_write_obj: %s: negative count (%" PRId64 " vertices, %" PRId64 " triangles)", path,
+                       vertex_count64, triangle_count64);
+    if (cd_check_max_count(ctx, "cd_write_obj", "vertex", vertex_count64) != CD_OK ||
+        cd_check_max_count(ctx, "cd_write_obj", "triangle", triangle_count64) != CD_OK)
+        return CD_ERR_ARGUMENT;
+    const int32_t vertex_count = (int32_t)vertex_count64, triangle_count = (int32_t)triangle_count64;
     if ((vertex_count && !vertices) || (triangle_count && !triangles))
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_write_obj: %s: array is NULL", path);
     for (size_t i = 0; i < (size_t)vertex_count * 3; i++)

@@ -88,24 +88,46 @@ static void describe(cl_platform_id p, cl_device_id d, char *buf, size_t size, i
              units, has64 ? ", fp64" : "");
 }
 
-cd_status cd_list_devices(char *buf, size_t buf_size, int *count)
+/* Text outputs: copies text into buf (truncated, NUL-terminated), sets
+ * *needed; CD_ERR_ARGUMENT with a message if buf is too small, CD_OK for a
+ * query (buf NULL, buf_size 0). */
+static cd_status put_text(cd_context *ctx, const char *fn, const char *text, char *buf, size_t buf_size,
+                          size_t *needed)
+{
+    size_t need = strlen(text) + 1;
+    if (needed) *needed = need;
+    if (!buf && buf_size == 0) return CD_OK;
+    if (!buf) return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: buf is NULL with buf_size %zu", fn, buf_size);
+    if (buf_size) snprintf(buf, buf_size, "%s", text);
+    if (buf_size < need)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: the text needs %zu bytes (with its NUL), buf_size is %zu", fn,
+                       need, buf_size);
+    return CD_OK;
+}
+
+cd_status cd_list_devices(cd_context *ctx, char *buf, size_t buf_size, size_t *needed, int *count)
 {
     if (buf && buf_size) buf[0] = 0;
+    if (needed) *needed = 1;
     device_entry *list;
     int n;
     cl_int rc = enumerate(&list, &n);
     if (count) *count = n;
-    if (rc != CL_SUCCESS) return CD_ERR_DEVICE;
-    size_t used = 0;
-    for (int i = 0; i < n && buf && used + 1 < buf_size; i++) {
+    if (rc != CL_SUCCESS) return cd_cl_fail(ctx, "listing OpenCL platforms", rc);
+    size_t cap = 1 + (size_t)n * 640, used = 0;
+    char *text = cd_malloc_array(cap, 1);
+    if (!text) { free(list); return cd_fail(ctx, CD_ERR_MEMORY, "cd_list_devices: out of memory"); }
+    text[0] = 0;
+    for (int i = 0; i < n; i++) {
         char line[600];
         describe(list[i].platform, list[i].device, line, sizeof line, NULL, NULL);
-        int w = snprintf(buf + used, buf_size - used, "%d: %s\n", i, line);
-        if (w < 0) break;
-        used += (size_t)w;
+        int w = snprintf(text + used, cap - used, "%d: %s\n", i, line);
+        if (w > 0) used += (size_t)w < cap - used ? (size_t)w : cap - used - 1;
     }
     free(list);
-    return CD_OK;
+    cd_status st = put_text(ctx, "cd_list_devices", text, buf, buf_size, needed);
+    free(text);
+    return st;
 }
 
 void cd_cl_release(struct cd_cl_state *cl)
@@ -200,16 +222,14 @@ cd_status cd_cl_program(cd_context *ctx, int use_double, cl_program *out)
     return CD_OK;
 }
 
-cd_status cd_device_name(cd_context *ctx, char *buf, size_t buf_size)
+cd_status cd_device_name(cd_context *ctx, char *buf, size_t buf_size, size_t *needed)
 {
-    if (!ctx || !buf || !buf_size) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_device_name: NULL argument");
-    if (ctx->options.backend == CD_BACKEND_REFERENCE) {
-        snprintf(buf, buf_size, "reference (double-precision C, no OpenCL)");
-        return CD_OK;
-    }
+    if (!ctx) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_device_name: NULL context");
+    if (buf && buf_size) buf[0] = 0;
+    if (ctx->options.backend == CD_BACKEND_REFERENCE)
+        return put_text(ctx, "cd_device_name", "reference (double-precision C, no OpenCL)", buf, buf_size, needed);
     struct cd_cl_state *cl;
     cd_status st = cd_cl_ensure(ctx, &cl);
     if (st != CD_OK) return st;
-    snprintf(buf, buf_size, "%s", cl->description);
-    return CD_OK;
+    return put_text(ctx, "cd_device_name", cl->description, buf, buf_size, needed);
 }

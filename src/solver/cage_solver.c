@@ -418,11 +418,13 @@ static cd_status check_cage(cd_context *ctx, const cd_cage *cage)
     } while (0)
 
 cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *handles,
-                           int32_t handle_count, const cd_solver_options *options, cd_solver **out)
+                           int64_t handle_count_in, const cd_solver_options *options, cd_solver **out)
 {
     if (!out) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_solver_create: out is NULL");
     *out = NULL;
     if (!cage) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_solver_create: cage is NULL");
+    if (cd_check_max_count(ctx, "cd_solver_create", "handle", handle_count_in) != CD_OK) return CD_ERR_ARGUMENT;
+    const int32_t handle_count = handle_count_in < 0 ? -1 : (int32_t)handle_count_in;
     cd_solver_options opt;
     cd_solver_options_init(&opt);
     if (options) {
@@ -436,8 +438,8 @@ cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *
     if (handle_count < 1)
         return cd_fail(ctx, CD_ERR_ARGUMENT,
                        "cage solver: at least one handle is needed: the system is singular "
-                       "without one (handle_count is %d)",
-                       (int)handle_count);
+                       "without one (handle_count is %lld)",
+                       (long long)handle_count_in);
     if (!handles) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_solver_create: handles is NULL");
     st = check_cage(ctx, cage);
     if (st != CD_OK) return st;
@@ -533,9 +535,11 @@ fail:
 }
 
 cd_status cd_solver_set_handles(cd_context *ctx, cd_solver *s, const int32_t *handles,
-                                int32_t handle_count)
+                                int64_t handle_count_in)
 {
     if (!s) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_solver_set_handles: solver is NULL");
+    if (cd_check_max_count(ctx, "cd_solver_set_handles", "handle", handle_count_in) != CD_OK) return CD_ERR_ARGUMENT;
+    const int32_t handle_count = handle_count_in < 0 ? -1 : (int32_t)handle_count_in;
     int *pos = NULL;
     cd_status st = check_handles(ctx, s, handles, handle_count, &pos);
     if (st != CD_OK) return st;
@@ -622,7 +626,7 @@ static void arap_rhs(cd_solver *s)
     }
 }
 
-cd_status cd_solver_solve(cd_context *ctx, cd_solver *s, const double *targets, double *out,
+cd_status cd_solver_solve(cd_context *ctx, cd_solver *s, const double *targets, size_t targets_len, double *out,
                           size_t out_capacity)
 {
     if (!s) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_solver_solve: solver is NULL");
@@ -634,6 +638,10 @@ cd_status cd_solver_solve(cd_context *ctx, cd_solver *s, const double *targets, 
                        "cd_solver_solve: out_capacity %zu is too small: %d cage vertices need %zu "
                        "values",
                        out_capacity, n, (size_t)n * 3);
+    if (targets_len < (size_t)s->handle_count * 3)
+        return cd_fail(ctx, CD_ERR_ARGUMENT,
+                       "cd_solver_solve: the targets have %zu values, %d handles need %zu", targets_len,
+                       s->handle_count, (size_t)s->handle_count * 3);
     for (int k = 0; k < s->handle_count; k++)
         for (int c = 0; c < 3; c++)
             if (!isfinite(targets[3 * k + c]))
@@ -690,6 +698,7 @@ cd_status cd_solver_solve(cd_context *ctx, cd_solver *s, const double *targets, 
     return st;
 }
 
+int64_t cd_solver_handle_count(const cd_solver *s) { return s ? s->handle_count : 0; }
 int cd_solver_factorization_count(const cd_solver *s) { return s ? s->factorizations : 0; }
 int cd_solver_analysis_count(const cd_solver *s) { return s ? s->analyses : 0; }
 int cd_solver_last_iterations(const cd_solver *s) { return s ? s->last_iterations : 0; }
