@@ -20,7 +20,7 @@ LIBS := -lOpenCL -lcholmod -lsuitesparseconfig -lcjson -lpng -lquadmath -lstdc++
 APT_INSTALL := apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends
 DEB_PACKAGES := pocl-opencl-icd ocl-icd-opencl-dev opencl-c-headers libsuitesparse-dev \
     libtinyobjloader-dev libcjson-dev libpng-dev libopenblas-dev gcc g++ make pkg-config \
-    valgrind
+    valgrind python3 python3-venv python3-numpy python3-pytest
 
 # Sources are found by folder: the library's modules are the folders of src/
 # (see CONTRIBUTING.md), the command line is cli/.
@@ -95,6 +95,14 @@ $(BUILD)/bench_%: bench/bench_%.c $(BUILD)/libcagedeform-internal.a $(wildcard b
 	    $(BUILD)/libcagedeform-internal.a $(LIBS)
 # only bench_peers (the sgemm comparison) links OpenBLAS
 $(BUILD)/bench_peers: private LIBS += -lopenblas
+
+# The Python package (python/, tests/python_tests.sh): a virtual environment in
+# $(BUILD)/venv with numpy from Debian and cagedeform installed from python/.
+.PHONY: python
+python: lib
+	rm -rf $(BUILD)/venv && python3 -m venv --system-site-packages $(BUILD)/venv
+	CAGEDEFORM_BUILD=$(abspath $(BUILD)) $(BUILD)/venv/bin/pip install -q --no-build-isolation ./python
+	@echo "python: $(BUILD)/venv/bin/python -c 'import cagedeform'"
 
 # The test command of the README: installs what is missing, builds, runs.
 test: deps
@@ -233,4 +241,4 @@ uninstall:
 	    $(DESTDIR)$(PREFIX)/bin/cagedeform $(DESTDIR)$(PREFIX)/share/man/man1/cagedeform.1
 
 clean:
-	rm -rf build build-asan demo_out
+	rm -rf build build-asan demo_out python/build python/cagedeform.egg-info

@@ -18,9 +18,11 @@ else
     if "$prog" >"$T/out" 2>"$T/err"; then pass=$((pass+1)); else
         fail=$((fail+1)); echo "  FAIL api: short_cage: $(head -c 1500 "$T/err")" >&2; fi
     if nm "$prog" 2>/dev/null | grep -q '__asan_'; then
-        skip=$((skip+1)); echo "  skipped: valgrind on short_cage: a sanitizer build (AddressSanitizer checks the reads)" >&2
+        skip=$((skip+1))
+        echo "  skipped: valgrind on short_cage: a sanitizer build (AddressSanitizer checks the reads)" >&2
     elif ! command -v valgrind >/dev/null; then
-        skip=$((skip+1)); echo "  skipped: valgrind is not installed (apt-get install valgrind; make deps installs it)" >&2
+        skip=$((skip+1))
+        echo "  skipped: valgrind is not installed (apt-get install valgrind; make deps installs it)" >&2
     elif valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite "$prog" \
             >"$T/vout" 2>"$T/verr"; then
         if grep -q 'Invalid read' "$T/verr"; then fail=$((fail+1)); echo "  FAIL api: $(head -c 1500 "$T/verr")" >&2

@@ -1,0 +1,76 @@
+"""cagedeform: cage-based deformation of triangle meshes (mean value
+coordinates, Laplacian / ARAP cage solver, OBJ meshes, automatic cages).
+
+A thin ctypes layer over libcagedeform (bundled): every call releases the
+GIL, arrays are numpy arrays ((n, 3) float64 or float32 points, (m, 3)
+integer triangles), passed without a copy when C-contiguous of the dtype
+the library takes; a wrong shape or dtype is a ValueError naming the
+argument, and a failed call raises cagedeform.Error (a ValueError for bad
+arguments or input, an OSError for files) with the library's message.
+
+    import cagedeform as cd
+    out = cd.deform("model.obj", "cage.obj", "cage_deformed.obj")   # (n, 3) float64
+
+    cage = cd.Cage(cage_vertices, cage_triangles)
+    binding = cage.bind(points)              # or cd.Binding(cage, points)
+    one = binding.evaluate(deformed_cage)    # (V, 3) -> (n, 3)
+    many = binding.evaluate(frames)          # (F, V, 3) -> (F, n, 3) float32, one pass over the weights
+"""
+import os
+
+import numpy as np
+
+from ._core import (ArgumentError, Binding, Cage, Context, Error, InputError, Mesh, Solver, autocage,
+                    autocage_measure, list_devices, load_obj, vertex_normals, write_obj)
+from ._core import IOError_ as IOError  # noqa: A001 (an OSError)
+from ._core import MemoryError_ as MemoryError  # noqa: A001 (a MemoryError)
+from . import _lib
+
+__version__ = _lib.cd_version().decode()
+__all__ = ["ArgumentError", "Binding", "Cage", "Context", "Error", "InputError", "IOError", "MemoryError", "Mesh",
+           "Solver", "autocage", "autocage_measure", "deform", "list_devices", "load_obj", "vertex_normals",
+           "write_obj", "__version__"]
+
+if tuple(int(x) for x in __version__.split(".")[:2]) != _lib.API_VERSION:
+    raise ImportError("cagedeform: the bundled library is %s, this package needs %d.%d.x"
+                      % (__version__, *_lib.API_VERSION))
+
+
+def _vertices_of(name, x, context):
+    if isinstance(x, (str, bytes, os.PathLike)):
+        return Mesh(x, context).vertices
+    if isinstance(x, Mesh):
+        return x.vertices
+    if isinstance(x, Cage):
+        return x.vertices
+    return x
+
+
+def _cage_of(cage, context):
+    if isinstance(cage, Cage):
+        return cage
+    if isinstance(cage, (str, bytes, os.PathLike)):
+        cage = Mesh(cage, context)
+    if isinstance(cage, Mesh):
+        return Cage(cage.vertices, cage.triangles, context)
+    if isinstance(cage, tuple) and len(cage) == 2:
+        return Cage(cage[0], cage[1], context)
+    raise ValueError("cage: expected a Cage, a Mesh, an OBJ path or (vertices, triangles), got %s"
+                     % type(cage).__name__)
+
+
+def deform(model, cage, deformed, context=None):
+    """Deforms a model through a cage: what `cagedeform deform` computes.
+
+    model: (n, 3) points, a Mesh or an OBJ path; cage: a Cage, a Mesh, an
+    OBJ path or (vertices, triangles); deformed: the deformed cage's
+    vertices ((V, 3), or (F, V, 3) for several frames), a Mesh or an OBJ
+    path.  Returns the deformed points ((n, 3) float64, or (F, n, 3)
+    float32 for several frames)."""
+    c = _cage_of(cage, context)
+    points = _vertices_of("model", model, context)
+    moved = np.asarray(_vertices_of("deformed", deformed, context))
+    binding = Binding(c, points, context)
+    if moved.ndim == 2:
+        binding.check_cage(moved, context=context)
+    return binding.evaluate(moved, context=context)
