@@ -205,16 +205,15 @@ farm-deps:
 	  [ -z "$$policy" ] || rm -f $$policy; exit $$rc; \
 	fi
 
-# pkg-config: a dependency with its own .pc goes to Requires.private, the
-# others (CHOLMOD has none on Debian 12) stay as -l flags in Libs.private.
-# Evaluated at install time only.
-PC_MODULES := OpenCL=-lOpenCL libcjson=-lcjson libpng=-lpng
-pc_name = $(word 1,$(subst =, ,$(1)))
-pc_flag = $(word 2,$(subst =, ,$(1)))
-pc_exists = $(shell pkg-config --exists $(call pc_name,$(1)) 2>/dev/null && echo y)
-PC_FOUND = $(foreach m,$(PC_MODULES),$(if $(filter $(call pc_flag,$(m)),$(LIBS)),$(if $(call pc_exists,$(m)),$(m))))
-PC_REQUIRES_PRIVATE = $(foreach m,$(PC_FOUND),$(call pc_name,$(m)))
-PC_LIBS_PRIVATE = $(filter-out $(foreach m,$(PC_FOUND),$(call pc_flag,$(m))),$(LIBS))
+# pkg-config: --cflags gives only the project's include folder (the header
+# includes nothing else), so no Requires.private (pkg-config adds those
+# modules' cflags); the dependencies are -l flags in Libs.private for
+# --static.  For a PREFIX other than /usr, Libs carries an rpath to the
+# installed library, so that a program built with the .pc finds it at run
+# time without LD_LIBRARY_PATH.  Evaluated at install time only.
+comma := ,
+PC_RPATH = $(if $(filter /usr /usr/,$(PREFIX)),,-Wl$(comma)-rpath$(comma)$${libdir} )
+PC_LIBS_PRIVATE = $(LIBS)
 
 # Copies only: with an up-to-date build (make, then make install as root)
 # nothing is rebuilt; `make -n install` shows no compiler line.
@@ -228,17 +227,25 @@ install: lib $(BUILD)/cagedeform
 	ln -sf libcagedeform.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/libcagedeform.so.$(SOVERSION)
 	ln -sf libcagedeform.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/libcagedeform.so
 	install -m 755 $(BUILD)/cagedeform $(DESTDIR)$(PREFIX)/bin/
-	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@VERSION@|$(VERSION)|' -e 's|@LIBS@|$(LIBS)|' \
-	    -e 's|@REQUIRES_PRIVATE@|$(PC_REQUIRES_PRIVATE)|' -e 's|@LIBS_PRIVATE@|$(PC_LIBS_PRIVATE)|' \
-	    cagedeform.pc.in > $(DESTDIR)$(PREFIX)/lib/pkgconfig/cagedeform.pc
+	install -d $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/python
+	install -m 644 examples/embed.c $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/
+	install -m 644 examples/python/deform.py $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/python/
+	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@VERSION@|$(VERSION)|' -e 's|@RPATH@|$(PC_RPATH)|' \
+	    -e 's|@LIBS_PRIVATE@|$(PC_LIBS_PRIVATE)|' cagedeform.pc.in > $(DESTDIR)$(PREFIX)/lib/pkgconfig/cagedeform.pc
 	chmod 644 $(DESTDIR)$(PREFIX)/lib/pkgconfig/cagedeform.pc
+	@# a new library in a folder of ld.so.conf is only found after ldconfig (root, no staging)
+	@if [ -z "$(DESTDIR)" ] && [ "$$(id -u)" = 0 ] && command -v ldconfig >/dev/null; then ldconfig || true; fi
 
 # Removes what install put there (same PREFIX and DESTDIR), nothing else.
 uninstall:
 	rm -f $(DESTDIR)$(PREFIX)/include/cagedeform.h $(DESTDIR)$(PREFIX)/lib/libcagedeform.a \
 	    $(DESTDIR)$(PREFIX)/lib/libcagedeform.so $(DESTDIR)$(PREFIX)/lib/libcagedeform.so.$(SOVERSION) \
 	    $(DESTDIR)$(PREFIX)/lib/libcagedeform.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/pkgconfig/cagedeform.pc \
-	    $(DESTDIR)$(PREFIX)/bin/cagedeform $(DESTDIR)$(PREFIX)/share/man/man1/cagedeform.1
+	    $(DESTDIR)$(PREFIX)/bin/cagedeform $(DESTDIR)$(PREFIX)/share/man/man1/cagedeform.1 \
+	    $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/embed.c \
+	    $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/python/deform.py
+	-rmdir $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/python $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples \
+	    $(DESTDIR)$(PREFIX)/share/doc/cagedeform 2>/dev/null
 
 clean:
 	rm -rf build build-asan demo_out python/build python/cagedeform.egg-info

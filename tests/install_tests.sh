@@ -38,6 +38,7 @@ MAKE_ARGS+=(-o "$BUILD/libcagedeform.a" -o "$BUILD/libcagedeform.so" -o "$BUILD/
 P=$T/prefix
 check "make install PREFIX=$P" make "${MAKE_ARGS[@]}" install PREFIX="$P"
 for f in include/cagedeform.h lib/libcagedeform.a "lib/libcagedeform.so.$VERSION" lib/pkgconfig/cagedeform.pc \
+         share/doc/cagedeform/examples/embed.c share/doc/cagedeform/examples/python/deform.py \
          bin/cagedeform share/man/man1/cagedeform.1; do
     [ -f "$P/$f" ] && ok || bad "$f not installed"
 done
@@ -81,7 +82,9 @@ done
 # --- pkg-config
 export PKG_CONFIG_PATH="$P/lib/pkgconfig"
 [ "$(pkg-config --modversion cagedeform)" = "$VERSION" ] && ok || bad "pkg-config --modversion: $(pkg-config --modversion cagedeform 2>&1)"
-pkg-config --cflags cagedeform | grep -qF -- "-I$P/include" && ok || bad "--cflags: $(pkg-config --cflags cagedeform)"
+# only the project's include folder (not cJSON's, libpng's or OpenCL's)
+cflags=$(pkg-config --cflags cagedeform)
+[ "$(echo $cflags)" = "-I$P/include" ] && ok || bad "--cflags is '$cflags', expected only -I$P/include"
 libs=$(pkg-config --libs cagedeform)
 [[ "$libs" == *"-L$P/lib"* && "$libs" == *-lcagedeform* && "$libs" != *-lcholmod* ]] && ok || bad "--libs: $libs"
 slibs=$(pkg-config --static --libs cagedeform)
@@ -89,11 +92,15 @@ for l in -lcagedeform -lcholmod -lOpenCL -lstdc++ -lm; do
     [[ " $slibs " == *" $l "* ]] && ok || bad "--static --libs lacks $l: $slibs"
 done
 
-# --- the example against the installed copy: shared (rpath) and static
-EX=$ROOT/examples/embed.c
+# --- the installed example against the installed copy: shared and static.  The
+# shared one is built exactly as documented (no rpath or LD_LIBRARY_PATH by
+# hand: the .pc's Libs has the rpath) and runs below with LD_LIBRARY_PATH unset.
+EX=$P/share/doc/cagedeform/examples/embed.c
+cmp -s "$EX" "$ROOT/examples/embed.c" && ok || bad "the installed example differs from examples/embed.c"
+unset LD_LIBRARY_PATH
 cd "$T" || exit 2
 check "build examples/embed.c (shared)" cc -std=c99 -Wall -Wextra -Werror -pedantic $SAN "$EX" -o embed_shared \
-    $(pkg-config --cflags --libs cagedeform) -Wl,-rpath,"$P/lib"
+    $(pkg-config --cflags --libs cagedeform)
 readelf -d embed_shared 2>/dev/null | grep -q 'NEEDED.*libcagedeform\.so\.' && ok || bad "embed_shared does not use the shared library"
 check "build examples/embed.c (static)" cc -std=c99 -Wall -Wextra -Werror -pedantic $SAN "$EX" -o embed_static \
     $(pkg-config --cflags cagedeform) $(pkg-config --static --libs cagedeform | sed 's/-lcagedeform\b/-l:libcagedeform.a/')

@@ -47,6 +47,17 @@ def _raise(status, message):
     raise _CLASSES.get(status, Error)(status, message)
 
 
+def _release(obj, destroy):
+    """Frees obj's handle once (also at interpreter shutdown, when modules may be gone)."""
+    handle = getattr(obj, "_h", None)
+    obj._h = None
+    if handle:
+        try:
+            getattr(L, destroy)(handle)
+        except (AttributeError, TypeError):
+            pass
+
+
 def _path(p):
     return os.fsencode(os.fspath(p))
 
@@ -99,9 +110,7 @@ class Context:
         return buf.value.decode("utf-8", "replace")
 
     def close(self):
-        if getattr(self, "_h", None):
-            L.cd_context_destroy(self._h)
-            self._h = None
+        _release(self, "cd_context_destroy")
 
     def __enter__(self):
         return self
@@ -183,9 +192,7 @@ class Cage:
         return Binding(self, points, context)
 
     def __del__(self):
-        if getattr(self, "_h", None):
-            L.cd_cage_destroy(self._h)
-            self._h = None
+        _release(self, "cd_cage_destroy")
 
 
 class Binding:
@@ -334,9 +341,7 @@ class Binding:
         return o
 
     def __del__(self):
-        if getattr(self, "_h", None):
-            L.cd_binding_destroy(self._h)
-            self._h = None
+        _release(self, "cd_binding_destroy")
 
 
 METHODS = {"laplacian": 0, "arap": 1}
@@ -388,9 +393,7 @@ class Solver:
         return o
 
     def __del__(self):
-        if getattr(self, "_h", None):
-            L.cd_solver_destroy(self._h)
-            self._h = None
+        _release(self, "cd_solver_destroy")
 
 
 class Mesh:
@@ -443,9 +446,7 @@ class Mesh:
         ctx._check(L.cd_mesh_save_obj(ctx._h, self._h, p, n, _path(path)))
 
     def __del__(self):
-        if getattr(self, "_h", None):
-            L.cd_mesh_destroy(self._h)
-            self._h = None
+        _release(self, "cd_mesh_destroy")
 
 
 def load_obj(path, context=None):
