@@ -1,3 +1,4 @@
+# shellcheck shell=bash
 # A private single-node Slurm for tests/farm_tests.sh (sourced, not run):
 # munged, slurmctld and slurmd on 127.0.0.1, everything (key, sockets,
 # configuration, state, spool, logs, pid files) under $FARM_DIR, free ports.
@@ -8,12 +9,13 @@
 # this cluster still alive.
 
 CLUSTER_PIDS=()   # "name:pid" of the daemons started here
-CLUSTER_WHY=""
+CLUSTER_WHY=""      # why cluster_start failed (read by the test)
+export CLUSTER_WHY
 
 # TCP ports something listens on (hex in /proc/net/tcp*, state 0A)
 listening_ports() {
-    local sl local_addr remote st rest
-    cat /proc/net/tcp /proc/net/tcp6 2>/dev/null | while read -r sl local_addr remote st rest; do
+    local local_addr st
+    cat /proc/net/tcp /proc/net/tcp6 2>/dev/null | while read -r _ local_addr _ st _; do
         [ "$st" = 0A ] && echo $((16#${local_addr##*:}))
     done
 }
@@ -31,7 +33,7 @@ free_ports() {
 
 log_tail() { # NAME FILE...
     local f
-    for f in "${@:2}"; do [ -s "$f" ] && { echo "--- $1: last lines of $f"; tail -n 15 "$f"; }; done
+    for f in "${@:2}"; do [ -s "$f" ] && { echo "--- $1: last lines of $f"; tail -n 10 "$f"; }; done
 }
 
 # start NAME LOG command...: runs a daemon in the foreground mode, in the background
@@ -47,19 +49,29 @@ daemon_alive() { # NAME
     done
     return 1
 }
-# wait_for SECONDS DAEMON command...: until the command succeeds, while the daemon lives
+daemon_pid() { # NAME
+    local e
+    for e in "${CLUSTER_PIDS[@]}"; do [ "${e%%:*}" = "$1" ] && echo "${e#*:}"; done
+}
+# wait_for SECONDS DAEMON command...: until the command succeeds, while the
+# daemon lives; WAIT_WHY says what went wrong
 wait_for() {
-    local end=$((SECONDS + $1)) daemon=$2; shift 2
+    local end=$((SECONDS + $1)) daemon=$2 rc; shift 2
     while [ $SECONDS -lt $end ]; do
         "$@" >/dev/null 2>&1 && return 0
-        daemon_alive "$daemon" || return 1
+        if ! daemon_alive "$daemon"; then
+            wait "$(daemon_pid "$daemon")" 2>/dev/null; rc=$?
+            WAIT_WHY="exited with status $rc"
+            return 1
+        fi
         sleep 0.5
     done
+    WAIT_WHY="is running but did not get there within $1 s"
     return 1
 }
 
 cluster_why() { # DAEMON WHAT LOG...
-    CLUSTER_WHY="$1 $2"$'\n'"$(log_tail "$1" "${@:3}")"
+    CLUSTER_WHY="$1 ${WAIT_WHY:-failed} ($2)"$'\n'"$(log_tail "$1" "${@:3}")"
     return 1
 }
 
@@ -107,30 +119,33 @@ EOF
 
 cluster_start() {
     local d ports
-    for d in etc run log state spool; do mkdir -p -m 755 "$FARM_DIR/$d" || return 1; done
-    mkdir -p -m 700 "$FARM_DIR/munge"
+    for d in etc run log state spool; do mkdir -m 755 "$FARM_DIR/$d" || return 1; done
+    mkdir -m 700 "$FARM_DIR/munge" || return 1
     export SLURM_CONF="$FARM_DIR/etc/slurm.conf"
     if command -v mungekey >/dev/null 2>&1; then
         mungekey --create --keyfile="$FARM_DIR/munge/munge.key" >/dev/null 2>&1
     else
         dd if=/dev/urandom of="$FARM_DIR/munge/munge.key" bs=1024 count=1 2>/dev/null
     fi
-    chmod 600 "$FARM_DIR/munge/munge.key" 2>/dev/null || cluster_why mungekey "could not create a key" || return 1
+    if [ ! -s "$FARM_DIR/munge/munge.key" ] || ! chmod 600 "$FARM_DIR/munge/munge.key"; then
+        CLUSTER_WHY="munge: could not create the key $FARM_DIR/munge/munge.key"
+        return 1
+    fi
     start_daemon munged "$FARM_DIR/log/munged.log" munged -F --socket="$FARM_DIR/run/munge.socket" \
         --key-file="$FARM_DIR/munge/munge.key" --pid-file="$FARM_DIR/run/munged.pid" \
         --seed-file="$FARM_DIR/munge/munged.seed" --log-file="$FARM_DIR/log/munged.log"
     wait_for 15 munged munge_works ||
-        { cluster_why munged "did not start or does not encode credentials" "$FARM_DIR/log/munged.log"; return 1; }
+        { cluster_why munged "waiting for it to encode a credential" "$FARM_DIR/log/munged.log"; return 1; }
 
     ports=$(free_ports 2) || { CLUSTER_WHY="no two free TCP ports found on 127.0.0.1"; return 1; }
     write_slurm_conf $ports
     start_daemon slurmctld "$FARM_DIR/log/slurmctld.out" slurmctld -D -f "$SLURM_CONF"
     wait_for 30 slurmctld scontrol ping ||
-        { cluster_why slurmctld "did not answer scontrol ping within 30 s" "$FARM_DIR/log/slurmctld.out" \
+        { cluster_why slurmctld "waiting for scontrol ping to answer" "$FARM_DIR/log/slurmctld.out" \
             "$FARM_DIR/log/slurmctld.log"; return 1; }
     start_daemon slurmd "$FARM_DIR/log/slurmd.out" slurmd -D -N localhost -f "$SLURM_CONF"
     wait_for 40 slurmd node_idle ||
-        { cluster_why slurmd "did not bring node localhost to idle within 40 s (sinfo: $(sinfo -h -o '%T %E' 2>&1))" \
+        { cluster_why slurmd "waiting for node localhost to be idle; sinfo: $(sinfo -h -o '%T %E' 2>&1)" \
             "$FARM_DIR/log/slurmd.out" "$FARM_DIR/log/slurmd.log" "$FARM_DIR/log/slurmctld.log"; return 1; }
     return 0
 }

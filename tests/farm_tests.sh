@@ -19,7 +19,15 @@ pass=0; fail=0; skip=0
 ok()  { pass=$((pass+1)); }
 bad() { fail=$((fail+1)); echo "  FAIL farm: $*" >&2; }
 check() { local what=$1; shift; if "$@"; then ok; else bad "$what"; fi; }
-finish() { echo "$pass passed, $fail failed, $skip skipped"; [ "$fail" = 0 ]; exit; }
+# the daemons are stopped (and checked) before the last line
+finish() {
+    if [ "${#CLUSTER_PIDS[@]}" -gt 0 ]; then
+        if cluster_stop; then ok; else bad "processes of the test cluster remained after the stop"; fi
+    fi
+    echo "$pass passed, $fail failed, $skip skipped"
+    [ "$fail" = 0 ]
+    exit
+}
 skip_all() { skip=$((skip+1)); echo "  SKIP farm: $*" >&2; finish; }
 
 echo "farm tests (Slurm)"
@@ -47,7 +55,8 @@ mkdir -p "$T/shot/examples/scenes"
 cp "$ROOT/examples/scenes/farm.json" "$T/shot/examples/scenes/"
 "$CLI" demo -o "$T/shot/demo_out" -q > "$T/demo.txt" 2>&1 || { bad "demo: $(tail -n 3 "$T/demo.txt")"; finish; }
 SCENE=$T/shot/examples/scenes/farm.json
-"$CLI" animate "$SCENE" -o "$T/local" -q 2> "$T/local.txt" || { bad "local animate: $(tail -n 3 "$T/local.txt")"; finish; }
+"$CLI" animate "$SCENE" -o "$T/local" -q 2> "$T/local.txt" ||
+    { bad "local animate: $(tail -n 3 "$T/local.txt")"; finish; }
 LOCAL=$T/local/farm/tube.pc2
 check "local run has 240 samples" grep -q ' 240 samples' <("$CLI" pc2-info "$LOCAL")
 
@@ -118,12 +127,14 @@ run_shot "$O2" --cagedeform "$T/flaky" --wait "$SCENE" 1:240 4 "$O2"
 check "shot 2 exit 1: $(tail -n 5 "$O2.txt")" [ "$RC" = 1 ]
 check "shot 2: no merged cache" [ ! -e "$O2/farm" ]
 check "shot 2: merge job cancelled" [ "$(job_state "$(awk 'NR == 1 {print $2}' "$O2/jobs")")" = CANCELLED ]
-check "shot 2: merge never ran" [ ! -e "$O2/merge.status" ] && [ -z "$(ls "$O2"/logs/merge.* 2>/dev/null)" ]
+merge_never_ran() { [ ! -e "$1/merge.status" ] && [ -z "$(ls "$1"/logs/merge.* 2>/dev/null)" ]; }
+check "shot 2: merge never ran" merge_never_ran "$O2"
 line=$(grep '^chunk 2/4' "$O2/REPORT")
 check "shot 2: chunk 2 reported with frames, exit code: $line" \
     grep -qE '^chunk 2/4  frames 61:120 +FAILED +exit 4: ' <<< "$line"
-log=$(sed -n 's/.*, log \(.*\)$/\1/p' <<< "$line")
-check "shot 2: chunk 2's log ($log) holds the error" grep -q "flaky: refusing frames 61:120" "$log"
+log=$(grep -A 1 '^chunk 2/4' "$O2/REPORT" | sed -n 's/^    log \(.*\) (job [0-9_]*)$/\1/p')
+if [ "$log" = "$(ls "$O2"/logs/chunk-2.job*.log)" ] && grep -q "flaky: refusing frames 61:120" "$log"; then ok
+else bad "shot 2: the report names chunk 2's log ('$log') and it holds the error"; fi
 check "shot 2: the report quotes the log" grep -q '| flaky: refusing frames 61:120' "$O2/REPORT"
 check "shot 2: the other chunks done" [ "$(grep -cE '^chunk [134]/4  frames [0-9:]+ +done' "$O2/REPORT")" = 3 ]
 bash "$SUBMIT" --status "$O2" > /dev/null; check "shot 2: --status exit 1" [ $? = 1 ]
@@ -143,5 +154,22 @@ tasks=$(cat "$O2"/chunks/*.status | sed -n 's/^JOB=//p' | sort -t_ -k2 | tr '\n'
 check "rerun: only chunk 2 ran again ($tasks)" [ "$tasks" = "${first}_1 ${second}_2 ${first}_3 ${first}_4 " ]
 check "rerun: no temporaries" no_temporaries "$O2"
 
-cluster_stop; check "every daemon of the test cluster stopped" [ $? = 0 ]
+# 4. a scene with OBJ frames and a cage cache too, 3 chunks kept: every file as from one local run
+sed 's|"outputs": {"pc2": "farm/{model}.pc2"}|"outputs": {"pc2": "farm/{model}.pc2", "cage_pc2": "farm/cage.pc2", '\
+'"obj": "seq/{model}_{frame:04}.obj"}|' "$SCENE" > "$T/shot/examples/scenes/objs.json"
+"$CLI" animate "$T/shot/examples/scenes/objs.json" --frames 1:7 -o "$T/local3" -q 2> "$T/local3.txt" ||
+    bad "local animate of objs.json: $(tail -n 3 "$T/local3.txt")"
+O3=$T/out3
+run_shot "$O3" --cagedeform "$CLI" --keep-chunks --max-running 2 --wait "$T/shot/examples/scenes/objs.json" 1:7 3 "$O3"
+check "shot 3 exit 0: $(tail -n 5 "$O3.txt")" [ "$RC" = 0 ]
+check "shot 3: 7 OBJ frames, 2 caches" [ "$(cd "$T/local3" && find . -type f | wc -l)" = 9 ]
+same_tree() { # A B: the same files with the same bytes (B may hold more)
+    local f
+    while IFS= read -r f; do cmp -s "$1/$f" "$2/$f" || return 1; done < <(cd "$1" && find . -type f)
+}
+check "shot 3: every output equals the local run" same_tree "$T/local3" "$O3"
+check "shot 3: the chunks kept (--keep-chunks)" [ "$(find "$O3/chunks" -mindepth 1 -maxdepth 1 -type d | wc -l)" = 3 ]
+check "shot 3: array throttled to 2 (--max-running)" grep -q 'chunks 1,2,3, at most 2 at once' "$O3.txt"
+check "shot 3: no temporaries" no_temporaries "$O3"
+
 finish

@@ -22,6 +22,7 @@
 #                       cagedeform on PATH); must be reachable on the nodes
 #   --animate-arg ARG   one more option for animate (repeatable), e.g.
 #                       --animate-arg --evaluation --animate-arg direct
+#   --max-running N     at most N chunks at once (sbatch --array=...%N)
 #   --keep-chunks       keep OUTDIR/chunks after the merge
 #   --force             reuse an OUTDIR that holds another shot (clears its chunks)
 #   --wait              wait until the merge (or the report) job has ended,
@@ -40,7 +41,7 @@ usage() {
 die() { echo "submit.sh: $2" >&2; exit "$1"; }
 absolute() { case $1 in /*) printf '%s' "$1" ;; *) printf '%s/%s' "$(pwd)" "$1" ;; esac; }
 
-mode=submit rerun_list="" wait=0 keep=0 force=0 cagedeform=${CAGEDEFORM:-} animate_args=()
+mode=submit rerun_list="" wait=0 keep=0 force=0 max_running="" cagedeform=${CAGEDEFORM:-} animate_args=()
 while [ $# -gt 0 ]; do
     case $1 in
         --rerun) [ $# -ge 2 ] || usage "--rerun needs CHUNK[,CHUNK...]"; mode=rerun; rerun_list=$2; shift 2 ;;
@@ -48,6 +49,8 @@ while [ $# -gt 0 ]; do
         --status) mode=status; shift ;;
         --wait) wait=1; shift ;;
         --keep-chunks) keep=1; shift ;;
+        --max-running) [[ ${2:-} =~ ^[1-9][0-9]*$ ]] || usage "--max-running needs a number of at least 1"
+            max_running=$2; shift 2 ;;
         --force) force=1; shift ;;
         --cagedeform) [ $# -ge 2 ] || usage "--cagedeform needs PATH"; cagedeform=$2; shift 2 ;;
         --animate-arg) [ $# -ge 2 ] || usage "--animate-arg needs ARG"; animate_args+=("$2"); shift 2 ;;
@@ -84,8 +87,8 @@ status_report() {
             queued|running)
                 printf 'chunk %d/%d  frames %-11s %-8s job %s\n' "$k" "$CHUNKS" "${CHUNK_FRAMES[$k]}" "$STATE" "$JOB" ;;
             *) failed+=("$k")
-                printf 'chunk %d/%d  frames %-11s FAILED   exit %s: %s; job %s, log %s\n' "$k" "$CHUNKS" \
-                    "${CHUNK_FRAMES[$k]}" "${EXIT:-?}" "${WHY:-never started}" "${JOB:-?}" "${LOG:-none}"
+                printf 'chunk %d/%d  frames %-11s FAILED   exit %s: %s\n    log %s (job %s)\n' "$k" "$CHUNKS" \
+                    "${CHUNK_FRAMES[$k]}" "${EXIT:-?}" "${WHY:-never started}" "${LOG:-none}" "${JOB:-?}"
                 [ -r "$LOG" ] && tail -n 4 "$LOG" | sed 's/^/    | /' ;;
         esac
     done
@@ -103,7 +106,7 @@ status_report() {
             find "$out" -path "$out/chunks" -prune -o -type f -name '*.pc2' -print | LC_ALL=C sort |
                 while IFS= read -r p; do "$CAGEDEFORM" pc2-info "$p" | sed 's/^/  /'; done
             echo "shot: complete"; return 0 ;;
-        failed) echo "merge: FAILED exit $EXIT: $WHY; log $LOG"
+        failed) echo "merge: FAILED exit $EXIT: $WHY"; echo "    log $LOG (job $JOB)"
             echo "rerun: $SELF --merge $out"
             echo "shot: FAILED"; return 1 ;;
         running) echo "merge: running, job $JOB" ;;
@@ -142,6 +145,7 @@ mark_queued() { # OUT ARRAYJOB LIST
 submit_chunks() { # OUT LIST sbatch options...
     local out=$1 list=$2 spec=$2 array merge report; shift 2
     [ "$list" = "$(seq -s, 1 "$CHUNKS")" ] && spec="1-$CHUNKS"
+    [ -n "$max_running" ] && spec="$spec%$max_running"
     array=$(submit_job --array="$spec" --job-name="cd-chunk-$SHOT_NAME" --output="$out/logs/chunk-%a.job%A.log" \
         "${SBATCH_ARGS[@]}" "$@" "$SCRIPTS/animate.sbatch" "$out") || die 4 "sbatch of the chunk array failed"
     mark_queued "$out" "$array" "$list"
@@ -153,7 +157,8 @@ submit_chunks() { # OUT LIST sbatch options...
         --output="$out/logs/report.job%j.log" "${SBATCH_ARGS[@]}" "$@" "$SCRIPTS/merge.sbatch" --report "$out") ||
         echo "submit.sh: sbatch of the report job failed; use $SELF --status $out" >&2
     echo "$array $merge ${report:-}" >> "$out/jobs"
-    echo "submitted chunk array $array (chunks $list), merge job $merge (afterok:$array)${report:+, report job $report (afternotok:$array)}"
+    echo "submitted chunk array $array (chunks $list${max_running:+, at most $max_running at once})," \
+        "merge job $merge (afterok:$array)${report:+, report job $report (afternotok:$array)}"
     local k
     for k in ${list//,/ }; do echo "  chunk $k: frames ${CHUNK_FRAMES[$k]}, log $out/logs/chunk-$k.job$array.log"; done
     echo "follow: squeue -j $array,$merge; $SELF --status $out"
