@@ -111,7 +111,7 @@ MpiDefault=none
 MailProg=/bin/true
 ReturnToService=2
 SlurmdParameters=config_overrides
-SchedulerParameters=kill_invalid_depend
+# no SchedulerParameters=kill_invalid_depend: submit.sh's per-job --kill-on-invalid-dep must do it
 NodeName=localhost NodeAddr=127.0.0.1 NodeHostname=localhost $hw State=UNKNOWN
 PartitionName=farm Nodes=localhost Default=YES MaxTime=INFINITE State=UP
 EOF

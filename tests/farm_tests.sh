@@ -4,10 +4,11 @@
 # slurm-wlm and munge, started here, stopped at the end).  The shipped
 # 240-frame scene examples/scenes/farm.json on the demo geometry goes through
 # submit.sh as a 4-task array plus the merge job; the merged cache must have
-# the bytes of one local `animate` run.  Then one chunk is made to fail: the
-# report names the chunk, its frames, exit code and log, the merge job is
-# cancelled without writing anything, and the printed rerun command (that
-# chunk, then the merge) gives the same bytes.  Where Slurm cannot start the
+# the bytes of one local `animate` run.  Then one chunk is made to fail and
+# another one's job script is killed: the report names the chunks, their
+# frames, exit codes and logs, the merge job is cancelled without writing
+# anything, and the printed rerun command (those chunks, then the merge) gives
+# the same bytes.  A scene with OBJ frames goes through the merge as well.  Where Slurm cannot start the
 # test says which daemon and why, and counts as skipped, never as passed.
 # Ends with "N passed, N failed, N skipped".
 BUILD=${1:-build}
@@ -111,12 +112,16 @@ check "shot 1: no temporaries" no_temporaries "$O1"
 check "shot 1: chunks removed after the merge" [ -z "$(find "$O1/chunks" -mindepth 1 -type d)" ]
 expect_exit 2 "already holds a shot" bash "$SUBMIT" --cagedeform "$CLI" "$SCENE" 1:240 4 "$O1"
 
-# 2. chunk 2 (frames 61:120) fails: reported, merge cancelled, nothing merged
+# 2. chunk 2 (frames 61:120) fails, chunk 4's job script is killed: both reported, merge cancelled,
+# nothing merged
 cat > "$T/flaky" <<EOF
 #!/bin/bash
-if [ -e "$T/fail" ] && [[ " \$* " == *" --frames 61:120 "* ]]; then
-    echo "flaky: refusing frames 61:120 (injected failure)" >&2
-    exit 4
+if [ -e "$T/fail" ]; then
+    case " \$* " in
+        *" --frames 61:120 "*) echo "flaky: refusing frames 61:120 (injected failure)" >&2; exit 4 ;;
+        # the job script itself dies (as on a lost node or an out-of-memory kill): no status written
+        *" --frames 181:240 "*) echo "flaky: SIGKILL to the job script" >&2; kill -KILL \$PPID; exit 9 ;;
+    esac
 fi
 exec "$CLI" "\$@"
 EOF
@@ -136,13 +141,16 @@ log=$(grep -A 1 '^chunk 2/4' "$O2/REPORT" | sed -n 's/^    log \(.*\) (job [0-9_
 if [ "$log" = "$(ls "$O2"/logs/chunk-2.job*.log)" ] && grep -q "flaky: refusing frames 61:120" "$log"; then ok
 else bad "shot 2: the report names chunk 2's log ('$log') and it holds the error"; fi
 check "shot 2: the report quotes the log" grep -q '| flaky: refusing frames 61:120' "$O2/REPORT"
-check "shot 2: the other chunks done" [ "$(grep -cE '^chunk [134]/4  frames [0-9:]+ +done' "$O2/REPORT")" = 3 ]
+line=$(grep '^chunk 4/4' "$O2/REPORT")
+check "shot 2: chunk 4 (job script killed) reported as ended without a report: $line" \
+    grep -qE '^chunk 4/4  frames 181:240 +FAILED +exit \?: the task ended without reporting \(JobState=FAILED' <<< "$line"
+check "shot 2: the other chunks done" [ "$(grep -cE '^chunk [13]/4  frames [0-9:]+ +done' "$O2/REPORT")" = 2 ]
 bash "$SUBMIT" --status "$O2" > /dev/null; check "shot 2: --status exit 1" [ $? = 1 ]
 rerun=$(sed -n 's/^rerun: //p' "$O2/REPORT")
-check "shot 2: rerun command: $rerun" [ "$rerun" = "$SUBMIT --rerun 2 $O2" ]
+check "shot 2: rerun command: $rerun" [ "$rerun" = "$SUBMIT --rerun 2,4 $O2" ]
 check "shot 2: no temporaries" no_temporaries "$O2"
 
-# 3. the printed rerun (chunk 2, then the merge) completes the shot
+# 3. the printed rerun (chunks 2 and 4, then the merge) completes the shot
 rm -f "$T/fail"
 read -r -a cmd <<< "$rerun"
 run_shot "$O2" --wait "${cmd[@]:1}"
@@ -151,7 +159,7 @@ check "rerun: merged cache equals one local run" cmp -s "$O2/farm/tube.pc2" "$LO
 check "rerun: report says complete" grep -q '^shot: complete' "$O2/REPORT"
 first=$(awk 'NR == 1 {print $1}' "$O2/jobs") second=$(awk 'NR == 2 {print $1}' "$O2/jobs")
 tasks=$(cat "$O2"/chunks/*.status | sed -n 's/^JOB=//p' | sort -t_ -k2 | tr '\n' ' ')
-check "rerun: only chunk 2 ran again ($tasks)" [ "$tasks" = "${first}_1 ${second}_2 ${first}_3 ${first}_4 " ]
+check "rerun: only chunks 2 and 4 ran again ($tasks)" [ "$tasks" = "${first}_1 ${second}_2 ${first}_3 ${second}_4 " ]
 check "rerun: no temporaries" no_temporaries "$O2"
 
 # 4. a scene with OBJ frames and a cage cache too, 3 chunks kept: every file as from one local run

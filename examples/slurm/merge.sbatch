@@ -95,5 +95,7 @@ write_merge_status "done" 0 ""
 if [ "${KEEP_CHUNKS:-0}" != 1 ]; then
     for d in "${dirs[@]}"; do rm -rf "$d"; done
 fi
+# what killed tasks (SIGKILL, a lost node) could not clean up
+rm -rf "$OUT"/chunks/*.partial.* "$OUT"/chunks/*.old.*
 echo "merge: done in ${SECONDS} s"
 write_report

@@ -78,7 +78,11 @@ status_report() {
         if [ "$STATE" = queued ] || [ "$STATE" = running ]; then
             st=$(queue_state "$JOB")
             if [ -z "$st" ] && command -v squeue >/dev/null 2>&1 && squeue -h -o %i >/dev/null 2>&1; then
-                STATE=lost WHY="job $JOB ended without reporting (killed, out of memory or node failure)"
+                # what Slurm still knows of it (for MinJobAge after the end): state, exit code:signal
+                local end; end=$(scontrol -o show job "$JOB" 2>/dev/null | grep -oE '(JobState|ExitCode)=[^ ]+' |
+                    tr '\n' ' ' | sed 's/ $//')
+                STATE=lost EXIT=${EXIT:-?}
+                WHY="the task ended without reporting${end:+ ($end)}: killed, out of memory or a lost node"
             fi
         fi
         case $STATE in
@@ -96,7 +100,8 @@ status_report() {
     [ -r "$out/merge.status" ] && . "$out/merge.status"
     if [ ${#failed[@]} -gt 0 ]; then
         local list; list=$(IFS=,; echo "${failed[*]}")
-        echo "merge: not run (chunk ${list//,/, } failed)"
+        local word=chunk; [ ${#failed[@]} -gt 1 ] && word=chunks
+        echo "merge: not run ($word ${list//,/, } failed)"
         echo "rerun: $SELF --rerun $list $out"
         echo "shot: FAILED"
         return 1
