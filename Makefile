@@ -189,6 +189,8 @@ deps:
 # (root); while it does, a policy-rc.d (if there is none) keeps the packages
 # from starting system daemons: the test starts its own.
 FARM_PACKAGES := slurm-wlm munge
+# installed with the examples (submit.sh finds the other two beside itself)
+FARM_SCRIPTS := examples/slurm/submit.sh examples/slurm/animate.sbatch examples/slurm/merge.sbatch
 .PHONY: test-farm farm-deps
 test-farm: all
 	@$(MAKE) --no-print-directory farm-deps || echo "test-farm: farm-deps failed; the test says what is missing" >&2
@@ -230,6 +232,8 @@ install: lib $(BUILD)/cagedeform
 	install -d $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/python
 	install -m 644 examples/embed.c $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/
 	install -m 644 examples/python/deform.py $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/python/
+	install -d $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/slurm
+	install -m 755 $(FARM_SCRIPTS) $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/slurm/
 	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@VERSION@|$(VERSION)|' -e 's|@RPATH@|$(PC_RPATH)|' \
 	    -e 's|@LIBS_PRIVATE@|$(PC_LIBS_PRIVATE)|' cagedeform.pc.in > $(DESTDIR)$(PREFIX)/lib/pkgconfig/cagedeform.pc
 	chmod 644 $(DESTDIR)$(PREFIX)/lib/pkgconfig/cagedeform.pc
@@ -243,8 +247,10 @@ uninstall:
 	    $(DESTDIR)$(PREFIX)/lib/libcagedeform.so.$(VERSION) $(DESTDIR)$(PREFIX)/lib/pkgconfig/cagedeform.pc \
 	    $(DESTDIR)$(PREFIX)/bin/cagedeform $(DESTDIR)$(PREFIX)/share/man/man1/cagedeform.1 \
 	    $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/embed.c \
-	    $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/python/deform.py
-	-rmdir $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/python $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples \
+	    $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/python/deform.py \
+	    $(addprefix $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/slurm/,$(notdir $(FARM_SCRIPTS)))
+	-rmdir $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/python \
+	    $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples/slurm $(DESTDIR)$(PREFIX)/share/doc/cagedeform/examples \
 	    $(DESTDIR)$(PREFIX)/share/doc/cagedeform 2>/dev/null
 
 clean:

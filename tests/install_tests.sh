@@ -42,6 +42,12 @@ for f in include/cagedeform.h lib/libcagedeform.a "lib/libcagedeform.so.$VERSION
          bin/cagedeform share/man/man1/cagedeform.1; do
     [ -f "$P/$f" ] && ok || bad "$f not installed"
 done
+# the Slurm scripts (docs/farm.md), executable, beside each other
+for f in submit.sh animate.sbatch merge.sbatch; do
+    [ -x "$P/share/doc/cagedeform/examples/slurm/$f" ] && ok || bad "examples/slurm/$f not installed executable"
+done
+"$P/share/doc/cagedeform/examples/slurm/submit.sh" --help 2>&1 | grep -q 'job array' && ok ||
+    bad "installed submit.sh --help"
 # the soname: .so.MAJOR, and .so.0.MINOR before 1.0 (each 0.x minor release changes the ABI)
 SOVERSION=${VERSION%%.*}
 [ "$SOVERSION" = 0 ] && SOVERSION=$(echo "$VERSION" | cut -d. -f1,2)

@@ -152,7 +152,8 @@ submit_chunks() { # OUT LIST sbatch options...
     [ "$list" = "$(seq -s, 1 "$CHUNKS")" ] && spec="1-$CHUNKS"
     [ -n "$max_running" ] && spec="$spec%$max_running"
     array=$(submit_job --array="$spec" --job-name="cd-chunk-$SHOT_NAME" --output="$out/logs/chunk-%a.job%A.log" \
-        "${SBATCH_ARGS[@]}" "$@" "$SCRIPTS/animate.sbatch" "$out") || die 4 "sbatch of the chunk array failed"
+        "${SBATCH_ARGS[@]}" "$@" "$SCRIPTS/animate.sbatch" "$out") ||
+        die 4 "sbatch of the chunk array failed (nothing submitted; after a fix, submit again with --force or --rerun)"
     mark_queued "$out" "$array" "$list"
     rm -f "$out/merge.status"
     merge=$(submit_job --dependency="afterok:$array" --kill-on-invalid-dep=yes --job-name="cd-merge-$SHOT_NAME" \
@@ -233,6 +234,7 @@ new_shot() { # SCENE FRAMES CHUNKS OUT sbatch options...
     for ((k = 1; k <= CHUNKS; k++)); do
         CHUNK_FRAMES[k]="$((FIRST + (k - 1) * n / CHUNKS)):$((FIRST + k * n / CHUNKS - 1))"
     done
+    command -v sbatch >/dev/null 2>&1 || die 2 "no sbatch on PATH (run this on a Slurm submit host)"
     [ -n "$cagedeform" ] || cagedeform=$(command -v cagedeform) || die 2 "no cagedeform on PATH: give --cagedeform PATH"
     case $cagedeform in */*) CAGEDEFORM=$(absolute "$cagedeform") ;; *) CAGEDEFORM=$(command -v "$cagedeform") ;; esac
     [ -x "$CAGEDEFORM" ] || die 2 "$cagedeform is not an executable"
@@ -262,6 +264,7 @@ case $mode in
         [ $# -ge 1 ] || usage "--$mode needs OUTDIR"
         OUT=$(absolute "$1"); shift
         [ -r "$OUT/farm.conf" ] || die 2 "$OUT holds no shot (no farm.conf)"
+        command -v sbatch >/dev/null 2>&1 || die 2 "no sbatch on PATH (run this on a Slurm submit host)"
         . "$OUT/farm.conf"
         if [ "$mode" = rerun ]; then
             check_list "$rerun_list"
