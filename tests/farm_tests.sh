@@ -40,6 +40,10 @@ done
 [ -z "$missing" ] || skip_all "not installed:$missing (make farm-deps installs slurm-wlm and munge, as root)"
 [ "$(id -u)" = 0 ] || skip_all "slurmd must run as root to start jobs; run make test-farm as root"
 
+# run inside a Slurm job, or with sbatch/squeue defaults set, the test must not hand those to its own cluster
+for v in $(compgen -e); do
+    case $v in SLURM_*|SBATCH_*|SQUEUE_*|SINFO_*|SALLOC_*|SRUN_*|SCANCEL_*) unset "$v" ;; esac
+done
 FARM_DIR=$(mktemp -d /tmp/cagedeform-farm.XXXXXX) || { bad "mktemp"; finish; }
 chmod 755 "$FARM_DIR"   # munged wants its socket folder reachable by everyone
 T=$FARM_DIR/work
