@@ -26,8 +26,9 @@
  *    is 0 where a function says so).  On failure a function that creates an
  *    object sets *out to NULL.  Queries on NULL return 0 or NULL; every
  *    *_destroy accepts NULL.  ctx may be NULL in calls that compute nothing
- *    with a backend (cages, the solver, bind files, meshes, checks): they
- *    work, but a failure then has no message.  cd_bind, cd_bind_f,
+ *    with a backend (cages, the solver, bind files, meshes, normals,
+ *    checks, cd_binding_weights, cd_list_devices): they work, but a failure
+ *    then has no message.  cd_bind, cd_bind_f,
  *    the cd_evaluate family, cd_cage_winding and cd_device_name need a
  *    context (CD_ERR_ARGUMENT without one).
  *  - Arrays.  Inputs and outputs are flat caller-owned arrays: points and
@@ -36,17 +37,18 @@
  *    int32 indices each.  Counts (points, vertices, triangles, handles,
  *    frames) are int64_t everywhere; indices stay int32_t (half the memory
  *    of the large triangle arrays, and what OBJ files and GPUs use), so a
- *    vertex or triangle count above CD_MAX_COUNT is CD_ERR_ARGUMENT.  Every input array comes with its length: a count
- *    of points, vertices or triangles, or (deformed cages in the evaluate
- *    family, whose count is the bound cage's) its length in values; a
- *    length shorter than the call needs is CD_ERR_ARGUMENT with a message,
- *    and nothing past it is read.  Deformed cages may be double or float
- *    (cd_evaluate_ff, cd_evaluate_batch_ff).  Inputs are only read during
- *    the call (objects copy what they keep); nothing the caller passes is
- *    retained.  Outputs come
- *    with their capacity in values (bytes for cd_binding_serialize); a
- *    capacity below what is needed is CD_ERR_ARGUMENT and nothing is
- *    written, never an overrun.  Sizes can be queried before allocating
+ *    vertex or triangle count above CD_MAX_COUNT is CD_ERR_ARGUMENT.
+ *    Every input array comes with its length: a count of points, vertices
+ *    or triangles, or, where the count is the object's (deformed cages of
+ *    the evaluate family, solver targets, mesh positions), its length in
+ *    values; a length shorter than the call needs is CD_ERR_ARGUMENT with a
+ *    message, and nothing past it is read.  Deformed cages may be double
+ *    or float (cd_evaluate_ff, cd_evaluate_batch_ff).  Inputs are only read
+ *    during the call (objects copy what they keep); nothing the caller
+ *    passes is retained.  Outputs come with their capacity in values
+ *    (bytes for cd_binding_serialize); a capacity below what is needed is
+ *    CD_ERR_ARGUMENT with a message and nothing is written, never an
+ *    overrun.  Sizes can be queried before allocating
  *    (cd_binding_point_count, cd_cage_vertex_count, cd_binding_bytes,
  *    cd_binding_serialized_size).
  *  - Text.  Text outputs (cd_list_devices, cd_device_name) take buf,
@@ -59,7 +61,8 @@
  *  - Structs.  Option and report structs start with size_t struct_size,
  *    the size of the struct the caller was compiled with: the *_options_init
  *    functions set it (always start from them), a report's is set by the
- *    caller (cd_cage_report r = {sizeof r}).  The library reads and writes
+ *    caller (cd_cage_report r = {.struct_size = sizeof r}).  The library
+ *    reads and writes
  *    only the first struct_size bytes, so a program built against an older
  *    0.x header with a smaller struct keeps working (later fields take their
  *    defaults); a struct_size smaller than the 0.2.0 struct or larger than
@@ -89,8 +92,8 @@
  *    *_destroy).  Read-only calls on a cage or binding (cd_bind on a cage,
  *    evaluate, save, serialize, check, queries) may run on the same object
  *    from several threads at once if each thread passes its own context.
- *    cd_version, cd_status_name and cd_list_devices may be called from any
- *    thread at any time.
+ *    cd_version, cd_status_name and cd_list_devices (with a NULL context or
+ *    the thread's own) may be called from any thread at any time.
  */
 #ifndef CAGEDEFORM_H
 #define CAGEDEFORM_H
@@ -179,8 +182,8 @@ void cd_context_options_init(cd_context_options *options);
  * OpenCL is set up lazily, on first use, so a bad device shows up there
  * (CD_ERR_DEVICE).  On failure *out is NULL and, if err is not NULL, a
  * message is written to err (err_size bytes at most, NUL-terminated).
- * Errors: CD_ERR_ARGUMENT (out NULL, unknown backend or precision),
- * CD_ERR_MEMORY. */
+ * Errors: CD_ERR_ARGUMENT (out NULL, unknown backend or precision, a
+ * struct_size this library does not read), CD_ERR_MEMORY. */
 cd_status cd_context_create(const cd_context_options *options, cd_context **out,
                             char *err, size_t err_size);
 /* Releases the context and its OpenCL objects.  Objects made with it stay

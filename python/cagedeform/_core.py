@@ -118,6 +118,9 @@ class Context:
     def __exit__(self, *exc):
         self.close()
 
+    def __repr__(self):
+        return "<cagedeform.Context: %s, %s precision>" % (self.backend, self.precision)
+
     def __del__(self):
         self.close()
 
@@ -190,6 +193,9 @@ class Cage:
     def bind(self, points, context=None):
         """Binds points (n x 3) to this cage: a Binding."""
         return Binding(self, points, context)
+
+    def __repr__(self):
+        return "<cagedeform.Cage: %d vertices, %d triangles>" % (self.vertex_count, self.triangle_count)
 
     def __del__(self):
         _release(self, "cd_cage_destroy")
@@ -340,6 +346,10 @@ class Binding:
                                            o.size))
         return o
 
+    def __repr__(self):
+        return "<cagedeform.Binding: %d points, %d cage vertices, %s precision>" % (
+            self.point_count, self.cage_vertex_count, self.precision)
+
     def __del__(self):
         _release(self, "cd_binding_destroy")
 
@@ -391,6 +401,9 @@ class Solver:
         o = A.output("solve", out, (self.vertex_count, 3), np.float64)
         ctx._check(L.cd_solver_solve(ctx._h, self._h, A.ptr(t, c_double), t.size, A.ptr(o, c_double), o.size))
         return o
+
+    def __repr__(self):
+        return "<cagedeform.Solver: %d cage vertices, %d handles>" % (self.vertex_count, self.handle_count)
 
     def __del__(self):
         _release(self, "cd_solver_destroy")
@@ -444,6 +457,9 @@ class Mesh:
         ctx = _ctx(context)
         keep, p, n = self._positions(positions)
         ctx._check(L.cd_mesh_save_obj(ctx._h, self._h, p, n, _path(path)))
+
+    def __repr__(self):
+        return "<cagedeform.Mesh %s: %d vertices, %d triangles>" % (self.path, self.vertex_count, self.triangle_count)
 
     def __del__(self):
         _release(self, "cd_mesh_destroy")
