@@ -209,3 +209,18 @@ def test_library_calls_release_the_gil(tmp_path):
     th.join(60)
     faulthandler.cancel_dump_traceback_later()
     assert not th.is_alive() and outcome
+
+
+def test_struct_layouts_match_the_header():
+    """The ctypes structs are read by the library field by field: the last
+    field of each set from Python must take effect."""
+    small = cd.Context(backend="reference", memory_limit=1000)  # memory_limit is the last option
+    with pytest.raises(MemoryError, match="memory limit"):
+        cd.Cage(box(), BOX_TRIANGLES, context=small).bind(inner_points(5000), context=small)
+    inward = cd.Cage(box(), BOX_TRIANGLES[:, [0, 2, 1]])
+    assert inward.report["flipped"] and abs(inward.report["volume"] - 16) < 1e-9
+    cage = cd.Cage(box(), BOX_TRIANGLES)
+    with pytest.raises(cd.ArgumentError, match="tolerance"):  # arap_tolerance is the last solver option
+        cd.Solver(cage, [0], method="arap", arap_tolerance=-1)
+    with pytest.raises(cd.ArgumentError, match="closing"):  # closing is the last autocage option
+        cd.autocage(*grid_mesh(4), closing=5.0)
