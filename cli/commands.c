@@ -21,15 +21,29 @@ int cmd_devices(int argc, char **argv)
 {
     (void)argc;
     (void)argv;
-    char buf[8192];
     int count = 0;
-    cd_status st = cd_list_devices(NULL, buf, sizeof buf, NULL, &count);
-    if (st != CD_OK) { fprintf(stderr, "%s: listing OpenCL devices failed\n", cli_program); return EXIT_RESOURCE; }
-    if (count == 0) {
-        printf("no OpenCL devices (install an ICD such as pocl-opencl-icd; --backend reference needs none)\n");
-        return EXIT_OK;
+    size_t need = 0;
+    cd_context *ctx = NULL;
+    if (cd_context_create(NULL, &ctx, NULL, 0) != CD_OK) {
+        fprintf(stderr, "%s: out of memory\n", cli_program);
+        return EXIT_RESOURCE;
     }
-    fputs(buf, stdout);
+    cd_status st = cd_list_devices(ctx, NULL, 0, &need, &count); /* the size first: any number of devices fits */
+    char *buf = st == CD_OK ? malloc(need) : NULL;
+    if (st == CD_OK && !buf) st = CD_ERR_MEMORY;
+    if (st == CD_OK) st = cd_list_devices(ctx, buf, need, NULL, &count);
+    if (st != CD_OK) {
+        fprintf(stderr, "%s: listing OpenCL devices failed: %s\n", cli_program, cd_last_error(ctx));
+        free(buf);
+        cd_context_destroy(ctx);
+        return EXIT_RESOURCE;
+    }
+    if (count == 0)
+        printf("no OpenCL devices (install an ICD such as pocl-opencl-icd; --backend reference needs none)\n");
+    else
+        fputs(buf, stdout);
+    free(buf);
+    cd_context_destroy(ctx);
     return EXIT_OK;
 }
 

@@ -115,7 +115,7 @@ int cmd_demo(int argc, char **argv)
     }
     cd_context *ctx;
     if (cli_context(&o, &ctx) != CD_OK) return EXIT_USAGE;
-    char dev[512];
+    char dev[1024]; /* device descriptions are shorter; a longer one is refused with its size */
     cd_status st = cd_device_name(ctx, dev, sizeof dev, NULL);
     if (st != CD_OK) { int c = cli_report(ctx, st, NULL); cd_context_destroy(ctx); return c; }
     printf("device: %s\n", dev);
