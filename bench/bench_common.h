@@ -534,34 +534,11 @@ static double bench_read_limit_at(const bench_limits_t *l, double mb)
     return l->read_gbs;
 }
 
-/* Best-of-trials read bandwidth (GB/s) over `bytes` with `threads` threads;
- * the passes per trial grow for small buffers so a trial lasts ~0.1 s.
- * *median_out (may be NULL) receives the median of the trials. */
+/* Best-of-trials read bandwidth (GB/s) over `bytes` with `threads` threads
+ * (limits.h); *median_out (may be NULL) receives the median of the trials. */
 static double bench_read_gbs(int threads, size_t bytes, int trials, double *median_out)
 {
-    size_t count = bytes / sizeof(bench_v16) / (size_t)threads * (size_t)threads;
-    bench_v16 *data;
-    if (count < 4 * (size_t)threads || posix_memalign((void **)&data, 64, count * sizeof(bench_v16)) != 0) return 0;
-    memset(data, 1, count * sizeof(bench_v16));
-    int passes = (int)(((size_t)2 << 30) / (count * sizeof(bench_v16)));
-    if (passes < 1) passes = 1;
-    pthread_t tid[64];
-    bench_read_job jobs[64];
-    double g[32];
-    if (trials > 32) trials = 32;
-    for (int r = 0; r < trials; r++) {
-        double t0 = bench_now();
-        for (int t = 0; t < threads; t++) {
-            jobs[t] = (bench_read_job){data + count / (size_t)threads * (size_t)t, count / (size_t)threads, passes, 0};
-            pthread_create(&tid[t], NULL, bench_read_worker, &jobs[t]);
-        }
-        for (int t = 0; t < threads; t++) pthread_join(tid[t], NULL);
-        g[r] = (double)passes * (double)count * sizeof(bench_v16) / (bench_now() - t0) / 1e9;
-    }
-    free(data);
-    bstats s = bench_stats(g, trials);
-    if (median_out) *median_out = s.median;
-    return s.max;
+    return bench_read_gbs_isa(threads, bytes, trials, median_out);
 }
 
 /* Measures the limits: the read bandwidth curve (buffers of 16 MB to 1 GB,
@@ -586,22 +563,7 @@ static bench_limits_t bench_measure_limits(int threads, int full, double *read_m
     l.read_gbs = 0;
     for (int i = 0; i < count; i++)
         if (sizes[i] >= 1024) l.read_gbs = fmax(l.read_gbs, l.curve_gbs[i]);
-    double f[5];
-    for (int r = 0; r < 5; r++) {
-        pthread_t tid[64];
-        bench_fma_job jobs[64];
-        long iters = 10000000;
-        double t0 = bench_now();
-        for (int t = 0; t < threads; t++) {
-            jobs[t] = (bench_fma_job){iters, 0};
-            pthread_create(&tid[t], NULL, bench_fma_worker, &jobs[t]);
-        }
-        for (int t = 0; t < threads; t++) pthread_join(tid[t], NULL);
-        f[r] = (double)threads * (double)iters * 12 * 16 * 2 / (bench_now() - t0) / 1e9;
-    }
-    bstats fs = bench_stats(f, 5);
-    l.fma_gflops = fs.max;
-    if (fma_median) *fma_median = fs.median;
+    l.fma_gflops = bench_fma_gflops(threads, 5, fma_median);
     l.ok = 1;
     return l;
 }
@@ -647,22 +609,8 @@ static double bench_limit_now(char kind, int threads, double bytes)
         if (kind == 'r') {
             double b = fmin(fmax(bytes, 1048576.0), 1024.0 * 1048576);
             v = bench_read_gbs(threads, (size_t)b, 3, NULL);
-        } else {
-            double f[5];
-            for (int r = 0; r < 5; r++) {
-                pthread_t tid[64];
-                bench_fma_job jobs[64];
-                long iters = 10000000;
-                double t0 = bench_now();
-                for (int t = 0; t < threads; t++) {
-                    jobs[t] = (bench_fma_job){iters, 0};
-                    pthread_create(&tid[t], NULL, bench_fma_worker, &jobs[t]);
-                }
-                for (int t = 0; t < threads; t++) pthread_join(tid[t], NULL);
-                f[r] = (double)threads * (double)iters * 12 * 16 * 2 / (bench_now() - t0) / 1e9;
-            }
-            v = fmax(fmax(f[0], f[1]), fmax(fmax(f[2], f[3]), f[4]));
-        }
+        } else
+            v = bench_fma_gflops(threads, 5, NULL);
         ssize_t w = write(fd[1], &v, sizeof v);
         _exit(w == (ssize_t)sizeof v ? 0 : 1);
     }
@@ -671,6 +619,33 @@ static double bench_limit_now(char kind, int threads, double bytes)
     close(fd[0]);
     if (pid > 0) waitpid(pid, NULL, 0);
     return got == (ssize_t)sizeof v ? v : 0;
+}
+
+/* Figures above their limit: the limit was measured wrong (or the figure's
+ * FLOP or byte count is), a defect of the benchmark, not a result. */
+static int bench_defects;
+
+/* "NN%" of the limit, or a defect notice when the figure is above it. */
+static const char *bench_pct(double value, double limit)
+{
+    static char ring[8][64];
+    static int at;
+    char *s = ring[at++ % 8];
+    if (!(limit > 0) || !(value >= 0)) snprintf(s, 64, "?%%");
+    else if (value > limit) snprintf(s, 64, "ABOVE THE LIMIT (%.0f%%: bench defect)", 100 * value / limit);
+    else snprintf(s, 64, "%.0f%%", 100 * value / limit);
+    return s;
+}
+
+/* "key": value / limit for the JSON; null (and a BENCH DEFECT line) when the
+ * figure is above its limit, so no fraction in the JSON exceeds 1. */
+static void bench_json_fraction(FILE *js, const char *key, double value, double limit)
+{
+    if (limit > 0 && value > limit) {
+        printf("BENCH DEFECT: %s = %.3f: a figure above its measured limit\n", key, value / limit);
+        bench_defects++;
+        fprintf(js, "\"%s\": null", key);
+    } else fprintf(js, "\"%s\": %.4f", key, limit > 0 ? value / limit : 0);
 }
 
 static void bench_json_stats(FILE *js, const char *key, bstats s, double scale)

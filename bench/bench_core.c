@@ -86,10 +86,10 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     double ref_mps = (double)nref * T / tref / 1e6;
     const double fma_bind_limit = fmax(fmax(fma_bind, fma_bind_after), lim.fma_gflops);
     const double bind_gflops = pairs / bind.median * BENCH_BIND_FLOP_PER_PAIR / 1e9;
-    printf("   bind: %.1f M pairs/s (%.1f-%.1f), %.3f s, %.0f GFLOP/s = %.0f%% of the FMA peak (measured around it or at the start); reference %.2f M pairs/s (%lld "
+    printf("   bind: %.1f M pairs/s (%.1f-%.1f), %.3f s, %.0f GFLOP/s = %s of the FMA peak (measured around it or at the start); reference %.2f M pairs/s (%lld "
            "points): %.1fx; max |dw| %.2g; sample outside the cage: %lld of %lld\n",
            pairs / bind.median / 1e6, pairs / bind.max / 1e6, pairs / bind.min / 1e6, bind.median, bind_gflops,
-           100 * bind_gflops / fma_bind_limit, ref_mps, (long long)nref, pairs / bind.median / 1e6 / ref_mps, dw, (long long)outside,
+           bench_pct(bind_gflops, fma_bind_limit), ref_mps, (long long)nref, pairs / bind.median / 1e6 / ref_mps, dw, (long long)outside,
            (long long)nref);
 
     /* ---- cage solver: factorisation (analysis + numeric), refactorisation, per-frame solve */
@@ -170,9 +170,9 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     const double read_limit = fmax(fmax(read_now, read_after), read_curve); /* the best seen: others only lower it */
     printf("   interpolation (%s cage): %.3f ms (%.3f-%.3f), %.2f G weights/s, %.1f GB/s (%.0f MB of weights)", c.deformed ? "published deformed" : "solved",
            1e3 * interp.median, 1e3 * interp.min, 1e3 * interp.max, (double)n * m / interp.median / 1e9, gbs, wmb);
-    printf(" = %.0f%% of the read bandwidth for this size measured around it or at the start of the run, the better (%.1f GB/s; at the start %.1f GB/s; "
-           "%.0f%% of %.1f GB/s from DRAM)",
-           100 * gbs / read_limit, read_limit, read_curve, 100 * gbs / lim.read_gbs, lim.read_gbs);
+    printf(" = %s of the read bandwidth for this size measured around it or at the start of the run, the better (%.1f GB/s; at the start %.1f GB/s; "
+           "%s of %.1f GB/s from DRAM)",
+           bench_pct(gbs, read_limit), read_limit, read_curve, bench_pct(gbs, lim.read_gbs), lim.read_gbs);
     printf("; reference %.1f ms (%.1fx); max error %.2g (sample vs double bind %.2g)\n", 1e3 * tref_eval,
            tref_eval / interp.median, e_interp, e_sample);
 
@@ -200,7 +200,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     const double gflops = 6.0 * (double)n * m * FRAMES / batch.median / 1e9;
     printf("   batched interpolation, %d frames: %.3f ms/frame (%.3f-%.3f), %.1f GFLOP/s", FRAMES, 1e3 * batch.median / FRAMES,
            1e3 * batch.min / FRAMES, 1e3 * batch.max / FRAMES, gflops);
-    printf(" = %.0f%% of the FMA peak measured around it or at the start of the run, the better (%.0f GFLOP/s; at the start %.0f)", 100 * gflops / fma_limit,
+    printf(" = %s of the FMA peak measured around it or at the start of the run, the better (%.0f GFLOP/s; at the start %.0f)", bench_pct(gflops, fma_limit),
            fma_limit, lim.fma_gflops);
     printf("; max error %.2g\n", e_batch);
 
@@ -250,9 +250,11 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         fprintf(js, " \"bind\": {");
         bench_json_stats(js, "seconds", bind, 1);
         fprintf(js, ", \"mpairs_s\": {\"median\": %.2f, \"min\": %.2f, \"max\": %.2f}, \"reference_mpairs_s\": %.3f, "
-                    "\"speedup_vs_reference\": %.2f, \"max_weight_diff\": %.3g, \"gflops\": %.3f, \"fraction_of_fma_peak\": %.4f},\n",
+                    "\"speedup_vs_reference\": %.2f, \"max_weight_diff\": %.3g, \"gflops\": %.3f, ",
                 pairs / bind.median / 1e6, pairs / bind.max / 1e6, pairs / bind.min / 1e6, ref_mps, pairs / bind.median / 1e6 / ref_mps, dw,
-                bind_gflops, bind_gflops / fma_bind_limit);
+                bind_gflops);
+        bench_json_fraction(js, "fraction_of_fma_peak", bind_gflops, fma_bind_limit);
+        fprintf(js, "},\n");
         fprintf(js, " \"solver\": {");
         bench_json_stats(js, "factor_ms", create, 1e3);
         fprintf(js, ", ");
@@ -262,22 +264,27 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         fprintf(js, "},\n \"interpolate\": {");
         bench_json_stats(js, "ms", interp, 1e3);
         fprintf(js, ", \"gweights_s\": %.4f, \"gbs\": {\"median\": %.3f, \"min\": %.3f, \"max\": %.3f}, \"weights_mb\": %.1f, "
-                    "\"read_limit_gbs\": %.3f, \"read_limit_run_gbs\": %.3f, \"fraction_of_read_bandwidth\": %.4f, \"fraction_of_dram_bandwidth\": %.4f, "
+                    "\"read_limit_gbs\": %.3f, \"read_limit_run_gbs\": %.3f, "
                     "\"reference_ms\": %.3f, \"speedup_vs_reference\": %.2f, \"max_error\": %.3g, \"sample_error\": %.3g, "
-                    "\"deformed_cage\": \"%s\"},\n",
+                    "\"deformed_cage\": \"%s\", ",
                 (double)n * m / interp.median / 1e9, gbs, wmb / 1e3 / interp.max, wmb / 1e3 / interp.min, wmb, read_limit, read_curve,
-                read_limit > 0 ? gbs / read_limit : 0, lim.ok ? gbs / lim.read_gbs : 0, 1e3 * tref_eval, tref_eval / interp.median,
+                1e3 * tref_eval, tref_eval / interp.median,
                 e_interp, e_sample, c.deformed ? "published" : "solved");
+        bench_json_fraction(js, "fraction_of_read_bandwidth", gbs, read_limit);
+        fprintf(js, ", ");
+        bench_json_fraction(js, "fraction_of_dram_bandwidth", gbs, lim.read_gbs);
+        fprintf(js, "},\n");
         fprintf(js, " \"batch\": {\"frames\": %d, ", FRAMES);
         bench_json_stats(js, "ms_per_frame", batch, 1e3 / FRAMES);
-        fprintf(js, ", \"gflops\": %.3f, \"fma_limit_gflops\": %.2f, \"fraction_of_fma_peak\": %.4f, \"max_error\": %.3g},\n", gflops,
-                fma_limit, gflops / fma_limit, e_batch);
+        fprintf(js, ", \"gflops\": %.3f, \"fma_limit_gflops\": %.2f, \"max_error\": %.3g, ", gflops, fma_limit, e_batch);
+        bench_json_fraction(js, "fraction_of_fma_peak", gflops, fma_limit);
+        fprintf(js, "},\n");
         fprintf(js, " \"end_to_end\": {");
         bench_json_stats(js, "frame_ms", e2e, 1e3);
         fprintf(js, ", \"fps\": %.3f, \"fps_min\": %.3f, \"fps_max\": %.3f, \"batched_fps\": %.3f},\n", 1 / e2e.median, 1 / e2e.max,
                 1 / e2e.min, FRAMES / tb_e2e);
-        fprintf(js, " \"limits\": {\"read_gbs\": %.3f, \"fma_gflops\": %.2f}, \"peak_mb\": %.1f, \"wrong_results\": %d}", lim.read_gbs,
-                lim.fma_gflops, peak, wrong);
+        fprintf(js, " \"limits\": {\"read_gbs\": %.3f, \"fma_gflops\": %.2f}, \"peak_mb\": %.1f, \"bench_defects\": %d, \"wrong_results\": %d}",
+                lim.read_gbs, lim.fma_gflops, peak, bench_defects, wrong);
     }
     free(outb);
     free(sref);

@@ -79,6 +79,7 @@ int main(int argc, char **argv)
     printf("machine: %s, %ld cores online, %.1f GB memory, %s\n", cpu, cores, mem_gb, os);
     printf("OpenCL: %s; device %s, %u compute units\n", platform, device, units);
     printf("compiler: gcc %s\n", __VERSION__);
+    printf("probes: %s\n", bench_isa_name());
     double read_med = 0, fma_med = 0;
     bench_limits_t l = bench_measure_limits(threads, full, &read_med, &fma_med);
     printf("limits with %d thread%s: read bandwidth", threads, threads > 1 ? "s" : "");
@@ -98,6 +99,8 @@ int main(int argc, char **argv)
         bench_json_str(js, "opencl_device", device);
         fprintf(js, ", ");
         bench_json_str(js, "compiler", "gcc " __VERSION__);
+        fprintf(js, ", ");
+        bench_json_str(js, "isa", bench_isa_name());
         fprintf(js, ", \"cores\": %ld, \"memory_gb\": %.2f, \"compute_units\": %u, \"threads\": %d, \"mode\": \"%s\",\n", cores, mem_gb,
                 units, threads, full ? "full" : "quick");
         fprintf(js, " \"read_curve\": [");

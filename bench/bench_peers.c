@@ -153,7 +153,7 @@ int main(int argc, char **argv)
                "speed (%s)",
                FRAMES, 1e3 * so.median, 1e3 * so.min, 1e3 * so.max, go, 1e3 * sb.median, 1e3 * sb.min, 1e3 * sb.max, gb, sb.median / so.median,
                sb.median / so.median >= 1 ? "ahead" : sb.median / so.median >= 1 / 1.2 ? "within 20%" : "behind by more than 20%");
-        printf("; FMA peak measured around them %.0f GFLOP/s: ours %.0f%%, sgemm %.0f%%", fma, 100 * go / fma, 100 * gb / fma);
+        printf("; FMA peak measured around them %.0f GFLOP/s: ours %s, sgemm %s", fma, bench_pct(go, fma), bench_pct(gb, fma));
         printf("; max difference %.2g\n", e);
         printf("   1 frame: ours %.3f ms (%.1f GB/s of weights), sgemm (3 columns) %.3f ms (%.1f GB/s): ours is %.2fx sgemm's speed\n",
                1e3 * s1o.median, wgb / s1o.median, 1e3 * s1b.median, wgb / s1b.median, s1b.median / s1o.median);
@@ -172,6 +172,10 @@ int main(int argc, char **argv)
             bench_json_stats(js, "sgemm_ms", sb, 1e3);
             fprintf(js, ",\n   \"ours_gflops\": %.3f, \"sgemm_gflops\": %.3f, \"speed_vs_sgemm\": %.3f, \"fma_gflops\": %.2f, ", go, gb,
                     sb.median / so.median, fma);
+            bench_json_fraction(js, "ours_fraction_of_fma_peak", go, fma);
+            fprintf(js, ", ");
+            bench_json_fraction(js, "sgemm_fraction_of_fma_peak", gb, fma); /* the cross-check of the FMA peak */
+            fprintf(js, ", ");
             bench_json_stats(js, "single_ours_ms", s1o, 1e3);
             fprintf(js, ", ");
             bench_json_stats(js, "single_sgemm_ms", s1b, 1e3);
@@ -192,7 +196,8 @@ int main(int argc, char **argv)
         bench_free_case(&c);
     }
     if (js) {
-        fprintf(js, "],\n \"peak_mb\": %.1f, \"wrong_results\": %d}\n", bench_peak_mb(), bench_failures);
+        fprintf(js, "],\n \"peak_mb\": %.1f, \"bench_defects\": %d, \"wrong_results\": %d}\n", bench_peak_mb(), bench_defects,
+                bench_failures);
         fclose(js);
     }
     cd_context_destroy(ocl);

@@ -56,6 +56,48 @@ static const char *str(const cJSON *o, const char *key)
     return cJSON_IsString(s) ? s->valuestring : "";
 }
 
+/* A fraction of a limit as "NN%"; a bench defect when the figure was above
+ * its limit (the producers write null then), "-" when absent. */
+static const char *pct(const cJSON *o, const char *path)
+{
+    static char ring[16][48];
+    static int at;
+    char *out = ring[at++ % 16], key[128];
+    const char *p = path;
+    while (o && *p) {
+        size_t k = strcspn(p, ".");
+        snprintf(key, sizeof key, "%.*s", (int)k, p);
+        o = cJSON_GetObjectItemCaseSensitive(o, key);
+        p += k + (p[k] == '.');
+    }
+    if (o && cJSON_IsNull(o)) snprintf(out, 48, "BENCH DEFECT: above its limit");
+    else if (o && cJSON_IsNumber(o) && o->valuedouble > 1) snprintf(out, 48, "BENCH DEFECT: %.0f%% of its limit", 100 * o->valuedouble);
+    else if (o && cJSON_IsNumber(o)) snprintf(out, 48, "%.0f%%", 100 * o->valuedouble);
+    else snprintf(out, 48, "-");
+    return out;
+}
+
+/* Figures above their limit anywhere in the tree (keys containing
+ * "fraction": null, or a number above 1, which is replaced by null so no
+ * fraction in results.json exceeds 1). */
+static int count_defects(cJSON *o)
+{
+    int n = 0;
+    cJSON *c;
+    cJSON_ArrayForEach(c, o)
+    {
+        if (c->string && strstr(c->string, "fraction")) {
+            if (cJSON_IsNull(c)) n++;
+            else if (cJSON_IsNumber(c) && c->valuedouble > 1) {
+                cJSON_ReplaceItemInObjectCaseSensitive(o, c->string, cJSON_CreateNull());
+                return n + 1 + count_defects(o); /* the list changed: rescan */
+            }
+        }
+        if (cJSON_IsObject(c) || cJSON_IsArray(c)) n += count_defects(c);
+    }
+    return n;
+}
+
 /* Integer with thousands separators. */
 static const char *grouped(double v)
 {
@@ -185,6 +227,8 @@ int main(int argc, char **argv)
     cJSON_AddNumberToObject(paper, "manual_cage_dragon_s", 600);
     cJSON_AddNumberToObject(paper, "manual_cage_body_s", 1120);
     cJSON_AddNumberToObject(paper, "manual_cage_igea_s", 1730);
+    const int defects = count_defects(all);
+    cJSON_AddNumberToObject(all, "bench_defects", defects);
     cJSON_AddNumberToObject(all, "wrong_results", wrong);
     cJSON_AddNumberToObject(all, "unreadable_files", bad_files);
     snprintf(path, sizeof path, "%s/results.json", dir);
@@ -201,9 +245,14 @@ int main(int argc, char **argv)
     if (!md) { perror(path); return 2; }
     const char *mode = run ? str(run, "mode") : "?";
     out("## Benchmark results (%s run, %s)\n\n", mode, run ? str(run, "date") : "?");
+    if (defects)
+        out("**BENCH DEFECTS: %d figure%s above %s measured limit** (a limit probe or a FLOP/byte count is wrong: the "
+            "fractions concerned are left out; see BENCH DEFECT in the logs).\n\n", defects, defects == 1 ? "" : "s",
+            defects == 1 ? "its" : "their");
     if (lmax) {
         out("Machine: %s, %s cores, %.1f GB; %s.  \n", str(lmax, "cpu"), grouped(num(lmax, "cores")), num(lmax, "memory_gb"), str(lmax, "os"));
         out("OpenCL: %s; device %s.  \n", str(lmax, "opencl_platform"), str(lmax, "opencl_device"));
+        out("Limit probes: %s, all %s threads, best of several trials.  \n", str(lmax, "isa"), grouped(num(lmax, "threads")));
         out("Built with %s (-O3 -march=native)%s%s; %s.\n\n", str(lmax, "compiler"), run ? ", commit " : "", run ? str(run, "commit") : "",
             run ? str(run, "data") : "");
     }
@@ -244,11 +293,11 @@ int main(int argc, char **argv)
             "M pairs/s (speed-up) | factorisation ms | solve ms/frame | peak memory MB |\n|---|---|---|---|---|---|---|---|---|\n");
         for (int i = 0; i < nc; i++) {
             cJSON *c = cJSON_GetArrayItem(cases, i);
-            out("| %s%s | %s / %s | %s (%s) | %s (%s-%s) | %.0f%% | %s (%sx) | %s | %s | %s |\n", str(c, "case"),
+            out("| %s%s | %s / %s | %s (%s) | %s (%s-%s) | %s | %s (%sx) | %s | %s | %s |\n", str(c, "case"),
                 cJSON_IsTrue(cJSON_GetObjectItem(c, "real_data")) ? "" : " (generated)", grouped(num(c, "points")),
                 grouped(num(c, "model_vertices")), grouped(num(c, "cage_triangles")), grouped(num(c, "cage_vertices")),
                 sig(num(c, "bind.mpairs_s.median")), sig(num(c, "bind.mpairs_s.min")), sig(num(c, "bind.mpairs_s.max")),
-                100 * num(c, "bind.fraction_of_fma_peak"), sig(num(c, "bind.reference_mpairs_s")), sig(num(c, "bind.speedup_vs_reference")), sig(num(c, "solver.factor_ms.median")),
+                pct(c, "bind.fraction_of_fma_peak"), sig(num(c, "bind.reference_mpairs_s")), sig(num(c, "bind.speedup_vs_reference")), sig(num(c, "solver.factor_ms.median")),
                 sig(num(c, "solver.solve_ms.median")), grouped(num(c, "peak_mb")));
         }
         out("\nBind FLOP rate: %.0f FLOP per pair counted from kernels/mvc.cl (an FMA counts 2); it has 7 divisions and 3 square "
@@ -258,12 +307,12 @@ int main(int argc, char **argv)
             grouped(num(c0, "batch.frames")));
         for (int i = 0; i < nc; i++) {
             cJSON *c = cJSON_GetArrayItem(cases, i);
-            out("| %s | %s | %s (%s-%s) | %s | %s (%.0f%% of %s) | %s (%sx) | %s (%.0f%%) | %s (%s) |\n", str(c, "case"),
+            out("| %s | %s | %s (%s-%s) | %s | %s (%s of %s) | %s (%sx) | %s (%s) | %s (%s) |\n", str(c, "case"),
                 grouped(num(c, "interpolate.weights_mb")), sig(num(c, "interpolate.ms.median")), sig(num(c, "interpolate.ms.min")),
                 sig(num(c, "interpolate.ms.max")), sig(num(c, "interpolate.gweights_s")), sig(num(c, "interpolate.gbs.median")),
-                100 * num(c, "interpolate.fraction_of_read_bandwidth"), sig(num(c, "interpolate.read_limit_gbs")),
+                pct(c, "interpolate.fraction_of_read_bandwidth"), sig(num(c, "interpolate.read_limit_gbs")),
                 sig(num(c, "interpolate.reference_ms")), sig(num(c, "interpolate.speedup_vs_reference")), sig(num(c, "batch.gflops")),
-                100 * num(c, "batch.fraction_of_fma_peak"), sig(num(c, "end_to_end.fps")), sig(num(c, "end_to_end.batched_fps")));
+                pct(c, "batch.fraction_of_fma_peak"), sig(num(c, "end_to_end.fps")), sig(num(c, "end_to_end.batched_fps")));
         }
         out("\n");
         for (int i = 0; i < nc; i++) {
@@ -287,9 +336,9 @@ int main(int argc, char **argv)
         cJSON_ArrayForEach(pc, list)
         {
             double r = num(pc, "speed_vs_sgemm");
-            out("| %s: %s x %s | %s (%.0f%% of peak) | %s (%.0f%%) | %.2f (%s) | %s | %s | %.2f |\n", str(pc, "case"), grouped(num(pc, "points")),
-                grouped(num(pc, "cage_vertices")), sig(num(pc, "ours_gflops")), 100 * num(pc, "ours_gflops") / num(pc, "fma_gflops"),
-                sig(num(pc, "sgemm_gflops")), 100 * num(pc, "sgemm_gflops") / num(pc, "fma_gflops"), r,
+            out("| %s: %s x %s | %s (%s of peak) | %s (%s) | %.2f (%s) | %s | %s | %.2f |\n", str(pc, "case"), grouped(num(pc, "points")),
+                grouped(num(pc, "cage_vertices")), sig(num(pc, "ours_gflops")), pct(pc, "ours_fraction_of_fma_peak"),
+                sig(num(pc, "sgemm_gflops")), pct(pc, "sgemm_fraction_of_fma_peak"), r,
                 r >= 1 ? "ahead" : r >= 1 / 1.2 ? "within 20%" : "behind by more than 20%", sig(num(pc, "single_ours_ms.median")),
                 sig(num(pc, "single_sgemm_ms.median")), num(pc, "single_speed_vs_sgemm"));
         }
@@ -343,9 +392,9 @@ int main(int argc, char **argv)
             double v[6] = {l ? num(l, "read_gbs") : NAN, l ? num(l, "fma_gflops") : NAN, num(t, "bind.mpairs_s"), num(t, "interpolate.gbs"),
                            num(t, "batch.gflops"), sg};
             if (i == 0) memcpy(base, v, sizeof v);
-            out("| %s | %s | %s | %s (%.0f%%) | %s (%.0f%%) | %s (%.0f%%) | %s |\n", grouped(num(t, "threads")), sig(v[0]), sig(v[1]), sig(v[2]),
-                100 * num(t, "bind_fraction_of_fma_peak"), sig(v[3]), 100 * num(t, "fraction_of_read_bandwidth"), sig(v[4]),
-                100 * num(t, "fraction_of_fma_peak"), sig(v[5]));
+            out("| %s | %s | %s | %s (%s) | %s (%s) | %s (%s) | %s |\n", grouped(num(t, "threads")), sig(v[0]), sig(v[1]), sig(v[2]),
+                pct(t, "bind_fraction_of_fma_peak"), sig(v[3]), pct(t, "fraction_of_read_bandwidth"), sig(v[4]),
+                pct(t, "fraction_of_fma_peak"), sig(v[5]));
             if (dat) {
                 fprintf(dat, "%g", num(t, "threads"));
                 for (int k = 0; k < 6; k++) fprintf(dat, " %g", v[k]);
@@ -371,10 +420,10 @@ int main(int argc, char **argv)
                 "GB/s (of the read bandwidth for that size) |\n|---|---|---|---|---|---|---|---|---|\n");
             cJSON_ArrayForEach(p, arr)
             {
-                out("| %s | %s (%s) | %s | %s | %s | %s | %s | %s | %s (%.0f%% of %s) |\n", grouped(num(p, "points")),
+                out("| %s | %s (%s) | %s | %s | %s | %s | %s | %s | %s (%s of %s) |\n", grouped(num(p, "points")),
                     grouped(num(p, "cage_triangles")), grouped(num(p, "cage_vertices")), sig(num(p, "bind_s.median")), sig(num(p, "mpairs_s")),
                     sig(num(p, "ns_per_pair")), sig(num(p, "interp_ms.median")), sig(num(p, "gweights_s")), sig(num(p, "ns_per_weight")),
-                    sig(num(p, "gbs")), 100 * num(p, "fraction_of_read_bandwidth"), sig(num(p, "read_now_gbs")));
+                    sig(num(p, "gbs")), pct(p, "fraction_of_read_bandwidth"), sig(num(p, "read_now_gbs")));
                 if (dat)
                     fprintf(dat, "%g %g %g %g %g %g %g %g %g %g\n", num(p, "points"), num(p, "cage_triangles"), num(p, "cage_vertices"),
                             num(p, "bind_s.median"), num(p, "interp_ms.median") / 1e3, num(p, "mpairs_s"), num(p, "gweights_s"),

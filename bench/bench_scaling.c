@@ -102,10 +102,9 @@ static void json_point(FILE *js, const point_result *r)
     if (r->interp.n) {
         fprintf(js, ", ");
         bench_json_stats(js, "interp_ms", r->interp, 1e3);
-        fprintf(js, ", \"gweights_s\": %.4f, \"ns_per_weight\": %.5f, \"gbs\": %.3f, \"weights_mb\": %.1f, \"read_now_gbs\": %.3f, "
-                    "\"fraction_of_read_bandwidth\": %.4f",
-                w / r->interp.median / 1e9, 1e9 * r->interp.median / w, mb / 1e3 / r->interp.median, mb, r->read_now,
-                r->read_now > 0 ? mb / 1e3 / r->interp.median / r->read_now : 0);
+        fprintf(js, ", \"gweights_s\": %.4f, \"ns_per_weight\": %.5f, \"gbs\": %.3f, \"weights_mb\": %.1f, \"read_now_gbs\": %.3f, ",
+                w / r->interp.median / 1e9, 1e9 * r->interp.median / w, mb / 1e3 / r->interp.median, mb, r->read_now);
+        bench_json_fraction(js, "fraction_of_read_bandwidth", mb / 1e3 / r->interp.median, r->read_now);
     }
     fprintf(js, ", \"max_weight_diff\": %.3g, \"max_interp_error\": %.3g}", r->dw, r->e_interp);
 }
@@ -117,8 +116,8 @@ static void print_point(const point_result *r)
            1e9 * r->bind.median / pairs);
     if (r->interp.n) {
         double gbs = (double)cd_binding_bytes(r->n, r->m, CD_PRECISION_SINGLE) / 1e9 / r->interp.median;
-        printf(" %9.3f %9.3f %8.4f %7.1f %5.0f%%", 1e3 * r->interp.median, w / r->interp.median / 1e9, 1e9 * r->interp.median / w, gbs,
-               r->read_now > 0 ? 100 * gbs / r->read_now : 0);
+        printf(" %9.3f %9.3f %8.4f %7.1f %6s", 1e3 * r->interp.median, w / r->interp.median / 1e9, 1e9 * r->interp.median / w, gbs,
+               bench_pct(gbs, r->read_now));
     }
     printf("\n");
 }
@@ -246,7 +245,7 @@ static int run_threads(int full, const char *json, const char *limits, cd_contex
     fma_bind = fmax(fmax(fma_bind, fma_bind_after), lim.fma_gflops);
     printf("bind, %d-triangle cage, %lld points: %.1f M pairs/s (%.1f-%.1f), %.0f GFLOP/s", b.t, (long long)nb, mps,
            (double)nb * b.t / b.bind.max / 1e6, (double)nb * b.t / b.bind.min / 1e6, bind_gf);
-    printf(" = %.0f%% of the FMA peak measured around it (%.0f GFLOP/s)\n", 100 * bind_gf / fma_bind, fma_bind);
+    printf(" = %s of the FMA peak measured around it (%.0f GFLOP/s)\n", bench_pct(bind_gf, fma_bind), fma_bind);
     /* interpolation: weights well beyond the caches */
     int64_t ni = full ? 2000000 : 1200000;
     double *pi = bench_points_in("prism0", ni, 12u);
@@ -255,8 +254,8 @@ static int run_threads(int full, const char *json, const char *limits, cd_contex
     double mb = (double)cd_binding_bytes(ni, in.m, CD_PRECISION_SINGLE) / 1e6, gbs = mb / 1e3 / in.interp.median;
     printf("interpolation, %d cage vertices, %lld points (%.0f MB of weights): %.2f ms (%.2f-%.2f), %.1f GB/s", in.m, (long long)ni, mb,
            1e3 * in.interp.median, 1e3 * in.interp.min, 1e3 * in.interp.max, gbs);
-    printf(" = %.0f%% of the read bandwidth for this size measured around it (%.1f GB/s)", 100 * gbs / in.read_now, in.read_now);
-    if (lim.ok) printf("; %.0f%% of the run's read limit with %d threads (%.1f GB/s)", 100 * gbs / lim.read_gbs, lim.threads, lim.read_gbs);
+    printf(" = %s of the read bandwidth for this size measured around it (%.1f GB/s)", bench_pct(gbs, in.read_now), in.read_now);
+    if (lim.ok) printf("; %s of the run's read limit with %d threads (%.1f GB/s)", bench_pct(gbs, lim.read_gbs), lim.threads, lim.read_gbs);
     printf("\n");
     /* batched interpolation: the 11,264-triangle cage */
     int64_t nq = full ? 16000 : 4000;
@@ -289,7 +288,7 @@ static int run_threads(int full, const char *json, const char *limits, cd_contex
     double gf = 6.0 * (double)nq * cm.nv * frames / bs.median / 1e9;
     printf("batched interpolation, %d cage vertices, %lld points, %d frames: %.1f GFLOP/s (%.1f-%.1f)", cm.nv, (long long)nq, frames, gf,
            6.0 * (double)nq * cm.nv * frames / bs.max / 1e9, 6.0 * (double)nq * cm.nv * frames / bs.min / 1e9);
-    printf(" = %.0f%% of the FMA peak measured around it (%.0f GFLOP/s)\n", 100 * gf / fma_batch, fma_batch);
+    printf(" = %s of the FMA peak measured around it (%.0f GFLOP/s)\n", bench_pct(gf, fma_batch), fma_batch);
     if (json) {
         FILE *js = fopen(json, "w");
         if (!js) { perror(json); return 4; }
@@ -306,10 +305,13 @@ static int run_threads(int full, const char *json, const char *limits, cd_contex
         fprintf(js, " \"limits\": {\"threads\": %d, \"read_gbs\": %.3f, \"fma_gflops\": %.2f},\n", lim.threads, lim.read_gbs, lim.fma_gflops);
         fprintf(js, " \"limits_now\": {\"read_gbs\": %.3f, \"fma_gflops_bind\": %.2f, \"fma_gflops_batch\": %.2f},\n", in.read_now,
                 fma_bind, fma_batch);
-        fprintf(js, " \"fraction_of_read_bandwidth\": %.4f, \"fraction_of_fma_peak\": %.4f, \"bind_gflops\": %.3f, "
-                    "\"bind_fraction_of_fma_peak\": %.4f, \"peak_mb\": %.1f, \"wrong_results\": %d}\n",
-                in.read_now > 0 ? gbs / in.read_now : 0, fma_batch > 0 ? gf / fma_batch : 0, bind_gf, fma_bind > 0 ? bind_gf / fma_bind : 0,
-                bench_peak_mb(), bench_failures);
+        fprintf(js, " ");
+        bench_json_fraction(js, "fraction_of_read_bandwidth", gbs, in.read_now);
+        fprintf(js, ", ");
+        bench_json_fraction(js, "fraction_of_fma_peak", gf, fma_batch);
+        fprintf(js, ", \"bind_gflops\": %.3f, ", bind_gf);
+        bench_json_fraction(js, "bind_fraction_of_fma_peak", bind_gf, fma_bind);
+        fprintf(js, ", \"peak_mb\": %.1f, \"bench_defects\": %d, \"wrong_results\": %d}\n", bench_peak_mb(), bench_defects, bench_failures);
         fclose(js);
     }
     (void)q;

@@ -1,14 +1,23 @@
 /* Machine limits measured in the same run as the kernels: memory read
- * bandwidth (a STREAM-like sum) and the single-precision FMA peak (a
- * register-resident FMA loop), for a given number of threads. */
+ * bandwidth (a multi-accumulator sum over a buffer, all threads) and the
+ * single-precision FMA peak (a register-resident FMA loop, all threads).
+ *
+ * Both loops are chosen at run time from the ISA (__builtin_cpu_supports):
+ * AVX-512 (zmm, 32 registers: 24 independent accumulators), AVX2 + FMA (ymm,
+ * 16 registers: 12 accumulators + multiplier + addend = 14, no spills),
+ * else SSE2 (xmm, 16 registers: 12 accumulators, multiply and add).  An FMA
+ * unit of latency L and throughput P per cycle needs L x P independent
+ * chains (Zen 2: 5 x 2 = 10; Skylake-X: 4 x 2 = 8): 12 and 24 cover them.
+ * Checked in the generated code: `objdump -d build/bench_limits` shows
+ * the loops of bench_fma_avx2 / bench_fma_avx512 as 12 / 24 vfmadd on
+ * registers with no stack access (no spill). */
 #ifndef CD_BENCH_LIMITS_H
 #define CD_BENCH_LIMITS_H
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/mman.h>
 #include <time.h>
-
-typedef float bench_v16 __attribute__((vector_size(64)));
 
 static double bench_now(void)
 {
@@ -17,80 +26,180 @@ static double bench_now(void)
     return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
 }
 
-typedef struct { const bench_v16 *data; size_t count; int reps; double result; } bench_read_job;
+typedef float bench_f4 __attribute__((vector_size(16)));
+typedef float bench_f8 __attribute__((vector_size(32)));
+typedef float bench_f16 __attribute__((vector_size(64)));
 
-static void *bench_read_worker(void *arg)
+#if defined(__x86_64__) || defined(__i386__)
+#define BENCH_X86 1
+#define BENCH_TARGET(isa) __attribute__((target(isa), noinline))
+#else
+#define BENCH_X86 0
+#define BENCH_TARGET(isa) __attribute__((noinline))
+#endif
+
+/* iters x ACC vectors of FMAs a = a * m + c on registers; returns a sum of
+ * the accumulators (so the loop is not dead code). */
+#define BENCH_FMA_LOOP(name, isa, vec, lanes, acc)                                  \
+    BENCH_TARGET(isa) static float name(long iters)                                 \
+    {                                                                               \
+        vec a[acc], m, c;                                                           \
+        for (int k = 0; k < lanes; k++) m[k] = 0.999999f, c[k] = 1e-7f;             \
+        for (int i = 0; i < acc; i++) a[i] = m * (float)(i + 1);                    \
+        for (long it = 0; it < iters; it++) {                                       \
+            _Pragma("GCC unroll 32") for (int i = 0; i < acc; i++) a[i] = a[i] * m + c; \
+        }                                                                           \
+        vec s = a[0];                                                               \
+        for (int i = 1; i < acc; i++) s += a[i];                                    \
+        float r = 0;                                                                \
+        for (int k = 0; k < lanes; k++) r += s[k];                                  \
+        return r;                                                                   \
+    }
+BENCH_FMA_LOOP(bench_fma_avx512, "avx512f,fma", bench_f16, 16, 24)
+BENCH_FMA_LOOP(bench_fma_avx2, "avx2,fma", bench_f8, 8, 12)
+BENCH_FMA_LOOP(bench_fma_sse2, "sse2", bench_f4, 4, 12)
+
+/* Sum over n floats (n a multiple of 8 vectors), 8 independent accumulators:
+ * bound by the loads, not by the add latency. */
+#define BENCH_READ_LOOP(name, isa, vec)                                             \
+    BENCH_TARGET(isa) static float name(const float *data, size_t n, int reps)      \
+    {                                                                               \
+        const vec *p = (const vec *)(const void *)data;                             \
+        const size_t count = n / (sizeof(vec) / sizeof(float));                     \
+        vec a0 = {0}, a1 = {0}, a2 = {0}, a3 = {0}, a4 = {0}, a5 = {0}, a6 = {0}, a7 = {0}; \
+        for (int r = 0; r < reps; r++)                                              \
+            for (size_t i = 0; i + 8 <= count; i += 8) {                            \
+                a0 += p[i], a1 += p[i + 1], a2 += p[i + 2], a3 += p[i + 3];         \
+                a4 += p[i + 4], a5 += p[i + 5], a6 += p[i + 6], a7 += p[i + 7];     \
+            }                                                                       \
+        vec s = ((a0 + a1) + (a2 + a3)) + ((a4 + a5) + (a6 + a7));                  \
+        float r = 0;                                                                \
+        for (size_t k = 0; k < sizeof(vec) / sizeof(float); k++) r += s[k];         \
+        return r;                                                                   \
+    }
+BENCH_READ_LOOP(bench_read_avx512, "avx512f", bench_f16)
+BENCH_READ_LOOP(bench_read_avx2, "avx2", bench_f8)
+BENCH_READ_LOOP(bench_read_sse2, "sse2", bench_f4)
+
+typedef enum { BENCH_ISA_SSE2, BENCH_ISA_AVX2, BENCH_ISA_AVX512 } bench_isa;
+
+static bench_isa bench_detect_isa(void)
 {
-    bench_read_job *j = arg;
-    bench_v16 a0 = {0}, a1 = {0}, a2 = {0}, a3 = {0};
-    for (int r = 0; r < j->reps; r++)
-        for (size_t i = 0; i + 4 <= j->count; i += 4) {
-            a0 += j->data[i];
-            a1 += j->data[i + 1];
-            a2 += j->data[i + 2];
-            a3 += j->data[i + 3];
-        }
-    bench_v16 s = a0 + a1 + a2 + a3;
-    j->result = s[0] + s[5] + s[15];
+#if BENCH_X86
+    __builtin_cpu_init();
+    if (__builtin_cpu_supports("avx512f") && __builtin_cpu_supports("fma")) return BENCH_ISA_AVX512;
+    if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return BENCH_ISA_AVX2;
+#endif
+    return BENCH_ISA_SSE2;
+}
+
+/* The ISA the probes use, for the report. */
+static const char *bench_isa_name(void)
+{
+    switch (bench_detect_isa()) {
+    case BENCH_ISA_AVX512: return "AVX-512 (zmm, 24 FMA accumulators)";
+    case BENCH_ISA_AVX2: return "AVX2+FMA (ymm, 12 FMA accumulators)";
+    default: return BENCH_X86 ? "SSE2 (xmm, 12 multiply-add accumulators)" : "generic 128-bit vectors";
+    }
+}
+
+/* FLOP per iteration of the FMA loop (an FMA counts 2). */
+static double bench_fma_flop_per_iter(bench_isa isa)
+{
+    return isa == BENCH_ISA_AVX512 ? 24.0 * 16 * 2 : isa == BENCH_ISA_AVX2 ? 12.0 * 8 * 2 : 12.0 * 4 * 2;
+}
+
+typedef struct { bench_isa isa; long iters; const float *data; size_t n; int reps; float result; } bench_job;
+
+static void *bench_fma_thread(void *arg)
+{
+    bench_job *j = arg;
+    j->result = j->isa == BENCH_ISA_AVX512 ? bench_fma_avx512(j->iters)
+                : j->isa == BENCH_ISA_AVX2 ? bench_fma_avx2(j->iters) : bench_fma_sse2(j->iters);
     return NULL;
 }
 
-/* Read bandwidth in GB/s with `threads` threads over `bytes` of memory. */
-static double bench_read_bandwidth(int threads, size_t bytes)
+static void *bench_read_thread(void *arg)
 {
-    size_t count = bytes / sizeof(bench_v16);
-    bench_v16 *data;
-    if (posix_memalign((void **)&data, 64, count * sizeof(bench_v16)) != 0) return 0;
-    memset(data, 0, count * sizeof(bench_v16));
+    bench_job *j = arg;
+    j->result = j->isa == BENCH_ISA_AVX512 ? bench_read_avx512(j->data, j->n, j->reps)
+                : j->isa == BENCH_ISA_AVX2 ? bench_read_avx2(j->data, j->n, j->reps) : bench_read_sse2(j->data, j->n, j->reps);
+    return NULL;
+}
+
+/* Runs fn on `threads` threads (job t gets jobs[t]); returns the seconds
+ * from the first start to the last join. */
+static double bench_run_threads(int threads, void *(*fn)(void *), bench_job *jobs)
+{
     pthread_t tid[64];
-    bench_read_job jobs[64];
-    double best = 0;
-    for (int rep = 0; rep < 5; rep++) {
-        double t0 = bench_now();
-        for (int t = 0; t < threads; t++) {
-            jobs[t] = (bench_read_job){data + count / (size_t)threads * (size_t)t, count / (size_t)threads, 2, 0};
-            pthread_create(&tid[t], NULL, bench_read_worker, &jobs[t]);
-        }
-        for (int t = 0; t < threads; t++) pthread_join(tid[t], NULL);
-        double gbs = 2.0 * (double)(count / (size_t)threads * (size_t)threads) * sizeof(bench_v16) / (bench_now() - t0) / 1e9;
-        if (gbs > best) best = gbs;
+    if (threads > 64) threads = 64;
+    double t0 = bench_now();
+    int started = 0;
+    for (int t = 0; t < threads; t++)
+        if (pthread_create(&tid[t], NULL, fn, &jobs[t]) == 0) started++;
+        else fn(&jobs[t]);
+    for (int t = 0; t < started; t++) pthread_join(tid[t], NULL);
+    return bench_now() - t0;
+}
+
+/* fp32 FMA peak in GFLOP/s with `threads` threads: the best of `trials`
+ * (another tenant can only lower it); *median (may be NULL) the median. */
+static double bench_fma_gflops(int threads, int trials, double *median)
+{
+    bench_isa isa = bench_detect_isa();
+    bench_job jobs[64];
+    double g[32], best = 0;
+    if (trials > 32) trials = 32;
+    if (threads > 64) threads = 64;
+    long iters = isa == BENCH_ISA_AVX512 ? 2500000 : isa == BENCH_ISA_AVX2 ? 5000000 : 10000000;
+    for (int r = 0; r < trials; r++) {
+        for (int t = 0; t < threads; t++) jobs[t] = (bench_job){isa, iters, NULL, 0, 0, 0};
+        double s = bench_run_threads(threads, bench_fma_thread, jobs);
+        g[r] = (double)threads * (double)iters * bench_fma_flop_per_iter(isa) / s / 1e9;
+        if (g[r] > best) best = g[r];
     }
-    free(data);
+    if (median) {
+        for (int i = 1; i < trials; i++) /* insertion sort: trials <= 32 */
+            for (int k = i; k > 0 && g[k] < g[k - 1]; k--) { double x = g[k]; g[k] = g[k - 1]; g[k - 1] = x; }
+        *median = trials % 2 ? g[trials / 2] : 0.5 * (g[trials / 2 - 1] + g[trials / 2]);
+    }
     return best;
 }
 
-typedef struct { long iters; double result; } bench_fma_job;
-
-static void *bench_fma_worker(void *arg)
+/* Read bandwidth in GB/s with `threads` threads over `bytes` (faulted in
+ * first): each thread sums its own share; the passes per trial grow for
+ * small buffers so a trial reads ~2 GB.  Best of `trials`; *median (may be
+ * NULL) the median.  0 when the buffer cannot be allocated. */
+static double bench_read_gbs_isa(int threads, size_t bytes, int trials, double *median)
 {
-    bench_fma_job *j = arg;
-    bench_v16 a[12], m, c;
-    for (int k = 0; k < 16; k++) { m[k] = 0.999999f; c[k] = 1e-7f; }
-    for (int i = 0; i < 12; i++) a[i] = m * (float)(i + 1);
-    for (long it = 0; it < j->iters; it++)
-        for (int i = 0; i < 12; i++) a[i] = a[i] * m + c;
-    bench_v16 s = {0};
-    for (int i = 0; i < 12; i++) s += a[i];
-    j->result = s[0];
-    return NULL;
-}
-
-/* Single-precision FMA peak in GFLOP/s (an FMA counts 2) with `threads`. */
-static double bench_fma_peak(int threads)
-{
-    pthread_t tid[64];
-    bench_fma_job jobs[64];
-    long iters = 20000000;
-    double best = 0;
-    for (int rep = 0; rep < 3; rep++) {
-        double t0 = bench_now();
-        for (int t = 0; t < threads; t++) {
-            jobs[t] = (bench_fma_job){iters, 0};
-            pthread_create(&tid[t], NULL, bench_fma_worker, &jobs[t]);
-        }
-        for (int t = 0; t < threads; t++) pthread_join(tid[t], NULL);
-        double g = (double)threads * (double)iters * 12 * 16 * 2 / (bench_now() - t0) / 1e9;
-        if (g > best) best = g;
+    bench_isa isa = bench_detect_isa();
+    if (threads > 64) threads = 64;
+    const size_t block = 8 * 64 / sizeof(float); /* 8 zmm-sized vectors */
+    size_t per = bytes / sizeof(float) / (size_t)threads / block * block;
+    if (per == 0) return 0;
+    size_t total = per * (size_t)threads * sizeof(float);
+    float *data;
+    if (posix_memalign((void **)&data, 2 << 20, total) != 0) return 0;
+#ifdef MADV_HUGEPAGE
+    madvise(data, total, MADV_HUGEPAGE); /* fewer TLB misses, as for any large buffer the kernels read */
+#endif
+    memset(data, 0, total); /* faulted in before timing */
+    int reps = (int)(((size_t)2 << 30) / total);
+    if (reps < 1) reps = 1;
+    bench_job jobs[64];
+    double g[32], best = 0;
+    if (trials > 32) trials = 32;
+    for (int r = 0; r < trials; r++) {
+        for (int t = 0; t < threads; t++) jobs[t] = (bench_job){isa, 0, data + per * (size_t)t, per, reps, 0};
+        double s = bench_run_threads(threads, bench_read_thread, jobs);
+        g[r] = (double)reps * (double)total / s / 1e9;
+        if (g[r] > best) best = g[r];
+    }
+    free(data);
+    if (median) {
+        for (int i = 1; i < trials; i++)
+            for (int k = i; k > 0 && g[k] < g[k - 1]; k--) { double x = g[k]; g[k] = g[k - 1]; g[k - 1] = x; }
+        *median = trials % 2 ? g[trials / 2] : 0.5 * (g[trials / 2 - 1] + g[trials / 2]);
     }
     return best;
 }
