@@ -26,6 +26,65 @@ static const bench_case_def peer_cases[] = {
      "prism0", NULL},
 };
 
+/* The library's note of which batched path ran (its log callback). */
+static char batch_path[256] = "OpenCL kernel (mvc_interpolate_batch)";
+static void note_path(void *user, cd_log_level level, const char *message)
+{
+    (void)user;
+    (void)level;
+    if (!strncmp(message, "batched interpolation: ", 23)) snprintf(batch_path, sizeof batch_path, "%s", message + 23);
+}
+
+/* Cost of one API call: cd_evaluate and cd_evaluate_f on a 4-point binding
+ * (44-triangle prism cage) and on 4,096 points (the device path), medians of
+ * many calls; a second context's first call (the programs are shared). */
+typedef struct { double eval_us, eval_f_us, device_us, new_context_ms; } per_call_t;
+
+static double median_call_us(cd_context *ctx, const cd_binding *b, const double *cage, double *o, float *of, size_t len, int f)
+{
+    enum { CALLS = 501 };
+    double t[CALLS];
+    for (int i = 0; i < CALLS; i++) {
+        double t0 = bench_now();
+        cd_status st = f ? cd_evaluate_f(ctx, b, cage, of, len) : cd_evaluate(ctx, b, cage, o, len);
+        t[i] = bench_now() - t0;
+        if (st != CD_OK) bench_die(ctx, "cd_evaluate (per call)");
+    }
+    return 1e6 * bench_stats(t, CALLS).median;
+}
+
+static per_call_t measure_per_call(void)
+{
+    per_call_t r;
+    cd_context *ctx = bench_context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
+    test_mesh cm = bench_unit_cage("prism0");
+    cd_cage *cage;
+    if (cd_cage_create(ctx, cm.v, cm.nv, cm.t, cm.nt, &cage, NULL) != CD_OK) bench_die(ctx, "cd_cage_create");
+    double *pts = bench_points_in("prism0", 4096, 77u), *o = bench_alloc(sizeof(double) * 3 * 4096);
+    float *of = bench_alloc(sizeof(float) * 3 * 4096);
+    cd_binding *tiny, *dev;
+    if (cd_bind(ctx, cage, pts, 4, &tiny) != CD_OK || cd_bind(ctx, cage, pts, 4096, &dev) != CD_OK) bench_die(ctx, "cd_bind");
+    r.eval_us = median_call_us(ctx, tiny, cm.v, o, of, 12, 0);
+    r.eval_f_us = median_call_us(ctx, tiny, cm.v, o, of, 12, 1);
+    r.device_us = median_call_us(ctx, dev, cm.v, o, of, 3 * 4096, 0);
+    double t0 = bench_now();
+    cd_context *second = bench_context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
+    if (cd_evaluate(second, dev, cm.v, o, 3 * 4096) != CD_OK) bench_die(second, "cd_evaluate (second context)");
+    r.new_context_ms = 1e3 * (bench_now() - t0);
+    printf("per call: cd_evaluate %.1f us, cd_evaluate_f %.1f us (4 points, 44-triangle cage); 4,096 points (device "
+           "path) %.1f us; a new context's first call %.2f ms\n", r.eval_us, r.eval_f_us, r.device_us, r.new_context_ms);
+    cd_context_destroy(second);
+    cd_binding_destroy(tiny);
+    cd_binding_destroy(dev);
+    cd_cage_destroy(cage);
+    geom_free(&cm);
+    free(pts);
+    free(o);
+    free(of);
+    cd_context_destroy(ctx);
+    return r;
+}
+
 int main(int argc, char **argv)
 {
     int full = 0, first_only = 0;
@@ -44,7 +103,17 @@ int main(int argc, char **argv)
     const int threads = bench_threads();
     openblas_set_num_threads(threads);
     bench_limits_t lim = bench_read_limits(limits);
-    cd_context *ocl = bench_context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
+    cd_context_options oo;
+    cd_context_options_init(&oo);
+    oo.backend = CD_BACKEND_OPENCL;
+    oo.precision = CD_PRECISION_SINGLE;
+    oo.log = note_path;
+    cd_context *ocl = NULL;
+    char cerr[512] = "";
+    if (cd_context_create(&oo, &ocl, cerr, sizeof cerr) != CD_OK) {
+        fprintf(stderr, "bench: context: %s\n", cerr);
+        return 4;
+    }
     cd_context *ref = bench_context(CD_BACKEND_REFERENCE, CD_PRECISION_DOUBLE);
     char dev[512], blas[512];
     bench_device(ocl, dev, sizeof dev);
@@ -55,6 +124,9 @@ int main(int argc, char **argv)
     if (js) {
         fprintf(js, "{\"kind\": \"peers\", \"mode\": \"%s\", \"threads\": %d, ", full ? "full" : "quick", threads);
         bench_json_str(js, "blas", blas);
+        per_call_t pc = measure_per_call();
+        fprintf(js, ", \"per_call\": {\"evaluate_us\": %.2f, \"evaluate_f_us\": %.2f, \"device_path_us\": %.2f, "
+                    "\"new_context_ms\": %.3f}", pc.eval_us, pc.eval_f_us, pc.device_us, pc.new_context_ms);
         fprintf(js, ", \"frames\": %d, \"cases\": [", FRAMES);
     }
     const int ncases = first_only ? 1 : (int)(sizeof peer_cases / sizeof peer_cases[0]);
@@ -116,6 +188,7 @@ int main(int argc, char **argv)
                 for (int j = 0; j < 3; j++)
                     e = fmax(e, fabs((double)ours[((size_t)f * (size_t)n + (size_t)i) * 3 + (size_t)j] -
                                      (pts[3 * i + j] + (double)C[(size_t)i * 3 * FRAMES + 3 * (size_t)f + (size_t)j])));
+        printf("   batched path: %s\n", batch_path);
         bench_check(e <= 1e-5 * c.scale, peer_cases[ci].name, "batched interpolation vs sgemm: largest difference", e, 1e-5 * c.scale);
         double *o = bench_alloc(sizeof(double) * 3 * (size_t)n), er = 0;
         if (cd_evaluate(ref, b, cages + (size_t)(FRAMES - 1) * 3 * (size_t)m, CAGE_LEN(b), o,
@@ -167,6 +240,8 @@ int main(int argc, char **argv)
             bench_json_str(js, "model", c.model_desc);
             fprintf(js, ", \"real_data\": %s, \"points\": %lld, \"cage_vertices\": %d, \"cage_triangles\": %d, \"frames\": %d,\n   ",
                     c.real ? "true" : "false", (long long)n, m, c.cage.nt, FRAMES);
+            bench_json_str(js, "batch_path", batch_path);
+            fprintf(js, ", ");
             bench_json_stats(js, "ours_ms", so, 1e3);
             fprintf(js, ", ");
             bench_json_stats(js, "sgemm_ms", sb, 1e3);

@@ -330,6 +330,8 @@ int main(int argc, char **argv)
             "(points x cage vertices, row-major float) and D the displacements of %s frames; ours (cd_evaluate_batch, the whole "
             "API call) also adds the rest points.  1 frame: cd_evaluate_f against sgemm with 3 columns.\n\n",
             grouped(num(pmax, "threads")), str(pmax, "blas"), grouped(num(pmax, "frames")));
+        cJSON *pc0 = cJSON_GetArrayItem(cJSON_GetObjectItemCaseSensitive(pmax, "cases"), 0);
+        if (pc0) out("Our batched path: %s.\n\n", str(pc0, "batch_path"));
         out("| matrices | ours GFLOP/s (of the FMA peak measured around them) | sgemm GFLOP/s | ours / sgemm speed | 1 frame: ours ms | sgemm ms | ours / sgemm speed |\n"
             "|---|---|---|---|---|---|---|\n");
         cJSON *pc, *list = cJSON_GetObjectItemCaseSensitive(pmax, "cases");
@@ -342,7 +344,10 @@ int main(int argc, char **argv)
                 r >= 1 ? "ahead" : r >= 1 / 1.2 ? "within 20%" : "behind by more than 20%", sig(num(pc, "single_ours_ms.median")),
                 sig(num(pc, "single_sgemm_ms.median")), num(pc, "single_speed_vs_sgemm"));
         }
-        out("\n");
+        out("\nPer call (%s threads): one cd_evaluate on a 4-point binding (44-triangle cage) %s us, cd_evaluate_f %s us; on "
+            "4,096 points (a kernel launch) %s us; a second context's first call %s ms (programs are built once per process).\n\n",
+            grouped(num(pmax, "threads")), sig(num(pmax, "per_call.evaluate_us")), sig(num(pmax, "per_call.evaluate_f_us")),
+            sig(num(pmax, "per_call.device_path_us")), sig(num(pmax, "per_call.new_context_ms")));
     }
 
     /* the paper */

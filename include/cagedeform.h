@@ -83,7 +83,10 @@
  *    cancel it (CD_ERR_CANCELLED).  Callbacks run on the calling thread,
  *    inside the call; the message passed to the log callback is valid only
  *    during the callback.
- *  - Threads.  No global mutable state.  Different contexts may be used
+ *  - Threads.  No global mutable state but one process-wide cache, behind
+ *    a mutex: per OpenCL device, one OpenCL context and its programs, built
+ *    once and shared by every cd_context on that device.  Different
+ *    contexts may be used
  *    from different threads at the same time, each with the objects it
  *    works on (tests/test_api.c binds two models on two threads and checks
  *    the results against one after the other).  A context must be used by

@@ -2,6 +2,7 @@
  * queries and deformed-cage checks. */
 #include "bind/binding.h"
 #include <inttypes.h>
+#include <pthread.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -45,6 +46,19 @@ cd_status cd_binding_check_memory(cd_context *ctx, int64_t point_count, int32_t 
     return CD_OK;
 }
 
+/* Process-wide serial numbers of bindings: a context's cache of device
+ * buffers (opencl/evaluate.c) is keyed by it, never by an address that a
+ * later binding may reuse. */
+static uint64_t next_serial(void)
+{
+    static pthread_mutex_t lock = PTHREAD_MUTEX_INITIALIZER;
+    static uint64_t last;
+    pthread_mutex_lock(&lock);
+    uint64_t s = ++last;
+    pthread_mutex_unlock(&lock);
+    return s;
+}
+
 cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_vertex_count,
                            int32_t cage_triangle_count, cd_precision precision, cd_binding **out)
 {
@@ -58,6 +72,7 @@ cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_ve
     b->cage_vertex_count = cage_vertex_count;
     b->cage_triangle_count = cage_triangle_count;
     b->precision = precision;
+    b->serial = next_serial();
     size_t bytes = (size_t)cd_binding_bytes(point_count, cage_vertex_count, precision);
     if (posix_memalign(&b->weights, 128, bytes ? bytes : 128) != 0) b->weights = NULL;
     b->rest_points = cd_malloc_array((size_t)point_count * 3, sizeof(double));

@@ -19,6 +19,7 @@ struct cd_binding {
     int32_t *model_triangles;  /* optional, model_triangle_count x 3 */
     int64_t model_triangle_count;
     int64_t near_surface_count; /* points within 1e-6 of the cage diagonal of its surface (bind only) */
+    uint64_t serial;           /* unique in the process: keys the contexts' device caches */
 };
 
 static inline size_t cd_weight_index(int64_t point, int32_t vertex, int32_t vertex_count)

@@ -1,5 +1,6 @@
 /* OpenCL platform, device, queue and program set-up, with error names. */
 #include "opencl/runtime.h"
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -37,6 +38,43 @@ cd_status cd_cl_fail(cd_context *ctx, const char *what, cl_int code)
 }
 
 typedef struct { cl_platform_id platform; cl_device_id device; } device_entry;
+
+/* The process-wide device entries: one OpenCL context per device, and its
+ * programs, built once per process and device and shared by every
+ * cd_context on it (building takes 30-60 ms even from PoCL's cache).  The
+ * only mutable state the library shares between contexts; guarded by
+ * registry_lock.  Entries live until the process ends. */
+struct cd_cl_device_entry {
+    cl_device_id device;
+    cl_context context;
+    cl_program program[2]; /* [0] float, [1] double; built on first use */
+};
+#define CD_CL_MAX_DEVICES 16
+static struct cd_cl_device_entry registry[CD_CL_MAX_DEVICES];
+static int registry_count;
+static pthread_mutex_t registry_lock = PTHREAD_MUTEX_INITIALIZER;
+
+/* The entry of a device, made on first use (NULL with *err set on failure). */
+static struct cd_cl_device_entry *device_entry_for(cl_platform_id platform, cl_device_id device, cl_int *err)
+{
+    struct cd_cl_device_entry *e = NULL;
+    *err = CL_SUCCESS;
+    pthread_mutex_lock(&registry_lock);
+    for (int i = 0; i < registry_count && !e; i++)
+        if (registry[i].device == device) e = &registry[i];
+    if (!e && registry_count == CD_CL_MAX_DEVICES) *err = CL_OUT_OF_RESOURCES;
+    if (!e && registry_count < CD_CL_MAX_DEVICES) {
+        cl_context_properties props[] = {CL_CONTEXT_PLATFORM, (cl_context_properties)platform, 0};
+        cl_context context = clCreateContext(props, 1, &device, NULL, NULL, err);
+        if (*err == CL_SUCCESS) {
+            e = &registry[registry_count++];
+            e->device = device;
+            e->context = context;
+        }
+    }
+    pthread_mutex_unlock(&registry_lock);
+    return e;
+}
 
 /* All devices of all platforms, in platform order. */
 static cl_int enumerate(device_entry **out, int *count)
@@ -130,14 +168,37 @@ cd_status cd_list_devices(cd_context *ctx, char *buf, size_t buf_size, size_t *n
     return st;
 }
 
+void cd_cl_cache_clear(cd_cl_binding_cache *c)
+{
+    cl_mem mems[] = {c->weights, c->rest, c->displacement, c->out};
+    for (size_t i = 0; i < sizeof mems / sizeof *mems; i++)
+        if (mems[i]) clReleaseMemObject(mems[i]);
+    cl_kernel kernels[] = {c->interpolate, c->absolute, c->batch};
+    for (size_t i = 0; i < sizeof kernels / sizeof *kernels; i++)
+        if (kernels[i]) clReleaseKernel(kernels[i]);
+    free(c->displacement_host);
+    memset(c, 0, sizeof *c);
+}
+
 void cd_cl_release(struct cd_cl_state *cl)
 {
     if (!cl) return;
-    for (int i = 0; i < 2; i++)
-        if (cl->program[i]) clReleaseProgram(cl->program[i]);
+    if (cl->queue) clFinish(cl->queue);
+    for (int i = 0; i < CD_CL_CACHE_SLOTS; i++) cd_cl_cache_clear(&cl->cache[i]);
     if (cl->queue) clReleaseCommandQueue(cl->queue);
-    if (cl->context) clReleaseContext(cl->context);
     free(cl);
+}
+
+cd_status cd_cl_set_args(cd_context *ctx, cl_kernel k, const char *name, cl_uint first, const cd_cl_arg *args,
+                         size_t count)
+{
+    for (size_t i = 0; i < count; i++) {
+        cl_int rc = clSetKernelArg(k, first + (cl_uint)i, args[i].size, args[i].value);
+        if (rc != CL_SUCCESS)
+            return cd_fail(ctx, CD_ERR_DEVICE, "OpenCL: clSetKernelArg(%s, argument %u) failed: %s (%d)", name,
+                           first + (unsigned)i, cd_cl_error_name(rc), (int)rc);
+    }
+    return CD_OK;
 }
 
 cd_status cd_cl_ensure(cd_context *ctx, struct cd_cl_state **out)
@@ -170,11 +231,14 @@ cd_status cd_cl_ensure(cd_context *ctx, struct cd_cl_state **out)
     cl->device = list[pick].device;
     free(list);
     describe(cl->platform, cl->device, cl->description, sizeof cl->description, &cl->has_fp64, &cl->is_cpu);
+    cl_bool unified = CL_FALSE;
+    clGetDeviceInfo(cl->device, CL_DEVICE_HOST_UNIFIED_MEMORY, sizeof unified, &unified, NULL);
+    cl->host_unified = cl->is_cpu && unified == CL_TRUE;
     cd_status status = CD_OK;
-    cl_context_properties props[] = {CL_CONTEXT_PLATFORM, (cl_context_properties)cl->platform, 0};
     cl_int err = CL_SUCCESS;
-    cl->context = clCreateContext(props, 1, &cl->device, NULL, NULL, &err);
+    cl->shared = device_entry_for(cl->platform, cl->device, &err);
     CD_CL_CHECK(ctx, err, "clCreateContext");
+    cl->context = cl->shared->context;
     cl->queue = clCreateCommandQueue(cl->context, cl->device, 0, &err);
     CD_CL_CHECK(ctx, err, "clCreateCommandQueue");
     ctx->cl = cl;
@@ -185,14 +249,28 @@ done:
     return status;
 }
 
+static cd_status build_program(cd_context *ctx, const struct cd_cl_state *cl, int use_double, cl_program *out);
+
 cd_status cd_cl_program(cd_context *ctx, int use_double, cl_program *out)
 {
     struct cd_cl_state *cl;
     cd_status status = cd_cl_ensure(ctx, &cl);
     if (status != CD_OK) return status;
-    if (cl->program[use_double]) { *out = cl->program[use_double]; return CD_OK; }
     if (use_double && !cl->has_fp64)
         return cd_fail(ctx, CD_ERR_DEVICE, "double precision needs cl_khr_fp64, which %s lacks", cl->description);
+    /* built once per process and device, under the registry lock (a second
+     * context asking meanwhile waits for the first build) */
+    pthread_mutex_lock(&registry_lock);
+    cl_program *slot = &cl->shared->program[use_double];
+    if (!*slot) status = build_program(ctx, cl, use_double, slot);
+    *out = *slot;
+    pthread_mutex_unlock(&registry_lock);
+    return status;
+}
+
+/* Builds the float or double program of the kernels into *out. */
+static cd_status build_program(cd_context *ctx, const struct cd_cl_state *cl, int use_double, cl_program *out)
+{
     const char *sources[] = {cd_kernel_mvc, cd_kernel_interpolate};
     cl_int err;
     cl_program prog = clCreateProgramWithSource(cl->context, 2, sources, NULL, &err);
@@ -217,7 +295,6 @@ cd_status cd_cl_program(cd_context *ctx, int use_double, cl_program *out)
         clReleaseProgram(prog);
         return CD_ERR_DEVICE;
     }
-    cl->program[use_double] = prog;
     *out = prog;
     return CD_OK;
 }

@@ -7,17 +7,57 @@
 #define CL_PLATFORM_NOT_FOUND_KHR -1001 /* cl_khr_icd: no platform installed */
 #endif
 #include "internal.h"
+#include <stdint.h>
 
+/* What one context keeps for one binding it evaluated (evaluate.c): the
+ * kernels and device buffers, made on first use and reused while the
+ * binding lives (serial: the binding's, 0 for an empty slot). */
+typedef struct {
+    uint64_t serial;
+    unsigned last_use;
+    cl_mem weights;           /* zero-copy on CPU devices (CL_MEM_USE_HOST_PTR) */
+    cl_mem rest;              /* rest points in double, for mvc_interpolate_absolute */
+    cl_mem displacement;      /* P* - P of one frame, over displacement_host */
+    void *displacement_host;
+    cl_mem out;               /* the last output array (the caller's, zero-copy) */
+    void *out_host;
+    size_t out_bytes;
+    cl_kernel interpolate, absolute, batch;
+} cd_cl_binding_cache;
+#define CD_CL_CACHE_SLOTS 4
+
+/* Per context: the device (platform, device and OpenCL context shared by
+ * every cd_context of the process on that device, programs built once per
+ * process and device: runtime.c), its own queue and binding cache. */
 struct cd_cl_state {
     cl_platform_id platform;
     cl_device_id device;
-    cl_context context;
+    cl_context context;       /* shared (the process-wide device entry), not owned */
     cl_command_queue queue;
-    cl_program program[2]; /* [0] float, [1] double; built on first use */
+    struct cd_cl_device_entry *shared;
     int has_fp64;
     int is_cpu;
+    int host_unified;         /* the device reads and writes host memory directly */
     char description[512];
+    cd_cl_binding_cache cache[CD_CL_CACHE_SLOTS];
+    unsigned clock;
 };
+
+/* One argument for cd_cl_set_args: CD_ARG(variable). */
+typedef struct { size_t size; const void *value; } cd_cl_arg;
+#define CD_ARG(x) ((cd_cl_arg){sizeof(x), &(x)})
+/* Sets arguments first, first + 1, ... of kernel `name`; on failure records
+ * which argument failed and returns CD_ERR_DEVICE. */
+cd_status cd_cl_set_args(cd_context *ctx, cl_kernel k, const char *name, cl_uint first, const cd_cl_arg *args,
+                         size_t count);
+#define CD_CL_SET_ARGS(ctx, k, name, first, ...)                                                            \
+    do {                                                                                                    \
+        const cd_cl_arg cd_args_[] = {__VA_ARGS__};                                                        \
+        status = cd_cl_set_args(ctx, k, name, first, cd_args_, sizeof cd_args_ / sizeof cd_args_[0]);       \
+        if (status != CD_OK) goto done;                                                                     \
+    } while (0)
+/* Releases the cached objects of one slot. */
+void cd_cl_cache_clear(cd_cl_binding_cache *c);
 
 /* Sets up the context's device on first use. */
 cd_status cd_cl_ensure(cd_context *ctx, struct cd_cl_state **out);

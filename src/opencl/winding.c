@@ -29,10 +29,7 @@ cd_status cd_winding_opencl(cd_context *ctx, const cd_cage_geometry *g, const do
     mout = clCreateBuffer(cl->context, CL_MEM_WRITE_ONLY, (size_t)tiles * CD_TILE * sizeof(float), NULL, &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(winding)");
     cl_int a_nt = g->triangle_count;
-    CD_CL_CHECK(ctx, clSetKernelArg(k, 0, sizeof mpts, &mpts), "clSetKernelArg");
-    CD_CL_CHECK(ctx, clSetKernelArg(k, 1, sizeof mtris, &mtris), "clSetKernelArg");
-    CD_CL_CHECK(ctx, clSetKernelArg(k, 2, sizeof a_nt, &a_nt), "clSetKernelArg");
-    CD_CL_CHECK(ctx, clSetKernelArg(k, 3, sizeof mout, &mout), "clSetKernelArg");
+    CD_CL_SET_ARGS(ctx, k, "cage_winding", 0, CD_ARG(mpts), CD_ARG(mtris), CD_ARG(a_nt), CD_ARG(mout));
     size_t gsize = (size_t)tiles;
     CD_CL_CHECK(ctx, clEnqueueNDRangeKernel(cl->queue, k, 1, NULL, &gsize, cd_cl_group_size(cl), 0, NULL, NULL), "clEnqueueNDRangeKernel(cage_winding)");
     CD_CL_CHECK(ctx, clEnqueueReadBuffer(cl->queue, mout, CL_TRUE, 0, (size_t)tiles * CD_TILE * sizeof(float), out, 0, NULL, NULL), "clEnqueueReadBuffer(winding)");

@@ -1,0 +1,46 @@
+/* Thread count and a minimal parallel-for for the host kernels. */
+#include "host/host.h"
+#include <pthread.h>
+#include <stdlib.h>
+#include <unistd.h>
+
+int cd_host_threads(void)
+{
+    const char *e = getenv("POCL_MAX_PTHREAD_COUNT");
+    long n = e ? strtol(e, NULL, 10) : 0;
+    if (n < 1) n = sysconf(_SC_NPROCESSORS_ONLN);
+    if (n < 1) n = 1;
+    return n > 64 ? 64 : (int)n;
+}
+
+typedef struct {
+    void (*fn)(void *, int, int);
+    void *arg;
+    int count, stride, first;
+} parallel_job;
+
+static void *run_job(void *p)
+{
+    parallel_job *j = p;
+    for (int i = j->first; i < j->count; i += j->stride) j->fn(j->arg, i, j->first);
+    return NULL;
+}
+
+void cd_host_parallel(int count, void (*fn)(void *arg, int index, int thread), void *arg)
+{
+    int threads = cd_host_threads();
+    if (threads > count) threads = count;
+    if (threads < 1) threads = 1;
+    pthread_t tid[64];
+    parallel_job jobs[64];
+    int started = 0;
+    for (int t = 0; t < threads; t++) jobs[t] = (parallel_job){fn, arg, count, threads, t};
+    for (int t = 1; t < threads; t++) {
+        if (pthread_create(&tid[t], NULL, run_job, &jobs[t]) != 0) break;
+        started = t;
+    }
+    /* indices of threads that did not start run here */
+    for (int t = started + 1; t < threads; t++) run_job(&jobs[t]);
+    run_job(&jobs[0]);
+    for (int t = 1; t <= started; t++) pthread_join(tid[t], NULL);
+}
