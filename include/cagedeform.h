@@ -86,10 +86,9 @@
  *  - Threads.  No global mutable state but one process-wide cache, behind
  *    a mutex: per OpenCL device, one OpenCL context and its programs, built
  *    once and shared by every cd_context on that device.  Different
- *    contexts may be used
- *    from different threads at the same time, each with the objects it
- *    works on (tests/test_api.c binds two models on two threads and checks
- *    the results against one after the other).  A context must be used by
+ *    contexts may be used from different threads at the same time, each
+ *    with the objects it works on (tests/test_api.c binds two models on
+ *    two threads and checks the results against one after the other).  A context must be used by
  *    one thread at a time, and so must an object while it is modified
  *    (cd_binding_set_triangles, cd_solver_set_handles, cd_solver_solve,
  *    *_destroy).  Read-only calls on a cage or binding (cd_bind on a cage,

@@ -2,6 +2,7 @@
 #include "cagedeform.h"
 #include "geometry.h"
 #include "test.h"
+#include <math.h>
 #include <stdlib.h>
 
 static void batch_case(cd_backend backend, cd_precision precision)
@@ -52,6 +53,80 @@ static void batch_case(cd_backend backend, cd_precision precision)
     geom_free(&m);
 }
 
+/* CPU devices run host kernels (src/host) for float interpolation; the
+ * OpenCL kernels they replace (CAGEDEFORM_HOST_KERNELS=0) must give the
+ * same results, on a binding large enough for the threaded paths. */
+static cd_context *opencl_context(int host_kernels)
+{
+    cd_context_options o;
+    cd_context_options_init(&o);
+    o.backend = CD_BACKEND_OPENCL;
+    o.precision = CD_PRECISION_SINGLE;
+    cd_context *ctx = NULL;
+    if (!host_kernels) setenv("CAGEDEFORM_HOST_KERNELS", "0", 1);
+    char dev[256];
+    if (cd_context_create(&o, &ctx, NULL, 0) == CD_OK && cd_device_name(ctx, dev, sizeof dev) != CD_OK) {
+        cd_context_destroy(ctx);
+        ctx = NULL;
+    }
+    unsetenv("CAGEDEFORM_HOST_KERNELS");
+    return ctx;
+}
+
+static void test_host_kernels_match_opencl(void)
+{
+    cd_context *host = opencl_context(1), *device = opencl_context(0);
+    if (!host || !device) {
+        test_skip("no OpenCL device");
+        cd_context_destroy(host);
+        cd_context_destroy(device);
+        return;
+    }
+    test_mesh m = geom_icosphere(2);
+    cd_cage *cage;
+    CHECK(cd_cage_create(host, m.v, m.nv, m.t, m.nt, &cage, NULL) == CD_OK);
+    int n = 4100, frames = 9;
+    unsigned s = 21;
+    double *p = malloc(sizeof(double) * 3 * (size_t)n);
+    for (int i = 0; i < 3 * n; i++) p[i] = geom_random(&s, -0.5, 0.5);
+    cd_binding *b = NULL;
+    CHECK(cd_bind(host, cage, p, n, &b) == CD_OK);
+    double *cages = malloc(sizeof(double) * 3 * (size_t)m.nv * (size_t)frames);
+    for (int f = 0; f < frames; f++)
+        for (int i = 0; i < 3 * m.nv; i++) cages[(size_t)f * 3 * (size_t)m.nv + (size_t)i] = m.v[i] * (1 - 0.03 * f) + geom_random(&s, -0.1, 0.1);
+    const size_t len = 3 * (size_t)n, blen = len * (size_t)frames;
+    double *od[2] = {malloc(sizeof(double) * len), malloc(sizeof(double) * len)};
+    float *of[2] = {malloc(sizeof(float) * len), malloc(sizeof(float) * len)};
+    float *ob[2] = {malloc(sizeof(float) * blen), malloc(sizeof(float) * blen)};
+    cd_context *ctx[2] = {host, device};
+    for (int k = 0; k < 2; k++) {
+        CHECK(cd_evaluate(ctx[k], b, cages + 3 * (size_t)m.nv, od[k], len) == CD_OK);
+        CHECK(cd_evaluate_f(ctx[k], b, cages + 3 * (size_t)m.nv, of[k], len) == CD_OK);
+        CHECK(cd_evaluate_batch(ctx[k], b, frames, cages, ob[k], blen) == CD_OK);
+    }
+    double ed = 0, ef = 0, eb = 0;
+    for (size_t i = 0; i < len; i++) {
+        ed = fmax(ed, fabs(od[0][i] - od[1][i]));
+        ef = fmax(ef, fabs((double)of[0][i] - (double)of[1][i]));
+    }
+    for (size_t i = 0; i < blen; i++) eb = fmax(eb, fabs((double)ob[0][i] - (double)ob[1][i]));
+    CHECK(ed < 1e-6);
+    CHECK(ef < 1e-6);
+    CHECK(eb < 2e-6);
+    for (int k = 0; k < 2; k++) {
+        free(od[k]);
+        free(of[k]);
+        free(ob[k]);
+    }
+    free(cages);
+    free(p);
+    cd_binding_destroy(b);
+    cd_cage_destroy(cage);
+    cd_context_destroy(host);
+    cd_context_destroy(device);
+    geom_free(&m);
+}
+
 static void test_batch_opencl_single(void) { batch_case(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE); }
 static void test_batch_opencl_double(void) { batch_case(CD_BACKEND_OPENCL, CD_PRECISION_DOUBLE); }
 static void test_batch_reference(void) { batch_case(CD_BACKEND_REFERENCE, CD_PRECISION_DOUBLE); }
@@ -61,4 +136,5 @@ void register_batch_tests(void)
     test_register("batch/opencl_single", test_batch_opencl_single);
     test_register("batch/opencl_double", test_batch_opencl_double);
     test_register("batch/reference", test_batch_reference);
+    test_register("batch/host_kernels_match_opencl", test_host_kernels_match_opencl);
 }

@@ -1,5 +1,6 @@
 /* Binding object: allocation, memory checks, dispatch to the backends,
  * queries and deformed-cage checks. */
+#define _DEFAULT_SOURCE 1 /* madvise */
 #include "bind/binding.h"
 #include <inttypes.h>
 #include <pthread.h>
@@ -7,6 +8,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/mman.h>
 
 static size_t weight_size(cd_precision p) { return p == CD_PRECISION_DOUBLE ? sizeof(double) : sizeof(float); }
 
@@ -46,6 +48,26 @@ cd_status cd_binding_check_memory(cd_context *ctx, int64_t point_count, int32_t 
     return CD_OK;
 }
 
+/* The weight matrix: 128-byte aligned (OpenCL zero-copy); from 4 MB up,
+ * 2 MB aligned and backed by transparent huge pages where the kernel offers
+ * them (madvise mode): first touch costs a fault per 2 MB instead of per
+ * 4 KB (~1.3 GB/s per thread on a virtual machine otherwise), and the
+ * interpolation's streaming read misses the TLB less. */
+static void *alloc_weights(size_t bytes)
+{
+    void *w = NULL;
+    const size_t huge = (size_t)2 << 20;
+    if (bytes >= 2 * huge) {
+        size_t rounded = (bytes + huge - 1) / huge * huge;
+        if (posix_memalign(&w, huge, rounded) != 0) return NULL;
+#ifdef MADV_HUGEPAGE
+        madvise(w, rounded, MADV_HUGEPAGE);
+#endif
+        return w;
+    }
+    return posix_memalign(&w, 128, bytes ? bytes : 128) == 0 ? w : NULL;
+}
+
 /* Process-wide serial numbers of bindings: a context's cache of device
  * buffers (opencl/evaluate.c) is keyed by it, never by an address that a
  * later binding may reuse. */
@@ -74,7 +96,7 @@ cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_ve
     b->precision = precision;
     b->serial = next_serial();
     size_t bytes = (size_t)cd_binding_bytes(point_count, cage_vertex_count, precision);
-    if (posix_memalign(&b->weights, 128, bytes ? bytes : 128) != 0) b->weights = NULL;
+    b->weights = alloc_weights(bytes);
     b->rest_points = cd_malloc_array((size_t)point_count * 3, sizeof(double));
     b->rest_cage = cd_malloc_array((size_t)cage_vertex_count * 3, sizeof(double));
     b->cage_triangles = cd_malloc_array((size_t)cage_triangle_count * 3, sizeof(int32_t));

@@ -22,6 +22,10 @@ void cd_host_parallel(int count, void (*fn)(void *arg, int index, int thread), v
  * layout a GEMM wants (16 points x one cage vertex contiguous).  Returns
  * non-zero if memory ran out. */
 int cd_host_batch(const cd_binding *b, int32_t frames, const double *cages, float *out);
+/* One frame of a single-precision binding into out_d or out_f (the other
+ * NULL): the same results as the OpenCL kernel mvc_interpolate plus the
+ * rest points in double.  Returns non-zero if memory ran out. */
+int cd_host_interpolate(const cd_binding *b, const double *deformed, double *out_d, float *out_f);
 /* Which variant cd_host_batch runs on this CPU, and on how many threads. */
 const char *cd_host_batch_path(void);
 #endif

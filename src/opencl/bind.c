@@ -1,6 +1,9 @@
 /* The OpenCL bind: the MVC kernel over tiles of points, then the careful host
- * path for the pairs the kernel hands back (hard pairs). */
+ * path (on every core) for the pairs the kernel hands back (hard pairs),
+ * then the normalisation kernel.  Steps: prepare_inputs, create_device_objects,
+ * run_kernel_chunks, careful_path, normalize_weights, finish_weights. */
 #include "bind/binding.h"
+#include "host/host.h"
 #include "opencl/runtime.h"
 #include <math.h>
 #include <stdlib.h>
@@ -13,6 +16,25 @@
 #define CD_HARD_ELEVATION_DOUBLE 1e-4
 
 typedef struct { int32_t point, tri; } hard_pair;
+
+/* Everything one bind works with, host and device side. */
+typedef struct {
+    cd_context *ctx;
+    struct cd_cl_state *cl;
+    const cd_cage_geometry *g;
+    cd_binding *b;
+    int dbl;
+    size_t rs, wbytes;
+    int64_t tiles, npad, chunk;
+    int hard_capacity;
+    void *pts, *tris;
+    int32_t *flags, *tri_vertices;
+    hard_pair *hard, *all_hard;
+    size_t all_count, all_cap;
+    char *near_mark;
+    cl_kernel kbind, knorm;
+    cl_mem mpts, mtris, mverts, mw, mcount, mhard, mflags;
+} bind_job;
 
 static void add_weight(cd_binding *b, int64_t point, int32_t v, double w)
 {
@@ -30,184 +52,275 @@ static void set_row(cd_binding *b, int64_t point, const double *row)
     }
 }
 
-cd_status cd_bind_opencl(cd_context *ctx, const cd_cage_geometry *g, cd_binding *b)
+/* Packed points and triangles, flags, the hard-pair list; chunks of about
+ * 2^25 pairs (progress, cancellation, bounded lists). */
+static cd_status prepare_inputs(bind_job *j)
 {
-    const int dbl = b->precision == CD_PRECISION_DOUBLE;
-    const size_t rs = dbl ? sizeof(double) : sizeof(float);
-    cl_program prog;
-    cd_status status = cd_cl_program(ctx, dbl, &prog);
-    if (status != CD_OK) return status;
-    struct cd_cl_state *cl = ctx->cl;
-    cl_int err;
-    cl_kernel kbind = NULL, knorm = NULL;
-    cl_mem mpts = NULL, mtris = NULL, mverts = NULL, mw = NULL, mcount = NULL, mhard = NULL, mflags = NULL;
-    void *pts = NULL, *tris = NULL;
-    int32_t *flags = NULL, *tri_vertices = NULL;
-    hard_pair *hard = NULL, *all_hard = NULL;
-    double *row = NULL;
-    char *near_mark = NULL;
-    size_t all_count = 0, all_cap = 0;
-    const int64_t tiles = b->tile_count, npad = tiles * CD_TILE;
-    const int32_t m = g->vertex_count, nt = g->triangle_count;
-
-    pts = cd_cl_pack_points(b->rest_points, b->point_count, tiles, dbl, g->center);
-    tris = cd_cl_pack_triangles(g, dbl, dbl ? CD_HARD_ELEVATION_DOUBLE : CD_HARD_ELEVATION_FLOAT);
-    flags = cd_calloc_array((size_t)npad, sizeof *flags);
-    tri_vertices = cd_malloc_array((size_t)nt * 3, sizeof *tri_vertices);
-    row = cd_malloc_array((size_t)m, sizeof *row);
-    /* work in chunks of about 2^25 pairs: progress, cancellation, bounded lists */
-    int64_t chunk = ((int64_t)1 << 25) / ((int64_t)CD_TILE * nt) + 1;
-    if (chunk < 64) chunk = 64;
-    if (chunk > tiles) chunk = tiles;
-    const int hard_capacity = (int)(chunk * CD_TILE * (nt / 8 + 16) < (1 << 22) ? chunk * CD_TILE * (nt / 8 + 16) : (1 << 22));
-    hard = cd_malloc_array((size_t)hard_capacity, sizeof *hard);
-    if (!pts || !tris || !flags || !tri_vertices || !row || !hard) {
-        status = cd_fail(ctx, CD_ERR_MEMORY, "out of memory preparing the bind");
-        goto done;
-    }
+    const int32_t nt = j->g->triangle_count;
+    j->tiles = j->b->tile_count;
+    j->npad = j->tiles * CD_TILE;
+    j->pts = cd_cl_pack_points(j->b->rest_points, j->b->point_count, j->tiles, j->dbl, j->g->center);
+    j->tris = cd_cl_pack_triangles(j->g, j->dbl, j->dbl ? CD_HARD_ELEVATION_DOUBLE : CD_HARD_ELEVATION_FLOAT);
+    j->flags = cd_calloc_array((size_t)j->npad, sizeof *j->flags);
+    j->tri_vertices = cd_malloc_array((size_t)nt * 3, sizeof *j->tri_vertices);
+    j->near_mark = cd_calloc_array((size_t)j->npad, 1);
+    j->chunk = ((int64_t)1 << 25) / ((int64_t)CD_TILE * nt) + 1;
+    if (j->chunk < 64) j->chunk = 64;
+    if (j->chunk > j->tiles) j->chunk = j->tiles;
+    const int64_t cap = j->chunk * CD_TILE * (nt / 8 + 16);
+    j->hard_capacity = (int)(cap < (1 << 22) ? cap : (1 << 22));
+    j->hard = cd_malloc_array((size_t)j->hard_capacity, sizeof *j->hard);
+    if (!j->pts || !j->tris || !j->flags || !j->tri_vertices || !j->near_mark || !j->hard)
+        return cd_fail(j->ctx, CD_ERR_MEMORY, "out of memory preparing the bind");
     for (int32_t t = 0; t < nt; t++)
-        for (int k = 0; k < 3; k++) tri_vertices[3 * t + k] = g->tris[t].v[k];
+        for (int k = 0; k < 3; k++) j->tri_vertices[3 * t + k] = j->g->tris[t].v[k];
+    return CD_OK;
+}
 
-    kbind = clCreateKernel(prog, "mvc_bind", &err);
+/* Kernels, buffers (the weights zero-copy over the binding's), and the bind
+ * kernel's fixed arguments. */
+static cd_status create_device_objects(bind_job *j, cl_program prog)
+{
+    cd_context *ctx = j->ctx;
+    cl_context context = j->cl->context;
+    const int32_t nt = j->g->triangle_count;
+    cd_status status = CD_OK;
+    cl_int err;
+    j->kbind = clCreateKernel(prog, "mvc_bind", &err);
     CD_CL_CHECK(ctx, err, "clCreateKernel(mvc_bind)");
-    knorm = clCreateKernel(prog, "mvc_normalize", &err);
+    j->knorm = clCreateKernel(prog, "mvc_normalize", &err);
     CD_CL_CHECK(ctx, err, "clCreateKernel(mvc_normalize)");
-    mpts = clCreateBuffer(cl->context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, (size_t)tiles * 3 * CD_TILE * rs, pts, &err);
+    j->mpts = clCreateBuffer(context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, (size_t)j->tiles * 3 * CD_TILE * j->rs, j->pts,
+                             &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(points)");
-    mtris = clCreateBuffer(cl->context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, (size_t)nt * CD_TRI_STRIDE * rs, tris, &err);
+    j->mtris = clCreateBuffer(context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, (size_t)nt * CD_TRI_STRIDE * j->rs, j->tris, &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(triangles)");
-    mverts = clCreateBuffer(cl->context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, (size_t)nt * 3 * sizeof(cl_int), tri_vertices, &err);
+    j->mverts = clCreateBuffer(context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, (size_t)nt * 3 * sizeof(cl_int), j->tri_vertices,
+                               &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(triangle vertices)");
-    const size_t wbytes = (size_t)cd_binding_bytes(b->point_count, m, b->precision);
-    mw = clCreateBuffer(cl->context, CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, wbytes, b->weights, &err);
+    j->mw = clCreateBuffer(context, CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, j->wbytes, j->b->weights, &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(weights)");
     cl_int zero = 0;
-    mcount = clCreateBuffer(cl->context, CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, sizeof(cl_int), &zero, &err);
+    j->mcount = clCreateBuffer(context, CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, sizeof(cl_int), &zero, &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(hard count)");
-    mhard = clCreateBuffer(cl->context, CL_MEM_READ_WRITE, (size_t)hard_capacity * sizeof(cl_int2), NULL, &err);
+    j->mhard = clCreateBuffer(context, CL_MEM_READ_WRITE, (size_t)j->hard_capacity * sizeof(cl_int2), NULL, &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(hard pairs)");
-    mflags = clCreateBuffer(cl->context, CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, (size_t)npad * sizeof(cl_int), flags, &err);
+    j->mflags = clCreateBuffer(context, CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, (size_t)j->npad * sizeof(cl_int), j->flags,
+                               &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(flags)");
+    cl_int a_nt = nt, a_m = j->g->vertex_count, a_cap = j->hard_capacity;
+    CD_CL_SET_ARGS(ctx, j->kbind, "mvc_bind", 0, CD_ARG(j->mpts), CD_ARG(j->mtris), CD_ARG(j->mverts), CD_ARG(a_nt), CD_ARG(a_m),
+                   CD_ARG(j->mw));
+    CD_CL_SET_ARGS(ctx, j->kbind, "mvc_bind", 7, CD_ARG(j->mcount), CD_ARG(j->mhard), CD_ARG(a_cap), CD_ARG(j->mflags));
+    CD_CL_SET_ARGS(ctx, j->knorm, "mvc_normalize", 0, CD_ARG(j->mw), CD_ARG(a_m), CD_ARG(j->mflags));
+done:
+    return status;
+}
 
-    cl_int a_nt = nt, a_m = m, a_cap = hard_capacity;
-    CD_CL_CHECK(ctx, clSetKernelArg(kbind, 0, sizeof mpts, &mpts), "clSetKernelArg");
-    CD_CL_CHECK(ctx, clSetKernelArg(kbind, 1, sizeof mtris, &mtris), "clSetKernelArg");
-    CD_CL_CHECK(ctx, clSetKernelArg(kbind, 2, sizeof mverts, &mverts), "clSetKernelArg");
-    CD_CL_CHECK(ctx, clSetKernelArg(kbind, 3, sizeof a_nt, &a_nt), "clSetKernelArg");
-    CD_CL_CHECK(ctx, clSetKernelArg(kbind, 4, sizeof a_m, &a_m), "clSetKernelArg");
-    CD_CL_CHECK(ctx, clSetKernelArg(kbind, 5, sizeof mw, &mw), "clSetKernelArg");
-    CD_CL_CHECK(ctx, clSetKernelArg(kbind, 7, sizeof mcount, &mcount), "clSetKernelArg");
-    CD_CL_CHECK(ctx, clSetKernelArg(kbind, 8, sizeof mhard, &mhard), "clSetKernelArg");
-    CD_CL_CHECK(ctx, clSetKernelArg(kbind, 9, sizeof a_cap, &a_cap), "clSetKernelArg");
-    CD_CL_CHECK(ctx, clSetKernelArg(kbind, 10, sizeof mflags, &mflags), "clSetKernelArg");
+/* Appends a chunk's hard pairs to the list of all of them. */
+static cd_status keep_hard_pairs(bind_job *j, size_t found)
+{
+    if (j->all_count + found > j->all_cap) {
+        size_t cap = (j->all_cap + found) * 2;
+        hard_pair *grown = realloc(j->all_hard, cap * sizeof *grown);
+        if (!grown) return cd_fail(j->ctx, CD_ERR_MEMORY, "out of memory for the careful pairs");
+        j->all_hard = grown;
+        j->all_cap = cap;
+    }
+    memcpy(j->all_hard + j->all_count, j->hard, found * sizeof *j->hard);
+    j->all_count += found;
+    return CD_OK;
+}
 
-    for (int64_t first = 0; first < tiles; first += chunk) {
-        size_t count = (size_t)(first + chunk <= tiles ? chunk : tiles - first);
-        cl_int offset = (cl_int)first;
-        CD_CL_CHECK(ctx, clSetKernelArg(kbind, 6, sizeof offset, &offset), "clSetKernelArg");
-        CD_CL_CHECK(ctx, clEnqueueWriteBuffer(cl->queue, mcount, CL_TRUE, 0, sizeof zero, &zero, 0, NULL, NULL), "clEnqueueWriteBuffer(hard count)");
-        CD_CL_CHECK(ctx, clEnqueueNDRangeKernel(cl->queue, kbind, 1, NULL, &count, cd_cl_group_size(cl), 0, NULL, NULL), "clEnqueueNDRangeKernel(mvc_bind)");
-        cl_int found = 0;
-        CD_CL_CHECK(ctx, clEnqueueReadBuffer(cl->queue, mcount, CL_TRUE, 0, sizeof found, &found, 0, NULL, NULL), "clEnqueueReadBuffer(hard count)");
-        if (found > hard_capacity) found = hard_capacity;
+/* The bind kernel chunk by chunk, collecting the hard pairs. */
+static cd_status run_kernel_chunks(bind_job *j)
+{
+    cd_context *ctx = j->ctx;
+    cl_command_queue q = j->cl->queue;
+    cd_status status = CD_OK;
+    for (int64_t first = 0; first < j->tiles; first += j->chunk) {
+        size_t count = (size_t)(first + j->chunk <= j->tiles ? j->chunk : j->tiles - first);
+        cl_int offset = (cl_int)first, zero = 0, found = 0;
+        CD_CL_SET_ARGS(ctx, j->kbind, "mvc_bind", 6, CD_ARG(offset));
+        CD_CL_CHECK(ctx, clEnqueueWriteBuffer(q, j->mcount, CL_FALSE, 0, sizeof zero, &zero, 0, NULL, NULL),
+                    "clEnqueueWriteBuffer(hard count)");
+        CD_CL_CHECK(ctx, clEnqueueNDRangeKernel(q, j->kbind, 1, NULL, &count, cd_cl_group_size(j->cl), 0, NULL, NULL),
+                    "clEnqueueNDRangeKernel(mvc_bind)");
+        CD_CL_CHECK(ctx, clEnqueueReadBuffer(q, j->mcount, CL_TRUE, 0, sizeof found, &found, 0, NULL, NULL),
+                    "clEnqueueReadBuffer(hard count)");
+        if (found > j->hard_capacity) found = j->hard_capacity;
         if (found > 0) {
-            CD_CL_CHECK(ctx, clEnqueueReadBuffer(cl->queue, mhard, CL_TRUE, 0, (size_t)found * sizeof(cl_int2), hard, 0, NULL, NULL), "clEnqueueReadBuffer(hard pairs)");
-            if (all_count + (size_t)found > all_cap) {
-                size_t cap = (all_cap + (size_t)found) * 2;
-                hard_pair *grown = realloc(all_hard, cap * sizeof *grown);
-                if (!grown) { status = cd_fail(ctx, CD_ERR_MEMORY, "out of memory for the careful pairs"); goto done; }
-                all_hard = grown;
-                all_cap = cap;
-            }
-            memcpy(all_hard + all_count, hard, (size_t)found * sizeof *hard);
-            all_count += (size_t)found;
+            CD_CL_CHECK(ctx, clEnqueueReadBuffer(q, j->mhard, CL_TRUE, 0, (size_t)found * sizeof(cl_int2), j->hard, 0, NULL, NULL),
+                        "clEnqueueReadBuffer(hard pairs)");
+            if ((status = keep_hard_pairs(j, (size_t)found)) != CD_OK) goto done;
         }
-        if (cd_report_progress(ctx, "bind", (double)(first + (int64_t)count) / (double)tiles)) {
+        if (cd_report_progress(ctx, "bind", (double)(first + (int64_t)count) / (double)j->tiles)) {
             status = cd_fail(ctx, CD_ERR_CANCELLED, "bind cancelled");
             goto done;
         }
     }
-    /* Careful path on the host: hard pairs in double/quad; points on the
-     * cage (or whose list overflowed) recomputed whole, already normalised. */
-    CD_CL_CHECK(ctx, clEnqueueReadBuffer(cl->queue, mflags, CL_TRUE, 0, (size_t)npad * sizeof(cl_int), flags, 0, NULL, NULL), "clEnqueueReadBuffer(flags)");
-    void *mapped = clEnqueueMapBuffer(cl->queue, mw, CL_TRUE, CL_MAP_READ | CL_MAP_WRITE, 0, wbytes, 0, NULL, NULL, &err);
-    CD_CL_CHECK(ctx, err, "clEnqueueMapBuffer(weights)");
-    if (mapped != b->weights) memcpy(b->weights, mapped, wbytes);
-    /* points near the surface: hard pairs include every pair closer than
-     * the elevation threshold, so checking them finds all such points */
-    near_mark = cd_calloc_array((size_t)npad, 1);
-    if (!near_mark) { status = cd_fail(ctx, CD_ERR_MEMORY, "out of memory"); goto done; }
-    for (size_t i = 0; i < all_count; i++) {
-        int32_t p = all_hard[i].point;
-        if (p < b->point_count && !near_mark[p] && cd_pair_near(g, all_hard[i].tri, b->rest_points + 3 * (size_t)p))
-            near_mark[p] = 1;
-    }
-    for (size_t i = 0; i < all_count; i++) {
-        int32_t p = all_hard[i].point;
-        if (p >= b->point_count || flags[p]) continue;
+done:
+    return status;
+}
+
+/* The careful path for the points of one slice (points p with
+ * p % slices == slice): hard pairs in double/quad, points on the cage (or
+ * whose list overflowed) recomputed whole.  Slices touch disjoint rows. */
+typedef struct { bind_job *j; int slices; } careful_arg;
+
+static void careful_slice(void *arg, int slice, int thread)
+{
+    const careful_arg *a = arg;
+    bind_job *j = a->j;
+    const cd_cage_geometry *g = j->g;
+    cd_binding *b = j->b;
+    (void)thread;
+    for (size_t i = 0; i < j->all_count; i++) {
+        const int32_t p = j->all_hard[i].point;
+        if (p >= b->point_count || p % a->slices != slice) continue;
+        /* hard pairs include every pair closer than the elevation threshold,
+         * so checking them finds every point near the surface */
+        if (!j->near_mark[p] && cd_pair_near(g, j->all_hard[i].tri, b->rest_points + 3 * (size_t)p)) j->near_mark[p] = 1;
+        if (j->flags[p]) continue;
         double w[3];
-        if (cd_mvc_pair(g, all_hard[i].tri, b->rest_points + 3 * (size_t)p, w) == CD_PAIR_ON_SURFACE) {
-            flags[p] = 1;
+        if (cd_mvc_pair(g, j->all_hard[i].tri, b->rest_points + 3 * (size_t)p, w) == CD_PAIR_ON_SURFACE) {
+            j->flags[p] = 1;
             continue;
         }
-        for (int k = 0; k < 3; k++) add_weight(b, p, g->tris[all_hard[i].tri].v[k], w[k]);
+        for (int k = 0; k < 3; k++) add_weight(b, p, g->tris[j->all_hard[i].tri].v[k], w[k]);
     }
-    for (int64_t p = 0; p < b->point_count; p++)
-        if (flags[p]) {
+    double *row = cd_malloc_array((size_t)b->cage_vertex_count, sizeof *row);
+    for (int64_t p = slice; p < b->point_count; p += a->slices)
+        if (j->flags[p]) {
             int near = 0;
-            cd_mvc_point(g, b->rest_points + 3 * p, row, &near);
-            set_row(b, p, row);
-            flags[p] = 2;
-            near_mark[p] |= (char)near;
+            if (row) {
+                cd_mvc_point(g, b->rest_points + 3 * p, row, &near);
+                set_row(b, p, row);
+            }
+            j->flags[p] = row ? 2 : 3; /* 3: out of memory, reported by the caller */
+            j->near_mark[p] |= (char)near;
         }
-    for (int64_t p = 0; p < b->point_count; p++) b->near_surface_count += near_mark[p];
-    if (mapped != b->weights) memcpy(mapped, b->weights, wbytes);
-    CD_CL_CHECK(ctx, clEnqueueUnmapMemObject(cl->queue, mw, mapped, 0, NULL, NULL), "clEnqueueUnmapMemObject(weights)");
-    CD_CL_CHECK(ctx, clEnqueueWriteBuffer(cl->queue, mflags, CL_TRUE, 0, (size_t)npad * sizeof(cl_int), flags, 0, NULL, NULL), "clEnqueueWriteBuffer(flags)");
-    CD_CL_CHECK(ctx, clSetKernelArg(knorm, 0, sizeof mw, &mw), "clSetKernelArg");
-    CD_CL_CHECK(ctx, clSetKernelArg(knorm, 1, sizeof a_m, &a_m), "clSetKernelArg");
-    CD_CL_CHECK(ctx, clSetKernelArg(knorm, 2, sizeof mflags, &mflags), "clSetKernelArg");
-    size_t gsize = (size_t)tiles;
-    CD_CL_CHECK(ctx, clEnqueueNDRangeKernel(cl->queue, knorm, 1, NULL, &gsize, cd_cl_group_size(cl), 0, NULL, NULL), "clEnqueueNDRangeKernel(mvc_normalize)");
-    CD_CL_CHECK(ctx, clEnqueueReadBuffer(cl->queue, mflags, CL_TRUE, 0, (size_t)npad * sizeof(cl_int), flags, 0, NULL, NULL), "clEnqueueReadBuffer(flags)");
-    mapped = clEnqueueMapBuffer(cl->queue, mw, CL_TRUE, CL_MAP_READ, 0, wbytes, 0, NULL, NULL, &err);
+    free(row);
+}
+
+/* Reads the flags and maps the weights, runs the careful path on every core,
+ * writes them back. */
+static cd_status careful_path(bind_job *j)
+{
+    cd_context *ctx = j->ctx;
+    cl_command_queue q = j->cl->queue;
+    cd_status status = CD_OK;
+    cl_int err;
+    CD_CL_CHECK(ctx, clEnqueueReadBuffer(q, j->mflags, CL_TRUE, 0, (size_t)j->npad * sizeof(cl_int), j->flags, 0, NULL, NULL),
+                "clEnqueueReadBuffer(flags)");
+    void *mapped = clEnqueueMapBuffer(q, j->mw, CL_TRUE, CL_MAP_READ | CL_MAP_WRITE, 0, j->wbytes, 0, NULL, NULL, &err);
     CD_CL_CHECK(ctx, err, "clEnqueueMapBuffer(weights)");
-    if (mapped != b->weights) memcpy(b->weights, mapped, wbytes);
-    CD_CL_CHECK(ctx, clEnqueueUnmapMemObject(cl->queue, mw, mapped, 0, NULL, NULL), "clEnqueueUnmapMemObject(weights)");
-    CD_CL_CHECK(ctx, clFinish(cl->queue), "clFinish");
-    /* ill-conditioned normalisations (well outside the cage): the reference */
+    if (mapped != j->b->weights) memcpy(j->b->weights, mapped, j->wbytes);
+    int any = j->all_count > 0;
+    for (int64_t p = 0; p < j->b->point_count && !any; p++) any = j->flags[p] != 0;
+    if (any) {
+        careful_arg a = {j, cd_host_threads()};
+        cd_host_parallel(a.slices, careful_slice, &a);
+    }
+    for (int64_t p = 0; p < j->b->point_count; p++) {
+        j->b->near_surface_count += j->near_mark[p];
+        if (j->flags[p] == 3 && status == CD_OK) status = cd_fail(ctx, CD_ERR_MEMORY, "out of memory on the careful path");
+    }
+    if (mapped != j->b->weights) memcpy(mapped, j->b->weights, j->wbytes);
+    CD_CL_CHECK(ctx, clEnqueueUnmapMemObject(q, j->mw, mapped, 0, NULL, NULL), "clEnqueueUnmapMemObject(weights)");
+done:
+    return status;
+}
+
+/* The normalisation kernel (points flagged 2 are already normalised); the
+ * weights and flags back on the host. */
+static cd_status normalize_weights(bind_job *j)
+{
+    cd_context *ctx = j->ctx;
+    cl_command_queue q = j->cl->queue;
+    cd_status status = CD_OK;
+    cl_int err;
+    const size_t flag_bytes = (size_t)j->npad * sizeof(cl_int);
+    CD_CL_CHECK(ctx, clEnqueueWriteBuffer(q, j->mflags, CL_TRUE, 0, flag_bytes, j->flags, 0, NULL, NULL),
+                "clEnqueueWriteBuffer(flags)");
+    size_t gsize = (size_t)j->tiles;
+    CD_CL_CHECK(ctx, clEnqueueNDRangeKernel(q, j->knorm, 1, NULL, &gsize, cd_cl_group_size(j->cl), 0, NULL, NULL),
+                "clEnqueueNDRangeKernel(mvc_normalize)");
+    CD_CL_CHECK(ctx, clEnqueueReadBuffer(q, j->mflags, CL_TRUE, 0, flag_bytes, j->flags, 0, NULL, NULL),
+                "clEnqueueReadBuffer(flags)");
+    void *mapped = clEnqueueMapBuffer(q, j->mw, CL_TRUE, CL_MAP_READ, 0, j->wbytes, 0, NULL, NULL, &err);
+    CD_CL_CHECK(ctx, err, "clEnqueueMapBuffer(weights)");
+    if (mapped != j->b->weights) memcpy(j->b->weights, mapped, j->wbytes);
+    CD_CL_CHECK(ctx, clEnqueueUnmapMemObject(q, j->mw, mapped, 0, NULL, NULL), "clEnqueueUnmapMemObject(weights)");
+    CD_CL_CHECK(ctx, clFinish(q), "clFinish");
+done:
+    return status;
+}
+
+/* Ill-conditioned normalisations (well outside the cage) recomputed with the
+ * reference; the padding lanes zeroed so saved files are deterministic. */
+static cd_status finish_weights(bind_job *j)
+{
+    cd_binding *b = j->b;
+    const int32_t m = j->g->vertex_count;
     int64_t recomputed = 0;
+    double *row = cd_malloc_array((size_t)m, sizeof *row);
+    if (!row) return cd_fail(j->ctx, CD_ERR_MEMORY, "out of memory");
     for (int64_t p = 0; p < b->point_count; p++)
-        if (flags[p] == 4) {
-            cd_mvc_point(g, b->rest_points + 3 * p, row, NULL);
+        if (j->flags[p] == 4) {
+            cd_mvc_point(j->g, b->rest_points + 3 * p, row, NULL);
             set_row(b, p, row);
             recomputed++;
         }
+    free(row);
     if (recomputed)
-        cd_log(ctx, CD_LOG_INFO, "bind: %lld points outside the cage recomputed in double", (long long)recomputed);
-    /* zero the padding lanes so saved files are deterministic */
-    for (int64_t p = b->point_count; p < npad; p++)
+        cd_log(j->ctx, CD_LOG_INFO, "bind: %lld points outside the cage recomputed in double", (long long)recomputed);
+    for (int64_t p = b->point_count; p < j->npad; p++)
         for (int32_t v = 0; v < m; v++) {
             size_t k = cd_weight_index(p, v, m);
-            if (dbl) ((double *)b->weights)[k] = 0;
+            if (j->dbl) ((double *)b->weights)[k] = 0;
             else ((float *)b->weights)[k] = 0;
         }
-    cd_log(ctx, CD_LOG_INFO, "bind: %zu of %lld pairs took the careful path", all_count,
-           (long long)b->point_count * nt);
-done:
-    if (kbind) clReleaseKernel(kbind);
-    if (knorm) clReleaseKernel(knorm);
-    cl_mem mems[] = {mpts, mtris, mverts, mw, mcount, mhard, mflags};
+    cd_log(j->ctx, CD_LOG_INFO, "bind: %zu of %lld pairs took the careful path", j->all_count,
+           (long long)b->point_count * j->g->triangle_count);
+    return CD_OK;
+}
+
+static void release_job(bind_job *j, cd_status status)
+{
+    if (j->kbind) clReleaseKernel(j->kbind);
+    if (j->knorm) clReleaseKernel(j->knorm);
+    cl_mem mems[] = {j->mpts, j->mtris, j->mverts, j->mw, j->mcount, j->mhard, j->mflags};
     for (size_t i = 0; i < sizeof mems / sizeof *mems; i++)
         if (mems[i]) clReleaseMemObject(mems[i]);
-    if (status != CD_OK && cl) clFinish(cl->queue);
-    free(pts);
-    free(tris);
-    free(flags);
-    free(tri_vertices);
-    free(hard);
-    free(all_hard);
-    free(row);
-    free(near_mark);
+    if (status != CD_OK && j->cl) clFinish(j->cl->queue);
+    free(j->pts);
+    free(j->tris);
+    free(j->flags);
+    free(j->tri_vertices);
+    free(j->hard);
+    free(j->all_hard);
+    free(j->near_mark);
+}
+
+cd_status cd_bind_opencl(cd_context *ctx, const cd_cage_geometry *g, cd_binding *b)
+{
+    bind_job j;
+    memset(&j, 0, sizeof j);
+    j.ctx = ctx;
+    j.g = g;
+    j.b = b;
+    j.dbl = b->precision == CD_PRECISION_DOUBLE;
+    j.rs = j.dbl ? sizeof(double) : sizeof(float);
+    j.wbytes = (size_t)cd_binding_bytes(b->point_count, g->vertex_count, b->precision);
+    cl_program prog;
+    cd_status status = cd_cl_program(ctx, j.dbl, &prog);
+    if (status != CD_OK) return status;
+    j.cl = ctx->cl;
+    if ((status = prepare_inputs(&j)) == CD_OK && (status = create_device_objects(&j, prog)) == CD_OK &&
+        (status = run_kernel_chunks(&j)) == CD_OK && (status = careful_path(&j)) == CD_OK &&
+        (status = normalize_weights(&j)) == CD_OK)
+        status = finish_weights(&j);
+    release_job(&j, status);
     return status;
 }

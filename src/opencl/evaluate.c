@@ -152,7 +152,13 @@ cd_status cd_evaluate_opencl(cd_context *ctx, const cd_binding *b, const double 
     struct cd_cl_state *cl;
     cd_status status = cd_cl_ensure(ctx, &cl);
     if (status != CD_OK) return status;
-    if (cl->host_unified && (double)b->point_count * b->cage_vertex_count <= CD_HOST_INTERPOLATION_WEIGHTS) {
+    /* a CPU device on host memory: the host streams the weights itself, at
+     * the read bandwidth and without a kernel launch (src/host/interpolate.c) */
+    if (cl->host_kernels && !dbl) {
+        if (cd_host_interpolate(b, deformed, out_d, out_f) != 0) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+        return CD_OK;
+    }
+    if (cl->host_kernels && (double)b->point_count * b->cage_vertex_count <= CD_HOST_INTERPOLATION_WEIGHTS) {
         host_interpolate(b, deformed, out_d, out_f);
         return CD_OK;
     }
@@ -244,7 +250,7 @@ cd_status cd_evaluate_batch_opencl(cd_context *ctx, const cd_binding *b, int32_t
     /* The device is this CPU and the weights are in its memory: the host
      * GEMM over the tiled weights (src/host/batch.c) beats PoCL's kernel
      * 2-3x and OpenBLAS sgemm on a row-major copy (bench_peers). */
-    if (!dbl && cl->host_unified) {
+    if (!dbl && cl->host_kernels) {
         if (cd_host_batch(b, frames, cages, out) != 0) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
         cd_log(ctx, CD_LOG_INFO, "batched interpolation: %s", cd_host_batch_path());
         return CD_OK;

@@ -234,6 +234,8 @@ cd_status cd_cl_ensure(cd_context *ctx, struct cd_cl_state **out)
     cl_bool unified = CL_FALSE;
     clGetDeviceInfo(cl->device, CL_DEVICE_HOST_UNIFIED_MEMORY, sizeof unified, &unified, NULL);
     cl->host_unified = cl->is_cpu && unified == CL_TRUE;
+    const char *hk = getenv("CAGEDEFORM_HOST_KERNELS");
+    cl->host_kernels = cl->host_unified && !(hk && !strcmp(hk, "0"));
     cd_status status = CD_OK;
     cl_int err = CL_SUCCESS;
     cl->shared = device_entry_for(cl->platform, cl->device, &err);

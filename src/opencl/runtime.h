@@ -38,6 +38,8 @@ struct cd_cl_state {
     int has_fp64;
     int is_cpu;
     int host_unified;         /* the device reads and writes host memory directly */
+    int host_kernels;         /* a CPU device on host memory: the host kernels (src/host) run instead of
+                               * some OpenCL ones; CAGEDEFORM_HOST_KERNELS=0 turns them off (tests) */
     char description[512];
     cd_cl_binding_cache cache[CD_CL_CACHE_SLOTS];
     unsigned clock;
