@@ -42,11 +42,12 @@ typedef struct { double eval_us, eval_f_us, device_us, new_context_ms; } per_cal
 
 static double median_call_us(cd_context *ctx, const cd_binding *b, const double *cage, double *o, float *of, size_t len, int f)
 {
+    const size_t clen = 3 * (size_t)cd_binding_cage_vertex_count(b);
     enum { CALLS = 501 };
     double t[CALLS];
     for (int i = 0; i < CALLS; i++) {
         double t0 = bench_now();
-        cd_status st = f ? cd_evaluate_f(ctx, b, cage, of, len) : cd_evaluate(ctx, b, cage, o, len);
+        cd_status st = f ? cd_evaluate_f(ctx, b, cage, clen, of, len) : cd_evaluate(ctx, b, cage, clen, o, len);
         t[i] = bench_now() - t0;
         if (st != CD_OK) bench_die(ctx, "cd_evaluate (per call)");
     }
@@ -69,7 +70,7 @@ static per_call_t measure_per_call(void)
     r.device_us = median_call_us(ctx, dev, cm.v, o, of, 3 * 4096, 0);
     double t0 = bench_now();
     cd_context *second = bench_context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
-    if (cd_evaluate(second, dev, cm.v, o, 3 * 4096) != CD_OK) bench_die(second, "cd_evaluate (second context)");
+    if (cd_evaluate(second, dev, cm.v, 3 * (size_t)cm.nv, o, 3 * 4096) != CD_OK) bench_die(second, "cd_evaluate (second context)");
     r.new_context_ms = 1e3 * (bench_now() - t0);
     printf("per call: cd_evaluate %.1f us, cd_evaluate_f %.1f us (4 points, 44-triangle cage); 4,096 points (device "
            "path) %.1f us; a new context's first call %.2f ms\n", r.eval_us, r.eval_f_us, r.device_us, r.new_context_ms);

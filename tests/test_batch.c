@@ -100,9 +100,10 @@ static void test_host_kernels_match_opencl(void)
     float *ob[2] = {malloc(sizeof(float) * blen), malloc(sizeof(float) * blen)};
     cd_context *ctx[2] = {host, device};
     for (int k = 0; k < 2; k++) {
-        CHECK(cd_evaluate(ctx[k], b, cages + 3 * (size_t)m.nv, od[k], len) == CD_OK);
-        CHECK(cd_evaluate_f(ctx[k], b, cages + 3 * (size_t)m.nv, of[k], len) == CD_OK);
-        CHECK(cd_evaluate_batch(ctx[k], b, frames, cages, ob[k], blen) == CD_OK);
+        const size_t clen = 3 * (size_t)m.nv;
+        CHECK(cd_evaluate(ctx[k], b, cages + clen, clen, od[k], len) == CD_OK);
+        CHECK(cd_evaluate_f(ctx[k], b, cages + clen, clen, of[k], len) == CD_OK);
+        CHECK(cd_evaluate_batch(ctx[k], b, frames, cages, clen * (size_t)frames, ob[k], blen) == CD_OK);
     }
     double ed = 0, ef = 0, eb = 0;
     for (size_t i = 0; i < len; i++) {

@@ -7,8 +7,13 @@
  * L1 and D's panels in L2.  Chosen at run time: AVX2 + FMA, else the same
  * code for the baseline ISA. */
 #include "host/host.h"
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <xmmintrin.h> /* SSE: part of every x86-64 */
+#define HAVE_STREAM_STORES 1
+#endif
 
 #define COLS 6     /* columns of C per micro-kernel: 2 frames x xyz */
 #define KBLOCK 256 /* cage vertices per K block: 16 KB of the tile's weights */
@@ -64,6 +69,22 @@ typedef struct {
     micro_fn micro;
 } batch_job;
 
+/* count floats of row into out: streaming stores (no read for ownership:
+ * the output is written once and is often larger than the caches) where
+ * out is 16-byte aligned, plain copies otherwise. */
+static void store_run(float *out, const float *row, size_t count)
+{
+#ifdef HAVE_STREAM_STORES
+    size_t i = 0;
+    if (((uintptr_t)out & 15) == 0) {
+        for (; i + 4 <= count; i += 4) _mm_stream_ps(out + i, _mm_loadu_ps(row + i));
+    }
+    memcpy(out + i, row + i, (count - i) * sizeof(float));
+#else
+    memcpy(out, row, count * sizeof(float));
+#endif
+}
+
 /* C for one tile (all panels), then rest + C into out. */
 static void batch_tile(const batch_job *j, int64_t tile, float *c)
 {
@@ -79,16 +100,15 @@ static void batch_tile(const batch_job *j, int64_t tile, float *c)
     }
     const int64_t first = tile * CD_TILE, n = b->point_count;
     const int lanes = n - first < CD_TILE ? (int)(n - first) : CD_TILE;
-    for (int32_t p = 0; p < j->panels; p++)
-        for (int col = 0; col < COLS; col++) {
-            const int32_t f = 2 * p + col / 3;
-            const int xyz = col % 3;
-            if (f >= j->frames) continue;
-            const float *cc = c + ((size_t)p * COLS + (size_t)col) * CD_TILE;
-            float *o = j->out + ((size_t)f * (size_t)n + (size_t)first) * 3 + (size_t)xyz;
-            const float *r = j->rest + (size_t)first * 3 + (size_t)xyz;
-            for (int l = 0; l < lanes; l++) o[3 * l] = r[3 * l] + cc[l];
-        }
+    const float *r = j->rest + (size_t)first * 3;
+    for (int32_t f = 0; f < j->frames; f++) {
+        /* frame f is columns 3f .. 3f+2: panel f / 2, columns 3 (f % 2) .. */
+        const float *cc = c + ((size_t)(f / 2) * COLS + (size_t)(3 * (f % 2))) * CD_TILE;
+        float row[3 * CD_TILE];
+        for (int l = 0; l < lanes; l++)
+            for (int k = 0; k < 3; k++) row[3 * l + k] = r[3 * l + k] + cc[k * CD_TILE + l];
+        store_run(j->out + ((size_t)f * (size_t)n + (size_t)first) * 3, row, 3 * (size_t)lanes);
+    }
 }
 
 typedef struct { const batch_job *job; float *scratch[64]; int64_t tiles; } batch_ctx;
@@ -99,6 +119,9 @@ static void batch_chunk(void *arg, int index, int thread)
     float *c = x->scratch[thread];
     for (int64_t t = (int64_t)index * TILES_PER_JOB; t < x->tiles && t < ((int64_t)index + 1) * TILES_PER_JOB; t++)
         batch_tile(x->job, t, c);
+#ifdef HAVE_STREAM_STORES
+    _mm_sfence(); /* the streaming stores visible before the thread is joined */
+#endif
 }
 
 static int use_avx2(void)
