@@ -166,20 +166,20 @@ int main(int argc, char **argv)
         cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), ours, nout);
         cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, (int)n, 3 * FRAMES, m, 1.0f, W, m, D, 3 * FRAMES, 0.0f, C, 3 * FRAMES);
         const double fma_before = bench_limit_now('f', threads, 0);
+        /* ours and sgemm alternate, so a change in the machine's load falls on both */
+        double tb[32];
         for (int r = 0; r < reps; r++) {
             double t0 = bench_now();
             if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), ours,
                                   nout) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
             t[r] = bench_now() - t0;
-        }
-        bstats so = bench_stats(t, reps);
-        for (int r = 0; r < reps; r++) {
-            double t0 = bench_now();
+            t0 = bench_now();
             cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, (int)n, 3 * FRAMES, m, 1.0f, W, m, D, 3 * FRAMES, 0.0f, C,
                         3 * FRAMES);
-            t[r] = bench_now() - t0;
+            tb[r] = bench_now() - t0;
         }
-        bstats sb = bench_stats(t, reps);
+        bstats so = bench_stats(t, reps);
+        bstats sb = bench_stats(tb, reps);
         const double fma = fmax(fmax(fma_before, bench_limit_now('f', threads, 0)), lim.fma_gflops);
         /* same results: ours [frame][point][xyz] = rest + C[point][3 frame + xyz] */
         const double *pts = cd_binding_rest_points(b);
@@ -208,14 +208,12 @@ int main(int argc, char **argv)
             double t0 = bench_now();
             if (cd_evaluate_f(ocl, b, cages, CAGE_LEN(b), of, 3 * (size_t)n) != CD_OK) bench_die(ocl, "cd_evaluate_f");
             t[r] = bench_now() - t0;
+            t0 = bench_now();
+            cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, (int)n, 3, m, 1.0f, W, m, D1, 3, 0.0f, C1, 3);
+            tb[r] = bench_now() - t0;
         }
         bstats s1o = bench_stats(t, reps1);
-        for (int r = 0; r < reps1; r++) {
-            double t0 = bench_now();
-            cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, (int)n, 3, m, 1.0f, W, m, D1, 3, 0.0f, C1, 3);
-            t[r] = bench_now() - t0;
-        }
-        bstats s1b = bench_stats(t, reps1);
+        bstats s1b = bench_stats(tb, reps1);
         double e1 = 0;
         for (size_t i = 0; i < 3 * (size_t)n; i++) e1 = fmax(e1, fabs((double)of[i] - (pts[i] + (double)C1[i])));
         bench_check(e1 <= 1e-5 * c.scale, peer_cases[ci].name, "interpolation vs sgemm: largest difference", e1, 1e-5 * c.scale);
