@@ -65,7 +65,7 @@ static cd_context *opencl_context(int host_kernels)
     cd_context *ctx = NULL;
     if (!host_kernels) setenv("CAGEDEFORM_HOST_KERNELS", "0", 1);
     char dev[256];
-    if (cd_context_create(&o, &ctx, NULL, 0) == CD_OK && cd_device_name(ctx, dev, sizeof dev) != CD_OK) {
+    if (cd_context_create(&o, &ctx, NULL, 0) == CD_OK && cd_device_name(ctx, dev, sizeof dev, NULL) != CD_OK) {
         cd_context_destroy(ctx);
         ctx = NULL;
     }
