@@ -19,6 +19,17 @@
 
 typedef struct { int bind, interp, batch, e2e, create; double ref_pairs; } reps_t;
 
+/* Working sets above this are read from DRAM: twice the last-level cache
+ * (64 MB when the C library does not say). */
+static double bench_dram_bytes(void)
+{
+    long l3 = -1;
+#ifdef _SC_LEVEL3_CACHE_SIZE
+    l3 = sysconf(_SC_LEVEL3_CACHE_SIZE);
+#endif
+    return l3 > 0 ? 2.0 * (double)l3 : 64.0 * 1048576;
+}
+
 static double max_abs_diff_d(const double *a, const double *b, size_t n)
 {
     double e = 0;
@@ -172,7 +183,8 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
            1e3 * interp.median, 1e3 * interp.min, 1e3 * interp.max, (double)n * m / interp.median / 1e9, gbs, wmb);
     printf(" = %s of the read bandwidth for this size measured around it or at the start of the run, the better (%.1f GB/s; at the start %.1f GB/s; "
            "%s of %.1f GB/s from DRAM)",
-           bench_pct(gbs, read_limit), read_limit, read_curve, bench_pct(gbs, lim.read_gbs), lim.read_gbs);
+           bench_pct(gbs, read_limit), read_limit, read_curve,
+           wbytes > bench_dram_bytes() ? bench_pct(gbs, lim.read_gbs) : "in cache: not limited by", lim.read_gbs);
     printf("; reference %.1f ms (%.1fx); max error %.2g (sample vs double bind %.2g)\n", 1e3 * tref_eval,
            tref_eval / interp.median, e_interp, e_sample);
 
@@ -271,8 +283,12 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
                 1e3 * tref_eval, tref_eval / interp.median,
                 e_interp, e_sample, c.deformed ? "published" : "solved");
         bench_json_fraction(js, "fraction_of_read_bandwidth", gbs, read_limit);
-        fprintf(js, ", ");
-        bench_json_fraction(js, "fraction_of_dram_bandwidth", gbs, lim.read_gbs);
+        /* the DRAM bandwidth limits only weights beyond the caches (a few MB
+         * read from the last-level cache go faster) */
+        if (wbytes > bench_dram_bytes()) {
+            fprintf(js, ", ");
+            bench_json_fraction(js, "fraction_of_dram_bandwidth", gbs, lim.read_gbs);
+        }
         fprintf(js, "},\n");
         fprintf(js, " \"batch\": {\"frames\": %d, ", FRAMES);
         bench_json_stats(js, "ms_per_frame", batch, 1e3 / FRAMES);

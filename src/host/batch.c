@@ -49,16 +49,31 @@ typedef float v8f __attribute__((vector_size(32), aligned(32)));
         memcpy(c + 72, &c41, 32), memcpy(c + 80, &c50, 32), memcpy(c + 88, &c51, 32);             \
     }
 
+/* row[3 l + k] = r[3 l + k] + c[k][l] for a whole tile (xyz interleaved);
+ * fixed bounds so the compiler vectorises the interleave. */
+#define ASSEMBLE(name, attr)                                                                      \
+    attr static void name(const float *restrict c, const float *restrict r, float *restrict row)  \
+    {                                                                                             \
+        for (int l = 0; l < CD_TILE; l++) {                                                       \
+            row[3 * l] = r[3 * l] + c[l];                                                         \
+            row[3 * l + 1] = r[3 * l + 1] + c[CD_TILE + l];                                       \
+            row[3 * l + 2] = r[3 * l + 2] + c[2 * CD_TILE + l];                                   \
+        }                                                                                         \
+    }
+
 #if defined(__x86_64__) && defined(__GNUC__)
 #pragma GCC push_options
 #pragma GCC optimize("O3", "fp-contract=fast")
 MICRO_KERNEL(micro_avx2, __attribute__((target("avx2,fma"))))
+ASSEMBLE(assemble_avx2, __attribute__((target("avx2,fma"))))
 #pragma GCC pop_options
 #define HAVE_AVX2_VARIANT 1
 #endif
 MICRO_KERNEL(micro_generic, )
+ASSEMBLE(assemble_generic, )
 
 typedef void (*micro_fn)(const float *, const float *, int32_t, float *);
+typedef void (*assemble_fn)(const float *, const float *, float *);
 
 typedef struct {
     const cd_binding *b;
@@ -67,6 +82,7 @@ typedef struct {
     const float *rest;       /* rest points as float */
     float *out;
     micro_fn micro;
+    assemble_fn assemble;
 } batch_job;
 
 /* count floats of row into out: streaming stores (no read for ownership:
@@ -105,8 +121,10 @@ static void batch_tile(const batch_job *j, int64_t tile, float *c)
         /* frame f is columns 3f .. 3f+2: panel f / 2, columns 3 (f % 2) .. */
         const float *cc = c + ((size_t)(f / 2) * COLS + (size_t)(3 * (f % 2))) * CD_TILE;
         float row[3 * CD_TILE];
-        for (int l = 0; l < lanes; l++)
-            for (int k = 0; k < 3; k++) row[3 * l + k] = r[3 * l + k] + cc[k * CD_TILE + l];
+        if (lanes == CD_TILE) j->assemble(cc, r, row);
+        else
+            for (int l = 0; l < lanes; l++)
+                for (int k = 0; k < 3; k++) row[3 * l + k] = r[3 * l + k] + cc[k * CD_TILE + l];
         store_run(j->out + ((size_t)f * (size_t)n + (size_t)first) * 3, row, 3 * (size_t)lanes);
     }
 }
@@ -160,9 +178,9 @@ int cd_host_batch(const cd_binding *b, int32_t frames, const double *cages, floa
                         (float)(cages[((size_t)f * (size_t)m + (size_t)v) * 3 + (size_t)k] - b->rest_cage[3 * v + k]);
                 }
         for (size_t i = 0; i < 3 * (size_t)n; i++) rest[i] = (float)b->rest_points[i];
-        batch_job job = {b, frames, panels, packed, rest, out, micro_generic};
+        batch_job job = {b, frames, panels, packed, rest, out, micro_generic, assemble_generic};
 #ifdef HAVE_AVX2_VARIANT
-        if (use_avx2()) job.micro = micro_avx2;
+        if (use_avx2()) job.micro = micro_avx2, job.assemble = assemble_avx2;
 #endif
         x.job = &job;
         x.tiles = b->tile_count;
