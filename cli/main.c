@@ -2,6 +2,7 @@
 #include "common.h"
 #include "scene.h"
 #include "autocage_cmd.h"
+#include "process.h"
 #include <string.h>
 
 static const char *help =
@@ -66,7 +67,17 @@ static const char *help =
     "exit codes: 0 ok, 2 usage, 3 bad input, 4 resource (file, memory, OpenCL device), 5 internal,\n"
     "            6 cancelled.\n";
 
+static int run(int argc, char **argv);
+
 int main(int argc, char **argv)
+{
+    cli_process_init(argv);
+    int code = run(argc, argv);
+    cli_process_done();
+    return code;
+}
+
+static int run(int argc, char **argv)
 {
     if (argc < 2 || !strcmp(argv[1], "-h") || !strcmp(argv[1], "--help") || !strcmp(argv[1], "help")) {
         printf(help, cd_version());

@@ -204,10 +204,16 @@ cd_status cd_cl_set_args(cd_context *ctx, cl_kernel k, const char *name, cl_uint
 cd_status cd_cl_ensure(cd_context *ctx, struct cd_cl_state **out)
 {
     if (ctx->cl) { *out = ctx->cl; return CD_OK; }
+    cd_status room = cd_cl_check_headroom(ctx);
+    if (room != CD_OK) return room;
     device_entry *list;
     int n;
     cl_int rc = enumerate(&list, &n);
     if (rc != CL_SUCCESS) return cd_cl_fail(ctx, "listing OpenCL platforms", rc);
+    if (n == 0 && cd_cl_address_limit())
+        return cd_fail(ctx, CD_ERR_DEVICE, "no OpenCL device could be loaded under the address-space limit of %llu KiB "
+                       "(ulimit -v or -d): raise it, or use the reference backend (--backend reference)",
+                       (unsigned long long)(cd_cl_address_limit() >> 10));
     if (n == 0)
         return cd_fail(ctx, CD_ERR_DEVICE,
                        "no OpenCL device found (is an ICD such as pocl-opencl-icd installed? "

@@ -63,6 +63,10 @@ void cd_cl_cache_clear(cd_cl_binding_cache *c);
 
 /* Sets up the context's device on first use. */
 cd_status cd_cl_ensure(cd_context *ctx, struct cd_cl_state **out);
+/* CD_ERR_MEMORY with a message when an address-space limit leaves too little
+ * room to load the OpenCL runtime (headroom.c). */
+cd_status cd_cl_check_headroom(cd_context *ctx);
+uint64_t cd_cl_address_limit(void);
 /* The program for the precision, built on first use (build log in error). */
 cd_status cd_cl_program(cd_context *ctx, int use_double, cl_program *out);
 const char *cd_cl_error_name(cl_int code);
