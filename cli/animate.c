@@ -1242,8 +1242,8 @@ int cmd_pc2_merge(int argc, char **argv)
     }
     pc2_header h;
     if (pc2_read_header(argv[0], &h, err, sizeof err) == 0)
-        cli_note(&o, "wrote %s: %d points, frames %g to %g (%d samples)\n", argv[0], h.points, h.start,
-                 h.start + (h.samples - 1) * h.rate, h.samples);
+        cli_note(&o, "wrote %s: %d points, frames %.10g to %.10g (%d samples)\n", argv[0], h.points, h.start,
+                 h.start + (h.samples - 1) * (double)h.rate, h.samples);
     return EXIT_OK;
 }
 
@@ -1263,8 +1263,8 @@ int cmd_pc2_info(int argc, char **argv)
             code = rc == 2 ? EXIT_RESOURCE : EXIT_INPUT;
             continue;
         }
-        printf("%s: %d points, %d samples, start frame %g, sample rate %g (frames %g to %g)\n", argv[i], h.points,
-               h.samples, h.start, h.rate, h.start, h.start + (h.samples - 1) * h.rate);
+        printf("%s: %d points, %d samples, start frame %.10g, sample rate %g (frames %.10g to %.10g)\n", argv[i],
+               h.points, h.samples, h.start, h.rate, h.start, h.start + (h.samples - 1) * (double)h.rate);
     }
     return code;
 }

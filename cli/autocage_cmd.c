@@ -3,6 +3,7 @@
 #include "autocage_cmd.h"
 #include <errno.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -42,7 +43,7 @@ int cli_autocage_take_options(int *argc, char **argv, cli_autocage_args *a, int 
             long l;
             if (is_tri || is_auto) {
                 if (!parse_count(val, 12, 10000000, &l)) {
-                    cli_usage_error("%s needs a triangle count of at least 12, not '%s'", s, val);
+                    cli_usage_error("%s needs a triangle count from 12 to 10000000, not '%s'", s, val);
                     return -1;
                 }
                 a->options.max_triangles = (int32_t)l;
@@ -129,6 +130,45 @@ cd_status cli_autocage_make(cd_context *ctx, const cli_options *o, const cd_mesh
     return CD_OK;
 }
 
+/* The `v` lines of an OBJ that the library's reader has already checked
+ * (it refused the file only for having no faces): a bare point cloud, which
+ * autocage takes as the README says. */
+static cd_status read_point_cloud(cd_context *ctx, const char *path, double **out, int32_t *count)
+{
+    *out = NULL;
+    *count = 0;
+    FILE *f = fopen(path, "rb");
+    if (!f) return CD_ERR_IO;
+    size_t cap = 0, n = 0;
+    double *v = NULL;
+    char line[4096];
+    cd_status st = CD_OK;
+    while (st == CD_OK && fgets(line, sizeof line, f)) {
+        const char *p = line;
+        if (n == 0 && !memcmp(p, "\xEF\xBB\xBF", 3)) p += 3;
+        while (*p == ' ' || *p == '\t') p++;
+        if (p[0] != 'v' || (p[1] != ' ' && p[1] != '\t')) continue;
+        if (n == cap) {
+            cap = cap ? 2 * cap : 1024;
+            double *g = cap < ((size_t)INT32_MAX) ? realloc(v, sizeof(double) * 3 * cap) : NULL;
+            if (!g) { st = CD_ERR_MEMORY; break; }
+            v = g;
+        }
+        char *e;
+        p++;
+        for (int j = 0; j < 3; j++, p = e) v[3 * n + j] = strtod(p, &e);
+        n++;
+    }
+    int bad = ferror(f);
+    fclose(f);
+    if (st == CD_OK && (bad || n == 0)) st = CD_ERR_IO;
+    if (st != CD_OK) { free(v); return st; }
+    (void)ctx;
+    *out = v;
+    *count = (int32_t)n;
+    return CD_OK;
+}
+
 int cmd_autocage(int argc, char **argv)
 {
     cli_autocage_args a;
@@ -144,8 +184,19 @@ int cmd_autocage(int argc, char **argv)
     if (cli_context(&o, &ctx) != CD_OK) return EXIT_USAGE;
     double t0 = cli_now();
     cd_mesh *model = NULL;
+    double *cloud = NULL;
+    int32_t cloud_count = 0;
     cd_status st = cd_mesh_load_obj(ctx, argv[0], &model);
     int code = EXIT_OK;
+    /* the reader's one complaint about a point cloud (src/io/obj_io.cpp) */
+    if (st == CD_ERR_INPUT && strstr(cd_last_error(ctx), "no faces (no 'f' line in the file)")) {
+        st = read_point_cloud(ctx, argv[0], &cloud, &cloud_count);
+        if (st != CD_OK) {
+            fprintf(stderr, "%s: cannot read the points of %s\n", cli_program, argv[0]);
+            code = cli_exit_code(st);
+            goto out;
+        }
+    }
     if (st != CD_OK) {
         code = cli_report(ctx, st, NULL);
         goto out;
@@ -155,8 +206,11 @@ int cmd_autocage(int argc, char **argv)
     int32_t *t = NULL;
     int64_t nv = 0, nt = 0;
     cd_autocage_report rep = {.struct_size = sizeof rep};
-    st = cd_autocage(ctx, cd_mesh_vertices(model), cd_mesh_vertex_count(model), cd_mesh_triangles(model),
-                     cd_mesh_triangle_count(model), &a.options, &v, &nv, &t, &nt, &rep);
+    if (cloud)
+        st = cd_autocage(ctx, cloud, cloud_count, NULL, 0, &a.options, &v, &nv, &t, &nt, &rep);
+    else
+        st = cd_autocage(ctx, cd_mesh_vertices(model), cd_mesh_vertex_count(model), cd_mesh_triangles(model),
+                         cd_mesh_triangle_count(model), &a.options, &v, &nv, &t, &nt, &rep);
     if (st != CD_OK) {
         code = cli_report(ctx, st, "autocage");
         goto out;
@@ -175,6 +229,7 @@ int cmd_autocage(int argc, char **argv)
                  "longest axis\n",
              t1 - t0, rep.seconds, rep.seconds_voxels, rep.seconds_decimation, rep.seconds_validation, rep.resolution);
 out:
+    free(cloud);
     cd_mesh_destroy(model);
     cd_context_destroy(ctx);
     return code;

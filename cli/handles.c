@@ -24,16 +24,19 @@ int handles_parse(const char *name, const char *text, size_t len, int32_t nv, ha
     if (!first_line) { snprintf(err, err_size, "%s: out of memory", name); return 1; }
     size_t pos = 0;
     int line = 0, rc = 0;
+    /* what the OBJ and JSON readers accept: a UTF-8 byte order mark, and
+     * lines ended by LF, CR LF or CR alone */
+    if (len >= 3 && !memcmp(text, "\xEF\xBB\xBF", 3)) pos = 3;
     while (pos < len && !rc) {
         size_t end = pos;
-        while (end < len && text[end] != '\n') end++;
+        while (end < len && text[end] != '\n' && text[end] != '\r') end++;
         line++;
         char buf[512];
         size_t l = end - pos;
         if (l >= sizeof buf) { snprintf(err, err_size, "%s:%d: line too long", name, line); rc = 1; break; }
         memcpy(buf, text + pos, l);
         buf[l] = 0;
-        pos = end + 1;
+        pos = end + 1 + (end + 1 < len && text[end] == '\r' && text[end + 1] == '\n');
         if (memchr(buf, 0, l)) { snprintf(err, err_size, "%s:%d: binary data (NUL byte)", name, line); rc = 1; break; }
         char *hash = strchr(buf, '#');
         if (hash) *hash = 0;

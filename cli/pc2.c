@@ -240,16 +240,35 @@ static int decode_header(const char *path, const unsigned char *hb, size_t got, 
 int pc2_read_header(const char *path, pc2_header *h, char *err, size_t n)
 {
     memset(h, 0, sizeof *h);
-    int fd = open(path, O_RDONLY);
+    /* O_NONBLOCK: a FIFO must not block the open; it is refused below */
+    int fd = open(path, O_RDONLY | O_NONBLOCK);
     if (fd < 0) { snprintf(err, n, "cannot open %s: %s", path, strerror(errno)); return 2; }
+    struct stat st;
+    if (fstat(fd, &st) != 0) {
+        snprintf(err, n, "cannot read %s: %s", path, strerror(errno));
+        close(fd);
+        return 2;
+    }
+    if (!S_ISREG(st.st_mode)) {
+        snprintf(err, n, "%s: not a regular file (%s): a point cache is read at offsets", path,
+                 S_ISDIR(st.st_mode) ? "a directory" : S_ISFIFO(st.st_mode) ? "a FIFO" :
+                 S_ISCHR(st.st_mode) ? "a character device" : S_ISBLK(st.st_mode) ? "a block device" : "a socket");
+        close(fd);
+        return 1;
+    }
     unsigned char hb[PC2_HEADER_BYTES];
     ssize_t got = pread(fd, hb, sizeof hb, 0);
-    struct stat st;
-    int sr = fstat(fd, &st);
+    int e = errno;
     close(fd);
-    if (got < 0 || sr != 0) { snprintf(err, n, "cannot read %s: %s", path, strerror(errno)); return 2; }
+    if (got < 0) { snprintf(err, n, "cannot read %s: %s", path, strerror(e)); return 2; }
     if (decode_header(path, hb, (size_t)got, h, err, n)) return 1;
-    uint64_t want = PC2_HEADER_BYTES + (uint64_t)h->points * (uint64_t)h->samples * 12;
+    uint64_t want;
+    if (!pc2_data_bytes(h->points, h->samples, &want)) {
+        snprintf(err, n, "%s: bad counts in the header: %d points x %d samples is more data than a file can hold",
+                 path, h->points, h->samples);
+        return 1;
+    }
+    want += PC2_HEADER_BYTES;
     if ((uint64_t)st.st_size != want) {
         snprintf(err, n, "%s: %s: the header says %d points x %d samples (%llu bytes), the file has %llu bytes", path,
                  (uint64_t)st.st_size < want ? "truncated" : "trailing data", h->points, h->samples,
@@ -257,6 +276,26 @@ int pc2_read_header(const char *path, pc2_header *h, char *err, size_t n)
         return 1;
     }
     return 0;
+}
+
+int pc2_data_bytes(int64_t points, int64_t samples, uint64_t *bytes)
+{
+    /* at most 2^63 - 1 bytes with the header (off_t), checked before multiplying */
+    const uint64_t limit = (uint64_t)INT64_MAX - PC2_HEADER_BYTES;
+    if (points < 0 || samples < 0) return 0;
+    uint64_t per_sample = (uint64_t)points * 12; /* points < 2^31 */
+    if (samples && per_sample > limit / (uint64_t)samples) return 0;
+    *bytes = per_sample * (uint64_t)samples;
+    return 1;
+}
+
+int pc2_start_frame_error(int64_t frame, char *err, size_t n)
+{
+    float f = (float)frame;
+    if ((double)f == (double)frame) return 0;
+    snprintf(err, n, "frame %lld cannot start a point cache: PC2 keeps the start frame as a 32-bit float, exact for "
+             "every frame number only up to 2^24 = 16777216 (it would read %.0f)", (long long)frame, (double)f);
+    return 1;
 }
 
 int pc2_read_sample(const char *path, const pc2_header *h, int32_t sample, float *xyz, char *err, size_t n)
@@ -284,6 +323,39 @@ static int cmp_part(const void *a, const void *b)
 {
     const part *x = a, *y = b;
     return x->h.start < y->h.start ? -1 : x->h.start > y->h.start;
+}
+
+/* Does part a follow part b without a gap or an overlap?  Integer frames
+ * (integral starts and rate) are compared exactly; other frames to a
+ * thousandth of a sample, where float can still tell samples apart. */
+static int check_continues(const part *bp, const part *ap, char *err, size_t n)
+{
+    const pc2_header *b = &bp->h, *a = &ap->h;
+    double expect = (double)b->start + (double)b->samples * b->rate, last = expect - b->rate;
+    int integral = floorf(b->start) == b->start && floorf(a->start) == a->start && floorf(b->rate) == b->rate;
+    double tol = 0;
+    if (!integral) {
+        float fe = (float)fabs(expect);
+        double ulp = (double)nextafterf(fe, INFINITY) - fe;
+        if (ulp > 1e-3 * a->rate) {
+            snprintf(err, n, "%s and %s: frames near %.10g with sample rate %g cannot be told apart in PC2's 32-bit "
+                     "float start frame", bp->path, ap->path, expect, a->rate);
+            return 1;
+        }
+        tol = 1e-3 * a->rate + ulp;
+    }
+    if (fabs((double)a->start - expect) <= tol) return 0;
+    if (integral && (double)(float)expect != expect)
+        snprintf(err, n, "%s covers frames %.10g to %.10g; the next part would have to start at frame %.10g, which "
+                 "PC2's 32-bit float start frame cannot hold (every frame number only up to 2^24 = 16777216); %s "
+                 "starts at %.10g", bp->path, b->start, last, expect, ap->path, a->start);
+    else if (a->start < expect)
+        snprintf(err, n, "%s starts at frame %.10g, but %s covers frames %.10g to %.10g: the parts overlap", ap->path,
+                 a->start, bp->path, b->start, last);
+    else
+        snprintf(err, n, "%s ends at frame %.10g, %s starts at frame %.10g: frames %.10g to %.10g are missing",
+                 bp->path, last, ap->path, a->start, expect, (double)a->start - a->rate);
+    return 1;
 }
 
 int pc2_merge(const char *out, const char *const *paths, int count, char *err, size_t n)
@@ -315,16 +387,7 @@ int pc2_merge(const char *out, const char *const *paths, int count, char *err, s
         }
         total += a->samples;
         if (i == 0) continue;
-        const pc2_header *b = &p[i - 1].h;
-        double expect = (double)b->start + (double)b->samples * b->rate;
-        double tol = 1e-3 * a->rate + 1e-6 * fabs(expect);
-        if (fabs((double)a->start - expect) > tol) {
-            if (a->start < expect)
-                snprintf(err, n, "%s starts at frame %g, but %s covers frames %g to %g: the parts overlap", p[i].path,
-                         a->start, p[i - 1].path, b->start, expect - b->rate);
-            else
-                snprintf(err, n, "%s ends before frame %g, %s starts at frame %g: frames are missing in between",
-                         p[i - 1].path, expect, p[i].path, a->start);
+        if (check_continues(&p[i - 1], &p[i], err, n)) {
             free(p);
             return 1;
         }
@@ -338,7 +401,8 @@ int pc2_merge(const char *out, const char *const *paths, int count, char *err, s
     for (int i = 0; i < count && !rc && buf; i++) {
         int fd = open(p[i].path, O_RDONLY);
         if (fd < 0) { snprintf(err, n, "cannot open %s: %s", p[i].path, strerror(errno)); rc = 2; break; }
-        uint64_t left = (uint64_t)p[i].h.points * (uint64_t)p[i].h.samples * 12;
+        uint64_t left = 0;
+        (void)pc2_data_bytes(p[i].h.points, p[i].h.samples, &left); /* checked by pc2_read_header */
         off_t roff = PC2_HEADER_BYTES;
         while (left && !rc) {
             size_t want = left < chunk ? (size_t)left : chunk;

@@ -40,9 +40,16 @@ void pc2_abort(pc2_writer *w);
 /* Header bytes for a cache (what pc2_finish writes). */
 void pc2_encode_header(const pc2_header *h, unsigned char out[PC2_HEADER_BYTES]);
 /* Reads and checks a header: signature, version 1, counts, and that the
- * file size is exactly header + points x samples x 12.  Returns 0, 1 (bad
- * file) or 2 (cannot read). */
+ * file size is exactly header + points x samples x 12 (in 64 bits, overflow
+ * refused).  Only regular files (a FIFO is refused, never waited on).
+ * Returns 0, 1 (bad file) or 2 (cannot read). */
 int pc2_read_header(const char *path, pc2_header *h, char *err, size_t err_size);
+/* Bytes of points x samples x 12 in *bytes; 0 if that overflows (more than a
+ * file can hold with its header), else 1. */
+int pc2_data_bytes(int64_t points, int64_t samples, uint64_t *bytes);
+/* 0 if frame can be a PC2 start frame (a float exactly equal to it), else 1
+ * with a message naming the limit. */
+int pc2_start_frame_error(int64_t frame, char *err, size_t err_size);
 /* Reads sample `sample` (points x 3 floats) into xyz. */
 int pc2_read_sample(const char *path, const pc2_header *h, int32_t sample, float *xyz, char *err, size_t err_size);
 /* Merges parts (any order) into one cache at out: same point count and
