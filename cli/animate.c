@@ -23,7 +23,10 @@
 #include "pc2.h"
 #include "render.h"
 #include "scene.h"
+#include "scene_outputs.h"
+#include "outputs.h"
 #include <errno.h>
+#include <limits.h>
 #include <math.h>
 #include <pthread.h>
 #include <signal.h>
@@ -863,7 +866,7 @@ static int run_pipeline(anim *a, cli_options *o, const char *out_base, int first
         w->started = 1;
     }
 
-    struct sigaction sa, old_int, old_term;
+    struct sigaction sa, old_int, old_term, old_hup;
     memset(&sa, 0, sizeof sa);
     sa.sa_handler = on_signal;
     sa.sa_flags = SA_RESTART | SA_RESETHAND; /* a second Ctrl-C ends the process at once */
@@ -871,6 +874,7 @@ static int run_pipeline(anim *a, cli_options *o, const char *out_base, int first
     interrupted = 0;
     sigaction(SIGINT, &sa, &old_int);
     sigaction(SIGTERM, &sa, &old_term);
+    sigaction(SIGHUP, &sa, &old_hup); /* a closed terminal or session: like SIGTERM */
 
     progress_line prog = {!o->quiet && isatty(2), cli_now(), 0, 0};
     double t0 = cli_now();
@@ -936,19 +940,21 @@ static int run_pipeline(anim *a, cli_options *o, const char *out_base, int first
     double t1 = cli_now();
     sigaction(SIGINT, &old_int, NULL);
     sigaction(SIGTERM, &old_term, NULL);
+    sigaction(SIGHUP, &old_hup, NULL);
     if (prog.shown) show_progress_line(&prog, pl.done_count, pl.total, 1);
 
     int prefix = 0;
     while (prefix < pl.total && pl.done[prefix]) prefix++;
     int complete = prefix == pl.total && code == EXIT_OK && !pl.stop;
     /* point caches: whole, or (after an error or a signal) the finished frames from the first on */
-    int wrote_pc2 = 0;
+    int wrote_pc2 = 0, pc2_failed = 0;
     if (pl.have_pc2)
         for (int mi = 0; mi < a->nm; mi++) {
             if (pc2_finish(&pl.pc2[mi], prefix, err, sizeof err)) {
                 fprintf(stderr, "%s: %s\n", cli_program, err);
                 if (code == EXIT_OK) code = EXIT_RESOURCE;
                 complete = 0;
+                pc2_failed = 1;
             } else if (prefix > 0)
                 wrote_pc2 = 1;
         }
@@ -957,6 +963,7 @@ static int run_pipeline(anim *a, cli_options *o, const char *out_base, int first
             fprintf(stderr, "%s: %s\n", cli_program, err);
             if (code == EXIT_OK) code = EXIT_RESOURCE;
             complete = 0;
+            pc2_failed = 1;
         } else if (prefix > 0)
             wrote_pc2 = 1;
     }
@@ -969,7 +976,14 @@ static int run_pipeline(anim *a, cli_options *o, const char *out_base, int first
         fprintf(stderr, "%s: animate: interrupted after %d of %d frames\n", cli_program, pl.done_count, pl.total);
         code = EXIT_CANCELLED;
     }
-    if (!complete) {
+    if (!complete && pc2_failed) {
+        /* a point cache that could not be finished holds nothing: the
+         * whole range must run again (OBJ frames written so far are whole) */
+        fprintf(stderr, "%s: animate: %s; rerun with --frames %d:%d\n", cli_program,
+                prefix > 0 ? "the point caches could not be written (the OBJ frames written are whole)"
+                           : "no frame was completed; no point cache was written",
+                first, last);
+    } else if (!complete) {
         if (prefix > 0)
             fprintf(stderr, "%s: animate: frames %d to %d are complete%s; continue with --frames %d:%d%s\n", cli_program,
                     first, first + prefix - 1, wrote_pc2 ? " (the point caches hold exactly these)" : "",
@@ -1067,6 +1081,15 @@ int cmd_animate(int argc, char **argv)
         scene_free(&sc);
         return EXIT_INPUT;
     }
+    {
+        char err[8192];
+        int rc = scene_check_outputs(&sc, argv[0], o.output ? o.output : sc.dir, first, last, err, sizeof err);
+        if (rc) {
+            fprintf(stderr, "%s: animate: %s\n", cli_program, err);
+            scene_free(&sc);
+            return rc == 2 ? EXIT_RESOURCE : EXIT_INPUT;
+        }
+    }
     if (!nwriters) {
         long cpus = sysconf(_SC_NPROCESSORS_ONLN);
         nwriters = sc.out_obj || sc.out_cage_obj ? (int)(cpus < 1 ? 1 : cpus > 8 ? 8 : cpus) : 1;
@@ -1114,6 +1137,13 @@ int cmd_render(int argc, char **argv)
                         "cagedeform render MESH.obj [CAGE.obj] -o OUT.png [--size WxH] [--view AZ,EL]";
     if (npos < 1 || npos > 2) return cli_usage_error("expected: %s", usage);
     if (!o.output) return cli_usage_error("render: -o OUT.png is required");
+    {
+        /* the scene's own inputs (cage, models) are compared when it is read */
+        const char *in[] = {"the first input", argv[0], "the cage", npos > 1 ? argv[1] : NULL, NULL};
+        const char *out[] = {"-o", o.output, NULL};
+        int c = cli_check_command_files("render", in, out);
+        if (c) return c;
+    }
     render_options ro;
     render_options_init(&ro);
     if (size_s) {
@@ -1234,6 +1264,21 @@ int cmd_pc2_merge(int argc, char **argv)
     int npos;
     if (cli_parse(argc, argv, &o, &npos) < 0) return EXIT_USAGE;
     if (npos < 2) return cli_usage_error("expected: cagedeform pc2-merge OUT.pc2 PART.pc2...");
+    {
+        cli_paths p;
+        cli_paths_init(&p);
+        char perr[8192] = "";
+        int c = 0;
+        for (int i = 1; i < npos && !c; i++)
+            if (cli_paths_input(&p, "a part", argv[i])) c = EXIT_RESOURCE;
+        if (!c && cli_paths_output(&p, "the merged cache", argv[0], INT_MIN, 0, perr, sizeof perr)) c = EXIT_RESOURCE;
+        if (!c && cli_paths_check(&p, perr, sizeof perr)) c = EXIT_USAGE;
+        cli_paths_free(&p);
+        if (c) {
+            fprintf(stderr, "%s: pc2-merge: %s\n", cli_program, c == EXIT_RESOURCE && !perr[0] ? "out of memory" : perr);
+            return c;
+        }
+    }
     char err[4096];
     int rc = pc2_merge(argv[0], (const char *const *)(argv + 1), npos - 1, err, sizeof err);
     if (rc) {

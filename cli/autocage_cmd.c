@@ -1,6 +1,7 @@
 /* `cagedeform autocage MODEL.obj -o CAGE.obj [--triangles N] [--margin M]
  * [--resolution R] [--closing C]` and the --autocage option of `deform`. */
 #include "autocage_cmd.h"
+#include "outputs.h"
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -180,6 +181,11 @@ int cmd_autocage(int argc, char **argv)
         return cli_usage_error("expected: cagedeform autocage MODEL.obj -o CAGE.obj [--triangles N] [--margin M] "
                                "[--resolution R] [--closing C]");
     if (!o.output) return cli_usage_error("autocage: -o CAGE.obj is required");
+    {
+        const char *in[] = {"the model", argv[0], NULL}, *out[] = {"-o", o.output, NULL};
+        int c = cli_check_command_files("autocage", in, out);
+        if (c) return c;
+    }
     cd_context *ctx;
     if (cli_context(&o, &ctx) != CD_OK) return EXIT_USAGE;
     double t0 = cli_now();

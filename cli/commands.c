@@ -1,5 +1,6 @@
 /* bind, apply, deform, cage, devices and check. */
 #include "common.h"
+#include "outputs.h"
 #include "autocage_cmd.h"
 #include "handles.h"
 #include <math.h>
@@ -83,6 +84,11 @@ int cmd_cage(int argc, char **argv)
     if (cli_parse(argc, argv, &o, &npos) < 0) return EXIT_USAGE;
     NEED_POSITIONAL(2, "cagedeform cage CAGE.obj HANDLES.txt -o DEFORMED_CAGE.obj");
     if (!o.output) return cli_usage_error("cage: -o DEFORMED_CAGE.obj is required");
+    {
+        const char *in[] = {"the cage", argv[0], "the handle file", argv[1], NULL}, *out[] = {"-o", o.output, NULL};
+        int c = cli_check_command_files("cage", in, out);
+        if (c) return c;
+    }
     cd_context *ctx;
     if (cli_context(&o, &ctx) != CD_OK) return EXIT_USAGE;
     cli_mesh cm;
@@ -117,6 +123,11 @@ int cmd_bind(int argc, char **argv)
     if (cli_parse(argc, argv, &o, &npos) < 0) return EXIT_USAGE;
     NEED_POSITIONAL(2, "cagedeform bind MODEL.obj CAGE.obj -o MODEL.cgb");
     if (!o.output) return cli_usage_error("bind: -o MODEL.cgb is required");
+    {
+        const char *in[] = {"the model", argv[0], "the cage", argv[1], NULL}, *out[] = {"-o", o.output, NULL};
+        int c = cli_check_command_files("bind", in, out);
+        if (c) return c;
+    }
     cd_context *ctx;
     if (cli_context(&o, &ctx) != CD_OK) return EXIT_USAGE;
     cd_mesh *model = NULL;
@@ -199,6 +210,12 @@ int cmd_apply(int argc, char **argv)
     if (cli_parse(argc, argv, &o, &npos) < 0) return EXIT_USAGE;
     NEED_POSITIONAL(2, "cagedeform apply MODEL.cgb DEFORMED_CAGE.obj -o OUT.obj [--model MODEL.obj]");
     if (!o.output) return cli_usage_error("apply: -o OUT.obj is required");
+    {
+        const char *in[] = {"the bind file", argv[0], "the deformed cage", argv[1], "--model", o.model_path, NULL};
+        const char *out[] = {"-o", o.output, NULL};
+        int c = cli_check_command_files("apply", in, out);
+        if (c) return c;
+    }
     cd_context *ctx;
     if (cli_context(&o, &ctx) != CD_OK) return EXIT_USAGE;
     cd_binding *b = NULL;
@@ -253,6 +270,14 @@ int cmd_deform(int argc, char **argv)
                                "      or: cagedeform deform MODEL.obj CAGE.obj --handles HANDLES.txt -o OUT.obj\n"
                                "      (--autocage N [--autocage-output CAGE.obj] in place of CAGE.obj)");
     if (!o.output) return cli_usage_error("deform: -o OUT.obj is required");
+    {
+        const char *in[] = {"the model", argv[0], "the cage", ac.autocage ? NULL : argv[1],
+                            o.handles_path ? "the handle file" : "the deformed cage",
+                            o.handles_path ? o.handles_path : argv[2], NULL};
+        const char *out[] = {"-o", o.output, "--autocage-output", ac.cage_output, NULL};
+        int c = cli_check_command_files("deform", in, out);
+        if (c) return c;
+    }
     cd_context *ctx;
     if (cli_context(&o, &ctx) != CD_OK) return EXIT_USAGE;
     cd_mesh *model = NULL;

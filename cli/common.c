@@ -1,5 +1,7 @@
 /* Command-line plumbing: options, context, messages, progress, cage loading. */
 #include "common.h"
+#include "outputs.h"
+#include <limits.h>
 #include <math.h>
 #include <signal.h>
 #include <stdarg.h>
@@ -328,4 +330,24 @@ cd_status cli_bind_model(cd_context *ctx, const cli_options *o, const cd_cage *c
     st = cd_binding_set_triangles(ctx, *out, cd_mesh_triangles(model), cd_mesh_triangle_count(model));
     if (st != CD_OK) { cd_binding_destroy(*out); *out = NULL; }
     return st;
+}
+
+int cli_check_command_files(const char *cmd, const char *const *inputs, const char *const *outputs)
+{
+    cli_paths p;
+    cli_paths_init(&p);
+    char err[8192];
+    int code = 0;
+    for (int i = 0; inputs && inputs[i] && !code; i += 2)
+        if (inputs[i + 1] && cli_paths_input(&p, inputs[i], inputs[i + 1])) {
+            snprintf(err, sizeof err, "out of memory");
+            code = EXIT_RESOURCE;
+        }
+    for (int i = 0; outputs && outputs[i] && !code; i += 2)
+        if (outputs[i + 1] && cli_paths_output(&p, outputs[i], outputs[i + 1], INT_MIN, 1, err, sizeof err))
+            code = EXIT_RESOURCE;
+    if (!code && cli_paths_check(&p, err, sizeof err)) code = EXIT_USAGE;
+    if (code) fprintf(stderr, "%s: %s: %s\n", cli_program, cmd, err);
+    cli_paths_free(&p);
+    return code;
 }

@@ -1,5 +1,6 @@
 /* PC2 point caches: writer, header reader, merge (see pc2.h). */
 #include "pc2.h"
+#include "outputs.h"
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
@@ -76,45 +77,17 @@ static int write_all_at(int fd, const void *buf, size_t n, off_t off)
     return 0;
 }
 
-static char *dup_cat(const char *a, const char *b)
+/* A temporary next to the file it will replace (cli_temp_create), with the
+ * mode of that file if there is one. */
+static int make_temp(const char *target, char **temp, char *err, size_t n)
 {
-    size_t la = strlen(a), lb = strlen(b);
-    char *r = malloc(la + lb + 1);
-    if (r) { memcpy(r, a, la); memcpy(r + la, b, lb + 1); }
-    return r;
-}
-
-/* A temporary PATH.tmp.XXXXXX next to path, created with mode 0666 less
- * the umask (applied by the kernel: the umask is never changed, which other
- * threads could observe), or with the mode of the file it will replace. */
-static int make_temp(const char *path, char **temp, char *err, size_t n)
-{
-    static const char chars[] = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789";
-    *temp = dup_cat(path, ".tmp.XXXXXX");
-    if (!*temp) { snprintf(err, n, "cannot write %s: out of memory", path); return -1; }
-    char *x = *temp + strlen(*temp) - 6;
-    struct timespec ts;
-    clock_gettime(CLOCK_REALTIME, &ts);
-    uint64_t r = (uint64_t)ts.tv_nsec * 0x9E3779B97F4A7C15ull ^ (uint64_t)getpid() << 32 ^ (uint64_t)(uintptr_t)temp;
-    int fd = -1;
-    for (int attempt = 0; attempt < 1000 && fd < 0; attempt++) {
-        for (int i = 0; i < 6; i++) {
-            r ^= r << 13;
-            r ^= r >> 7;
-            r ^= r << 17;
-            x[i] = chars[r % 62];
-        }
-        fd = open(*temp, O_WRONLY | O_CREAT | O_EXCL, 0666);
-        if (fd < 0 && errno != EEXIST) break;
-    }
+    int fd = cli_temp_create(target, temp);
     if (fd < 0) {
-        snprintf(err, n, "cannot write %s: cannot create %s: %s", path, *temp, strerror(errno));
-        free(*temp);
-        *temp = NULL;
+        snprintf(err, n, "cannot write %s: %s", target, strerror(errno));
         return -1;
     }
     struct stat old;
-    if (stat(path, &old) == 0 && S_ISREG(old.st_mode)) (void)fchmod(fd, old.st_mode & 07777);
+    if (stat(target, &old) == 0 && S_ISREG(old.st_mode)) (void)fchmod(fd, old.st_mode & 07777);
     return fd;
 }
 
@@ -125,23 +98,23 @@ int pc2_create(pc2_writer *w, const char *path, int32_t points, float start, flo
     w->points = points;
     w->start = start;
     w->rate = rate;
-    w->path = dup_cat(path, "");
-    if (!w->path) { snprintf(err, n, "cannot write %s: out of memory", path); return 1; }
+    int direct = 0;
+    if (cli_output_target(path, &w->path, &direct, err, n)) { pc2_abort(w); return 1; }
     struct stat st;
-    if (stat(path, &st) == 0 && !S_ISREG(st.st_mode)) {
-        if (!S_ISCHR(st.st_mode)) {
-            snprintf(err, n, "cannot write %s: not a regular file", path);
-            pc2_abort(w);
-            return 1;
-        }
-        w->fd = open(path, O_WRONLY);
+    if (direct && stat(w->path, &st) == 0 && !S_ISCHR(st.st_mode)) {
+        snprintf(err, n, "cannot write %s: it is a FIFO, and a point cache is written at offsets", path);
+        pc2_abort(w);
+        return 1;
+    }
+    if (direct) {
+        w->fd = open(w->path, O_WRONLY);
         if (w->fd < 0) {
             snprintf(err, n, "cannot write %s: %s", path, strerror(errno));
             pc2_abort(w);
             return 1;
         }
     } else {
-        w->fd = make_temp(path, &w->temp, err, n);
+        w->fd = make_temp(w->path, &w->temp, err, n);
         if (w->fd < 0) { pc2_abort(w); return 1; }
     }
     pc2_header h = {1, points, start, rate, 0};

@@ -1,5 +1,6 @@
 /* Software rasterizer and PNG writer for preview pictures (see render.h). */
 #include "render.h"
+#include "outputs.h"
 #include <errno.h>
 #include <fcntl.h>
 #include <float.h>
@@ -368,47 +369,25 @@ static int encode_png(FILE *f, const unsigned char *rgb, int w, int h, png_failu
     return 0;
 }
 
-/* PATH.tmp.XXXXXX created with 0666 less the umask (see pc2.c) */
-static int open_temp(const char *path, char **temp)
-{
-    static const char chars[] = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789";
-    size_t l = strlen(path);
-    *temp = malloc(l + 12);
-    if (!*temp) { errno = ENOMEM; return -1; }
-    memcpy(*temp, path, l);
-    memcpy(*temp + l, ".tmp.XXXXXX", 12);
-    struct timespec ts;
-    clock_gettime(CLOCK_REALTIME, &ts);
-    uint64_t r = (uint64_t)ts.tv_nsec * 0x9E3779B97F4A7C15ull ^ (uint64_t)getpid() << 32 ^ (uint64_t)(uintptr_t)temp;
-    int fd = -1;
-    for (int attempt = 0; attempt < 1000 && fd < 0; attempt++) {
-        for (int i = 0; i < 6; i++) {
-            r ^= r << 13;
-            r ^= r >> 7;
-            r ^= r << 17;
-            (*temp)[l + 5 + i] = chars[r % 62];
-        }
-        fd = open(*temp, O_WRONLY | O_CREAT | O_EXCL, 0666);
-        if (fd < 0 && errno != EEXIST) break;
-    }
-    return fd;
-}
-
 int render_write_png(const char *path, const unsigned char *rgb, int w, int h, char *err, size_t n)
 {
-    char *tmp = NULL;
-    int fd = open_temp(path, &tmp);
+    char *tmp = NULL, *target = NULL;
+    int direct = 0;
+    if (cli_output_target(path, &target, &direct, err, n)) return 1;
+    /* a device or FIFO is written in place, never replaced by a file */
+    int fd = direct ? open(target, O_WRONLY | O_TRUNC) : cli_temp_create(target, &tmp);
     if (fd < 0) {
         snprintf(err, n, "cannot write %s: %s", path, strerror(errno));
-        free(tmp);
+        free(target);
         return 1;
     }
     FILE *f = fdopen(fd, "wb");
     if (!f) {
         snprintf(err, n, "cannot write %s: %s", path, strerror(errno));
         close(fd);
-        unlink(tmp);
+        if (tmp) unlink(tmp);
         free(tmp);
+        free(target);
         return 1;
     }
     png_failure fail;
@@ -416,15 +395,14 @@ int render_write_png(const char *path, const unsigned char *rgb, int w, int h, c
     int bad = encode_png(f, rgb, w, h, &fail);
     int e = 0;
     if (!bad && (fflush(f) != 0 || ferror(f))) { bad = 1; e = errno; }
-    if (!bad && fsync(fileno(f)) != 0 && errno != EINVAL) { bad = 1; e = errno; }
+    if (!bad && !direct && fsync(fileno(f)) != 0 && errno != EINVAL) { bad = 1; e = errno; }
     if (fclose(f) != 0 && !bad) { bad = 1; e = errno; }
-    if (!bad && rename(tmp, path) != 0) { bad = 1; e = errno; }
+    if (!bad && !direct && rename(tmp, target) != 0) { bad = 1; e = errno; }
     if (bad) {
         snprintf(err, n, "cannot write %s: %s", path, fail.msg[0] ? fail.msg : strerror(e ? e : EIO));
-        unlink(tmp);
-        free(tmp);
-        return 1;
+        if (tmp) unlink(tmp);
     }
     free(tmp);
-    return 0;
+    free(target);
+    return bad;
 }

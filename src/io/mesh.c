@@ -216,34 +216,30 @@ typedef cd_status (*body_fn)(writer *w, const void *arg, cd_context *ctx, const 
 static cd_status write_atomically(cd_context *ctx, const char *path, body_fn body, const void *arg)
 {
     char ebuf[256];
-    size_t plen = strlen(path);
-    char *tmp = malloc(plen + 16);
+    char *tmp = NULL, *target = NULL;
+    int direct = 0;
+    cd_status ts = cd_output_target(ctx, path, &target, &direct);
+    if (ts != CD_OK) return ts;
     char *buf = malloc(WRITER_BUFFER);
-    if (!tmp || !buf) {
-        free(tmp);
-        free(buf);
+    if (!buf) {
+        free(target);
         return cd_fail(ctx, CD_ERR_MEMORY, "cannot write %s: out of memory", path);
     }
-    memcpy(tmp, path, plen);
-    memcpy(tmp + plen, ".tmp.XXXXXX", 12);
-
-    struct stat old;
-    int exists = stat(path, &old) == 0;
-    /* a device or FIFO (/dev/stdout, /dev/full) is written directly: a
+    /* a device or FIFO (/dev/stdout, /dev/full) is written in place: a
      * rename would replace the node with a regular file */
-    int direct = exists && !S_ISREG(old.st_mode) && !S_ISDIR(old.st_mode);
-    mode_t mode = exists && S_ISREG(old.st_mode) ? (old.st_mode & 07777) : (0666 & ~cd_process_umask());
-    int fd = direct ? open(path, O_WRONLY | O_TRUNC) : mkstemp(tmp);
+    struct stat old;
+    int exists = stat(target, &old) == 0;
+    mode_t mode = exists && S_ISREG(old.st_mode) ? (old.st_mode & 07777) : 0;
+    int fd = direct ? open(target, O_WRONLY | O_TRUNC) : cd_temp_create(target, &tmp);
     if (fd < 0) {
         int e = errno;
         if (strerror_r(e, ebuf, sizeof ebuf) != 0) ebuf[0] = 0;
-        cd_status st = cd_fail(ctx, CD_ERR_IO, "cannot write %s: cannot create %s: %s", path,
-                               tmp, ebuf);
-        free(tmp);
+        cd_status st = cd_fail(ctx, CD_ERR_IO, "cannot write %s: %s", path, ebuf);
+        free(target);
         free(buf);
         return st;
     }
-    if (!direct) (void)fchmod(fd, mode); /* mkstemp made it 0600; best effort */
+    if (mode) (void)fchmod(fd, mode); /* the mode of the file it replaces; best effort */
 
     locale_t c_locale = newlocale(LC_ALL_MASK, "C", (locale_t)0);
     locale_t old_locale = c_locale ? uselocale(c_locale) : (locale_t)0;
@@ -267,7 +263,7 @@ static cd_status write_atomically(cd_context *ctx, const char *path, body_fn bod
             e = errno;
             what = "close";
         }
-        if (!e && !direct && rename(tmp, path) != 0) {
+        if (!e && !direct && rename(tmp, target) != 0) {
             e = errno;
             what = "rename the temporary onto";
         }
@@ -279,6 +275,7 @@ static cd_status write_atomically(cd_context *ctx, const char *path, body_fn bod
     if (fd >= 0) close(fd);
     if (st != CD_OK && !direct) unlink(tmp);
     free(tmp);
+    free(target);
     free(buf);
     return st;
 }
