@@ -747,6 +747,23 @@ static int load_scene(const char *path, scene *sc)
     return EXIT_OK;
 }
 
+/* A batch whose positions overflow float (a PC2 would hold inf): bad
+ * input, with the frame in *frame and the vertex in msg. */
+static int overflowed(const anim *a, const batch_buf *b, int *frame, char *msg, size_t n)
+{
+    for (int mi = 0; mi < a->nm; mi++) {
+        size_t per = 3 * (size_t)a->models[mi].n;
+        int64_t i = cli_first_nonfinite_float(b->model[mi], per * (size_t)b->count);
+        if (i < 0) continue;
+        *frame = b->frame + (int)(i / (int64_t)per);
+        int64_t v = i % (int64_t)per;
+        snprintf(msg, n, "vertex %lld of model %s is not finite (coordinate %d overflows float): the deformed cage "
+                 "is too large", (long long)(v / 3 + 1), a->models[mi].sm->name, (int)(v % 3) + 1);
+        return 1;
+    }
+    return 0;
+}
+
 static int run_pipeline(anim *a, cli_options *o, const char *out_base, int first, int last, int nwriters)
 {
     scene *sc = a->sc;
@@ -907,11 +924,14 @@ static int run_pipeline(anim *a, cli_options *o, const char *out_base, int first
         b->count = count;
         int failed = next;
         cd_status st = anim_frames(a, next, count, b->cage, b->model, targets, d, &failed);
+        char omsg[512];
+        int over = st == CD_OK && overflowed(a, b, &failed, omsg, sizeof omsg);
+        if (over) st = CD_ERR_INPUT;
         pthread_mutex_lock(&pl.mu);
         if (st != CD_OK) {
             pl.free_list[pl.free_count++] = bi;
             pthread_mutex_unlock(&pl.mu);
-            pl_fail(&pl, failed, st, cd_last_error(a->ctx));
+            pl_fail(&pl, failed, st, over ? omsg : cd_last_error(a->ctx));
             break;
         }
         pl.work[(pl.work_head + pl.work_count) % pl.nbufs] = bi;

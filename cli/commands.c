@@ -169,6 +169,14 @@ static int evaluate_and_write(cd_context *ctx, const cli_options *o, const cd_bi
     cd_status st = cd_evaluate(ctx, b, cage, CAGE_LEN(b), pos, 3 * (size_t)n);
     double t1 = cli_now();
     if (st != CD_OK) { free(pos); return cli_report(ctx, st, "evaluate"); }
+    int64_t bad = cli_first_nonfinite(pos, 3 * (size_t)n);
+    if (bad >= 0) {
+        fprintf(stderr, "%s: %s: vertex %lld of the deformed model is not finite (coordinate %d overflows%s): the "
+                "deformed cage is too large\n", cli_program, o->output, (long long)(bad / 3 + 1), (int)(bad % 3) + 1,
+                o->ctx.backend == CD_BACKEND_REFERENCE ? "" : " float, the OpenCL backend's precision");
+        free(pos);
+        return EXIT_INPUT;
+    }
     cli_note(o, "interpolation: %.2f ms\n", 1e3 * (t1 - t0));
     cli_hold_signals();
     if (model)

@@ -351,3 +351,17 @@ int cli_check_command_files(const char *cmd, const char *const *inputs, const ch
     cli_paths_free(&p);
     return code;
 }
+
+int64_t cli_first_nonfinite(const double *v, size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(v[i])) return (int64_t)i;
+    return -1;
+}
+
+int64_t cli_first_nonfinite_float(const float *v, size_t n)
+{
+    for (size_t i = 0; i < n; i++)
+        if (!isfinite(v[i])) return (int64_t)i;
+    return -1;
+}

@@ -69,6 +69,12 @@ cd_status cli_make_cage(cd_context *ctx, const cli_options *o, const char *path,
 cd_status cli_bind_model(cd_context *ctx, const cli_options *o, const cd_cage *cage, const cd_mesh *model,
                          const char *model_path, cd_binding **out);
 
+/* Index of the first non-finite value of v[0..n), or -1: results that
+ * overflow (float on the OpenCL backend, float in PC2 caches) are bad
+ * input, never inf in an output. */
+int64_t cli_first_nonfinite(const double *v, size_t n);
+int64_t cli_first_nonfinite_float(const float *v, size_t n);
+
 int cmd_bind(int argc, char **argv);
 int cmd_apply(int argc, char **argv);
 int cmd_deform(int argc, char **argv);

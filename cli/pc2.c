@@ -326,7 +326,8 @@ static int check_continues(const part *bp, const part *ap, char *err, size_t n)
         snprintf(err, n, "%s starts at frame %.10g, but %s covers frames %.10g to %.10g: the parts overlap", ap->path,
                  a->start, bp->path, b->start, last);
     else
-        snprintf(err, n, "%s ends at frame %.10g, %s starts at frame %.10g: frames %.10g to %.10g are missing",
+        snprintf(err, n, "%s ends at frame %.10g, %s starts at frame %.10g: frames are missing in between "
+                 "(%.10g to %.10g)",
                  bp->path, last, ap->path, a->start, expect, (double)a->start - a->rate);
     return 1;
 }

@@ -392,8 +392,11 @@ int render_write_png(const char *path, const unsigned char *rgb, int w, int h, c
     }
     png_failure fail;
     fail.msg[0] = 0;
+    errno = 0;
     int bad = encode_png(f, rgb, w, h, &fail);
     int e = 0;
+    /* libpng says "Write Error"; the reason (EFBIG, ENOSPC) is in errno */
+    if (bad && errno && ferror(f)) { e = errno; fail.msg[0] = 0; }
     if (!bad && (fflush(f) != 0 || ferror(f))) { bad = 1; e = errno; }
     if (!bad && !direct && fsync(fileno(f)) != 0 && errno != EINVAL) { bad = 1; e = errno; }
     if (fclose(f) != 0 && !bad) { bad = 1; e = errno; }
