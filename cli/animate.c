@@ -1158,7 +1158,7 @@ int cmd_render(int argc, char **argv)
     if (npos < 1 || npos > 2) return cli_usage_error("expected: %s", usage);
     if (!o.output) return cli_usage_error("render: -o OUT.png is required");
     {
-        /* the scene's own inputs (cage, models) are compared when it is read */
+        /* a scene's own inputs (cage, models) are compared once it is read */
         const char *in[] = {"the first input", argv[0], "the cage", npos > 1 ? argv[1] : NULL, NULL};
         const char *out[] = {"-o", o.output, NULL};
         int c = cli_check_command_files("render", in, out);
@@ -1193,6 +1193,20 @@ int cmd_render(int argc, char **argv)
         scene sc;
         code = load_scene(argv[0], &sc);
         if (code != EXIT_OK) { free(rgb); cd_context_destroy(ctx); return code; }
+        {
+            /* the picture must not replace the scene's cage or a model */
+            const char *in[2 * 3 + 1] = {"the scene's cage", sc.cage, NULL};
+            const char *out[] = {"-o", o.output, NULL};
+            int c = 0;
+            for (int i = 0; i < sc.model_count && !c; i++) {
+                in[2] = "a model of the scene";
+                in[3] = sc.models[i].path;
+                in[4] = NULL;
+                c = cli_check_command_files("render", in, out);
+            }
+            if (!c && !sc.model_count) c = cli_check_command_files("render", in, out);
+            if (c) { scene_free(&sc); free(rgb); cd_context_destroy(ctx); return c; }
+        }
         int frame = sc.start;
         if (frame_s) {
             int fa, fb;

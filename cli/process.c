@@ -31,6 +31,8 @@ static void cli_single_blas(char **argv)
         return;
     }
     if (getenv("OPENBLAS_NUM_THREADS")) { user_blas_threads = 1; return; }
+    const char *preload = getenv("LD_PRELOAD");
+    if (preload && strstr(preload, "vgpreload")) return; /* under valgrind: an exec would leave it */
     if (setenv("OPENBLAS_NUM_THREADS", "1", 1) != 0 || setenv("CAGEDEFORM_BLAS_DEFAULT", "1", 1) != 0) return;
     execv("/proc/self/exe", argv);
     /* no /proc: go on with OpenBLAS's own thread count */
