@@ -144,6 +144,9 @@ expect 3 "outputs.obj for frame 1 .*cage1.obj.* and cage .*are the same file" ""
 same cage1.obj cage.orig "animate onto its cage"
 "$CLI" animate "$(scene s_ok.json '"pc2": "ok/m.pc2"'; echo s_ok.json)" -q --backend reference
 cp ok/m.pc2 ok/keep.pc2
+cp cage.obj cage_r.obj; sed 's/"cage": "cage.obj"/"cage": "cage_r.obj"/' s_ok.json > s_r.json
+expect 2 "render: -o .\./cage_r.obj. and the scene's cage .*are the same file" "" -- "$CLI" render s_r.json -o ./cage_r.obj
+same cage_r.obj cage.orig "render a scene onto its cage"
 expect 2 "the merged cache .*ok/\./m.pc2.* and a part .*are the same file" "" -- "$CLI" pc2-merge ok/./m.pc2 ok/m.pc2
 same ok/m.pc2 ok/keep.pc2 "pc2-merge onto a part"
 
