@@ -19,25 +19,13 @@ extern char **environ;
 
 /* OpenBLAS reads OPENBLAS_NUM_THREADS and starts its threads in its
  * constructor, before main; libc's own initialiser, which runs after any
- * .preinit_array entry, resets environ.  So the variable is set by running
- * the program again with it (once, a few milliseconds): see cli_single_blas. */
+ * .preinit_array entry, resets environ.  So the environment this process
+ * needs (that variable, a writable PoCL cache) is set by running the program
+ * again with it, once, a few milliseconds: the final image then changes its
+ * environment no more (setenv there upset LeakSanitizer's scan).  The
+ * markers CAGEDEFORM_BLAS_DEFAULT and CAGEDEFORM_TEMP_POCL_CACHE tell the
+ * second image what the first one set. */
 static int user_blas_threads; /* OPENBLAS_NUM_THREADS came from the user */
-
-static void cli_single_blas(char **argv)
-{
-    const char *mine = getenv("CAGEDEFORM_BLAS_DEFAULT");
-    if (mine && !strcmp(mine, "1") && getenv("OPENBLAS_NUM_THREADS")) {
-        unsetenv("CAGEDEFORM_BLAS_DEFAULT"); /* not passed on */
-        return;
-    }
-    if (getenv("OPENBLAS_NUM_THREADS")) { user_blas_threads = 1; return; }
-    const char *preload = getenv("LD_PRELOAD");
-    if (preload && strstr(preload, "vgpreload")) return; /* under valgrind: an exec would leave it */
-    if (setenv("OPENBLAS_NUM_THREADS", "1", 1) != 0 || setenv("CAGEDEFORM_BLAS_DEFAULT", "1", 1) != 0) return;
-    execv("/proc/self/exe", argv);
-    /* no /proc: go on with OpenBLAS's own thread count */
-    unsetenv("CAGEDEFORM_BLAS_DEFAULT");
-}
 
 int cli_blas_threads(int threads)
 {
@@ -83,9 +71,19 @@ static int remove_entry(const char *path, const struct stat *st, int flag, struc
     return 0;
 }
 
-static void at_exit(void)
+static void remove_temp_cache(void)
 {
     if (temp_cache[0]) nftw(temp_cache, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
+    temp_cache[0] = 0;
+}
+
+/* The temporary cache holds the kernels PoCL has loaded: it goes last, after
+ * the atexit handlers (LeakSanitizer's scan among them), with the libraries'
+ * own destructors. */
+__attribute__((destructor)) static void at_unload(void) { remove_temp_cache(); }
+
+static void at_exit(void)
+{
     if (finished) return;
     /* exit() before main returned: a library gave up (LLVM's "LLVM ERROR"
      * when PoCL cannot write its cache, for one); say what it was */
@@ -100,6 +98,7 @@ static void at_exit(void)
     else
         snprintf(msg, sizeof msg, "%s: a library ended the process (message above)\n", cli_program);
     say(msg);
+    remove_temp_cache();
     _exit(EXIT_RESOURCE);
 }
 
@@ -159,27 +158,52 @@ static int cache_writable(const char *dir, char *why, size_t n)
     }
 }
 
-static void check_pocl_cache(void)
+/* Returns 1 if the environment was changed (a temporary cache). */
+static int check_pocl_cache(void)
 {
     char why[PATH_MAX + 128];
-    if (!pocl_cache_dir(cache_dir, sizeof cache_dir) || cache_writable(cache_dir, why, sizeof why)) return;
+    const char *ours = getenv("CAGEDEFORM_TEMP_POCL_CACHE");
+    if (ours && ours[0]) { /* made by the first image, removed by this one */
+        snprintf(temp_cache, sizeof temp_cache, "%s", ours);
+        snprintf(cache_dir, sizeof cache_dir, "%s", ours);
+        return 0;
+    }
+    if (!pocl_cache_dir(cache_dir, sizeof cache_dir) || cache_writable(cache_dir, why, sizeof why)) return 0;
     const char *tmp = getenv("TMPDIR");
     snprintf(temp_cache, sizeof temp_cache, "%s/cagedeform-pocl-XXXXXX", tmp && tmp[0] ? tmp : "/tmp");
     if (!mkdtemp(temp_cache)) {
         fprintf(stderr, "%s: warning: PoCL's kernel cache folder cannot be written (%s), nor a temporary one "
                 "(%s: %s): the OpenCL backend may fail\n", cli_program, why, temp_cache, strerror(errno));
         temp_cache[0] = 0;
-        return;
+        return 0;
     }
     fprintf(stderr, "%s: warning: PoCL's kernel cache folder cannot be written (%s): using a temporary one "
             "(kernels are compiled again on every run; set POCL_CACHE_DIR to a writable folder)\n", cli_program, why);
     setenv("POCL_CACHE_DIR", temp_cache, 1);
+    setenv("CAGEDEFORM_TEMP_POCL_CACHE", temp_cache, 1);
     snprintf(cache_dir, sizeof cache_dir, "%s", temp_cache);
+    return 1;
+}
+
+/* Returns 1 if the environment was changed (OpenBLAS made single-threaded). */
+static int single_blas(void)
+{
+    const char *mine = getenv("CAGEDEFORM_BLAS_DEFAULT");
+    if (getenv("OPENBLAS_NUM_THREADS")) {
+        user_blas_threads = !(mine && !strcmp(mine, "1"));
+        return 0;
+    }
+    return setenv("OPENBLAS_NUM_THREADS", "1", 1) == 0 && setenv("CAGEDEFORM_BLAS_DEFAULT", "1", 1) == 0;
 }
 
 void cli_process_init(char **argv)
 {
-    cli_single_blas(argv);
+    int changed = single_blas();
+    changed |= check_pocl_cache();
+    const char *preload = getenv("LD_PRELOAD");
+    /* under valgrind an exec would leave it: the environment stays changed in place */
+    if (changed && !(preload && strstr(preload, "vgpreload"))) execv("/proc/self/exe", argv);
+    /* no /proc (or valgrind): OpenBLAS keeps its own thread count */
     signal(SIGXFSZ, SIG_IGN);
     describe_limits();
     struct sigaction sa;
@@ -187,7 +211,6 @@ void cli_process_init(char **argv)
     sa.sa_handler = on_abort;
     sigemptyset(&sa.sa_mask);
     sigaction(SIGABRT, &sa, NULL);
-    check_pocl_cache();
     atexit(at_exit);
 }
 

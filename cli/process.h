@@ -7,8 +7,9 @@
 /* Call first in main: ignores SIGXFSZ (a file-size limit becomes EFBIG, a
  * write error with a message), reports an abort or a library's exit() under
  * a resource limit as exit 4 with what happened, and points PoCL at a
- * writable kernel cache; runs the program again once to start OpenBLAS
- * single-threaded (see cli_blas_threads).  Never fails. */
+ * writable kernel cache.  Where the environment must change for that
+ * (OpenBLAS single-threaded, see cli_blas_threads; a temporary PoCL cache)
+ * it runs the program again once with it.  Never fails. */
 void cli_process_init(char **argv);
 /* Call when main returns normally (an exit() before it came from a library). */
 void cli_process_done(void);
