@@ -165,8 +165,9 @@ no_temporaries "$T"
 # OpenCL: PoCL writes its kernel cache and temporaries (about 1.5 MiB) under the same limit
 if [ -z "$ASAN" ] && "$CLI" devices 2>/dev/null | grep -q "Portable Computing Language"; then
     mkdir -p pocl_cold pocl_warm
-    expect 4 "file-size limit .ulimit -f 16 KiB.*--backend reference" out/fs3.obj -- \
-        env POCL_CACHE_DIR="$T/pocl_cold" bash -c "ulimit -f 16; exec \"$CLI\" apply grid.cgb deformed.obj -o out/fs3.obj -q"
+    # bind always builds a kernel (apply may evaluate on the host)
+    expect 4 "file-size limit .ulimit -f 16 KiB.*--backend reference" out/fs3.cgb -- \
+        env POCL_CACHE_DIR="$T/pocl_cold" bash -c "ulimit -f 16; exec \"$CLI\" bind model.obj cage.obj -o out/fs3.cgb -q"
     POCL_CACHE_DIR="$T/pocl_warm" "$CLI" animate long.json -o warm -q >/dev/null 2>&1
     expect 4 "File too large" fsb/m.pc2 -- env POCL_CACHE_DIR="$T/pocl_warm" bash -c \
         "ulimit -f 3072; exec \"$CLI\" animate long.json -o fsb -q"
