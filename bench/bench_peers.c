@@ -36,7 +36,8 @@ static void note_path(void *user, cd_log_level level, const char *message)
 }
 
 /* Cost of one API call: cd_evaluate and cd_evaluate_f on a 4-point binding
- * (44-triangle prism cage) and on 4,096 points (the device path), medians of
+ * (44-triangle prism cage) and on 4,096 points (98k weights: the threaded
+ * host path on a CPU device, a kernel launch on others), medians of
  * many calls; a second context's first call (the programs are shared). */
 typedef struct { double eval_us, eval_f_us, device_us, new_context_ms; } per_call_t;
 
@@ -72,8 +73,8 @@ static per_call_t measure_per_call(void)
     cd_context *second = bench_context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
     if (cd_evaluate(second, dev, cm.v, 3 * (size_t)cm.nv, o, 3 * 4096) != CD_OK) bench_die(second, "cd_evaluate (second context)");
     r.new_context_ms = 1e3 * (bench_now() - t0);
-    printf("per call: cd_evaluate %.1f us, cd_evaluate_f %.1f us (4 points, 44-triangle cage); 4,096 points (device "
-           "path) %.1f us; a new context's first call %.2f ms\n", r.eval_us, r.eval_f_us, r.device_us, r.new_context_ms);
+    printf("per call: cd_evaluate %.1f us, cd_evaluate_f %.1f us (4 points, 44-triangle cage); 4,096 points (98k "
+           "weights) %.1f us; a new context's first call %.2f ms\n", r.eval_us, r.eval_f_us, r.device_us, r.new_context_ms);
     cd_context_destroy(second);
     cd_binding_destroy(tiny);
     cd_binding_destroy(dev);

@@ -71,7 +71,8 @@ static const char *pct(const cJSON *o, const char *path)
         p += k + (p[k] == '.');
     }
     if (o && cJSON_IsNull(o)) snprintf(out, 48, "BENCH DEFECT: above its limit");
-    else if (o && cJSON_IsNumber(o) && o->valuedouble > 1) snprintf(out, 48, "BENCH DEFECT: %.0f%% of its limit", 100 * o->valuedouble);
+    else if (o && cJSON_IsNumber(o) && o->valuedouble > 1)
+        snprintf(out, 48, "BENCH DEFECT: %.0f%% of its limit", 100 * o->valuedouble);
     else if (o && cJSON_IsNumber(o)) snprintf(out, 48, "%.0f%%", 100 * o->valuedouble);
     else snprintf(out, 48, "-");
     return out;
@@ -345,7 +346,8 @@ int main(int argc, char **argv)
                 sig(num(pc, "single_sgemm_ms.median")), num(pc, "single_speed_vs_sgemm"));
         }
         out("\nPer call (%s threads): one cd_evaluate on a 4-point binding (44-triangle cage) %s us, cd_evaluate_f %s us; on "
-            "4,096 points (a kernel launch) %s us; a second context's first call %s ms (programs are built once per process).\n\n",
+            "4,096 points (98k weights: threads on a CPU device, a kernel launch on others) %s us; a second "
+            "context's first call %s ms (programs are built once per process).\n\n",
             grouped(num(pmax, "threads")), sig(num(pmax, "per_call.evaluate_us")), sig(num(pmax, "per_call.evaluate_f_us")),
             sig(num(pmax, "per_call.device_path_us")), sig(num(pmax, "per_call.new_context_ms")));
     }

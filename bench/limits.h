@@ -123,7 +123,8 @@ static void *bench_read_thread(void *arg)
 {
     bench_job *j = arg;
     j->result = j->isa == BENCH_ISA_AVX512 ? bench_read_avx512(j->data, j->n, j->reps)
-                : j->isa == BENCH_ISA_AVX2 ? bench_read_avx2(j->data, j->n, j->reps) : bench_read_sse2(j->data, j->n, j->reps);
+                : j->isa == BENCH_ISA_AVX2   ? bench_read_avx2(j->data, j->n, j->reps)
+                                             : bench_read_sse2(j->data, j->n, j->reps);
     return NULL;
 }
 

@@ -22,43 +22,42 @@
 typedef float v8f __attribute__((vector_size(32), aligned(32)));
 
 /* c[col][16] += a (16 x k, 16 floats per row) * bp (k x COLS). */
-#define MICRO_KERNEL(name, attr)                                                                  \
-    attr static void name(const float *restrict a, const float *restrict bp, int32_t k,         \
-                          float *restrict c)                                                      \
-    {                                                                                             \
-        v8f c00, c01, c10, c11, c20, c21, c30, c31, c40, c41, c50, c51;                           \
-        memcpy(&c00, c + 0, 32), memcpy(&c01, c + 8, 32), memcpy(&c10, c + 16, 32);               \
-        memcpy(&c11, c + 24, 32), memcpy(&c20, c + 32, 32), memcpy(&c21, c + 40, 32);             \
-        memcpy(&c30, c + 48, 32), memcpy(&c31, c + 56, 32), memcpy(&c40, c + 64, 32);             \
-        memcpy(&c41, c + 72, 32), memcpy(&c50, c + 80, 32), memcpy(&c51, c + 88, 32);             \
-        for (int32_t v = 0; v < k; v++) {                                                         \
-            v8f a0, a1;                                                                           \
-            memcpy(&a0, a + 16 * (size_t)v, 32);                                                  \
-            memcpy(&a1, a + 16 * (size_t)v + 8, 32);                                              \
-            const float *b = bp + COLS * (size_t)v;                                               \
-            c00 += a0 * b[0], c01 += a1 * b[0];                                                   \
-            c10 += a0 * b[1], c11 += a1 * b[1];                                                   \
-            c20 += a0 * b[2], c21 += a1 * b[2];                                                   \
-            c30 += a0 * b[3], c31 += a1 * b[3];                                                   \
-            c40 += a0 * b[4], c41 += a1 * b[4];                                                   \
-            c50 += a0 * b[5], c51 += a1 * b[5];                                                   \
-        }                                                                                         \
-        memcpy(c + 0, &c00, 32), memcpy(c + 8, &c01, 32), memcpy(c + 16, &c10, 32);               \
-        memcpy(c + 24, &c11, 32), memcpy(c + 32, &c20, 32), memcpy(c + 40, &c21, 32);             \
-        memcpy(c + 48, &c30, 32), memcpy(c + 56, &c31, 32), memcpy(c + 64, &c40, 32);             \
-        memcpy(c + 72, &c41, 32), memcpy(c + 80, &c50, 32), memcpy(c + 88, &c51, 32);             \
+#define MICRO_KERNEL(name, attr)                                                                           \
+    attr static void name(const float *restrict a, const float *restrict bp, int32_t k, float *restrict c) \
+    {                                                                                                      \
+        v8f c00, c01, c10, c11, c20, c21, c30, c31, c40, c41, c50, c51;                                    \
+        memcpy(&c00, c + 0, 32), memcpy(&c01, c + 8, 32), memcpy(&c10, c + 16, 32);                        \
+        memcpy(&c11, c + 24, 32), memcpy(&c20, c + 32, 32), memcpy(&c21, c + 40, 32);                      \
+        memcpy(&c30, c + 48, 32), memcpy(&c31, c + 56, 32), memcpy(&c40, c + 64, 32);                      \
+        memcpy(&c41, c + 72, 32), memcpy(&c50, c + 80, 32), memcpy(&c51, c + 88, 32);                      \
+        for (int32_t v = 0; v < k; v++) {                                                                  \
+            v8f a0, a1;                                                                                    \
+            memcpy(&a0, a + 16 * (size_t)v, 32);                                                           \
+            memcpy(&a1, a + 16 * (size_t)v + 8, 32);                                                       \
+            const float *b = bp + COLS * (size_t)v;                                                        \
+            c00 += a0 * b[0], c01 += a1 * b[0];                                                            \
+            c10 += a0 * b[1], c11 += a1 * b[1];                                                            \
+            c20 += a0 * b[2], c21 += a1 * b[2];                                                            \
+            c30 += a0 * b[3], c31 += a1 * b[3];                                                            \
+            c40 += a0 * b[4], c41 += a1 * b[4];                                                            \
+            c50 += a0 * b[5], c51 += a1 * b[5];                                                            \
+        }                                                                                                  \
+        memcpy(c + 0, &c00, 32), memcpy(c + 8, &c01, 32), memcpy(c + 16, &c10, 32);                        \
+        memcpy(c + 24, &c11, 32), memcpy(c + 32, &c20, 32), memcpy(c + 40, &c21, 32);                      \
+        memcpy(c + 48, &c30, 32), memcpy(c + 56, &c31, 32), memcpy(c + 64, &c40, 32);                      \
+        memcpy(c + 72, &c41, 32), memcpy(c + 80, &c50, 32), memcpy(c + 88, &c51, 32);                      \
     }
 
 /* row[3 l + k] = r[3 l + k] + c[k][l] for a whole tile (xyz interleaved);
  * fixed bounds so the compiler vectorises the interleave. */
-#define ASSEMBLE(name, attr)                                                                      \
-    attr static void name(const float *restrict c, const float *restrict r, float *restrict row)  \
-    {                                                                                             \
-        for (int l = 0; l < CD_TILE; l++) {                                                       \
-            row[3 * l] = r[3 * l] + c[l];                                                         \
-            row[3 * l + 1] = r[3 * l + 1] + c[CD_TILE + l];                                       \
-            row[3 * l + 2] = r[3 * l + 2] + c[2 * CD_TILE + l];                                   \
-        }                                                                                         \
+#define ASSEMBLE(name, attr)                                                                     \
+    attr static void name(const float *restrict c, const float *restrict r, float *restrict row) \
+    {                                                                                            \
+        for (int l = 0; l < CD_TILE; l++) {                                                      \
+            row[3 * l] = r[3 * l] + c[l];                                                        \
+            row[3 * l + 1] = r[3 * l + 1] + c[CD_TILE + l];                                      \
+            row[3 * l + 2] = r[3 * l + 2] + c[2 * CD_TILE + l];                                  \
+        }                                                                                        \
     }
 
 #if defined(__x86_64__) && defined(__GNUC__)
@@ -77,9 +76,9 @@ typedef void (*assemble_fn)(const float *, const float *, float *);
 
 typedef struct {
     const cd_binding *b;
-    int32_t frames, panels;  /* panels of COLS columns */
-    const float *packed;     /* [panel][vertex][COLS] */
-    const float *rest;       /* rest points as float */
+    int32_t frames, panels; /* panels of COLS columns */
+    const float *packed;    /* [panel][vertex][COLS] */
+    const float *rest;      /* rest points as float */
     float *out;
     micro_fn micro;
     assemble_fn assemble;
@@ -129,7 +128,11 @@ static void batch_tile(const batch_job *j, int64_t tile, float *c)
     }
 }
 
-typedef struct { const batch_job *job; float *scratch[64]; int64_t tiles; } batch_ctx;
+typedef struct {
+    const batch_job *job;
+    float *scratch[64];
+    int64_t tiles;
+} batch_ctx;
 
 static void batch_chunk(void *arg, int index, int thread)
 {
@@ -168,7 +171,8 @@ int cd_host_batch(const cd_binding *b, int32_t frames, const double *cages, floa
     memset(&x, 0, sizeof x);
     const int threads = cd_host_threads();
     int ok = packed && rest;
-    for (int t = 0; t < threads && ok; t++) ok = (x.scratch[t] = malloc(sizeof(float) * (size_t)panels * COLS * CD_TILE)) != NULL;
+    for (int t = 0; t < threads && ok; t++)
+        ok = (x.scratch[t] = malloc(sizeof(float) * (size_t)panels * COLS * CD_TILE)) != NULL;
     if (ok) {
         for (int32_t f = 0; f < frames; f++)
             for (int32_t v = 0; v < m; v++)

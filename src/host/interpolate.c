@@ -16,21 +16,21 @@
 typedef float v8f __attribute__((vector_size(32), aligned(32)));
 
 /* d[0..2] = W_tile d for the 16 points of one tile: dx[16] dy[16] dz[16]. */
-#define TILE_KERNEL(name, attr)                                                                   \
+#define TILE_KERNEL(name, attr)                                                                           \
     attr static void name(const float *restrict w, const float *restrict d, int32_t m, float *restrict o) \
-    {                                                                                             \
-        v8f x0 = {0}, x1 = {0}, y0 = {0}, y1 = {0}, z0 = {0}, z1 = {0};                           \
-        for (int32_t v = 0; v < m; v++) {                                                         \
-            v8f a0, a1;                                                                           \
-            memcpy(&a0, w + 16 * (size_t)v, 32);                                                  \
-            memcpy(&a1, w + 16 * (size_t)v + 8, 32);                                              \
-            const float *dv = d + 3 * (size_t)v;                                                  \
-            x0 += a0 * dv[0], x1 += a1 * dv[0];                                                   \
-            y0 += a0 * dv[1], y1 += a1 * dv[1];                                                   \
-            z0 += a0 * dv[2], z1 += a1 * dv[2];                                                   \
-        }                                                                                         \
-        memcpy(o, &x0, 32), memcpy(o + 8, &x1, 32), memcpy(o + 16, &y0, 32);                      \
-        memcpy(o + 24, &y1, 32), memcpy(o + 32, &z0, 32), memcpy(o + 40, &z1, 32);                \
+    {                                                                                                     \
+        v8f x0 = {0}, x1 = {0}, y0 = {0}, y1 = {0}, z0 = {0}, z1 = {0};                                   \
+        for (int32_t v = 0; v < m; v++) {                                                                 \
+            v8f a0, a1;                                                                                   \
+            memcpy(&a0, w + 16 * (size_t)v, 32);                                                          \
+            memcpy(&a1, w + 16 * (size_t)v + 8, 32);                                                      \
+            const float *dv = d + 3 * (size_t)v;                                                          \
+            x0 += a0 * dv[0], x1 += a1 * dv[0];                                                           \
+            y0 += a0 * dv[1], y1 += a1 * dv[1];                                                           \
+            z0 += a0 * dv[2], z1 += a1 * dv[2];                                                           \
+        }                                                                                                 \
+        memcpy(o, &x0, 32), memcpy(o + 8, &x1, 32), memcpy(o + 16, &y0, 32);                              \
+        memcpy(o + 24, &y1, 32), memcpy(o + 32, &z0, 32), memcpy(o + 40, &z1, 32);                        \
     }
 
 #if defined(__x86_64__) && defined(__GNUC__)
@@ -60,7 +60,8 @@ static void interp_chunk(void *arg, int index, int thread)
     const int64_t n = b->point_count;
     float o[3 * CD_TILE];
     (void)thread;
-    for (int64_t t = (int64_t)index * TILES_PER_JOB; t < b->tile_count && t < ((int64_t)index + 1) * TILES_PER_JOB; t++) {
+    for (int64_t t = (int64_t)index * TILES_PER_JOB; t < b->tile_count && t < ((int64_t)index + 1) * TILES_PER_JOB;
+         t++) {
         j->kernel((const float *)b->weights + (size_t)t * (size_t)m * CD_TILE, j->d, m, o);
         const int64_t first = t * CD_TILE;
         const int lanes = n - first < CD_TILE ? (int)(n - first) : CD_TILE;
@@ -92,8 +93,7 @@ int cd_host_interpolate(const cd_binding *b, const double *deformed, double *out
     const size_t bytes = (size_t)b->tile_count * (size_t)m * CD_TILE * sizeof(float);
     if (bytes < PARALLEL_BYTES)
         for (int i = 0; i < jobs; i++) interp_chunk(&j, i, 0);
-    else
-        cd_host_parallel(jobs, interp_chunk, &j);
+    else cd_host_parallel(jobs, interp_chunk, &j);
     free(d);
     return 0;
 }

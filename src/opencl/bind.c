@@ -15,7 +15,9 @@
 #define CD_HARD_ELEVATION_FLOAT 0.02
 #define CD_HARD_ELEVATION_DOUBLE 1e-4
 
-typedef struct { int32_t point, tri; } hard_pair;
+typedef struct {
+    int32_t point, tri;
+} hard_pair;
 
 /* Everything one bind works with, host and device side. */
 typedef struct {
@@ -90,13 +92,14 @@ static cd_status create_device_objects(bind_job *j, cl_program prog)
     CD_CL_CHECK(ctx, err, "clCreateKernel(mvc_bind)");
     j->knorm = clCreateKernel(prog, "mvc_normalize", &err);
     CD_CL_CHECK(ctx, err, "clCreateKernel(mvc_normalize)");
-    j->mpts = clCreateBuffer(context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, (size_t)j->tiles * 3 * CD_TILE * j->rs, j->pts,
-                             &err);
+    j->mpts = clCreateBuffer(context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, (size_t)j->tiles * 3 * CD_TILE * j->rs,
+                             j->pts, &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(points)");
-    j->mtris = clCreateBuffer(context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, (size_t)nt * CD_TRI_STRIDE * j->rs, j->tris, &err);
+    j->mtris = clCreateBuffer(context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, (size_t)nt * CD_TRI_STRIDE * j->rs,
+                              j->tris, &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(triangles)");
-    j->mverts = clCreateBuffer(context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, (size_t)nt * 3 * sizeof(cl_int), j->tri_vertices,
-                               &err);
+    j->mverts = clCreateBuffer(context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, (size_t)nt * 3 * sizeof(cl_int),
+                               j->tri_vertices, &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(triangle vertices)");
     j->mw = clCreateBuffer(context, CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, j->wbytes, j->b->weights, &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(weights)");
@@ -105,12 +108,12 @@ static cd_status create_device_objects(bind_job *j, cl_program prog)
     CD_CL_CHECK(ctx, err, "clCreateBuffer(hard count)");
     j->mhard = clCreateBuffer(context, CL_MEM_READ_WRITE, (size_t)j->hard_capacity * sizeof(cl_int2), NULL, &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(hard pairs)");
-    j->mflags = clCreateBuffer(context, CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, (size_t)j->npad * sizeof(cl_int), j->flags,
-                               &err);
+    j->mflags = clCreateBuffer(context, CL_MEM_READ_WRITE | CL_MEM_COPY_HOST_PTR, (size_t)j->npad * sizeof(cl_int),
+                               j->flags, &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(flags)");
     cl_int a_nt = nt, a_m = j->g->vertex_count, a_cap = j->hard_capacity;
-    CD_CL_SET_ARGS(ctx, j->kbind, "mvc_bind", 0, CD_ARG(j->mpts), CD_ARG(j->mtris), CD_ARG(j->mverts), CD_ARG(a_nt), CD_ARG(a_m),
-                   CD_ARG(j->mw));
+    CD_CL_SET_ARGS(ctx, j->kbind, "mvc_bind", 0, CD_ARG(j->mpts), CD_ARG(j->mtris), CD_ARG(j->mverts), CD_ARG(a_nt),
+                   CD_ARG(a_m), CD_ARG(j->mw));
     CD_CL_SET_ARGS(ctx, j->kbind, "mvc_bind", 7, CD_ARG(j->mcount), CD_ARG(j->mhard), CD_ARG(a_cap), CD_ARG(j->mflags));
     CD_CL_SET_ARGS(ctx, j->knorm, "mvc_normalize", 0, CD_ARG(j->mw), CD_ARG(a_m), CD_ARG(j->mflags));
 done:
@@ -150,8 +153,10 @@ static cd_status run_kernel_chunks(bind_job *j)
                     "clEnqueueReadBuffer(hard count)");
         if (found > j->hard_capacity) found = j->hard_capacity;
         if (found > 0) {
-            CD_CL_CHECK(ctx, clEnqueueReadBuffer(q, j->mhard, CL_TRUE, 0, (size_t)found * sizeof(cl_int2), j->hard, 0, NULL, NULL),
-                        "clEnqueueReadBuffer(hard pairs)");
+            CD_CL_CHECK(
+                ctx,
+                clEnqueueReadBuffer(q, j->mhard, CL_TRUE, 0, (size_t)found * sizeof(cl_int2), j->hard, 0, NULL, NULL),
+                "clEnqueueReadBuffer(hard pairs)");
             if ((status = keep_hard_pairs(j, (size_t)found)) != CD_OK) goto done;
         }
         if (cd_report_progress(ctx, "bind", (double)(first + (int64_t)count) / (double)j->tiles)) {
@@ -166,7 +171,10 @@ done:
 /* The careful path for the points of one slice (points p with
  * p % slices == slice): hard pairs in double/quad, points on the cage (or
  * whose list overflowed) recomputed whole.  Slices touch disjoint rows. */
-typedef struct { bind_job *j; int slices; } careful_arg;
+typedef struct {
+    bind_job *j;
+    int slices;
+} careful_arg;
 
 static void careful_slice(void *arg, int slice, int thread)
 {
@@ -180,7 +188,8 @@ static void careful_slice(void *arg, int slice, int thread)
         if (p >= b->point_count || p % a->slices != slice) continue;
         /* hard pairs include every pair closer than the elevation threshold,
          * so checking them finds every point near the surface */
-        if (!j->near_mark[p] && cd_pair_near(g, j->all_hard[i].tri, b->rest_points + 3 * (size_t)p)) j->near_mark[p] = 1;
+        if (!j->near_mark[p] && cd_pair_near(g, j->all_hard[i].tri, b->rest_points + 3 * (size_t)p))
+            j->near_mark[p] = 1;
         if (j->flags[p]) continue;
         double w[3];
         if (cd_mvc_pair(g, j->all_hard[i].tri, b->rest_points + 3 * (size_t)p, w) == CD_PAIR_ON_SURFACE) {
@@ -211,8 +220,9 @@ static cd_status careful_path(bind_job *j)
     cl_command_queue q = j->cl->queue;
     cd_status status = CD_OK;
     cl_int err;
-    CD_CL_CHECK(ctx, clEnqueueReadBuffer(q, j->mflags, CL_TRUE, 0, (size_t)j->npad * sizeof(cl_int), j->flags, 0, NULL, NULL),
-                "clEnqueueReadBuffer(flags)");
+    CD_CL_CHECK(
+        ctx, clEnqueueReadBuffer(q, j->mflags, CL_TRUE, 0, (size_t)j->npad * sizeof(cl_int), j->flags, 0, NULL, NULL),
+        "clEnqueueReadBuffer(flags)");
     void *mapped = clEnqueueMapBuffer(q, j->mw, CL_TRUE, CL_MAP_READ | CL_MAP_WRITE, 0, j->wbytes, 0, NULL, NULL, &err);
     CD_CL_CHECK(ctx, err, "clEnqueueMapBuffer(weights)");
     if (mapped != j->b->weights) memcpy(j->b->weights, mapped, j->wbytes);
@@ -224,7 +234,8 @@ static cd_status careful_path(bind_job *j)
     }
     for (int64_t p = 0; p < j->b->point_count; p++) {
         j->b->near_surface_count += j->near_mark[p];
-        if (j->flags[p] == 3 && status == CD_OK) status = cd_fail(ctx, CD_ERR_MEMORY, "out of memory on the careful path");
+        if (j->flags[p] == 3 && status == CD_OK)
+            status = cd_fail(ctx, CD_ERR_MEMORY, "out of memory on the careful path");
     }
     if (mapped != j->b->weights) memcpy(mapped, j->b->weights, j->wbytes);
     CD_CL_CHECK(ctx, clEnqueueUnmapMemObject(q, j->mw, mapped, 0, NULL, NULL), "clEnqueueUnmapMemObject(weights)");

@@ -32,8 +32,8 @@ static cd_status fill_slot(cd_context *ctx, struct cd_cl_state *cl, cl_program p
     cl_int err;
     c->serial = b->serial;
     c->weights = clCreateBuffer(cl->context, CL_MEM_READ_ONLY | CL_MEM_USE_HOST_PTR,
-                                (size_t)cd_binding_bytes(b->point_count, b->cage_vertex_count, b->precision), b->weights,
-                                &err);
+                                (size_t)cd_binding_bytes(b->point_count, b->cage_vertex_count, b->precision),
+                                b->weights, &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(weights)");
     if (posix_memalign(&c->displacement_host, 128, disp_bytes) != 0) {
         c->displacement_host = NULL;
@@ -93,7 +93,10 @@ static cd_status output_buffer(cd_context *ctx, struct cd_cl_state *cl, cd_cl_bi
     c->out = clCreateBuffer(cl->context, CL_MEM_WRITE_ONLY | CL_MEM_USE_HOST_PTR, bytes, host, &err);
     c->out_host = err == CL_SUCCESS ? host : NULL;
     c->out_bytes = err == CL_SUCCESS ? bytes : 0;
-    if (err != CL_SUCCESS) { c->out = NULL; return cd_cl_fail(ctx, "clCreateBuffer(output)", err); }
+    if (err != CL_SUCCESS) {
+        c->out = NULL;
+        return cd_cl_fail(ctx, "clCreateBuffer(output)", err);
+    }
     return CD_OK;
 }
 
@@ -144,8 +147,7 @@ static void host_interpolate(const cd_binding *b, const double *deformed, double
     }
 }
 
-cd_status cd_evaluate_opencl(cd_context *ctx, const cd_binding *b, const double *deformed,
-                             double *out_d, float *out_f)
+cd_status cd_evaluate_opencl(cd_context *ctx, const cd_binding *b, const double *deformed, double *out_d, float *out_f)
 {
     const int dbl = b->precision == CD_PRECISION_DOUBLE;
     const size_t rs = dbl ? sizeof(double) : sizeof(float);
@@ -188,21 +190,24 @@ cd_status cd_evaluate_opencl(cd_context *ctx, const cd_binding *b, const double 
     status = output_buffer(ctx, cl, c, delta, out_bytes);
     if (status != CD_OK) goto done;
     /* not blocking: the host copy stays untouched until the map below returns */
-    CD_CL_CHECK(ctx, clEnqueueWriteBuffer(cl->queue, c->displacement, CL_FALSE, 0, (size_t)m * 3 * rs, c->displacement_host, 0,
-                                          NULL, NULL), "clEnqueueWriteBuffer(displacement)");
+    CD_CL_CHECK(ctx,
+                clEnqueueWriteBuffer(cl->queue, c->displacement, CL_FALSE, 0, (size_t)m * 3 * rs, c->displacement_host,
+                                     0, NULL, NULL),
+                "clEnqueueWriteBuffer(displacement)");
     cl_int a_m = m, a_n = (cl_int)b->point_count;
     if (absolute)
         CD_CL_SET_ARGS(ctx, k, "mvc_interpolate_absolute", 0, CD_ARG(c->weights), CD_ARG(a_m), CD_ARG(c->displacement),
                        CD_ARG(c->rest), CD_ARG(c->out), CD_ARG(a_n));
     else
-        CD_CL_SET_ARGS(ctx, k, "mvc_interpolate", 0, CD_ARG(c->weights), CD_ARG(a_m), CD_ARG(c->displacement), CD_ARG(c->out),
-                       CD_ARG(a_n));
+        CD_CL_SET_ARGS(ctx, k, "mvc_interpolate", 0, CD_ARG(c->weights), CD_ARG(a_m), CD_ARG(c->displacement),
+                       CD_ARG(c->out), CD_ARG(a_n));
     CD_CL_CHECK(ctx, enqueue_tiles(cl, k, b->tile_count), "clEnqueueNDRangeKernel(mvc_interpolate)");
     /* the one wait of the call: the result is in the caller's array once mapped */
     void *mapped = clEnqueueMapBuffer(cl->queue, c->out, CL_TRUE, CL_MAP_READ, 0, out_bytes, 0, NULL, NULL, &err);
     CD_CL_CHECK(ctx, err, "clEnqueueMapBuffer(output)");
     if (mapped != delta) memcpy(delta, mapped, out_bytes);
-    CD_CL_CHECK(ctx, clEnqueueUnmapMemObject(cl->queue, c->out, mapped, 0, NULL, NULL), "clEnqueueUnmapMemObject(output)");
+    CD_CL_CHECK(ctx, clEnqueueUnmapMemObject(cl->queue, c->out, mapped, 0, NULL, NULL),
+                "clEnqueueUnmapMemObject(output)");
     if (!absolute) add_rest(b, dbl, delta, out_d, out_f);
 done:
     if (status != CD_OK) clFinish(cl->queue);
@@ -232,7 +237,8 @@ static void *batch_displacements(const cd_binding *b, int32_t frames, const doub
         for (int32_t v = 0; v < m; v++)
             for (int j = 0; j < 3; j++) {
                 double d = cages[((size_t)f * (size_t)m + (size_t)v) * 3 + (size_t)j] - b->rest_cage[3 * v + j];
-                size_t at = (((size_t)(f / CD_BATCH) * (size_t)m + (size_t)v) * CD_BATCH + (size_t)(f % CD_BATCH)) * 3 + (size_t)j;
+                size_t at = (((size_t)(f / CD_BATCH) * (size_t)m + (size_t)v) * CD_BATCH + (size_t)(f % CD_BATCH)) * 3 +
+                            (size_t)j;
                 if (dbl) ((double *)disp)[at] = d;
                 else ((float *)disp)[at] = (float)d;
             }
@@ -270,17 +276,23 @@ cd_status cd_evaluate_batch_opencl(cd_context *ctx, const cd_binding *b, int32_t
     void *rest = cd_cl_pack_points(b->rest_points, n, b->tile_count, dbl, origin);
     void *disp = batch_displacements(b, frames, cages, dbl);
     void *dout = dbl ? cd_malloc_array((size_t)frames * (size_t)n * 3, rs) : NULL;
-    if (!rest || !disp || (dbl && !dout)) { status = cd_fail(ctx, CD_ERR_MEMORY, "out of memory"); goto done; }
-    mrest = clCreateBuffer(cl->context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, (size_t)b->tile_count * 3 * CD_TILE * rs, rest, &err);
+    if (!rest || !disp || (dbl && !dout)) {
+        status = cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+        goto done;
+    }
+    mrest = clCreateBuffer(cl->context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR,
+                           (size_t)b->tile_count * 3 * CD_TILE * rs, rest, &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(rest points)");
-    mdisp = clCreateBuffer(cl->context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR, (size_t)groups * (size_t)m * 3 * CD_BATCH * rs, disp, &err);
+    mdisp = clCreateBuffer(cl->context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR,
+                           (size_t)groups * (size_t)m * 3 * CD_BATCH * rs, disp, &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(displacement)");
     const size_t out_bytes = (size_t)frames * (size_t)n * 3 * rs;
-    mout = clCreateBuffer(cl->context, CL_MEM_WRITE_ONLY | CL_MEM_USE_HOST_PTR, out_bytes, dbl ? dout : (void *)out, &err);
+    mout = clCreateBuffer(cl->context, CL_MEM_WRITE_ONLY | CL_MEM_USE_HOST_PTR, out_bytes, dbl ? dout : (void *)out,
+                          &err);
     CD_CL_CHECK(ctx, err, "clCreateBuffer(output)");
     cl_int a_m = m, a_n = (cl_int)n;
-    CD_CL_SET_ARGS(ctx, c->batch, "mvc_interpolate_batch", 0, CD_ARG(c->weights), CD_ARG(a_m), CD_ARG(mrest), CD_ARG(mdisp),
-                   CD_ARG(mout), CD_ARG(a_n));
+    CD_CL_SET_ARGS(ctx, c->batch, "mvc_interpolate_batch", 0, CD_ARG(c->weights), CD_ARG(a_m), CD_ARG(mrest),
+                   CD_ARG(mdisp), CD_ARG(mout), CD_ARG(a_n));
     for (cl_int g = 0; g < groups; g++) {
         cl_int count = frames - g * CD_BATCH < CD_BATCH ? frames - g * CD_BATCH : CD_BATCH;
         CD_CL_SET_ARGS(ctx, c->batch, "mvc_interpolate_batch", 6, CD_ARG(g), CD_ARG(count));
@@ -290,7 +302,8 @@ cd_status cd_evaluate_batch_opencl(cd_context *ctx, const cd_binding *b, int32_t
     CD_CL_CHECK(ctx, err, "clEnqueueMapBuffer(output)");
     void *host = dbl ? dout : (void *)out;
     if (mapped != host) memcpy(host, mapped, out_bytes);
-    CD_CL_CHECK(ctx, clEnqueueUnmapMemObject(cl->queue, mout, mapped, 0, NULL, NULL), "clEnqueueUnmapMemObject(output)");
+    CD_CL_CHECK(ctx, clEnqueueUnmapMemObject(cl->queue, mout, mapped, 0, NULL, NULL),
+                "clEnqueueUnmapMemObject(output)");
     CD_CL_CHECK(ctx, clFinish(cl->queue), "clFinish");
     if (dbl)
         for (size_t i = 0; i < (size_t)frames * (size_t)n * 3; i++) out[i] = (float)((double *)dout)[i];

@@ -11,22 +11,26 @@ extern const char cd_kernel_interpolate[]; /* kernels/interpolate.cl */
 const char *cd_cl_error_name(cl_int code)
 {
     switch (code) {
-#define E(x) case x: return #x;
-        E(CL_SUCCESS) E(CL_DEVICE_NOT_FOUND) E(CL_DEVICE_NOT_AVAILABLE) E(CL_COMPILER_NOT_AVAILABLE)
-        E(CL_MEM_OBJECT_ALLOCATION_FAILURE) E(CL_OUT_OF_RESOURCES) E(CL_OUT_OF_HOST_MEMORY)
-        E(CL_PROFILING_INFO_NOT_AVAILABLE) E(CL_MEM_COPY_OVERLAP) E(CL_IMAGE_FORMAT_MISMATCH)
-        E(CL_IMAGE_FORMAT_NOT_SUPPORTED) E(CL_BUILD_PROGRAM_FAILURE) E(CL_MAP_FAILURE)
-        E(CL_MISALIGNED_SUB_BUFFER_OFFSET) E(CL_INVALID_VALUE) E(CL_INVALID_DEVICE_TYPE)
-        E(CL_INVALID_PLATFORM) E(CL_INVALID_DEVICE) E(CL_INVALID_CONTEXT)
-        E(CL_INVALID_QUEUE_PROPERTIES) E(CL_INVALID_COMMAND_QUEUE) E(CL_INVALID_HOST_PTR)
-        E(CL_INVALID_MEM_OBJECT) E(CL_INVALID_BINARY) E(CL_INVALID_BUILD_OPTIONS)
-        E(CL_INVALID_PROGRAM) E(CL_INVALID_PROGRAM_EXECUTABLE) E(CL_INVALID_KERNEL_NAME)
-        E(CL_INVALID_KERNEL_DEFINITION) E(CL_INVALID_KERNEL) E(CL_INVALID_ARG_INDEX)
-        E(CL_INVALID_ARG_VALUE) E(CL_INVALID_ARG_SIZE) E(CL_INVALID_KERNEL_ARGS)
-        E(CL_INVALID_WORK_DIMENSION) E(CL_INVALID_WORK_GROUP_SIZE) E(CL_INVALID_WORK_ITEM_SIZE)
-        E(CL_INVALID_GLOBAL_OFFSET) E(CL_INVALID_EVENT_WAIT_LIST) E(CL_INVALID_EVENT)
-        E(CL_INVALID_OPERATION) E(CL_INVALID_BUFFER_SIZE) E(CL_INVALID_GLOBAL_WORK_SIZE)
-        E(CL_PLATFORM_NOT_FOUND_KHR)
+#define E(x) \
+    case x: return #x;
+        E(CL_SUCCESS)
+        E(CL_DEVICE_NOT_FOUND) E(CL_DEVICE_NOT_AVAILABLE) E(CL_COMPILER_NOT_AVAILABLE)
+            E(CL_MEM_OBJECT_ALLOCATION_FAILURE) E(CL_OUT_OF_RESOURCES) E(CL_OUT_OF_HOST_MEMORY)
+                E(CL_PROFILING_INFO_NOT_AVAILABLE) E(CL_MEM_COPY_OVERLAP) E(CL_IMAGE_FORMAT_MISMATCH)
+                    E(CL_IMAGE_FORMAT_NOT_SUPPORTED) E(CL_BUILD_PROGRAM_FAILURE) E(CL_MAP_FAILURE)
+                        E(CL_MISALIGNED_SUB_BUFFER_OFFSET) E(CL_INVALID_VALUE) E(CL_INVALID_DEVICE_TYPE)
+                            E(CL_INVALID_PLATFORM) E(CL_INVALID_DEVICE) E(CL_INVALID_CONTEXT)
+                                E(CL_INVALID_QUEUE_PROPERTIES) E(CL_INVALID_COMMAND_QUEUE) E(CL_INVALID_HOST_PTR)
+                                    E(CL_INVALID_MEM_OBJECT) E(CL_INVALID_BINARY) E(CL_INVALID_BUILD_OPTIONS)
+                                        E(CL_INVALID_PROGRAM) E(CL_INVALID_PROGRAM_EXECUTABLE) E(CL_INVALID_KERNEL_NAME)
+                                            E(CL_INVALID_KERNEL_DEFINITION) E(CL_INVALID_KERNEL) E(CL_INVALID_ARG_INDEX)
+                                                E(CL_INVALID_ARG_VALUE) E(CL_INVALID_ARG_SIZE) E(CL_INVALID_KERNEL_ARGS)
+                                                    E(CL_INVALID_WORK_DIMENSION) E(CL_INVALID_WORK_GROUP_SIZE)
+                                                        E(CL_INVALID_WORK_ITEM_SIZE) E(CL_INVALID_GLOBAL_OFFSET)
+                                                            E(CL_INVALID_EVENT_WAIT_LIST) E(CL_INVALID_EVENT)
+                                                                E(CL_INVALID_OPERATION) E(CL_INVALID_BUFFER_SIZE)
+                                                                    E(CL_INVALID_GLOBAL_WORK_SIZE)
+                                                                        E(CL_PLATFORM_NOT_FOUND_KHR)
 #undef E
     }
     return "unknown OpenCL error";
@@ -37,7 +41,10 @@ cd_status cd_cl_fail(cd_context *ctx, const char *what, cl_int code)
     return cd_fail(ctx, CD_ERR_DEVICE, "OpenCL: %s failed: %s (%d)", what, cd_cl_error_name(code), (int)code);
 }
 
-typedef struct { cl_platform_id platform; cl_device_id device; } device_entry;
+typedef struct {
+    cl_platform_id platform;
+    cl_device_id device;
+} device_entry;
 
 /* The process-wide device entries: one OpenCL context per device, and its
  * programs, built once per process and device and shared by every
@@ -95,14 +102,23 @@ static cl_int enumerate(device_entry **out, int *count)
         if (clGetDeviceIDs(plats[p], CL_DEVICE_TYPE_ALL, 0, NULL, &nd) != CL_SUCCESS || nd == 0) continue;
         cl_device_id *devs = calloc(nd, sizeof *devs);
         device_entry *grown = realloc(list, (size_t)(total + (int)nd) * sizeof *list);
-        if (!devs || !grown) { free(devs); free(grown ? grown : list); list = NULL; rc = CL_OUT_OF_HOST_MEMORY; break; }
+        if (!devs || !grown) {
+            free(devs);
+            free(grown ? grown : list);
+            list = NULL;
+            rc = CL_OUT_OF_HOST_MEMORY;
+            break;
+        }
         list = grown;
         if (clGetDeviceIDs(plats[p], CL_DEVICE_TYPE_ALL, nd, devs, NULL) == CL_SUCCESS)
             for (cl_uint d = 0; d < nd; d++) list[total++] = (device_entry){plats[p], devs[d]};
         free(devs);
     }
     free(plats);
-    if (rc != CL_SUCCESS) { free(list); return rc; }
+    if (rc != CL_SUCCESS) {
+        free(list);
+        return rc;
+    }
     *out = list;
     *count = total;
     return CL_SUCCESS;
@@ -122,15 +138,16 @@ static void describe(cl_platform_id p, cl_device_id d, char *buf, size_t size, i
     if (fp64) *fp64 = has64;
     if (cpu) *cpu = (type & CL_DEVICE_TYPE_CPU) != 0;
     snprintf(buf, size, "%s / %s (%s, %u compute units%s)", pname, dname,
-             (type & CL_DEVICE_TYPE_CPU) ? "CPU" : (type & CL_DEVICE_TYPE_GPU) ? "GPU" : "other",
+             (type & CL_DEVICE_TYPE_CPU)   ? "CPU"
+             : (type & CL_DEVICE_TYPE_GPU) ? "GPU"
+                                           : "other",
              units, has64 ? ", fp64" : "");
 }
 
 /* Text outputs: copies text into buf (truncated, NUL-terminated), sets
  * *needed; CD_ERR_ARGUMENT with a message if buf is too small, CD_OK for a
  * query (buf NULL, buf_size 0). */
-static cd_status put_text(cd_context *ctx, const char *fn, const char *text, char *buf, size_t buf_size,
-                          size_t *needed)
+static cd_status put_text(cd_context *ctx, const char *fn, const char *text, char *buf, size_t buf_size, size_t *needed)
 {
     size_t need = strlen(text) + 1;
     if (needed) *needed = need;
@@ -138,8 +155,8 @@ static cd_status put_text(cd_context *ctx, const char *fn, const char *text, cha
     if (!buf) return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: buf is NULL with buf_size %zu", fn, buf_size);
     if (buf_size) snprintf(buf, buf_size, "%s", text);
     if (buf_size < need)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: the text needs %zu bytes (with its NUL), buf_size is %zu", fn,
-                       need, buf_size);
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: the text needs %zu bytes (with its NUL), buf_size is %zu", fn, need,
+                       buf_size);
     return CD_OK;
 }
 
@@ -154,7 +171,10 @@ cd_status cd_list_devices(cd_context *ctx, char *buf, size_t buf_size, size_t *n
     if (rc != CL_SUCCESS) return cd_cl_fail(ctx, "listing OpenCL platforms", rc);
     size_t cap = 1 + (size_t)n * 640, used = 0;
     char *text = cd_malloc_array(cap, 1);
-    if (!text) { free(list); return cd_fail(ctx, CD_ERR_MEMORY, "cd_list_devices: out of memory"); }
+    if (!text) {
+        free(list);
+        return cd_fail(ctx, CD_ERR_MEMORY, "cd_list_devices: out of memory");
+    }
     text[0] = 0;
     for (int i = 0; i < n; i++) {
         char line[600];
@@ -203,7 +223,10 @@ cd_status cd_cl_set_args(cd_context *ctx, cl_kernel k, const char *name, cl_uint
 
 cd_status cd_cl_ensure(cd_context *ctx, struct cd_cl_state **out)
 {
-    if (ctx->cl) { *out = ctx->cl; return CD_OK; }
+    if (ctx->cl) {
+        *out = ctx->cl;
+        return CD_OK;
+    }
     cd_status room = cd_cl_check_headroom(ctx);
     if (room != CD_OK) return room;
     device_entry *list;
@@ -221,18 +244,25 @@ cd_status cd_cl_ensure(cd_context *ctx, struct cd_cl_state **out)
     int pick = ctx->options.device_index;
     if (pick >= n) {
         free(list);
-        return cd_fail(ctx, CD_ERR_DEVICE, "OpenCL device %d does not exist (%d device%s found)", pick, n, n == 1 ? "" : "s");
+        return cd_fail(ctx, CD_ERR_DEVICE, "OpenCL device %d does not exist (%d device%s found)", pick, n,
+                       n == 1 ? "" : "s");
     }
     if (pick < 0) {
         pick = 0;
         for (int i = 0; i < n; i++) {
             cl_device_type type = 0;
             clGetDeviceInfo(list[i].device, CL_DEVICE_TYPE, sizeof type, &type, NULL);
-            if (type & CL_DEVICE_TYPE_CPU) { pick = i; break; }
+            if (type & CL_DEVICE_TYPE_CPU) {
+                pick = i;
+                break;
+            }
         }
     }
     struct cd_cl_state *cl = calloc(1, sizeof *cl);
-    if (!cl) { free(list); return cd_fail(ctx, CD_ERR_MEMORY, "out of memory"); }
+    if (!cl) {
+        free(list);
+        return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    }
     cl->platform = list[pick].platform;
     cl->device = list[pick].device;
     free(list);

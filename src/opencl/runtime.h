@@ -15,11 +15,11 @@
 typedef struct {
     uint64_t serial;
     unsigned last_use;
-    cl_mem weights;           /* zero-copy on CPU devices (CL_MEM_USE_HOST_PTR) */
-    cl_mem rest;              /* rest points in double, for mvc_interpolate_absolute */
-    cl_mem displacement;      /* P* - P of one frame, over displacement_host */
+    cl_mem weights;      /* zero-copy on CPU devices (CL_MEM_USE_HOST_PTR) */
+    cl_mem rest;         /* rest points in double, for mvc_interpolate_absolute */
+    cl_mem displacement; /* P* - P of one frame, over displacement_host */
     void *displacement_host;
-    cl_mem out;               /* the last output array (the caller's, zero-copy) */
+    cl_mem out; /* the last output array (the caller's, zero-copy) */
     void *out_host;
     size_t out_bytes;
     cl_kernel interpolate, absolute, batch;
@@ -32,13 +32,13 @@ typedef struct {
 struct cd_cl_state {
     cl_platform_id platform;
     cl_device_id device;
-    cl_context context;       /* shared (the process-wide device entry), not owned */
+    cl_context context; /* shared (the process-wide device entry), not owned */
     cl_command_queue queue;
     struct cd_cl_device_entry *shared;
     int has_fp64;
     int is_cpu;
-    int host_unified;         /* the device reads and writes host memory directly */
-    int host_kernels;         /* a CPU device on host memory: the host kernels (src/host) run instead of
+    int host_unified; /* the device reads and writes host memory directly */
+    int host_kernels; /* a CPU device on host memory: the host kernels (src/host) run instead of
                                * some OpenCL ones; CAGEDEFORM_HOST_KERNELS=0 turns them off (tests) */
     char description[512];
     cd_cl_binding_cache cache[CD_CL_CACHE_SLOTS];
@@ -46,17 +46,20 @@ struct cd_cl_state {
 };
 
 /* One argument for cd_cl_set_args: CD_ARG(variable). */
-typedef struct { size_t size; const void *value; } cd_cl_arg;
+typedef struct {
+    size_t size;
+    const void *value;
+} cd_cl_arg;
 #define CD_ARG(x) ((cd_cl_arg){sizeof(x), &(x)})
 /* Sets arguments first, first + 1, ... of kernel `name`; on failure records
  * which argument failed and returns CD_ERR_DEVICE. */
 cd_status cd_cl_set_args(cd_context *ctx, cl_kernel k, const char *name, cl_uint first, const cd_cl_arg *args,
                          size_t count);
-#define CD_CL_SET_ARGS(ctx, k, name, first, ...)                                                            \
-    do {                                                                                                    \
-        const cd_cl_arg cd_args_[] = {__VA_ARGS__};                                                        \
-        status = cd_cl_set_args(ctx, k, name, first, cd_args_, sizeof cd_args_ / sizeof cd_args_[0]);       \
-        if (status != CD_OK) goto done;                                                                     \
+#define CD_CL_SET_ARGS(ctx, k, name, first, ...)                                                      \
+    do {                                                                                              \
+        const cd_cl_arg cd_args_[] = {__VA_ARGS__};                                                   \
+        status = cd_cl_set_args(ctx, k, name, first, cd_args_, sizeof cd_args_ / sizeof cd_args_[0]); \
+        if (status != CD_OK) goto done;                                                               \
     } while (0)
 /* Releases the cached objects of one slot. */
 void cd_cl_cache_clear(cd_cl_binding_cache *c);
@@ -81,9 +84,12 @@ const size_t *cd_cl_group_size(const struct cd_cl_state *cl);
 /* Tiles of CD_TILE points, x[] y[] z[] relative to center; padding repeats the last point. */
 void *cd_cl_pack_points(const double *pts, int64_t n, int64_t tiles, int dbl, const double center[3]);
 void *cd_cl_pack_triangles(const struct cd_cage_geometry *g, int dbl, double tau);
-#define CD_CL_CHECK(ctx, call, what)                                                               \
-    do {                                                                                           \
-        cl_int cd_rc_ = (call);                                                                    \
-        if (cd_rc_ != CL_SUCCESS) { status = cd_cl_fail(ctx, what, cd_rc_); goto done; }          \
+#define CD_CL_CHECK(ctx, call, what)                \
+    do {                                            \
+        cl_int cd_rc_ = (call);                     \
+        if (cd_rc_ != CL_SUCCESS) {                 \
+            status = cd_cl_fail(ctx, what, cd_rc_); \
+            goto done;                              \
+        }                                           \
     } while (0)
 #endif

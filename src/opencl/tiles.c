@@ -6,7 +6,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-
 /* Work-group size: each work-item already does 16-wide vector arithmetic,
  * so on CPU devices one work-item per group stops PoCL from packing work-
  * items into (much slower) wider vectors; 3x faster measured.  Other
