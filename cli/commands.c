@@ -3,6 +3,7 @@
 #include "outputs.h"
 #include "autocage_cmd.h"
 #include "handles.h"
+#include "streamed.h"
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -193,6 +194,25 @@ static int evaluate_and_write(cd_context *ctx, const cli_options *o, const cd_bi
     return EXIT_OK;
 }
 
+/* deform without the weight matrix: streamed positions, then the mesh. */
+static int stream_and_write(cd_context *ctx, const cli_options *o, const cd_cage *cage, const cd_mesh *model,
+                            const char *model_path, const double *deformed)
+{
+    int32_t n = cd_mesh_vertex_count(model);
+    double *pos = malloc(sizeof(double) * 3 * (size_t)(n ? n : 1));
+    if (!pos) { fprintf(stderr, "%s: out of memory\n", cli_program); return EXIT_RESOURCE; }
+    cd_status st = cli_stream_deform(ctx, o, cage, model, model_path, deformed, pos);
+    if (st != CD_OK) { free(pos); return cli_report(ctx, st, "streamed evaluation"); }
+    double t1 = cli_now();
+    cli_hold_signals();
+    st = cd_mesh_save_obj(ctx, model, pos, o->output);
+    cli_release_signals();
+    free(pos);
+    if (st != CD_OK) return cli_report(ctx, st, NULL);
+    cli_note(o, "wrote %s (%.2f s to write)\n", o->output, cli_now() - t1);
+    return EXIT_OK;
+}
+
 /* Loads a deformed cage and checks it against the binding's cage; returns
  * an exit code (messages printed). */
 static int load_deformed(cd_context *ctx, const cli_options *o, const char *path, const cli_mesh *rest,
@@ -327,6 +347,11 @@ int cmd_deform(int argc, char **argv)
             goto out;
         }
         deformed = dm.vertices;
+    }
+    uint64_t dense = cd_binding_bytes(cd_mesh_vertex_count(model), cd_cage_vertex_count(cage), o.ctx.precision);
+    if (cli_use_streaming(&o, ctx, "deform", dense)) {
+        code = stream_and_write(ctx, &o, cage, model, argv[0], deformed);
+        goto out;
     }
     st = cli_bind_model(ctx, &o, cage, model, argv[0], &b);
     if (st != CD_OK) { code = cli_report(ctx, st, "bind"); goto out; }

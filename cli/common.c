@@ -114,6 +114,26 @@ static int parse_double(const char *s, double *out)
     return 1;
 }
 
+int cli_parse_size(const char *s, uint64_t *out)
+{
+    char *end;
+    double v = strtod(s, &end);
+    if (end == s || !isfinite(v) || v <= 0) return 0;
+    double unit = 1;
+    switch (*end) {
+    case 'k': case 'K': unit = 1024.0; end++; break;
+    case 'm': case 'M': unit = 1048576.0; end++; break;
+    case 'g': case 'G': unit = 1073741824.0; end++; break;
+    case 't': case 'T': unit = 1099511627776.0; end++; break;
+    default: break;
+    }
+    if (unit > 1 && *end == 'i') end++;
+    if (*end == 'B' || *end == 'b') end++;
+    if (*end || v * unit >= 1.8e19 || v * unit < 1) return 0;
+    *out = (uint64_t)(v * unit);
+    return 1;
+}
+
 static int parse_int(const char *s, int *out)
 {
     char *end;
@@ -138,6 +158,16 @@ int cli_parse(int argc, char **argv, cli_options *o, int *npos)
         else if (!strcmp(a, "--handles")) { NEED_VALUE(); o->handles_path = val; }
         else if (!strcmp(a, "--quiet") || !strcmp(a, "-q")) o->quiet = 1;
         else if (!strcmp(a, "--weld")) o->weld = 1;
+        else if (!strcmp(a, "--streaming")) o->streaming = 1;
+        else if (!strcmp(a, "--memory-limit")) {
+            NEED_VALUE();
+            uint64_t bytes;
+            if (!cli_parse_size(val, &bytes)) {
+                cli_usage_error("--memory-limit needs a size such as 1.5G, 800M or 2000000000, not '%s'", val);
+                return -1;
+            }
+            o->ctx.memory_limit = (size_t)bytes;
+        }
         else if (!strcmp(a, "--list-devices")) o->list_devices = 1;
         else if (!strcmp(a, "--backend")) {
             NEED_VALUE();

@@ -30,6 +30,7 @@ typedef struct cli_options {
     int quiet;
     int weld;
     int list_devices;
+    int streaming;            /* --streaming: never the dense weight matrix */
 } cli_options;
 
 extern const char *cli_program;
@@ -49,6 +50,8 @@ void cli_release_signals(void);
 /* Parses common options out of argv (in place); positional arguments are
  * compacted to the front.  Returns -1 on a usage error (already printed). */
 int cli_parse(int argc, char **argv, cli_options *o, int *npos);
+/* A byte count with an optional binary unit: 2000000, 800M, 1.5G, 2GiB. */
+int cli_parse_size(const char *s, uint64_t *out);
 cd_status cli_context(cli_options *o, cd_context **ctx);
 
 /* Loads an OBJ as a cage (welding coincident vertices with --weld). */

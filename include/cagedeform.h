@@ -540,6 +540,51 @@ cd_status cd_autocage_measure(cd_context *ctx, const double *vertices, int64_t v
 void cd_free(void *p);
 
 /* ------------------------------------------------------------------ */
+/* Streamed evaluation: no dense weight matrix.                         */
+
+/* Bytes of weights the context allows (its memory_limit, else the memory
+ * available now; 0 if unknown).  A dense binding larger than this is what
+ * cd_bind refuses and what cd_evaluate_streamed avoids. */
+uint64_t cd_memory_limit(const cd_context *ctx);
+
+/* A block of streamed positions: points [first_point, first_point +
+ * point_count) of frames [first_frame, first_frame + frame_count).
+ * positions (float) or positions_d (double, when asked for) holds
+ * frame_count x point_count x 3 values, frame after frame; the other is
+ * NULL.  Valid only during the sink call. */
+typedef struct cd_stream_block {
+    int64_t first_point;
+    int64_t point_count;
+    int32_t first_frame;
+    int32_t frame_count;
+    const float *positions;
+    const double *positions_d;
+} cd_stream_block;
+
+/* Receives each block; returns 0 to go on, non-zero to stop (the call then
+ * fails with CD_ERR_IO naming the block). */
+typedef int (*cd_stream_sink)(void *user, const cd_stream_block *block);
+
+/* Deformed positions of points (point_count x 3) bound to cage, for
+ * frame_count deformed cages (cages: frame_count x cage vertices x 3),
+ * without the weight matrix: the points are bound tile by tile with the
+ * context's backend and precision (the same computation as cd_bind, so the
+ * results equal cd_bind + cd_evaluate_batch, or cd_evaluate with
+ * double_output, to float rounding), each tile's weights multiplied by all
+ * frames (in chunks), handed to the sink and dropped.  Memory: a tile of
+ * weights (at most 96 MiB, and an eighth of cd_memory_limit) plus the tile's
+ * positions for a chunk of frames.  Every point of every frame is delivered
+ * exactly once, tiles in order.  Errors: CD_ERR_ARGUMENT (NULL ctx, cage,
+ * points, cages or sink; point_count < 1, frame_count < 1), CD_ERR_INPUT (a
+ * non-finite point or cage coordinate), CD_ERR_MEMORY, CD_ERR_DEVICE,
+ * CD_ERR_CANCELLED (progress callback), CD_ERR_IO (the sink stopped). */
+cd_status cd_evaluate_streamed(cd_context *ctx, const cd_cage *cage, const double *points, int64_t point_count,
+                               int32_t frame_count, const double *cages, int double_output, cd_stream_sink sink,
+                               void *user);
+/* Points per tile cd_evaluate_streamed would use (0 for bad arguments). */
+int64_t cd_stream_tile_points(const cd_context *ctx, int64_t point_count, int32_t cage_vertex_count);
+
+/* ------------------------------------------------------------------ */
 /* Version 0.2 API ends here.                                           */
 
 #ifdef __cplusplus

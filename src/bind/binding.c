@@ -33,11 +33,16 @@ static uint64_t available_memory(void)
     return cd_physical_memory();
 }
 
+uint64_t cd_memory_limit(const cd_context *ctx)
+{
+    return ctx && ctx->options.memory_limit ? ctx->options.memory_limit : available_memory();
+}
+
 cd_status cd_binding_check_memory(cd_context *ctx, int64_t point_count, int32_t cage_vertex_count,
                                   cd_precision precision)
 {
     uint64_t need = cd_binding_bytes(point_count, cage_vertex_count, precision);
-    uint64_t limit = ctx && ctx->options.memory_limit ? ctx->options.memory_limit : available_memory();
+    uint64_t limit = cd_memory_limit(ctx);
     if (limit && need > limit)
         return cd_fail(ctx, CD_ERR_MEMORY,
                        "the weights need %.2f GiB (%" PRId64 " points x %d cage vertices x %zu bytes) "
