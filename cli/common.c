@@ -182,10 +182,16 @@ int cli_parse(int argc, char **argv, cli_options *o, int *npos)
         } else if (!strcmp(a, "--device")) {
             NEED_VALUE();
             if (!strcmp(val, "list")) o->list_devices = 1;
-            else if (!parse_int(val, &o->ctx.device_index)) { cli_usage_error("--device needs a device number (see --device list), not '%s'", val); return -1; }
+            else if (!parse_int(val, &o->ctx.device_index)) {
+                cli_usage_error("--device needs a device number (see --device list), not '%s'", val);
+                return -1;
+            }
         } else if (!strcmp(a, "--weight")) {
             NEED_VALUE();
-            if (!parse_double(val, &o->solver.weight) || o->solver.weight <= 0) { cli_usage_error("--weight needs a positive number, not '%s'", val); return -1; }
+            if (!parse_double(val, &o->solver.weight) || o->solver.weight <= 0) {
+                cli_usage_error("--weight needs a positive number, not '%s'", val);
+                return -1;
+            }
         } else if (!strcmp(a, "--laplacian")) {
             NEED_VALUE();
             if (!strcmp(val, "uniform")) o->solver.laplacian = CD_LAPLACIAN_UNIFORM;
@@ -199,10 +205,16 @@ int cli_parse(int argc, char **argv, cli_options *o, int *npos)
         } else if (!strcmp(a, "--exact")) o->solver.exact = 1;
         else if (!strcmp(a, "--iterations")) {
             NEED_VALUE();
-            if (!parse_int(val, &o->solver.arap_iterations) || o->solver.arap_iterations < 1) { cli_usage_error("--iterations needs a positive integer, not '%s'", val); return -1; }
+            if (!parse_int(val, &o->solver.arap_iterations) || o->solver.arap_iterations < 1) {
+                cli_usage_error("--iterations needs a positive integer, not '%s'", val);
+                return -1;
+            }
         } else if (!strcmp(a, "--tolerance")) {
             NEED_VALUE();
-            if (!parse_double(val, &o->solver.arap_tolerance) || o->solver.arap_tolerance < 0) { cli_usage_error("--tolerance needs a non-negative number, not '%s'", val); return -1; }
+            if (!parse_double(val, &o->solver.arap_tolerance) || o->solver.arap_tolerance < 0) {
+                cli_usage_error("--tolerance needs a non-negative number, not '%s'", val);
+                return -1;
+            }
         } else if (a[0] == '-' && a[1]) {
             cli_usage_error("unknown option '%s'", a);
             return -1;

@@ -147,6 +147,25 @@ int pc2_write_sample(pc2_writer *w, int64_t sample, const float *xyz, char *err,
     return 0;
 }
 
+int pc2_write_points(pc2_writer *w, int64_t sample, int64_t first_point, int64_t count, const float *xyz, char *err,
+                     size_t n)
+{
+    size_t bytes = (size_t)count * 12;
+    off_t off = (off_t)PC2_HEADER_BYTES + (off_t)sample * (off_t)w->points * 12 + (off_t)first_point * 12;
+    int e;
+    if (little_endian()) {
+        e = write_all_at(w->fd, xyz, bytes, off);
+    } else {
+        unsigned char *tmp = malloc(bytes ? bytes : 1);
+        if (!tmp) { snprintf(err, n, "cannot write %s: out of memory", w->path); return 1; }
+        for (size_t i = 0; i < (size_t)count * 3; i++) put_f32(tmp + 4 * i, xyz[i]);
+        e = write_all_at(w->fd, tmp, bytes, off);
+        free(tmp);
+    }
+    if (e) { snprintf(err, n, "cannot write %s: %s", w->path, strerror(e)); return 1; }
+    return 0;
+}
+
 void pc2_abort(pc2_writer *w)
 {
     if (w->fd >= 0) close(w->fd);
@@ -198,7 +217,10 @@ static int decode_header(const char *path, const unsigned char *hb, size_t got, 
     h->start = get_f32(hb + 20);
     h->rate = get_f32(hb + 24);
     h->samples = (int32_t)get_u32(hb + 28);
-    if (h->version != 1) { snprintf(err, n, "%s: PC2 version %d (only version 1 is known)", path, h->version); return 1; }
+    if (h->version != 1) {
+        snprintf(err, n, "%s: PC2 version %d (only version 1 is known)", path, h->version);
+        return 1;
+    }
     if (h->points <= 0 || h->samples < 0) {
         snprintf(err, n, "%s: bad counts in the header (%d points, %d samples)", path, h->points, h->samples);
         return 1;

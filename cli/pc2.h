@@ -32,6 +32,10 @@ int pc2_create(pc2_writer *w, const char *path, int32_t points, float start, flo
 /* Writes sample number `sample` (0-based) of points x 3 floats.  Different
  * samples may be written from different threads at once. */
 int pc2_write_sample(pc2_writer *w, int64_t sample, const float *xyz, char *err, size_t err_size);
+/* Writes points [first_point, first_point + count) of sample `sample`
+ * (count x 3 floats): a streamed run writes each sample tile by tile. */
+int pc2_write_points(pc2_writer *w, int64_t sample, int64_t first_point, int64_t count, const float *xyz, char *err,
+                     size_t err_size);
 /* Writes the header with `samples` samples, truncates to exactly that many,
  * syncs and renames onto the path.  samples == 0 aborts (nothing written). */
 int pc2_finish(pc2_writer *w, int32_t samples, char *err, size_t err_size);

@@ -2,23 +2,32 @@
 #include "streamed.h"
 #include <string.h>
 
+/* "1.50 GiB", "13.8 MiB", "96.0 KiB" */
+static const char *size_text(uint64_t bytes, char *buf, size_t n)
+{
+    if (bytes >= ((uint64_t)1 << 30)) snprintf(buf, n, "%.2f GiB", bytes / 1073741824.0);
+    else if (bytes >= ((uint64_t)1 << 20)) snprintf(buf, n, "%.1f MiB", bytes / 1048576.0);
+    else snprintf(buf, n, "%.1f KiB", bytes / 1024.0);
+    return buf;
+}
+
 int cli_use_streaming(const cli_options *o, cd_context *ctx, const char *cmd, uint64_t dense_bytes)
 {
     uint64_t limit = cd_memory_limit(ctx);
     const char *whose = o->ctx.memory_limit ? "--memory-limit" : "available memory";
-    const double gib = 1073741824.0;
+    char need[32], lim[32];
+    size_text(dense_bytes, need, sizeof need);
+    size_text(limit, lim, sizeof lim);
     if (o->streaming) {
-        cli_note(o, "%s: streamed evaluation (--streaming; the dense weights would need %.2f GiB)\n", cmd,
-                 dense_bytes / gib);
+        cli_note(o, "%s: streamed evaluation (--streaming; the dense weights would need %s)\n", cmd, need);
         return 1;
     }
     if (limit && dense_bytes > limit) {
-        cli_note(o, "%s: streamed evaluation (the dense weights would need %.2f GiB, more than the memory limit "
-                    "of %.2f GiB, %s)\n", cmd, dense_bytes / gib, limit / gib, whose);
+        cli_note(o, "%s: streamed evaluation (the dense weights would need %s, more than the memory limit of %s, %s)\n",
+                 cmd, need, lim, whose);
         return 1;
     }
-    cli_note(o, "%s: dense evaluation (%.2f GiB of weights within the memory limit of %.2f GiB, %s)\n", cmd,
-             dense_bytes / gib, limit / gib, whose);
+    cli_note(o, "%s: dense evaluation (%s of weights within the memory limit of %s, %s)\n", cmd, need, lim, whose);
     return 0;
 }
 
@@ -40,7 +49,8 @@ cd_status cli_stream_deform(cd_context *ctx, const cli_options *o, const cd_cage
     const double *pts = cd_mesh_vertices(model);
     deform_sink sink = {pos};
     double t0 = cli_now();
-    cd_status st = cd_evaluate_streamed(ctx, cage, pts, n, 1, deformed, 1, copy_block, &sink);
+    cd_status st = cd_evaluate_streamed(ctx, cage, pts, n, 1, deformed, 3 * (size_t)cd_cage_vertex_count(cage), 1,
+                                        copy_block, &sink);
     if (st != CD_OK) return st;
     double t1 = cli_now();
     int64_t outside = 0;

@@ -566,7 +566,8 @@ typedef struct cd_stream_block {
 typedef int (*cd_stream_sink)(void *user, const cd_stream_block *block);
 
 /* Deformed positions of points (point_count x 3) bound to cage, for
- * frame_count deformed cages (cages: frame_count x cage vertices x 3),
+ * frame_count deformed cages (cages: frame_count x cage vertices x 3,
+ * cages_len values),
  * without the weight matrix: the points are bound tile by tile with the
  * context's backend and precision (the same computation as cd_bind, so the
  * results equal cd_bind + cd_evaluate_batch, or cd_evaluate with
@@ -575,12 +576,13 @@ typedef int (*cd_stream_sink)(void *user, const cd_stream_block *block);
  * weights (at most 96 MiB, and an eighth of cd_memory_limit) plus the tile's
  * positions for a chunk of frames.  Every point of every frame is delivered
  * exactly once, tiles in order.  Errors: CD_ERR_ARGUMENT (NULL ctx, cage,
- * points, cages or sink; point_count < 1, frame_count < 1), CD_ERR_INPUT (a
+ * points, cages or sink; point_count < 1, frame_count < 1, cages_len too
+ * short), CD_ERR_INPUT (a
  * non-finite point or cage coordinate), CD_ERR_MEMORY, CD_ERR_DEVICE,
  * CD_ERR_CANCELLED (progress callback), CD_ERR_IO (the sink stopped). */
 cd_status cd_evaluate_streamed(cd_context *ctx, const cd_cage *cage, const double *points, int64_t point_count,
-                               int32_t frame_count, const double *cages, int double_output, cd_stream_sink sink,
-                               void *user);
+                               int32_t frame_count, const double *cages, size_t cages_len, int double_output,
+                               cd_stream_sink sink, void *user);
 /* Points per tile cd_evaluate_streamed would use (0 for bad arguments). */
 int64_t cd_stream_tile_points(const cd_context *ctx, int64_t point_count, int32_t cage_vertex_count);
 

@@ -70,9 +70,12 @@ static stream_plan make_plan(const cd_context *ctx, int64_t n, int32_t m, int32_
 {
     stream_plan plan;
     uint64_t limit = cd_memory_limit(ctx);
+    uint64_t row = (uint64_t)m * weight_bytes(ctx->options.precision);
     uint64_t budget = limit / 8;
     if (budget > STREAM_TILE_BYTES_MAX) budget = STREAM_TILE_BYTES_MAX;
-    uint64_t row = (uint64_t)m * weight_bytes(ctx->options.precision);
+    /* below one work-group of points the launches cost more than the pairs */
+    if (budget < row * STREAM_POINT_QUANTUM && limit / 2 >= row * STREAM_POINT_QUANTUM)
+        budget = row * STREAM_POINT_QUANTUM;
     int64_t p = (int64_t)(budget / row);
     p = p / STREAM_POINT_QUANTUM * STREAM_POINT_QUANTUM;
     if (p < STREAM_POINT_QUANTUM) p = p / CD_TILE * CD_TILE;
@@ -92,7 +95,7 @@ static stream_plan make_plan(const cd_context *ctx, int64_t n, int32_t m, int32_
 }
 
 static cd_status check_arguments(cd_context *ctx, const cd_cage *cage, const double *points, int64_t n,
-                                 int32_t frames, const double *cages, cd_stream_sink sink)
+                                 int32_t frames, const double *cages, size_t cages_len, cd_stream_sink sink)
 {
     if (!ctx || !cage || !points || !cages || !sink)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_evaluate_streamed: NULL context, cage, points, cages or sink");
@@ -104,6 +107,10 @@ static cd_status check_arguments(cd_context *ctx, const cd_cage *cage, const dou
         if (!isfinite(points[i]))
             return cd_fail(ctx, CD_ERR_INPUT, "point %" PRId64 " has a non-finite coordinate (%g)", i / 3, points[i]);
     const size_t per_cage = 3 * (size_t)cage->vertex_count;
+    if (cages_len / per_cage < (size_t)frames)
+        return cd_fail(ctx, CD_ERR_ARGUMENT,
+                       "cd_evaluate_streamed: the deformed cages have %zu values, %d frames x %d vertices x 3 needed",
+                       cages_len, frames, cage->vertex_count);
     for (size_t i = 0; i < (size_t)frames * per_cage; i++)
         if (!isfinite(cages[i]))
             return cd_fail(ctx, CD_ERR_INPUT, "frame %zu: deformed cage vertex %zu has a non-finite coordinate",
@@ -204,10 +211,10 @@ static cd_status alloc_run_buffers(stream_run *r, const cd_cage *cage)
 }
 
 cd_status cd_evaluate_streamed(cd_context *ctx, const cd_cage *cage, const double *points, int64_t point_count,
-                               int32_t frame_count, const double *cages, int double_output, cd_stream_sink sink,
-                               void *user)
+                               int32_t frame_count, const double *cages, size_t cages_len, int double_output,
+                               cd_stream_sink sink, void *user)
 {
-    cd_status st = check_arguments(ctx, cage, points, point_count, frame_count, cages, sink);
+    cd_status st = check_arguments(ctx, cage, points, point_count, frame_count, cages, cages_len, sink);
     if (st != CD_OK) return st;
     cd_cage_geometry g;
     st = cd_geometry_build(ctx, cage->vertices, cage->vertex_count, cage->triangles, cage->triangle_count, &g);
