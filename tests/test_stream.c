@@ -90,7 +90,8 @@ static void stream_case(cd_backend backend, cd_precision precision)
     double *one = malloc(sizeof(double) * 3 * (size_t)n);
     e = 0;
     for (int f = 0; f < 2; f++) {
-        CHECK(cd_evaluate(dctx, b, cages + (size_t)f * 3 * (size_t)m.nv, 3 * (size_t)m.nv, one, 3 * (size_t)n) == CD_OK);
+        const double *cf = cages + (size_t)f * 3 * (size_t)m.nv;
+        CHECK(cd_evaluate(dctx, b, cf, 3 * (size_t)m.nv, one, 3 * (size_t)n) == CD_OK);
         for (int i = 0; i < 3 * n; i++) e = fmax(e, fabs(one[i] - c.d[(size_t)f * 3 * (size_t)n + (size_t)i]));
     }
     CHECK(e <= 1e-12);

@@ -132,7 +132,8 @@ static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double 
     if (!ctx || !cage || (!pd && !pf && n > 0))
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind: NULL context, cage or points");
     if (n < 1 || n > (int64_t)INT32_MAX - CD_TILE)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind: point count %" PRId64 " out of range (1 .. %d)", n, INT32_MAX - CD_TILE);
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind: point count %" PRId64 " out of range (1 .. %d)", n,
+                       INT32_MAX - CD_TILE);
     for (int64_t i = 0; i < 3 * n; i++) {
         double v = pd ? pd[i] : (double)pf[i];
         if (!isfinite(v))
