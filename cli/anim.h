@@ -14,7 +14,7 @@
 #define BATCH 8     /* frames per batch (aligned to scene frame numbers) */
 #define BLK 256     /* points per block of the affine kernel */
 
-enum { EVAL_AUTO, EVAL_DIRECT, EVAL_AFFINE };
+enum { EVAL_AUTO, EVAL_DIRECT, EVAL_AFFINE, EVAL_NONE /* positions by anim_model_positions only */ };
 enum { MODE_DIRECT, MODE_AFFINE_SEPARABLE, MODE_AFFINE_GENERAL };
 
 typedef struct anim_model {
@@ -22,6 +22,7 @@ typedef struct anim_model {
     cd_mesh *mesh;          /* NULL for a bind-file-only model */
     cd_binding *binding;    /* NULL for a streamed model */
     int streamed;           /* evaluated without the weight matrix (cd_evaluate_streamed) */
+    cd_handle_binding *hb;  /* a handle-space bind file: posed through the affine fields only */
     int64_t n;
     size_t npad;            /* n rounded up to BLK */
     float *base;            /* affine: 3 planar arrays of npad (x, y, z) */
@@ -55,9 +56,17 @@ cd_status anim_cage(anim *a, int frame, double *targets, double *cage);
  * (count x m x 3) and model positions (per model count x n x 3 floats). */
 cd_status anim_frames(anim *a, int frame, int count, double *cages, float **model_out, double *targets, float *d,
                       int *failed_frame);
-/* One model's positions (double) for one deformed cage, dense or streamed. */
-cd_status anim_model_positions(anim *a, const anim_model *am, const double *cage, double *pos);
+/* One model's positions (double) for one frame's cage and handle targets: dense, streamed or posed. */
+cd_status anim_model_positions(anim *a, const anim_model *am, const double *cage, const double *targets,
+                               double *pos);
 const char *anim_mode_name(const anim *a);
+/* Model triangles: the mesh's, else the bind file's. */
+const int32_t *anim_model_triangles(const anim_model *am, int32_t *count);
+
+/* Handle-space bind files in scenes (anim_handles.c): load and check
+ * against the scene; the binding's responses as the model's affine fields. */
+int anim_load_handle_binding(anim *a, int i);
+int anim_handle_fields(anim *a, anim_model *am, int separable);
 
 /* Output pipeline (anim_writer.c, anim_pipeline.c). */
 typedef struct batch_buf {

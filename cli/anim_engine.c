@@ -24,6 +24,7 @@ void anim_close(anim *a)
     for (int i = 0; i < a->nm; i++) {
         cd_mesh_destroy(a->models[i].mesh);
         cd_binding_destroy(a->models[i].binding);
+        cd_handle_binding_destroy(a->models[i].hb);
         free(a->models[i].base);
         free(a->models[i].resp);
     }
@@ -169,14 +170,20 @@ static int load_models(anim *a)
             st = cd_mesh_load_obj(a->ctx, am->sm->path, &am->mesh);
             if (st != CD_OK) return scene_error(sc, path, a->ctx, st);
         }
-        if (am->sm->bind) {
+        cd_bind_kind kind = CD_BIND_KIND_WEIGHTS;
+        if (am->sm->bind && cd_bind_file_kind(a->ctx, am->sm->bind, &kind) == CD_OK && kind == CD_BIND_KIND_HANDLES) {
+            int code = anim_load_handle_binding(a, i);
+            if (code != EXIT_OK) return code;
+        } else if (am->sm->bind) {
             snprintf(path, sizeof path, "models[%d].bind", i);
             st = cd_binding_load(a->ctx, am->sm->bind, &am->binding);
             if (st != CD_OK) return scene_error(sc, path, a->ctx, st);
             int code = check_loaded_binding(a, i);
             if (code != EXIT_OK) return code;
         }
-        am->n = am->binding ? cd_binding_point_count(am->binding) : cd_mesh_vertex_count(am->mesh);
+        am->n = am->binding ? cd_binding_point_count(am->binding)
+                : am->hb    ? cd_handle_binding_point_count(am->hb)
+                            : cd_mesh_vertex_count(am->mesh);
         am->npad = ((size_t)am->n + BLK - 1) / BLK * BLK;
         if (am->npad == 0) am->npad = BLK;
     }
@@ -190,7 +197,7 @@ static int bind_models(anim *a)
     uint64_t dense = 0;
     int unbound = 0;
     for (int i = 0; i < a->nm; i++)
-        if (!a->models[i].binding) {
+        if (!a->models[i].binding && !a->models[i].hb) {
             dense += cd_binding_bytes(a->models[i].n, a->m, a->o->ctx.precision);
             unbound++;
         }
@@ -198,7 +205,7 @@ static int bind_models(anim *a)
     a->streamed = cli_use_streaming(a->o, a->ctx, "animate", dense);
     for (int i = 0; i < a->nm; i++) {
         anim_model *am = &a->models[i];
-        if (am->binding) continue;
+        if (am->binding || am->hb) continue;
         if (a->streamed) {
             am->streamed = 1;
             continue;
@@ -225,6 +232,12 @@ static int choose_evaluation(anim *a, int eval)
 {
     const scene *sc = a->sc;
     a->mode = MODE_DIRECT;
+    int posed = 0; /* models from handle-space bind files: affine only */
+    for (int i = 0; i < a->nm; i++) posed |= a->models[i].hb != NULL;
+    if (eval == EVAL_NONE) return EXIT_OK;
+    if (posed && eval == EVAL_DIRECT)
+        return cli_usage_error("--evaluation direct: %s names a handle-space bind file (bind --handles), which holds "
+                               "no weights: it is posed through the affine evaluation", sc->file);
     if (eval == EVAL_DIRECT) return EXIT_OK;
     if (sc->solver.method != CD_METHOD_LAPLACIAN) {
         if (eval == EVAL_AFFINE)
@@ -234,10 +247,11 @@ static int choose_evaluation(anim *a, int eval)
     }
     /* cost per point and frame: direct 3 m, separable 3 h, general 9 h (at least 3 h) */
     double h = sc->handle_count, direct = 3.0 * a->m;
-    if (eval == EVAL_AUTO && 3 * h >= direct) return EXIT_OK;
+    if (eval == EVAL_AUTO && 3 * h >= direct && !posed) return EXIT_OK;
     int code = compute_affine(a);
     if (code != EXIT_OK) return code;
-    if (a->mode != MODE_DIRECT && eval == EVAL_AUTO && (a->mode == MODE_AFFINE_SEPARABLE ? 3 * h : 9 * h) >= direct)
+    if (a->mode != MODE_DIRECT && eval == EVAL_AUTO && !posed &&
+        (a->mode == MODE_AFFINE_SEPARABLE ? 3 * h : 9 * h) >= direct)
         drop_affine(a);
     return EXIT_OK;
 }
@@ -387,6 +401,8 @@ static int compute_affine(anim *a)
     if (code == EXIT_OK && st != CD_OK) code = scene_error(a->sc, "solver", a->ctx, st);
     if (code == EXIT_OK) {
         rs.separable = responses_separable(R, nh, a->m);
+        for (int mi = 0; mi < a->nm; mi++) /* a bound general layout needs general fields for all */
+            if (a->models[mi].hb && !cd_handle_binding_separable(a->models[mi].hb)) rs.separable = 0;
         code = make_response_set(a, R, p0, &rs);
     }
     a->mode = rs.separable ? MODE_AFFINE_SEPARABLE : MODE_AFFINE_GENERAL;
@@ -400,6 +416,10 @@ static int compute_affine(anim *a)
                     (double)fields * am->npad * 4 / 1048576.0);
             code = EXIT_RESOURCE;
             break;
+        }
+        if (am->hb) {
+            code = anim_handle_fields(a, am, rs.separable);
+            continue;
         }
         st = model_responses(a, am, &rs);
         if (st != CD_OK) code = cli_report(a->ctx, st, "affine responses");
@@ -527,10 +547,27 @@ static int positions_block(void *user, const cd_stream_block *b)
     return 0;
 }
 
-cd_status anim_model_positions(anim *a, const anim_model *am, const double *cage, double *pos)
+cd_status anim_model_positions(anim *a, const anim_model *am, const double *cage, const double *targets,
+                               double *pos)
 {
+    if (am->hb)
+        return cd_handle_binding_pose(a->ctx, am->hb, a->sc->handles, targets, a->sc->handle_count, pos,
+                                      3 * (size_t)am->n);
     if (!am->streamed) return cd_evaluate(a->ctx, am->binding, cage, CAGE_LEN(am->binding), pos, 3 * (size_t)am->n);
     positions_sink sink = {pos};
     return cd_evaluate_streamed(a->ctx, a->cage, cd_mesh_vertices(am->mesh), am->n, 1, cage, 3 * (size_t)a->m, 1,
                                 positions_block, &sink);
+}
+
+const int32_t *anim_model_triangles(const anim_model *am, int32_t *count)
+{
+    int64_t nt = 0;
+    const int32_t *t = NULL;
+    if (am->mesh) {
+        *count = cd_mesh_triangle_count(am->mesh);
+        return cd_mesh_triangles(am->mesh);
+    }
+    t = am->binding ? cd_binding_triangles(am->binding, &nt) : cd_handle_binding_triangles(am->hb, &nt);
+    *count = (int32_t)nt;
+    return t;
 }

@@ -126,9 +126,9 @@ int write_frame(writer *w, const batch_buf *b, int f)
             if (w->meshes[mi])
                 st = cd_mesh_save_obj(w->ctx, w->meshes[mi], w->dbuf, MESH_LEN(w->meshes[mi]), path);
             else {
-                int64_t nt = 0;
-                const int32_t *t = cd_binding_triangles(am->binding, &nt);
-                st = cd_write_obj(w->ctx, path, w->dbuf, (int32_t)am->n, t, (int32_t)nt);
+                int32_t nt = 0;
+                const int32_t *t = anim_model_triangles(am, &nt);
+                st = cd_write_obj(w->ctx, path, w->dbuf, (int32_t)am->n, t, nt);
             }
             if (st != CD_OK) {
                 pl_fail(pl, frame, st, cd_last_error(w->ctx));

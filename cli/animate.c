@@ -202,12 +202,10 @@ static int draw_scene_frame(anim *a, const cli_options *o, render_options *ro, i
         anim_model *am = &a->models[mi];
         pos[mi] = malloc(sizeof(double) * 3 * (size_t)(am->n ? am->n : 1));
         if (!pos[mi]) { st = CD_ERR_MEMORY; break; }
-        st = anim_model_positions(a, am, cage, pos[mi]);
-        int64_t nt = 0;
+        st = anim_model_positions(a, am, cage, targets, pos[mi]);
         rm[mi].vertices = pos[mi];
         rm[mi].vertex_count = (int32_t)am->n;
-        rm[mi].triangles = am->mesh ? cd_mesh_triangles(am->mesh) : cd_binding_triangles(am->binding, &nt);
-        rm[mi].triangle_count = am->mesh ? cd_mesh_triangle_count(am->mesh) : (int32_t)nt;
+        rm[mi].triangles = anim_model_triangles(am, &rm[mi].triangle_count);
         memcpy(rm[mi].color, palette[mi % 4], sizeof rm[mi].color);
     }
     char err[4096];
@@ -270,7 +268,7 @@ static int render_scene(cd_context *ctx, cli_options *o, render_options *ro, con
     }
     anim a;
     memset(&a, 0, sizeof a);
-    if (code == EXIT_OK) code = anim_open(&a, &sc, ctx, o, EVAL_DIRECT, NULL);
+    if (code == EXIT_OK) code = anim_open(&a, &sc, ctx, o, EVAL_NONE, NULL);
     if (code == EXIT_OK) code = draw_scene_frame(&a, o, ro, frame, show_cage, rgb);
     anim_close(&a);
     scene_free(&sc);

@@ -2,6 +2,7 @@
 #include "common.h"
 #include "outputs.h"
 #include "autocage_cmd.h"
+#include "handle_cmds.h"
 #include "handles.h"
 #include "streamed.h"
 #include <math.h>
@@ -122,7 +123,7 @@ int cmd_bind(int argc, char **argv)
     cli_options o;
     int npos;
     if (cli_parse(argc, argv, &o, &npos) < 0) return EXIT_USAGE;
-    NEED_POSITIONAL(2, "cagedeform bind MODEL.obj CAGE.obj -o MODEL.cgb");
+    NEED_POSITIONAL(2, "cagedeform bind MODEL.obj CAGE.obj -o MODEL.cgb [--handles HANDLES.txt]");
     if (!o.output) return cli_usage_error("bind: -o MODEL.cgb is required");
     {
         const char *in[] = {"the model", argv[0], "the cage", argv[1], NULL}, *out[] = {"-o", o.output, NULL};
@@ -142,6 +143,10 @@ int cmd_bind(int argc, char **argv)
     if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
     st = cli_make_cage(ctx, &o, argv[1], &cm, &cage);
     if (st != CD_OK) { code = cli_exit_code(st); goto out; }
+    if (o.handles_path) {
+        code = cli_bind_handles(ctx, &o, cage, model, argv[0]);
+        goto out;
+    }
     st = cli_bind_model(ctx, &o, cage, model, argv[0], &b);
     if (st != CD_OK) { code = cli_report(ctx, st, "bind"); goto out; }
     cli_hold_signals();
@@ -231,21 +236,51 @@ static int load_deformed(cd_context *ctx, const cli_options *o, const char *path
     return EXIT_OK;
 }
 
+/* 1 if a cage solver option differs from its default (given on the command line). */
+static int solver_options_given(const cli_options *o)
+{
+    cd_solver_options d;
+    cd_solver_options_init(&d);
+    return o->solver.method != d.method || o->solver.laplacian != d.laplacian || o->solver.weight != d.weight ||
+           o->solver.exact != d.exact;
+}
+
 int cmd_apply(int argc, char **argv)
 {
     cli_options o;
     int npos;
     if (cli_parse(argc, argv, &o, &npos) < 0) return EXIT_USAGE;
-    NEED_POSITIONAL(2, "cagedeform apply MODEL.cgb DEFORMED_CAGE.obj -o OUT.obj [--model MODEL.obj]");
+    const char *usage = "cagedeform apply MODEL.cgb DEFORMED_CAGE.obj -o OUT.obj [--model MODEL.obj]\n"
+                        "      or: cagedeform apply HANDLES.cgb --handles TARGETS.txt -o OUT.obj [--model MODEL.obj]";
+    NEED_POSITIONAL(o.handles_path ? 1 : 2, usage);
     if (!o.output) return cli_usage_error("apply: -o OUT.obj is required");
+    if (o.handles_path && solver_options_given(&o))
+        return cli_usage_error("apply --handles: the cage solver (--method, --laplacian, --weight, --exact) was fixed "
+                               "when %s was bound", argv[0]);
     {
-        const char *in[] = {"the bind file", argv[0], "the deformed cage", argv[1], "--model", o.model_path, NULL};
+        const char *in[] = {"the bind file", argv[0], o.handles_path ? "the targets" : "the deformed cage",
+                            o.handles_path ? o.handles_path : argv[1], "--model", o.model_path, NULL};
         const char *out[] = {"-o", o.output, NULL};
         int c = cli_check_command_files("apply", in, out);
         if (c) return c;
     }
     cd_context *ctx;
     if (cli_context(&o, &ctx) != CD_OK) return EXIT_USAGE;
+    cd_bind_kind kind;
+    int kind_code = cli_bind_kind(ctx, argv[0], &kind);
+    if (kind_code != EXIT_OK) return finish(ctx, kind_code);
+    if (kind == CD_BIND_KIND_HANDLES && !o.handles_path) {
+        fprintf(stderr, "%s: %s is a handle-space binding (bind --handles): pose it with --handles TARGETS.txt, "
+                        "not a deformed cage\n", cli_program, argv[0]);
+        return finish(ctx, EXIT_USAGE);
+    }
+    if (kind == CD_BIND_KIND_WEIGHTS && o.handles_path) {
+        fprintf(stderr, "%s: %s holds weights, not handle responses: give a deformed cage (or bind with --handles "
+                        "for posing from targets; deform --handles solves the cage from targets)\n", cli_program,
+                argv[0]);
+        return finish(ctx, EXIT_USAGE);
+    }
+    if (o.handles_path) return finish(ctx, cli_apply_handles(ctx, &o, argv[0]));
     cd_binding *b = NULL;
     cd_mesh *model = NULL;
     cli_mesh dm = {0};

@@ -587,6 +587,84 @@ cd_status cd_evaluate_streamed(cd_context *ctx, const cd_cage *cage, const doubl
 int64_t cd_stream_tile_points(const cd_context *ctx, int64_t point_count, int32_t cage_vertex_count);
 
 /* ------------------------------------------------------------------ */
+/* Handle-space bindings: the model's response to handle targets.       */
+
+/* With a linear cage solver (Laplacian least squares: uniform or cotan,
+ * penalty or exact) the deformed model is affine in the handle targets:
+ * V*(u) = B + (W R)(u - u0), where R is the cage's response to the handle
+ * coordinates and B the model for the rest targets u0.  A handle-space
+ * binding keeps B and W R (points x handle coordinates; one field per handle
+ * when the responses separate per coordinate, as the Laplacian's do), so a
+ * pose costs points x handles instead of points x cage vertices, and the
+ * binding is small (the full dragon with 12 handles: 63 MB, not 9.9 GB). */
+typedef struct cd_handle_binding cd_handle_binding;
+
+/* Binds points (point_count x 3) for the handle set (0-based cage vertex
+ * indices, no repeats; copied) and the solver options (NULL: defaults;
+ * fixed in the binding), computed streamed: tile by tile through
+ * cd_evaluate_streamed, never the weight matrix.  Errors: CD_ERR_ARGUMENT
+ * (NULL ctx, cage, points, handles or out; no points or handles; ARAP, which
+ * is not affine in the targets), CD_ERR_INPUT (a handle out of range or
+ * repeated, a non-finite point), CD_ERR_SOLVER, CD_ERR_MEMORY,
+ * CD_ERR_DEVICE, CD_ERR_CANCELLED. */
+cd_status cd_bind_handles(cd_context *ctx, const cd_cage *cage, const double *points, int64_t point_count,
+                          const int32_t *handles, int32_t handle_count, const cd_solver_options *options,
+                          cd_handle_binding **out);
+void cd_handle_binding_destroy(cd_handle_binding *binding); /* NULL is accepted */
+
+/* Queries (0 / NULL for NULL; arrays owned by the binding). */
+int64_t cd_handle_binding_point_count(const cd_handle_binding *binding);
+int32_t cd_handle_binding_handle_count(const cd_handle_binding *binding);
+const int32_t *cd_handle_binding_handles(const cd_handle_binding *binding); /* in bind order */
+int32_t cd_handle_binding_cage_vertex_count(const cd_handle_binding *binding);
+int32_t cd_handle_binding_cage_triangle_count(const cd_handle_binding *binding);
+const double *cd_handle_binding_rest_cage(const cd_handle_binding *binding);
+const int32_t *cd_handle_binding_cage_triangles(const cd_handle_binding *binding);
+const double *cd_handle_binding_rest_points(const cd_handle_binding *binding);
+/* The solver options it was made with (method Laplacian; defaults for NULL). */
+void cd_handle_binding_solver(const cd_handle_binding *binding, cd_solver_options *options);
+/* 1 if the responses separate per coordinate (one field per handle). */
+int cd_handle_binding_separable(const cd_handle_binding *binding);
+/* The response fields, point by point: handle_count floats per point
+ * (separable: the displacement of each coordinate per unit of the same
+ * coordinate of handle k) or 9 x handle_count (general: for handle
+ * coordinate k = 3 h + j, the x y z displacement per unit); *base (may be
+ * NULL) receives the model for the rest targets (point_count x 3). */
+const float *cd_handle_binding_responses(const cd_handle_binding *binding, const double **base);
+
+/* Model triangles kept with the binding (as cd_binding_set_triangles). */
+cd_status cd_handle_binding_set_triangles(cd_context *ctx, cd_handle_binding *binding, const int32_t *triangles,
+                                          int64_t triangle_count);
+const int32_t *cd_handle_binding_triangles(const cd_handle_binding *binding, int64_t *triangle_count);
+
+/* The model for handle targets: handles (count indices, the bound set in any
+ * order) and targets (count x 3); out: point_count x 3 doubles (floats for
+ * _f), capacity in values.  Errors: CD_ERR_ARGUMENT (NULL argument, out too
+ * small: nothing written), CD_ERR_INPUT (another handle set: the message
+ * names the handle that differs and the bound set; a non-finite target),
+ * CD_ERR_MEMORY. */
+cd_status cd_handle_binding_pose(cd_context *ctx, const cd_handle_binding *binding, const int32_t *handles,
+                                 const double *targets, int32_t count, double *out, size_t out_capacity);
+cd_status cd_handle_binding_pose_f(cd_context *ctx, const cd_handle_binding *binding, const int32_t *handles,
+                                   const double *targets, int32_t count, float *out, size_t out_capacity);
+
+/* Handle-space bind files (format version 2, README "Bind file"; save is
+ * atomic).  cd_binding_load refuses them, naming this call; this call
+ * refuses weight bind files (version 1), naming cd_binding_load.  Errors as
+ * cd_binding_save / cd_binding_load. */
+cd_status cd_handle_binding_save(cd_context *ctx, const cd_handle_binding *binding, const char *path);
+cd_status cd_handle_binding_load(cd_context *ctx, const char *path, cd_handle_binding **out);
+
+typedef enum cd_bind_kind {
+    CD_BIND_KIND_WEIGHTS = 1, /* a cd_binding (format version 1) */
+    CD_BIND_KIND_HANDLES = 2  /* a cd_handle_binding (format version 2) */
+} cd_bind_kind;
+/* What the bind file at path holds (from its header only).  Errors:
+ * CD_ERR_ARGUMENT (NULL path or kind), CD_ERR_IO (cannot read),
+ * CD_ERR_INPUT (not a bind file, an unknown version). */
+cd_status cd_bind_file_kind(cd_context *ctx, const char *path, cd_bind_kind *kind);
+
+/* ------------------------------------------------------------------ */
 /* Version 0.2 API ends here.                                           */
 
 #ifdef __cplusplus

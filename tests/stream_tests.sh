@@ -74,7 +74,13 @@ done
 # animate: a scene of two models, every solver, both backends; PC2 and cage PC2
 mkdir -p "$T/s"
 awk '/^v / {printf "v %.6f %.6f %.6f\n", $2 * 0.8, $3 * 0.8, $4 * 0.8; next} {print}' "$D/cage.obj" > "$T/s/box.obj"
-cp "$D/model.obj" "$T/s/tube.obj"
+# a tube of 4000 vertices inside the demo cage (the loops below run it 40 times)
+awk 'BEGIN { pi = atan2(0, -1); A = 40; L = 100
+    for (i = 0; i < L; i++) { x = -1.9 + 3.8 * i / (L - 1)
+        for (j = 0; j < A; j++) { a = 2 * pi * j / A; r = 0.4 * (1 + 0.1 * sin(3 * a) * sin(5 * pi * i / L))
+            printf "v %.6f %.6f %.6f\n", x, r * cos(a), r * sin(a) } }
+    for (i = 0; i < L - 1; i++) for (j = 0; j < A; j++) {
+        a = i * A + j + 1; b = i * A + (j + 1) % A + 1; printf "f %d %d %d %d\n", a, b, b + A, a + A } }' > "$T/s/tube.obj"
 scene() { # SOLVER-JSON OUTPUTS-JSON
 cat <<JSON
 {"fps": 24, "start": 1, "frames": 12, "cage": "../demo/cage.obj", $1
@@ -100,7 +106,7 @@ for backend in opencl reference; do
             "$CLI" animate "$T/s/$s.json" --evaluation $ev --backend $backend -o "$base.dense" -q ||
                 bad "dense animate $s $backend $ev"
             run 0 "animate: streamed evaluation" -- "$CLI" animate "$T/s/$s.json" --evaluation $ev \
-                --backend $backend -o "$base.stream" --memory-limit 1M
+                --backend $backend -o "$base.stream" --memory-limit 300K
             for m in tube box cage; do
                 d=$(pc2_close "$base.dense/out/$m.pc2" "$base.stream/out/$m.pc2")
                 below "$d" 1e-6 && ok || bad "animate $s $backend $ev: $m.pc2 streamed vs dense $d"
@@ -115,7 +121,7 @@ scene '"solver": {"method": "arap", "iterations": 4},' \
     '{"pc2": "out/{model}.pc2", "obj": "out/{model}_{frame:02}.obj", "cage_obj": "out/cage_{frame}.obj"}' > "$T/s/objs.json"
 "$CLI" animate "$T/s/objs.json" -o "$T/od" -q || bad "dense animate with OBJ outputs"
 run 0 "frames per chunk \(OBJ outputs keep whole frames\)" -- "$CLI" animate "$T/s/objs.json" -o "$T/os" \
-    --streaming --memory-limit 40M
+    --streaming --memory-limit 1M
 n=$(grep -c "frames per chunk" "$T/stderr"); [ "$n" = 1 ] && ok || bad "chunk line printed $n times"
 grep -qE "animate: streamed run, ([2-9]|1[01]) frames per chunk" "$T/stderr" && ok || bad "expected chunks of 2 to 11 frames: $(grep chunk "$T/stderr")"
 for k in 01 05 12; do
@@ -126,7 +132,7 @@ d=$(pc2_close "$T/od/out/tube.pc2" "$T/os/out/tube.pc2"); below "$d" 1e-6 && ok 
 ls "$T/os/out" | grep -q '\.tmp\.' && bad "temporary files left" || ok
 "$CLI" bind "$T/s/box.obj" "$D/cage.obj" -o "$T/s/box.cgb" -q || bad "bind box"
 sed 's|{"path": "box.obj"}|{"path": "box.obj", "bind": "box.cgb"}|' "$T/s/arap.json" > "$T/s/mixed.json"
-run 0 "streamed evaluation" -- "$CLI" animate "$T/s/mixed.json" -o "$T/mx" --memory-limit 1M
+run 0 "streamed evaluation" -- "$CLI" animate "$T/s/mixed.json" -o "$T/mx" --memory-limit 300K
 for m in tube box; do
     d=$(pc2_close "$T/r_arap_opencl_direct.dense/out/$m.pc2" "$T/mx/out/$m.pc2")
     below "$d" 1e-6 && ok || bad "mixed bind file + streamed: $m.pc2 $d"
@@ -135,6 +141,43 @@ done
 # render streams too
 run 0 "wrote" -- "$CLI" render "$T/s/arap.json" --frame 6 -o "$T/p.png" --streaming --size 64x48
 [ -s "$T/p.png" ] && ok || bad "render --streaming wrote nothing"
+
+# handle-space bindings: bind --handles + apply --handles equals deform --handles (within 1e-5 of the cage
+# diagonal, 4.2), every linear solver; targets in any order; another handle set, ARAP and mixed-up kinds refused
+for solver in "" "--laplacian cotan" "--exact" "--weight 0.3"; do
+    # shellcheck disable=SC2086
+    "$CLI" bind "$D/model.obj" "$D/cage.obj" --handles "$T/h.txt" $solver -o "$T/hb.cgb" -q || bad "bind --handles $solver"
+    "$CLI" apply "$T/hb.cgb" --handles "$T/h.txt" -o "$T/ha.obj" -q || bad "apply --handles ($solver)"
+    # shellcheck disable=SC2086
+    "$CLI" deform "$D/model.obj" "$D/cage.obj" --handles "$T/h.txt" $solver -o "$T/hd.obj" -q || bad "deform $solver"
+    d=$(objdiff "$T/ha.obj" "$T/hd.obj"); below "$d" 4.2e-5 && ok || bad "apply --handles $solver vs deform: $d"
+done
+# 8 separable responses (f32), rest points and base (f64), the model's triangles, the cage: nothing more
+sz=$(stat -c %s "$T/hb.cgb"); [ "$sz" -le $((64 + 100402 * (32 + 48) + 200800 * 12 + 36 * 24 + 68 * 12 + 32 + 16 + 8)) ] &&
+    ok || bad "handle-space bind file of $sz bytes: more than the responses need"
+tac "$T/h.txt" > "$T/h_rev.txt"
+"$CLI" apply "$T/hb.cgb" --handles "$T/h_rev.txt" -o "$T/hr.obj" -q && cmp -s "$T/ha.obj" "$T/hr.obj" && ok ||
+    bad "targets in another order give another pose"
+"$CLI" apply "$T/hb.cgb" --handles "$T/h.txt" --model "$D/model.obj" -o "$T/hm.obj" -q &&
+    [ "$(objdiff "$T/hm.obj" "$T/ha.obj")" = 0 ] && ok || bad "apply --handles --model"
+(head -n 7 "$T/h.txt"; echo "5 1 1 1") > "$T/h_other.txt"
+run 3 "cage vertex 5, which is not a handle of this binding" -- "$CLI" apply "$T/hb.cgb" --handles "$T/h_other.txt" -o "$T/hx.obj"
+head -n 7 "$T/h.txt" > "$T/h_fewer.txt"
+run 3 "7 targets for a binding of 8 handles" -- "$CLI" apply "$T/hb.cgb" --handles "$T/h_fewer.txt" -o "$T/hx.obj"
+run 2 "ARAP is not affine" -- "$CLI" bind "$D/model.obj" "$D/cage.obj" --handles "$T/h.txt" --method arap -o "$T/hx.cgb"
+run 2 "is a handle-space binding" -- "$CLI" apply "$T/hb.cgb" "$D/cage_twist.obj" -o "$T/hx.obj"
+run 2 "holds weights" -- "$CLI" apply "$D/model.cgb" --handles "$T/h.txt" -o "$T/hx.obj"
+run 2 "fixed when" -- "$CLI" apply "$T/hb.cgb" --handles "$T/h.txt" --exact -o "$T/hx.obj"
+[ -e "$T/hx.obj" ] || [ -e "$T/hx.cgb" ] && bad "a refused run wrote its output" || ok
+# a scene may name a handle-space bind file: the same caches as binding the model in the scene
+"$CLI" bind "$T/s/tube.obj" "$D/cage.obj" --handles "$T/h.txt" -o "$T/s/tube_h.cgb" -q || bad "bind tube --handles"
+sed 's|{"path": "tube.obj"}|{"path": "tube.obj", "bind": "tube_h.cgb"}|' "$T/s/uniform.json" > "$T/s/posed.json"
+run 0 "evaluation affine" -- "$CLI" animate "$T/s/posed.json" -o "$T/posed"
+d=$(pc2_close "$T/r_uniform_opencl_auto.dense/out/tube.pc2" "$T/posed/out/tube.pc2")
+below "$d" 1e-6 && ok || bad "scene with a handle-space bind file: tube.pc2 differs by $d"
+sed 's|{"path": "tube.obj"}|{"path": "tube.obj", "bind": "tube_h.cgb"}|' "$T/s/cotan.json" > "$T/s/posed_cotan.json"
+run 3 "another cage solver" -- "$CLI" animate "$T/s/posed_cotan.json" -o "$T/px"
+run 2 "handle-space bind file" -- "$CLI" animate "$T/s/posed.json" --evaluation direct -o "$T/px"
 
 echo "$pass passed, $fail failed"
 [ "$fail" = 0 ]

@@ -1,0 +1,114 @@
+/* Checksummed byte streams of bind files. */
+#include "bind/bindfile_io.h"
+#include <string.h>
+
+void cd_bind_hash(cd_bind_sink *s, const unsigned char *p, size_t len)
+{
+    uint64_t h = s->hash;
+    while (len > 0 && s->npending > 0 && s->npending < 8) { s->pending[s->npending++] = *p++; len--; }
+    if (s->npending == 8) {
+        uint64_t w;
+        memcpy(&w, s->pending, 8);
+        h = (h ^ w) * FNV_PRIME;
+        s->npending = 0;
+    }
+    while (len >= 8) {
+        uint64_t w;
+        memcpy(&w, p, 8);
+        h = (h ^ w) * FNV_PRIME;
+        p += 8;
+        len -= 8;
+    }
+    while (len > 0) { s->pending[s->npending++] = *p++; len--; }
+    s->hash = h;
+}
+
+void cd_bind_put(cd_bind_sink *s, const void *data, size_t len)
+{
+    if (s->failed || len == 0) return;
+    cd_bind_hash(s, data, len);
+    if (s->file) {
+        if (fwrite(data, 1, len, s->file) != len) s->failed = 1;
+    } else {
+        if (s->pos + len > s->mem_size) { s->failed = 1; return; }
+        memcpy(s->mem + s->pos, data, len);
+        s->pos += len;
+    }
+}
+
+int cd_bind_get(cd_bind_source *src, void *out, size_t len)
+{
+    if (src->file) {
+        if (fread(out, 1, len, src->file) != len) return 0;
+    } else {
+        if (src->pos + len > src->mem_size) return 0;
+        memcpy(out, src->mem + src->pos, len);
+        src->pos += len;
+    }
+    cd_bind_hash(&src->hash, out, len);
+    return 1;
+}
+
+
+uint64_t cd_bind_source_checksum(cd_bind_source *src)
+{
+    if (src->hash.npending)
+        cd_bind_hash(&src->hash, (const unsigned char *)"\0\0\0\0\0\0\0", (size_t)(8 - src->hash.npending));
+    return src->hash.hash;
+}
+
+void cd_bind_encode_header(unsigned char out[CD_HEADER_BYTES], const cd_bind_header *h)
+{
+    memset(out, 0, CD_HEADER_BYTES);
+    memcpy(out, CD_BIND_MAGIC, 8);
+    memcpy(out + 8, &h->version, 4);
+    memcpy(out + 12, &h->word12, 4);
+    memcpy(out + 16, &h->n, 8);
+    memcpy(out + 24, &h->m, 4);
+    memcpy(out + 28, &h->t, 4);
+    memcpy(out + 32, &h->f, 8);
+    memcpy(out + 40, &h->payload, 8);
+    memcpy(out + 48, &h->checksum, 8);
+    memcpy(out + 56, &h->handles, 4);
+    memcpy(out + 60, &h->layout, 4);
+}
+
+cd_status cd_bind_decode_header(cd_context *ctx, const char *name, const unsigned char *hdr, uint64_t total,
+                                cd_bind_header *h)
+{
+    if (total < 8 || memcmp(hdr, CD_BIND_MAGIC, 8) != 0) {
+        if (total >= 6 && memcmp(hdr, "CDBIND", 6) == 0)
+            return cd_fail(ctx, CD_ERR_INPUT, "%s: damaged bind file header (was it transferred in text mode?)", name);
+        return cd_fail(ctx, CD_ERR_INPUT, "%s is not a cagedeform bind file (%s)", name,
+                       total < 8 ? "too short" : "wrong magic");
+    }
+    if (total < CD_HEADER_BYTES)
+        return cd_fail(ctx, CD_ERR_INPUT, "%s is truncated: %llu bytes, shorter than the 64-byte header", name,
+                       (unsigned long long)total);
+    memcpy(&h->version, hdr + 8, 4);
+    memcpy(&h->word12, hdr + 12, 4);
+    memcpy(&h->n, hdr + 16, 8);
+    memcpy(&h->m, hdr + 24, 4);
+    memcpy(&h->t, hdr + 28, 4);
+    memcpy(&h->f, hdr + 32, 8);
+    memcpy(&h->payload, hdr + 40, 8);
+    memcpy(&h->checksum, hdr + 48, 8);
+    memcpy(&h->handles, hdr + 56, 4);
+    memcpy(&h->layout, hdr + 60, 4);
+    return CD_OK;
+}
+
+cd_status cd_bind_check_size(cd_context *ctx, const char *name, const cd_bind_header *h, uint64_t expect,
+                             uint64_t total)
+{
+    if (h->payload != expect)
+        return cd_fail(ctx, CD_ERR_INPUT, "%s: payload size %llu does not match the counts (%llu expected)", name,
+                       (unsigned long long)h->payload, (unsigned long long)expect);
+    if (total < CD_HEADER_BYTES + h->payload)
+        return cd_fail(ctx, CD_ERR_INPUT, "%s is truncated: %llu of %llu bytes", name, (unsigned long long)total,
+                       (unsigned long long)(CD_HEADER_BYTES + h->payload));
+    if (total > CD_HEADER_BYTES + h->payload)
+        return cd_fail(ctx, CD_ERR_INPUT, "%s has %llu bytes of trailing data", name,
+                       (unsigned long long)(total - CD_HEADER_BYTES - h->payload));
+    return CD_OK;
+}

@@ -1,0 +1,56 @@
+/* Checksummed byte streams of bind files (bindfile.c, handle_file.c): a sink
+ * writes to a FILE or a buffer, a source reads from either; both hash what
+ * passes with FNV-1a (64-bit) over 64-bit words. */
+#ifndef CD_BINDFILE_IO_H
+#define CD_BINDFILE_IO_H
+#include "internal.h"
+#include <stdio.h>
+
+#define CD_BIND_MAGIC "CDBIND\r\n"
+#define CD_HEADER_BYTES 64
+#define FNV_OFFSET 0xcbf29ce484222325ull
+#define FNV_PRIME 0x100000001b3ull
+
+typedef struct cd_bind_sink {
+    FILE *file;           /* or */
+    unsigned char *mem;
+    size_t mem_size, pos;
+    uint64_t hash;
+    unsigned char pending[8];
+    int npending;
+    int failed;
+} cd_bind_sink;
+
+typedef struct cd_bind_source {
+    FILE *file;
+    const unsigned char *mem;
+    size_t mem_size, pos;
+    cd_bind_sink hash;
+} cd_bind_source;
+
+/* The 64-byte header.  Version 1 (weights): word12 = precision, 56..63
+ * reserved; version 2 (handle-space): word12 = kind (1), handles at 56,
+ * layout at 60. */
+typedef struct cd_bind_header {
+    uint32_t version, word12;
+    int64_t n, f;
+    int32_t m, t;
+    uint64_t payload, checksum;
+    int32_t handles, layout;
+} cd_bind_header;
+
+void cd_bind_encode_header(unsigned char out[CD_HEADER_BYTES], const cd_bind_header *h);
+/* Checks the magic and the header size, then decodes (no version checks). */
+cd_status cd_bind_decode_header(cd_context *ctx, const char *name, const unsigned char *hdr, uint64_t total,
+                                cd_bind_header *h);
+/* Checks that the file is exactly the header and its payload. */
+cd_status cd_bind_check_size(cd_context *ctx, const char *name, const cd_bind_header *h, uint64_t expect,
+                             uint64_t total);
+
+void cd_bind_hash(cd_bind_sink *s, const unsigned char *p, size_t len);
+void cd_bind_put(cd_bind_sink *s, const void *data, size_t len);
+/* 1 on success, 0 at the end of the data or on a read error. */
+int cd_bind_get(cd_bind_source *src, void *out, size_t len);
+/* The checksum of everything read so far (a partial last word padded with zeros). */
+uint64_t cd_bind_source_checksum(cd_bind_source *src);
+#endif

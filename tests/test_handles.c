@@ -1,0 +1,215 @@
+/* Handle-space bindings: a pose equals the cage solve + dense bind +
+ * evaluation, for every linear solver; the handle set is checked; the bind
+ * file (format version 2) round-trips and is told apart from version 1. */
+#include "cagedeform.h"
+#include "geometry.h"
+#include "test.h"
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+typedef struct handles_case {
+    test_mesh m;
+    cd_context *ctx;
+    cd_cage *cage;
+    double *p;
+    int n;
+    int32_t handles[6];
+    double targets[18];
+} handles_case;
+
+static int case_open(handles_case *c, cd_backend backend)
+{
+    memset(c, 0, sizeof *c);
+    c->m = geom_icosphere(2);
+    cd_context_options o;
+    cd_context_options_init(&o);
+    o.backend = backend;
+    o.memory_limit = 300000; /* several tiles */
+    CHECK(cd_context_create(&o, &c->ctx, NULL, 0) == CD_OK);
+    CHECK(cd_cage_create(c->ctx, c->m.v, c->m.nv, c->m.t, c->m.nt, &c->cage, NULL) == CD_OK);
+    c->n = 2500;
+    unsigned s = 11;
+    c->p = malloc(sizeof(double) * 3 * (size_t)c->n);
+    for (int i = 0; i < 3 * c->n; i++) c->p[i] = geom_random(&s, -0.8, 0.8);
+    const int32_t h[6] = {0, 5, 17, 30, 41, 60};
+    for (int i = 0; i < 6; i++) {
+        c->handles[i] = h[i];
+        for (int k = 0; k < 3; k++)
+            c->targets[3 * i + k] = c->m.v[3 * h[i] + k] * 1.1 + (i == 2 ? 0.3 : 0) + geom_random(&s, -0.05, 0.05);
+    }
+    return 1;
+}
+
+static void case_close(handles_case *c)
+{
+    free(c->p);
+    cd_cage_destroy(c->cage);
+    cd_context_destroy(c->ctx);
+    geom_free(&c->m);
+}
+
+/* Largest difference between the pose and solve + bind + evaluate. */
+static double pose_vs_dense(handles_case *c, const cd_solver_options *so, cd_handle_binding *hb)
+{
+    size_t n3 = 3 * (size_t)c->n, m3 = 3 * (size_t)c->m.nv;
+    double *pose = malloc(sizeof(double) * n3), *dense = malloc(sizeof(double) * n3);
+    double *cage = malloc(sizeof(double) * m3);
+    cd_solver *solver = NULL;
+    cd_binding *b = NULL;
+    /* targets in another order than bound */
+    int32_t order[6] = {5, 3, 0, 1, 4, 2}, hs[6];
+    double ts[18];
+    for (int i = 0; i < 6; i++) {
+        hs[i] = c->handles[order[i]];
+        memcpy(ts + 3 * i, c->targets + 3 * order[i], sizeof(double) * 3);
+    }
+    CHECK(cd_handle_binding_pose(c->ctx, hb, hs, ts, 6, pose, n3) == CD_OK);
+    CHECK(cd_solver_create(c->ctx, c->cage, c->handles, 6, so, &solver) == CD_OK);
+    CHECK(cd_solver_solve(c->ctx, solver, c->targets, cage, m3) == CD_OK);
+    CHECK(cd_bind(c->ctx, c->cage, c->p, c->n, &b) == CD_ERR_MEMORY); /* the limit is below the dense weights */
+    cd_context_options big;
+    cd_context_options_init(&big);
+    cd_context *dctx;
+    CHECK(cd_context_create(&big, &dctx, NULL, 0) == CD_OK);
+    CHECK(cd_bind(dctx, c->cage, c->p, c->n, &b) == CD_OK);
+    CHECK(cd_evaluate(dctx, b, cage, m3, dense, n3) == CD_OK);
+    double e = 0;
+    for (size_t i = 0; i < n3; i++) e = fmax(e, fabs(pose[i] - dense[i]));
+    cd_binding_destroy(b);
+    cd_context_destroy(dctx);
+    cd_solver_destroy(solver);
+    free(pose);
+    free(dense);
+    free(cage);
+    return e;
+}
+
+static void solvers_case(cd_backend backend)
+{
+    handles_case c;
+    case_open(&c, backend);
+    double diag = 2 * sqrt(3.0); /* the icosphere's bounding box, about */
+    for (int variant = 0; variant < 4; variant++) {
+        cd_solver_options so;
+        cd_solver_options_init(&so);
+        if (variant == 1) so.laplacian = CD_LAPLACIAN_COTAN;
+        if (variant == 2) so.exact = 1;
+        if (variant == 3) so.weight = 0.25;
+        cd_handle_binding *hb = NULL;
+        cd_status st = cd_bind_handles(c.ctx, c.cage, c.p, c.n, c.handles, 6, &so, &hb);
+        if (st == CD_ERR_DEVICE) { test_skip(cd_last_error(c.ctx)); break; }
+        CHECK(st == CD_OK);
+        if (!hb) break;
+        CHECK(cd_handle_binding_point_count(hb) == c.n);
+        CHECK(cd_handle_binding_handle_count(hb) == 6);
+        double e = pose_vs_dense(&c, &so, hb);
+        if (e >= 1e-5 * diag) fprintf(stderr, "    solver variant %d: %g\n", variant, e);
+        CHECK(e < 1e-5 * diag);
+        cd_handle_binding_destroy(hb);
+    }
+    case_close(&c);
+}
+
+static void test_handles_opencl(void) { solvers_case(CD_BACKEND_OPENCL); }
+static void test_handles_reference(void) { solvers_case(CD_BACKEND_REFERENCE); }
+
+static void test_handles_refusals(void)
+{
+    handles_case c;
+    case_open(&c, CD_BACKEND_REFERENCE);
+    cd_solver_options so;
+    cd_solver_options_init(&so);
+    so.method = CD_METHOD_ARAP;
+    cd_handle_binding *hb = NULL;
+    CHECK(cd_bind_handles(c.ctx, c.cage, c.p, c.n, c.handles, 6, &so, &hb) == CD_ERR_ARGUMENT);
+    CHECK(strstr(cd_last_error(c.ctx), "ARAP") != NULL);
+    CHECK(hb == NULL);
+    int32_t repeated[6] = {0, 5, 5, 30, 41, 60};
+    CHECK(cd_bind_handles(c.ctx, c.cage, c.p, c.n, repeated, 6, NULL, &hb) == CD_ERR_INPUT);
+    CHECK(cd_bind_handles(c.ctx, c.cage, c.p, 0, c.handles, 6, NULL, &hb) == CD_ERR_ARGUMENT);
+    CHECK(cd_bind_handles(c.ctx, c.cage, c.p, c.n, c.handles, 6, NULL, &hb) == CD_OK);
+    double *out = malloc(sizeof(double) * 3 * (size_t)c.n);
+    int32_t other[6] = {0, 5, 17, 30, 41, 61};
+    CHECK(cd_handle_binding_pose(c.ctx, hb, other, c.targets, 6, out, 3 * (size_t)c.n) == CD_ERR_INPUT);
+    CHECK(strstr(cd_last_error(c.ctx), "cage vertex 61") != NULL);
+    CHECK(cd_handle_binding_pose(c.ctx, hb, c.handles, c.targets, 5, out, 3 * (size_t)c.n) == CD_ERR_INPUT);
+    CHECK(strstr(cd_last_error(c.ctx), "5 targets") != NULL);
+    int32_t twice[6] = {0, 5, 17, 30, 41, 0};
+    CHECK(cd_handle_binding_pose(c.ctx, hb, twice, c.targets, 6, out, 3 * (size_t)c.n) == CD_ERR_INPUT);
+    CHECK(cd_handle_binding_pose(c.ctx, hb, c.handles, c.targets, 6, out, 3 * (size_t)c.n - 1) == CD_ERR_ARGUMENT);
+    double bad[18];
+    memcpy(bad, c.targets, sizeof bad);
+    bad[4] = NAN;
+    CHECK(cd_handle_binding_pose(c.ctx, hb, c.handles, bad, 6, out, 3 * (size_t)c.n) == CD_ERR_INPUT);
+    free(out);
+    cd_handle_binding_destroy(hb);
+    case_close(&c);
+}
+
+static void test_handles_file(void)
+{
+    handles_case c;
+    case_open(&c, CD_BACKEND_REFERENCE);
+    cd_handle_binding *hb = NULL, *back = NULL;
+    CHECK(cd_bind_handles(c.ctx, c.cage, c.p, c.n, c.handles, 6, NULL, &hb) == CD_OK);
+    int32_t tris[3] = {0, 1, 2};
+    CHECK(cd_handle_binding_set_triangles(c.ctx, hb, tris, 1) == CD_OK);
+    char path[1024], wpath[1024];
+    snprintf(path, sizeof path, "%s/handles.cgb", test_tmpdir());
+    snprintf(wpath, sizeof wpath, "%s/weights.cgb", test_tmpdir());
+    CHECK(cd_handle_binding_save(c.ctx, hb, path) == CD_OK);
+    cd_bind_kind kind = 0;
+    CHECK(cd_bind_file_kind(c.ctx, path, &kind) == CD_OK && kind == CD_BIND_KIND_HANDLES);
+    CHECK(cd_handle_binding_load(c.ctx, path, &back) == CD_OK);
+    size_t n3 = 3 * (size_t)c.n;
+    double *a = malloc(sizeof(double) * n3), *b = malloc(sizeof(double) * n3);
+    CHECK(cd_handle_binding_pose(c.ctx, hb, c.handles, c.targets, 6, a, n3) == CD_OK);
+    CHECK(back && cd_handle_binding_pose(c.ctx, back, c.handles, c.targets, 6, b, n3) == CD_OK);
+    CHECK(memcmp(a, b, sizeof(double) * n3) == 0);
+    int64_t nt = 0;
+    CHECK(cd_handle_binding_triangles(back, &nt) && nt == 1);
+    /* a weight loader refuses it by name, and the handle loader refuses weights */
+    cd_binding *wb = NULL;
+    CHECK(cd_binding_load(c.ctx, path, &wb) == CD_ERR_INPUT);
+    CHECK(strstr(cd_last_error(c.ctx), "handle-space") != NULL);
+    cd_context_options big;
+    cd_context_options_init(&big);
+    cd_context *dctx;
+    CHECK(cd_context_create(&big, &dctx, NULL, 0) == CD_OK);
+    CHECK(cd_bind(dctx, c.cage, c.p, 100, &wb) == CD_OK);
+    CHECK(cd_binding_save(dctx, wb, wpath) == CD_OK);
+    CHECK(cd_bind_file_kind(c.ctx, wpath, &kind) == CD_OK && kind == CD_BIND_KIND_WEIGHTS);
+    cd_handle_binding *no = NULL;
+    CHECK(cd_handle_binding_load(c.ctx, wpath, &no) == CD_ERR_INPUT && no == NULL);
+    CHECK(strstr(cd_last_error(c.ctx), "holds weights") != NULL);
+    /* a flipped byte in the responses, and a truncated file */
+    FILE *f = fopen(path, "r+b");
+    CHECK(f != NULL);
+    if (f) {
+        fseek(f, -100, SEEK_END);
+        fputc(0x5a, f);
+        fclose(f);
+    }
+    CHECK(cd_handle_binding_load(c.ctx, path, &no) == CD_ERR_INPUT);
+    CHECK(strstr(cd_last_error(c.ctx), "corrupted") != NULL);
+    CHECK(truncate(path, 1000) == 0);
+    CHECK(cd_handle_binding_load(c.ctx, path, &no) == CD_ERR_INPUT);
+    CHECK(strstr(cd_last_error(c.ctx), "truncated") != NULL);
+    free(a);
+    free(b);
+    cd_binding_destroy(wb);
+    cd_context_destroy(dctx);
+    cd_handle_binding_destroy(hb);
+    cd_handle_binding_destroy(back);
+    case_close(&c);
+}
+
+void register_handles_tests(void)
+{
+    test_register("handles/opencl", test_handles_opencl);
+    test_register("handles/reference", test_handles_reference);
+    test_register("handles/refusals", test_handles_refusals);
+    test_register("handles/file", test_handles_file);
+}
