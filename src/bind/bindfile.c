@@ -49,7 +49,8 @@ static cd_status emit_payload(cd_context *ctx, const cd_binding *b, cd_bind_sink
     cd_bind_put(s, b->rest_cage, sizeof(double) * 3 * (size_t)b->cage_vertex_count);
     cd_bind_put(s, b->cage_triangles, sizeof(int32_t) * 3 * (size_t)b->cage_triangle_count);
     cd_bind_put(s, b->rest_points, sizeof(double) * 3 * (size_t)b->point_count);
-    if (b->model_triangle_count) cd_bind_put(s, b->model_triangles, sizeof(int32_t) * 3 * (size_t)b->model_triangle_count);
+    if (b->model_triangle_count)
+        cd_bind_put(s, b->model_triangles, sizeof(int32_t) * 3 * (size_t)b->model_triangle_count);
     const int32_t m = b->cage_vertex_count;
     const int dbl = b->precision == CD_PRECISION_DOUBLE;
     const size_t ws = dbl ? 8 : 4;
@@ -84,7 +85,8 @@ cd_status cd_binding_serialize(cd_context *ctx, const cd_binding *b, void *buffe
     if (size < need)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_serialize: buffer holds %zu bytes, %llu needed", size,
                        (unsigned long long)need);
-    cd_bind_sink s = {NULL, (unsigned char *)buffer + CD_HEADER_BYTES, size - CD_HEADER_BYTES, 0, FNV_OFFSET, {0}, 0, 0};
+    cd_bind_sink s = {NULL, (unsigned char *)buffer + CD_HEADER_BYTES, size - CD_HEADER_BYTES, 0, FNV_OFFSET, {0}, 0,
+                      0};
     cd_status st = emit_payload(ctx, b, &s);
     if (st != CD_OK) return st;
     if (s.failed) return cd_fail(ctx, CD_ERR_INTERNAL, "cd_binding_serialize: payload size mismatch");

@@ -86,7 +86,8 @@ typedef struct response_sink {
     double step;
 } response_sink;
 
-/* Streamed positions for the response cages: frame 0 is the base, frame j the cage moved along coordinate j's response. */
+/* Streamed positions for the response cages: frame 0 is the base, frame j the cage moved along coordinate
+ * j's response. */
 static int store_block(void *user, const cd_stream_block *b)
 {
     response_sink *s = user;
