@@ -135,7 +135,8 @@ static int write_scene(const char *path, const int32_t handles[12], const char *
     fprintf(f, "   {\"name\": \"far\", \"vertices\": [%d, %d, %d, %d, %d, %d], \"interpolation\": \"smooth\", "
                "\"keys\": [\n", handles[6], handles[7], handles[8], handles[9], handles[10], handles[11]);
     fprintf(f, "     {\"frame\": 1, \"translate\": [0, 0, 0]},\n");
-    fprintf(f, "     {\"frame\": 120, \"translate\": [0, %.6g, 0], \"rotate\": {\"axis\": [1, 0, 0], \"angle\": 30}},\n",
+    fprintf(f, "     {\"frame\": 120, \"translate\": [0, %.6g, 0], "
+               "\"rotate\": {\"axis\": [1, 0, 0], \"angle\": 30}},\n",
             0.2 * reach);
     fprintf(f, "     {\"frame\": 240, \"translate\": [0, %.6g, %.6g], \"scale\": 0.9}]}],\n", -0.1 * reach,
             0.15 * reach);

@@ -22,8 +22,9 @@ static int check_handle_binding(anim *a, int i, const char *path)
     if (cd_handle_binding_cage_vertex_count(hb) != a->m ||
         cd_handle_binding_cage_triangle_count(hb) != a->cm.triangle_count) {
         fprintf(stderr, "%s: %s: %s: %s was bound to a cage of %d vertices and %d triangles, the scene's has %d "
-                        "and %d\n", cli_program, sc->file, path, am->sm->bind, cd_handle_binding_cage_vertex_count(hb),
-                cd_handle_binding_cage_triangle_count(hb), a->m, a->cm.triangle_count);
+                        "and %d\n", cli_program, sc->file, path, am->sm->bind,
+                (int)cd_handle_binding_cage_vertex_count(hb),
+                (int)cd_handle_binding_cage_triangle_count(hb), (int)a->m, a->cm.triangle_count);
         return EXIT_INPUT;
     }
     for (int32_t k = 0; k < 3 * a->m; k++)

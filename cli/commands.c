@@ -210,7 +210,7 @@ static int stream_and_write(cd_context *ctx, const cli_options *o, const cd_cage
     if (st != CD_OK) { free(pos); return cli_report(ctx, st, "streamed evaluation"); }
     double t1 = cli_now();
     cli_hold_signals();
-    st = cd_mesh_save_obj(ctx, model, pos, o->output);
+    st = cd_mesh_save_obj(ctx, model, pos, MESH_LEN(model), o->output);
     cli_release_signals();
     free(pos);
     if (st != CD_OK) return cli_report(ctx, st, NULL);

@@ -84,7 +84,7 @@ static int pose_and_write(cd_context *ctx, const cli_options *o, const cd_handle
     cli_note(o, "pose from %d handle targets: %.2f ms\n", h->count, 1e3 * (t1 - t0));
     cli_hold_signals();
     if (model)
-        st = cd_mesh_save_obj(ctx, model, pos, o->output);
+        st = cd_mesh_save_obj(ctx, model, pos, MESH_LEN(model), o->output);
     else {
         int64_t nt = 0;
         const int32_t *tris = cd_handle_binding_triangles(hb, &nt);

@@ -555,8 +555,8 @@ uint64_t cd_memory_limit(const cd_context *ctx);
 typedef struct cd_stream_block {
     int64_t first_point;
     int64_t point_count;
-    int32_t first_frame;
-    int32_t frame_count;
+    int64_t first_frame;
+    int64_t frame_count;
     const float *positions;
     const double *positions_d;
 } cd_stream_block;
@@ -581,10 +581,10 @@ typedef int (*cd_stream_sink)(void *user, const cd_stream_block *block);
  * non-finite point or cage coordinate), CD_ERR_MEMORY, CD_ERR_DEVICE,
  * CD_ERR_CANCELLED (progress callback), CD_ERR_IO (the sink stopped). */
 cd_status cd_evaluate_streamed(cd_context *ctx, const cd_cage *cage, const double *points, int64_t point_count,
-                               int32_t frame_count, const double *cages, size_t cages_len, int double_output,
+                               int64_t frame_count, const double *cages, size_t cages_len, int double_output,
                                cd_stream_sink sink, void *user);
 /* Points per tile cd_evaluate_streamed would use (0 for bad arguments). */
-int64_t cd_stream_tile_points(const cd_context *ctx, int64_t point_count, int32_t cage_vertex_count);
+int64_t cd_stream_tile_points(const cd_context *ctx, int64_t point_count, int64_t cage_vertex_count);
 
 /* ------------------------------------------------------------------ */
 /* Handle-space bindings: the model's response to handle targets.       */
@@ -608,16 +608,16 @@ typedef struct cd_handle_binding cd_handle_binding;
  * repeated, a non-finite point), CD_ERR_SOLVER, CD_ERR_MEMORY,
  * CD_ERR_DEVICE, CD_ERR_CANCELLED. */
 cd_status cd_bind_handles(cd_context *ctx, const cd_cage *cage, const double *points, int64_t point_count,
-                          const int32_t *handles, int32_t handle_count, const cd_solver_options *options,
+                          const int32_t *handles, int64_t handle_count, const cd_solver_options *options,
                           cd_handle_binding **out);
 void cd_handle_binding_destroy(cd_handle_binding *binding); /* NULL is accepted */
 
 /* Queries (0 / NULL for NULL; arrays owned by the binding). */
 int64_t cd_handle_binding_point_count(const cd_handle_binding *binding);
-int32_t cd_handle_binding_handle_count(const cd_handle_binding *binding);
+int64_t cd_handle_binding_handle_count(const cd_handle_binding *binding);
 const int32_t *cd_handle_binding_handles(const cd_handle_binding *binding); /* in bind order */
-int32_t cd_handle_binding_cage_vertex_count(const cd_handle_binding *binding);
-int32_t cd_handle_binding_cage_triangle_count(const cd_handle_binding *binding);
+int64_t cd_handle_binding_cage_vertex_count(const cd_handle_binding *binding);
+int64_t cd_handle_binding_cage_triangle_count(const cd_handle_binding *binding);
 const double *cd_handle_binding_rest_cage(const cd_handle_binding *binding);
 const int32_t *cd_handle_binding_cage_triangles(const cd_handle_binding *binding);
 const double *cd_handle_binding_rest_points(const cd_handle_binding *binding);
@@ -644,9 +644,9 @@ const int32_t *cd_handle_binding_triangles(const cd_handle_binding *binding, int
  * names the handle that differs and the bound set; a non-finite target),
  * CD_ERR_MEMORY. */
 cd_status cd_handle_binding_pose(cd_context *ctx, const cd_handle_binding *binding, const int32_t *handles,
-                                 const double *targets, int32_t count, double *out, size_t out_capacity);
+                                 const double *targets, int64_t count, double *out, size_t out_capacity);
 cd_status cd_handle_binding_pose_f(cd_context *ctx, const cd_handle_binding *binding, const int32_t *handles,
-                                   const double *targets, int32_t count, float *out, size_t out_capacity);
+                                   const double *targets, int64_t count, float *out, size_t out_capacity);
 
 /* Handle-space bind files (format version 2, README "Bind file"; save is
  * atomic).  cd_binding_load refuses them, naming this call; this call

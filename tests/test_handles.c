@@ -67,7 +67,7 @@ static double pose_vs_dense(handles_case *c, const cd_solver_options *so, cd_han
     }
     CHECK(cd_handle_binding_pose(c->ctx, hb, hs, ts, 6, pose, n3) == CD_OK);
     CHECK(cd_solver_create(c->ctx, c->cage, c->handles, 6, so, &solver) == CD_OK);
-    CHECK(cd_solver_solve(c->ctx, solver, c->targets, cage, m3) == CD_OK);
+    CHECK(cd_solver_solve(c->ctx, solver, c->targets, 18, cage, m3) == CD_OK);
     CHECK(cd_bind(c->ctx, c->cage, c->p, c->n, &b) == CD_ERR_MEMORY); /* the limit is below the dense weights */
     cd_context_options big;
     cd_context_options_init(&big);

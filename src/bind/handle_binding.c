@@ -50,12 +50,12 @@ static cd_status solve_responses(cd_context *ctx, cd_solver *solver, const cd_ha
     size_t mv = 3 * (size_t)hb->cage_vertex_count, h3 = 3 * (size_t)hb->handle_count;
     double *u = cd_malloc_array(h3, sizeof(double));
     if (!u) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
-    cd_status st = cd_solver_solve(ctx, solver, hb->rest_targets, p0, mv);
+    cd_status st = cd_solver_solve(ctx, solver, hb->rest_targets, h3, p0, mv);
     for (size_t k = 0; k < h3 && st == CD_OK; k++) {
         memcpy(u, hb->rest_targets, sizeof(double) * h3);
         u[k] += step;
         double *r = R + k * mv;
-        st = cd_solver_solve(ctx, solver, u, r, mv);
+        st = cd_solver_solve(ctx, solver, u, h3, r, mv);
         for (size_t i = 0; i < mv && st == CD_OK; i++) r[i] = (r[i] - p0[i]) / step;
     }
     free(u);
@@ -144,12 +144,14 @@ static cd_status model_responses(cd_context *ctx, const cd_cage *cage, cd_handle
 }
 
 static cd_status check_bind_arguments(cd_context *ctx, const cd_cage *cage, const double *points, int64_t n,
-                                      const int32_t *handles, int32_t h, const cd_solver_options *options)
+                                      const int32_t *handles, int64_t h, const cd_solver_options *options)
 {
     if (!ctx || !cage || !points || !handles)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind_handles: NULL context, cage, points or handles");
     if (n < 1) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind_handles: point count %" PRId64 " < 1", n);
-    if (h < 1) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind_handles: no handles");
+    if (h < 1 || h > cage->vertex_count)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind_handles: %" PRId64 " handles for a cage of %lld vertices", h,
+                       (long long)cage->vertex_count);
     if (options && options->method != CD_METHOD_LAPLACIAN)
         return cd_fail(ctx, CD_ERR_ARGUMENT,
                        "handle-space bindings need the linear (Laplacian) cage solver: ARAP is not affine in the "
@@ -181,7 +183,7 @@ static cd_status fill_header(cd_context *ctx, const cd_cage *cage, const double 
 }
 
 cd_status cd_bind_handles(cd_context *ctx, const cd_cage *cage, const double *points, int64_t point_count,
-                          const int32_t *handles, int32_t handle_count, const cd_solver_options *options,
+                          const int32_t *handles, int64_t handle_count, const cd_solver_options *options,
                           cd_handle_binding **out)
 {
     if (!out) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind_handles: out is NULL");
@@ -199,11 +201,11 @@ cd_status cd_bind_handles(cd_context *ctx, const cd_cage *cage, const double *po
     double *R = cd_malloc_array(mv * 3 * (size_t)handle_count, sizeof(double));
     double *p0 = cd_malloc_array(mv, sizeof(double));
     if (!hb || !R || !p0) st = cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
-    if (st == CD_OK) st = fill_header(ctx, cage, points, point_count, handles, handle_count, &o, hb);
+    if (st == CD_OK) st = fill_header(ctx, cage, points, point_count, handles, (int32_t)handle_count, &o, hb);
     if (st == CD_OK) st = solve_responses(ctx, solver, hb, R, p0, cage->diagonal);
-    if (st == CD_OK && responses_separable(R, handle_count, cage->vertex_count)) {
+    if (st == CD_OK && responses_separable(R, (int32_t)handle_count, (int32_t)cage->vertex_count)) {
         hb->layout = CD_HANDLE_LAYOUT_SEPARABLE;
-        hb->field_count = handle_count;
+        hb->field_count = (int32_t)handle_count;
     }
     if (st == CD_OK) st = model_responses(ctx, cage, hb, R, p0, cage->diagonal);
     free(R);
@@ -215,10 +217,10 @@ cd_status cd_bind_handles(cd_context *ctx, const cd_cage *cage, const double *po
 }
 
 int64_t cd_handle_binding_point_count(const cd_handle_binding *hb) { return hb ? hb->point_count : 0; }
-int32_t cd_handle_binding_handle_count(const cd_handle_binding *hb) { return hb ? hb->handle_count : 0; }
+int64_t cd_handle_binding_handle_count(const cd_handle_binding *hb) { return hb ? hb->handle_count : 0; }
 const int32_t *cd_handle_binding_handles(const cd_handle_binding *hb) { return hb ? hb->handles : NULL; }
-int32_t cd_handle_binding_cage_vertex_count(const cd_handle_binding *hb) { return hb ? hb->cage_vertex_count : 0; }
-int32_t cd_handle_binding_cage_triangle_count(const cd_handle_binding *hb)
+int64_t cd_handle_binding_cage_vertex_count(const cd_handle_binding *hb) { return hb ? hb->cage_vertex_count : 0; }
+int64_t cd_handle_binding_cage_triangle_count(const cd_handle_binding *hb)
 {
     return hb ? hb->cage_triangle_count : 0;
 }

@@ -29,7 +29,7 @@ static void handle_list(const cd_handle_binding *hb, char *buf, size_t n)
 /* d (handle_count x 3, binding order) from the caller's handles and targets;
  * refuses another handle set, naming what differs. */
 static cd_status target_offsets(cd_context *ctx, const cd_handle_binding *hb, const int32_t *handles,
-                                const double *targets, int32_t count, double *d)
+                                const double *targets, int64_t count, double *d)
 {
     char list[256];
     handle_list(hb, list, sizeof list);
@@ -38,21 +38,23 @@ static cd_status target_offsets(cd_context *ctx, const cd_handle_binding *hb, co
     cd_status st = slot && seen ? CD_OK : cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
     for (int32_t v = 0; st == CD_OK && v < hb->cage_vertex_count; v++) slot[v] = -1;
     for (int32_t i = 0; st == CD_OK && i < hb->handle_count; i++) slot[hb->handles[i]] = i;
-    for (int32_t i = 0; st == CD_OK && i < count; i++) {
+    for (int64_t i = 0; st == CD_OK && i < count; i++) {
         int32_t v = handles[i];
         int32_t s = v >= 0 && v < hb->cage_vertex_count ? slot[v] : -1;
         if (s < 0)
             st = cd_fail(ctx, CD_ERR_INPUT,
                          "target %d is for cage vertex %d, which is not a handle of this binding (it was bound with "
-                         "the %d handles %s, 0-based): bind again with this handle set", i + 1, v, hb->handle_count,
+                         "the %d handles %s, 0-based): bind again with this handle set", (int)(i + 1), v,
+                         hb->handle_count,
                          list);
         else if (seen[s])
-            st = cd_fail(ctx, CD_ERR_INPUT, "target %d: cage vertex %d has a target already", i + 1, v);
+            st = cd_fail(ctx, CD_ERR_INPUT, "target %d: cage vertex %d has a target already", (int)(i + 1), v);
         else {
             seen[s] = 1;
             for (int c = 0; c < 3; c++) {
                 double t = targets[3 * (size_t)i + (size_t)c];
-                if (!isfinite(t)) st = cd_fail(ctx, CD_ERR_INPUT, "target %d (cage vertex %d) is not finite", i + 1, v);
+                if (!isfinite(t))
+                    st = cd_fail(ctx, CD_ERR_INPUT, "target %d (cage vertex %d) is not finite", (int)(i + 1), v);
                 d[3 * (size_t)s + (size_t)c] = t - hb->rest_targets[3 * (size_t)s + (size_t)c];
             }
         }
@@ -89,7 +91,7 @@ static void pose_points(const cd_handle_binding *hb, const double *d, double *od
 }
 
 static cd_status pose_common(cd_context *ctx, const cd_handle_binding *hb, const int32_t *handles,
-                             const double *targets, int32_t count, double *od, float *of, size_t cap)
+                             const double *targets, int64_t count, double *od, float *of, size_t cap)
 {
     if (!hb || !handles || !targets || (!od && !of))
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_handle_binding_pose: NULL argument");
@@ -99,8 +101,8 @@ static cd_status pose_common(cd_context *ctx, const cd_handle_binding *hb, const
     if (count != hb->handle_count) {
         char list[256];
         handle_list(hb, list, sizeof list);
-        return cd_fail(ctx, CD_ERR_INPUT, "%d targets for a binding of %d handles (%s, 0-based): a pose needs "
-                       "targets for exactly the bound handles", count, hb->handle_count, list);
+        return cd_fail(ctx, CD_ERR_INPUT, "%lld targets for a binding of %d handles (%s, 0-based): a pose needs "
+                       "targets for exactly the bound handles", (long long)count, hb->handle_count, list);
     }
     double *d = cd_malloc_array(3 * (size_t)hb->handle_count, sizeof(double));
     if (!d) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
@@ -111,13 +113,13 @@ static cd_status pose_common(cd_context *ctx, const cd_handle_binding *hb, const
 }
 
 cd_status cd_handle_binding_pose(cd_context *ctx, const cd_handle_binding *hb, const int32_t *handles,
-                                 const double *targets, int32_t count, double *out, size_t out_capacity)
+                                 const double *targets, int64_t count, double *out, size_t out_capacity)
 {
     return pose_common(ctx, hb, handles, targets, count, out, NULL, out_capacity);
 }
 
 cd_status cd_handle_binding_pose_f(cd_context *ctx, const cd_handle_binding *hb, const int32_t *handles,
-                                   const double *targets, int32_t count, float *out, size_t out_capacity)
+                                   const double *targets, int64_t count, float *out, size_t out_capacity)
 {
     return pose_common(ctx, hb, handles, targets, count, NULL, out, out_capacity);
 }

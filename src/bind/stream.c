@@ -95,22 +95,24 @@ static stream_plan make_plan(const cd_context *ctx, int64_t n, int32_t m, int32_
 }
 
 static cd_status check_arguments(cd_context *ctx, const cd_cage *cage, const double *points, int64_t n,
-                                 int32_t frames, const double *cages, size_t cages_len, cd_stream_sink sink)
+                                 int64_t frames, const double *cages, size_t cages_len, cd_stream_sink sink)
 {
     if (!ctx || !cage || !points || !cages || !sink)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_evaluate_streamed: NULL context, cage, points, cages or sink");
     if (n < 1 || n > (int64_t)INT32_MAX - CD_TILE)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_evaluate_streamed: point count %" PRId64 " out of range (1 .. %d)",
                        n, INT32_MAX - CD_TILE);
-    if (frames < 1) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_evaluate_streamed: frame count %d < 1", frames);
+    if (frames < 1 || frames > INT32_MAX)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_evaluate_streamed: frame count %" PRId64 " out of range (1 .. %d)",
+                       frames, INT32_MAX);
     for (int64_t i = 0; i < 3 * n; i++)
         if (!isfinite(points[i]))
             return cd_fail(ctx, CD_ERR_INPUT, "point %" PRId64 " has a non-finite coordinate (%g)", i / 3, points[i]);
     const size_t per_cage = 3 * (size_t)cage->vertex_count;
     if (cages_len / per_cage < (size_t)frames)
         return cd_fail(ctx, CD_ERR_ARGUMENT,
-                       "cd_evaluate_streamed: the deformed cages have %zu values, %d frames x %d vertices x 3 needed",
-                       cages_len, frames, cage->vertex_count);
+                       "cd_evaluate_streamed: the deformed cages have %zu values, %" PRId64
+                       " frames x %lld vertices x 3 needed", cages_len, frames, (long long)cage->vertex_count);
     for (size_t i = 0; i < (size_t)frames * per_cage; i++)
         if (!isfinite(cages[i]))
             return cd_fail(ctx, CD_ERR_INPUT, "frame %zu: deformed cage vertex %zu has a non-finite coordinate",
@@ -211,7 +213,7 @@ static cd_status alloc_run_buffers(stream_run *r, const cd_cage *cage)
 }
 
 cd_status cd_evaluate_streamed(cd_context *ctx, const cd_cage *cage, const double *points, int64_t point_count,
-                               int32_t frame_count, const double *cages, size_t cages_len, int double_output,
+                               int64_t frame_count, const double *cages, size_t cages_len, int double_output,
                                cd_stream_sink sink, void *user)
 {
     cd_status st = check_arguments(ctx, cage, points, point_count, frame_count, cages, cages_len, sink);
@@ -225,12 +227,12 @@ cd_status cd_evaluate_streamed(cd_context *ctx, const cd_cage *cage, const doubl
     r.g = &g;
     r.points = points;
     r.n = point_count;
-    r.frames = frame_count;
+    r.frames = (int32_t)frame_count;
     r.cages = cages;
     r.double_output = double_output != 0;
     r.sink = sink;
     r.user = user;
-    r.plan = make_plan(ctx, point_count, cage->vertex_count, frame_count, r.double_output);
+    r.plan = make_plan(ctx, point_count, (int32_t)cage->vertex_count, (int32_t)frame_count, r.double_output);
     st = alloc_run_buffers(&r, cage);
     stream_callbacks cb;
     memset(&cb, 0, sizeof cb);
@@ -239,8 +241,8 @@ cd_status cd_evaluate_streamed(cd_context *ctx, const cd_cage *cage, const doubl
     if (st == CD_OK) {
         cd_log(ctx, CD_LOG_INFO,
                "streamed evaluation: %" PRId64 " points in tiles of %" PRId64 " (%.1f MiB of weights each), "
-               "%d frames in chunks of %d", point_count, r.plan.tile_points, r.plan.tile_bytes / 1048576.0,
-               frame_count, r.plan.frame_chunk);
+               "%d frames in chunks of %d", point_count, r.plan.tile_points, r.plan.tile_bytes / 1048576.0, r.frames,
+               r.plan.frame_chunk);
         if (r.near_surface > 0)
             cd_log(ctx, CD_LOG_WARNING,
                    "%" PRId64 " of %" PRId64 " points lie within 1e-6 of the cage's diagonal of its surface: their "
@@ -254,8 +256,8 @@ cd_status cd_evaluate_streamed(cd_context *ctx, const cd_cage *cage, const doubl
     return st;
 }
 
-int64_t cd_stream_tile_points(const cd_context *ctx, int64_t point_count, int32_t cage_vertex_count)
+int64_t cd_stream_tile_points(const cd_context *ctx, int64_t point_count, int64_t cage_vertex_count)
 {
-    if (!ctx || point_count < 1 || cage_vertex_count < 1) return 0;
-    return make_plan(ctx, point_count, cage_vertex_count, 1, 0).tile_points;
+    if (!ctx || point_count < 1 || cage_vertex_count < 1 || cage_vertex_count > INT32_MAX) return 0;
+    return make_plan(ctx, point_count, (int32_t)cage_vertex_count, 1, 0).tile_points;
 }
