@@ -11,6 +11,9 @@
  *   bench_scale run NAME OUT.jsonl -- COMMAND...
  *       runs COMMAND, appends {"name", "rc", "seconds", "peak_mb"} (the
  *       child's getrusage ru_maxrss) to OUT.jsonl
+ *   bench_scale summary MODE IN.jsonl OUT.json OUT.md   the runs with their
+ *       targets (peak memory; streamed / dense time; handle-space frames
+ *       against the raw write rate)
  *   bench_scale write-rate BYTES FRAMES PATH OUT.jsonl
  *       writes BYTES in FRAMES pwrite calls to PATH and fsyncs (what a PC2
  *       writer does), appends {"name": "raw-write", "seconds", "bytes_per_s"} */
@@ -258,14 +261,116 @@ static int write_rate(double bytes, int frames, const char *path, const char *ou
     return 0;
 }
 
+typedef struct result {
+    char name[64];
+    char line[512];
+    double seconds, peak_mb, bytes, bytes_per_s;
+    int rc;
+} result;
+
+static double field(const char *line, const char *key)
+{
+    char pat[80];
+    snprintf(pat, sizeof pat, "\"%s\": ", key);
+    const char *p = strstr(line, pat);
+    return p ? atof(p + strlen(pat)) : -1;
+}
+
+static const result *find(const result *r, int n, const char *name)
+{
+    for (int i = 0; i < n; i++)
+        if (!strcmp(r[i].name, name)) return &r[i];
+    return NULL;
+}
+
+static double ratio(const result *r, int n, const char *a, const char *b)
+{
+    const result *x = find(r, n, a), *y = find(r, n, b);
+    return x && y && y->seconds > 0 ? x->seconds / y->seconds : -1;
+}
+
+/* Peak-memory targets of the issue (MB). */
+static double target_mb(const char *name)
+{
+    if (!strncmp(name, "dragon-", 7)) return 1536;
+    if (!strncmp(name, "tube-1M", 7)) return 2048;
+    return 0;
+}
+
+static void write_md(FILE *md, const result *r, int n, double handles_over_raw)
+{
+    fprintf(md, "| run | time | peak memory | target |\n|---|---|---|---|\n");
+    for (int i = 0; i < n; i++) {
+        if (!strcmp(r[i].name, "raw-write")) {
+            fprintf(md, "| raw write of the same bytes (240 pwrites, fsync) | %.2f s | | %.0f MB/s |\n", r[i].seconds,
+                    r[i].bytes_per_s / 1e6);
+            continue;
+        }
+        if (r[i].peak_mb < 0) {
+            fprintf(md, "| %s (frames only) | %.2f s | | %.0f MB/s |\n", r[i].name, r[i].seconds,
+                    r[i].bytes / r[i].seconds / 1e6);
+            continue;
+        }
+        double t = target_mb(r[i].name);
+        char tt[64] = "";
+        if (t > 0) snprintf(tt, sizeof tt, "< %.0f MB: %s", t, r[i].peak_mb < t ? "met" : "MISSED");
+        fprintf(md, "| %s%s | %.2f s | %.0f MB | %s |\n", r[i].name, r[i].rc ? " (FAILED)" : "", r[i].seconds,
+                r[i].peak_mb, tt);
+    }
+    fprintf(md, "\nstreamed / dense, same run (23k-vertex dragon, 11,264-triangle cage): deform %.2fx, 240-frame ARAP "
+                "animation %.2fx (target: at most 1.2x)\n", ratio(r, n, "sub-deform-streamed", "sub-deform-dense"),
+            ratio(r, n, "sub-animate-arap-streamed", "sub-animate-arap-dense"));
+    if (handles_over_raw > 0)
+        fprintf(md, "handle-space frames at %.2f of the raw write rate (target: at least 0.5: %s)\n", handles_over_raw,
+                handles_over_raw >= 0.5 ? "met" : "MISSED");
+}
+
+static int summary(const char *mode, const char *in, const char *out_json, const char *out_md)
+{
+    FILE *f = fopen(in, "r");
+    if (!f) return die("cannot read the runs");
+    result r[64];
+    int n = 0;
+    char line[512];
+    while (n < 64 && fgets(line, sizeof line, f)) {
+        result *x = &r[n];
+        line[strcspn(line, "\n")] = 0;
+        const char *p = strstr(line, "\"name\": \"");
+        if (!p) continue;
+        snprintf(x->line, sizeof x->line, "%s", line);
+        snprintf(x->name, sizeof x->name, "%.*s", (int)strcspn(p + 9, "\""), p + 9);
+        x->seconds = field(line, "seconds");
+        x->peak_mb = field(line, "peak_mb");
+        x->bytes = field(line, "bytes");
+        x->bytes_per_s = field(line, "bytes_per_s");
+        x->rc = (int)field(line, "rc");
+        n++;
+    }
+    fclose(f);
+    const result *raw = find(r, n, "raw-write"), *hf = find(r, n, "dragon-handles-240-frames");
+    double q = raw && hf && hf->seconds > 0 && raw->bytes_per_s > 0 ? hf->bytes / hf->seconds / raw->bytes_per_s : -1;
+    FILE *js = fopen(out_json, "w"), *md = fopen(out_md, "w");
+    if (!js || !md) return die("cannot write the summary");
+    fprintf(js, "{\"mode\": \"%s\", \"runs\": [", mode);
+    for (int i = 0; i < n; i++) fprintf(js, "%s%s", i ? ", " : "", r[i].line);
+    fprintf(js, "],\n \"streamed_over_dense_deform\": %.3f, \"streamed_over_dense_animate_arap_240\": %.3f, "
+                "\"handle_frames_over_raw_write_rate\": %.3f}\n",
+            ratio(r, n, "sub-deform-streamed", "sub-deform-dense"),
+            ratio(r, n, "sub-animate-arap-streamed", "sub-animate-arap-dense"), q);
+    write_md(md, r, n, q);
+    fclose(js);
+    return fclose(md) == 0 ? 0 : die("cannot write the summary");
+}
+
 int main(int argc, char **argv)
 {
     if (argc == 4 && !strcmp(argv[1], "setup")) return setup(argv[2], argv[3]);
     if (argc == 4 && !strcmp(argv[1], "tube")) return tube(atol(argv[2]), argv[3]);
     if (argc >= 6 && !strcmp(argv[1], "run") && !strcmp(argv[4], "--")) return run(argv[2], argv[3], argv + 5);
+    if (argc == 6 && !strcmp(argv[1], "summary")) return summary(argv[2], argv[3], argv[4], argv[5]);
     if (argc == 6 && !strcmp(argv[1], "write-rate"))
         return write_rate(atof(argv[2]), atoi(argv[3]), argv[4], argv[5]);
     fprintf(stderr, "usage: bench_scale setup DIR MODEL.obj | tube N OUT.obj | run NAME OUT.jsonl -- COMMAND... | "
-                    "write-rate BYTES FRAMES PATH OUT.jsonl\n");
+                    "summary MODE IN.jsonl OUT.json OUT.md | write-rate BYTES FRAMES PATH OUT.jsonl\n");
     return 2;
 }

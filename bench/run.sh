@@ -11,6 +11,9 @@
 #   bench_scaling threads, one process per thread count; and size
 #   bench_peers   OpenBLAS sgemm on the same matrices, per thread count
 #   bench_solver  the cage solver table (log only)
+#   bench_scale.sh  streamed evaluation and handle-space bindings at scale
+#                 (full: the whole dragon, a 1M-vertex tube; quick: the cost
+#                 of streaming on a subsample): BUILD/bench/scale.json, .md
 # then bench_report: BUILD/bench/results.json, results.md (printed), and
 # gnuplot's PNG plots BUILD/bench/*.png when gnuplot is installed.
 # Logs: BUILD/bench/logs/.  Exit status: 1 if any case produced a wrong
@@ -97,6 +100,7 @@ done
 step size "$BUILD/bench_scaling" size "$MODE" "$RAW/size.json" --limits "$LIMITS"
 step autocage "$BUILD/bench_autocage" quick
 step animate bash bench/bench_animate.sh "$BUILD" "$OUT"
+step scale bash bench/bench_scale.sh "$BUILD" "$OUT" "$MODE"
 step limits-end "$BUILD/bench_limits" "$MODE" "$RAW/limits-end.json"
 
 SECS=$(( $(date +%s) - START ))

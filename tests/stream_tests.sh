@@ -39,7 +39,8 @@ pc2_close() {
 echo "stream tests"
 "$CLI" demo -o "$T/demo" -q >/dev/null 2>&1 || bad "demo"
 D=$T/demo
-printf '0 -2.12 -0.62 -0.62\n1 -2.12 0.62 -0.62\n2 -2.12 0.62 0.62\n3 -2.12 -0.62 0.62\n32 2.12 0.38 -0.62\n33 2.12 1.62 -0.62\n34 2.12 1.62 0.62\n35 2.12 0.38 0.62\n' > "$T/h.txt"
+printf '0 -2.12 -0.62 -0.62\n1 -2.12 0.62 -0.62\n2 -2.12 0.62 0.62\n3 -2.12 -0.62 0.62\n' > "$T/h.txt"
+printf '32 2.12 0.38 -0.62\n33 2.12 1.62 -0.62\n34 2.12 1.62 0.62\n35 2.12 0.38 0.62\n' >> "$T/h.txt"
 
 # the decision: a small limit streams, a large one does not, --streaming forces it; a bad size is refused
 run 0 "deform: streamed evaluation \(the dense weights would need 13.8 MiB, more than the memory limit of 1.0 MiB" -- \
@@ -48,8 +49,10 @@ run 0 "deform: dense evaluation \(13.8 MiB of weights within the memory limit of
     "$CLI" deform "$D/model.obj" "$D/cage.obj" "$D/cage_twist.obj" -o "$T/d.obj" --memory-limit 1G
 run 0 "deform: streamed evaluation \(--streaming" -- \
     "$CLI" deform "$D/model.obj" "$D/cage.obj" "$D/cage_twist.obj" -o "$T/f.obj" --streaming
-run 2 "--memory-limit needs a size" -- "$CLI" deform "$D/model.obj" "$D/cage.obj" "$D/cage_twist.obj" -o "$T/x.obj" --memory-limit 12Q
-run 2 "--memory-limit needs a size" -- "$CLI" deform "$D/model.obj" "$D/cage.obj" "$D/cage_twist.obj" -o "$T/x.obj" --memory-limit -5
+for size in 12Q -5 0 1.5GG; do
+    run 2 "--memory-limit needs a size" -- "$CLI" deform "$D/model.obj" "$D/cage.obj" "$D/cage_twist.obj" \
+        -o "$T/x.obj" --memory-limit "$size"
+done
 [ -e "$T/x.obj" ] && bad "a refused run wrote its output" || ok
 d=$(objdiff "$T/s.obj" "$T/d.obj"); below "$d" 1e-6 && ok || bad "streamed deform differs from dense by $d"
 cmp -s "$T/s.obj" "$T/f.obj" && ok || bad "--streaming and --memory-limit streaming differ"
@@ -80,7 +83,8 @@ awk 'BEGIN { pi = atan2(0, -1); A = 40; L = 100
         for (j = 0; j < A; j++) { a = 2 * pi * j / A; r = 0.4 * (1 + 0.1 * sin(3 * a) * sin(5 * pi * i / L))
             printf "v %.6f %.6f %.6f\n", x, r * cos(a), r * sin(a) } }
     for (i = 0; i < L - 1; i++) for (j = 0; j < A; j++) {
-        a = i * A + j + 1; b = i * A + (j + 1) % A + 1; printf "f %d %d %d %d\n", a, b, b + A, a + A } }' > "$T/s/tube.obj"
+        a = i * A + j + 1; b = i * A + (j + 1) % A + 1; printf "f %d %d %d %d\n", a, b, b + A, a + A } }' \
+    > "$T/s/tube.obj"
 scene() { # SOLVER-JSON OUTPUTS-JSON
 cat <<JSON
 {"fps": 24, "start": 1, "frames": 12, "cage": "../demo/cage.obj", $1
@@ -116,14 +120,17 @@ for backend in opencl reference; do
 done
 grep -q "streamed run" "$T/stderr" && ok || bad "the streamed run did not say so"
 
-# OBJ sequences in chunks of frames (the limit holds a few frames at a time), and a bind-file model beside a streamed one
+# OBJ sequences in chunks of frames (the limit holds a few frames at a time), and a bind-file model beside a
+# streamed one
 scene '"solver": {"method": "arap", "iterations": 4},' \
-    '{"pc2": "out/{model}.pc2", "obj": "out/{model}_{frame:02}.obj", "cage_obj": "out/cage_{frame}.obj"}' > "$T/s/objs.json"
+    '{"pc2": "out/{model}.pc2", "obj": "out/{model}_{frame:02}.obj", "cage_obj": "out/cage_{frame}.obj"}' \
+    > "$T/s/objs.json"
 "$CLI" animate "$T/s/objs.json" -o "$T/od" -q || bad "dense animate with OBJ outputs"
 run 0 "frames per chunk \(OBJ outputs keep whole frames\)" -- "$CLI" animate "$T/s/objs.json" -o "$T/os" \
     --streaming --memory-limit 1M
 n=$(grep -c "frames per chunk" "$T/stderr"); [ "$n" = 1 ] && ok || bad "chunk line printed $n times"
-grep -qE "animate: streamed run, ([2-9]|1[01]) frames per chunk" "$T/stderr" && ok || bad "expected chunks of 2 to 11 frames: $(grep chunk "$T/stderr")"
+grep -qE "animate: streamed run, ([2-9]|1[01]) frames per chunk" "$T/stderr" && ok ||
+    bad "expected chunks of 2 to 11 frames: $(grep chunk "$T/stderr")"
 for k in 01 05 12; do
     d=$(objdiff "$T/od/out/tube_$k.obj" "$T/os/out/tube_$k.obj"); below "$d" 1e-6 && ok || bad "tube OBJ $k: $d"
     cmp -s "$T/od/out/cage_00$k.obj" "$T/os/out/cage_00$k.obj" && ok || bad "cage OBJ $k differs"
@@ -146,22 +153,24 @@ run 0 "wrote" -- "$CLI" render "$T/s/arap.json" --frame 6 -o "$T/p.png" --stream
 # diagonal, 4.2), every linear solver; targets in any order; another handle set, ARAP and mixed-up kinds refused
 for solver in "" "--laplacian cotan" "--exact" "--weight 0.3"; do
     # shellcheck disable=SC2086
-    "$CLI" bind "$D/model.obj" "$D/cage.obj" --handles "$T/h.txt" $solver -o "$T/hb.cgb" -q || bad "bind --handles $solver"
+    "$CLI" bind "$D/model.obj" "$D/cage.obj" --handles "$T/h.txt" $solver -o "$T/hb.cgb" -q ||
+        bad "bind --handles $solver"
     "$CLI" apply "$T/hb.cgb" --handles "$T/h.txt" -o "$T/ha.obj" -q || bad "apply --handles ($solver)"
     # shellcheck disable=SC2086
     "$CLI" deform "$D/model.obj" "$D/cage.obj" --handles "$T/h.txt" $solver -o "$T/hd.obj" -q || bad "deform $solver"
     d=$(objdiff "$T/ha.obj" "$T/hd.obj"); below "$d" 4.2e-5 && ok || bad "apply --handles $solver vs deform: $d"
 done
 # 8 separable responses (f32), rest points and base (f64), the model's triangles, the cage: nothing more
-sz=$(stat -c %s "$T/hb.cgb"); [ "$sz" -le $((64 + 100402 * (32 + 48) + 200800 * 12 + 36 * 24 + 68 * 12 + 32 + 16 + 8)) ] &&
-    ok || bad "handle-space bind file of $sz bytes: more than the responses need"
+need=$((64 + 100402 * (32 + 48) + 200800 * 12 + 36 * 24 + 68 * 12 + 32 + 16 + 8))
+sz=$(stat -c %s "$T/hb.cgb"); [ "$sz" -le "$need" ] && ok || bad "handle-space bind file of $sz bytes: more than $need"
 tac "$T/h.txt" > "$T/h_rev.txt"
 "$CLI" apply "$T/hb.cgb" --handles "$T/h_rev.txt" -o "$T/hr.obj" -q && cmp -s "$T/ha.obj" "$T/hr.obj" && ok ||
     bad "targets in another order give another pose"
 "$CLI" apply "$T/hb.cgb" --handles "$T/h.txt" --model "$D/model.obj" -o "$T/hm.obj" -q &&
     [ "$(objdiff "$T/hm.obj" "$T/ha.obj")" = 0 ] && ok || bad "apply --handles --model"
 (head -n 7 "$T/h.txt"; echo "5 1 1 1") > "$T/h_other.txt"
-run 3 "cage vertex 5, which is not a handle of this binding" -- "$CLI" apply "$T/hb.cgb" --handles "$T/h_other.txt" -o "$T/hx.obj"
+run 3 "cage vertex 5, which is not a handle of this binding" -- "$CLI" apply "$T/hb.cgb" --handles "$T/h_other.txt" \
+    -o "$T/hx.obj"
 head -n 7 "$T/h.txt" > "$T/h_fewer.txt"
 run 3 "7 targets for a binding of 8 handles" -- "$CLI" apply "$T/hb.cgb" --handles "$T/h_fewer.txt" -o "$T/hx.obj"
 run 2 "ARAP is not affine" -- "$CLI" bind "$D/model.obj" "$D/cage.obj" --handles "$T/h.txt" --method arap -o "$T/hx.cgb"
