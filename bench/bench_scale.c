@@ -283,6 +283,24 @@ static const result *find(const result *r, int n, const char *name)
     return NULL;
 }
 
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* Median over the runs called name of seconds (which 0) or bytes per second (which 1); -1 if none. */
+static double median_of(const result *r, int n, const char *name, int which)
+{
+    double v[64];
+    int k = 0;
+    for (int i = 0; i < n; i++)
+        if (!strcmp(r[i].name, name)) v[k++] = which ? r[i].bytes_per_s : r[i].seconds;
+    if (!k) return -1;
+    qsort(v, (size_t)k, sizeof *v, cmp_double);
+    return k % 2 ? v[k / 2] : 0.5 * (v[k / 2 - 1] + v[k / 2]);
+}
+
 static double ratio(const result *r, int n, const char *a, const char *b)
 {
     const result *x = find(r, n, a), *y = find(r, n, b);
@@ -321,7 +339,8 @@ static void write_md(FILE *md, const result *r, int n, double handles_over_raw)
                 "animation %.2fx (target: at most 1.2x)\n", ratio(r, n, "sub-deform-streamed", "sub-deform-dense"),
             ratio(r, n, "sub-animate-arap-streamed", "sub-animate-arap-dense"));
     if (handles_over_raw > 0)
-        fprintf(md, "handle-space frames at %.2f of the raw write rate (target: at least 0.5: %s)\n", handles_over_raw,
+        fprintf(md, "handle-space frames at %.2f of the raw write rate (medians of 3 alternating runs; target: at "
+                    "least 0.5: %s)\n", handles_over_raw,
                 handles_over_raw >= 0.5 ? "met" : "MISSED");
 }
 
@@ -347,8 +366,9 @@ static int summary(const char *mode, const char *in, const char *out_json, const
         n++;
     }
     fclose(f);
-    const result *raw = find(r, n, "raw-write"), *hf = find(r, n, "dragon-handles-240-frames");
-    double q = raw && hf && hf->seconds > 0 && raw->bytes_per_s > 0 ? hf->bytes / hf->seconds / raw->bytes_per_s : -1;
+    const result *hf = find(r, n, "dragon-handles-240-frames");
+    double raw_rate = median_of(r, n, "raw-write", 1), frames_s = median_of(r, n, "dragon-handles-240-frames", 0);
+    double q = hf && frames_s > 0 && raw_rate > 0 ? hf->bytes / frames_s / raw_rate : -1; /* medians */
     FILE *js = fopen(out_json, "w"), *md = fopen(out_md, "w");
     if (!js || !md) return die("cannot write the summary");
     fprintf(js, "{\"mode\": \"%s\", \"runs\": [", mode);

@@ -71,15 +71,17 @@ if [ "$MODE" = full ]; then
         -o "$T/d/h.cgb" --memory-limit 1.5G -q || fails=$((fails + 1))
     sed 's|{"name": "model", "path": "model.obj"}|{"name": "model", "bind": "h.cgb"}|' "$T/d/scene.json" \
         > "$T/d/posed.json"
-    "$CLI" animate "$T/d/posed.json" -o "$T/d/posed" --memory-limit 1.5G > "$T/posed.log" 2>&1 ||
-        fails=$((fails + 1))
-    fps=$(sed -n 's/.*animate: 240 frames in \([0-9.]*\) s (\([0-9.]*\) frames\/s).*/\2/p' "$T/posed.log")
-    secs=$(sed -n 's/.*animate: 240 frames in \([0-9.]*\) s.*/\1/p' "$T/posed.log")
-    bytes=$(stat -c %s "$T/d/posed/out/model.pc2" 2>/dev/null || echo 0)
-    printf '{"name": "dragon-handles-240-frames", "rc": 0, "seconds": %s, "frames_per_s": %s, "bytes": %s}\n' \
-        "${secs:-0}" "${fps:-0}" "$bytes" >> "$R"
-    rm -rf "$T/d/posed"
-    "$TOOL" write-rate "$bytes" 240 "$T/d/raw.bin" "$R"
+    for k in 1 2 3; do # alternately, three times each: the summary takes the medians
+        "$CLI" animate "$T/d/posed.json" -o "$T/d/posed" --memory-limit 1.5G > "$T/posed.log" 2>&1 ||
+            fails=$((fails + 1))
+        fps=$(sed -n 's/.*animate: 240 frames in \([0-9.]*\) s (\([0-9.]*\) frames\/s).*/\2/p' "$T/posed.log")
+        secs=$(sed -n 's/.*animate: 240 frames in \([0-9.]*\) s.*/\1/p' "$T/posed.log")
+        bytes=$(stat -c %s "$T/d/posed/out/model.pc2" 2>/dev/null || echo 0)
+        printf '{"name": "dragon-handles-240-frames", "rc": 0, "seconds": %s, "frames_per_s": %s, "bytes": %s}\n' \
+            "${secs:-0}" "${fps:-0}" "$bytes" >> "$R"
+        rm -rf "$T/d/posed"
+        "$TOOL" write-rate "$bytes" 240 "$T/d/raw.bin" "$R"
+    done
     "$TOOL" tube 1000000 "$T/tube/model.obj" || exit 2
     "$TOOL" setup "$T/tube" "$T/tube/model.obj" > /dev/null || exit 2
     run tube-1M-deform "$CLI" deform "$T/tube/model.obj" "$T/tube/cage.obj" "$T/tube/deformed.obj" \

@@ -217,7 +217,10 @@ cp m.cgb b_tail.cgb; printf 'xyz' >> b_tail.cgb;   b_case b_tail "b_tail.cgb has
 cp m.cgb b_corrupt.cgb; patch b_corrupt.cgb 100 '\x55';       b_case b_corrupt "b_corrupt.cgb is corrupted: checksum"
 cp m.cgb b_weights.cgb; patch b_weights.cgb $((SIZE - 20)) '\x01\x02'; b_case b_weights "b_weights.cgb is corrupted: checksum"
 cp m.cgb b_sum.cgb; patch b_sum.cgb 50 '\x00';                b_case b_sum "b_sum.cgb is corrupted: checksum"
-cp m.cgb b_version.cgb; patch b_version.cgb 8 '\x02';         b_case b_version "b_version.cgb: bind file format version 2, this program reads version 1"
+# version 2 is a handle-space binding (kind 1 at offset 12): a weights file relabelled 2 has kind 0
+cp m.cgb b_version.cgb; patch b_version.cgb 8 '\x03'
+b_case b_version "b_version.cgb: bind file format version 3, this program reads versions 1 and 2"
+cp m.cgb b_kind.cgb; patch b_kind.cgb 8 '\x02';               b_case b_kind "b_kind.cgb: bind file format version 2 with an unknown kind 0"
 cp m.cgb b_version0.cgb; patch b_version0.cgb 8 '\x00';       b_case b_version0 "format version 0"
 cp m.cgb b_prec.cgb; patch b_prec.cgb 12 '\x07';              b_case b_prec "b_prec.cgb: unknown precision code 7"
 cp m.cgb b_count.cgb; patch b_count.cgb 20 '\xff\xff\xff\x7f'; b_case b_count "b_count.cgb: implausible counts"

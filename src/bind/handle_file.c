@@ -232,6 +232,9 @@ cd_status cd_bind_file_kind(cd_context *ctx, const char *path, cd_bind_kind *kin
     if (st != CD_OK) return st;
     if (h.version == 1) *kind = CD_BIND_KIND_WEIGHTS;
     else if (h.version == CD_HANDLE_FILE_VERSION && h.word12 == CD_HANDLE_FILE_KIND) *kind = CD_BIND_KIND_HANDLES;
+    else if (h.version == CD_HANDLE_FILE_VERSION)
+        return cd_fail(ctx, CD_ERR_INPUT, "%s: bind file format version 2 with an unknown kind %u (this program reads "
+                       "version 2 kind 1, handle-space bindings, and version 1, weights)", path, h.word12);
     else
         return cd_fail(ctx, CD_ERR_INPUT, "%s: bind file format version %u, this program reads versions 1 and 2",
                        path, h.version);
