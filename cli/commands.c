@@ -208,6 +208,13 @@ static int stream_and_write(cd_context *ctx, const cli_options *o, const cd_cage
     if (!pos) { fprintf(stderr, "%s: out of memory\n", cli_program); return EXIT_RESOURCE; }
     cd_status st = cli_stream_deform(ctx, o, cage, model, model_path, deformed, pos);
     if (st != CD_OK) { free(pos); return cli_report(ctx, st, "streamed evaluation"); }
+    int64_t bad = cli_first_nonfinite(pos, 3 * (size_t)n);
+    if (bad >= 0) {
+        fprintf(stderr, "%s: %s: vertex %lld of the deformed model is not finite (coordinate %d overflows): the "
+                "deformed cage is too large\n", cli_program, o->output, (long long)(bad / 3 + 1), (int)(bad % 3) + 1);
+        free(pos);
+        return EXIT_INPUT;
+    }
     double t1 = cli_now();
     cli_hold_signals();
     st = cd_mesh_save_obj(ctx, model, pos, MESH_LEN(model), o->output);

@@ -81,6 +81,13 @@ static int pose_and_write(cd_context *ctx, const cli_options *o, const cd_handle
         snprintf(what, sizeof what, "%s", o->handles_path);
         return cli_report(ctx, st, what);
     }
+    int64_t bad = cli_first_nonfinite(pos, 3 * (size_t)n);
+    if (bad >= 0) {
+        fprintf(stderr, "%s: %s: vertex %lld of the posed model is not finite (coordinate %d overflows): the targets "
+                "are too far\n", cli_program, o->output, (long long)(bad / 3 + 1), (int)(bad % 3) + 1);
+        free(pos);
+        return EXIT_INPUT;
+    }
     cli_note(o, "pose from %d handle targets: %.2f ms\n", h->count, 1e3 * (t1 - t0));
     cli_hold_signals();
     if (model)
