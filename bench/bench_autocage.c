@@ -7,7 +7,7 @@
  *                            and the report; exit 1 if a check fails.
  *   bench_autocage pairs     every published cage in pairs/ against a generated
  *                            cage with the same triangle count (margin 0.005):
- *                            a Markdown table (the README's).
+ *                            a Markdown table (docs/autocage.md's).
  *
  * Checks here: cd_cage_create accepts the cage, every model vertex has
  * winding number > 0.5 (cd_cage_winding), the budget is met. */

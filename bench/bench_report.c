@@ -1,7 +1,10 @@
 /* Collects the JSON files of one bench/run.sh run (the .json files in
  * DIR/raw) into DIR/results.json, writes the Markdown tables DIR/results.md
  * (also printed) and the gnuplot data (the .dat files in DIR).  Exit status 1 if any file reports a
- * wrong result, 0 otherwise (times never fail).  usage: bench_report DIR */
+ * wrong result, 0 otherwise (times never fail).
+ * usage: bench_report DIR [PAGE INTRO]: with PAGE (bench/run.sh full passes docs/benchmarks.md) also writes
+ * the benchmark page: INTRO (the method, bench/benchmarks_intro.md), then the tables of DIR/results.md and the
+ * plots; the page is replaced whole (temporary file + rename), never edited by hand. */
 #include <cjson/cJSON.h>
 #include <dirent.h>
 #include <math.h>
@@ -155,6 +158,40 @@ static int by_threads(const void *a, const void *b)
 {
     double x = num(*(cJSON *const *)a, "threads"), y = num(*(cJSON *const *)b, "threads");
     return (x > y) - (x < y);
+}
+
+static int append_file(FILE *to, const char *path)
+{
+    FILE *from = fopen(path, "rb");
+    if (!from) { perror(path); return -1; }
+    char buf[65536];
+    size_t n;
+    while ((n = fread(buf, 1, sizeof buf, from)) > 0) fwrite(buf, 1, n, to);
+    int bad = ferror(from);
+    fclose(from);
+    return bad ? -1 : 0;
+}
+
+/* The benchmark page: the intro, the tables, the plots (copied next to the page by bench/run.sh). */
+static int write_page(const char *dir, const char *page, const char *intro)
+{
+    char tmp[1400], results[1400];
+    snprintf(tmp, sizeof tmp, "%s.tmp", page);
+    snprintf(results, sizeof results, "%s/results.md", dir);
+    FILE *f = fopen(tmp, "w");
+    if (!f) { perror(tmp); return -1; }
+    fprintf(f, "<!-- Written by bench/bench_report from the last full benchmark run (make bench-full): "
+               "do not edit by hand. -->\n# Benchmarks\n\n");
+    int bad = append_file(f, intro);
+    fprintf(f, "\n");
+    bad |= append_file(f, results);
+    fprintf(f, "\n![throughput against size](bench/size.png)\n![time against work](bench/cost.png)\n"
+               "![speed-up against threads](bench/cores.png)\n");
+    bad |= ferror(f);
+    bad |= fclose(f);
+    if (bad || rename(tmp, page)) { perror(page); remove(tmp); return -1; }
+    printf("page: %s\n", page);
+    return 0;
 }
 
 int main(int argc, char **argv)
@@ -453,5 +490,6 @@ int main(int argc, char **argv)
     else out("Every case checked its output against the double reference on a sample: no wrong result.\n");
     fclose(md);
     cJSON_Delete(all);
+    if (argc > 3 && write_page(dir, argv[2], argv[3])) return 2;
     return wrong || bad_files ? 1 : 0;
 }

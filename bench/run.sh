@@ -108,7 +108,9 @@ cat >"$RAW/run.json" <<EOF
  "steps": [$STEPS], "wrong_steps": $WRONG, "failed_steps": $FAILED, "wrong_results": 0}
 EOF
 echo
-"$BUILD/bench_report" "$OUT"
+# a full run also rewrites the benchmark page docs/benchmarks.md (and its plots, below)
+if [ "$MODE" = full ]; then "$BUILD/bench_report" "$OUT" docs/benchmarks.md bench/benchmarks_intro.md
+else "$BUILD/bench_report" "$OUT"; fi
 report_rc=$?
 
 if command -v gnuplot >/dev/null 2>&1; then
@@ -170,6 +172,7 @@ plot "threads.dat" using 1:10 title "bind" pt 7, "" using 1:11 title "interpolat
      x with lines lc rgb "gray" title "linear"
 EOF
     ) && echo "plots: $OUT/size.png $OUT/cost.png $OUT/cores.png" || echo "plots failed: see $OUT/logs/gnuplot.log"
+    if [ "$MODE" = full ] && [ -f "$OUT/cores.png" ]; then mkdir -p docs/bench && cp "$OUT"/{size,cost,cores}.png docs/bench/; fi
 else
     echo "gnuplot not installed (make bench-deps): no plots"
 fi

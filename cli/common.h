@@ -11,7 +11,7 @@
 #define TARGETS_LEN(s) (3 * (size_t)cd_solver_handle_count(s))
 #define MESH_LEN(m) (3 * (size_t)cd_mesh_vertex_count(m))
 
-/* Exit codes (README "Exit codes"). */
+/* Exit codes (docs/cli.md "Exit codes"). */
 enum {
     EXIT_OK = 0,
     EXIT_USAGE = 2,    /* bad command line */

@@ -1,6 +1,6 @@
 /* Scene files for `cagedeform animate` / `render`: JSON (cJSON) parsing,
  * validation with JSON paths in every message, and keyframe evaluation.
- * Schema: README "Animation".  This file depends on nothing but cJSON and
+ * Schema: docs/formats.md "Scene files".  This file depends on nothing but cJSON and
  * libc (the unit tests include scene.c directly). */
 #ifndef CD_CLI_SCENE_H
 #define CD_CLI_SCENE_H

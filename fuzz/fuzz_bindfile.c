@@ -64,7 +64,7 @@ static int write_input(const uint8_t *data, size_t size)
 }
 
 /* FNV-1a 64 over the payload read as little-endian 64-bit words (zero
- * padded), as README "Bind file" defines it. */
+ * padded), as docs/formats.md "Bind file" defines it. */
 static uint64_t payload_checksum(const uint8_t *p, size_t len)
 {
     uint64_t h = 0xcbf29ce484222325ull;

@@ -158,10 +158,10 @@ printf '#include <cagedeform.h>\nint main(void) { return cd_version() == 0; }\n'
 check "header in C99 -pedantic, first include" cc -std=c99 -Wall -Wextra -Werror -pedantic -Wstrict-prototypes \
     -fsyntax-only $(pkg-config --cflags cagedeform) h.c
 
-# --- README "Embedding" shows examples/embed.c as it is
+# --- docs/embedding.md "The example" shows examples/embed.c as it is
 cd "$ROOT" || exit 2
-awk '/^## Embedding/ {e = 1} e && /^```c$/ {c = 1; next} c && /^```$/ {exit} c' README.md >"$T/readme_embed.c"
-cmp -s "$T/readme_embed.c" examples/embed.c && ok || bad "the example in README.md (Embedding) differs from examples/embed.c"
+awk '/^## The example/ {e = 1} e && /^```c$/ {c = 1; next} c && /^```$/ {exit} c' docs/embedding.md >"$T/doc_embed.c"
+cmp -s "$T/doc_embed.c" examples/embed.c && ok || bad "the example in docs/embedding.md differs from examples/embed.c"
 cd "$T" || exit 2
 
 # --- the man page documents every command and option of --help

@@ -1,7 +1,7 @@
 #!/bin/bash
-# Hostile inputs and faults for the command line (README "Robustness").
+# Hostile inputs and faults for the command line (docs/cli.md "Robustness").
 # Every bad input is made here, in a temporary directory; each case checks
-# the exit code (README "Exit codes"), that the message names the problem
+# the exit code (docs/cli.md "Exit codes"), that the message names the problem
 # (file, line or element), that no output file (nor a temporary of one) is
 # left behind, and that no sanitizer report appears (run under build-asan
 # by `make test-asan`).  Ends with "N passed, N failed, N skipped".
@@ -85,7 +85,7 @@ garbage() {
     for ((i = 0; i < n; i++)); do x=$(( (x * 1103515245 + 12345) & 0x7fffffff )); s="$s\\$(printf '%03o' $(( (x >> 16) & 255 )))"; done
     printf "$s"
 }
-# FNV-1a 64 over the payload words (README "Bind file"), written at offset 48
+# FNV-1a 64 over the payload words (docs/formats.md "Bind file"), written at offset 48
 fix_checksum() {
     local f=$1 h=$(( 0xcbf29ce484222325 )) w s="" k
     for w in $(od -An -v -t x8 -j 64 "$f"); do h=$(( (h ^ 0x$w) * 0x100000001b3 )); done

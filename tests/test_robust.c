@@ -1,4 +1,4 @@
-/* Library-level faults (README "Robustness"): no OpenCL platform, a kernel
+/* Library-level faults (docs/cli.md "Robustness"): no OpenCL platform, a kernel
  * that does not build, the memory limit, writes that fail, cancellation,
  * corrupted bind buffers.
  *

@@ -1,4 +1,4 @@
-/* Bind files: a 64-byte header and a checksummed payload (README "Bind file").
+/* Bind files: a 64-byte header and a checksummed payload (docs/formats.md "Bind file").
  *
  *  0  char[8]  "CDBIND\r\n"        magic (the CR LF catches text-mode mangling)
  *  8  u32      format version (1)
