@@ -357,7 +357,7 @@ int cmd_check(int argc, char **argv)
     st = cd_cage_create(ctx, cm.vertices, cm.vertex_count, cm.triangles, cm.triangle_count, &cage, &rep);
     int code = EXIT_OK;
     if (st != CD_OK) {
-        fprintf(stderr, "%s: cage %s: %s\n", cli_program, argv[0], cd_last_error(ctx));
+        fprintf(stderr, "%s: cage %s: %s%s\n", cli_program, argv[0], cd_last_error(ctx), cli_cage_hint(ctx, o.weld));
         code = cli_exit_code(st);
     } else {
         printf("%s: valid cage: %d vertices, %d triangles, volume %.6g, diagonal %.6g, shortest edge %.3g%s\n",

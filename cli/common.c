@@ -288,6 +288,14 @@ cd_status cli_load_cage_mesh(cd_context *ctx, const char *path, int weld, const 
     return CD_OK;
 }
 
+const char *cli_cage_hint(cd_context *ctx, int welded)
+{
+    /* published cages are often closed only once coincident vertices are merged */
+    if (!welded && strstr(cd_last_error(ctx), "the cage is not closed"))
+        return " (if the cage has coincident duplicate vertices, weld them first: --weld)";
+    return "";
+}
+
 cd_status cli_make_cage(cd_context *ctx, const cli_options *o, const char *path, const cli_mesh *m, cd_cage **cage)
 {
     cd_cage_report rep = {.struct_size = sizeof rep};
@@ -295,7 +303,7 @@ cd_status cli_make_cage(cd_context *ctx, const cli_options *o, const char *path,
     if (st != CD_OK) {
         char msg[2300];
         snprintf(msg, sizeof msg, "%s: %s", path, cd_last_error(ctx));
-        fprintf(stderr, "%s: cage %s\n", cli_program, msg);
+        fprintf(stderr, "%s: cage %s%s\n", cli_program, msg, cli_cage_hint(ctx, o->weld));
         return st;
     }
     if (m->weld_map && m->vertex_count != m->original_vertex_count)

@@ -63,6 +63,8 @@ typedef struct cli_mesh {
 cd_status cli_load_cage_mesh(cd_context *ctx, const char *path, int weld, const cli_mesh *weld_like,
                              cli_mesh *out);
 void cli_mesh_free(cli_mesh *m);
+/* The command line's hint after a failed cage check ("" if none): --weld for an open cage. */
+const char *cli_cage_hint(cd_context *ctx, int welded);
 cd_status cli_make_cage(cd_context *ctx, const cli_options *o, const char *path, const cli_mesh *m,
                         cd_cage **cage);
 /* Binds the model's vertices, reporting outside points. */

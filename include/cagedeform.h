@@ -21,6 +21,13 @@
  *    takes a context for its message; cd_context_create, which has none
  *    yet, writes it into a caller buffer (CD_ERROR_SIZE bytes always hold a
  *    whole message).  A message is at most CD_ERROR_SIZE - 1 bytes.
+ *  - Messages.  A message says what failed, on which object, with the
+ *    numbers: "cage triangle 7 (vertices 3 9 4) has zero area".  Indices
+ *    of vertices, triangles, points, handles, weights and frames in
+ *    messages are 0-based, as in the arrays of this API (and in the handle
+ *    and scene files of the command line); line numbers of files count
+ *    from 1.  Running out of memory names what was being allocated.
+ *    Messages never name command-line options (the library has none).
  *  - NULL.  A NULL handle, array or out pointer is refused with
  *    CD_ERR_ARGUMENT, never dereferenced (an array may be NULL when its count
  *    is 0 where a function says so).  On failure a function that creates an
@@ -78,7 +85,9 @@
  *    CD_ERR_MEMORY, never fatal, and the weights are checked against the
  *    memory limit before they are allocated.
  *  - Output.  The library never prints, never exits or aborts and never
- *    installs signal handlers.  Warnings and notes go to the context's log
+ *    installs signal handlers (internal invariants are assert()ed unless
+ *    built with -DNDEBUG: one that fails is a bug in cagedeform, never a
+ *    reaction to input or to a resource running out).  Warnings and notes go to the context's log
  *    callback only; long work reports to the progress callback, which may
  *    cancel it (CD_ERR_CANCELLED).  Callbacks run on the calling thread,
  *    inside the call; the message passed to the log callback is valid only
@@ -228,7 +237,7 @@ typedef struct cd_cage_report {
 
 /* Copies and validates a cage (vertices: vertex_count x 3, triangles:
  * triangle_count x 3; neither is retained).  Refuses (CD_ERR_INPUT, message
- * names the first offending edge or triangle, 1-based) a cage with fewer
+ * names the first offending edge or triangle) a cage with fewer
  * than 4 vertices or triangles, an index out of range, a non-finite
  * coordinate, a degenerate, zero-area or duplicate triangle, an open or
  * non-manifold edge, inconsistent orientation, an unused vertex, no extent

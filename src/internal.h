@@ -22,6 +22,10 @@ struct cd_context {
 
 /* Records a message for ctx (may be NULL) and returns status. */
 cd_status cd_fail(cd_context *ctx, cd_status status, const char *fmt, ...) CD_PRINTF(3, 4);
+/* Records "out of memory allocating WHAT (COUNT x SIZE bytes)" and returns
+ * CD_ERR_MEMORY: the one form of out-of-memory messages (they say what was
+ * being allocated). */
+cd_status cd_fail_alloc(cd_context *ctx, const char *what, size_t count, size_t size);
 /* Appends to the existing message (for build logs). */
 void cd_append_error(cd_context *ctx, const char *text);
 void cd_log(cd_context *ctx, cd_log_level level, const char *fmt, ...) CD_PRINTF(3, 4);

@@ -50,6 +50,13 @@ expect 4 "no-such.obj" "$T/x.cgb" -- "$CLI" bind "$T/no-such.obj" "$D/cage.obj" 
 head -n 40 "$D/cage.obj" | grep -v '^f' > "$T/open.obj"; grep '^f' "$D/cage.obj" | tail -n +2 >> "$T/open.obj"
 expect 3 "not closed" "$T/x.cgb" -- "$CLI" bind "$D/model.obj" "$T/open.obj" -o "$T/x.cgb"
 expect 3 "open.obj" "$T/x.cgb" -- "$CLI" bind "$D/model.obj" "$T/open.obj" -o "$T/x.cgb"
+# a cage whose triangles have vertices of their own is closed only once they are welded: the command line
+# (not the library) suggests --weld, and --weld makes it valid
+awk '/^v / {v[++n] = $0} /^f / {for (k = 2; k <= 4; k++) {split($k, c, "/"); print v[c[1]]}; f = f sprintf("f %d %d %d\n", m + 1, m + 2, m + 3); m += 3} END {printf "%s", f}' \
+    "$D/cage.obj" > "$T/unwelded.obj"
+expect 3 "not closed.*weld them first: --weld" "" -- "$CLI" check "$T/unwelded.obj"
+expect 3 "not closed.*weld them first: --weld" "$T/x.cgb" -- "$CLI" bind "$D/model.obj" "$T/unwelded.obj" -o "$T/x.cgb"
+expect 0 "valid cage" "" -- "$CLI" check "$T/unwelded.obj" --weld
 grep '^v' "$D/cage.obj" > "$T/cage_small.obj"; grep '^f' "$D/cage.obj" | head -n 60 >> "$T/cage_small.obj"
 expect 3 "" "$T/x.obj" -- "$CLI" apply "$T/m.cgb" "$T/cage_small.obj" -o "$T/x.obj"
 expect 3 "vertices" "$T/x.obj" -- "$CLI" apply "$T/m.cgb" "$D/model.obj" -o "$T/x.obj"

@@ -147,18 +147,18 @@ cage_case() { # NAME PATTERN: $T/NAME.obj is a readable OBJ but not a valid cage
     expect 3 "cage $1.obj: .*$2" out/$1.cgb -- "$CLI" bind model.obj "$1.obj" -o out/$1.cgb
     expect 3 "cage $1.obj: .*$2" "" -- "$CLI" check "$1.obj"
 }
-{ echo "$V"; echo "$F" | tail -n +2; } > c_open.obj;                              cage_case c_open "not closed: edge 1-2 belongs only to triangle"
+{ echo "$V"; echo "$F" | tail -n +2; } > c_open.obj;                              cage_case c_open "not closed: edge 0-1 belongs only to triangle"
 { echo "$V"; echo "v 0 -3 0"; echo "v 0 -3 1"; echo "$F"; echo "f 1 2 9"; echo "f 2 1 10"; } > c_fin.obj
-cage_case c_fin "not edge-manifold: edge 1-2 is shared by 4 triangles"
+cage_case c_fin "not edge-manifold: edge 0-1 is shared by 4 triangles"
 { echo "$V"; echo "$F" | awk 'NR==3 {print $1, $2, $4, $3; next} {print}'; } > c_orient.obj
 cage_case c_orient "not consistently oriented: triangles [0-9]+ and [0-9]+"
-{ echo "$V"; echo "$F"; echo "f 1 3 2"; } > c_dup.obj;                             cage_case c_dup "triangles 1 and 13 are duplicates"
+{ echo "$V"; echo "$F"; echo "f 1 3 2"; } > c_dup.obj;                             cage_case c_dup "triangles 0 and 12 are duplicates"
 { echo "$V"; echo "$F"; echo "f 3 1 2"; } > c_dup2.obj;                            cage_case c_dup2 "duplicates"
-{ echo "$V"; echo "$F" | tail -n +2; echo "f 1 3 3"; } > c_degen.obj;              cage_case c_degen "triangle 12 is degenerate"
-{ echo "$V"; echo "v 0 -1 -1"; echo "$F"; echo "f 1 9 2"; } > c_zero.obj;          cage_case c_zero "triangle 13 .*zero area"
+{ echo "$V"; echo "$F" | tail -n +2; echo "f 1 3 3"; } > c_degen.obj;              cage_case c_degen "triangle 11 is degenerate"
+{ echo "$V"; echo "v 0 -1 -1"; echo "$F"; echo "f 1 9 2"; } > c_zero.obj;          cage_case c_zero "triangle 12 .*zero area"
 printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 3 2\n' > c_three.obj;              cage_case c_three "at least 4 vertices"
 printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\n' > c_tris.obj; cage_case c_tris "at least 4 triangles"
-{ echo "$V"; echo "v 5 5 5"; echo "$F"; } > c_unused.obj;                          cage_case c_unused "vertex 9 is not used"
+{ echo "$V"; echo "v 5 5 5"; echo "$F"; } > c_unused.obj;                          cage_case c_unused "vertex 8 is not used"
 printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\nf 1 3 4\nf 1 4 2\n' > c_flat.obj; cage_case c_flat "no volume|zero area|not closed|edge"
 expect 0 "" "" -- "$CLI" check cage.obj model.obj
 
@@ -232,11 +232,11 @@ b_case no-such "cannot open no-such.cgb" 4
 # checksum-valid files with bad structure (a bad writer, or a forger)
 off_tris=$((64 + 8 * 24)); off_points=$((off_tris + 12 * 12)); off_mtris=$((off_points + 8 * 24)); off_w=$((off_mtris + 12 * 12))
 cp m.cgb b_ctri.cgb; patch b_ctri.cgb $off_tris '\x63\x00\x00\x00'; fix_checksum b_ctri.cgb
-b_case b_ctri "b_ctri.cgb: cage triangle 1 has an index out of range"
+b_case b_ctri "b_ctri.cgb: cage triangle 0 has an index out of range"
 cp m.cgb b_mtri.cgb; patch b_mtri.cgb $off_mtris '\xff\xff\xff\xff'; fix_checksum b_mtri.cgb
-b_case b_mtri "b_mtri.cgb: model triangle 1 has an index out of range"
+b_case b_mtri "b_mtri.cgb: model triangle 0 has an index out of range"
 cp m.cgb b_pnan.cgb; patch b_pnan.cgb $off_points '\x00\x00\x00\x00\x00\x00\xf8\x7f'; fix_checksum b_pnan.cgb
-b_case b_pnan "b_pnan.cgb: point 1 is not finite"
+b_case b_pnan "b_pnan.cgb: point 0 is not finite"
 cp m.cgb b_cnan.cgb; patch b_cnan.cgb 64 '\x00\x00\x00\x00\x00\x00\xf0\x7f'; fix_checksum b_cnan.cgb
 known "bindfile.c: rest cage not checked for finite values" 3 "b_cnan.cgb: .*(cage|vertex).*finite" out/b_cnan.obj -- \
     "$CLI" apply b_cnan.cgb deformed.obj -o out/b_cnan.obj

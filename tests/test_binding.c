@@ -266,7 +266,7 @@ static void test_check_cage(void)
     t[3 * 7] = m.t[3 * 7 + 1];
     t[3 * 7 + 1] = m.t[3 * 7];
     CHECK(cd_binding_check_cage(ctx, b, m.v, 8, t, 12) == CD_ERR_INPUT);
-    CHECK(strstr(cd_last_error(ctx), "triangle 8") != NULL);
+    CHECK(strstr(cd_last_error(ctx), "triangle 7 ") != NULL);
     cd_binding_destroy(b);
     cd_cage_destroy(cage);
     cd_context_destroy(ctx);

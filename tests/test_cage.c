@@ -27,6 +27,7 @@ static void expect_refused(const double *v, int32_t nv, const int32_t *t, int32_
     int found = strstr(cd_last_error(ctx), want) != NULL;
     if (!found) fprintf(stderr, "    message '%s' lacks '%s'\n", cd_last_error(ctx), want);
     CHECK(found);
+    CHECK(strstr(cd_last_error(ctx), "--") == NULL); /* the library names no command-line option */
     cd_cage_destroy(cage);
     cd_context_destroy(ctx);
 }
@@ -110,7 +111,7 @@ static void test_degenerate_and_duplicate(void)
     expect_refused(m.v, m.nv, t, 13, "duplicates");
     memcpy(t, m.t, sizeof(int32_t) * 36);
     t[3 * 5 + 1] = t[3 * 5]; /* repeats a vertex */
-    expect_refused(m.v, m.nv, t, 12, "triangle 6 is degenerate");
+    expect_refused(m.v, m.nv, t, 12, "triangle 5 is degenerate");
     /* zero area: move vertex 3 onto the line through 1 and 2 (triangle 1 2 3 collapses) */
     double v[24];
     memcpy(v, m.v, sizeof v);
@@ -127,14 +128,14 @@ static void test_bad_counts_indices_values(void)
     int32_t t[36];
     memcpy(t, m.t, sizeof t);
     t[20] = 8;
-    expect_refused(m.v, m.nv, t, 12, "refers to vertex 9");
+    expect_refused(m.v, m.nv, t, 12, "refers to vertex 8,");
     double v[27];
     memcpy(v, m.v, sizeof(double) * 24);
     v[4] = NAN;
-    expect_refused(v, 8, m.t, 12, "cage vertex 2 has a non-finite");
+    expect_refused(v, 8, m.t, 12, "cage vertex 1 has a non-finite");
     memcpy(v, m.v, sizeof(double) * 24);
     v[24] = v[25] = v[26] = 5; /* vertex 9 unused */
-    expect_refused(v, 9, m.t, 12, "vertex 9 is not used");
+    expect_refused(v, 9, m.t, 12, "vertex 8 is not used");
     cd_cage *cage = (cd_cage *)1;
     CHECK(cd_cage_create(NULL, NULL, 8, m.t, 12, &cage, NULL) == CD_ERR_ARGUMENT);
     CHECK(cage == NULL);

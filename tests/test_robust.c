@@ -640,9 +640,9 @@ static void test_bind_buffer_forged(void)
     /* payload offsets: rest cage 8x3 f64, cage triangles 12x3 i32, rest points 10x3 f64, model triangles 2x3 */
     const size_t off_tris = 64 + 8 * 24, off_points = off_tris + 12 * 12, off_mtris = off_points + 10 * 24;
     struct { size_t off; int32_t value; const char *what; } cases[] = {
-        {off_tris, 8, "cage triangle 1 has an index out of range"},
-        {off_tris + 4, -1, "cage triangle 1 has an index out of range"},
-        {off_mtris + 8, 10, "model triangle 1 has an index out of range"},
+        {off_tris, 8, "cage triangle 0 has an index out of range"},
+        {off_tris + 4, -1, "cage triangle 0 has an index out of range"},
+        {off_mtris + 8, 10, "model triangle 0 has an index out of range"},
     };
     unsigned char *bad = malloc(size);
     for (size_t c = 0; bad && c < sizeof cases / sizeof *cases; c++) {
@@ -662,7 +662,7 @@ static void test_bind_buffer_forged(void)
         set_checksum(bad, size);
         cd_binding *b = NULL;
         CHECK(cd_binding_deserialize(ref, bad, size, &b) == CD_ERR_INPUT);
-        CHECK(strstr(cd_last_error(ref), "point 1 is not finite") != NULL);
+        CHECK(strstr(cd_last_error(ref), "point 0 is not finite") != NULL);
         cd_binding_destroy(b);
     }
     free(bad);

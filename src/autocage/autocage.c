@@ -402,14 +402,14 @@ static cd_status attempt(cd_context *ctx, const double *mv, const int32_t *mt, i
         if (!cv || !ct) {
             free(cv);
             free(ct);
-            st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory");
+            st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory allocating a candidate cage (%d vertices)", nv);
             break;
         }
         double *cq = cd_malloc_array((size_t)nv, 10 * sizeof(double));
         if (!cq) {
             free(cv);
             free(ct);
-            st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory");
+            st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory allocating the quadrics of %d vertices", nv);
             break;
         }
         memcpy(cv, v, sizeof(double) * 3 * (size_t)nv);
@@ -610,7 +610,7 @@ static cd_status autocage_run(cd_context *ctx, const double *vertices, int32_t v
             double *bv = NULL;
             int32_t *bt = NULL;
             if (!make_box(&bvh, oriented, margin * (1 + 1e-9) + 1e-12 * diag, &bv, &bt)) {
-                st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory");
+                st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory allocating a bounding box cage");
                 break;
             }
             double bvol = fabs(mesh_volume(bv, bt, 12));

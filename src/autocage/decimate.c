@@ -15,6 +15,7 @@
  * outward by the deficit.  After the budget is met, vertices are moved
  * inward along their normals as far as the same checks allow (tightening). */
 #include "autocage/autocage.h"
+#include <assert.h>
 #include <float.h>
 #include <stdlib.h>
 #include <string.h>
@@ -346,6 +347,7 @@ static void heap_remove(dec *d, int32_t v)
 {
     int32_t i = d->hpos[v];
     if (i < 0) return;
+    assert(i < d->hn && d->heap[i] == v);
     d->hpos[v] = -1;
     d->hn--;
     if (i == d->hn) return;
@@ -358,6 +360,7 @@ static void heap_remove(dec *d, int32_t v)
 
 static void heap_set(dec *d, int32_t v, double cost)
 {
+    assert(d->hpos[v] < 0 || d->heap[d->hpos[v]] == v);
     d->hcost[v] = cost;
     if (d->hpos[v] < 0) {
         d->heap[d->hn] = v;
@@ -1208,7 +1211,7 @@ cd_status ac_decimate(cd_context *ctx, const ac_bvh *b, const ac_decimate_params
             free(ov);
             free(ot);
             free(oq);
-            st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory");
+            st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory allocating the decimated cage");
             goto done;
         }
         int32_t n = 0, m = 0;

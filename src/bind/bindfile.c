@@ -121,7 +121,7 @@ static cd_status emit_payload(cd_context *ctx, const cd_binding *b, sink *s)
     const int dbl = b->precision == CD_PRECISION_DOUBLE;
     const size_t ws = dbl ? 8 : 4;
     unsigned char *row = cd_malloc_array((size_t)m, ws);
-    if (!row) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!row) return cd_fail_alloc(ctx, "a row of weights", (size_t)m, ws);
     for (int64_t i = 0; i < b->point_count && !s->failed; i++) {
         for (int32_t v = 0; v < m; v++) {
             size_t k = cd_weight_index(i, v, m);
@@ -255,7 +255,11 @@ static cd_status load_common(cd_context *ctx, const char *name, const unsigned c
     unsigned char *row = cd_malloc_array((size_t)h.m, ws);
     if (h.f) b->model_triangles = cd_malloc_array((size_t)h.f * 3, sizeof(int32_t));
     b->model_triangle_count = h.f;
-    if (!row || (h.f && !b->model_triangles)) { st = cd_fail(ctx, CD_ERR_MEMORY, "out of memory"); goto fail; }
+    if (!row || (h.f && !b->model_triangles)) {
+        st = cd_fail(ctx, CD_ERR_MEMORY, "%s: out of memory allocating a row of %d weights and %lld model triangles",
+                     name, (int)h.m, (long long)h.f);
+        goto fail;
+    }
     int ok = get(src, b->rest_cage, sizeof(double) * 3 * (size_t)h.m) &&
              get(src, b->cage_triangles, sizeof(int32_t) * 3 * (size_t)h.t) &&
              get(src, b->rest_points, sizeof(double) * 3 * (size_t)h.n) &&
@@ -279,22 +283,22 @@ static cd_status load_common(cd_context *ctx, const char *name, const unsigned c
     /* structural checks after the checksum (a valid checksum on bad data means a bad writer) */
     for (int32_t i = 0; i < 3 * h.t; i++)
         if (b->cage_triangles[i] < 0 || b->cage_triangles[i] >= h.m) {
-            st = cd_fail(ctx, CD_ERR_INPUT, "%s: cage triangle %d has an index out of range", name, i / 3 + 1);
+            st = cd_fail(ctx, CD_ERR_INPUT, "%s: cage triangle %d has an index out of range", name, i / 3);
             goto fail;
         }
     for (int64_t i = 0; i < 3 * h.f; i++)
         if (b->model_triangles[i] < 0 || b->model_triangles[i] >= h.n) {
-            st = cd_fail(ctx, CD_ERR_INPUT, "%s: model triangle %lld has an index out of range", name, (long long)(i / 3 + 1));
+            st = cd_fail(ctx, CD_ERR_INPUT, "%s: model triangle %lld has an index out of range", name, (long long)(i / 3));
             goto fail;
         }
     for (int64_t i = 0; i < 3 * h.n; i++)
         if (!isfinite(b->rest_points[i])) {
-            st = cd_fail(ctx, CD_ERR_INPUT, "%s: point %lld is not finite", name, (long long)(i / 3 + 1));
+            st = cd_fail(ctx, CD_ERR_INPUT, "%s: point %lld is not finite", name, (long long)(i / 3));
             goto fail;
         }
     for (int32_t i = 0; i < 3 * h.m; i++)
         if (!isfinite(b->rest_cage[i])) {
-            st = cd_fail(ctx, CD_ERR_INPUT, "%s: cage vertex %d is not finite", name, i / 3 + 1);
+            st = cd_fail(ctx, CD_ERR_INPUT, "%s: cage vertex %d is not finite", name, i / 3);
             goto fail;
         }
     for (int64_t i = 0; i < h.n; i++)
@@ -304,7 +308,7 @@ static cd_status load_common(cd_context *ctx, const char *name, const unsigned c
             if (h.precision) memcpy(&w, at, sizeof w);
             else { float f; memcpy(&f, at, sizeof f); w = f; }
             if (!isfinite(w)) {
-                st = cd_fail(ctx, CD_ERR_INPUT, "%s: weight %d of point %lld is not finite", name, v + 1, (long long)(i + 1));
+                st = cd_fail(ctx, CD_ERR_INPUT, "%s: weight %d of point %lld is not finite", name, v, (long long)(i));
                 goto fail;
             }
         }

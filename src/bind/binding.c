@@ -88,7 +88,7 @@ cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_ve
     cd_status st = cd_binding_check_memory(ctx, point_count, cage_vertex_count, precision);
     if (st != CD_OK) return st;
     cd_binding *b = calloc(1, sizeof *b);
-    if (!b) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!b) return cd_fail_alloc(ctx, "a binding", 1, sizeof *b);
     b->point_count = point_count;
     b->tile_count = (point_count + CD_TILE - 1) / CD_TILE;
     b->cage_vertex_count = cage_vertex_count;
@@ -183,11 +183,11 @@ cd_status cd_binding_set_triangles(cd_context *ctx, cd_binding *b, const int32_t
     for (int64_t i = 0; i < 3 * count; i++)
         if (tris[i] < 0 || tris[i] >= b->point_count)
             return cd_fail(ctx, CD_ERR_INPUT, "triangle %lld refers to point %d, but there are %lld",
-                           (long long)(i / 3 + 1), tris[i] + 1, (long long)b->point_count);
+                           (long long)(i / 3), tris[i], (long long)b->point_count);
     int32_t *copy = NULL;
     if (count > 0) {
         copy = cd_malloc_array((size_t)count * 3, sizeof *copy);
-        if (!copy) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+        if (!copy) return cd_fail_alloc(ctx, "the binding's triangles", (size_t)count * 3, sizeof *copy);
         memcpy(copy, tris, sizeof *copy * 3 * (size_t)count);
     }
     free(b->model_triangles);
@@ -243,17 +243,17 @@ cd_status cd_binding_check_cage(cd_context *ctx, const cd_binding *b, const doub
                 return cd_fail(ctx, CD_ERR_INPUT,
                                "triangle %d of the deformed cage is (%d %d %d): its orientation differs from the "
                                "other triangles' relative to the bound cage",
-                               t + 1, p[0] + 1, p[1] + 1, p[2] + 1);
+                               t, p[0], p[1], p[2]);
             if (!same && !flipped)
                 return cd_fail(ctx, CD_ERR_INPUT,
                                "triangle %d of the deformed cage is (%d %d %d), the bound cage has (%d %d %d) "
-                               "(1-based vertex numbers): the topology differs",
-                               t + 1, p[0] + 1, p[1] + 1, p[2] + 1, q[0] + 1, q[1] + 1, q[2] + 1);
+                               ": the topology differs",
+                               t, p[0], p[1], p[2], q[0], q[1], q[2]);
         }
     }
     for (int32_t i = 0; i < 3 * nv; i++)
         if (!isfinite(verts[i]))
-            return cd_fail(ctx, CD_ERR_INPUT, "deformed cage vertex %d has a non-finite coordinate", i / 3 + 1);
+            return cd_fail(ctx, CD_ERR_INPUT, "deformed cage vertex %d has a non-finite coordinate", i / 3);
     return CD_OK;
 }
 
@@ -286,9 +286,9 @@ static cd_status check_cages(cd_context *ctx, const char *fn, const cd_binding *
         double v = in.d ? in.d[i] : (double)in.f[i];
         if (isfinite(v)) continue;
         if (frames == 1)
-            return cd_fail(ctx, CD_ERR_INPUT, "deformed cage vertex %zu has a non-finite coordinate", i / 3 + 1);
+            return cd_fail(ctx, CD_ERR_INPUT, "deformed cage vertex %zu has a non-finite coordinate", i / 3);
         return cd_fail(ctx, CD_ERR_INPUT, "frame %zu: deformed cage vertex %zu has a non-finite coordinate",
-                       i / per + 1, i % per / 3 + 1);
+                       i / per, i % per / 3);
     }
     return CD_OK;
 }

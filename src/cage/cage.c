@@ -1,6 +1,7 @@
 /* Cage validation (closed, edge-manifold, consistently oriented, no
  * degenerate or duplicate triangles), orientation fix, winding numbers. */
 #include "bind/binding.h"
+#include <assert.h>
 #include <inttypes.h>
 #include <math.h>
 #include <stdlib.h>
@@ -26,15 +27,18 @@ static int cmp_tri(const void *a, const void *b)
     return x->tri < y->tri ? -1 : x->tri > y->tri;
 }
 
-/* Checks topology; the message names 1-based vertices and triangles as in
- * an OBJ file. */
+/* Checks topology; the message names the first offending edge, triangle or
+ * vertex (0-based, as every library message). */
 static cd_status check_topology(cd_context *ctx, const int32_t *tris, int32_t nt, int32_t nv)
 {
     cd_status st = CD_OK;
     half_edge *edges = cd_malloc_array((size_t)nt * 3, sizeof *edges);
     sorted_tri *st3 = cd_malloc_array((size_t)nt, sizeof *st3);
     char *used = cd_calloc_array((size_t)nv, 1);
-    if (!edges || !st3 || !used) { st = cd_fail(ctx, CD_ERR_MEMORY, "out of memory checking the cage"); goto done; }
+    if (!edges || !st3 || !used) {
+        st = cd_fail_alloc(ctx, "the cage check's edge list", (size_t)nt * 3, sizeof *edges);
+        goto done;
+    }
     for (int32_t t = 0; t < nt; t++) {
         for (int k = 0; k < 3; k++) {
             int32_t a = tris[3 * t + k], b = tris[3 * t + (k + 1) % 3];
@@ -53,7 +57,7 @@ static cd_status check_topology(cd_context *ctx, const int32_t *tris, int32_t nt
             int32_t a = st3[i - 1].tri < st3[i].tri ? st3[i - 1].tri : st3[i].tri;
             int32_t b = st3[i - 1].tri < st3[i].tri ? st3[i].tri : st3[i - 1].tri;
             st = cd_fail(ctx, CD_ERR_INPUT, "cage triangles %d and %d are duplicates (vertices %d %d %d)",
-                         a + 1, b + 1, st3[i].v[0] + 1, st3[i].v[1] + 1, st3[i].v[2] + 1);
+                         a, b, st3[i].v[0], st3[i].v[1], st3[i].v[2]);
             goto done;
         }
     qsort(edges, (size_t)nt * 3, sizeof *edges, cmp_edge);
@@ -61,32 +65,31 @@ static cd_status check_topology(cd_context *ctx, const int32_t *tris, int32_t nt
         size_t j = i;
         while (j < (size_t)nt * 3 && edges[j].lo == edges[i].lo && edges[j].hi == edges[i].hi) j++;
         size_t count = j - i;
+        assert(count >= 1);
         if (count == 1) {
-            st = cd_fail(ctx, CD_ERR_INPUT,
-                         "the cage is not closed: edge %d-%d belongs only to triangle %d "
-                         "(if the cage has coincident duplicate vertices, weld them first: --weld)",
-                         edges[i].lo + 1, edges[i].hi + 1, edges[i].tri + 1);
+            st = cd_fail(ctx, CD_ERR_INPUT, "the cage is not closed: edge %d-%d belongs only to triangle %d",
+                         edges[i].lo, edges[i].hi, edges[i].tri);
             goto done;
         }
         if (count > 2) {
             st = cd_fail(ctx, CD_ERR_INPUT,
                          "the cage is not edge-manifold: edge %d-%d is shared by %zu triangles (%d, %d, %d%s)",
-                         edges[i].lo + 1, edges[i].hi + 1, count, edges[i].tri + 1, edges[i + 1].tri + 1,
-                         edges[i + 2].tri + 1, count > 3 ? ", ..." : "");
+                         edges[i].lo, edges[i].hi, count, edges[i].tri, edges[i + 1].tri,
+                         edges[i + 2].tri, count > 3 ? ", ..." : "");
             goto done;
         }
         if (edges[i].forward == edges[i + 1].forward) {
             st = cd_fail(ctx, CD_ERR_INPUT,
                          "the cage is not consistently oriented: triangles %d and %d traverse edge %d-%d "
                          "in the same direction",
-                         edges[i].tri + 1, edges[i + 1].tri + 1, edges[i].lo + 1, edges[i].hi + 1);
+                         edges[i].tri, edges[i + 1].tri, edges[i].lo, edges[i].hi);
             goto done;
         }
         i = j;
     }
     for (int32_t v = 0; v < nv; v++)
         if (!used[v]) {
-            st = cd_fail(ctx, CD_ERR_INPUT, "cage vertex %d is not used by any triangle", v + 1);
+            st = cd_fail(ctx, CD_ERR_INPUT, "cage vertex %d is not used by any triangle", v);
             goto done;
         }
 done:
@@ -114,7 +117,7 @@ cd_status cd_cage_create(cd_context *ctx, const double *verts, int64_t vertex_co
     if (nt < 4) return cd_fail(ctx, CD_ERR_INPUT, "a closed cage needs at least 4 triangles, this one has %d", nt < 0 ? 0 : nt);
     for (int32_t i = 0; i < 3 * nv; i++)
         if (!isfinite(verts[i]))
-            return cd_fail(ctx, CD_ERR_INPUT, "cage vertex %d has a non-finite coordinate", i / 3 + 1);
+            return cd_fail(ctx, CD_ERR_INPUT, "cage vertex %d has a non-finite coordinate", i / 3);
     double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
     for (int32_t i = 0; i < nv; i++)
         for (int j = 0; j < 3; j++) {
@@ -130,17 +133,17 @@ cd_status cd_cage_create(cd_context *ctx, const double *verts, int64_t vertex_co
         for (int k = 0; k < 3; k++)
             if (f[k] < 0 || f[k] >= nv)
                 return cd_fail(ctx, CD_ERR_INPUT, "cage triangle %d refers to vertex %" PRId32 ", but there are %d",
-                               t + 1, f[k] + 1, nv);
+                               t, f[k], nv);
         if (f[0] == f[1] || f[1] == f[2] || f[0] == f[2])
             return cd_fail(ctx, CD_ERR_INPUT, "cage triangle %d is degenerate: it repeats a vertex (%d %d %d)",
-                           t + 1, f[0] + 1, f[1] + 1, f[2] + 1);
+                           t, f[0], f[1], f[2]);
         const double *a = verts + 3 * f[0], *b = verts + 3 * f[1], *c = verts + 3 * f[2];
         double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
         double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
         double area2 = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
         if (area2 <= 1e-12 * diag * diag)
-            return cd_fail(ctx, CD_ERR_INPUT, "cage triangle %d (vertices %d %d %d) has zero area", t + 1,
-                           f[0] + 1, f[1] + 1, f[2] + 1);
+            return cd_fail(ctx, CD_ERR_INPUT, "cage triangle %d (vertices %d %d %d) has zero area", t,
+                           f[0], f[1], f[2]);
         volume6 += a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) +
                    a[2] * (b[0] * c[1] - b[1] * c[0]);
         for (int k = 0; k < 3; k++) {
@@ -154,12 +157,12 @@ cd_status cd_cage_create(cd_context *ctx, const double *verts, int64_t vertex_co
     if (fabs(volume6) / 6 <= 1e-12 * diag * diag * diag)
         return cd_fail(ctx, CD_ERR_INPUT, "the cage encloses no volume");
     cd_cage *cage = calloc(1, sizeof *cage);
-    if (!cage) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!cage) return cd_fail_alloc(ctx, "a cage", 1, sizeof *cage);
     cage->vertices = cd_malloc_array((size_t)nv * 3, sizeof(double));
     cage->triangles = cd_malloc_array((size_t)nt * 3, sizeof(int32_t));
     if (!cage->vertices || !cage->triangles) {
         cd_cage_destroy(cage);
-        return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+        return cd_fail_alloc(ctx, "the cage's vertices", (size_t)nv * 3, sizeof(double));
     }
     memcpy(cage->vertices, verts, sizeof(double) * 3 * (size_t)nv);
     memcpy(cage->triangles, tris, sizeof(int32_t) * 3 * (size_t)nt);
@@ -203,7 +206,7 @@ cd_status cd_cage_winding(cd_context *ctx, const cd_cage *cage, const double *po
     if (!ctx || !cage || (!points && n > 0) || n < 0)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_cage_winding: bad argument");
     double *w = winding ? winding : cd_malloc_array((size_t)n, sizeof(double));
-    if (!w) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!w) return cd_fail_alloc(ctx, "winding numbers", (size_t)n, sizeof(double));
     cd_cage_geometry g;
     cd_status st = cd_geometry_build(ctx, cage->vertices, cage->vertex_count, cage->triangles, cage->triangle_count, &g);
     if (st == CD_OK && n > 0) {

@@ -53,7 +53,7 @@ cd_status cd_context_create(const cd_context_options *options, cd_context **out,
     *out = NULL;
     cd_context *ctx = calloc(1, sizeof *ctx);
     if (!ctx) {
-        if (err && err_size) snprintf(err, err_size, "cd_context_create: out of memory");
+        if (err && err_size) snprintf(err, err_size, "cd_context_create: out of memory allocating a context");
         return CD_ERR_MEMORY;
     }
     cd_context_options_init(&ctx->options);
@@ -102,6 +102,12 @@ cd_status cd_fail(cd_context *ctx, cd_status status, const char *fmt, ...)
         va_end(ap);
     }
     return status;
+}
+
+cd_status cd_fail_alloc(cd_context *ctx, const char *what, size_t count, size_t size)
+{
+    if (size == 1) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory allocating %s (%zu bytes)", what, count);
+    return cd_fail(ctx, CD_ERR_MEMORY, "out of memory allocating %s (%zu x %zu bytes)", what, count, size);
 }
 
 void cd_append_error(cd_context *ctx, const char *text)

@@ -223,7 +223,8 @@ static cd_status write_atomically(cd_context *ctx, const char *path, body_fn bod
     char *buf = malloc(WRITER_BUFFER);
     if (!buf) {
         free(target);
-        return cd_fail(ctx, CD_ERR_MEMORY, "cannot write %s: out of memory", path);
+        return cd_fail(ctx, CD_ERR_MEMORY, "cannot write %s: out of memory allocating the write buffer (%u bytes)",
+                       path, WRITER_BUFFER);
     }
     /* a device or FIFO (/dev/stdout, /dev/full) is written in place: a
      * rename would replace the node with a regular file */

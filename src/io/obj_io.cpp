@@ -903,7 +903,7 @@ extern "C" cd_status cd_obj_read(const char *path, cd_obj_data **out, char *err,
     try {
         return read_obj(path, out, err, err_size);
     } catch (const std::bad_alloc &) {
-        std::snprintf(err, err_size, "%s: out of memory while reading", path);
+        std::snprintf(err, err_size, "%s: out of memory allocating the mesh while reading", path);
         return CD_ERR_MEMORY;
     } catch (const std::exception &e) {
         std::snprintf(err, err_size, "%s: internal error while reading: %s", path, e.what());

@@ -2,6 +2,7 @@
  * handling of points on the cage and a quadruple-precision path for the
  * pairs where the double formula cancels (point near a triangle's plane). */
 #include "mvc/mvc.h"
+#include <assert.h>
 #include <float.h>
 #include <math.h>
 #include <quadmath.h>
@@ -39,9 +40,10 @@ cd_status cd_geometry_build(cd_context *ctx, const double *vertices, int32_t ver
                             const int32_t *triangles, int32_t triangle_count,
                             cd_cage_geometry *out)
 {
+    assert(vertices && triangles && vertex_count > 0 && triangle_count > 0); /* a cage checked by the caller */
     memset(out, 0, sizeof *out);
     out->tris = cd_malloc_array((size_t)triangle_count, sizeof *out->tris);
-    if (!out->tris) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory for %d cage triangles", triangle_count);
+    if (!out->tris) return cd_fail_alloc(ctx, "the cage geometry", (size_t)triangle_count, sizeof *out->tris);
     double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
     for (int32_t i = 0; i < vertex_count; i++)
         for (int j = 0; j < 3; j++) {

@@ -1,12 +1,14 @@
 /* The reference backend: plain double-precision C bind and interpolation. */
 #include "bind/binding.h"
+#include <assert.h>
 #include <stdlib.h>
 #include <string.h>
 
 cd_status cd_bind_reference(cd_context *ctx, const cd_cage_geometry *g, cd_binding *b)
 {
+    assert(g->vertex_count == b->cage_vertex_count && b->point_count > 0);
     double *row = cd_malloc_array((size_t)g->vertex_count, sizeof(double));
-    if (!row) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!row) return cd_fail_alloc(ctx, "a row of weights", (size_t)g->vertex_count, sizeof(double));
     const int32_t m = g->vertex_count;
     int64_t step = b->point_count / 100 + 1;
     for (int64_t i = 0; i < b->point_count; i++) {
@@ -44,7 +46,7 @@ cd_status cd_evaluate_reference(cd_context *ctx, const cd_binding *b, const doub
 {
     const int32_t m = b->cage_vertex_count;
     double *disp = cd_malloc_array((size_t)m * 3, sizeof(double));
-    if (!disp) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!disp) return cd_fail_alloc(ctx, "the cage displacements", (size_t)m * 3, sizeof(double));
     for (int32_t i = 0; i < 3 * m; i++) disp[i] = deformed[i] - b->rest_cage[i];
     for (int64_t tile = 0; tile < b->tile_count; tile++) {
         double acc[CD_TILE][3];

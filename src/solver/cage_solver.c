@@ -445,7 +445,7 @@ cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *
     if (st != CD_OK) return st;
 
     cd_solver *s = calloc(1, sizeof *s);
-    if (!s) return cd_fail(ctx, CD_ERR_MEMORY, "cage solver: out of memory");
+    if (!s) return cd_fail_alloc(ctx, "a cage solver", 1, sizeof *s);
     int *pos = NULL;
     double *lap_w = NULL;
     s->opt = opt;
