@@ -33,7 +33,7 @@ CLI_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(wildcard cli/*.c))
 # the tests link the command line's scene, PC2 and render code (all of cli/ but main)
 CLI_LIB_OBJ := $(filter-out $(BUILD)/obj/cli/main.o,$(CLI_OBJ))
 TEST_OBJ := $(patsubst tests/%.c,$(BUILD)/obj/tests/%.o,$(wildcard tests/*.c))
-BENCH_SRC := $(wildcard bench/*.c)
+BENCH_SRC := $(filter-out bench/bench_common.c,$(wildcard bench/*.c))
 BENCH_BIN := $(BENCH_SRC:bench/%.c=$(BUILD)/%)
 
 .PHONY: all lib test demo deps bench install uninstall clean asan test-asan format format-check format-deps
@@ -90,8 +90,9 @@ $(BUILD)/test_runner: $(TEST_OBJ) $(CLI_LIB_OBJ) $(BUILD)/libcagedeform-internal
 $(BUILD)/short_cage: tests/programs/short_cage.c $(BUILD)/libcagedeform.a
 	$(CC) $(CPPFLAGS) $(CFLAGS) $(LDFLAGS) -o $@ $< $(BUILD)/libcagedeform.a $(LIBS)
 # benchmarks: native code for the machine-limit loops (bench/limits.h)
-$(BUILD)/bench_%: bench/bench_%.c $(BUILD)/libcagedeform-internal.a $(wildcard bench/*.h) tests/geometry.c
-	$(CC) $(CPPFLAGS) $(CFLAGS) -O3 -march=native -ffp-contract=fast -o $@ $< tests/geometry.c \
+$(BUILD)/bench_%: bench/bench_%.c $(BUILD)/libcagedeform-internal.a $(wildcard bench/*.h) bench/bench_common.c \
+    tests/geometry.c
+	$(CC) $(CPPFLAGS) $(CFLAGS) -O3 -march=native -ffp-contract=fast -o $@ $< bench/bench_common.c tests/geometry.c \
 	    $(BUILD)/libcagedeform-internal.a $(LIBS)
 # only bench_peers (the sgemm comparison) links OpenBLAS
 $(BUILD)/bench_peers: private LIBS += -lopenblas

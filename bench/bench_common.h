@@ -1,10 +1,10 @@
-/* Shared parts of the benchmark binaries (header-only: every bench/bench_*.c
- * is built alone with tests/geometry.c): statistics, peak memory, the
+/* Shared parts of the benchmark binaries (bench/bench_common.c, linked into
+ * every bench/bench_*.c with tests/geometry.c): statistics, peak memory, the
  * benchmark cases (real models from ../shared/data when present, generated
  * geometry otherwise), enclosing cages, handles, checks, JSON helpers. */
 #ifndef CD_BENCH_COMMON_H
 #define CD_BENCH_COMMON_H
-/* every binary uses a different part of this header */
+/* limits.h's loops are static: every binary uses a different part of them */
 #pragma GCC diagnostic ignored "-Wunused-function"
 #include "cagedeform.h"
 #include "limits.h"
@@ -33,72 +33,28 @@
 /* ------------------------------------------------------------------ */
 /* Statistics and memory                                                */
 
-typedef struct { double min, median, max; int n; } bstats;
+typedef struct {
+    double min, median, max;
+    int n;
+} bstats;
 
-static int bench_cmp_double(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
-}
+int bench_cmp_double(const void *a, const void *b);
 
 /* Median (mean of the two middle values for even n), min and max; t is sorted. */
-static bstats bench_stats(double *t, int n)
-{
-    qsort(t, (size_t)n, sizeof *t, bench_cmp_double);
-    bstats s = {t[0], n % 2 ? t[n / 2] : 0.5 * (t[n / 2 - 1] + t[n / 2]), t[n - 1], n};
-    return s;
-}
+bstats bench_stats(double *t, int n);
 
 /* Peak resident memory of this process so far, MB (getrusage ru_maxrss). */
-static double bench_peak_mb(void)
-{
-    struct rusage u;
-    getrusage(RUSAGE_SELF, &u);
-    return (double)u.ru_maxrss / 1024.0;
-}
+double bench_peak_mb(void);
 
-static void *bench_alloc(size_t bytes)
-{
-    void *p = malloc(bytes ? bytes : 1);
-    if (!p) {
-        fprintf(stderr, "bench: out of memory (%zu bytes)\n", bytes);
-        exit(4);
-    }
-    return p;
-}
+void *bench_alloc(size_t bytes);
 
-static cd_context *bench_context(cd_backend backend, cd_precision precision)
-{
-    cd_context_options o;
-    cd_context_options_init(&o);
-    o.backend = backend;
-    o.precision = precision;
-    cd_context *ctx = NULL;
-    char err[512] = "";
-    if (cd_context_create(&o, &ctx, err, sizeof err) != CD_OK) {
-        fprintf(stderr, "bench: context: %s\n", err);
-        exit(4);
-    }
-    return ctx;
-}
+cd_context *bench_context(cd_backend backend, cd_precision precision);
 
-static void bench_die(cd_context *ctx, const char *what)
-{
-    fprintf(stderr, "bench: %s failed: %s\n", what, ctx ? cd_last_error(ctx) : "");
-    exit(4);
-}
+void bench_die(cd_context *ctx, const char *what);
 
 /* Threads the OpenCL device and the limits use: POCL_MAX_PTHREAD_COUNT when
  * set (run.sh sets it per process), else the online cores. */
-static int bench_threads(void)
-{
-    const char *e = getenv("POCL_MAX_PTHREAD_COUNT");
-    int n = e ? atoi(e) : 0;
-    if (n < 1) n = (int)sysconf(_SC_NPROCESSORS_ONLN);
-    if (n < 1) n = 1;
-    if (n > 64) n = 64;
-    return n;
-}
+int bench_threads(void);
 
 /* Floating-point operations per (point, triangle) pair of the float bind
  * kernel, counted from kernels/mvc.cl (add, sub, mul, div, sqrt = 1; an
@@ -114,151 +70,39 @@ static int bench_threads(void)
 /* Checks: a wrong result is counted, printed and written to the JSON;  */
 /* the binary then exits 1.  Times never fail anything.                 */
 
-static int bench_failures;
+extern int bench_failures; /* wrong results so far */
 
-static int bench_check(int ok, const char *where, const char *what, double value, double limit)
-{
-    /* CD_BENCH_FAULT=1 fails the first check of each process: tests that the
-     * driver reports wrong results (bench/run.sh exits 1) */
-    static int checks;
-    const char *fault = getenv("CD_BENCH_FAULT");
-    if (fault && *fault == '1' && checks++ == 0) ok = 0;
-    if (!ok) {
-        fprintf(stderr, "WRONG RESULT: %s: %s = %.3g exceeds %.3g\n", where, what, value, limit);
-        bench_failures++;
-    }
-    return ok;
-}
+int bench_check(int ok, const char *where, const char *what, double value, double limit);
 
 /* ------------------------------------------------------------------ */
 /* Geometry                                                             */
 
-static void bench_bbox(const double *p, int64_t n, double lo[3], double hi[3])
-{
-    for (int j = 0; j < 3; j++) lo[j] = INFINITY, hi[j] = -INFINITY;
-    for (int64_t i = 0; i < n; i++)
-        for (int j = 0; j < 3; j++) {
-            lo[j] = fmin(lo[j], p[3 * i + j]);
-            hi[j] = fmax(hi[j], p[3 * i + j]);
-        }
-}
+void bench_bbox(const double *p, int64_t n, double lo[3], double hi[3]);
 
-static double bench_diagonal(const double *p, int64_t n)
-{
-    double lo[3], hi[3];
-    bench_bbox(p, n, lo, hi);
-    return sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
-                (hi[2] - lo[2]) * (hi[2] - lo[2]));
-}
+double bench_diagonal(const double *p, int64_t n);
 
 /* The generated cages: "cube" (12 triangles), "prismL" (the 44-triangle
  * 11-sided prism subdivided L times: 44, 176, 704, 2816, 11264 triangles),
  * "icoL" (icosphere, 20 * 4^L).  Unit size: prism radius 1, half height 1. */
-static test_mesh bench_unit_cage(const char *spec)
-{
-    if (!strcmp(spec, "cube")) return geom_cube();
-    if (!strncmp(spec, "ico", 3)) return geom_icosphere(atoi(spec + 3));
-    test_mesh base = geom_prism_cage(11, 1.0, 1.0);
-    int levels = !strncmp(spec, "prism", 5) ? atoi(spec + 5) : 0;
-    test_mesh m = geom_subdivide(base, levels);
-    geom_free(&base);
-    return m;
-}
+test_mesh bench_unit_cage(const char *spec);
 
 /* Scales a unit cage to enclose points (bounding box lo..hi): the prism's
  * axis along the longest side of the box; the 11-gon's inscribed circle,
  * stretched to an ellipse, contains the box's cross-section (radius factor
  * sqrt(2) / cos(pi/11)); 5% margin.  Cube and icosphere: enclosing box /
  * sphere.  Returns the time taken in ms. */
-static void bench_fit_cage(test_mesh *cage, const char *spec, const double lo[3], const double hi[3])
-{
-    double c[3], h[3];
-    for (int j = 0; j < 3; j++) {
-        c[j] = 0.5 * (lo[j] + hi[j]);
-        h[j] = fmax(0.5 * (hi[j] - lo[j]), 1e-9);
-    }
-    int a = 0;
-    for (int j = 1; j < 3; j++)
-        if (h[j] > h[a]) a = j;
-    int b = (a + 1) % 3, d = (a + 2) % 3;
-    double s[3];
-    if (!strcmp(spec, "cube")) {
-        for (int j = 0; j < 3; j++) s[j] = 1.05 * h[j];
-        for (int32_t i = 0; i < cage->nv; i++)
-            for (int j = 0; j < 3; j++) cage->v[3 * i + j] = c[j] + s[j] * cage->v[3 * i + j];
-        return;
-    }
-    if (!strncmp(spec, "ico", 3)) {
-        /* the icosphere's inscribed sphere has radius ~0.79 at level 0 */
-        double r = 1.05 * sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]) / 0.79;
-        for (int32_t i = 0; i < cage->nv; i++)
-            for (int j = 0; j < 3; j++) cage->v[3 * i + j] = c[j] + r * cage->v[3 * i + j];
-        return;
-    }
-    double k = 1.05 * sqrt(2.0) / cos(M_PI / 11);
-    s[b] = k * h[b];
-    s[d] = k * h[d];
-    s[a] = 1.05 * h[a];
-    for (int32_t i = 0; i < cage->nv; i++) {
-        double x = cage->v[3 * i], y = cage->v[3 * i + 1], z = cage->v[3 * i + 2];
-        cage->v[3 * i + b] = c[b] + s[b] * x;
-        cage->v[3 * i + d] = c[d] + s[d] * y;
-        cage->v[3 * i + a] = c[a] + s[a] * z;
-    }
-}
+void bench_fit_cage(test_mesh *cage, const char *spec, const double lo[3], const double hi[3]);
 
 /* n points uniformly inside the unit cage `spec` (prism, cube or icosphere:
  * a squashed ball), deterministic. */
-static double *bench_points_in(const char *spec, int64_t n, unsigned seed)
-{
-    double *p = bench_alloc(sizeof(double) * 3 * (size_t)n);
-    int prism = !strncmp(spec, "prism", 5), cube = !strcmp(spec, "cube");
-    double r = 0.9 * cos(M_PI / 11);
-    for (int64_t i = 0; i < n;) {
-        double x = geom_random(&seed, -1, 1), y = geom_random(&seed, -1, 1), z = geom_random(&seed, -1, 1);
-        if (prism && (x * x + y * y > r * r || fabs(z) > 0.95)) continue;
-        if (cube && (fabs(x) > 0.95 || fabs(y) > 0.95 || fabs(z) > 0.95)) continue;
-        if (!prism && !cube && x * x + y * y + z * z > 0.6) continue; /* inside the level-0 icosahedron */
-        p[3 * i] = x;
-        p[3 * i + 1] = y;
-        p[3 * i + 2] = z;
-        i++;
-    }
-    return p;
-}
+double *bench_points_in(const char *spec, int64_t n, unsigned seed);
 
 /* Farthest-point sampling from vertex 0: h well spread handle vertices. */
-static void bench_spread_handles(const double *v, int32_t n, int h, int32_t *handles)
-{
-    double *d = bench_alloc(sizeof(double) * (size_t)n);
-    for (int32_t i = 0; i < n; i++) d[i] = INFINITY;
-    int32_t cur = 0;
-    for (int k = 0; k < h; k++) {
-        handles[k] = cur;
-        int32_t best = 0;
-        for (int32_t i = 0; i < n; i++) {
-            double dd = 0;
-            for (int j = 0; j < 3; j++) dd += (v[3 * cur + j] - v[3 * i + j]) * (v[3 * cur + j] - v[3 * i + j]);
-            if (dd < d[i]) d[i] = dd;
-            if (d[i] > d[best]) best = i;
-        }
-        cur = best;
-    }
-    free(d);
-}
+void bench_spread_handles(const double *v, int32_t n, int h, int32_t *handles);
 
 /* Handle targets of frame f: rest positions plus a smooth swirl of ~5% of
  * the cage diagonal. */
-static void bench_frame_targets(const double *v, const int32_t *handles, int h, int f, double diag, double *u)
-{
-    for (int k = 0; k < h; k++) {
-        const double *p = v + 3 * handles[k];
-        double ph = 0.05 * f + 0.7 * k, a = 0.05 * diag;
-        u[3 * k] = p[0] + a * sin(ph);
-        u[3 * k + 1] = p[1] + a * cos(1.3 * ph);
-        u[3 * k + 2] = p[2] + 0.7 * a * sin(0.7 * ph + 1.0);
-    }
-}
+void bench_frame_targets(const double *v, const int32_t *handles, int h, int f, double diag, double *u);
 
 /* ------------------------------------------------------------------ */
 /* Cases                                                                */
@@ -270,7 +114,7 @@ static void bench_frame_targets(const double *v, const int32_t *handles, int h, 
  * generated points (gen_points inside the generated cage gen_cage). */
 typedef struct {
     const char *name;
-    const char *label;       /* for tables */
+    const char *label; /* for tables */
     const char *model;
     const char *cage;
     const char *deformed;
@@ -281,207 +125,47 @@ typedef struct {
     const char *note;
 } bench_case_def;
 
-static const bench_case_def bench_cases[] = {
-    {"dragon-44", "Stanford dragon, 44-triangle cage", "models/stanford_dragon_vrip.obj.gz", "prism0", NULL, 1, 1, 1,
-     437645, "prism0", "generated enclosing 11-sided prism"},
-    {"dragon-11264", "Stanford dragon, 11,264-triangle cage", "models/stanford_dragon_vrip.obj.gz", "prism4", NULL, 16, 2, 1,
-     437645, "prism4", "the 44-triangle prism subdivided 4 times; vertex subsample (weights of all 437,645 vertices: 9.9 GB)"},
-    {"dragon200k-44", "dragon res2 (202,520 triangles), 44-triangle cage", "models/stanford_dragon_vrip_res2.obj", "prism0",
-     NULL, 1, 1, 1, 100250, "prism0", "the paper's ~200k-triangle model in a 44-triangle cage"},
-    {"igea-44", "Igea, 44-triangle cage", "models/igea.obj", "prism0", NULL, 1, 1, 1, 134345, "prism0",
-     "generated enclosing 11-sided prism"},
-    {"igea-11264", "Igea, 11,264-triangle cage", "models/igea.obj", "prism4", NULL, 8, 2, 0, 134345, "prism4",
-     "vertex subsample"},
-    {"smpl-248", "SMPL body, published 248-triangle cage", "pairs/neuralcage_smpl_rest/model.obj",
-     "pairs/neuralcage_smpl_rest/cage_neuralcage.obj", NULL, 1, 1, 1, 6890, "ico2", "cage from Neural Cages (deep_cage)"},
-    {"smpl-woman-704", "SMPL female body, 704-triangle cage", "models/smpl_human_woman.obj", "prism2", NULL, 1, 1, 0, 6890,
-     "prism2", "generated enclosing prism subdivided twice"},
-    {"qmvc-bench-44", "QMVC bench, published 44-triangle cage", "pairs/qmvc_bench/model.obj", "pairs/qmvc_bench/cage_qmvc.obj",
-     "pairs/qmvc_bench/cage_qmvc_deformed.obj", 1, 1, 1, 65430, "prism0", "published cage and deformed pose (QMVC)"},
-    {"cactus-68", "cactus, published 68-triangle cage", "pairs/cactus/model.obj", "pairs/cactus/cage_qmvc.obj",
-     "pairs/cactus/cage_qmvc_deformed.obj", 1, 1, 0, 50000, "prism0", "published cage and deformed pose (QMVC)"},
-    {"horse-98", "horse, published 98-triangle cage", "pairs/pgc_horse/model.obj", "pairs/pgc_horse/cage_pgc.obj", NULL, 1, 1,
-     0, 48485, "ico1", "published cage (PGC)"},
-    {"animal-808", "animal, published 808-triangle cage", "pairs/junyu_animal/model.obj",
-     "pairs/junyu_animal/cage_bounding_proxy.obj", NULL, 1, 1, 0, 19522, "ico3", "published cage (Junyu Liu)"},
-};
-static const int bench_case_count = (int)(sizeof bench_cases / sizeof bench_cases[0]);
+extern const bench_case_def bench_cases[];
+extern const int bench_case_count;
 
 typedef struct {
     const bench_case_def *def;
-    int real;                 /* from the data directory */
+    int real; /* from the data directory */
     char model_desc[256], cage_desc[256];
-    double *points;           /* n x 3 */
+    double *points; /* n x 3 */
     int64_t n, model_vertices, model_triangles;
     int subsample;
     test_mesh cage;
-    double *deformed;         /* published deformed cage or NULL */
-    double cage_ms;           /* time to make (generate + fit) or read the cage */
+    double *deformed; /* published deformed cage or NULL */
+    double cage_ms;   /* time to make (generate + fit) or read the cage */
     double load_ms;
-    double diag;              /* cage bounding-box diagonal */
-    double scale;             /* max(diag, largest |coordinate|): tolerance unit */
+    double diag;  /* cage bounding-box diagonal */
+    double scale; /* max(diag, largest |coordinate|): tolerance unit */
 } bench_case;
 
 /* Data directory: $CD_BENCH_DATA, else ../shared/data relative to the
  * working directory (the repository root), if it has a README.md. */
-static const char *bench_data_dir(void)
-{
-    static char dir[1024];
-    const char *e = getenv("CD_BENCH_DATA");
-    snprintf(dir, sizeof dir, "%s", e && *e ? e : "../shared/data");
-    char probe[1100];
-    struct stat st;
-    snprintf(probe, sizeof probe, "%s/README.md", dir);
-    if (e && !strcmp(e, "none")) return NULL;
-    return stat(probe, &st) == 0 ? dir : NULL;
-}
+const char *bench_data_dir(void);
 
-static int bench_file_exists(const char *path)
-{
-    struct stat st;
-    return stat(path, &st) == 0;
-}
+int bench_file_exists(const char *path);
 
 /* Loads an OBJ (".gz": decompressed to a temporary file with gzip -dc). */
-static cd_mesh *bench_load_obj(cd_context *ctx, const char *path)
-{
-    cd_mesh *m = NULL;
-    size_t len = strlen(path);
-    if (len > 3 && !strcmp(path + len - 3, ".gz")) {
-        char tmp[] = "/tmp/cd_bench_XXXXXX";
-        int fd = mkstemp(tmp);
-        if (fd < 0) { perror("mkstemp"); exit(4); }
-        close(fd);
-        char cmd[2400];
-        snprintf(cmd, sizeof cmd, "gzip -dc '%s' > '%s'", path, tmp);
-        if (system(cmd) != 0) { fprintf(stderr, "bench: %s failed\n", cmd); unlink(tmp); exit(4); }
-        /* tinyobjloader wants an .obj name? it does not: read as is */
-        cd_status st = cd_mesh_load_obj(ctx, tmp, &m);
-        unlink(tmp);
-        if (st != CD_OK) bench_die(ctx, path);
-        return m;
-    }
-    if (cd_mesh_load_obj(ctx, path, &m) != CD_OK) bench_die(ctx, path);
-    return m;
-}
+cd_mesh *bench_load_obj(cd_context *ctx, const char *path);
 
-static const bench_case_def *bench_find_case(const char *name)
-{
-    for (int i = 0; i < bench_case_count; i++)
-        if (!strcmp(bench_cases[i].name, name)) return &bench_cases[i];
-    return NULL;
-}
+const bench_case_def *bench_find_case(const char *name);
 
 /* Makes the points and the cage of a case.  force_sub > 0 overrides the
  * subsample. */
-static bench_case bench_make_case(cd_context *ctx, const bench_case_def *def, int full, int force_sub)
-{
-    bench_case c;
-    memset(&c, 0, sizeof c);
-    c.def = def;
-    const char *data = bench_data_dir();
-    char mpath[1400] = "", cpath[1400] = "", dpath[1400] = "";
-    if (data && def->model) {
-        snprintf(mpath, sizeof mpath, "%s/%s", data, def->model);
-        if (def->cage && strchr(def->cage, '/')) snprintf(cpath, sizeof cpath, "%s/%s", data, def->cage);
-        if (def->deformed) snprintf(dpath, sizeof dpath, "%s/%s", data, def->deformed);
-        c.real = bench_file_exists(mpath) && (!cpath[0] || bench_file_exists(cpath));
-    }
-    c.subsample = force_sub > 0 ? force_sub : (full ? def->sub_full : def->sub_quick);
-    if (c.subsample < 1) c.subsample = 1;
-    const char *spec = c.real ? def->cage : def->gen_cage;
-    double t0 = bench_now();
-    double *all = NULL;
-    if (c.real) {
-        cd_mesh *m = bench_load_obj(ctx, mpath);
-        c.model_vertices = cd_mesh_vertex_count(m);
-        c.model_triangles = cd_mesh_triangle_count(m);
-        all = bench_alloc(sizeof(double) * 3 * (size_t)c.model_vertices);
-        memcpy(all, cd_mesh_vertices(m), sizeof(double) * 3 * (size_t)c.model_vertices);
-        cd_mesh_destroy(m);
-    } else {
-        c.model_vertices = def->gen_points;
-        c.model_triangles = 0;
-        all = bench_points_in(def->gen_cage, def->gen_points, 1234u);
-    }
-    c.load_ms = 1e3 * (bench_now() - t0);
-    c.n = (c.model_vertices + c.subsample - 1) / c.subsample;
-    c.points = bench_alloc(sizeof(double) * 3 * (size_t)c.n);
-    for (int64_t i = 0; i < c.n; i++) memcpy(c.points + 3 * i, all + 3 * i * c.subsample, 3 * sizeof(double));
-    free(all);
-    t0 = bench_now();
-    if (c.real && cpath[0]) {
-        cd_mesh *cm = bench_load_obj(ctx, cpath);
-        c.cage.nv = cd_mesh_vertex_count(cm);
-        c.cage.nt = cd_mesh_triangle_count(cm);
-        c.cage.v = bench_alloc(sizeof(double) * 3 * (size_t)c.cage.nv);
-        c.cage.t = bench_alloc(sizeof(int32_t) * 3 * (size_t)c.cage.nt);
-        memcpy(c.cage.v, cd_mesh_vertices(cm), sizeof(double) * 3 * (size_t)c.cage.nv);
-        memcpy(c.cage.t, cd_mesh_triangles(cm), sizeof(int32_t) * 3 * (size_t)c.cage.nt);
-        cd_mesh_destroy(cm);
-        if (dpath[0] && bench_file_exists(dpath)) {
-            cd_mesh *dm = bench_load_obj(ctx, dpath);
-            if (cd_mesh_vertex_count(dm) == c.cage.nv) {
-                c.deformed = bench_alloc(sizeof(double) * 3 * (size_t)c.cage.nv);
-                memcpy(c.deformed, cd_mesh_vertices(dm), sizeof(double) * 3 * (size_t)c.cage.nv);
-            }
-            cd_mesh_destroy(dm);
-        }
-        snprintf(c.cage_desc, sizeof c.cage_desc, "%s (published), %d triangles", def->cage, c.cage.nt);
-    } else {
-        c.cage = bench_unit_cage(spec);
-        if (c.real) {
-            double lo[3], hi[3];
-            bench_bbox(c.points, c.n, lo, hi);
-            bench_fit_cage(&c.cage, spec, lo, hi);
-        }
-        snprintf(c.cage_desc, sizeof c.cage_desc, "generated %s%s, %d triangles", spec,
-                 c.real ? " fitted around the model" : "", c.cage.nt);
-    }
-    c.cage_ms = 1e3 * (bench_now() - t0);
-    if (c.real)
-        snprintf(c.model_desc, sizeof c.model_desc, "%s: %lld of %lld vertices%s", def->model, (long long)c.n,
-                 (long long)c.model_vertices, c.subsample > 1 ? " (subsample)" : "");
-    else
-        snprintf(c.model_desc, sizeof c.model_desc, "generated: %lld of %lld points inside the cage%s", (long long)c.n,
-                 (long long)c.model_vertices, c.subsample > 1 ? " (subsample)" : "");
-    c.diag = bench_diagonal(c.cage.v, c.cage.nv);
-    c.scale = c.diag;
-    for (int32_t i = 0; i < 3 * c.cage.nv; i++) c.scale = fmax(c.scale, fabs(c.cage.v[i]));
-    return c;
-}
+bench_case bench_make_case(cd_context *ctx, const bench_case_def *def, int full, int force_sub);
 
-static void bench_free_case(bench_case *c)
-{
-    free(c->points);
-    free(c->deformed);
-    geom_free(&c->cage);
-}
+void bench_free_case(bench_case *c);
 
 /* Indices of an evenly spread sample of k of n points. */
-static int64_t *bench_sample(int64_t n, int64_t k)
-{
-    if (k > n) k = n;
-    int64_t *idx = bench_alloc(sizeof(int64_t) * (size_t)k);
-    for (int64_t i = 0; i < k; i++) idx[i] = (int64_t)((double)i * (double)n / (double)k);
-    return idx;
-}
+int64_t *bench_sample(int64_t n, int64_t k);
 
 /* Largest weight difference between a binding and a reference binding of
  * the sample points idx (in order). */
-static double bench_weight_diff(const cd_binding *b, const cd_binding *ref, const int64_t *idx, int64_t k)
-{
-    int32_t m = cd_binding_cage_vertex_count(b);
-    double *w1 = bench_alloc(sizeof(double) * (size_t)m), *w2 = bench_alloc(sizeof(double) * (size_t)m), dw = 0;
-    for (int64_t i = 0; i < k; i++) {
-        cd_binding_weights(NULL, b, idx[i], w1, (size_t)m);
-        cd_binding_weights(NULL, ref, i, w2, (size_t)m);
-        for (int32_t v = 0; v < m; v++) dw = fmax(dw, fabs(w1[v] - w2[v]));
-    }
-    free(w1);
-    free(w2);
-    return dw;
-}
+double bench_weight_diff(const cd_binding *b, const cd_binding *ref, const int64_t *idx, int64_t k);
 
 /* ------------------------------------------------------------------ */
 /* Limits file (bench_limits JSON) and JSON output                      */
@@ -489,185 +173,55 @@ static double bench_weight_diff(const cd_binding *b, const cd_binding *ref, cons
 typedef struct {
     double read_gbs, fma_gflops; /* the limits: read bandwidth of the largest buffer, FMA peak */
     int threads, ok;
-    int curve_n;                 /* read bandwidth against buffer size */
+    int curve_n; /* read bandwidth against buffer size */
     double curve_mb[16], curve_gbs[16];
 } bench_limits_t;
 
 /* Reads a bench_limits JSON file (flat scan: "read_gbs", "fma_gflops",
  * "threads", "read_curve": [[MB, GB/s], ...]). */
-static bench_limits_t bench_read_limits(const char *path)
-{
-    bench_limits_t l;
-    memset(&l, 0, sizeof l);
-    FILE *f = path ? fopen(path, "r") : NULL;
-    if (!f) return l;
-    char buf[65536];
-    size_t n = fread(buf, 1, sizeof buf - 1, f);
-    fclose(f);
-    buf[n] = 0;
-    const char *p = strstr(buf, "\"read_gbs\":"), *q = strstr(buf, "\"fma_gflops\":"), *t = strstr(buf, "\"threads\":");
-    if (p) l.read_gbs = atof(p + 11);
-    if (q) l.fma_gflops = atof(q + 13);
-    if (t) l.threads = atoi(t + 10);
-    const char *c = strstr(buf, "\"read_curve\":");
-    if (c) {
-        c = strchr(c, '[');
-        while (c && l.curve_n < 16) {
-            c = strchr(c + 1, '[');
-            double mb, g;
-            if (!c || sscanf(c, "[%lf, %lf]", &mb, &g) != 2) break;
-            l.curve_mb[l.curve_n] = mb;
-            l.curve_gbs[l.curve_n++] = g;
-        }
-    }
-    l.ok = l.read_gbs > 0 && l.fma_gflops > 0;
-    return l;
-}
+bench_limits_t bench_read_limits(const char *path);
 
 /* Read bandwidth measured for the smallest buffer at least `mb` large (the
  * largest buffer's when none is): the fair limit for a working set that
  * partly fits in the caches. */
-static double bench_read_limit_at(const bench_limits_t *l, double mb)
-{
-    for (int i = 0; i < l->curve_n; i++)
-        if (l->curve_mb[i] >= mb) return l->curve_gbs[i];
-    return l->read_gbs;
-}
+double bench_read_limit_at(const bench_limits_t *l, double mb);
 
 /* Best-of-trials read bandwidth (GB/s) over `bytes` with `threads` threads
  * (limits.h); *median_out (may be NULL) receives the median of the trials. */
-static double bench_read_gbs(int threads, size_t bytes, int trials, double *median_out)
-{
-    return bench_read_gbs_isa(threads, bytes, trials, median_out);
-}
+double bench_read_gbs(int threads, size_t bytes, int trials, double *median_out);
 
 /* Measures the limits: the read bandwidth curve (buffers of 16 MB to 1 GB,
  * 2 GB in full; the limit is the best of the buffers of 1 GB and more) and
  * the FMA peak (best of 5). */
-static bench_limits_t bench_measure_limits(int threads, int full, double *read_median, double *fma_median)
-{
-    bench_limits_t l;
-    memset(&l, 0, sizeof l);
-    l.threads = threads;
-    static const double sizes[] = {16, 64, 256, 1024, 2048};
-    int count = full ? 5 : 4;
-    for (int i = 0; i < count; i++) {
-        double med = 0;
-        l.curve_mb[i] = sizes[i];
-        l.curve_gbs[i] = bench_read_gbs(threads, (size_t)(sizes[i] * 1048576.0), full ? 7 : 5, &med);
-        if (i == count - 1 && read_median) *read_median = med;
-    }
-    l.curve_n = count;
-    /* the limit: the best of the buffers of 1 GB and more (beyond any cache;
-     * the best, since another tenant can only lower it) */
-    l.read_gbs = 0;
-    for (int i = 0; i < count; i++)
-        if (sizes[i] >= 1024) l.read_gbs = fmax(l.read_gbs, l.curve_gbs[i]);
-    l.fma_gflops = bench_fma_gflops(threads, 5, fma_median);
-    l.ok = 1;
-    return l;
-}
+bench_limits_t bench_measure_limits(int threads, int full, double *read_median, double *fma_median);
 
 /* The same in a child process, so the buffers do not count in this
  * process's peak memory (getrusage RUSAGE_SELF). */
-static bench_limits_t bench_measure_limits_forked(int threads, int full)
-{
-    bench_limits_t l;
-    memset(&l, 0, sizeof l);
-    int fd[2];
-    if (pipe(fd) != 0) return bench_measure_limits(threads, full, NULL, NULL);
-    fflush(NULL);
-    pid_t pid = fork();
-    if (pid == 0) {
-        close(fd[0]);
-        l = bench_measure_limits(threads, full, NULL, NULL);
-        ssize_t w = write(fd[1], &l, sizeof l);
-        _exit(w == (ssize_t)sizeof l ? 0 : 1);
-    }
-    close(fd[1]);
-    ssize_t got = pid > 0 ? read(fd[0], &l, sizeof l) : -1;
-    close(fd[0]);
-    if (pid > 0) waitpid(pid, NULL, 0);
-    if (got != (ssize_t)sizeof l) return bench_measure_limits(threads, full, NULL, NULL);
-    return l;
-}
+bench_limits_t bench_measure_limits_forked(int threads, int full);
 
 /* A limit measured right now, in a child process (its buffer does not count
  * in this process's peak memory): kind 'r' = read bandwidth (GB/s, best of
  * 3) over `bytes` (clamped to 1 MB .. 1 GB), kind 'f' = FMA peak (GFLOP/s,
  * best of 5).  0 if it could not be measured.  Callers measure before and
  * after a kernel and take the better: another tenant can only lower it. */
-static double bench_limit_now(char kind, int threads, double bytes)
-{
-    int fd[2];
-    double v = 0;
-    if (pipe(fd) != 0) return 0;
-    fflush(NULL);
-    pid_t pid = fork();
-    if (pid == 0) {
-        close(fd[0]);
-        if (kind == 'r') {
-            double b = fmin(fmax(bytes, 1048576.0), 1024.0 * 1048576);
-            v = bench_read_gbs(threads, (size_t)b, 3, NULL);
-        } else
-            v = bench_fma_gflops(threads, 5, NULL);
-        ssize_t w = write(fd[1], &v, sizeof v);
-        _exit(w == (ssize_t)sizeof v ? 0 : 1);
-    }
-    close(fd[1]);
-    ssize_t got = pid > 0 ? read(fd[0], &v, sizeof v) : -1;
-    close(fd[0]);
-    if (pid > 0) waitpid(pid, NULL, 0);
-    return got == (ssize_t)sizeof v ? v : 0;
-}
+double bench_limit_now(char kind, int threads, double bytes);
 
 /* Figures above their limit: the limit was measured wrong (or the figure's
  * FLOP or byte count is), a defect of the benchmark, not a result. */
-static int bench_defects;
+extern int bench_defects; /* figures above their limit so far */
 
 /* "NN%" of the limit, or a defect notice when the figure is above it. */
-static const char *bench_pct(double value, double limit)
-{
-    static char ring[8][64];
-    static int at;
-    char *s = ring[at++ % 8];
-    if (!(limit > 0) || !(value >= 0)) snprintf(s, 64, "?%%");
-    else if (value > limit) snprintf(s, 64, "ABOVE THE LIMIT (%.0f%%: bench defect)", 100 * value / limit);
-    else snprintf(s, 64, "%.0f%%", 100 * value / limit);
-    return s;
-}
+const char *bench_pct(double value, double limit);
 
 /* "key": value / limit for the JSON; null (and a BENCH DEFECT line) when the
  * figure is above its limit, so no fraction in the JSON exceeds 1. */
-static void bench_json_fraction(FILE *js, const char *key, double value, double limit)
-{
-    if (limit > 0 && value > limit) {
-        printf("BENCH DEFECT: %s = %.3f: a figure above its measured limit\n", key, value / limit);
-        bench_defects++;
-        fprintf(js, "\"%s\": null", key);
-    } else fprintf(js, "\"%s\": %.4f", key, limit > 0 ? value / limit : 0);
-}
+void bench_json_fraction(FILE *js, const char *key, double value, double limit);
 
-static void bench_json_stats(FILE *js, const char *key, bstats s, double scale)
-{
-    fprintf(js, "\"%s\": {\"median\": %.6g, \"min\": %.6g, \"max\": %.6g, \"n\": %d}", key, s.median * scale,
-            s.min * scale, s.max * scale, s.n);
-}
+void bench_json_stats(FILE *js, const char *key, bstats s, double scale);
 
 /* A JSON string value (escapes quotes and backslashes). */
-static void bench_json_str(FILE *js, const char *key, const char *value)
-{
-    fprintf(js, "\"%s\": \"", key);
-    for (const char *p = value; *p; p++) {
-        if (*p == '"' || *p == '\\') fputc('\\', js);
-        if ((unsigned char)*p >= 0x20) fputc(*p, js);
-    }
-    fputc('"', js);
-}
+void bench_json_str(FILE *js, const char *key, const char *value);
 
-static void bench_device(cd_context *ocl, char *dev, size_t size)
-{
-    snprintf(dev, size, "?");
-    if (cd_device_name(ocl, dev, size, NULL) != CD_OK) bench_die(ocl, "OpenCL device");
-}
+void bench_device(cd_context *ocl, char *dev, size_t size);
+
 #endif
