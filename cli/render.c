@@ -163,13 +163,12 @@ static void fit_projection(camera *c, const double *v, int32_t n, double *lo, do
     }
 }
 
-int render_draw(const render_options *o, const render_mesh *meshes, int nm, const render_wire *wire, unsigned char *rgb,
-                char *err, size_t n)
+/* A camera looking from (azimuth, elevation) at the bounding box of
+ * everything drawn, its projected box fitted into the supersampled picture.
+ * to_eye receives the unit direction towards the camera, dist its distance. */
+static int setup_camera(const render_options *o, const render_mesh *meshes, int nm, const render_wire *wire,
+                        camera *cam, double to_eye[3], double *dist, char *err, size_t n)
 {
-    if (o->width < 8 || o->height < 8 || o->width > 8192 || o->height > 8192) {
-        snprintf(err, n, "picture size %dx%d is out of range (8 to 8192)", o->width, o->height);
-        return 1;
-    }
     double lo[3] = {DBL_MAX, DBL_MAX, DBL_MAX}, hi[3] = {-DBL_MAX, -DBL_MAX, -DBL_MAX};
     for (int m = 0; m < nm; m++) bbox_add(lo, hi, meshes[m].vertices, meshes[m].vertex_count);
     if (wire && o->fit_wire) bbox_add(lo, hi, wire->vertices, wire->vertex_count);
@@ -181,145 +180,186 @@ int render_draw(const render_options *o, const render_mesh *meshes, int nm, cons
     }
     radius = sqrt(radius);
     if (!(radius > 0) || !isfinite(radius)) radius = 1;
-
-    camera cam;
     double az = o->azimuth * RENDER_PI / 180, el = o->elevation * RENDER_PI / 180;
-    double to_eye[3] = {sin(az) * cos(el), sin(el), cos(az) * cos(el)};
-    double dist = 3.2 * radius; /* a moderate perspective */
+    to_eye[0] = sin(az) * cos(el);
+    to_eye[1] = sin(el);
+    to_eye[2] = cos(az) * cos(el);
+    *dist = 3.2 * radius; /* a moderate perspective */
     for (int k = 0; k < 3; k++) {
-        cam.eye[k] = center[k] + dist * to_eye[k];
-        cam.fwd[k] = -to_eye[k];
+        cam->eye[k] = center[k] + *dist * to_eye[k];
+        cam->fwd[k] = -to_eye[k];
     }
     double world_up[3] = {0, 1, 0};
     if (fabs(to_eye[1]) > 0.999) { world_up[1] = 0; world_up[2] = -1; }
-    cross3(cam.fwd, world_up, cam.right);
-    normalize3(cam.right);
-    cross3(cam.right, cam.fwd, cam.up);
-
+    cross3(cam->fwd, world_up, cam->right);
+    normalize3(cam->right);
+    cross3(cam->right, cam->fwd, cam->up);
     /* fit the projected box of everything drawn */
     double plo[2] = {DBL_MAX, DBL_MAX}, phi[2] = {-DBL_MAX, -DBL_MAX};
-    for (int m = 0; m < nm; m++) fit_projection(&cam, meshes[m].vertices, meshes[m].vertex_count, plo, phi);
-    if (wire && o->fit_wire) fit_projection(&cam, wire->vertices, wire->vertex_count, plo, phi);
+    for (int m = 0; m < nm; m++) fit_projection(cam, meshes[m].vertices, meshes[m].vertex_count, plo, phi);
+    if (wire && o->fit_wire) fit_projection(cam, wire->vertices, wire->vertex_count, plo, phi);
     int W = o->width * SS, H = o->height * SS;
     double spanx = fmax(phi[0] - plo[0], 1e-12), spany = fmax(phi[1] - plo[1], 1e-12);
     double margin = 0.92;
-    cam.scale = margin * fmin(W / spanx, H / spany);
-    cam.cx = W / 2.0 - cam.scale * 0.5 * (plo[0] + phi[0]);
-    cam.cy = H / 2.0 + cam.scale * 0.5 * (plo[1] + phi[1]);
+    cam->scale = margin * fmin(W / spanx, H / spany);
+    cam->cx = W / 2.0 - cam->scale * 0.5 * (plo[0] + phi[0]);
+    cam->cy = H / 2.0 + cam->scale * 0.5 * (plo[1] + phi[1]);
+    return 0;
+}
 
-    raster r = {W, H, NULL, NULL};
-    r.color = malloc(sizeof(float) * 3 * (size_t)W * (size_t)H);
-    r.inv_z = calloc((size_t)W * (size_t)H, sizeof(float));
-    if (!r.color || !r.inv_z) {
-        free(r.color);
-        free(r.inv_z);
-        snprintf(err, n, "out of memory for a %dx%d picture", o->width, o->height);
+/* The supersampled raster with a soft vertical gradient as background. */
+static int raster_create(raster *r, const render_options *o, char *err, size_t n)
+{
+    int W = o->width * SS, H = o->height * SS;
+    r->w = W;
+    r->h = H;
+    r->color = malloc(sizeof(float) * 3 * (size_t)W * (size_t)H);
+    r->inv_z = calloc((size_t)W * (size_t)H, sizeof(float));
+    if (!r->color || !r->inv_z) {
+        free(r->color);
+        free(r->inv_z);
+        snprintf(err, n, "out of memory allocating a %dx%d picture (%dx supersampled)", o->width, o->height, SS);
         return 1;
     }
-    for (int y = 0; y < H; y++) { /* soft vertical gradient */
+    for (int y = 0; y < H; y++) {
         float t = (float)y / (float)H;
         float g0 = 0.97f - 0.17f * t, g1 = 0.98f - 0.15f * t, g2 = 1.0f - 0.10f * t;
         for (int x = 0; x < W; x++) {
-            float *p = r.color + 3 * ((size_t)y * (size_t)W + (size_t)x);
+            float *p = r->color + 3 * ((size_t)y * (size_t)W + (size_t)x);
             p[0] = g0;
             p[1] = g1;
             p[2] = g2;
         }
     }
+    return 0;
+}
+
+static int valid_face(const int32_t *f, int32_t vertex_count)
+{
+    return f[0] >= 0 && f[1] >= 0 && f[2] >= 0 && f[0] < vertex_count && f[1] < vertex_count && f[2] < vertex_count;
+}
+
+/* Projects points into the raster (clamped in front of the camera). */
+static void project_all(const camera *cam, const double *v, size_t nv, double dist, double *scr)
+{
+    for (size_t i = 0; i < nv; i++) {
+        double cq[3];
+        to_camera(cam, v + 3 * i, cq);
+        if (cq[2] < 1e-9 * dist) cq[2] = 1e-9 * dist;
+        project(cam, cq, scr + 3 * i);
+    }
+}
+
+/* One shaded mesh: vertex normals from the faces, Lambert shading (two-sided) plus ambient light. */
+static int draw_mesh(raster *r, const camera *cam, const render_mesh *M, const double light[3], double dist,
+                     char *err, size_t n)
+{
+    const float ambient = 0.18f, diffuse = 0.82f;
+    size_t nv = (size_t)M->vertex_count;
+    double *nrm = calloc(nv ? nv * 3 : 1, sizeof(double));
+    double *scr = malloc(sizeof(double) * 3 * (nv ? nv : 1));
+    float *shade = malloc(sizeof(float) * 3 * (nv ? nv : 1));
+    int rc = 0;
+    if (!nrm || !scr || !shade) {
+        snprintf(err, n, "out of memory allocating the normals of %zu vertices", nv);
+        rc = 1;
+    } else {
+        for (int32_t t = 0; t < M->triangle_count; t++) {
+            const int32_t *f = M->triangles + 3 * (size_t)t;
+            if (!valid_face(f, M->vertex_count)) continue;
+            const double *a = M->vertices + 3 * (size_t)f[0], *b = M->vertices + 3 * (size_t)f[1],
+                         *c = M->vertices + 3 * (size_t)f[2];
+            double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]},
+                   fn[3];
+            cross3(e1, e2, fn);
+            for (int j = 0; j < 3; j++)
+                for (int k = 0; k < 3; k++) nrm[3 * (size_t)f[j] + k] += fn[k];
+        }
+        for (size_t i = 0; i < nv; i++) {
+            double *q = nrm + 3 * i;
+            normalize3(q);
+            double l = fabs(q[0] * light[0] + q[1] * light[1] + q[2] * light[2]); /* two-sided */
+            float I = ambient + diffuse * (float)l;
+            for (int k = 0; k < 3; k++) shade[3 * i + k] = fminf(1.0f, M->color[k] * I);
+        }
+        project_all(cam, M->vertices, nv, dist, scr);
+        for (int32_t t = 0; t < M->triangle_count; t++) {
+            const int32_t *f = M->triangles + 3 * (size_t)t;
+            if (!valid_face(f, M->vertex_count)) continue;
+            draw_triangle(r, scr + 3 * (size_t)f[0], scr + 3 * (size_t)f[1], scr + 3 * (size_t)f[2],
+                          shade + 3 * (size_t)f[0], shade + 3 * (size_t)f[1], shade + 3 * (size_t)f[2]);
+        }
+    }
+    free(nrm);
+    free(scr);
+    free(shade);
+    return rc;
+}
+
+/* The wireframe: every edge once, handles (marked vertices) as red dots. */
+static int draw_wire(raster *r, const camera *cam, const render_wire *wire, double dist, char *err, size_t n)
+{
+    size_t nv = (size_t)wire->vertex_count;
+    double *scr = malloc(sizeof(double) * 3 * (nv ? nv : 1));
+    if (!scr) {
+        snprintf(err, n, "out of memory allocating the wireframe's %zu vertices", nv);
+        return 1;
+    }
+    project_all(cam, wire->vertices, nv, dist, scr);
+    const float edge[3] = {0.10f, 0.28f, 0.75f}, handle[3] = {0.85f, 0.12f, 0.10f}, free_v[3] = {0.10f, 0.28f, 0.75f};
+    for (int32_t t = 0; t < wire->triangle_count; t++) {
+        const int32_t *f = wire->triangles + 3 * (size_t)t;
+        for (int j = 0; j < 3; j++) {
+            int32_t a = f[j], b = f[(j + 1) % 3];
+            if (a < 0 || b < 0 || a >= wire->vertex_count || b >= wire->vertex_count) continue;
+            /* each edge once: from its smaller end, or both ways for a boundary edge (drawn twice: harmless) */
+            if (a > b) continue;
+            draw_line(r, scr + 3 * (size_t)a, scr + 3 * (size_t)b, edge);
+        }
+    }
+    for (size_t i = 0; i < nv; i++)
+        draw_dot(r, scr + 3 * i, wire->mark && wire->mark[i] ? handle : free_v,
+                 wire->mark && wire->mark[i] ? 3 * SS / 2 + 1 : SS);
+    free(scr);
+    return 0;
+}
+
+/* Averages the SS x SS samples of every pixel into 8-bit RGB. */
+static void downsample(const raster *r, const render_options *o, unsigned char *rgb)
+{
+    for (int y = 0; y < o->height; y++)
+        for (int x = 0; x < o->width; x++)
+            for (int k = 0; k < 3; k++) {
+                float s = 0;
+                for (int dy = 0; dy < SS; dy++)
+                    for (int dx = 0; dx < SS; dx++)
+                        s += r->color[3 * ((size_t)(y * SS + dy) * (size_t)r->w + (size_t)(x * SS + dx)) + k];
+                s /= SS * SS;
+                int v = (int)lrintf(s * 255);
+                rgb[3 * ((size_t)y * (size_t)o->width + (size_t)x) + k] = (unsigned char)(v < 0 ? 0 : v > 255 ? 255 : v);
+            }
+}
+
+int render_draw(const render_options *o, const render_mesh *meshes, int nm, const render_wire *wire, unsigned char *rgb,
+                char *err, size_t n)
+{
+    if (o->width < 8 || o->height < 8 || o->width > 8192 || o->height > 8192) {
+        snprintf(err, n, "picture size %dx%d is out of range (8 to 8192)", o->width, o->height);
+        return 1;
+    }
+    camera cam;
+    double to_eye[3], dist;
+    if (setup_camera(o, meshes, nm, wire, &cam, to_eye, &dist, err, n)) return 1;
+    raster r;
+    if (raster_create(&r, o, err, n)) return 1;
     /* headlight from the upper left of the camera */
     double light[3];
     for (int k = 0; k < 3; k++) light[k] = to_eye[k] * 0.8 + cam.up[k] * 0.45 - cam.right[k] * 0.35;
     normalize3(light);
-    const float ambient = 0.18f, diffuse = 0.82f;
-
     int rc = 0;
-    for (int m = 0; m < nm && !rc; m++) {
-        const render_mesh *M = &meshes[m];
-        size_t nv = (size_t)M->vertex_count;
-        double *nrm = calloc(nv ? nv * 3 : 1, sizeof(double));
-        double *scr = malloc(sizeof(double) * 3 * (nv ? nv : 1));
-        float *shade = malloc(sizeof(float) * 3 * (nv ? nv : 1));
-        if (!nrm || !scr || !shade) {
-            snprintf(err, n, "out of memory");
-            rc = 1;
-        } else {
-            for (int32_t t = 0; t < M->triangle_count; t++) {
-                const int32_t *f = M->triangles + 3 * (size_t)t;
-                if (f[0] < 0 || f[1] < 0 || f[2] < 0 || f[0] >= M->vertex_count || f[1] >= M->vertex_count ||
-                    f[2] >= M->vertex_count)
-                    continue;
-                const double *a = M->vertices + 3 * (size_t)f[0], *b = M->vertices + 3 * (size_t)f[1],
-                             *c = M->vertices + 3 * (size_t)f[2];
-                double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]},
-                       fn[3];
-                cross3(e1, e2, fn);
-                for (int j = 0; j < 3; j++)
-                    for (int k = 0; k < 3; k++) nrm[3 * (size_t)f[j] + k] += fn[k];
-            }
-            for (size_t i = 0; i < nv; i++) {
-                double *q = nrm + 3 * i;
-                normalize3(q);
-                double l = fabs(q[0] * light[0] + q[1] * light[1] + q[2] * light[2]); /* two-sided */
-                float I = ambient + diffuse * (float)l;
-                for (int k = 0; k < 3; k++) shade[3 * i + k] = fminf(1.0f, M->color[k] * I);
-                double cq[3];
-                to_camera(&cam, M->vertices + 3 * i, cq);
-                if (cq[2] < 1e-9 * dist) cq[2] = 1e-9 * dist;
-                project(&cam, cq, scr + 3 * i);
-            }
-            for (int32_t t = 0; t < M->triangle_count; t++) {
-                const int32_t *f = M->triangles + 3 * (size_t)t;
-                if (f[0] < 0 || f[1] < 0 || f[2] < 0 || f[0] >= M->vertex_count || f[1] >= M->vertex_count ||
-                    f[2] >= M->vertex_count)
-                    continue;
-                draw_triangle(&r, scr + 3 * (size_t)f[0], scr + 3 * (size_t)f[1], scr + 3 * (size_t)f[2],
-                              shade + 3 * (size_t)f[0], shade + 3 * (size_t)f[1], shade + 3 * (size_t)f[2]);
-            }
-        }
-        free(nrm);
-        free(scr);
-        free(shade);
-    }
-    if (!rc && wire) {
-        size_t nv = (size_t)wire->vertex_count;
-        double *scr = malloc(sizeof(double) * 3 * (nv ? nv : 1));
-        if (!scr) { snprintf(err, n, "out of memory"); rc = 1; }
-        else {
-            for (size_t i = 0; i < nv; i++) {
-                double cq[3];
-                to_camera(&cam, wire->vertices + 3 * i, cq);
-                if (cq[2] < 1e-9 * dist) cq[2] = 1e-9 * dist;
-                project(&cam, cq, scr + 3 * i);
-            }
-            const float edge[3] = {0.10f, 0.28f, 0.75f}, handle[3] = {0.85f, 0.12f, 0.10f}, free_v[3] = {0.10f, 0.28f, 0.75f};
-            for (int32_t t = 0; t < wire->triangle_count; t++) {
-                const int32_t *f = wire->triangles + 3 * (size_t)t;
-                for (int j = 0; j < 3; j++) {
-                    int32_t a = f[j], b = f[(j + 1) % 3];
-                    if (a < 0 || b < 0 || a >= wire->vertex_count || b >= wire->vertex_count) continue;
-                    /* each edge once: from its smaller end, or both ways for a boundary edge (drawn twice: harmless) */
-                    if (a > b) continue;
-                    draw_line(&r, scr + 3 * (size_t)a, scr + 3 * (size_t)b, edge);
-                }
-            }
-            for (size_t i = 0; i < nv; i++)
-                draw_dot(&r, scr + 3 * i, wire->mark && wire->mark[i] ? handle : free_v,
-                         wire->mark && wire->mark[i] ? 3 * SS / 2 + 1 : SS);
-            free(scr);
-        }
-    }
-    if (!rc)
-        for (int y = 0; y < o->height; y++)
-            for (int x = 0; x < o->width; x++)
-                for (int k = 0; k < 3; k++) {
-                    float s = 0;
-                    for (int dy = 0; dy < SS; dy++)
-                        for (int dx = 0; dx < SS; dx++)
-                            s += r.color[3 * ((size_t)(y * SS + dy) * (size_t)W + (size_t)(x * SS + dx)) + k];
-                    s /= SS * SS;
-                    int v = (int)lrintf(s * 255);
-                    rgb[3 * ((size_t)y * (size_t)o->width + (size_t)x) + k] = (unsigned char)(v < 0 ? 0 : v > 255 ? 255 : v);
-                }
+    for (int m = 0; m < nm && !rc; m++) rc = draw_mesh(&r, &cam, &meshes[m], light, dist, err, n);
+    if (!rc && wire) rc = draw_wire(&r, &cam, wire, dist, err, n);
+    if (!rc) downsample(&r, o, rgb);
     free(r.color);
     free(r.inv_z);
     return rc;

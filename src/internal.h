@@ -60,6 +60,14 @@ void cd_struct_write(void *caller_struct, const void *full, size_t full_size);
  * above CD_MAX_COUNT; negative counts are left to the caller. */
 cd_status cd_check_max_count(cd_context *ctx, const char *fn, const char *what, int64_t count);
 
+#define CD_PI 3.14159265358979323846
+
+/* Monotonic seconds (timings in reports and logs). */
+double cd_now(void);
+/* The bounding box of n points (x y z interleaved) and its diagonal, the
+ * library's length scale (n = 0: lo = +inf, hi = -inf, diagonal NaN). */
+double cd_bbox(const double *xyz, int64_t n, double lo[3], double hi[3]);
+
 /* Checked allocation helpers: NULL on overflow or failure. */
 void *cd_malloc_array(size_t count, size_t size);
 void *cd_calloc_array(size_t count, size_t size);

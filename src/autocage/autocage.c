@@ -20,7 +20,6 @@
 #include <stddef.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
 #define MAX_SAMPLES 2000000
 #define MAX_ATTEMPTS 6
@@ -38,13 +37,6 @@ void cd_autocage_options_init(cd_autocage_options *o)
 }
 
 void cd_free(void *p) { free(p); }
-
-static double now(void)
-{
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
 
 /* Vertices followed by samples on triangles longer than spacing. */
 static cd_status make_points(cd_context *ctx, const double *v, int32_t nv, const int32_t *t, int32_t nt, double spacing,
@@ -343,7 +335,7 @@ static cd_status attempt(cd_context *ctx, const double *mv, const int32_t *mt, i
 {
     memset(res, 0, sizeof *res);
     *need_more = 0;
-    double t0 = now(), res_volume = 0;
+    double t0 = cd_now(), res_volume = 0;
     ac_vox g;
     int pad = (int)ceil(margin / h) + 3 + (int)ceil(closing_cells);
     cd_status st = ac_vox_init(ctx, &g, lo, hi, h, pad);
@@ -360,7 +352,7 @@ static cd_status attempt(cd_context *ctx, const double *mv, const int32_t *mt, i
     int32_t *t = NULL, nv = 0, nt = 0;
     if (st == CD_OK) st = ac_vox_extract(ctx, &g, &v, &nv, &t, &nt);
     ac_vox_free(&g);
-    *t_vox += now() - t0;
+    *t_vox += cd_now() - t0;
     if (st != CD_OK) {
         free(v);
         free(t);
@@ -380,7 +372,7 @@ static cd_status attempt(cd_context *ctx, const double *mv, const int32_t *mt, i
         *need_more = 1;
         return escalating && need > target ? CD_OK : cd_fail(ctx, CD_ERR_CANCELLED, "autocage: cancelled");
     }
-    t0 = now();
+    t0 = cd_now();
     ac_decimate_params prm;
     memset(&prm, 0, sizeof prm);
     prm.margin = margin;
@@ -445,7 +437,7 @@ static cd_status attempt(cd_context *ctx, const double *mv, const int32_t *mt, i
     free(v);
     free(t);
     free(quad);
-    *t_dec += now() - t0;
+    *t_dec += cd_now() - t0;
     if (st != CD_OK) {
         free(res->v);
         free(res->t);
@@ -492,13 +484,157 @@ static int validate(cd_context *ctx, const ac_bvh *bvh, const double *v, int32_t
     return ok;
 }
 
+/* The options, checked (CD_ERR_ARGUMENT names the one at fault). */
+static cd_status autocage_options(cd_context *ctx, const cd_autocage_options *options, cd_autocage_options *opt)
+{
+    cd_autocage_options_init(opt);
+    if (options) cd_struct_read(opt, sizeof *opt, options);
+    if (opt->max_triangles < 12)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_autocage: the budget must allow at least 12 triangles, not %lld",
+                       (long long)opt->max_triangles);
+    if (!(opt->margin >= 0) || !isfinite(opt->margin) || opt->margin > 1)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_autocage: margin must be in [0, 1] (relative to the diagonal), not %g",
+                       opt->margin);
+    if (opt->resolution < 0 || opt->resolution > 1024)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_autocage: resolution must be 0 (automatic) or up to 1024, not %d",
+                       opt->resolution);
+    if (!isfinite(opt->closing) || opt->closing > 1)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_autocage: closing must be < 0 (automatic) or in [0, 1], not %g",
+                       opt->closing);
+    return CD_OK;
+}
+
+/* What the construction works with: the model's box, the margin and the voxel size. */
+typedef struct {
+    double lo[3], hi[3], diag, longest, margin, h;
+    int res;
+    int32_t target;
+} autocage_plan;
+
+/* Checks the model (finite coordinates, indices in range, some extent) and plans the grid. */
+static cd_status autocage_plan_for(cd_context *ctx, const double *vertices, int32_t vertex_count,
+                                   const int32_t *triangles, int32_t triangle_count, const cd_autocage_options *opt,
+                                   autocage_plan *pl)
+{
+    for (int k = 0; k < 3; k++) {
+        pl->lo[k] = DBL_MAX;
+        pl->hi[k] = -DBL_MAX;
+    }
+    for (int32_t i = 0; i < vertex_count; i++)
+        for (int k = 0; k < 3; k++) {
+            double x = vertices[3 * (size_t)i + k];
+            if (!isfinite(x)) return cd_fail(ctx, CD_ERR_INPUT, "model vertex %d has a non-finite coordinate", i);
+            pl->lo[k] = fmin(pl->lo[k], x);
+            pl->hi[k] = fmax(pl->hi[k], x);
+        }
+    for (int32_t f = 0; f < triangle_count; f++)
+        for (int k = 0; k < 3; k++)
+            if (triangles[3 * (size_t)f + k] < 0 || triangles[3 * (size_t)f + k] >= vertex_count)
+                return cd_fail(ctx, CD_ERR_INPUT, "model triangle %d refers to vertex %d, but there are %d", f,
+                               triangles[3 * (size_t)f + k], vertex_count);
+    double ext[3] = {pl->hi[0] - pl->lo[0], pl->hi[1] - pl->lo[1], pl->hi[2] - pl->lo[2]};
+    pl->diag = ac_norm(ext);
+    pl->longest = fmax(ext[0], fmax(ext[1], ext[2]));
+    if (!(pl->diag > 0) || !isfinite(pl->diag))
+        return cd_fail(ctx, CD_ERR_INPUT, "the model has no extent (all vertices coincide)");
+    pl->margin = fmax(opt->margin * pl->diag, 1e-6 * pl->diag);
+    pl->target = (int32_t)opt->max_triangles; /* at most CD_MAX_COUNT (cd_autocage) */
+    pl->res = opt->resolution;
+    if (pl->res == 0) {
+        pl->res = (int)(5 * sqrt((double)pl->target));
+        if (pl->res < 48) pl->res = 48;
+        if (pl->res > 128) pl->res = 128;
+    }
+    pl->h = pl->longest / pl->res;
+    if (pl->margin > 6 * pl->h) pl->h = pl->margin / 6; /* a coarser grid suffices and keeps the dilation cheap */
+    return CD_OK;
+}
+
+typedef struct { double vox, dec, val; } autocage_times;
+
+/* Attempts with a growing closing radius (automatic closing) until a
+ * candidate passes the validation; best stays empty if none does. */
+static cd_status search_cage(cd_context *ctx, const double *vertices, const int32_t *triangles, int32_t triangle_count,
+                             const ac_bvh *bvh, const autocage_plan *pl, double closing_cells, int automatic,
+                             int model_closed, double *model_volume, attempt_result *best, int *attempts,
+                             double *used_closing, autocage_times *t)
+{
+    cd_status st = CD_OK;
+    *used_closing = closing_cells;
+    for (int a = 0; a < MAX_ATTEMPTS && st == CD_OK; a++) {
+        attempt_result r;
+        int need_more = 0;
+        (*attempts)++;
+        double next = closing_cells > 0 ? 2 * closing_cells : 2;
+        int last = !automatic || a == MAX_ATTEMPTS - 1 || next > 0.5 * pl->res;
+        st = attempt(ctx, vertices, triangles, triangle_count, bvh->p, bvh->n, bvh, pl->lo, pl->hi, pl->h, pl->margin,
+                     closing_cells, pl->target, !last, model_closed ? NULL : model_volume, &need_more, &r, &t->vox,
+                     &t->dec);
+        if (st != CD_OK) break;
+        if (r.v && !need_more) {
+            double tv = cd_now();
+            cd_status vst;
+            int ok = validate(ctx, bvh, r.v, r.nv, r.t, r.nt, pl->margin, pl->h, &vst);
+            t->val += cd_now() - tv;
+            if (vst != CD_OK) {
+                st = vst;
+                free(r.v);
+                free(r.t);
+                break;
+            }
+            if (ok) {
+                *best = r;
+                *used_closing = closing_cells;
+                break;
+            }
+            cd_log(ctx, CD_LOG_WARNING, "autocage: a candidate failed the final validation; trying again");
+        }
+        free(r.v);
+        free(r.t);
+        if (last) break;
+        closing_cells = next;
+    }
+    return st;
+}
+
+/* Boxes around the points (axis-aligned and principal axes), grown by the
+ * margin, are always valid: keeps one instead of best if it is smaller (or
+ * if there is no best). */
+static cd_status keep_smaller_box(cd_context *ctx, const ac_bvh *bvh, const autocage_plan *pl, attempt_result *best,
+                                  int *fallback)
+{
+    for (int oriented = 0; oriented < 2; oriented++) {
+        double *bv = NULL;
+        int32_t *bt = NULL;
+        if (!make_box(bvh, oriented, pl->margin * (1 + 1e-9) + 1e-12 * pl->diag, &bv, &bt))
+            return cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory allocating a bounding box cage");
+        double bvol = fabs(mesh_volume(bv, bt, 12));
+        if (!best->v || bvol < fabs(mesh_volume(best->v, best->t, best->nt))) {
+            if (!best->v)
+                cd_log(ctx, CD_LOG_WARNING, "autocage: the budget of %d triangles could not be met by a tight cage; "
+                                            "using a bounding box", pl->target);
+            free(best->v);
+            free(best->t);
+            best->v = bv;
+            best->t = bt;
+            best->nv = 8;
+            best->nt = 12;
+            *fallback = 1;
+        } else {
+            free(bv);
+            free(bt);
+        }
+    }
+    return CD_OK;
+}
+
 /* cd_autocage with the options checked for their size and a full-size report */
 static cd_status autocage_run(cd_context *ctx, const double *vertices, int32_t vertex_count, const int32_t *triangles,
                               int32_t triangle_count, const cd_autocage_options *options, double **cage_vertices,
                               int32_t *cage_vertex_count, int32_t **cage_triangles, int32_t *cage_triangle_count,
                               cd_autocage_report *report)
 {
-    double t_start = now();
+    double t_start = cd_now();
     if (cage_vertices) *cage_vertices = NULL;
     if (cage_triangles) *cage_triangles = NULL;
     if (cage_vertex_count) *cage_vertex_count = 0;
@@ -509,128 +645,36 @@ static cd_status autocage_run(cd_context *ctx, const double *vertices, int32_t v
     if (triangle_count < 0 || (triangle_count > 0 && !triangles))
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_autocage: bad triangle array");
     cd_autocage_options opt;
-    cd_autocage_options_init(&opt);
-    if (options) cd_struct_read(&opt, sizeof opt, options);
-    if (opt.max_triangles < 12)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_autocage: the budget must allow at least 12 triangles, not %lld",
-                       (long long)opt.max_triangles);
-    if (!(opt.margin >= 0) || !isfinite(opt.margin) || opt.margin > 1)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_autocage: margin must be in [0, 1] (relative to the diagonal), not %g",
-                       opt.margin);
-    if (opt.resolution < 0 || opt.resolution > 1024)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_autocage: resolution must be 0 (automatic) or up to 1024, not %d",
-                       opt.resolution);
-    if (!isfinite(opt.closing) || opt.closing > 1)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_autocage: closing must be < 0 (automatic) or in [0, 1], not %g",
-                       opt.closing);
-    double lo[3] = {DBL_MAX, DBL_MAX, DBL_MAX}, hi[3] = {-DBL_MAX, -DBL_MAX, -DBL_MAX};
-    for (int32_t i = 0; i < vertex_count; i++)
-        for (int k = 0; k < 3; k++) {
-            double x = vertices[3 * (size_t)i + k];
-            if (!isfinite(x)) return cd_fail(ctx, CD_ERR_INPUT, "model vertex %d has a non-finite coordinate", i + 1);
-            lo[k] = fmin(lo[k], x);
-            hi[k] = fmax(hi[k], x);
-        }
-    for (int32_t f = 0; f < triangle_count; f++)
-        for (int k = 0; k < 3; k++)
-            if (triangles[3 * (size_t)f + k] < 0 || triangles[3 * (size_t)f + k] >= vertex_count)
-                return cd_fail(ctx, CD_ERR_INPUT, "model triangle %d refers to vertex %d, but there are %d", f + 1,
-                               triangles[3 * (size_t)f + k] + 1, vertex_count);
-    double ext[3] = {hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]};
-    double diag = ac_norm(ext), longest = fmax(ext[0], fmax(ext[1], ext[2]));
-    if (!(diag > 0) || !isfinite(diag))
-        return cd_fail(ctx, CD_ERR_INPUT, "the model has no extent (all vertices coincide)");
-    double margin = fmax(opt.margin * diag, 1e-6 * diag);
-    const int32_t target = (int32_t)opt.max_triangles; /* at most CD_MAX_COUNT (cd_autocage) */
-    int res = opt.resolution;
-    if (res == 0) {
-        res = (int)(5 * sqrt((double)target));
-        if (res < 48) res = 48;
-        if (res > 128) res = 128;
-    }
-    double h = longest / res;
-    if (margin > 6 * h) h = margin / 6; /* a coarser grid suffices and keeps the dilation cheap */
+    cd_status st = autocage_options(ctx, options, &opt);
+    if (st != CD_OK) return st;
+    autocage_plan pl;
+    st = autocage_plan_for(ctx, vertices, vertex_count, triangles, triangle_count, &opt, &pl);
+    if (st != CD_OK) return st;
     if (cd_report_progress(ctx, "autocage", 0)) return cd_fail(ctx, CD_ERR_CANCELLED, "autocage: cancelled");
 
-    double t_vox = 0, t_dec = 0, t_val = 0, t0 = now();
+    /* the points the cage must enclose: the vertices and samples of long triangles */
+    autocage_times t = {0, 0, 0};
+    double t0 = cd_now();
     double *pts = NULL;
     int32_t npts = 0;
-    cd_status st = make_points(ctx, vertices, vertex_count, triangles, triangle_count, fmax(margin, 0.5 * h), &pts, &npts);
+    st = make_points(ctx, vertices, vertex_count, triangles, triangle_count, fmax(pl.margin, 0.5 * pl.h), &pts, &npts);
     if (st != CD_OK) return st;
     ac_bvh bvh;
     st = ac_bvh_build(ctx, &bvh, pts, npts);
     free(pts);
     if (st != CD_OK) return st;
-    t_vox += now() - t0;
+    t.vox += cd_now() - t0;
 
     double model_volume = -1;
     int model_closed = closed_and_oriented(triangles, triangle_count);
     if (model_closed) model_volume = fabs(mesh_volume(vertices, triangles, triangle_count));
     int automatic = opt.closing < 0;
-    double closing_cells = automatic ? 0 : opt.closing * diag / h;
     attempt_result best = {0};
     int attempts = 0, fallback = 0;
-    double used_closing = closing_cells;
-    for (int a = 0; a < MAX_ATTEMPTS && st == CD_OK; a++) {
-        attempt_result r;
-        int need_more = 0;
-        attempts++;
-        double next = closing_cells > 0 ? 2 * closing_cells : 2;
-        int last = !automatic || a == MAX_ATTEMPTS - 1 || next > 0.5 * res;
-        st = attempt(ctx, vertices, triangles, triangle_count, bvh.p, bvh.n, &bvh, lo, hi, h, margin, closing_cells,
-                     target, !last, model_closed ? NULL : &model_volume, &need_more, &r, &t_vox, &t_dec);
-        if (st != CD_OK) break;
-        if (r.v && !need_more) {
-            double tv = now();
-            cd_status vst;
-            int ok = validate(ctx, &bvh, r.v, r.nv, r.t, r.nt, margin, h, &vst);
-            t_val += now() - tv;
-            if (vst != CD_OK) {
-                st = vst;
-                free(r.v);
-                free(r.t);
-                break;
-            }
-            if (ok) {
-                best = r;
-                used_closing = closing_cells;
-                break;
-            }
-            cd_log(ctx, CD_LOG_WARNING, "autocage: a candidate failed the final validation; trying again");
-        }
-        free(r.v);
-        free(r.t);
-        if (last) break;
-        closing_cells = next;
-    }
-    if (st == CD_OK) {
-        /* boxes around the points (axis-aligned and principal axes), grown by
-         * the margin, are always valid: keep one if it is smaller */
-        for (int oriented = 0; oriented < 2 && st == CD_OK; oriented++) {
-            double *bv = NULL;
-            int32_t *bt = NULL;
-            if (!make_box(&bvh, oriented, margin * (1 + 1e-9) + 1e-12 * diag, &bv, &bt)) {
-                st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory allocating a bounding box cage");
-                break;
-            }
-            double bvol = fabs(mesh_volume(bv, bt, 12));
-            if (!best.v || bvol < fabs(mesh_volume(best.v, best.t, best.nt))) {
-                if (!best.v)
-                    cd_log(ctx, CD_LOG_WARNING, "autocage: the budget of %d triangles could not be met by a tight cage; "
-                                                "using a bounding box", target);
-                free(best.v);
-                free(best.t);
-                best.v = bv;
-                best.t = bt;
-                best.nv = 8;
-                best.nt = 12;
-                fallback = 1;
-            } else {
-                free(bv);
-                free(bt);
-            }
-        }
-    }
+    double used_closing = 0;
+    st = search_cage(ctx, vertices, triangles, triangle_count, &bvh, &pl, automatic ? 0 : opt.closing * pl.diag / pl.h,
+                     automatic, model_closed, &model_volume, &best, &attempts, &used_closing, &t);
+    if (st == CD_OK) st = keep_smaller_box(ctx, &bvh, &pl, &best, &fallback);
     if (st != CD_OK) {
         ac_bvh_free(&bvh);
         free(best.v);
@@ -638,22 +682,22 @@ static cd_status autocage_run(cd_context *ctx, const double *vertices, int32_t v
         return st;
     }
     if (report) {
-        double tv = now();
+        double tv = cd_now();
         fill_measures(&bvh, best.v, best.nv, best.t, best.nt, report);
-        t_val += now() - tv;
-        report->resolution = (int)ceil(longest / h);
+        t.val += cd_now() - tv;
+        report->resolution = (int)ceil(pl.longest / pl.h);
         report->attempts = attempts;
         report->fallback_box = fallback;
-        report->diagonal = diag;
-        report->margin = margin;
-        report->closing = used_closing * h;
+        report->diagonal = pl.diag;
+        report->margin = pl.margin;
+        report->closing = used_closing * pl.h;
         report->model_volume = model_volume > 0 ? model_volume : 0;
         report->model_volume_voxel = !model_closed;
         report->volume_ratio = report->model_volume > 0 ? report->cage_volume / report->model_volume : 0;
-        report->seconds_voxels = t_vox;
-        report->seconds_decimation = t_dec;
-        report->seconds_validation = t_val;
-        report->seconds = now() - t_start;
+        report->seconds_voxels = t.vox;
+        report->seconds_decimation = t.dec;
+        report->seconds_validation = t.val;
+        report->seconds = cd_now() - t_start;
     }
     ac_bvh_free(&bvh);
     cd_report_progress(ctx, "autocage", 1);
@@ -668,7 +712,7 @@ static cd_status measure_run(cd_context *ctx, const double *vertices, int32_t ve
                              int32_t triangle_count, const double *cage_vertices, int32_t cage_vertex_count,
                              const int32_t *cage_triangles, int32_t cage_triangle_count, cd_autocage_report *report)
 {
-    double t_start = now();
+    double t_start = cd_now();
     if (!ctx || !report || !vertices || vertex_count < 1 || (triangle_count > 0 && !triangles) || triangle_count < 0 ||
         !cage_vertices || !cage_triangles || cage_vertex_count < 4 || cage_triangle_count < 4)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_autocage_measure: bad argument");
@@ -723,7 +767,7 @@ static cd_status measure_run(cd_context *ctx, const double *vertices, int32_t ve
     report->model_volume = model_volume;
     report->model_volume_voxel = !closed;
     report->volume_ratio = model_volume > 0 ? report->cage_volume / model_volume : 0;
-    report->seconds = report->seconds_validation = now() - t_start;
+    report->seconds = report->seconds_validation = cd_now() - t_start;
     return CD_OK;
 }
 

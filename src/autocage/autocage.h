@@ -15,10 +15,6 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#ifndef M_PI
-#define M_PI 3.14159265358979323846
-#endif
-
 static inline double ac_min(double a, double b) { return a < b ? a : b; }
 static inline double ac_max(double a, double b) { return a > b ? a : b; }
 static inline void ac_sub(double r[3], const double a[3], const double b[3])

@@ -498,13 +498,11 @@ static int check_change(dec *d, change *c, double *deficit)
     return r;
 }
 
-static int check_change_(dec *d, change *c, double *deficit)
+/* The new faces: not degenerate, not flipped against the face they replace,
+ * no sliver worse than before.  Fills their unit normals nn. */
+static int check_shapes(dec *d, const change *c, double nn[][3])
 {
     const double h = d->prm.h;
-    double nn[AC_MAX_STAR][3];
-    d->oldstamp++;
-    for (int i = 0; i < c->nold; i++) d->oldmark[c->old[i]] = d->oldstamp;
-    /* faces: degenerate, flipped, slivers */
     for (int i = 0; i < c->nnew; i++) {
         const int32_t *t = c->nt[i];
         const double *a = cpos(d, c, t[0]), *b = cpos(d, c, t[1]), *e = cpos(d, c, t[2]);
@@ -518,7 +516,14 @@ static int check_change_(dec *d, change *c, double *deficit)
         double q = ac_tri_quality(a, b, e);
         if (q < QMIN[d->relax] && q < ac_tri_quality(oa, ob, oc)) return AC_FAIL_GEOM;
     }
-    /* folds with the neighbours */
+    return AC_OK;
+}
+
+/* Folds: every edge of a new face meets its neighbour (new, or a kept face)
+ * at a dihedral angle that is not too sharp; an edge without a neighbour is
+ * a topology failure. */
+static int check_folds(dec *d, const change *c, double nn[][3])
+{
     for (int i = 0; i < c->nnew; i++)
         for (int k = 0; k < 3; k++) {
             int32_t a = c->nt[i][k], b = c->nt[i][(k + 1) % 3];
@@ -545,7 +550,12 @@ static int check_change_(dec *d, change *c, double *deficit)
             if (!found) return AC_FAIL_TOPO;
             if (ac_dot(nn[i], nb) < FOLD_COS[d->relax]) return AC_FAIL_GEOM;
         }
-    /* intersections among the new faces */
+    return AC_OK;
+}
+
+/* New faces that share one vertex must not overlap. */
+static int check_new_crossings(const dec *d, const change *c)
+{
     for (int i = 0; i < c->nnew; i++)
         for (int j = i + 1; j < c->nnew; j++) {
             int fi = 0, gi = 0;
@@ -555,7 +565,34 @@ static int check_change_(dec *d, change *c, double *deficit)
             const double *t2[3] = {cpos(d, c, c->nt[j][0]), cpos(d, c, c->nt[j][1]), cpos(d, c, c->nt[j][2])};
             if (shared_vertex_conflict(t1, fi, t2, gi, d->eps_share)) return AC_FAIL_CROSS;
         }
-    /* against the rest of the cage */
+    return AC_OK;
+}
+
+/* New face t1 (its vertices in new_face) against kept face f: apart if they
+ * share no vertex, not overlapping if they share one, never all three. */
+static int check_face_pair(const dec *d, const int32_t *new_face, const double *const t1[3], int32_t f,
+                           const double lo[3], const double hi[3])
+{
+    const int32_t *fv = d->fv + 3 * (size_t)f;
+    const double *t2[3] = {P(d, fv[0]), P(d, fv[1]), P(d, fv[2])};
+    for (int k = 0; k < 3; k++)
+        if (ac_min(t2[0][k], ac_min(t2[1][k], t2[2][k])) > hi[k] || ac_max(t2[0][k], ac_max(t2[1][k], t2[2][k])) < lo[k])
+            return AC_OK;
+    int fi = 0, gi = 0;
+    int s = shared(new_face, fv, &fi, &gi);
+    if (s == 0) {
+        if (ac_tri_tri_near(t1, t2, d->eps_far)) return AC_FAIL_CROSS;
+    } else if (s == 1) {
+        if (shared_vertex_conflict(t1, fi, t2, gi, d->eps_share)) return AC_FAIL_CROSS;
+    } else if (s == 3)
+        return AC_FAIL_TOPO;
+    return AC_OK;
+}
+
+/* The new faces against the rest of the cage, through the face grid (dead
+ * entries are dropped from the cells on the way). */
+static int check_cage_crossings(dec *d, const change *c)
+{
     for (int i = 0; i < c->nnew; i++) {
         const double *t1[3] = {cpos(d, c, c->nt[i][0]), cpos(d, c, c->nt[i][1]), cpos(d, c, c->nt[i][2])};
         double lo[3], hi[3];
@@ -569,41 +606,34 @@ static int check_change_(dec *d, change *c, double *deficit)
         for (int z = r0[2]; z <= r1[2]; z++)
             for (int y = r0[1]; y <= r1[1]; y++)
                 for (int x = r0[0]; x <= r1[0]; x++) {
-                    ac_ilist *cell = &d->grid.cells[(size_t)x + (size_t)d->grid.n[0] * ((size_t)y + (size_t)d->grid.n[1] * (size_t)z)];
+                    size_t cell_index = (size_t)x + (size_t)d->grid.n[0] * ((size_t)y + (size_t)d->grid.n[1] * (size_t)z);
+                    ac_ilist *cell = &d->grid.cells[cell_index];
                     for (int32_t e = 0; e < cell->n; e++) {
                         int32_t f = cell->a[e];
-                        if (d->fdead[f]) { /* drop dead entries as we go */
+                        if (d->fdead[f]) {
                             cell->a[e--] = cell->a[--cell->n];
                             continue;
                         }
                         if (d->fmark[f] == d->mark || d->oldmark[f] == d->oldstamp) continue;
                         d->fmark[f] = d->mark;
-                        const int32_t *fv = d->fv + 3 * (size_t)f;
-                        const double *t2[3] = {P(d, fv[0]), P(d, fv[1]), P(d, fv[2])};
-                        int skip = 0;
-                        for (int k = 0; k < 3; k++)
-                            if (ac_min(t2[0][k], ac_min(t2[1][k], t2[2][k])) > hi[k] || ac_max(t2[0][k], ac_max(t2[1][k], t2[2][k])) < lo[k])
-                                skip = 1;
-                        if (skip) continue;
-                        int fi = 0, gi = 0;
-                        int s = shared(c->nt[i], fv, &fi, &gi);
-                        if (s == 0) {
-                            if (ac_tri_tri_near(t1, t2, d->eps_far)) return AC_FAIL_CROSS;
-                        } else if (s == 1) {
-                            if (shared_vertex_conflict(t1, fi, t2, gi, d->eps_share)) return AC_FAIL_CROSS;
-                        } else if (s == 3)
-                            return AC_FAIL_TOPO;
+                        int r = check_face_pair(d, c->nt[i], t1, f, lo, hi);
+                        if (r != AC_OK) return r;
                     }
                 }
     }
-    /* The swept region is the union of the tetrahedra (P, f) over the old
-     * faces f (cone construction).  With P on the outer side of (or on) every
-     * old face plane they all have the same orientation: the new cage
-     * contains the old one, and, as it does not intersect itself (checked
-     * above), every point keeps its side and its clearance. */
-    int outward = c->W >= 0;
+    return AC_OK;
+}
+
+/* Whether the change only grows the cage.  The swept region is the union of
+ * the tetrahedra (P, f) over the old faces f (cone construction).  With P on
+ * the outer side of (or on) every old face plane they all have the same
+ * orientation: the new cage contains the old one, and, as it does not
+ * intersect itself (checked before), every point keeps its side and its
+ * clearance.  A flip sweeps one tetrahedron: it is safe when it grows the
+ * volume. */
+static int grows_outward(const dec *d, const change *c)
+{
     if (c->W < 0) {
-        /* a flip: the swept region is one tetrahedron; growing is safe */
         const double *o = P(d, d->fv[3 * (size_t)c->old[0]]);
         double dv = 0, scale = 0;
         for (int i = 0; i < c->nnew; i++) {
@@ -624,21 +654,23 @@ static int check_change_(dec *d, change *c, double *deficit)
             ac_cross(x, b, e);
             dv -= ac_dot(a, x);
         }
-        outward = dv > 1e-9 * scale * sqrt(scale);
+        return dv > 1e-9 * scale * sqrt(scale);
     }
-    for (int i = 0; i < c->nold && outward && c->W >= 0; i++) {
+    for (int i = 0; i < c->nold; i++) {
         const int32_t *f = d->fv + 3 * (size_t)c->old[i];
         const double *a = P(d, f[0]);
         double n[3], pa[3];
         ac_tri_normal(n, a, P(d, f[1]), P(d, f[2]));
         ac_sub(pa, c->P, a);
-        if (ac_dot(n, pa) < 0) outward = 0;
+        if (ac_dot(n, pa) < 0) return 0;
     }
-    if (outward) {
-        d->outward++;
-        return AC_OK;
-    }
-    /* the model points */
+    return 1;
+}
+
+/* The model points: each keeps its side and the margin (the star of old and
+ * new faces against the point tree). */
+static int check_points(dec *d, const change *c, double *deficit)
+{
     ac_star *st = &d->star;
     st->nold = c->nold;
     st->nnew = c->nnew;
@@ -663,6 +695,25 @@ static int check_change_(dec *d, change *c, double *deficit)
             st->hi[k] = ac_max(st->hi[k], st->nw[i].hi[k]);
         }
     return ac_bvh_check_star(d->bvh, st, d->prm.margin, deficit);
+}
+
+/* A change, step by step: shapes, folds, crossings among the new faces and
+ * with the cage, then the points unless the change only grows the cage. */
+static int check_change_(dec *d, change *c, double *deficit)
+{
+    double nn[AC_MAX_STAR][3];
+    d->oldstamp++;
+    for (int i = 0; i < c->nold; i++) d->oldmark[c->old[i]] = d->oldstamp;
+    int r = check_shapes(d, c, nn);
+    if (r == AC_OK) r = check_folds(d, c, nn);
+    if (r == AC_OK) r = check_new_crossings(d, c);
+    if (r == AC_OK) r = check_cage_crossings(d, c);
+    if (r != AC_OK) return r;
+    if (grows_outward(d, c)) {
+        d->outward++;
+        return AC_OK;
+    }
+    return check_points(d, c, deficit);
 }
 
 /* Replaces the old faces of c by its new faces. */
@@ -1031,23 +1082,25 @@ static void dec_free(dec *d)
     free(d);
 }
 
-cd_status ac_decimate(cd_context *ctx, const ac_bvh *b, const ac_decimate_params *prm, double **verts, int32_t *nv,
-                      int32_t **tris, int32_t *nt, double **quadrics)
+/* The decimation state for a staircase mesh.  Takes *verts (always; set to
+ * NULL) and *quadrics when given; copies and frees *tris once allocated. */
+static cd_status dec_create(cd_context *ctx, const ac_bvh *b, const ac_decimate_params *prm, double **verts,
+                            int32_t nv, int32_t **tris, int32_t nt, double **quadrics, dec **out)
 {
     dec *d = calloc(1, sizeof *d);
-    if (!d) return cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory (decimation)");
+    *out = d;
+    if (!d) return cd_fail_alloc(ctx, "the autocage decimation state", 1, sizeof *d);
     d->ctx = ctx;
     d->bvh = b;
     d->prm = *prm;
     d->eps_far = 0.02 * prm->h;
     d->eps_share = 1e-4 * prm->h;
     d->vol_weight = prm->vol_weight;
-    d->nv = *nv;
-    d->nf = *nt;
-    d->fcap = *nt > 16 ? *nt : 16;
+    d->nv = nv;
+    d->nf = nt;
+    d->fcap = nt > 16 ? nt : 16;
     d->pos = *verts;
-    int have_quadrics = quadrics && *quadrics;
-    if (have_quadrics) {
+    if (quadrics && *quadrics) {
         d->quad = *quadrics;
         *quadrics = NULL;
     } else
@@ -1064,12 +1117,9 @@ cd_status ac_decimate(cd_context *ctx, const ac_bvh *b, const ac_decimate_params
     d->hpartner = cd_malloc_array((size_t)d->nv, sizeof(int32_t));
     d->hcost = cd_malloc_array((size_t)d->nv, sizeof(double));
     *verts = NULL;
-    cd_status st = CD_OK;
     if (!d->quad || !d->fv || !d->fdead || !d->vdead || !d->vf || !d->failed || !d->fmark || !d->oldmark || !d->heap ||
-        !d->hpos || !d->hpartner || !d->hcost) {
-        st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory (decimation of %d triangles)", *nt);
-        goto done;
-    }
+        !d->hpos || !d->hpartner || !d->hcost)
+        return cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory allocating the decimation of %d triangles", nt);
     memcpy(d->fv, *tris, sizeof(int32_t) * 3 * (size_t)d->nf);
     free(*tris);
     *tris = NULL;
@@ -1078,165 +1128,192 @@ cd_status ac_decimate(cd_context *ctx, const ac_bvh *b, const ac_decimate_params
         for (int k = 0; k < 3; k++)
             if (!ac_ilist_push(&d->vf[t[k]], f)) d->oom = 1;
     }
-    if (!have_quadrics) {
-        /* Quadrics from a Taubin-smoothed copy: the planes of the smooth
-         * surface the staircase stands for, not the staircase's three
-         * orientations (the geometry itself stays exact). */
-        double *sp = smoothed_copy(d, 10);
-        if (!sp) {
-            st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory (decimation)");
-            goto done;
-        }
-        for (int32_t f = 0; f < d->nf; f++) {
-            const int32_t *t = d->fv + 3 * (size_t)f;
-            double q[10];
-            double a[3], b[3], c[3];
-            ac_sub(a, sp + 3 * (size_t)t[0], prm->origin);
-            ac_sub(b, sp + 3 * (size_t)t[1], prm->origin);
-            ac_sub(c, sp + 3 * (size_t)t[2], prm->origin);
-            face_quadric(a, b, c, q);
-            for (int k = 0; k < 3; k++)
-                for (int j = 0; j < 10; j++) d->quad[10 * (size_t)t[k] + j] += q[j];
-        }
-        free(sp);
+    return CD_OK;
+}
+
+/* Quadrics from a Taubin-smoothed copy: the planes of the smooth surface the
+ * staircase stands for, not the staircase's three orientations (the geometry
+ * itself stays exact). */
+static cd_status dec_smooth_quadrics(dec *d)
+{
+    double *sp = smoothed_copy(d, 10);
+    if (!sp) return cd_fail_alloc(d->ctx, "a smoothed copy of the staircase", (size_t)d->nv, 3 * sizeof(double));
+    for (int32_t f = 0; f < d->nf; f++) {
+        const int32_t *t = d->fv + 3 * (size_t)f;
+        double q[10];
+        double a[3], b[3], c[3];
+        ac_sub(a, sp + 3 * (size_t)t[0], d->prm.origin);
+        ac_sub(b, sp + 3 * (size_t)t[1], d->prm.origin);
+        ac_sub(c, sp + 3 * (size_t)t[2], d->prm.origin);
+        face_quadric(a, b, c, q);
+        for (int k = 0; k < 3; k++)
+            for (int j = 0; j < 10; j++) d->quad[10 * (size_t)t[k] + j] += q[j];
     }
-    d->live_f = d->nf;
-    if (d->oom || !grid_build(d)) {
-        st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory (decimation)");
-        goto done;
-    }
-    for (int32_t v = 0; v < d->nv; v++) d->hpos[v] = -1;
-    for (int32_t v = 0; v < d->nv; v++) compute_best(d, v);
-    {
-        const int32_t start = d->live_f, target = prm->target;
-        int64_t iter = 0, round_collapses = 0;
-        while (d->live_f > target) {
-            if ((++iter & 255) == 0 && start > target &&
-                cd_report_progress(ctx, "autocage", prm->progress_lo + (prm->progress_hi - prm->progress_lo) * 0.8 *
-                                                        (double)(start - d->live_f) / (double)(start - target))) {
-                st = cd_fail(ctx, CD_ERR_CANCELLED, "autocage: cancelled");
-                goto done;
+    free(sp);
+    return CD_OK;
+}
+
+static cd_status dec_out_of_memory(dec *d, const char *what)
+{
+    return cd_fail(d->ctx, CD_ERR_MEMORY, "autocage: out of memory allocating %s (%d live triangles)", what,
+                   d->live_f);
+}
+
+/* Collapses the cheapest edge until the budget is met; when none is left,
+ * once more with relaxed shape rules. */
+static cd_status dec_collapse_to_budget(dec *d)
+{
+    const ac_decimate_params *prm = &d->prm;
+    const int32_t start = d->live_f, target = prm->target;
+    int64_t iter = 0, round_collapses = 0;
+    while (d->live_f > target) {
+        if ((++iter & 255) == 0 && start > target &&
+            cd_report_progress(d->ctx, "autocage", prm->progress_lo + (prm->progress_hi - prm->progress_lo) * 0.8 *
+                                                       (double)(start - d->live_f) / (double)(start - target)))
+            return cd_fail(d->ctx, CD_ERR_CANCELLED, "autocage: cancelled");
+        if (d->hn == 0) {
+            if (round_collapses == 0) {
+                if (d->relax) break;
+                d->relax = 1; /* stalled: accept worse shapes to meet the budget */
             }
-            if (d->hn == 0) {
-                if (round_collapses == 0) {
-                    if (d->relax) break;
-                    d->relax = 1; /* stalled: accept worse shapes to meet the budget */
-                }
-                round_collapses = 0;
-                for (int32_t v = 0; v < d->nv; v++) {
-                    d->failed[v].n = 0;
-                    compute_best(d, v);
-                }
-                continue;
-            }
-            /* conservative ball proxies while far from the budget, exact near it */
-            int32_t u = d->heap[0], v = d->hpartner[u];
-            int r = try_collapse(d, u, v);
-            if (r < 0) {
-                st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory (decimation)");
-                goto done;
-            }
-            if (r) {
-                round_collapses++;
-                if (d->live_f < d->grid_faces / 2 && d->live_f > 64 && !grid_build(d)) {
-                    st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory (decimation)");
-                    goto done;
-                }
-            } else {
-                if (!ac_ilist_push(&d->failed[u], v) || !ac_ilist_push(&d->failed[v], u)) {
-                    st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory (decimation)");
-                    goto done;
-                }
-                compute_best(d, u);
+            round_collapses = 0;
+            for (int32_t v = 0; v < d->nv; v++) {
+                d->failed[v].n = 0;
                 compute_best(d, v);
             }
+            continue;
+        }
+        /* conservative ball proxies while far from the budget, exact near it */
+        int32_t u = d->heap[0], v = d->hpartner[u];
+        int r = try_collapse(d, u, v);
+        if (r < 0) return dec_out_of_memory(d, "a collapse's face lists");
+        if (r) {
+            round_collapses++;
+            if (d->live_f < d->grid_faces / 2 && d->live_f > 64 && !grid_build(d))
+                return dec_out_of_memory(d, "the face grid");
+        } else {
+            if (!ac_ilist_push(&d->failed[u], v) || !ac_ilist_push(&d->failed[v], u))
+                return dec_out_of_memory(d, "the refused-collapse lists");
+            compute_best(d, u);
+            compute_best(d, v);
         }
     }
-    d->relax = 0;
-    /* the post-passes cost a check per vertex and edge: fewer for big cages */
+    return CD_OK;
+}
+
+/* Volume-reducing flips, inward vertex moves and shape-improving flips, in
+ * sweeps until nothing moves (fewer sweeps for big cages: each costs a check
+ * per vertex and edge). */
+static cd_status dec_tighten(dec *d)
+{
+    const ac_decimate_params *prm = &d->prm;
     int sweeps = d->live_f <= 4000 ? prm->tighten_sweeps : d->live_f <= 20000 ? (prm->tighten_sweeps > 1) : 0;
-    int64_t checks_collapse = d->checks, fails_collapse[6];
-    memcpy(fails_collapse, d->fails, sizeof fails_collapse);
-    if (d->live_f <= prm->target)
-        for (int sweep = 0; sweep < sweeps; sweep++) {
-            int moved = 0;
-            if (cd_report_progress(ctx, "autocage", prm->progress_lo + (prm->progress_hi - prm->progress_lo) * (0.8 + 0.2 * sweep / sweeps))) {
-                st = cd_fail(ctx, CD_ERR_CANCELLED, "autocage: cancelled");
-                goto done;
-            }
-            /* volume-reducing flips, inward moves, shape-improving flips */
-            for (int mode = 0; mode < 3; mode++) {
-                int r = 0;
-                if (mode == 1)
-                    for (int32_t v = 0; v < d->nv && r >= 0; v++) {
-                        if (d->vdead[v]) continue;
-                        int q = tighten_vertex(d, v);
-                        if (q < 0) r = -1;
-                        else r += q, d->moves += q;
-                    }
-                else {
-                    r = flip_sweep(d, mode == 0 ? 0 : 1);
-                    if (r > 0) d->flips += r;
+    if (d->live_f > prm->target) return CD_OK;
+    for (int sweep = 0; sweep < sweeps; sweep++) {
+        int moved = 0;
+        if (cd_report_progress(d->ctx, "autocage",
+                               prm->progress_lo + (prm->progress_hi - prm->progress_lo) * (0.8 + 0.2 * sweep / sweeps)))
+            return cd_fail(d->ctx, CD_ERR_CANCELLED, "autocage: cancelled");
+        for (int mode = 0; mode < 3; mode++) {
+            int r = 0;
+            if (mode == 1)
+                for (int32_t v = 0; v < d->nv && r >= 0; v++) {
+                    if (d->vdead[v]) continue;
+                    int q = tighten_vertex(d, v);
+                    if (q < 0) r = -1;
+                    else r += q, d->moves += q;
                 }
-                if (r < 0) {
-                    st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory (tightening)");
-                    goto done;
-                }
-                moved += r;
+            else {
+                r = flip_sweep(d, mode == 0 ? 0 : 1);
+                if (r > 0) d->flips += r;
             }
-            if (!moved) break;
+            if (r < 0) return dec_out_of_memory(d, "the tightening's face lists");
+            moved += r;
         }
-    cd_log(ctx, CD_LOG_INFO, "autocage: tightening refusals: %lld clearance, %lld winding, %lld shape, %lld topology, %lld crossing",
+        if (!moved) break;
+    }
+    return CD_OK;
+}
+
+/* The log lines: refusals of the tightening (counts since the snapshot) and of the whole decimation. */
+static void dec_log_stats(const dec *d, int32_t nt_in, int64_t checks_collapse, const int64_t fails_collapse[6])
+{
+    cd_log(d->ctx, CD_LOG_INFO,
+           "autocage: tightening refusals: %lld clearance, %lld winding, %lld shape, %lld topology, %lld crossing",
            (long long)(d->fails[1] - fails_collapse[1]), (long long)(d->fails[2] - fails_collapse[2]),
            (long long)(d->fails[3] - fails_collapse[3]), (long long)(d->fails[4] - fails_collapse[4]),
            (long long)(d->fails[5] - fails_collapse[5]));
-    cd_log(ctx, CD_LOG_INFO,
+    cd_log(d->ctx, CD_LOG_INFO,
            "autocage: decimation %d -> %d triangles: %lld checks (%lld clearance, %lld winding, %lld shape, %lld topology, "
            "%lld crossing refusals; %lld outward), %lld inward moves and %lld flips in %lld checks",
-           *nt, d->live_f, (long long)d->checks, (long long)d->fails[AC_FAIL_CLEAR], (long long)d->fails[AC_FAIL_SWALLOW],
+           nt_in, d->live_f, (long long)d->checks, (long long)d->fails[AC_FAIL_CLEAR], (long long)d->fails[AC_FAIL_SWALLOW],
            (long long)d->fails[AC_FAIL_GEOM], (long long)d->fails[AC_FAIL_TOPO], (long long)d->fails[AC_FAIL_CROSS],
            (long long)d->outward, (long long)d->moves, (long long)d->flips, (long long)(d->checks - checks_collapse));
-    {
-        /* compact */
-        int32_t *map = cd_malloc_array((size_t)d->nv, sizeof(int32_t));
-        double *ov = cd_malloc_array((size_t)d->nv, 3 * sizeof(double));
-        double *oq = quadrics ? cd_malloc_array((size_t)d->nv, 10 * sizeof(double)) : NULL;
-        if (quadrics && !oq) {
-            free(map);
-            map = NULL;
-        }
-        int32_t *ot = cd_malloc_array((size_t)(d->live_f > 0 ? d->live_f : 1), 3 * sizeof(int32_t));
-        if (!map || !ov || !ot) {
-            free(map);
-            free(ov);
-            free(ot);
-            free(oq);
-            st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory allocating the decimated cage");
-            goto done;
-        }
-        int32_t n = 0, m = 0;
-        for (int32_t v = 0; v < d->nv; v++) {
-            map[v] = -1;
-            if (d->vdead[v] || d->vf[v].n == 0) continue;
-            map[v] = n;
-            memcpy(ov + 3 * (size_t)n, P(d, v), 3 * sizeof(double));
-            if (oq) memcpy(oq + 10 * (size_t)n, d->quad + 10 * (size_t)v, 10 * sizeof(double));
-            n++;
-        }
-        for (int32_t f = 0; f < d->nf; f++) {
-            if (d->fdead[f]) continue;
-            for (int k = 0; k < 3; k++) ot[3 * (size_t)m + k] = map[d->fv[3 * (size_t)f + k]];
-            m++;
-        }
+}
+
+/* The live vertices and faces as new arrays (vertex quadrics too when asked for). */
+static cd_status dec_compact(dec *d, double **verts, int32_t *nv, int32_t **tris, int32_t *nt, double **quadrics)
+{
+    int32_t *map = cd_malloc_array((size_t)d->nv, sizeof(int32_t));
+    double *ov = cd_malloc_array((size_t)d->nv, 3 * sizeof(double));
+    double *oq = quadrics ? cd_malloc_array((size_t)d->nv, 10 * sizeof(double)) : NULL;
+    int32_t *ot = cd_malloc_array((size_t)(d->live_f > 0 ? d->live_f : 1), 3 * sizeof(int32_t));
+    if (!map || !ov || !ot || (quadrics && !oq)) {
         free(map);
-        *verts = ov;
-        *tris = ot;
-        if (quadrics) *quadrics = oq;
-        *nv = n;
-        *nt = m;
+        free(ov);
+        free(ot);
+        free(oq);
+        return dec_out_of_memory(d, "the decimated cage");
     }
-done:
-    dec_free(d);
+    int32_t n = 0, m = 0;
+    for (int32_t v = 0; v < d->nv; v++) {
+        map[v] = -1;
+        if (d->vdead[v] || d->vf[v].n == 0) continue;
+        map[v] = n;
+        memcpy(ov + 3 * (size_t)n, P(d, v), 3 * sizeof(double));
+        if (oq) memcpy(oq + 10 * (size_t)n, d->quad + 10 * (size_t)v, 10 * sizeof(double));
+        n++;
+    }
+    for (int32_t f = 0; f < d->nf; f++) {
+        if (d->fdead[f]) continue;
+        for (int k = 0; k < 3; k++) ot[3 * (size_t)m + k] = map[d->fv[3 * (size_t)f + k]];
+        m++;
+    }
+    free(map);
+    *verts = ov;
+    *tris = ot;
+    if (quadrics) *quadrics = oq;
+    *nv = n;
+    *nt = m;
+    return CD_OK;
+}
+
+cd_status ac_decimate(cd_context *ctx, const ac_bvh *b, const ac_decimate_params *prm, double **verts, int32_t *nv,
+                      int32_t **tris, int32_t *nt, double **quadrics)
+{
+    const int have_quadrics = quadrics && *quadrics;
+    const int32_t nt_in = *nt;
+    dec *d = NULL;
+    cd_status st = dec_create(ctx, b, prm, verts, *nv, tris, *nt, quadrics, &d);
+    if (st == CD_OK && !have_quadrics) st = dec_smooth_quadrics(d);
+    if (st == CD_OK) {
+        d->live_f = d->nf;
+        if (d->oom || !grid_build(d)) st = dec_out_of_memory(d, "the vertex face lists and the face grid");
+    }
+    if (st == CD_OK) {
+        for (int32_t v = 0; v < d->nv; v++) d->hpos[v] = -1;
+        for (int32_t v = 0; v < d->nv; v++) compute_best(d, v);
+        st = dec_collapse_to_budget(d);
+    }
+    if (st == CD_OK) {
+        d->relax = 0;
+        int64_t checks_collapse = d->checks, fails_collapse[6];
+        memcpy(fails_collapse, d->fails, sizeof fails_collapse);
+        st = dec_tighten(d);
+        if (st == CD_OK) dec_log_stats(d, nt_in, checks_collapse, fails_collapse);
+    }
+    if (st == CD_OK) st = dec_compact(d, verts, nv, tris, nt, quadrics);
+    if (d) dec_free(d);
     return st;
 }
 

@@ -208,7 +208,7 @@ static double solid_sum(const ac_tri *t, int n, const double x[3])
 
 static double winding_delta(const ac_star *s, const double x[3])
 {
-    return (solid_sum(s->nw, s->nnew, x) - solid_sum(s->old, s->nold, x)) / (4 * M_PI);
+    return (solid_sum(s->nw, s->nnew, x) - solid_sum(s->old, s->nold, x)) / (4 * CD_PI);
 }
 
 int ac_bvh_check_star(const ac_bvh *b, const ac_star *s, double m, double *deficit)
@@ -415,7 +415,7 @@ cd_status ac_bvh_validate(cd_context *ctx, const ac_bvh *b, const double *cv, co
         double d = sqrt(ftree_d2(&ft, nd->c));
         if (!known && d > nd->r) {
             /* the ball misses the cage: one winding number for the subtree */
-            double w = solid_sum(t, nt, nd->c) / (4 * M_PI);
+            double w = solid_sum(t, nt, nd->c) / (4 * CD_PI);
             known = w < 0.5 ? 2 : w > 1.5 ? 3 : 1;
         }
         if (known && d - nd->r >= margin) {
@@ -441,7 +441,7 @@ cd_status ac_bvh_validate(cd_context *ctx, const ac_bvh *b, const double *cv, co
                 double w;
                 if (last_r > 0 && ac_dist2(p, last_p) < last_r * last_r) w = last_w;
                 else {
-                    w = solid_sum(t, nt, p) / (4 * M_PI);
+                    w = solid_sum(t, nt, p) / (4 * CD_PI);
                     last_r = dp;
                     last_w = w;
                     memcpy(last_p, p, sizeof last_p);

@@ -118,15 +118,10 @@ cd_status cd_cage_create(cd_context *ctx, const double *verts, int64_t vertex_co
     for (int32_t i = 0; i < 3 * nv; i++)
         if (!isfinite(verts[i]))
             return cd_fail(ctx, CD_ERR_INPUT, "cage vertex %d has a non-finite coordinate", i / 3);
-    double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
-    for (int32_t i = 0; i < nv; i++)
-        for (int j = 0; j < 3; j++) {
-            lo[j] = fmin(lo[j], verts[3 * i + j]);
-            hi[j] = fmax(hi[j], verts[3 * i + j]);
-        }
-    double diag = sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
-                       (hi[2] - lo[2]) * (hi[2] - lo[2]));
-    if (!(diag > 0) || !isfinite(diag)) return cd_fail(ctx, CD_ERR_INPUT, "the cage has no extent (all vertices coincide or are huge)");
+    double lo[3], hi[3];
+    double diag = cd_bbox(verts, nv, lo, hi);
+    if (!(diag > 0) || !isfinite(diag))
+        return cd_fail(ctx, CD_ERR_INPUT, "the cage has no extent (all vertices coincide or are huge)");
     double volume6 = 0, min_edge = INFINITY;
     for (int32_t t = 0; t < nt; t++) {
         const int32_t *f = tris + 3 * t;

@@ -1,9 +1,11 @@
 /* Context: options, last-error message, log and progress callbacks. */
 #include "internal.h"
+#include <math.h>
 #include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 #include <unistd.h>
 
 void cd_cl_release(struct cd_cl_state *cl); /* cl_runtime.c */
@@ -102,6 +104,28 @@ cd_status cd_fail(cd_context *ctx, cd_status status, const char *fmt, ...)
         va_end(ap);
     }
     return status;
+}
+
+double cd_now(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+double cd_bbox(const double *xyz, int64_t n, double lo[3], double hi[3])
+{
+    for (int k = 0; k < 3; k++) {
+        lo[k] = INFINITY;
+        hi[k] = -INFINITY;
+    }
+    for (int64_t i = 0; i < n; i++)
+        for (int k = 0; k < 3; k++) {
+            lo[k] = fmin(lo[k], xyz[3 * i + k]);
+            hi[k] = fmax(hi[k], xyz[3 * i + k]);
+        }
+    return sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
+                (hi[2] - lo[2]) * (hi[2] - lo[2]));
 }
 
 cd_status cd_fail_alloc(cd_context *ctx, const char *what, size_t count, size_t size)

@@ -708,33 +708,32 @@ cd_status read_whole_file(const char *path, char **out, size_t *out_len, char *e
     return CD_OK;
 }
 
-cd_status read_obj(const char *path, cd_obj_data **out, char *err, size_t err_size)
+// The file's text without a UTF-8 byte order mark or a DOS end-of-file mark.
+cd_status load_text(const char *path, std::unique_ptr<char, FreeDeleter> &hold, char **b, char **end, char *err,
+                    size_t err_size)
 {
-    CLocaleScope c_locale;
     char *raw = NULL;
     size_t len = 0;
     cd_status st = read_whole_file(path, &raw, &len, err, err_size);
     if (st != CD_OK) return st;
-    std::unique_ptr<char, FreeDeleter> hold(raw);
-    char *b = raw, *end = raw + len;
-    if (len >= 3 && (unsigned char)b[0] == 0xef && (unsigned char)b[1] == 0xbb &&
-        (unsigned char)b[2] == 0xbf)
-        b += 3; // UTF-8 byte order mark
-    if (end > b && end[-1] == 0x1a) end--; // DOS end-of-file mark
+    hold.reset(raw);
+    *b = raw;
+    *end = raw + len;
+    if (len >= 3 && (unsigned char)raw[0] == 0xef && (unsigned char)raw[1] == 0xbb && (unsigned char)raw[2] == 0xbf)
+        *b += 3; // UTF-8 byte order mark
+    if (*end > *b && (*end)[-1] == 0x1a) (*end)--; // DOS end-of-file mark
+    return CD_OK;
+}
 
-    Scanner sc(path, err, err_size);
-    st = sc.scan(b, end);
-    if (st == CD_OK) st = sc.finish();
-    if (st != CD_OK) return st;
-
-    // ---- tinyobjloader on the checked text
-    tinyobj::attrib_t attrib;
-    std::vector<tinyobj::shape_t> shapes;
+// tinyobjloader on the checked text; its counts must be the validator's.
+cd_status run_tinyobj(const char *path, const char *b, const char *end, const Scanner &sc, tinyobj::attrib_t &attrib,
+                      std::vector<tinyobj::shape_t> &shapes, char *err, size_t err_size)
+{
     std::vector<tinyobj::material_t> materials;
     std::string terr;
     bool ok;
     {
-        MemBuf mb(b, (size_t)(end - b));
+        MemBuf mb(const_cast<char *>(b), (size_t)(end - b));
         std::istream is(&mb);
         ok = tinyobj::LoadObj(&attrib, &shapes, &materials, NULL, &terr, &is, NULL,
                               /*triangulate=*/false, /*default_vcols_fallback=*/false);
@@ -748,10 +747,9 @@ cd_status read_obj(const char *path, cd_obj_data **out, char *err, size_t err_si
     const int64_t nfaces = (int64_t)sc.face_size.size();
     if ((int64_t)(attrib.vertices.size() / 3) != nv || (int64_t)(attrib.normals.size() / 3) != sc.nvn ||
         (int64_t)(attrib.texcoords.size() / 2) != nvt) {
-        std::snprintf(err, err_size,
-                      "%s: tinyobjloader read %zu/%zu/%zu v/vt/vn, the validator %lld/%lld/%lld",
-                      path, attrib.vertices.size() / 3, attrib.texcoords.size() / 2,
-                      attrib.normals.size() / 3, (long long)nv, (long long)nvt, (long long)sc.nvn);
+        std::snprintf(err, err_size, "%s: tinyobjloader read %zu/%zu/%zu v/vt/vn, the validator %lld/%lld/%lld", path,
+                      attrib.vertices.size() / 3, attrib.texcoords.size() / 2, attrib.normals.size() / 3,
+                      (long long)nv, (long long)nvt, (long long)sc.nvn);
         return CD_ERR_INTERNAL;
     }
     int64_t tf = 0, tc = 0;
@@ -760,18 +758,18 @@ cd_status read_obj(const char *path, cd_obj_data **out, char *err, size_t err_si
         tc += (int64_t)shapes[i].mesh.indices.size();
     }
     if (tf != nfaces || tc != sc.corners) {
-        std::snprintf(err, err_size,
-                      "%s: tinyobjloader read %lld faces with %lld corners, the validator %lld "
-                      "with %lld",
+        std::snprintf(err, err_size, "%s: tinyobjloader read %lld faces with %lld corners, the validator %lld with %lld",
                       path, (long long)tf, (long long)tc, (long long)nfaces, (long long)sc.corners);
         return CD_ERR_INTERNAL;
     }
+    return CD_OK;
+}
 
-    // ---- the result
-    std::unique_ptr<cd_obj_data, void (*)(cd_obj_data *)> d(
-        static_cast<cd_obj_data *>(std::calloc(1, sizeof(cd_obj_data))), cd_obj_free);
-    if (!d) throw std::bad_alloc();
-    d->vertex_count = (int32_t)nv;
+// Positions and texture coordinates from the validator; the face arrays allocated.
+void copy_vertices(cd_obj_data *d, Scanner &sc)
+{
+    const int64_t nvt = (int64_t)(sc.tex.size() / 3);
+    d->vertex_count = (int32_t)(sc.pos.size() / 3);
     d->positions = alloc_array<double>(sc.pos.size());
     std::memcpy(d->positions, sc.pos.data(), sc.pos.size() * sizeof(double));
     std::vector<double>().swap(sc.pos);
@@ -782,14 +780,20 @@ cd_status read_obj(const char *path, cd_obj_data **out, char *err, size_t err_si
         std::memcpy(d->texcoords, sc.tex.data(), sc.tex.size() * sizeof(double));
     }
     d->normal_count = (int32_t)sc.nvn;
-    d->face_count = nfaces;
+    d->face_count = (int64_t)sc.face_size.size();
     d->corner_count = sc.corners;
-    d->face_start = alloc_array<int64_t>((size_t)nfaces + 1);
+    d->face_start = alloc_array<int64_t>((size_t)d->face_count + 1);
     d->corner_vertex = alloc_array<int32_t>((size_t)sc.corners);
     if (sc.any_vt) d->corner_texcoord = alloc_array<int32_t>((size_t)sc.corners);
     if (sc.any_vn) d->corner_normal = alloc_array<int32_t>((size_t)sc.corners);
-    std::vector<uint32_t> smoothing((size_t)nfaces);
+}
 
+// The corners of every face from tinyobjloader, checked against the validator
+// (sizes, ranges, a hash of the indices); the faces' smoothing groups.
+cd_status copy_faces(const char *path, cd_obj_data *d, const Scanner &sc, const std::vector<tinyobj::shape_t> &shapes,
+                     std::vector<uint32_t> &smoothing, char *err, size_t err_size)
+{
+    const int64_t nv = d->vertex_count, nvt = d->texcoord_count;
     uint64_t h = 0x243f6a8885a308d3ULL;
     int64_t face = 0, corner = 0;
     for (size_t i = 0; i < shapes.size(); i++) {
@@ -799,10 +803,8 @@ cd_status read_obj(const char *path, cd_obj_data **out, char *err, size_t err_si
             int32_t n = sc.face_size[(size_t)face];
             // num_face_vertices is 8 bits: a 300-gon reads as 44
             if ((n & 0xff) != (int32_t)m.num_face_vertices[f] || k + (size_t)n > m.indices.size()) {
-                std::snprintf(err, err_size,
-                              "%s: tinyobjloader read face %lld with %d corners, the validator "
-                              "with %d",
-                              path, (long long)face + 1, (int)m.num_face_vertices[f], (int)n);
+                std::snprintf(err, err_size, "%s: tinyobjloader read face %lld with %d corners, the validator with %d",
+                              path, (long long)face, (int)m.num_face_vertices[f], (int)n);
                 return CD_ERR_INTERNAL;
             }
             d->face_start[face] = corner;
@@ -812,9 +814,8 @@ cd_status read_obj(const char *path, cd_obj_data **out, char *err, size_t err_si
                 int64_t v = ix.vertex_index, vt = ix.texcoord_index, vn = ix.normal_index;
                 h = mix(mix(mix(h, v), vt), vn);
                 if (v < 0 || v >= nv || vt < -1 || vt >= nvt || vn < -1 || vn >= sc.nvn) {
-                    std::snprintf(err, err_size,
-                                  "%s: tinyobjloader gave face %lld an index out of range", path,
-                                  (long long)face + 1);
+                    std::snprintf(err, err_size, "%s: tinyobjloader gave face %lld an index out of range", path,
+                                  (long long)face);
                     return CD_ERR_INTERNAL;
                 }
                 d->corner_vertex[corner] = (int32_t)v;
@@ -825,18 +826,20 @@ cd_status read_obj(const char *path, cd_obj_data **out, char *err, size_t err_si
     }
     d->face_start[face] = corner;
     if (h != sc.hash) {
-        std::snprintf(err, err_size,
-                      "%s: tinyobjloader and the validator read different face indices", path);
+        std::snprintf(err, err_size, "%s: tinyobjloader and the validator read different face indices", path);
         return CD_ERR_INTERNAL;
     }
-    std::vector<tinyobj::shape_t>().swap(shapes);
+    return CD_OK;
+}
 
-    // Fan triangulation (p0, pk, pk+1), in polygon order.
-    int64_t tris = sc.corners - 2 * nfaces;
+// Fan triangulation (p0, pk, pk+1), in polygon order.
+void fan_triangulate(cd_obj_data *d)
+{
+    int64_t tris = d->corner_count - 2 * d->face_count;
     d->triangle_count = (int32_t)tris;
     d->triangles = alloc_array<int32_t>((size_t)tris * 3);
     int32_t *t = d->triangles;
-    for (int64_t f = 0; f < nfaces; f++) {
+    for (int64_t f = 0; f < d->face_count; f++) {
         const int32_t *c = d->corner_vertex + d->face_start[f];
         int64_t n = d->face_start[f + 1] - d->face_start[f];
         for (int64_t j = 1; j + 1 < n; j++) {
@@ -845,12 +848,15 @@ cd_status read_obj(const char *path, cd_obj_data **out, char *err, size_t err_si
             *t++ = c[j + 1];
         }
     }
+}
 
-    // Runs: the scan's object/group/material runs split where the smoothing
-    // group (from tinyobjloader) changes.
+// Runs: the scan's object/group/material runs split where the smoothing
+// group (from tinyobjloader) changes.
+void build_runs(cd_obj_data *d, const Scanner &sc, const std::vector<uint32_t> &smoothing)
+{
     std::vector<cd_obj_run> runs;
     size_t r = 0;
-    for (int64_t f = 0; f < nfaces; f++) {
+    for (int64_t f = 0; f < d->face_count; f++) {
         bool next = r + 1 < sc.runs.size() && sc.runs[r + 1].first_face == f;
         if (next) r++;
         if (f == 0 || next || smoothing[(size_t)f] != runs.back().smoothing) {
@@ -864,19 +870,52 @@ cd_status read_obj(const char *path, cd_obj_data **out, char *err, size_t err_si
     d->run_count = (int32_t)runs.size();
     d->runs = alloc_array<cd_obj_run>(runs.size());
     std::memcpy(d->runs, runs.data(), runs.size() * sizeof(cd_obj_run));
+}
 
+// Object, group and material names (one block holding every name) and the mtllib lines.
+void copy_names(cd_obj_data *d, const Scanner &sc)
+{
     size_t names = sc.name_offset.size();
     d->name_count = (int32_t)names;
     d->names = alloc_array<char *>(names + 1);
-    d->names[0] = alloc_array<char>(sc.pool.size() + 1); // block holding every name
+    d->names[0] = alloc_array<char>(sc.pool.size() + 1);
     std::memcpy(d->names[0], sc.pool.data(), sc.pool.size());
     d->names[0][sc.pool.size()] = 0;
     for (size_t i = 1; i < names; i++) d->names[i] = d->names[0] + sc.name_offset[i];
     d->mtllib_count = (int32_t)sc.mtllibs.size();
     d->mtllibs = alloc_array<int32_t>(sc.mtllibs.size());
-    if (!sc.mtllibs.empty())
-        std::memcpy(d->mtllibs, sc.mtllibs.data(), sc.mtllibs.size() * sizeof(int32_t));
+    if (!sc.mtllibs.empty()) std::memcpy(d->mtllibs, sc.mtllibs.data(), sc.mtllibs.size() * sizeof(int32_t));
+}
 
+// Reads an OBJ: our own validating scan first (errors with line numbers),
+// then tinyobjloader on the same text, cross-checked against the scan.
+cd_status read_obj(const char *path, cd_obj_data **out, char *err, size_t err_size)
+{
+    CLocaleScope c_locale;
+    std::unique_ptr<char, FreeDeleter> hold;
+    char *b = NULL, *end = NULL;
+    cd_status st = load_text(path, hold, &b, &end, err, err_size);
+    if (st != CD_OK) return st;
+    Scanner sc(path, err, err_size);
+    st = sc.scan(b, end);
+    if (st == CD_OK) st = sc.finish();
+    if (st != CD_OK) return st;
+    tinyobj::attrib_t attrib;
+    std::vector<tinyobj::shape_t> shapes;
+    st = run_tinyobj(path, b, end, sc, attrib, shapes, err, err_size);
+    if (st != CD_OK) return st;
+
+    std::unique_ptr<cd_obj_data, void (*)(cd_obj_data *)> d(
+        static_cast<cd_obj_data *>(std::calloc(1, sizeof(cd_obj_data))), cd_obj_free);
+    if (!d) throw std::bad_alloc();
+    copy_vertices(d.get(), sc);
+    std::vector<uint32_t> smoothing((size_t)d->face_count);
+    st = copy_faces(path, d.get(), sc, shapes, smoothing, err, err_size);
+    if (st != CD_OK) return st;
+    std::vector<tinyobj::shape_t>().swap(shapes);
+    fan_triangulate(d.get());
+    build_runs(d.get(), sc, smoothing);
+    copy_names(d.get(), sc);
     *out = d.release();
     return CD_OK;
 }

@@ -44,14 +44,8 @@ cd_status cd_geometry_build(cd_context *ctx, const double *vertices, int32_t ver
     memset(out, 0, sizeof *out);
     out->tris = cd_malloc_array((size_t)triangle_count, sizeof *out->tris);
     if (!out->tris) return cd_fail_alloc(ctx, "the cage geometry", (size_t)triangle_count, sizeof *out->tris);
-    double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
-    for (int32_t i = 0; i < vertex_count; i++)
-        for (int j = 0; j < 3; j++) {
-            lo[j] = fmin(lo[j], vertices[3 * i + j]);
-            hi[j] = fmax(hi[j], vertices[3 * i + j]);
-        }
-    double diag = sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
-                       (hi[2] - lo[2]) * (hi[2] - lo[2]));
+    double lo[3], hi[3];
+    double diag = cd_bbox(vertices, vertex_count, lo, hi);
     for (int32_t t = 0; t < triangle_count; t++) {
         cd_tri_geom *tg = &out->tris[t];
         for (int k = 0; k < 3; k++) {
@@ -230,5 +224,5 @@ double cd_winding_point(const cd_cage_geometry *g, const double x[3])
                      dot3(a[2], a[0]) * d[1];
         total += 2 * atan2(det, den);
     }
-    return total / (4 * 3.14159265358979323846);
+    return total / (4 * CD_PI);
 }

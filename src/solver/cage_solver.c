@@ -38,7 +38,6 @@
 #include <stdlib.h>
 #include <string.h>
 #include <stddef.h>
-#include <time.h>
 
 struct cd_solver {
     cholmod_common cm;
@@ -69,12 +68,6 @@ struct cd_solver {
     double analyse_seconds, factor_seconds;
 };
 
-double cd_seconds_now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 void cd_solver_options_init(cd_solver_options *o)
 {
@@ -134,7 +127,7 @@ cd_status cd_cholmod_factor(cd_context *ctx, cholmod_common *cm, cholmod_sparse 
     cholmod_factor *f;
     char label[160];
     if (!*factor) {
-        double t0 = cd_seconds_now();
+        double t0 = cd_now();
         cm->status = CHOLMOD_OK;
         f = cholmod_analyze(A, cm);
         if (!f || cm->status < CHOLMOD_OK) {
@@ -142,7 +135,7 @@ cd_status cd_cholmod_factor(cd_context *ctx, cholmod_common *cm, cholmod_sparse 
             snprintf(label, sizeof label, "symbolic analysis of %s", what);
             return cholmod_failure(ctx, cm, label);
         }
-        if (seconds_analyse) *seconds_analyse = cd_seconds_now() - t0;
+        if (seconds_analyse) *seconds_analyse = cd_now() - t0;
         (*analyses)++;
     } else {
         cm->status = CHOLMOD_OK;
@@ -153,10 +146,10 @@ cd_status cd_cholmod_factor(cd_context *ctx, cholmod_common *cm, cholmod_sparse 
             return cholmod_failure(ctx, cm, label);
         }
     }
-    double t0 = cd_seconds_now();
+    double t0 = cd_now();
     cm->status = CHOLMOD_OK;
     int ok = cholmod_factorize(A, f, cm);
-    double t1 = cd_seconds_now();
+    double t1 = cd_now();
     if (!ok || cm->status != CHOLMOD_OK || f->minor < f->n) {
         cd_status st;
         if (cm->status == CHOLMOD_NOT_POSDEF || (ok && cm->status == CHOLMOD_OK)) {
@@ -456,16 +449,10 @@ cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *
     int tcount = cage->triangle_count;
 
     ALLOC(s->rest, (size_t)n * 3, "the rest cage");
-    double lo[3] = {vx[0], vx[1], vx[2]}, hi[3] = {vx[0], vx[1], vx[2]};
     for (int i = 0; i < n; i++)
-        for (int c = 0; c < 3; c++) {
-            double v = vx[3 * i + c];
-            s->rest[i + (size_t)c * n] = v;
-            if (v < lo[c]) lo[c] = v;
-            if (v > hi[c]) hi[c] = v;
-        }
-    s->diagonal = sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
-                       (hi[2] - lo[2]) * (hi[2] - lo[2]));
+        for (int c = 0; c < 3; c++) s->rest[i + (size_t)c * n] = vx[3 * i + c];
+    double lo[3], hi[3];
+    s->diagonal = cd_bbox(vx, n, lo, hi);
     if (!(s->diagonal > 0) || !isfinite(s->diagonal)) s->diagonal = 1.0;
 
     TRY(cd_adjacency_build(ctx, n, tri, tcount, &s->adj));

@@ -114,6 +114,4 @@ typedef struct cd_solver_stats {
 } cd_solver_stats;
 void cd_solver_get_stats(const cd_solver *solver, cd_solver_stats *stats);
 
-double cd_seconds_now(void);
-
 #endif
