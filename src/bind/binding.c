@@ -212,9 +212,7 @@ cd_status cd_binding_weights(cd_context *ctx, const cd_binding *b, int64_t point
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_weights: the row holds %zu values, %d needed", cap,
                        b->cage_vertex_count);
     for (int32_t v = 0; v < b->cage_vertex_count; v++) {
-        size_t k = cd_weight_index(point, v, b->cage_vertex_count);
-        row[v] = b->precision == CD_PRECISION_DOUBLE ? ((const double *)b->weights)[k]
-                                                     : (double)((const float *)b->weights)[k];
+        row[v] = cd_weight_load(b, cd_weight_index(point, v, b->cage_vertex_count));
     }
     return CD_OK;
 }

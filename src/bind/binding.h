@@ -28,6 +28,19 @@ static inline size_t cd_weight_index(int64_t point, int32_t vertex, int32_t vert
            (size_t)(point % CD_TILE);
 }
 
+/* Weight k (cd_weight_index) of a binding in double, whatever its precision;
+ * the store rounds to float for a single-precision binding. */
+static inline double cd_weight_load(const cd_binding *b, size_t k)
+{
+    if (b->precision == CD_PRECISION_DOUBLE) return ((const double *)b->weights)[k];
+    return (double)((const float *)b->weights)[k];
+}
+static inline void cd_weight_store(cd_binding *b, size_t k, double w)
+{
+    if (b->precision == CD_PRECISION_DOUBLE) ((double *)b->weights)[k] = w;
+    else ((float *)b->weights)[k] = (float)w;
+}
+
 /* Allocates an empty binding (weights uninitialised); copies cage and points. */
 cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_vertex_count,
                            int32_t cage_triangle_count, cd_precision precision,

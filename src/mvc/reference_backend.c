@@ -19,23 +19,11 @@ cd_status cd_bind_reference(cd_context *ctx, const cd_cage_geometry *g, cd_bindi
         int near = 0;
         cd_mvc_point(g, b->rest_points + 3 * i, row, &near);
         b->near_surface_count += near;
-        for (int32_t v = 0; v < m; v++) {
-            size_t k = cd_weight_index(i, v, m);
-            if (b->precision == CD_PRECISION_DOUBLE)
-                ((double *)b->weights)[k] = row[v];
-            else
-                ((float *)b->weights)[k] = (float)row[v];
-        }
+        for (int32_t v = 0; v < m; v++) cd_weight_store(b, cd_weight_index(i, v, m), row[v]);
     }
     /* padding lanes of the last tile: zero */
     for (int64_t i = b->point_count; i < b->tile_count * CD_TILE; i++)
-        for (int32_t v = 0; v < m; v++) {
-            size_t k = cd_weight_index(i, v, m);
-            if (b->precision == CD_PRECISION_DOUBLE)
-                ((double *)b->weights)[k] = 0;
-            else
-                ((float *)b->weights)[k] = 0;
-        }
+        for (int32_t v = 0; v < m; v++) cd_weight_store(b, cd_weight_index(i, v, m), 0);
     cd_report_progress(ctx, "bind", 1.0);
     free(row);
     return CD_OK;
@@ -54,8 +42,7 @@ cd_status cd_evaluate_reference(cd_context *ctx, const cd_binding *b, const doub
         for (int32_t v = 0; v < m; v++) {
             size_t base = ((size_t)tile * (size_t)m + (size_t)v) * CD_TILE;
             for (int l = 0; l < CD_TILE; l++) {
-                double w = b->precision == CD_PRECISION_DOUBLE ? ((const double *)b->weights)[base + l]
-                                                               : (double)((const float *)b->weights)[base + l];
+                double w = cd_weight_load(b, base + l);
                 acc[l][0] += w * disp[3 * v];
                 acc[l][1] += w * disp[3 * v + 1];
                 acc[l][2] += w * disp[3 * v + 2];
