@@ -3,6 +3,7 @@
 #include "outputs.h"
 #include "autocage_cmd.h"
 #include "handles.h"
+#include "timings.h"
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -128,6 +129,9 @@ int cmd_bind(int argc, char **argv)
         int c = cli_check_command_files("bind", in, out);
         if (c) return c;
     }
+    cli_timings tm;
+    cli_timings_start(&tm);
+    double mark = tm.start;
     cd_context *ctx;
     if (cli_context(&o, &ctx) != CD_OK) return EXIT_USAGE;
     cd_mesh *model = NULL;
@@ -139,15 +143,20 @@ int cmd_bind(int argc, char **argv)
     if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
     st = cli_load_cage_mesh(ctx, argv[1], o.weld, NULL, &cm);
     if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
+    tm.read = cli_lap(&mark);
     st = cli_make_cage(ctx, &o, argv[1], &cm, &cage);
     if (st != CD_OK) { code = cli_exit_code(st); goto out; }
-    st = cli_bind_model(ctx, &o, cage, model, argv[0], &b);
+    tm.checks = cli_lap(&mark);
+    st = cli_bind_model_timed(ctx, &o, cage, model, argv[0], &b, &tm);
     if (st != CD_OK) { code = cli_report(ctx, st, "bind"); goto out; }
+    mark = cli_now();
     cli_hold_signals();
     st = cd_binding_save(ctx, b, o.output);
     cli_release_signals();
     if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
+    tm.write = cli_lap(&mark);
     cli_note(&o, "wrote %s (%.1f MiB)\n", o.output, cd_binding_serialized_size(b) / 1048576.0);
+    cli_timings_report(&o, &tm);
     code = EXIT_OK;
 out:
     cd_binding_destroy(b);
@@ -160,7 +169,7 @@ out:
 /* Evaluates and writes: through the model mesh if given (keeps its
  * attributes), else the binding's own triangles. */
 static int evaluate_and_write(cd_context *ctx, const cli_options *o, const cd_binding *b, const double *cage,
-                              const cd_mesh *model)
+                              const cd_mesh *model, cli_timings *tm)
 {
     int64_t n = cd_binding_point_count(b);
     double *pos = malloc(sizeof(double) * 3 * (size_t)n);
@@ -177,7 +186,8 @@ static int evaluate_and_write(cd_context *ctx, const cli_options *o, const cd_bi
         free(pos);
         return EXIT_INPUT;
     }
-    cli_note(o, "interpolation: %.2f ms\n", 1e3 * (t1 - t0));
+    tm->interpolation = t1 - t0;
+    tm->has_interpolation = 1;
     cli_hold_signals();
     if (model)
         st = cd_mesh_save_obj(ctx, model, pos, MESH_LEN(model), o->output);
@@ -189,7 +199,9 @@ static int evaluate_and_write(cd_context *ctx, const cli_options *o, const cd_bi
     cli_release_signals();
     free(pos);
     if (st != CD_OK) return cli_report(ctx, st, NULL);
-    cli_note(o, "wrote %s (%.2f s to write)\n", o->output, cli_now() - t1);
+    tm->write = cli_now() - t1;
+    cli_note(o, "wrote %s\n", o->output);
+    cli_timings_report(o, tm);
     return EXIT_OK;
 }
 
@@ -224,6 +236,9 @@ int cmd_apply(int argc, char **argv)
         int c = cli_check_command_files("apply", in, out);
         if (c) return c;
     }
+    cli_timings tm;
+    cli_timings_start(&tm);
+    double mark = tm.start;
     cd_context *ctx;
     if (cli_context(&o, &ctx) != CD_OK) return EXIT_USAGE;
     cd_binding *b = NULL;
@@ -253,7 +268,13 @@ int cmd_apply(int argc, char **argv)
     }
     code = load_deformed(ctx, &o, argv[1], NULL, b, &dm);
     if (code != EXIT_OK) goto out;
-    code = evaluate_and_write(ctx, &o, b, dm.vertices, model);
+    tm.read = cli_lap(&mark); /* with the checks of the model and deformed cage against the binding */
+    char device[512];
+    st = cd_device_name(ctx, device, sizeof device, NULL); /* sets the device up: timed apart from the interpolation */
+    if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
+    tm.device = cli_lap(&mark);
+    tm.interpolation_builds = o.ctx.backend == CD_BACKEND_OPENCL;
+    code = evaluate_and_write(ctx, &o, b, dm.vertices, model, &tm);
 out:
     cli_mesh_free(&dm);
     cd_mesh_destroy(model);
@@ -286,6 +307,9 @@ int cmd_deform(int argc, char **argv)
         int c = cli_check_command_files("deform", in, out);
         if (c) return c;
     }
+    cli_timings tm;
+    cli_timings_start(&tm);
+    double mark = tm.start;
     cd_context *ctx;
     if (cli_context(&o, &ctx) != CD_OK) return EXIT_USAGE;
     cd_mesh *model = NULL;
@@ -296,16 +320,20 @@ int cmd_deform(int argc, char **argv)
     int code;
     cd_status st = cd_mesh_load_obj(ctx, argv[0], &model);
     if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
+    tm.read = cli_lap(&mark);
     st = ac.autocage ? cli_autocage_make(ctx, &o, model, argv[0], &ac, &cm)
                      : cli_load_cage_mesh(ctx, argv[1], o.weld, NULL, &cm);
     if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
+    *(ac.autocage ? &tm.autocage : &tm.read) += cli_lap(&mark);
     st = cli_make_cage(ctx, &o, argv[1], &cm, &cage);
     if (st != CD_OK) { code = cli_exit_code(st); goto out; }
+    tm.checks = cli_lap(&mark);
     const double *deformed;
     if (o.handles_path) {
         solved = malloc(sizeof(double) * 3 * (size_t)cd_cage_vertex_count(cage));
         if (!solved) { code = EXIT_RESOURCE; goto out; }
         if (solve_cage(ctx, &o, cage, o.handles_path, solved, &code) != CD_OK) goto out;
+        tm.solve = cli_lap(&mark);
         deformed = solved;
     } else {
         /* check the deformed cage before the (long) bind */
@@ -327,10 +355,11 @@ int cmd_deform(int argc, char **argv)
             goto out;
         }
         deformed = dm.vertices;
+        tm.read += cli_lap(&mark);
     }
-    st = cli_bind_model(ctx, &o, cage, model, argv[0], &b);
+    st = cli_bind_model_timed(ctx, &o, cage, model, argv[0], &b, &tm);
     if (st != CD_OK) { code = cli_report(ctx, st, "bind"); goto out; }
-    code = evaluate_and_write(ctx, &o, b, deformed, model);
+    code = evaluate_and_write(ctx, &o, b, deformed, model, &tm);
 out:
     free(solved);
     cd_binding_destroy(b);

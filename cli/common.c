@@ -2,6 +2,7 @@
 #include "common.h"
 #include "outputs.h"
 #include <limits.h>
+#include "timings.h"
 #include <math.h>
 #include <signal.h>
 #include <stdarg.h>
@@ -137,6 +138,7 @@ int cli_parse(int argc, char **argv, cli_options *o, int *npos)
         else if (!strcmp(a, "--model")) { NEED_VALUE(); o->model_path = val; }
         else if (!strcmp(a, "--handles")) { NEED_VALUE(); o->handles_path = val; }
         else if (!strcmp(a, "--quiet") || !strcmp(a, "-q")) o->quiet = 1;
+        else if (!strcmp(a, "--timings")) o->timings = 1;
         else if (!strcmp(a, "--weld")) o->weld = 1;
         else if (!strcmp(a, "--list-devices")) o->list_devices = 1;
         else if (!strcmp(a, "--backend")) {
@@ -312,29 +314,30 @@ cd_status cli_make_cage(cd_context *ctx, const cli_options *o, const char *path,
     return CD_OK;
 }
 
-cd_status cli_bind_model(cd_context *ctx, const cli_options *o, const cd_cage *cage, const cd_mesh *model,
-                         const char *model_path, cd_binding **out)
+cd_status cli_bind_model_timed(cd_context *ctx, const cli_options *o, const cd_cage *cage, const cd_mesh *model,
+                               const char *model_path, cd_binding **out, cli_timings *t)
 {
     int32_t n = cd_mesh_vertex_count(model);
     const double *pts = cd_mesh_vertices(model);
     int64_t outside = 0;
-    double t0 = cli_now();
-    cd_status st;
     uint64_t bytes = cd_binding_bytes(n, cd_cage_vertex_count(cage), o->ctx.precision);
     cli_note(o, "binding %d vertices to %d cage vertices (%d triangles): %.1f MiB of weights\n", n,
              cd_cage_vertex_count(cage), cd_cage_triangle_count(cage), bytes / 1048576.0);
-    st = cd_bind(ctx, cage, pts, n, out);
+    cd_status st = cd_bind(ctx, cage, pts, n, out);
     if (st != CD_OK) return st;
-    double t1 = cli_now();
+    if (cd_binding_timings(ctx, *out, &t->bind) != CD_OK) return CD_ERR_INTERNAL;
+    t->has_bind = 1;
+    t->points = n;
     /* after the bind, so that a bind that cannot fit fails at once */
+    double mark = cli_now();
     st = cd_cage_winding(ctx, cage, pts, n, NULL, &outside);
+    t->outside = cli_lap(&mark);
     if (st != CD_OK) { cd_binding_destroy(*out); *out = NULL; return st; }
+    t->outside_count = outside;
     if (outside > 0)
         fprintf(stderr, "%s: warning: %lld of %d vertices of %s lie outside the cage; their coordinates are "
                         "still defined (they follow the cage more loosely)\n",
                 cli_program, (long long)outside, n, model_path);
-    cli_note(o, "bind: %.3f s (%.1f M vertex-triangle pairs/s)\n", t1 - t0,
-             (double)n * cd_cage_triangle_count(cage) / (t1 - t0) / 1e6);
     st = cd_binding_set_triangles(ctx, *out, cd_mesh_triangles(model), cd_mesh_triangle_count(model));
     if (st != CD_OK) { cd_binding_destroy(*out); *out = NULL; }
     return st;
@@ -372,4 +375,18 @@ int64_t cli_first_nonfinite_float(const float *v, size_t n)
     for (size_t i = 0; i < n; i++)
         if (!isfinite(v[i])) return (int64_t)i;
     return -1;
+}
+
+cd_status cli_bind_model(cd_context *ctx, const cli_options *o, const cd_cage *cage, const cd_mesh *model,
+                         const char *model_path, cd_binding **out)
+{
+    cli_timings t;
+    cli_timings_start(&t);
+    cd_status st = cli_bind_model_timed(ctx, o, cage, model, model_path, out, &t);
+    if (st != CD_OK) return st;
+    const cd_bind_timings *b = &t.bind;
+    cli_note(o, "bind %.3f s (%.1f M pairs/s); set-up %.3f s: device %.3f, kernels %.3f (%s), outside test %.3f\n",
+             b->bind, b->bind > 0 ? (double)b->pairs / b->bind / 1e6 : 0.0, b->device + b->kernels + t.outside,
+             b->device, b->kernels, cli_kernel_cache_name(b->kernel_cache), t.outside);
+    return CD_OK;
 }

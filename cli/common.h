@@ -28,6 +28,7 @@ typedef struct cli_options {
     cd_context_options ctx;
     cd_solver_options solver;
     int quiet;
+    int timings;              /* --timings: the full breakdown */
     int weld;
     int list_devices;
 } cli_options;
@@ -67,9 +68,15 @@ void cli_mesh_free(cli_mesh *m);
 const char *cli_cage_hint(cd_context *ctx, int welded);
 cd_status cli_make_cage(cd_context *ctx, const cli_options *o, const char *path, const cli_mesh *m,
                         cd_cage **cage);
-/* Binds the model's vertices, reporting outside points. */
+/* Binds the model's vertices, reporting outside points and a timing line
+ * for the bind. */
 cd_status cli_bind_model(cd_context *ctx, const cli_options *o, const cd_cage *cage, const cd_mesh *model,
                          const char *model_path, cd_binding **out);
+/* The same, recording the bind's and the outside test's timings in *t for
+ * the command's own timing line (cli_timings_report; nothing printed). */
+struct cli_timings;
+cd_status cli_bind_model_timed(cd_context *ctx, const cli_options *o, const cd_cage *cage, const cd_mesh *model,
+                               const char *model_path, cd_binding **out, struct cli_timings *t);
 
 /* Index of the first non-finite value of v[0..n), or -1: results that
  * overflow (float on the OpenCL backend, float in PC2 caches) are bad

@@ -102,6 +102,34 @@ static char *join(const char *dir, const char *name)
     return p;
 }
 
+/* Binds twice: the first bind of a process builds (or loads) the kernels,
+ * the second shows the rate of the bind alone, as a benchmark measures it. */
+static cd_status demo_bind(cd_context *ctx, const cd_cage *cage, const double *mv, int32_t nmv, int32_t nct,
+                           cd_binding **out)
+{
+    cd_bind_timings first = {.struct_size = sizeof first}, second = {.struct_size = sizeof second};
+    cd_binding *b = NULL;
+    cd_status st = cd_bind(ctx, cage, mv, nmv, &b);
+    if (st == CD_OK) st = cd_binding_timings(ctx, b, &first);
+    if (st != CD_OK) { cd_binding_destroy(b); return st; }
+    const char *how = first.kernel_cache == CD_KERNELS_BUILT ? "built now: PoCL's kernel cache was cold; later runs "
+                                                               "load them from it"
+                      : first.kernel_cache == CD_KERNELS_CACHED ? "loaded from PoCL's kernel cache"
+                                                                : "built or loaded from the OpenCL cache";
+    printf("first bind %.3f s: kernels %.3f s (%s), device %.3f s, bind %.3f s\n", first.total, first.kernels, how,
+           first.device, first.bind);
+    cd_binding_destroy(b);
+    b = NULL;
+    st = cd_bind(ctx, cage, mv, nmv, &b);
+    if (st == CD_OK) st = cd_binding_timings(ctx, b, &second);
+    if (st != CD_OK) { cd_binding_destroy(b); return st; }
+    printf("bind %.3f s (%.1f M vertex-triangle pairs/s: %d vertices x %d cage triangles), a second bind: the "
+           "kernels are built once per process\n",
+           second.bind, (double)second.pairs / second.bind / 1e6, nmv, nct);
+    *out = b;
+    return CD_OK;
+}
+
 int cmd_demo(int argc, char **argv)
 {
     cli_options o;
@@ -116,16 +144,17 @@ int cmd_demo(int argc, char **argv)
     cd_context *ctx;
     if (cli_context(&o, &ctx) != CD_OK) return EXIT_USAGE;
     char dev[1024]; /* device descriptions are shorter; a longer one is refused with its size */
+    double t0 = cli_now();
     cd_status st = cd_device_name(ctx, dev, sizeof dev, NULL);
     if (st != CD_OK) { int c = cli_report(ctx, st, NULL); cd_context_destroy(ctx); return c; }
-    printf("device: %s\n", dev);
-    double t0 = cli_now();
+    printf("device: %s (set up in %.3f s)\n", dev, cli_now() - t0);
     double *mv; int32_t nmv, nmt, *mt;
+    double t_model = cli_now();
     make_model(400, 250, &mv, &nmv, &mt, &nmt);
     double cv[3 * 4 * RINGS]; int32_t ct[3 * 8 * RINGS], nct;
     make_cage(cv, ct, &nct);
     printf("model: bumpy tube, %d vertices, %d triangles; cage: %d vertices, %d triangles (%.2f s to build)\n",
-           nmv, nmt, 4 * RINGS, nct, cli_now() - t0);
+           nmv, nmt, 4 * RINGS, nct, cli_now() - t_model);
     int code = EXIT_OK;
     cd_cage *cage = NULL;
     cd_binding *b = NULL;
@@ -136,11 +165,8 @@ int cmd_demo(int argc, char **argv)
     path = join(dir, "cage.obj");
     if ((st = cd_write_obj(ctx, path, cv, 4 * RINGS, ct, nct)) != CD_OK) goto fail;
     if ((st = cd_cage_create(ctx, cv, 4 * RINGS, ct, nct, &cage, NULL)) != CD_OK) goto fail;
-    double t1 = cli_now();
-    if ((st = cd_bind(ctx, cage, mv, nmv, &b)) != CD_OK) goto fail;
-    double t2 = cli_now();
+    if ((st = demo_bind(ctx, cage, mv, nmv, nct, &b)) != CD_OK) goto fail;
     if ((st = cd_binding_set_triangles(ctx, b, mt, nmt)) != CD_OK) goto fail;
-    printf("bind: %.3f s, %.1f M vertex-triangle pairs/s\n", t2 - t1, (double)nmv * nct / (t2 - t1) / 1e6);
     /* linear precision: an affine map of the cage maps the model the same way */
     for (int i = 0; i < 3 * 4 * RINGS; i++) dc[i] = 2 * cv[i] + (i % 3 + 1);
     if ((st = cd_evaluate(ctx, b, dc, CAGE_LEN(b), out, 3 * (size_t)nmv)) != CD_OK) goto fail;
@@ -163,7 +189,8 @@ int cmd_demo(int argc, char **argv)
         free(path);
         path = join(dir, name);
         if ((st = cd_write_obj(ctx, path, out, nmv, mt, nmt)) != CD_OK) goto fail;
-        printf("pose %-6s interpolation %.2f ms, wrote %s (%.2f s)\n", poses[p], 1e3 * (t4 - t3), path, cli_now() - t4);
+        printf("pose %-6s interpolation %.2f ms, wrote %s in %.2f s\n", poses[p], 1e3 * (t4 - t3), path,
+               cli_now() - t4);
     }
     {
         /* a pose from handles: hold the left ring, lift and turn the right one;

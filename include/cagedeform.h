@@ -549,6 +549,55 @@ cd_status cd_autocage_measure(cd_context *ctx, const double *vertices, int64_t v
 void cd_free(void *p);
 
 /* ------------------------------------------------------------------ */
+/* Bind timings: where the time of a bind went (src/bind/binding.c).    */
+/* The library measures and never prints; a program reports them.       */
+
+typedef enum cd_kernel_cache {
+    CD_KERNELS_NOT_BUILT = 0, /* no kernels built in this call: built by an earlier call on the
+                                 context, or the reference backend */
+    CD_KERNELS_CACHED = 1,    /* loaded from the OpenCL implementation's cache (PoCL: its kernel
+                                 cache was warm; nothing was written to it) */
+    CD_KERNELS_BUILT = 2,     /* compiled in this call (PoCL wrote its kernel cache: it was cold,
+                                 disabled, or another process wrote it at the same time) */
+    CD_KERNELS_UNKNOWN = 3    /* built or loaded: this implementation's cache cannot be inspected */
+} cd_kernel_cache;
+
+/* Seconds of wall time (monotonic clock) spent by the cd_bind / cd_bind_f
+ * call that made the binding, by phase.  The one-time costs of a context
+ * (device, kernels) appear in the first bind that needs them, 0 later.
+ * total = device + kernels + bind, and bind = prepare + kernel + careful +
+ * normalize (to rounding): bind is the per-bind work, what a benchmark
+ * that binds on a warm context measures. */
+typedef struct cd_bind_timings {
+    size_t struct_size;         /* set by the caller: sizeof(cd_bind_timings) */
+    double total;               /* the whole call */
+    double device;              /* OpenCL platform, device, context and queue set-up */
+    double kernels;             /* building the bind kernels and their first run on one tile
+                                   (where PoCL compiles each kernel for the device) */
+    cd_kernel_cache kernel_cache;
+    double bind;                /* the bind proper: all of the call but device and kernels */
+    double prepare;             /* input checks, copies of points and cage, cage geometry, and the
+                                   rest of the call outside the backend */
+    double kernel;              /* the MVC pass over all pairs, with its buffers (OpenCL) or the
+                                   whole double-precision bind (reference backend) */
+    double careful;             /* the careful host path: hard pairs in double/quad precision,
+                                   points on the cage recomputed whole */
+    double normalize;           /* normalisation, points well outside recomputed in double, release
+                                   of the device buffers */
+    int64_t pairs;              /* points x cage triangles */
+    int64_t careful_pairs;      /* pairs that took the careful path */
+    int64_t recomputed_points;  /* points recomputed whole on the host (on the cage, far outside) */
+} cd_bind_timings;
+
+/* Copies the timings of the bind that made the binding into *timings
+ * (cd_bind_timings t = {sizeof t}; struct_size as for every report struct,
+ * see Structs above).  A binding loaded from a file or deserialized has all
+ * times and counts 0.  ctx may be NULL (only used for the message).
+ * Errors: CD_ERR_ARGUMENT (NULL binding or timings, struct_size out of
+ * range). */
+cd_status cd_binding_timings(cd_context *ctx, const cd_binding *binding, cd_bind_timings *timings);
+
+/* ------------------------------------------------------------------ */
 /* Version 0.2 API ends here.                                           */
 
 #ifdef __cplusplus

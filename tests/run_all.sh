@@ -1,6 +1,6 @@
 #!/bin/bash
-# Runs the unit tests and the CLI, install, scene CLI, robustness, API, Python, hostile-environment and
-# documentation suites; the last line is "all: N passed, N failed, N skipped".
+# Runs the unit tests and the CLI, install, scene CLI, robustness, API, Python, hostile-environment,
+# documentation and timing-line suites; the last line is "all: N passed, N failed, N skipped".
 BUILD=${1:-build}
 cd "$(dirname "$0")/.." || exit 2
 out=$(mktemp)
@@ -22,6 +22,8 @@ bash tests/hostile_tests.sh "$BUILD" 2>&1 | tee -a "$out"
 hostile_rc=${PIPESTATUS[0]}
 bash tests/docs_tests.sh "$BUILD" 2>&1 | tee -a "$out"
 docs_rc=${PIPESTATUS[0]}
+bash tests/timings_tests.sh "$BUILD" 2>&1 | tee -a "$out"
+timings_rc=${PIPESTATUS[0]}
 p=$(grep -E '^[0-9]+ passed, [0-9]+ failed' "$out" | awk '{s+=$1} END {print s+0}')
 f=$(grep -E '^[0-9]+ passed, [0-9]+ failed' "$out" | awk '{s+=$3} END {print s+0}')
 k=$(grep -E '^[0-9]+ passed, [0-9]+ failed' "$out" | sed -n 's/.*, \([0-9]*\) skipped.*/\1/p' | awk '{s+=$1} END {print s+0}')
@@ -35,5 +37,6 @@ if [ "$api_rc" != 0 ] && [ "$f" = 0 ]; then f=1; fi
 if [ "$python_rc" != 0 ] && [ "$f" = 0 ]; then f=1; fi
 if [ "$hostile_rc" != 0 ] && [ "$f" = 0 ]; then f=1; fi
 if [ "$docs_rc" != 0 ] && [ "$f" = 0 ]; then f=1; fi
+if [ "$timings_rc" != 0 ] && [ "$f" = 0 ]; then f=1; fi
 echo "all: $p passed, $f failed, $k skipped"
 [ "$f" = 0 ]

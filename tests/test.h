@@ -43,4 +43,5 @@ void register_robust_tests(void);
 void register_autocage_tests(void);
 void register_batch_tests(void);
 void register_api_lengths_tests(void);
+void register_timings_tests(void);
 #endif

@@ -4,6 +4,7 @@
 #include "bind/binding.h"
 #include <inttypes.h>
 #include <pthread.h>
+#include <stddef.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -127,7 +128,9 @@ static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double 
     if (!ctx || !cage || (!pd && !pf && n > 0))
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind: NULL context, cage or points");
     if (n < 1 || n > (int64_t)INT32_MAX - CD_TILE)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind: point count %" PRId64 " out of range (1 .. %d)", n, INT32_MAX - CD_TILE);
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind: point count %" PRId64 " out of range (1 .. %d)", n,
+                       INT32_MAX - CD_TILE);
+    const double started = cd_now();
     for (int64_t i = 0; i < 3 * n; i++) {
         double v = pd ? pd[i] : (double)pf[i];
         if (!isfinite(v))
@@ -140,11 +143,17 @@ static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double 
     for (int64_t i = 0; i < 3 * n; i++) b->rest_points[i] = pd ? pd[i] : (double)pf[i];
     memcpy(b->rest_cage, cage->vertices, sizeof(double) * 3 * (size_t)cage->vertex_count);
     memcpy(b->cage_triangles, cage->triangles, sizeof(int32_t) * 3 * (size_t)cage->triangle_count);
+    cd_bind_timings t = {.struct_size = sizeof t, .pairs = n * cage->triangle_count};
     cd_cage_geometry g;
     st = cd_geometry_build(ctx, cage->vertices, cage->vertex_count, cage->triangles, cage->triangle_count, &g);
+    double backend = 0; /* seconds in the backend's bind */
     if (st == CD_OK) {
-        st = ctx->options.backend == CD_BACKEND_REFERENCE ? cd_bind_reference(ctx, &g, b)
-                                                          : cd_bind_opencl(ctx, &g, b);
+        if (ctx->options.backend == CD_BACKEND_OPENCL) st = cd_bind_opencl_prepare(ctx, &g, b, &t);
+        const double backend_started = cd_now();
+        if (st == CD_OK)
+            st = ctx->options.backend == CD_BACKEND_REFERENCE ? cd_bind_reference(ctx, &g, b)
+                                                              : cd_bind_opencl(ctx, &g, b);
+        backend = cd_now() - backend_started;
         cd_geometry_free(&g);
     }
     if (st != CD_OK) { cd_binding_destroy(b); return st; }
@@ -153,7 +162,30 @@ static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double 
                "%" PRId64 " of %" PRId64 " points lie within 1e-6 of the cage's diagonal of its surface: their "
                "weights change steeply with position (on the surface they are the surface interpolation)",
                b->near_surface_count, b->point_count);
+    /* the parts add up to the whole: the backend's clean-up counts as
+     * normalisation (its last phase), the rest of the call as preparation */
+    t.kernel = b->timings.kernel;
+    t.careful = b->timings.careful;
+    t.normalize = backend - t.kernel - t.careful;
+    t.careful_pairs = b->timings.careful_pairs;
+    t.recomputed_points = b->timings.recomputed_points;
+    t.total = cd_now() - started;
+    t.bind = t.total - t.device - t.kernels;
+    t.prepare = t.bind - backend;
+    b->timings = t;
     *out = b;
+    return CD_OK;
+}
+
+cd_status cd_binding_timings(cd_context *ctx, const cd_binding *b, cd_bind_timings *timings)
+{
+    if (!b || !timings) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_timings: NULL binding or timings");
+    if (cd_struct_size_check(ctx, NULL, 0, "cd_binding_timings: timings", timings,
+                             CD_STRUCT_MIN(cd_bind_timings, recomputed_points), sizeof *timings) != CD_OK)
+        return CD_ERR_ARGUMENT;
+    cd_bind_timings full = b->timings;
+    full.struct_size = sizeof full;
+    cd_struct_write(timings, &full, sizeof full);
     return CD_OK;
 }
 

@@ -20,6 +20,8 @@ struct cd_binding {
     int64_t model_triangle_count;
     int64_t near_surface_count; /* points within 1e-6 of the cage diagonal of its surface (bind only) */
     uint64_t serial;           /* unique in the process: keys the contexts' device caches */
+    cd_bind_timings timings;    /* of the bind that made it (zero if loaded); the backends fill
+                                   kernel, careful, normalize and the counts */
 };
 
 static inline size_t cd_weight_index(int64_t point, int32_t vertex, int32_t vertex_count)
@@ -52,6 +54,11 @@ cd_status cd_binding_check_memory(cd_context *ctx, int64_t point_count, int32_t 
 /* Backends (mvc_reference.c / cl_mvc.c). */
 cd_status cd_bind_reference(cd_context *ctx, const cd_cage_geometry *g, cd_binding *b);
 cd_status cd_bind_opencl(cd_context *ctx, const cd_cage_geometry *g, cd_binding *b);
+/* Sets up the device and, on the context's first bind in b's precision,
+ * builds the kernels and runs them once on one tile (opencl/warm.c):
+ * fills t->device, t->kernels and t->kernel_cache for what it did. */
+cd_status cd_bind_opencl_prepare(cd_context *ctx, const cd_cage_geometry *g, const cd_binding *b,
+                                 cd_bind_timings *t);
 cd_status cd_evaluate_reference(cd_context *ctx, const cd_binding *b, const double *deformed,
                                 double *out_d, float *out_f);
 cd_status cd_evaluate_opencl(cd_context *ctx, const cd_binding *b, const double *deformed,

@@ -7,6 +7,7 @@
 cd_status cd_bind_reference(cd_context *ctx, const cd_cage_geometry *g, cd_binding *b)
 {
     assert(g->vertex_count == b->cage_vertex_count && b->point_count > 0);
+    const double started = cd_now();
     double *row = cd_malloc_array((size_t)g->vertex_count, sizeof(double));
     if (!row) return cd_fail_alloc(ctx, "a row of weights", (size_t)g->vertex_count, sizeof(double));
     const int32_t m = g->vertex_count;
@@ -26,6 +27,7 @@ cd_status cd_bind_reference(cd_context *ctx, const cd_cage_geometry *g, cd_bindi
         for (int32_t v = 0; v < m; v++) cd_weight_store(b, cd_weight_index(i, v, m), 0);
     cd_report_progress(ctx, "bind", 1.0);
     free(row);
+    b->timings.kernel = cd_now() - started; /* all of it, in double precision */
     return CD_OK;
 }
 

@@ -328,10 +328,18 @@ cd_status cd_bind_opencl(cd_context *ctx, const cd_cage_geometry *g, cd_binding 
     cd_status status = cd_cl_program(ctx, j.dbl, &prog);
     if (status != CD_OK) return status;
     j.cl = ctx->cl;
-    if ((status = prepare_inputs(&j)) == CD_OK && (status = create_device_objects(&j, prog)) == CD_OK &&
-        (status = run_kernel_chunks(&j)) == CD_OK && (status = careful_path(&j)) == CD_OK &&
-        (status = normalize_weights(&j)) == CD_OK)
-        status = finish_weights(&j);
+    const double started = cd_now(); /* step times for cd_binding_timings (binding.c adds them up) */
+    if ((status = prepare_inputs(&j)) == CD_OK && (status = create_device_objects(&j, prog)) == CD_OK)
+        status = run_kernel_chunks(&j);
+    const double kernel_done = cd_now();
+    if (status == CD_OK) status = careful_path(&j);
+    const double careful_done = cd_now();
+    if (status == CD_OK && (status = normalize_weights(&j)) == CD_OK) status = finish_weights(&j);
+    b->timings.kernel = kernel_done - started;
+    b->timings.careful = careful_done - kernel_done;
+    b->timings.careful_pairs = (int64_t)j.all_count;
+    for (int64_t p = 0; status == CD_OK && p < b->point_count; p++)
+        b->timings.recomputed_points += j.flags[p] == 2 || j.flags[p] == 4; /* on the cage; far outside */
     release_job(&j, status);
     return status;
 }

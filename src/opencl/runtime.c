@@ -227,6 +227,7 @@ cd_status cd_cl_ensure(cd_context *ctx, struct cd_cl_state **out)
         *out = ctx->cl;
         return CD_OK;
     }
+    const double started = cd_now();
     cd_status room = cd_cl_check_headroom(ctx);
     if (room != CD_OK) return room;
     device_entry *list;
@@ -272,6 +273,9 @@ cd_status cd_cl_ensure(cd_context *ctx, struct cd_cl_state **out)
     cl->host_unified = cl->is_cpu && unified == CL_TRUE;
     const char *hk = getenv("CAGEDEFORM_HOST_KERNELS");
     cl->host_kernels = cl->host_unified && !(hk && !strcmp(hk, "0"));
+    char platform_name[128] = "";
+    clGetPlatformInfo(cl->platform, CL_PLATFORM_NAME, sizeof platform_name, platform_name, NULL);
+    cl->is_pocl = strstr(platform_name, "Portable Computing Language") != NULL;
     cd_status status = CD_OK;
     cl_int err = CL_SUCCESS;
     cl->shared = device_entry_for(cl->platform, cl->device, &err);
@@ -279,6 +283,7 @@ cd_status cd_cl_ensure(cd_context *ctx, struct cd_cl_state **out)
     cl->context = cl->shared->context;
     cl->queue = clCreateCommandQueue(cl->context, cl->device, 0, &err);
     CD_CL_CHECK(ctx, err, "clCreateCommandQueue");
+    cl->setup_seconds = cd_now() - started;
     ctx->cl = cl;
     *out = cl;
     return CD_OK;

@@ -40,9 +40,13 @@ struct cd_cl_state {
     int host_unified; /* the device reads and writes host memory directly */
     int host_kernels; /* a CPU device on host memory: the host kernels (src/host) run instead of
                                * some OpenCL ones; CAGEDEFORM_HOST_KERNELS=0 turns them off (tests) */
+    int is_pocl;
     char description[512];
     cd_cl_binding_cache cache[CD_CL_CACHE_SLOTS];
     unsigned clock;
+    /* timings of the one-time set-up, reported by the call that did it */
+    double setup_seconds;         /* cd_cl_ensure: platforms, context, queue */
+    int bind_warmed[2];           /* the bind kernels have run once on this context (opencl/warm.c) */
 };
 
 /* One argument for cd_cl_set_args: CD_ARG(variable). */
@@ -73,6 +77,10 @@ uint64_t cd_cl_address_limit(void);
 /* The program for the precision, built on first use (build log in error). */
 cd_status cd_cl_program(cd_context *ctx, int use_double, cl_program *out);
 const char *cd_cl_error_name(cl_int code);
+/* Whether PoCL's kernel cache was written since the wall-clock time `since`
+ * (CD_KERNELS_BUILT) or not (CD_KERNELS_CACHED); CD_KERNELS_UNKNOWN for
+ * another implementation or a cache that cannot be found (kcache.c). */
+cd_kernel_cache cd_cl_kernel_cache_state(const struct cd_cl_state *cl, double since);
 /* Records "what: CL_ERROR_NAME (code)" and returns CD_ERR_DEVICE. */
 cd_status cd_cl_fail(cd_context *ctx, const char *what, cl_int code);
 /* Packed geometry for the kernels (tiles.c).  A triangle record holds its
