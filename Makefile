@@ -110,8 +110,11 @@ test: deps
 	$(MAKE) all
 	bash tests/run_all.sh $(BUILD)
 
+# warm: PoCL compiles the kernels once into its cache (seconds on a cold cache),
+# so that the demo's timings are of the work, not of the compiler
 demo: deps
 	$(MAKE) $(BUILD)/cagedeform
+	$(BUILD)/cagedeform warm
 	$(BUILD)/cagedeform demo -o demo_out
 
 # Benchmarks (bench/run.sh): `bench` quick (< 3 minutes), `bench-full` (~20 minutes,
@@ -240,6 +243,9 @@ install: lib $(BUILD)/cagedeform
 	chmod 644 $(DESTDIR)$(PREFIX)/lib/pkgconfig/cagedeform.pc
 	@# a new library in a folder of ld.so.conf is only found after ldconfig (root, no staging)
 	@if [ -z "$(DESTDIR)" ] && [ "$$(id -u)" = 0 ] && command -v ldconfig >/dev/null; then ldconfig || true; fi
+	@# the installing user's PoCL kernel cache (not for staged DESTDIR installs); best effort
+	@if [ -z "$(DESTDIR)" ]; then $(BUILD)/cagedeform warm || \
+	    echo "install: cagedeform warm failed: the first run will build the kernels" >&2; fi
 
 # Removes what install put there (same PREFIX and DESTDIR), nothing else.
 uninstall:

@@ -330,7 +330,7 @@ cd_status cli_bind_model_timed(cd_context *ctx, const cli_options *o, const cd_c
     t->points = n;
     /* after the bind, so that a bind that cannot fit fails at once */
     double mark = cli_now();
-    st = cd_cage_winding(ctx, cage, pts, n, NULL, &outside);
+    st = cd_binding_outside(ctx, *out, &outside, &t->outside_winding, NULL, 0);
     t->outside = cli_lap(&mark);
     if (st != CD_OK) { cd_binding_destroy(*out); *out = NULL; return st; }
     t->outside_count = outside;

@@ -91,4 +91,5 @@ int cmd_cage(int argc, char **argv);
 int cmd_devices(int argc, char **argv);
 int cmd_demo(int argc, char **argv);
 int cmd_check(int argc, char **argv);
+int cmd_warm(int argc, char **argv);
 #endif

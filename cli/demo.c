@@ -116,8 +116,8 @@ static cd_status demo_bind(cd_context *ctx, const cd_cage *cage, const double *m
                                                                "load them from it"
                       : first.kernel_cache == CD_KERNELS_CACHED ? "loaded from PoCL's kernel cache"
                                                                 : "built or loaded from the OpenCL cache";
-    printf("first bind %.3f s: kernels %.3f s (%s), device %.3f s, bind %.3f s\n", first.total, first.kernels, how,
-           first.device, first.bind);
+    printf("first bind %.3f s: kernels %.3f s (%s), bind %.3f s\n", first.total - first.device, first.kernels, how,
+           first.bind); /* the device was set up above */
     cd_binding_destroy(b);
     b = NULL;
     st = cd_bind(ctx, cage, mv, nmv, &b);

@@ -27,6 +27,8 @@ static const char *help =
     "                                                with clearance M x diagonal (default 0.01); deform also takes\n"
     "                                                --autocage N [--autocage-output CAGE.obj] instead of CAGE.obj\n"
     "  cagedeform devices                            list OpenCL devices\n"
+    "  cagedeform warm                               build every OpenCL kernel once, so that PoCL's kernel\n"
+    "                                                cache holds them (make demo and make install run it)\n"
     "  cagedeform animate SCENE.json [--frames A:B] [-o DIR] [--autocage N]\n"
     "                                                keyframed handles -> PC2 point caches and OBJ sequences\n"
     "                                                (scene format: docs/formats.md)\n"
@@ -104,6 +106,7 @@ static int run(int argc, char **argv)
     if (!strcmp(cmd, "autocage")) return cmd_autocage(argc, argv);
     if (!strcmp(cmd, "devices")) return cmd_devices(argc, argv);
     if (!strcmp(cmd, "demo")) return cmd_demo(argc, argv);
+    if (!strcmp(cmd, "warm")) return cmd_warm(argc, argv);
     if (!strcmp(cmd, "animate")) return cmd_animate(argc, argv);
     if (!strcmp(cmd, "render")) return cmd_render(argc, argv);
     if (!strcmp(cmd, "pc2-merge")) return cmd_pc2_merge(argc, argv);

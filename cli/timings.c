@@ -33,8 +33,8 @@ static sums add_up(const cli_timings *t)
 {
     sums s;
     s.total = cli_now() - t->start;
-    const double measured = t->read + t->autocage + t->checks + t->solve + t->device + t->bind.device + t->bind.kernels +
-                            t->outside;
+    const double measured = t->read + t->autocage + t->checks + t->solve + t->device + t->bind.device +
+                            t->bind.kernels + t->outside;
     const double rest = t->bind.bind + t->interpolation + t->write;
     s.other = s.total - measured - rest; /* what no phase measured: allocations, messages */
     if (s.other < 0) s.other = 0;
@@ -93,8 +93,9 @@ static void table(const cli_options *o, const cli_timings *t, sums s)
                  cli_kernel_cache_name(b->kernel_cache),
                  b->kernel_cache == CD_KERNELS_BUILT ? " (PoCL compiled them: its cache was cold)"
                  : b->kernel_cache == CD_KERNELS_CACHED ? " (from PoCL's kernel cache)" : "");
-        cli_note(o, "    %-13s %8.3f  %lld of %lld points outside the cage\n", "outside test", t->outside,
-                 (long long)t->outside_count, (long long)t->points);
+        cli_note(o, "    %-13s %8.3f  %lld of %lld points outside the cage (winding numbers for %lld points, the "
+                 "bind's weight sums told the side of the others)\n", "outside test", t->outside,
+                 (long long)t->outside_count, (long long)t->points, (long long)t->outside_winding);
     }
     cli_note(o, "    %-13s %8.3f  not measured apart (allocations, messages)\n", "other", s.other);
     if (t->has_interpolation)

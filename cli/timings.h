@@ -20,6 +20,7 @@ typedef struct cli_timings {
     cd_bind_timings bind;  /* the library's breakdown of the bind */
     int64_t points;        /* model points */
     int64_t outside_count; /* points found outside */
+    int64_t outside_winding; /* points the outside test gave a winding number */
 } cli_timings;
 
 void cli_timings_start(cli_timings *t);

@@ -597,6 +597,23 @@ typedef struct cd_bind_timings {
  * range). */
 cd_status cd_binding_timings(cd_context *ctx, const cd_binding *binding, cd_bind_timings *timings);
 
+/* Which bound points lie outside the bound cage: exactly the points
+ * cd_cage_winding counts for the binding's rest points and cage with this
+ * context's backend (winding number below 0.5, and not within 1e-6 of the
+ * cage's diagonal of its surface), for a fraction of its cost: an OpenCL
+ * bind of a cage that is one connected surface without self-intersections
+ * already knows the side of most points from the sign of their weights'
+ * sum (src/bind/outside.c says why), so only the points it leaves in doubt
+ * get a winding number; bindings of other cages, of the reference backend
+ * or read from files get one for every point.  *outside_count receives the
+ * count; *winding_points (may be NULL) how many points needed a winding
+ * number; outside (may be NULL) receives point_count flags, 1 = outside
+ * (outside_capacity bytes).  Errors: CD_ERR_ARGUMENT (NULL ctx, binding or
+ * outside_count; outside shorter than point_count), CD_ERR_MEMORY,
+ * CD_ERR_DEVICE. */
+cd_status cd_binding_outside(cd_context *ctx, const cd_binding *binding, int64_t *outside_count,
+                             int64_t *winding_points, unsigned char *outside, size_t outside_capacity);
+
 /* ------------------------------------------------------------------ */
 /* Version 0.2 API ends here.                                           */
 

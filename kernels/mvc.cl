@@ -124,7 +124,12 @@ __kernel void mvc_bind(__global const real *points,  /* tiles: x[16] y[16] z[16]
 /* Divides every weight by its point's sum; points whose flag is 2 were
  * computed (normalised) on the host and are left alone.  Where the sum
  * cancels (sum |w| > 16 |sum w|: points well outside the cage) single
- * precision has lost too much: flag 4 asks the host to recompute. */
+ * precision has lost too much: flag 4 asks the host to recompute.  The
+ * sign of the sum tells the side of the cage (src/bind/outside.c; these
+ * weights carry the mean vector's -1/2, so the sum is negative inside):
+ * where it is beyond doubt (8 |sum w| >= sum |w|) a positive sum is
+ * flagged 8 (outside), a negative one left 0 (inside); the other points get
+ * 16 (side unknown) unless flagged 4. */
 __kernel void mvc_normalize(__global realv *weights, const int vertex_count, __global int *point_flags)
 {
     const int tile = (int)get_global_id(0);
@@ -134,15 +139,18 @@ __kernel void mvc_normalize(__global realv *weights, const int vertex_count, __g
         sum += w[v];
         asum += fabs(w[v]);
     }
-    real scale[CD_TILE], lost[CD_TILE];
+    real scale[CD_TILE], lost[CD_TILE], side[CD_TILE];
     vstore16(1 / sum, 0, scale);
     vstore16(select((realv)(0), (realv)(1), isgreater(asum, (real)16 * fabs(sum))), 0, lost);
+    const maskv sure = isgreaterequal((real)8 * fabs(sum), asum) & isgreater(asum, (real)0);
+    vstore16(select((realv)(16), select((realv)(0), (realv)(8), isgreater(sum, (real)0)), sure), 0, side);
     for (int l = 0; l < CD_TILE; l++) {
         __global int *flag = point_flags + tile * CD_TILE + l;
         if (*flag == 2) scale[l] = 1;
 #if !CD_DOUBLE
         else if (lost[l] != 0) *flag = 4;
 #endif
+        else *flag = (int)side[l];
     }
     const realv s = vload16(0, scale);
     for (int v = 0; v < vertex_count; v++) w[v] *= s;

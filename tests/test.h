@@ -44,4 +44,5 @@ void register_autocage_tests(void);
 void register_batch_tests(void);
 void register_api_lengths_tests(void);
 void register_timings_tests(void);
+void register_outside_tests(void);
 #endif

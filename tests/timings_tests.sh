@@ -24,7 +24,8 @@ run() {
 # add up to the set-up, and the phases to the total, within the wall time
 line_adds_up() {
     local name=$1; shift
-    local line; line=$(grep -E '(^bind [0-9.]+ s \(|^set-up )' "$T/$name.err" | grep -E '; total [0-9.]+ s$' | head -n 1)
+    local line
+    line=$(grep -E '(^bind [0-9.]+ s \(|^set-up )' "$T/$name.err" | grep -E '; total [0-9.]+ s$' | head -n 1)
     [ -n "$line" ] || { bad "$name: no timing line in: $(head -c 400 "$T/$name.err")"; return; }
     for part in "$@"; do
         echo "$line" | grep -qE "[:,] $part [0-9]+\.[0-9]{3}" || { bad "$name: part '$part' missing: $line"; return; }
@@ -41,7 +42,8 @@ line_adds_up() {
             for (i = 1; i <= n; i++) { gsub(/ \([a-z ]+\)/, "", p[i]); k = split(p[i], w, " "); sum += w[k] }
             err = ""
             if (setup < 0 || write < 0 || total < 0) err = "a phase is missing"
-            else if (sum - setup > 0.0006 * n || setup - sum > 0.0006 * n) err = "parts add up to " sum ", set-up " setup
+            else if (sum - setup > 0.0006 * n || setup - sum > 0.0006 * n)
+                err = "parts add up to " sum ", set-up " setup
             else if (bind + setup + interp + write - total > 0.003 || total - (bind + setup + interp + write) > 0.003)
                 err = "phases add up to " bind + setup + interp + write ", total " total
             else if (total > wall + 0.001) err = "total " total " s is more than the command took (" wall " s)"
@@ -54,12 +56,13 @@ run demo "$CLI" demo -o "$T/demo" && ok
 D=$T/demo
 grep -qE '^first bind [0-9.]+ s: kernels [0-9.]+ s \((built now|loaded from|built or loaded)' "$T/demo.out" && ok ||
     bad "demo: no first-bind line with the kernels: $(head -c 600 "$T/demo.out")"
-grep -qE '^bind [0-9.]+ s \([0-9.]+ M vertex-triangle pairs/s: [0-9]+ vertices x [0-9]+ cage triangles\), a second bind' \
+grep -qE '^bind [0-9.]+ s \([0-9.]+ M vertex-triangle pairs/s: [0-9]+ vertices x [0-9]+ cage triangles\), a second' \
     "$T/demo.out" && ok || bad "demo: no second-bind rate: $(head -c 600 "$T/demo.out")"
 
 run bind "$CLI" bind "$D/model.obj" "$D/cage.obj" -o "$T/m.cgb" &&
     line_adds_up bind read checks device kernels "outside test" other
-grep -qE 'kernels [0-9.]+ \((cached|built|built or cached)\)' "$T/bind.err" && ok || bad "bind: kernels not cached/built"
+grep -qE 'kernels [0-9.]+ \((cached|built|built or cached)\)' "$T/bind.err" && ok ||
+    bad "bind: kernels not cached/built"
 ! grep -q '^timings (seconds)' "$T/bind.err" && ok || bad "bind: the table without --timings"
 
 # --timings and CAGEDEFORM_VERBOSE: the table, whose bind parts add up too
@@ -67,13 +70,15 @@ for how in flag env; do
     if [ $how = flag ]; then run table "$CLI" bind "$D/model.obj" "$D/cage.obj" -o "$T/m.cgb" --timings
     else run table env CAGEDEFORM_VERBOSE=1 "$CLI" bind "$D/model.obj" "$D/cage.obj" -o "$T/m.cgb"; fi
     line_adds_up table read checks device kernels "outside test" other
-    for row in total bind prepare kernel careful normalize set-up read checks device kernels "outside test" other write; do
+    for row in total bind prepare kernel careful normalize set-up read checks device kernels "outside test" other \
+        write; do
         grep -qE "^ +$row +[0-9]+\.[0-9]{3}" "$T/table.err" || { bad "$how: table row '$row' missing"; continue; }
         ok
     done
     awk '/^  bind /{b=$2} /^    (prepare|kernel|careful|normalize) /{s+=$2}
          END {d = b - s; if (d < 0) d = -d; exit !(b > 0 && d <= 0.002)}' "$T/table.err" && ok ||
-        bad "$how: the bind's rows do not add up: $(grep -E '^ +(bind|prepare|kernel|careful|normalize) ' "$T/table.err")"
+        bad "$how: the bind's rows do not add up: $(grep -E '^ +(bind|prepare|kernel|careful|normalize) ' \
+            "$T/table.err")"
 done
 
 run deform "$CLI" deform "$D/model.obj" "$D/cage.obj" "$D/cage_twist.obj" -o "$T/d.obj" &&
@@ -88,6 +93,20 @@ run ref "$CLI" bind "$D/model.obj" "$D/cage.obj" -o "$T/r.cgb" --backend referen
 grep -qE 'kernels 0\.000 \(none\)' "$T/ref.err" && ok || bad "reference backend: kernels should be none"
 run quiet "$CLI" bind "$D/model.obj" "$D/cage.obj" -o "$T/q.cgb" -q
 [ ! -s "$T/quiet.err" ] && ok || bad "-q still printed: $(head -c 300 "$T/quiet.err")"
+
+# warm builds (or finds) every kernel; a second run finds them all in the cache
+run warm "$CLI" warm && ok
+grep -qE '^warm: kernels ready: single precision (cached|built|built or cached) \([0-9.]+ s\)' "$T/warm.err" && ok ||
+    bad "warm: no kernels-ready line: $(head -c 300 "$T/warm.err")"
+run warm2 "$CLI" warm && ok
+if grep -q 'Portable Computing Language' "$T/demo.out"; then
+    grep -qE '^warm: kernels ready: single precision cached .*(double precision cached|not available)' "$T/warm2.err" &&
+        ok || bad "warm twice: PoCL's cache should hold every kernel: $(cat "$T/warm2.err")"
+fi
+# the outside test says how many points needed a winding number
+run outside "$CLI" bind "$D/model.obj" "$D/cage.obj" -o "$T/o.cgb" --timings
+grep -qE '^ +outside test +[0-9.]+  0 of [0-9]+ points outside the cage \(winding numbers for [0-9]+ points' \
+    "$T/outside.err" && ok || bad "outside row: $(grep 'outside test' "$T/outside.err")"
 
 echo "$pass passed, $fail failed"
 [ "$fail" = 0 ]

@@ -117,6 +117,7 @@ void cd_binding_destroy(cd_binding *b)
     free(b->rest_cage);
     free(b->cage_triangles);
     free(b->model_triangles);
+    free(b->side);
     free(b);
 }
 

@@ -22,7 +22,11 @@ struct cd_binding {
     uint64_t serial;           /* unique in the process: keys the contexts' device caches */
     cd_bind_timings timings;    /* of the bind that made it (zero if loaded); the backends fill
                                    kernel, careful, normalize and the counts */
+    unsigned char *side;        /* CD_SIDE_* per point, as the OpenCL bind's weight sums tell it
+                                   (outside.c); NULL if unknown (other backends, bind files) */
 };
+
+enum { CD_SIDE_UNKNOWN = 0, CD_SIDE_INSIDE = 1, CD_SIDE_OUTSIDE = 2 };
 
 static inline size_t cd_weight_index(int64_t point, int32_t vertex, int32_t vertex_count)
 {
@@ -65,6 +69,8 @@ cd_status cd_evaluate_opencl(cd_context *ctx, const cd_binding *b, const double 
                              double *out_d, float *out_f);
 cd_status cd_evaluate_batch_opencl(cd_context *ctx, const cd_binding *b, int32_t frames, const double *cages,
                                    float *out);
+/* How the normalising kernel flags a point's side (kernels/mvc.cl). */
+#define CD_FLAG_SIDE_OUTSIDE 8
 cd_status cd_winding_opencl(cd_context *ctx, const cd_cage_geometry *g, const double *points,
                             int64_t point_count, double *winding);
 #endif

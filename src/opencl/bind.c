@@ -340,6 +340,12 @@ cd_status cd_bind_opencl(cd_context *ctx, const cd_cage_geometry *g, cd_binding 
     b->timings.careful_pairs = (int64_t)j.all_count;
     for (int64_t p = 0; status == CD_OK && p < b->point_count; p++)
         b->timings.recomputed_points += j.flags[p] == 2 || j.flags[p] == 4; /* on the cage; far outside */
+    /* the side of the cage each point is on, where the weights' sum tells it (outside.c) */
+    b->side = status == CD_OK ? cd_malloc_array((size_t)b->point_count, 1) : NULL;
+    for (int64_t p = 0; b->side && p < b->point_count; p++)
+        b->side[p] = j.flags[p] == 0                      ? CD_SIDE_INSIDE
+                     : j.flags[p] == CD_FLAG_SIDE_OUTSIDE ? CD_SIDE_OUTSIDE
+                                                          : CD_SIDE_UNKNOWN;
     release_job(&j, status);
     return status;
 }
