@@ -269,7 +269,7 @@ int cmd_apply(int argc, char **argv)
     code = load_deformed(ctx, &o, argv[1], NULL, b, &dm);
     if (code != EXIT_OK) goto out;
     tm.read = cli_lap(&mark); /* with the checks of the model and deformed cage against the binding */
-    char device[512];
+    char device[1024];
     st = cd_device_name(ctx, device, sizeof device, NULL); /* sets the device up: timed apart from the interpolation */
     if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
     tm.device = cli_lap(&mark);
