@@ -255,7 +255,9 @@ find "$T/mid" -name '*.tmp.*' | grep -q . && bad "temporary files left after a f
 sed 's/"frames": 20/"frames": 200000/; s|"obj": "out/{model}_{frame:03}.obj", ||' "$S" > "$T/s/long.json"
 "$CLI" animate "$T/s/long.json" -o "$T/int" --threads 1 2>"$T/int.err" &
 pid=$!
-for i in $(seq 1 200); do [ -e "$T/int/out/cage_0040.obj" ] && break; sleep 0.05; done
+# wait for frame 40 however long the start takes (a loaded machine, a sanitizer build): SIGINT sent
+# earlier would be lost, a background job ignores it until animate installs its handler
+for i in $(seq 1 2400); do [ -e "$T/int/out/cage_0040.obj" ] && break; sleep 0.05; done
 kill -INT $pid; wait $pid; rc=$?
 check "interrupted run exits 6" [ $rc = 6 ]
 grep -q "interrupted after" "$T/int.err" && ok || bad "no interruption message: $(cat "$T/int.err")"
