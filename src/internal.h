@@ -75,9 +75,7 @@ void *cd_calloc_array(size_t count, size_t size);
 /* Physical memory in bytes (0 if unknown). */
 uint64_t cd_physical_memory(void);
 
-/* Seconds on a monotonic clock (timings), and on the wall clock (compared
- * with file times: the kernel cache check). */
-double cd_now(void);
+/* Seconds on the wall clock (compared with file times: the kernel cache check, clock.c). */
 double cd_wall_clock(void);
 
 #endif
