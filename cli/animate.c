@@ -1141,6 +1141,120 @@ static int parse_pair(const char *s, char sep, double *x, double *y)
     return e != t && !*e && isfinite(*x) && isfinite(*y);
 }
 
+/* render SCENE.json: one frame of the scene (its models through their cage), optionally with the cage. */
+static int render_scene_frame(const char *path, const char *frame_s, const char *cage_flag, cli_options *o,
+                              cd_context *ctx, render_options *ro, unsigned char *rgb, char *err, size_t err_size)
+{
+    int code;
+    render_mesh *rm = NULL;
+    double **pos = NULL;
+    int nrm = 0;
+    scene sc;
+    code = load_scene(path, &sc);
+    if (code != EXIT_OK) return code;
+    {
+        /* the picture must not replace the scene's cage or a model */
+        const char *in[2 * 3 + 1] = {"the scene's cage", sc.cage, NULL};
+        const char *out[] = {"-o", o->output, NULL};
+        int c = 0;
+        for (int i = 0; i < sc.model_count && !c; i++) {
+            in[2] = "a model of the scene";
+            in[3] = sc.models[i].path;
+            in[4] = NULL;
+            c = cli_check_command_files("render", in, out);
+        }
+        if (!c && !sc.model_count) c = cli_check_command_files("render", in, out);
+        if (c) { scene_free(&sc); return c; }
+    }
+    int frame = sc.start;
+    if (frame_s) {
+        int fa, fb;
+        if (!parse_range(frame_s, &fa, &fb) || fa != fb) code = cli_usage_error("--frame needs a frame number, not '%s'", frame_s);
+        else if (fa < sc.start || fa > sc.start + sc.frames - 1)
+            code = cli_usage_error("--frame %d: the scene has frames %d to %d", fa, sc.start, sc.start + sc.frames - 1);
+        frame = fa;
+    }
+    anim a;
+    memset(&a, 0, sizeof a);
+    if (code == EXIT_OK) code = anim_open(&a, &sc, ctx, o, EVAL_DIRECT, NULL);
+    double *cage = NULL, *targets = NULL;
+    unsigned char *mark = NULL;
+    if (code == EXIT_OK) {
+        cage = malloc(sizeof(double) * 3 * (size_t)a.m);
+        targets = malloc(sizeof(double) * 3 * (size_t)sc.handle_count);
+        mark = calloc((size_t)a.m, 1);
+        rm = calloc((size_t)a.nm, sizeof *rm);
+        pos = calloc((size_t)a.nm, sizeof *pos);
+        if (!cage || !targets || !mark || !rm || !pos) { fprintf(stderr, "%s: out of memory\n", cli_program); code = EXIT_RESOURCE; }
+    }
+    if (code == EXIT_OK) {
+        cd_status st = anim_cage(&a, frame, targets, cage);
+        for (int mi = 0; mi < a.nm && st == CD_OK; mi++) {
+            anim_model *am = &a.models[mi];
+            pos[mi] = malloc(sizeof(double) * 3 * (size_t)(am->n ? am->n : 1));
+            if (!pos[mi]) { st = CD_ERR_MEMORY; break; }
+            st = cd_evaluate(ctx, am->binding, cage, CAGE_LEN(am->binding), pos[mi], 3 * (size_t)am->n);
+            int64_t nt = 0;
+            rm[mi].vertices = pos[mi];
+            rm[mi].vertex_count = (int32_t)am->n;
+            rm[mi].triangles = am->mesh ? cd_mesh_triangles(am->mesh) : cd_binding_triangles(am->binding, &nt);
+            rm[mi].triangle_count = am->mesh ? cd_mesh_triangle_count(am->mesh) : (int32_t)nt;
+            static const float palette[4][3] = {{0.80f, 0.74f, 0.62f}, {0.55f, 0.72f, 0.58f}, {0.62f, 0.66f, 0.82f}, {0.82f, 0.60f, 0.58f}};
+            memcpy(rm[mi].color, palette[mi % 4], sizeof rm[mi].color);
+            nrm++;
+        }
+        if (st != CD_OK) {
+            fprintf(stderr, "%s: render: frame %d: %s\n", cli_program, frame, cd_last_error(ctx)[0] ? cd_last_error(ctx) : cd_status_name(st));
+            code = cli_exit_code(st);
+        } else {
+            for (int32_t h = 0; h < sc.handle_count; h++) mark[sc.handles[h]] = 1;
+            render_wire wire = {cage, a.m, a.cm.triangles, a.cm.triangle_count, mark};
+            ro->fit_wire = cage_flag != NULL;
+            if (render_draw(ro, rm, nrm, cage_flag ? &wire : NULL, rgb, err, err_size) ||
+                render_write_png(o->output, rgb, ro->width, ro->height, err, err_size)) {
+                fprintf(stderr, "%s: %s\n", cli_program, err);
+                code = EXIT_RESOURCE;
+            } else
+                cli_note(o, "wrote %s (frame %d, %dx%d)\n", o->output, frame, ro->width, ro->height);
+        }
+    }
+    for (int mi = 0; pos && mi < a.nm; mi++) free(pos[mi]);
+    free(cage);
+    free(targets);
+    free(mark);
+    anim_close(&a);
+    scene_free(&sc);
+    free(pos);
+    free(rm);
+    return code;
+}
+
+/* render MESH.obj [CAGE.obj]: the mesh, and the cage as a wireframe. */
+static int render_obj_files(char **argv, int npos, const cli_options *o, cd_context *ctx, render_options *ro,
+                            unsigned char *rgb, char *err, size_t err_size)
+{
+    int code = EXIT_OK;
+    cd_mesh *mesh = NULL, *cm = NULL;
+    cd_status st = cd_mesh_load_obj(ctx, argv[0], &mesh);
+    if (st == CD_OK && npos == 2) st = cd_mesh_load_obj(ctx, argv[1], &cm);
+    if (st != CD_OK) code = cli_report(ctx, st, NULL);
+    else {
+        render_mesh one = {cd_mesh_vertices(mesh), cd_mesh_vertex_count(mesh), cd_mesh_triangles(mesh),
+                           cd_mesh_triangle_count(mesh), {0.80f, 0.74f, 0.62f}};
+        render_wire wire = {cm ? cd_mesh_vertices(cm) : NULL, cm ? cd_mesh_vertex_count(cm) : 0,
+                            cm ? cd_mesh_triangles(cm) : NULL, cm ? cd_mesh_triangle_count(cm) : 0, NULL};
+        if (render_draw(ro, &one, 1, cm ? &wire : NULL, rgb, err, err_size) ||
+            render_write_png(o->output, rgb, ro->width, ro->height, err, err_size)) {
+            fprintf(stderr, "%s: %s\n", cli_program, err);
+            code = EXIT_RESOURCE;
+        } else
+            cli_note(o, "wrote %s (%dx%d)\n", o->output, ro->width, ro->height);
+    }
+    cd_mesh_destroy(mesh);
+    cd_mesh_destroy(cm);
+    return code;
+}
+
 int cmd_render(int argc, char **argv)
 {
     int bad = 0;
@@ -1185,108 +1299,9 @@ int cmd_render(int argc, char **argv)
     unsigned char *rgb = malloc(3 * (size_t)ro.width * (size_t)ro.height);
     int code = EXIT_OK;
     char err[4096];
-    render_mesh *rm = NULL;
-    double **pos = NULL;
-    int nrm = 0;
     if (!rgb) { fprintf(stderr, "%s: out of memory\n", cli_program); cd_context_destroy(ctx); return EXIT_RESOURCE; }
-    if (is_scene) {
-        scene sc;
-        code = load_scene(argv[0], &sc);
-        if (code != EXIT_OK) { free(rgb); cd_context_destroy(ctx); return code; }
-        {
-            /* the picture must not replace the scene's cage or a model */
-            const char *in[2 * 3 + 1] = {"the scene's cage", sc.cage, NULL};
-            const char *out[] = {"-o", o.output, NULL};
-            int c = 0;
-            for (int i = 0; i < sc.model_count && !c; i++) {
-                in[2] = "a model of the scene";
-                in[3] = sc.models[i].path;
-                in[4] = NULL;
-                c = cli_check_command_files("render", in, out);
-            }
-            if (!c && !sc.model_count) c = cli_check_command_files("render", in, out);
-            if (c) { scene_free(&sc); free(rgb); cd_context_destroy(ctx); return c; }
-        }
-        int frame = sc.start;
-        if (frame_s) {
-            int fa, fb;
-            if (!parse_range(frame_s, &fa, &fb) || fa != fb) code = cli_usage_error("--frame needs a frame number, not '%s'", frame_s);
-            else if (fa < sc.start || fa > sc.start + sc.frames - 1)
-                code = cli_usage_error("--frame %d: the scene has frames %d to %d", fa, sc.start, sc.start + sc.frames - 1);
-            frame = fa;
-        }
-        anim a;
-        memset(&a, 0, sizeof a);
-        if (code == EXIT_OK) code = anim_open(&a, &sc, ctx, &o, EVAL_DIRECT, NULL);
-        double *cage = NULL, *targets = NULL;
-        unsigned char *mark = NULL;
-        if (code == EXIT_OK) {
-            cage = malloc(sizeof(double) * 3 * (size_t)a.m);
-            targets = malloc(sizeof(double) * 3 * (size_t)sc.handle_count);
-            mark = calloc((size_t)a.m, 1);
-            rm = calloc((size_t)a.nm, sizeof *rm);
-            pos = calloc((size_t)a.nm, sizeof *pos);
-            if (!cage || !targets || !mark || !rm || !pos) { fprintf(stderr, "%s: out of memory\n", cli_program); code = EXIT_RESOURCE; }
-        }
-        if (code == EXIT_OK) {
-            cd_status st = anim_cage(&a, frame, targets, cage);
-            for (int mi = 0; mi < a.nm && st == CD_OK; mi++) {
-                anim_model *am = &a.models[mi];
-                pos[mi] = malloc(sizeof(double) * 3 * (size_t)(am->n ? am->n : 1));
-                if (!pos[mi]) { st = CD_ERR_MEMORY; break; }
-                st = cd_evaluate(ctx, am->binding, cage, CAGE_LEN(am->binding), pos[mi], 3 * (size_t)am->n);
-                int64_t nt = 0;
-                rm[mi].vertices = pos[mi];
-                rm[mi].vertex_count = (int32_t)am->n;
-                rm[mi].triangles = am->mesh ? cd_mesh_triangles(am->mesh) : cd_binding_triangles(am->binding, &nt);
-                rm[mi].triangle_count = am->mesh ? cd_mesh_triangle_count(am->mesh) : (int32_t)nt;
-                static const float palette[4][3] = {{0.80f, 0.74f, 0.62f}, {0.55f, 0.72f, 0.58f}, {0.62f, 0.66f, 0.82f}, {0.82f, 0.60f, 0.58f}};
-                memcpy(rm[mi].color, palette[mi % 4], sizeof rm[mi].color);
-                nrm++;
-            }
-            if (st != CD_OK) {
-                fprintf(stderr, "%s: render: frame %d: %s\n", cli_program, frame, cd_last_error(ctx)[0] ? cd_last_error(ctx) : cd_status_name(st));
-                code = cli_exit_code(st);
-            } else {
-                for (int32_t h = 0; h < sc.handle_count; h++) mark[sc.handles[h]] = 1;
-                render_wire wire = {cage, a.m, a.cm.triangles, a.cm.triangle_count, mark};
-                ro.fit_wire = cage_flag != NULL;
-                if (render_draw(&ro, rm, nrm, cage_flag ? &wire : NULL, rgb, err, sizeof err) ||
-                    render_write_png(o.output, rgb, ro.width, ro.height, err, sizeof err)) {
-                    fprintf(stderr, "%s: %s\n", cli_program, err);
-                    code = EXIT_RESOURCE;
-                } else
-                    cli_note(&o, "wrote %s (frame %d, %dx%d)\n", o.output, frame, ro.width, ro.height);
-            }
-        }
-        for (int mi = 0; pos && mi < a.nm; mi++) free(pos[mi]);
-        free(cage);
-        free(targets);
-        free(mark);
-        anim_close(&a);
-        scene_free(&sc);
-    } else {
-        cd_mesh *mesh = NULL, *cm = NULL;
-        cd_status st = cd_mesh_load_obj(ctx, argv[0], &mesh);
-        if (st == CD_OK && npos == 2) st = cd_mesh_load_obj(ctx, argv[1], &cm);
-        if (st != CD_OK) code = cli_report(ctx, st, NULL);
-        else {
-            render_mesh one = {cd_mesh_vertices(mesh), cd_mesh_vertex_count(mesh), cd_mesh_triangles(mesh),
-                               cd_mesh_triangle_count(mesh), {0.80f, 0.74f, 0.62f}};
-            render_wire wire = {cm ? cd_mesh_vertices(cm) : NULL, cm ? cd_mesh_vertex_count(cm) : 0,
-                                cm ? cd_mesh_triangles(cm) : NULL, cm ? cd_mesh_triangle_count(cm) : 0, NULL};
-            if (render_draw(&ro, &one, 1, cm ? &wire : NULL, rgb, err, sizeof err) ||
-                render_write_png(o.output, rgb, ro.width, ro.height, err, sizeof err)) {
-                fprintf(stderr, "%s: %s\n", cli_program, err);
-                code = EXIT_RESOURCE;
-            } else
-                cli_note(&o, "wrote %s (%dx%d)\n", o.output, ro.width, ro.height);
-        }
-        cd_mesh_destroy(mesh);
-        cd_mesh_destroy(cm);
-    }
-    free(pos);
-    free(rm);
+    if (is_scene) code = render_scene_frame(argv[0], frame_s, cage_flag, &o, ctx, &ro, rgb, err, sizeof err);
+    else code = render_obj_files(argv, npos, &o, ctx, &ro, rgb, err, sizeof err);
     free(rgb);
     cd_context_destroy(ctx);
     return code;
