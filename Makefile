@@ -33,7 +33,7 @@ CLI_OBJ := $(patsubst %.c,$(BUILD)/obj/%.o,$(wildcard cli/*.c))
 # the tests link the command line's scene, PC2 and render code (all of cli/ but main)
 CLI_LIB_OBJ := $(filter-out $(BUILD)/obj/cli/main.o,$(CLI_OBJ))
 TEST_OBJ := $(patsubst tests/%.c,$(BUILD)/obj/tests/%.o,$(wildcard tests/*.c))
-BENCH_SRC := $(wildcard bench/*.c)
+BENCH_SRC := $(filter-out bench/bench_common.c,$(wildcard bench/*.c))
 BENCH_BIN := $(BENCH_SRC:bench/%.c=$(BUILD)/%)
 
 .PHONY: all lib test demo deps bench install uninstall clean asan test-asan format format-check format-deps
@@ -90,8 +90,9 @@ $(BUILD)/test_runner: $(TEST_OBJ) $(CLI_LIB_OBJ) $(BUILD)/libcagedeform-internal
 $(BUILD)/short_cage: tests/programs/short_cage.c $(BUILD)/libcagedeform.a
 	$(CC) $(CPPFLAGS) $(CFLAGS) $(LDFLAGS) -o $@ $< $(BUILD)/libcagedeform.a $(LIBS)
 # benchmarks: native code for the machine-limit loops (bench/limits.h)
-$(BUILD)/bench_%: bench/bench_%.c $(BUILD)/libcagedeform-internal.a $(wildcard bench/*.h) tests/geometry.c
-	$(CC) $(CPPFLAGS) $(CFLAGS) -O3 -march=native -ffp-contract=fast -o $@ $< tests/geometry.c \
+$(BUILD)/bench_%: bench/bench_%.c $(BUILD)/libcagedeform-internal.a $(wildcard bench/*.h) bench/bench_common.c \
+    tests/geometry.c
+	$(CC) $(CPPFLAGS) $(CFLAGS) -O3 -march=native -ffp-contract=fast -o $@ $< bench/bench_common.c tests/geometry.c \
 	    $(BUILD)/libcagedeform-internal.a $(LIBS)
 # only bench_peers (the sgemm comparison) links OpenBLAS
 $(BUILD)/bench_peers: private LIBS += -lopenblas
@@ -109,8 +110,11 @@ test: deps
 	$(MAKE) all
 	bash tests/run_all.sh $(BUILD)
 
+# warm: PoCL compiles the kernels once into its cache (seconds on a cold cache),
+# so that the demo's timings are of the work, not of the compiler
 demo: deps
 	$(MAKE) $(BUILD)/cagedeform
+	$(BUILD)/cagedeform warm
 	$(BUILD)/cagedeform demo -o demo_out
 
 # Benchmarks (bench/run.sh): `bench` quick (< 3 minutes), `bench-full` (~20 minutes,
@@ -239,6 +243,9 @@ install: lib $(BUILD)/cagedeform
 	chmod 644 $(DESTDIR)$(PREFIX)/lib/pkgconfig/cagedeform.pc
 	@# a new library in a folder of ld.so.conf is only found after ldconfig (root, no staging)
 	@if [ -z "$(DESTDIR)" ] && [ "$$(id -u)" = 0 ] && command -v ldconfig >/dev/null; then ldconfig || true; fi
+	@# the installing user's PoCL kernel cache (not for staged DESTDIR installs); best effort
+	@if [ -z "$(DESTDIR)" ]; then $(BUILD)/cagedeform warm || \
+	    echo "install: cagedeform warm failed: the first run will build the kernels" >&2; fi
 
 # Removes what install put there (same PREFIX and DESTDIR), nothing else.
 uninstall:

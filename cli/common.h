@@ -11,7 +11,7 @@
 #define TARGETS_LEN(s) (3 * (size_t)cd_solver_handle_count(s))
 #define MESH_LEN(m) (3 * (size_t)cd_mesh_vertex_count(m))
 
-/* Exit codes (README "Exit codes"). */
+/* Exit codes (docs/cli.md "Exit codes"). */
 enum {
     EXIT_OK = 0,
     EXIT_USAGE = 2,    /* bad command line */
@@ -28,6 +28,7 @@ typedef struct cli_options {
     cd_context_options ctx;
     cd_solver_options solver;
     int quiet;
+    int timings;              /* --timings: the full breakdown */
     int weld;
     int list_devices;
     int streaming;            /* --streaming: never the dense weight matrix */
@@ -66,11 +67,19 @@ typedef struct cli_mesh {
 cd_status cli_load_cage_mesh(cd_context *ctx, const char *path, int weld, const cli_mesh *weld_like,
                              cli_mesh *out);
 void cli_mesh_free(cli_mesh *m);
+/* The command line's hint after a failed cage check ("" if none): --weld for an open cage. */
+const char *cli_cage_hint(cd_context *ctx, int welded);
 cd_status cli_make_cage(cd_context *ctx, const cli_options *o, const char *path, const cli_mesh *m,
                         cd_cage **cage);
-/* Binds the model's vertices, reporting outside points. */
+/* Binds the model's vertices, reporting outside points and a timing line
+ * for the bind. */
 cd_status cli_bind_model(cd_context *ctx, const cli_options *o, const cd_cage *cage, const cd_mesh *model,
                          const char *model_path, cd_binding **out);
+/* The same, recording the bind's and the outside test's timings in *t for
+ * the command's own timing line (cli_timings_report; nothing printed). */
+struct cli_timings;
+cd_status cli_bind_model_timed(cd_context *ctx, const cli_options *o, const cd_cage *cage, const cd_mesh *model,
+                               const char *model_path, cd_binding **out, struct cli_timings *t);
 
 /* Index of the first non-finite value of v[0..n), or -1: results that
  * overflow (float on the OpenCL backend, float in PC2 caches) are bad
@@ -85,4 +94,5 @@ int cmd_cage(int argc, char **argv);
 int cmd_devices(int argc, char **argv);
 int cmd_demo(int argc, char **argv);
 int cmd_check(int argc, char **argv);
+int cmd_warm(int argc, char **argv);
 #endif

@@ -31,9 +31,11 @@ static const char *help =
     "                                                with clearance M x diagonal (default 0.01); deform also takes\n"
     "                                                --autocage N [--autocage-output CAGE.obj] instead of CAGE.obj\n"
     "  cagedeform devices                            list OpenCL devices\n"
+    "  cagedeform warm                               build every OpenCL kernel once, so that PoCL's kernel\n"
+    "                                                cache holds them (make demo and make install run it)\n"
     "  cagedeform animate SCENE.json [--frames A:B] [-o DIR] [--autocage N]\n"
     "                                                keyframed handles -> PC2 point caches and OBJ sequences\n"
-    "                                                (scene format: README \"Animation\")\n"
+    "                                                (scene format: docs/formats.md)\n"
     "  cagedeform render SCENE.json [--frame F] [--cage] -o OUT.png\n"
     "  cagedeform render MESH.obj [CAGE.obj] -o OUT.png\n"
     "                                                preview picture (PNG): shaded model, cage as wireframe\n"
@@ -45,13 +47,17 @@ static const char *help =
     "                           output paths start from, default the scene's directory)\n"
     "  --backend opencl|reference   OpenCL kernels (default) or the double-precision C reference\n"
     "  --precision single|double    weights in float (default) or double (OpenCL needs cl_khr_fp64)\n"
-    "  --device N|list          OpenCL device number from 'devices' (default: first CPU device)\n"
+    "  --device N|list          OpenCL device number from 'devices' (default: first CPU device);\n"
+    "                           --device list (or --list-devices) lists them\n"
     "  --weld                   merge cage vertices with identical coordinates before checking\n"
     "  --memory-limit SIZE      bytes the weights may take (e.g. 1.5G, 800M; default: the available memory);\n"
     "                           deform, animate and render stream past it: the weights are computed tile by\n"
     "                           tile and never held whole (the run says which path it took and why)\n"
     "  --streaming              stream even when the dense weights would fit\n"
     "  -q, --quiet              no progress or timing notes (warnings and errors still shown)\n"
+    "  --timings                after the one-line timing summary (bind rate, set-up: read, checks, device,\n"
+    "                           kernels cached or built, outside test; write; total), the full breakdown\n"
+    "                           (also with CAGEDEFORM_VERBOSE set)\n"
     "  cage solver (cage, deform --handles):\n"
     "  --method laplacian|arap  Laplacian least squares (default) or as-rigid-as-possible\n"
     "  --laplacian uniform|cotan    Laplacian weights (default uniform)\n"
@@ -108,6 +114,7 @@ static int run(int argc, char **argv)
     if (!strcmp(cmd, "autocage")) return cmd_autocage(argc, argv);
     if (!strcmp(cmd, "devices")) return cmd_devices(argc, argv);
     if (!strcmp(cmd, "demo")) return cmd_demo(argc, argv);
+    if (!strcmp(cmd, "warm")) return cmd_warm(argc, argv);
     if (!strcmp(cmd, "animate")) return cmd_animate(argc, argv);
     if (!strcmp(cmd, "render")) return cmd_render(argc, argv);
     if (!strcmp(cmd, "pc2-merge")) return cmd_pc2_merge(argc, argv);

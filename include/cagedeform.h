@@ -21,6 +21,13 @@
  *    takes a context for its message; cd_context_create, which has none
  *    yet, writes it into a caller buffer (CD_ERROR_SIZE bytes always hold a
  *    whole message).  A message is at most CD_ERROR_SIZE - 1 bytes.
+ *  - Messages.  A message says what failed, on which object, with the
+ *    numbers: "cage triangle 7 (vertices 3 9 4) has zero area".  Indices
+ *    of vertices, triangles, points, handles, weights and frames in
+ *    messages are 0-based, as in the arrays of this API (and in the handle
+ *    and scene files of the command line); line numbers of files count
+ *    from 1.  Running out of memory names what was being allocated.
+ *    Messages never name command-line options (the library has none).
  *  - NULL.  A NULL handle, array or out pointer is refused with
  *    CD_ERR_ARGUMENT, never dereferenced (an array may be NULL when its count
  *    is 0 where a function says so).  On failure a function that creates an
@@ -78,7 +85,9 @@
  *    CD_ERR_MEMORY, never fatal, and the weights are checked against the
  *    memory limit before they are allocated.
  *  - Output.  The library never prints, never exits or aborts and never
- *    installs signal handlers.  Warnings and notes go to the context's log
+ *    installs signal handlers (internal invariants are assert()ed unless
+ *    built with -DNDEBUG: one that fails is a bug in cagedeform, never a
+ *    reaction to input or to a resource running out).  Warnings and notes go to the context's log
  *    callback only; long work reports to the progress callback, which may
  *    cancel it (CD_ERR_CANCELLED).  Callbacks run on the calling thread,
  *    inside the call; the message passed to the log callback is valid only
@@ -228,7 +237,7 @@ typedef struct cd_cage_report {
 
 /* Copies and validates a cage (vertices: vertex_count x 3, triangles:
  * triangle_count x 3; neither is retained).  Refuses (CD_ERR_INPUT, message
- * names the first offending edge or triangle, 1-based) a cage with fewer
+ * names the first offending edge or triangle) a cage with fewer
  * than 4 vertices or triangles, an index out of range, a non-finite
  * coordinate, a degenerate, zero-area or duplicate triangle, an open or
  * non-manifold edge, inconsistent orientation, an unused vertex, no extent
@@ -663,6 +672,72 @@ typedef enum cd_bind_kind {
  * CD_ERR_ARGUMENT (NULL path or kind), CD_ERR_IO (cannot read),
  * CD_ERR_INPUT (not a bind file, an unknown version). */
 cd_status cd_bind_file_kind(cd_context *ctx, const char *path, cd_bind_kind *kind);
+
+/* ------------------------------------------------------------------ */
+/* Bind timings: where the time of a bind went (src/bind/binding.c).    */
+/* The library measures and never prints; a program reports them.       */
+
+typedef enum cd_kernel_cache {
+    CD_KERNELS_NOT_BUILT = 0, /* no kernels built in this call: built by an earlier call on the
+                                 context, or the reference backend */
+    CD_KERNELS_CACHED = 1,    /* loaded from the OpenCL implementation's cache (PoCL: its kernel
+                                 cache was warm; nothing was written to it) */
+    CD_KERNELS_BUILT = 2,     /* compiled in this call (PoCL wrote its kernel cache: it was cold,
+                                 disabled, or another process wrote it at the same time) */
+    CD_KERNELS_UNKNOWN = 3    /* built or loaded: this implementation's cache cannot be inspected */
+} cd_kernel_cache;
+
+/* Seconds of wall time (monotonic clock) spent by the cd_bind / cd_bind_f
+ * call that made the binding, by phase.  The one-time costs of a context
+ * (device, kernels) appear in the first bind that needs them, 0 later.
+ * total = device + kernels + bind, and bind = prepare + kernel + careful +
+ * normalize (to rounding): bind is the per-bind work, what a benchmark
+ * that binds on a warm context measures. */
+typedef struct cd_bind_timings {
+    size_t struct_size;         /* set by the caller: sizeof(cd_bind_timings) */
+    double total;               /* the whole call */
+    double device;              /* OpenCL platform, device, context and queue set-up */
+    double kernels;             /* building the bind kernels and their first run on one tile
+                                   (where PoCL compiles each kernel for the device) */
+    cd_kernel_cache kernel_cache;
+    double bind;                /* the bind proper: all of the call but device and kernels */
+    double prepare;             /* input checks, copies of points and cage, cage geometry, and the
+                                   rest of the call outside the backend */
+    double kernel;              /* the MVC pass over all pairs, with its buffers (OpenCL) or the
+                                   whole double-precision bind (reference backend) */
+    double careful;             /* the careful host path: hard pairs in double/quad precision,
+                                   points on the cage recomputed whole */
+    double normalize;           /* normalisation, points well outside recomputed in double, release
+                                   of the device buffers */
+    int64_t pairs;              /* points x cage triangles */
+    int64_t careful_pairs;      /* pairs that took the careful path */
+    int64_t recomputed_points;  /* points recomputed whole on the host (on the cage, far outside) */
+} cd_bind_timings;
+
+/* Copies the timings of the bind that made the binding into *timings
+ * (cd_bind_timings t = {sizeof t}; struct_size as for every report struct,
+ * see Structs above).  A binding loaded from a file or deserialized has all
+ * times and counts 0.  ctx may be NULL (only used for the message).
+ * Errors: CD_ERR_ARGUMENT (NULL binding or timings, struct_size out of
+ * range). */
+cd_status cd_binding_timings(cd_context *ctx, const cd_binding *binding, cd_bind_timings *timings);
+
+/* Which bound points lie outside the bound cage: exactly the points
+ * cd_cage_winding counts for the binding's rest points and cage with this
+ * context's backend (winding number below 0.5, and not within 1e-6 of the
+ * cage's diagonal of its surface), for a fraction of its cost: an OpenCL
+ * bind of a cage that is one connected surface without self-intersections
+ * already knows the side of most points from the sign of their weights'
+ * sum (src/bind/outside.c says why), so only the points it leaves in doubt
+ * get a winding number; bindings of other cages, of the reference backend
+ * or read from files get one for every point.  *outside_count receives the
+ * count; *winding_points (may be NULL) how many points needed a winding
+ * number; outside (may be NULL) receives point_count flags, 1 = outside
+ * (outside_capacity bytes).  Errors: CD_ERR_ARGUMENT (NULL ctx, binding or
+ * outside_count; outside shorter than point_count), CD_ERR_MEMORY,
+ * CD_ERR_DEVICE. */
+cd_status cd_binding_outside(cd_context *ctx, const cd_binding *binding, int64_t *outside_count,
+                             int64_t *winding_points, unsigned char *outside, size_t outside_capacity);
 
 /* ------------------------------------------------------------------ */
 /* Version 0.2 API ends here.                                           */

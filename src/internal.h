@@ -22,6 +22,10 @@ struct cd_context {
 
 /* Records a message for ctx (may be NULL) and returns status. */
 cd_status cd_fail(cd_context *ctx, cd_status status, const char *fmt, ...) CD_PRINTF(3, 4);
+/* Records "out of memory allocating WHAT (COUNT x SIZE bytes)" and returns
+ * CD_ERR_MEMORY: the one form of out-of-memory messages (they say what was
+ * being allocated). */
+cd_status cd_fail_alloc(cd_context *ctx, const char *what, size_t count, size_t size);
 /* Appends to the existing message (for build logs). */
 void cd_append_error(cd_context *ctx, const char *text);
 void cd_log(cd_context *ctx, cd_log_level level, const char *fmt, ...) CD_PRINTF(3, 4);
@@ -56,11 +60,22 @@ void cd_struct_write(void *caller_struct, const void *full, size_t full_size);
  * above CD_MAX_COUNT; negative counts are left to the caller. */
 cd_status cd_check_max_count(cd_context *ctx, const char *fn, const char *what, int64_t count);
 
+#define CD_PI 3.14159265358979323846
+
+/* Monotonic seconds (timings in reports and logs). */
+double cd_now(void);
+/* The bounding box of n points (x y z interleaved) and its diagonal, the
+ * library's length scale (n = 0: lo = +inf, hi = -inf, diagonal NaN). */
+double cd_bbox(const double *xyz, int64_t n, double lo[3], double hi[3]);
+
 /* Checked allocation helpers: NULL on overflow or failure. */
 void *cd_malloc_array(size_t count, size_t size);
 void *cd_calloc_array(size_t count, size_t size);
 
 /* Physical memory in bytes (0 if unknown). */
 uint64_t cd_physical_memory(void);
+
+/* Seconds on the wall clock (compared with file times: the kernel cache check, clock.c). */
+double cd_wall_clock(void);
 
 #endif

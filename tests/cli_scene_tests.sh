@@ -255,7 +255,9 @@ find "$T/mid" -name '*.tmp.*' | grep -q . && bad "temporary files left after a f
 sed 's/"frames": 20/"frames": 200000/; s|"obj": "out/{model}_{frame:03}.obj", ||' "$S" > "$T/s/long.json"
 "$CLI" animate "$T/s/long.json" -o "$T/int" --threads 1 2>"$T/int.err" &
 pid=$!
-for i in $(seq 1 200); do [ -e "$T/int/out/cage_0040.obj" ] && break; sleep 0.05; done
+# wait for frame 40 however long the start takes (a loaded machine, a sanitizer build): SIGINT sent
+# earlier would be lost, a background job ignores it until animate installs its handler
+for i in $(seq 1 2400); do [ -e "$T/int/out/cage_0040.obj" ] && break; sleep 0.05; done
 kill -INT $pid; wait $pid; rc=$?
 check "interrupted run exits 6" [ $rc = 6 ]
 grep -q "interrupted after" "$T/int.err" && ok || bad "no interruption message: $(cat "$T/int.err")"
@@ -283,9 +285,10 @@ for f in "$T"/ex/examples/scenes/*.json; do
     start=$(grep -o '"start": *[0-9]*' "$f" | grep -o '[0-9]*$'); start=${start:-1}
     expect 0 "" "" -- "$CLI" animate "$f" --frames "$start:$((start + 2))" -o "$T/exout/$(basename "$f" .json)" -q
 done
-# the README's complete example is examples/scenes/complete.json (which ran above)
-awk '/^## Animation/ {a = 1} a && /^```json/ {j = 1; next} j && /^```/ {exit} j {print}' "$ROOT/README.md" > "$T/readme.json"
-cmp -s "$T/readme.json" "$ROOT/examples/scenes/complete.json" && ok || bad "README example differs from examples/scenes/complete.json"
+# the complete example of docs/formats.md is examples/scenes/complete.json (which ran above)
+awk '/^## Scene files/ {a = 1} a && /^```json/ {j = 1; next} j && /^```/ {exit} j {print}' "$ROOT/docs/formats.md" > "$T/doc.json"
+cmp -s "$T/doc.json" "$ROOT/examples/scenes/complete.json" && ok ||
+    bad "the example of docs/formats.md differs from examples/scenes/complete.json"
 # one frame of the demo model: the PC2 equals deform with the written cage
 if [ -f "$T/ex/examples/scenes/bend.json" ]; then
     "$CLI" animate "$T/ex/examples/scenes/bend.json" --frames 24:24 -o "$T/bend" -q || bad "bend example frame 24"

@@ -45,4 +45,6 @@ void register_batch_tests(void);
 void register_api_lengths_tests(void);
 void register_stream_tests(void);
 void register_handles_tests(void);
+void register_timings_tests(void);
+void register_outside_tests(void);
 #endif

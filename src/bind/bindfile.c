@@ -1,4 +1,4 @@
-/* Bind files: a 64-byte header and a checksummed payload (README "Bind file").
+/* Bind files: a 64-byte header and a checksummed payload (docs/formats.md "Bind file").
  *
  *  0  char[8]  "CDBIND\r\n"        magic (the CR LF catches text-mode mangling)
  *  8  u32      format version (1; 2 is a handle-space binding: handle_file.c)
@@ -55,7 +55,7 @@ static cd_status emit_payload(cd_context *ctx, const cd_binding *b, cd_bind_sink
     const int dbl = b->precision == CD_PRECISION_DOUBLE;
     const size_t ws = dbl ? 8 : 4;
     unsigned char *row = cd_malloc_array((size_t)m, ws);
-    if (!row) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!row) return cd_fail_alloc(ctx, "a row of weights", (size_t)m, ws);
     for (int64_t i = 0; i < b->point_count && !s->failed; i++) {
         for (int32_t v = 0; v < m; v++) {
             size_t k = cd_weight_index(i, v, m);
@@ -155,7 +155,8 @@ static cd_status read_payload(cd_context *ctx, const char *name, const header *h
     b->model_triangle_count = h->f;
     if (!row || (h->f && !b->model_triangles)) {
         free(row);
-        return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+        return cd_fail(ctx, CD_ERR_MEMORY, "%s: out of memory allocating a row of %d weights and %lld model triangles",
+                       name, (int)h->m, (long long)h->f);
     }
     int ok = cd_bind_get(src, b->rest_cage, sizeof(double) * 3 * (size_t)h->m) &&
              cd_bind_get(src, b->cage_triangles, sizeof(int32_t) * 3 * (size_t)h->t) &&
@@ -185,17 +186,17 @@ static cd_status check_contents(cd_context *ctx, const char *name, const header 
     const size_t ws = h->word12 ? 8 : 4;
     for (int32_t i = 0; i < 3 * h->t; i++)
         if (b->cage_triangles[i] < 0 || b->cage_triangles[i] >= h->m)
-            return cd_fail(ctx, CD_ERR_INPUT, "%s: cage triangle %d has an index out of range", name, i / 3 + 1);
+            return cd_fail(ctx, CD_ERR_INPUT, "%s: cage triangle %d has an index out of range", name, i / 3);
     for (int64_t i = 0; i < 3 * h->f; i++)
         if (b->model_triangles[i] < 0 || b->model_triangles[i] >= h->n)
             return cd_fail(ctx, CD_ERR_INPUT, "%s: model triangle %lld has an index out of range", name,
-                           (long long)(i / 3 + 1));
+                           (long long)(i / 3));
     for (int64_t i = 0; i < 3 * h->n; i++)
         if (!isfinite(b->rest_points[i]))
-            return cd_fail(ctx, CD_ERR_INPUT, "%s: point %lld is not finite", name, (long long)(i / 3 + 1));
+            return cd_fail(ctx, CD_ERR_INPUT, "%s: point %lld is not finite", name, (long long)(i / 3));
     for (int32_t i = 0; i < 3 * h->m; i++)
         if (!isfinite(b->rest_cage[i]))
-            return cd_fail(ctx, CD_ERR_INPUT, "%s: cage vertex %d is not finite", name, i / 3 + 1);
+            return cd_fail(ctx, CD_ERR_INPUT, "%s: cage vertex %d is not finite", name, i / 3);
     for (int64_t i = 0; i < h->n; i++)
         for (int32_t v = 0; v < h->m; v++) {
             const char *at = (const char *)b->weights + cd_weight_index(i, v, h->m) * ws;
@@ -203,8 +204,8 @@ static cd_status check_contents(cd_context *ctx, const char *name, const header 
             if (h->word12) memcpy(&w, at, sizeof w);
             else { float f; memcpy(&f, at, sizeof f); w = f; }
             if (!isfinite(w))
-                return cd_fail(ctx, CD_ERR_INPUT, "%s: weight %d of point %lld is not finite", name, v + 1,
-                               (long long)(i + 1));
+                return cd_fail(ctx, CD_ERR_INPUT, "%s: weight %d of point %lld is not finite", name, v,
+                               (long long)i);
         }
     for (int64_t i = h->n; i < b->tile_count * CD_TILE; i++)
         for (int32_t v = 0; v < h->m; v++) memset((char *)b->weights + cd_weight_index(i, v, h->m) * ws, 0, ws);

@@ -4,6 +4,7 @@
 #include "bind/binding.h"
 #include <inttypes.h>
 #include <pthread.h>
+#include <stddef.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -93,7 +94,7 @@ cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_ve
     cd_status st = cd_binding_check_memory(ctx, point_count, cage_vertex_count, precision);
     if (st != CD_OK) return st;
     cd_binding *b = calloc(1, sizeof *b);
-    if (!b) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!b) return cd_fail_alloc(ctx, "a binding", 1, sizeof *b);
     b->point_count = point_count;
     b->tile_count = (point_count + CD_TILE - 1) / CD_TILE;
     b->cage_vertex_count = cage_vertex_count;
@@ -121,6 +122,7 @@ void cd_binding_destroy(cd_binding *b)
     free(b->rest_cage);
     free(b->cage_triangles);
     free(b->model_triangles);
+    free(b->side);
     free(b);
 }
 
@@ -134,6 +136,7 @@ static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double 
     if (n < 1 || n > (int64_t)INT32_MAX - CD_TILE)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind: point count %" PRId64 " out of range (1 .. %d)", n,
                        INT32_MAX - CD_TILE);
+    const double started = cd_now();
     for (int64_t i = 0; i < 3 * n; i++) {
         double v = pd ? pd[i] : (double)pf[i];
         if (!isfinite(v))
@@ -146,11 +149,17 @@ static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double 
     for (int64_t i = 0; i < 3 * n; i++) b->rest_points[i] = pd ? pd[i] : (double)pf[i];
     memcpy(b->rest_cage, cage->vertices, sizeof(double) * 3 * (size_t)cage->vertex_count);
     memcpy(b->cage_triangles, cage->triangles, sizeof(int32_t) * 3 * (size_t)cage->triangle_count);
+    cd_bind_timings t = {.struct_size = sizeof t, .pairs = n * cage->triangle_count};
     cd_cage_geometry g;
     st = cd_geometry_build(ctx, cage->vertices, cage->vertex_count, cage->triangles, cage->triangle_count, &g);
+    double backend = 0; /* seconds in the backend's bind */
     if (st == CD_OK) {
-        st = ctx->options.backend == CD_BACKEND_REFERENCE ? cd_bind_reference(ctx, &g, b)
-                                                          : cd_bind_opencl(ctx, &g, b);
+        if (ctx->options.backend == CD_BACKEND_OPENCL) st = cd_bind_opencl_prepare(ctx, &g, b, &t);
+        const double backend_started = cd_now();
+        if (st == CD_OK)
+            st = ctx->options.backend == CD_BACKEND_REFERENCE ? cd_bind_reference(ctx, &g, b)
+                                                              : cd_bind_opencl(ctx, &g, b);
+        backend = cd_now() - backend_started;
         cd_geometry_free(&g);
     }
     if (st != CD_OK) { cd_binding_destroy(b); return st; }
@@ -159,7 +168,30 @@ static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double 
                "%" PRId64 " of %" PRId64 " points lie within 1e-6 of the cage's diagonal of its surface: their "
                "weights change steeply with position (on the surface they are the surface interpolation)",
                b->near_surface_count, b->point_count);
+    /* the parts add up to the whole: the backend's clean-up counts as
+     * normalisation (its last phase), the rest of the call as preparation */
+    t.kernel = b->timings.kernel;
+    t.careful = b->timings.careful;
+    t.normalize = backend - t.kernel - t.careful;
+    t.careful_pairs = b->timings.careful_pairs;
+    t.recomputed_points = b->timings.recomputed_points;
+    t.total = cd_now() - started;
+    t.bind = t.total - t.device - t.kernels;
+    t.prepare = t.bind - backend;
+    b->timings = t;
     *out = b;
+    return CD_OK;
+}
+
+cd_status cd_binding_timings(cd_context *ctx, const cd_binding *b, cd_bind_timings *timings)
+{
+    if (!b || !timings) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_timings: NULL binding or timings");
+    if (cd_struct_size_check(ctx, NULL, 0, "cd_binding_timings: timings", timings,
+                             CD_STRUCT_MIN(cd_bind_timings, recomputed_points), sizeof *timings) != CD_OK)
+        return CD_ERR_ARGUMENT;
+    cd_bind_timings full = b->timings;
+    full.struct_size = sizeof full;
+    cd_struct_write(timings, &full, sizeof full);
     return CD_OK;
 }
 
@@ -189,11 +221,11 @@ cd_status cd_binding_set_triangles(cd_context *ctx, cd_binding *b, const int32_t
     for (int64_t i = 0; i < 3 * count; i++)
         if (tris[i] < 0 || tris[i] >= b->point_count)
             return cd_fail(ctx, CD_ERR_INPUT, "triangle %lld refers to point %d, but there are %lld",
-                           (long long)(i / 3 + 1), tris[i] + 1, (long long)b->point_count);
+                           (long long)(i / 3), tris[i], (long long)b->point_count);
     int32_t *copy = NULL;
     if (count > 0) {
         copy = cd_malloc_array((size_t)count * 3, sizeof *copy);
-        if (!copy) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+        if (!copy) return cd_fail_alloc(ctx, "the binding's triangles", (size_t)count * 3, sizeof *copy);
         memcpy(copy, tris, sizeof *copy * 3 * (size_t)count);
     }
     free(b->model_triangles);
@@ -218,9 +250,7 @@ cd_status cd_binding_weights(cd_context *ctx, const cd_binding *b, int64_t point
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_weights: the row holds %zu values, %d needed", cap,
                        b->cage_vertex_count);
     for (int32_t v = 0; v < b->cage_vertex_count; v++) {
-        size_t k = cd_weight_index(point, v, b->cage_vertex_count);
-        row[v] = b->precision == CD_PRECISION_DOUBLE ? ((const double *)b->weights)[k]
-                                                     : (double)((const float *)b->weights)[k];
+        row[v] = cd_weight_load(b, cd_weight_index(point, v, b->cage_vertex_count));
     }
     return CD_OK;
 }
@@ -249,17 +279,17 @@ cd_status cd_binding_check_cage(cd_context *ctx, const cd_binding *b, const doub
                 return cd_fail(ctx, CD_ERR_INPUT,
                                "triangle %d of the deformed cage is (%d %d %d): its orientation differs from the "
                                "other triangles' relative to the bound cage",
-                               t + 1, p[0] + 1, p[1] + 1, p[2] + 1);
+                               t, p[0], p[1], p[2]);
             if (!same && !flipped)
                 return cd_fail(ctx, CD_ERR_INPUT,
                                "triangle %d of the deformed cage is (%d %d %d), the bound cage has (%d %d %d) "
-                               "(1-based vertex numbers): the topology differs",
-                               t + 1, p[0] + 1, p[1] + 1, p[2] + 1, q[0] + 1, q[1] + 1, q[2] + 1);
+                               ": the topology differs",
+                               t, p[0], p[1], p[2], q[0], q[1], q[2]);
         }
     }
     for (int32_t i = 0; i < 3 * nv; i++)
         if (!isfinite(verts[i]))
-            return cd_fail(ctx, CD_ERR_INPUT, "deformed cage vertex %d has a non-finite coordinate", i / 3 + 1);
+            return cd_fail(ctx, CD_ERR_INPUT, "deformed cage vertex %d has a non-finite coordinate", i / 3);
     return CD_OK;
 }
 
@@ -292,9 +322,9 @@ static cd_status check_cages(cd_context *ctx, const char *fn, const cd_binding *
         double v = in.d ? in.d[i] : (double)in.f[i];
         if (isfinite(v)) continue;
         if (frames == 1)
-            return cd_fail(ctx, CD_ERR_INPUT, "deformed cage vertex %zu has a non-finite coordinate", i / 3 + 1);
+            return cd_fail(ctx, CD_ERR_INPUT, "deformed cage vertex %zu has a non-finite coordinate", i / 3);
         return cd_fail(ctx, CD_ERR_INPUT, "frame %zu: deformed cage vertex %zu has a non-finite coordinate",
-                       i / per + 1, i % per / 3 + 1);
+                       i / per, i % per / 3);
     }
     return CD_OK;
 }

@@ -20,12 +20,31 @@ struct cd_binding {
     int64_t model_triangle_count;
     int64_t near_surface_count; /* points within 1e-6 of the cage diagonal of its surface (bind only) */
     uint64_t serial;           /* unique in the process: keys the contexts' device caches */
+    cd_bind_timings timings;    /* of the bind that made it (zero if loaded); the backends fill
+                                   kernel, careful, normalize and the counts */
+    unsigned char *side;        /* CD_SIDE_* per point, as the OpenCL bind's weight sums tell it
+                                   (outside.c); NULL if unknown (other backends, bind files) */
 };
+
+enum { CD_SIDE_UNKNOWN = 0, CD_SIDE_INSIDE = 1, CD_SIDE_OUTSIDE = 2 };
 
 static inline size_t cd_weight_index(int64_t point, int32_t vertex, int32_t vertex_count)
 {
     return ((size_t)(point / CD_TILE) * (size_t)vertex_count + (size_t)vertex) * CD_TILE +
            (size_t)(point % CD_TILE);
+}
+
+/* Weight k (cd_weight_index) of a binding in double, whatever its precision;
+ * the store rounds to float for a single-precision binding. */
+static inline double cd_weight_load(const cd_binding *b, size_t k)
+{
+    if (b->precision == CD_PRECISION_DOUBLE) return ((const double *)b->weights)[k];
+    return (double)((const float *)b->weights)[k];
+}
+static inline void cd_weight_store(cd_binding *b, size_t k, double w)
+{
+    if (b->precision == CD_PRECISION_DOUBLE) ((double *)b->weights)[k] = w;
+    else ((float *)b->weights)[k] = (float)w;
 }
 
 /* Allocates an empty binding (weights uninitialised); copies cage and points. */
@@ -39,12 +58,19 @@ cd_status cd_binding_check_memory(cd_context *ctx, int64_t point_count, int32_t 
 /* Backends (mvc_reference.c / cl_mvc.c). */
 cd_status cd_bind_reference(cd_context *ctx, const cd_cage_geometry *g, cd_binding *b);
 cd_status cd_bind_opencl(cd_context *ctx, const cd_cage_geometry *g, cd_binding *b);
+/* Sets up the device and, on the context's first bind in b's precision,
+ * builds the kernels and runs them once on one tile (opencl/warm.c):
+ * fills t->device, t->kernels and t->kernel_cache for what it did. */
+cd_status cd_bind_opencl_prepare(cd_context *ctx, const cd_cage_geometry *g, const cd_binding *b,
+                                 cd_bind_timings *t);
 cd_status cd_evaluate_reference(cd_context *ctx, const cd_binding *b, const double *deformed,
                                 double *out_d, float *out_f);
 cd_status cd_evaluate_opencl(cd_context *ctx, const cd_binding *b, const double *deformed,
                              double *out_d, float *out_f);
 cd_status cd_evaluate_batch_opencl(cd_context *ctx, const cd_binding *b, int32_t frames, const double *cages,
                                    float *out);
+/* How the normalising kernel flags a point's side (kernels/mvc.cl). */
+#define CD_FLAG_SIDE_OUTSIDE 8
 cd_status cd_winding_opencl(cd_context *ctx, const cd_cage_geometry *g, const double *points,
                             int64_t point_count, double *winding);
 #endif

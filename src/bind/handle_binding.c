@@ -49,7 +49,7 @@ static cd_status solve_responses(cd_context *ctx, cd_solver *solver, const cd_ha
 {
     size_t mv = 3 * (size_t)hb->cage_vertex_count, h3 = 3 * (size_t)hb->handle_count;
     double *u = cd_malloc_array(h3, sizeof(double));
-    if (!u) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!u) return cd_fail_alloc(ctx, "the handle targets", h3, sizeof(double));
     cd_status st = cd_solver_solve(ctx, solver, hb->rest_targets, h3, p0, mv);
     for (size_t k = 0; k < h3 && st == CD_OK; k++) {
         memcpy(u, hb->rest_targets, sizeof(double) * h3);
@@ -200,7 +200,8 @@ cd_status cd_bind_handles(cd_context *ctx, const cd_cage *cage, const double *po
     size_t mv = 3 * (size_t)cage->vertex_count;
     double *R = cd_malloc_array(mv * 3 * (size_t)handle_count, sizeof(double));
     double *p0 = cd_malloc_array(mv, sizeof(double));
-    if (!hb || !R || !p0) st = cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!hb || !R || !p0)
+        st = cd_fail_alloc(ctx, "the cage responses to the handles", mv * 3 * (size_t)handle_count, sizeof(double));
     if (st == CD_OK) st = fill_header(ctx, cage, points, point_count, handles, (int32_t)handle_count, &o, hb);
     if (st == CD_OK) st = solve_responses(ctx, solver, hb, R, p0, cage->diagonal);
     if (st == CD_OK && responses_separable(R, (int32_t)handle_count, (int32_t)cage->vertex_count)) {
@@ -260,11 +261,11 @@ cd_status cd_handle_binding_set_triangles(cd_context *ctx, cd_handle_binding *hb
     for (int64_t i = 0; i < 3 * count; i++)
         if (tris[i] < 0 || tris[i] >= hb->point_count)
             return cd_fail(ctx, CD_ERR_INPUT, "triangle %lld refers to point %d, but there are %lld",
-                           (long long)(i / 3 + 1), tris[i] + 1, (long long)hb->point_count);
+                           (long long)(i / 3), tris[i], (long long)hb->point_count);
     int32_t *copy = NULL;
     if (count > 0) {
         copy = cd_malloc_array((size_t)count * 3, sizeof *copy);
-        if (!copy) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+        if (!copy) return cd_fail_alloc(ctx, "the model triangles", (size_t)count * 3, sizeof *copy);
         memcpy(copy, tris, sizeof *copy * 3 * (size_t)count);
     }
     free(hb->model_triangles);

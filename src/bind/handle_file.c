@@ -124,19 +124,19 @@ static cd_status check_indices(cd_context *ctx, const char *name, const cd_handl
 {
     for (int32_t i = 0; i < 3 * hb->cage_triangle_count; i++)
         if (hb->cage_triangles[i] < 0 || hb->cage_triangles[i] >= hb->cage_vertex_count)
-            return cd_fail(ctx, CD_ERR_INPUT, "%s: cage triangle %d has an index out of range", name, i / 3 + 1);
+            return cd_fail(ctx, CD_ERR_INPUT, "%s: cage triangle %d has an index out of range", name, i / 3);
     for (int64_t i = 0; i < 3 * hb->model_triangle_count; i++)
         if (hb->model_triangles[i] < 0 || hb->model_triangles[i] >= hb->point_count)
             return cd_fail(ctx, CD_ERR_INPUT, "%s: model triangle %lld has an index out of range", name,
-                           (long long)(i / 3 + 1));
+                           (long long)(i / 3));
     unsigned char *seen = cd_calloc_array((size_t)hb->cage_vertex_count, 1);
-    if (!seen) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!seen) return cd_fail_alloc(ctx, "the handle check", (size_t)hb->cage_vertex_count, 1);
     cd_status st = CD_OK;
     for (int32_t i = 0; i < hb->handle_count && st == CD_OK; i++) {
         int32_t v = hb->handles[i];
         if (v < 0 || v >= hb->cage_vertex_count || seen[v])
             st = cd_fail(ctx, CD_ERR_INPUT, "%s: handle %d (cage vertex %d) is out of range or repeated", name,
-                         i + 1, v);
+                         i, v);
         else
             seen[v] = 1;
     }
@@ -152,14 +152,14 @@ static cd_status check_contents(cd_context *ctx, const char *name, cd_handle_bin
     size_t n3 = 3 * (size_t)hb->point_count;
     for (size_t i = 0; i < n3; i++)
         if (!isfinite(hb->rest_points[i]) || !isfinite(hb->base[i]))
-            return cd_fail(ctx, CD_ERR_INPUT, "%s: point %zu is not finite", name, i / 3 + 1);
+            return cd_fail(ctx, CD_ERR_INPUT, "%s: point %zu is not finite", name, i / 3);
     for (int32_t i = 0; i < 3 * hb->cage_vertex_count; i++)
         if (!isfinite(hb->rest_cage[i]))
-            return cd_fail(ctx, CD_ERR_INPUT, "%s: cage vertex %d is not finite", name, i / 3 + 1);
+            return cd_fail(ctx, CD_ERR_INPUT, "%s: cage vertex %d is not finite", name, i / 3);
     for (size_t i = 0; i < (size_t)hb->point_count * (size_t)hb->field_count; i++)
         if (!isfinite(hb->response[i]))
             return cd_fail(ctx, CD_ERR_INPUT, "%s: response %zu of point %zu is not finite", name,
-                           i % (size_t)hb->field_count + 1, i / (size_t)hb->field_count + 1);
+                           i % (size_t)hb->field_count, i / (size_t)hb->field_count);
     if (!isfinite(hb->weight) || hb->weight <= 0)
         return cd_fail(ctx, CD_ERR_INPUT, "%s: handle weight %g is not a positive number", name, hb->weight);
     for (int32_t i = 0; i < hb->handle_count; i++)
@@ -182,7 +182,7 @@ static cd_status read_file(cd_context *ctx, const char *path, FILE *f, cd_handle
     if (st == CD_OK) st = check_header(ctx, path, &h, total);
     if (st != CD_OK) return st;
     cd_handle_binding *hb = calloc(1, sizeof *hb);
-    if (!hb) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!hb) return cd_fail_alloc(ctx, "a handle-space binding", 1, sizeof *hb);
     hb->point_count = h.n;
     hb->cage_vertex_count = h.m;
     hb->cage_triangle_count = h.t;
@@ -193,7 +193,7 @@ static cd_status read_file(cd_context *ctx, const char *path, FILE *f, cd_handle
     st = cd_handle_binding_alloc_arrays(ctx, hb);
     if (st == CD_OK && h.f) {
         hb->model_triangles = cd_malloc_array((size_t)h.f * 3, sizeof(int32_t));
-        if (!hb->model_triangles) st = cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+        if (!hb->model_triangles) st = cd_fail_alloc(ctx, "the model triangles", (size_t)h.f * 3, sizeof(int32_t));
     }
     cd_bind_source src = {f, NULL, 0, 0, {NULL, NULL, 0, 0, FNV_OFFSET, {0}, 0, 0}};
     if (st == CD_OK) st = read_payload(ctx, path, &h, &src, hb);

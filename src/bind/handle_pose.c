@@ -35,7 +35,8 @@ static cd_status target_offsets(cd_context *ctx, const cd_handle_binding *hb, co
     handle_list(hb, list, sizeof list);
     int32_t *slot = cd_malloc_array((size_t)hb->cage_vertex_count, sizeof(int32_t));
     unsigned char *seen = cd_calloc_array((size_t)(hb->handle_count ? hb->handle_count : 1), 1);
-    cd_status st = slot && seen ? CD_OK : cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    cd_status st =
+        slot && seen ? CD_OK : cd_fail_alloc(ctx, "the handle slots", (size_t)hb->cage_vertex_count, sizeof(int32_t));
     for (int32_t v = 0; st == CD_OK && v < hb->cage_vertex_count; v++) slot[v] = -1;
     for (int32_t i = 0; st == CD_OK && i < hb->handle_count; i++) slot[hb->handles[i]] = i;
     for (int64_t i = 0; st == CD_OK && i < count; i++) {
@@ -44,17 +45,17 @@ static cd_status target_offsets(cd_context *ctx, const cd_handle_binding *hb, co
         if (s < 0)
             st = cd_fail(ctx, CD_ERR_INPUT,
                          "target %d is for cage vertex %d, which is not a handle of this binding (it was bound with "
-                         "the %d handles %s, 0-based): bind again with this handle set", (int)(i + 1), v,
+                         "the %d handles %s, 0-based): bind again with this handle set", (int)i, v,
                          hb->handle_count,
                          list);
         else if (seen[s])
-            st = cd_fail(ctx, CD_ERR_INPUT, "target %d: cage vertex %d has a target already", (int)(i + 1), v);
+            st = cd_fail(ctx, CD_ERR_INPUT, "target %d: cage vertex %d has a target already", (int)i, v);
         else {
             seen[s] = 1;
             for (int c = 0; c < 3; c++) {
                 double t = targets[3 * (size_t)i + (size_t)c];
                 if (!isfinite(t))
-                    st = cd_fail(ctx, CD_ERR_INPUT, "target %d (cage vertex %d) is not finite", (int)(i + 1), v);
+                    st = cd_fail(ctx, CD_ERR_INPUT, "target %d (cage vertex %d) is not finite", (int)i, v);
                 d[3 * (size_t)s + (size_t)c] = t - hb->rest_targets[3 * (size_t)s + (size_t)c];
             }
         }
@@ -63,7 +64,7 @@ static cd_status target_offsets(cd_context *ctx, const cd_handle_binding *hb, co
         if (!seen[i])
             st = cd_fail(ctx, CD_ERR_INPUT,
                          "handle %d (cage vertex %d) of the binding has no target: a pose needs targets for exactly "
-                         "the %d bound handles (%s, 0-based), in any order", i + 1, hb->handles[i],
+                         "the %d bound handles (%s, 0-based), in any order", i, hb->handles[i],
                          hb->handle_count, list);
     free(slot);
     free(seen);
@@ -105,7 +106,7 @@ static cd_status pose_common(cd_context *ctx, const cd_handle_binding *hb, const
                        "targets for exactly the bound handles", (long long)count, hb->handle_count, list);
     }
     double *d = cd_malloc_array(3 * (size_t)hb->handle_count, sizeof(double));
-    if (!d) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!d) return cd_fail_alloc(ctx, "the target offsets", 3 * (size_t)hb->handle_count, sizeof(double));
     cd_status st = target_offsets(ctx, hb, handles, targets, count, d);
     if (st == CD_OK) pose_points(hb, d, od, of);
     free(d);

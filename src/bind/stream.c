@@ -116,7 +116,7 @@ static cd_status check_arguments(cd_context *ctx, const cd_cage *cage, const dou
     for (size_t i = 0; i < (size_t)frames * per_cage; i++)
         if (!isfinite(cages[i]))
             return cd_fail(ctx, CD_ERR_INPUT, "frame %zu: deformed cage vertex %zu has a non-finite coordinate",
-                           i / per_cage + 1, i % per_cage / 3 + 1);
+                           i / per_cage, i % per_cage / 3);
     return CD_OK;
 }
 
@@ -189,7 +189,7 @@ static cd_status run_tile(stream_run *r, int64_t first, stream_callbacks *cb)
                                r->double_output ? r->out_d : NULL};
         if (r->sink(r->user, &blk))
             return cd_fail(r->ctx, CD_ERR_IO, "the output sink failed on points %" PRId64 " to %" PRId64
-                           ", frames %d to %d", first + 1, first + count, f0 + 1, f0 + fc);
+                           ", frames %d to %d", first, first + count - 1, f0, f0 + fc - 1);
     }
     if (cd_report_progress(r->ctx, "streamed evaluation", cb->base + 1.0 / tiles))
         return cd_fail(r->ctx, CD_ERR_CANCELLED, "streamed evaluation cancelled at point %" PRId64, first + count);

@@ -2,6 +2,7 @@
  * handling of points on the cage and a quadruple-precision path for the
  * pairs where the double formula cancels (point near a triangle's plane). */
 #include "mvc/mvc.h"
+#include <assert.h>
 #include <float.h>
 #include <math.h>
 #include <quadmath.h>
@@ -39,17 +40,12 @@ cd_status cd_geometry_build(cd_context *ctx, const double *vertices, int32_t ver
                             const int32_t *triangles, int32_t triangle_count,
                             cd_cage_geometry *out)
 {
+    assert(vertices && triangles && vertex_count > 0 && triangle_count > 0); /* a cage checked by the caller */
     memset(out, 0, sizeof *out);
     out->tris = cd_malloc_array((size_t)triangle_count, sizeof *out->tris);
-    if (!out->tris) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory for %d cage triangles", triangle_count);
-    double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
-    for (int32_t i = 0; i < vertex_count; i++)
-        for (int j = 0; j < 3; j++) {
-            lo[j] = fmin(lo[j], vertices[3 * i + j]);
-            hi[j] = fmax(hi[j], vertices[3 * i + j]);
-        }
-    double diag = sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
-                       (hi[2] - lo[2]) * (hi[2] - lo[2]));
+    if (!out->tris) return cd_fail_alloc(ctx, "the cage geometry", (size_t)triangle_count, sizeof *out->tris);
+    double lo[3], hi[3];
+    double diag = cd_bbox(vertices, vertex_count, lo, hi);
     for (int32_t t = 0; t < triangle_count; t++) {
         cd_tri_geom *tg = &out->tris[t];
         for (int k = 0; k < 3; k++) {
@@ -228,5 +224,5 @@ double cd_winding_point(const cd_cage_geometry *g, const double x[3])
                      dot3(a[2], a[0]) * d[1];
         total += 2 * atan2(det, den);
     }
-    return total / (4 * 3.14159265358979323846);
+    return total / (4 * CD_PI);
 }

@@ -1,12 +1,15 @@
 /* The reference backend: plain double-precision C bind and interpolation. */
 #include "bind/binding.h"
+#include <assert.h>
 #include <stdlib.h>
 #include <string.h>
 
 cd_status cd_bind_reference(cd_context *ctx, const cd_cage_geometry *g, cd_binding *b)
 {
+    assert(g->vertex_count == b->cage_vertex_count && b->point_count > 0);
+    const double started = cd_now();
     double *row = cd_malloc_array((size_t)g->vertex_count, sizeof(double));
-    if (!row) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!row) return cd_fail_alloc(ctx, "a row of weights", (size_t)g->vertex_count, sizeof(double));
     const int32_t m = g->vertex_count;
     int64_t step = b->point_count / 100 + 1;
     for (int64_t i = 0; i < b->point_count; i++) {
@@ -17,25 +20,14 @@ cd_status cd_bind_reference(cd_context *ctx, const cd_cage_geometry *g, cd_bindi
         int near = 0;
         cd_mvc_point(g, b->rest_points + 3 * i, row, &near);
         b->near_surface_count += near;
-        for (int32_t v = 0; v < m; v++) {
-            size_t k = cd_weight_index(i, v, m);
-            if (b->precision == CD_PRECISION_DOUBLE)
-                ((double *)b->weights)[k] = row[v];
-            else
-                ((float *)b->weights)[k] = (float)row[v];
-        }
+        for (int32_t v = 0; v < m; v++) cd_weight_store(b, cd_weight_index(i, v, m), row[v]);
     }
     /* padding lanes of the last tile: zero */
     for (int64_t i = b->point_count; i < b->tile_count * CD_TILE; i++)
-        for (int32_t v = 0; v < m; v++) {
-            size_t k = cd_weight_index(i, v, m);
-            if (b->precision == CD_PRECISION_DOUBLE)
-                ((double *)b->weights)[k] = 0;
-            else
-                ((float *)b->weights)[k] = 0;
-        }
+        for (int32_t v = 0; v < m; v++) cd_weight_store(b, cd_weight_index(i, v, m), 0);
     cd_report_progress(ctx, "bind", 1.0);
     free(row);
+    b->timings.kernel = cd_now() - started; /* all of it, in double precision */
     return CD_OK;
 }
 
@@ -44,7 +36,7 @@ cd_status cd_evaluate_reference(cd_context *ctx, const cd_binding *b, const doub
 {
     const int32_t m = b->cage_vertex_count;
     double *disp = cd_malloc_array((size_t)m * 3, sizeof(double));
-    if (!disp) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!disp) return cd_fail_alloc(ctx, "the cage displacements", (size_t)m * 3, sizeof(double));
     for (int32_t i = 0; i < 3 * m; i++) disp[i] = deformed[i] - b->rest_cage[i];
     for (int64_t tile = 0; tile < b->tile_count; tile++) {
         double acc[CD_TILE][3];
@@ -52,8 +44,7 @@ cd_status cd_evaluate_reference(cd_context *ctx, const cd_binding *b, const doub
         for (int32_t v = 0; v < m; v++) {
             size_t base = ((size_t)tile * (size_t)m + (size_t)v) * CD_TILE;
             for (int l = 0; l < CD_TILE; l++) {
-                double w = b->precision == CD_PRECISION_DOUBLE ? ((const double *)b->weights)[base + l]
-                                                               : (double)((const float *)b->weights)[base + l];
+                double w = cd_weight_load(b, base + l);
                 acc[l][0] += w * disp[3 * v];
                 acc[l][1] += w * disp[3 * v + 1];
                 acc[l][2] += w * disp[3 * v + 2];
