@@ -82,8 +82,11 @@ $(BUILD)/libcagedeform.so: $(LIB_OBJ) $(BUILD)/exports.map
 	ln -sf libcagedeform.so.$(VERSION) $(BUILD)/libcagedeform.so.$(SOVERSION)
 	ln -sf libcagedeform.so.$(VERSION) $@
 
-$(BUILD)/cagedeform: $(CLI_OBJ) $(BUILD)/libcagedeform.a
-	$(CC) $(LDFLAGS) -o $@ $(CLI_OBJ) $(BUILD)/libcagedeform.a $(LIBS)
+# the command line uses the public API, plus the library's output-path rule
+# (src/core/output_path.c, plain POSIX), which it links itself
+CLI_SHARED_OBJ := $(BUILD)/obj/src/core/output_path.o
+$(BUILD)/cagedeform: $(CLI_OBJ) $(CLI_SHARED_OBJ) $(BUILD)/libcagedeform.a
+	$(CC) $(LDFLAGS) -o $@ $(CLI_OBJ) $(CLI_SHARED_OBJ) $(BUILD)/libcagedeform.a $(LIBS)
 $(BUILD)/test_runner: $(TEST_OBJ) $(CLI_LIB_OBJ) $(BUILD)/libcagedeform-internal.a
 	$(CC) $(LDFLAGS) -o $@ $(TEST_OBJ) $(CLI_LIB_OBJ) $(BUILD)/libcagedeform-internal.a $(LIBS)
 # tests/programs: programs built against the public static library only (run under valgrind by tests/api_tests.sh)

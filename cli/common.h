@@ -4,6 +4,9 @@
 #include "cagedeform.h"
 #include <stdio.h>
 
+/* The command line's one pi (it uses only the public API, so not the library's CD_PI). */
+#define CLI_PI 3.14159265358979323846
+
 /* Values in a deformed cage of binding b: the length of cage arrays the CLI
  * sizes from the binding (after cd_binding_check_cage). */
 #define CAGE_LEN(b) (3 * (size_t)cd_binding_cage_vertex_count(b))

@@ -7,7 +7,6 @@
 #include <string.h>
 #include <sys/stat.h>
 
-#define PI 3.14159265358979323846
 #define RINGS 9        /* cage cross-sections along x */
 #define HALF_LENGTH 2.0
 
@@ -22,8 +21,8 @@ static void make_model(int around, int along, double **vout, int32_t *nv, int32_
         double s = (double)i / along, x = HALF_LENGTH * (2 * s - 1) * 0.98;
         double end = sqrt(fmax(0, 1 - pow(fabs(2 * s - 1), 8))); /* rounded caps */
         for (int j = 0; j < around; j++) {
-            double a = 2 * PI * j / around;
-            double r = 0.45 * end * (1 + 0.08 * sin(7 * a) * sin(11 * PI * s) + 0.05 * cos(23 * PI * s));
+            double a = 2 * CLI_PI * j / around;
+            double r = 0.45 * end * (1 + 0.08 * sin(7 * a) * sin(11 * CLI_PI * s) + 0.05 * cos(23 * CLI_PI * s));
             v[3 * k] = x;
             v[3 * k + 1] = r * cos(a);
             v[3 * k + 2] = r * sin(a);
@@ -76,12 +75,12 @@ static void pose(const char *name, const double *rest, int32_t nv, double *out)
         double x = rest[3 * i], y = rest[3 * i + 1], z = rest[3 * i + 2];
         double s = (x + HALF_LENGTH * 1.06) / (2 * HALF_LENGTH * 1.06); /* 0..1 along */
         if (!strcmp(name, "bend")) {            /* arc of 90 degrees about z */
-            double ang = (s - 0.5) * PI / 2, R = 2 * HALF_LENGTH / (PI / 2);
+            double ang = (s - 0.5) * CLI_PI / 2, R = 2 * HALF_LENGTH / (CLI_PI / 2);
             out[3 * i] = (R - y) * sin(ang);
             out[3 * i + 1] = R - (R - y) * cos(ang);
             out[3 * i + 2] = z;
         } else if (!strcmp(name, "twist")) {    /* 180 degrees end to end */
-            double ang = (s - 0.5) * PI;
+            double ang = (s - 0.5) * CLI_PI;
             out[3 * i] = x;
             out[3 * i + 1] = y * cos(ang) - z * sin(ang);
             out[3 * i + 2] = y * sin(ang) + z * cos(ang);

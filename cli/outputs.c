@@ -1,6 +1,7 @@
 /* Output identity checks and the output-target rule (see outputs.h). */
 #define _XOPEN_SOURCE 700 /* realpath */
 #include "outputs.h"
+#include "core/output_path.h"
 #include <errno.h>
 #include <fcntl.h>
 #include <limits.h>
@@ -130,7 +131,7 @@ int cli_paths_output(cli_paths *p, const char *label, const char *path, int fram
 {
     char *target;
     int direct;
-    if (cli_output_target(path, &target, &direct, err, n)) return 1;
+    if (cd_output_path_resolve(path, &target, &direct, err, n)) return 1;
     struct stat st;
     int exists = stat(target, &st) == 0;
     if (exists && S_ISFIFO(st.st_mode) && !fifo_ok) {
@@ -201,66 +202,3 @@ int cli_paths_check(cli_paths *p, char *err, size_t n)
 
 /* ------------------------------------------------------------------ */
 
-int cli_output_target(const char *path, char **target, int *direct, char *err, size_t n)
-{
-    *target = NULL;
-    *direct = 0;
-    struct stat ls, st;
-    char *resolved = NULL;
-    if (lstat(path, &ls) == 0 && S_ISLNK(ls.st_mode)) {
-        if (stat(path, &st) != 0) {
-            snprintf(err, n, "cannot write %s: it is a symbolic link to a missing file (%s)", path, strerror(errno));
-            return 1;
-        }
-        resolved = realpath(path, NULL);
-        if (!resolved) { snprintf(err, n, "cannot write %s: %s", path, strerror(errno)); return 1; }
-    } else if (stat(path, &st) != 0)
-        st.st_mode = 0; /* a new file */
-    if (S_ISDIR(st.st_mode) || S_ISBLK(st.st_mode) || S_ISSOCK(st.st_mode)) {
-        snprintf(err, n, "cannot write %s: it is a %s", path,
-                 S_ISDIR(st.st_mode) ? "directory" : S_ISBLK(st.st_mode) ? "block device (refused)" : "socket");
-        free(resolved);
-        return 1;
-    }
-    *direct = S_ISCHR(st.st_mode) || S_ISFIFO(st.st_mode);
-    *target = resolved ? resolved : strdup(path);
-    if (!*target) { snprintf(err, n, "cannot write %s: out of memory", path); return 1; }
-    return 0;
-}
-
-int cli_temp_create(const char *target, char **temp)
-{
-    static const char chars[] = "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789";
-    static const char suffix[] = ".tmp.XXXXXX";
-    const size_t sl = sizeof suffix - 1;
-    size_t len = strlen(target);
-    const char *slash = strrchr(target, '/');
-    size_t base = slash ? (size_t)(slash + 1 - target) : 0, name = len - base;
-    if (name + sl > NAME_MAX) name = NAME_MAX - sl; /* a long name: its start, then the suffix */
-    *temp = malloc(base + name + sl + 1);
-    if (!*temp) { errno = ENOMEM; return -1; }
-    memcpy(*temp, target, base + name);
-    memcpy(*temp + base + name, suffix, sl + 1);
-    char *x = *temp + base + name + 5;
-    struct timespec ts;
-    clock_gettime(CLOCK_REALTIME, &ts);
-    uint64_t r = (uint64_t)ts.tv_nsec * 0x9E3779B97F4A7C15ull ^ (uint64_t)getpid() << 32 ^ (uint64_t)(uintptr_t)temp;
-    int fd = -1;
-    for (int attempt = 0; attempt < 1000 && fd < 0; attempt++) {
-        for (int i = 0; i < 6; i++) {
-            r ^= r << 13;
-            r ^= r >> 7;
-            r ^= r << 17;
-            x[i] = chars[r % 62];
-        }
-        fd = open(*temp, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
-        if (fd < 0 && errno != EEXIST) break;
-    }
-    if (fd < 0) {
-        int e = errno;
-        free(*temp);
-        *temp = NULL;
-        errno = e;
-    }
-    return fd;
-}

@@ -1,18 +1,18 @@
 /* Output files of the command line, checked before anything is written
- * (README "Output files"):
+ * (docs/cli.md, "Robustness"):
  *  - every output is resolved and compared with every other output and with
  *    every input by file identity (device and inode; for a file that does
  *    not exist yet, the resolved folder plus the name), so that no spelling
  *    (o/./m.pc2, o//m.pc2, a symbolic link, a hard link) and no frame
  *    pattern lets one output replace another or an input;
- *  - one rule for where an output goes (the same as the library's
- *    cd_output_target): a symbolic link is written through (its target is
- *    replaced, the link stays; a link to nothing is refused), a character
- *    device or a FIFO is written in place, a directory, block device or
- *    socket is refused.  Character devices may be named more than once
+ *  - one rule for where an output goes, the library's own
+ *    (src/core/output_path.h, linked into the command line): a symbolic
+ *    link is written through (its target is replaced, the link stays; a
+ *    link to nothing is refused), a character device or a FIFO is written
+ *    in place, a directory, block device or socket is refused.  Character devices may be named more than once
  *    (/dev/null for every output).
- * The writers in cli/ (PC2, PNG) use cli_output_target and cli_temp_create;
- * the library's writers follow the same rule. */
+ * The writers in cli/ (PC2, PNG) use cd_output_path_resolve and
+ * cd_temp_create from there, as the library's writers do. */
 #ifndef CD_CLI_OUTPUTS_H
 #define CD_CLI_OUTPUTS_H
 #include <stddef.h>
@@ -42,20 +42,13 @@ void cli_paths_free(cli_paths *p);
  * to its reader's message).  Returns 0, or -1 out of memory. */
 int cli_paths_input(cli_paths *p, const char *label, const char *path);
 /* Adds an output (frame: INT_MIN if not a frame of a sequence).  Refuses
- * what cli_output_target refuses, and a FIFO where !fifo_ok (PC2 caches are
+ * what cd_output_path_resolve refuses, and a FIFO where !fifo_ok (PC2 caches are
  * written at offsets).  Returns 0, or 1 with a message in err. */
 int cli_paths_output(cli_paths *p, const char *label, const char *path, int frame, int fifo_ok, char *err,
                      size_t err_size);
 /* Compares everything added.  Returns 0, or 1 with a message naming both
  * paths (and their roles) of the first collision. */
 int cli_paths_check(cli_paths *p, char *err, size_t err_size);
-
-/* Where an output goes (rule above): *target (malloc'd) is the file to
- * replace or open, *direct set for a device or FIFO.  0, or 1 with err. */
-int cli_output_target(const char *path, char **target, int *direct, char *err, size_t err_size);
-/* A temporary next to target whose name fits NAME_MAX, created 0666 less
- * the umask.  Returns the descriptor and *temp (malloc'd), or -1 (errno). */
-int cli_temp_create(const char *target, char **temp);
 
 /* For a command's files (label/path pairs, each list ended by NULL; a NULL
  * path is skipped): 0 when the outputs can be written, else prints

@@ -1,6 +1,7 @@
 /* PC2 point caches: writer, header reader, merge (see pc2.h). */
 #include "pc2.h"
 #include "outputs.h"
+#include "core/output_path.h"
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
@@ -77,11 +78,11 @@ static int write_all_at(int fd, const void *buf, size_t n, off_t off)
     return 0;
 }
 
-/* A temporary next to the file it will replace (cli_temp_create), with the
+/* A temporary next to the file it will replace (cd_temp_create), with the
  * mode of that file if there is one. */
 static int make_temp(const char *target, char **temp, char *err, size_t n)
 {
-    int fd = cli_temp_create(target, temp);
+    int fd = cd_temp_create(target, temp);
     if (fd < 0) {
         snprintf(err, n, "cannot write %s: %s", target, strerror(errno));
         return -1;
@@ -99,7 +100,7 @@ int pc2_create(pc2_writer *w, const char *path, int32_t points, float start, flo
     w->start = start;
     w->rate = rate;
     int direct = 0;
-    if (cli_output_target(path, &w->path, &direct, err, n)) { pc2_abort(w); return 1; }
+    if (cd_output_path_resolve(path, &w->path, &direct, err, n)) { pc2_abort(w); return 1; }
     struct stat st;
     if (direct && stat(w->path, &st) == 0 && !S_ISCHR(st.st_mode)) {
         snprintf(err, n, "cannot write %s: it is a FIFO, and a point cache is written at offsets", path);

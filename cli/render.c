@@ -1,6 +1,8 @@
 /* Software rasterizer and PNG writer for preview pictures (see render.h). */
 #include "render.h"
+#include "common.h"
 #include "outputs.h"
+#include "core/output_path.h"
 #include <errno.h>
 #include <fcntl.h>
 #include <float.h>
@@ -15,7 +17,6 @@
 #include <unistd.h>
 
 #define SS 2 /* supersampling per axis */
-#define RENDER_PI 3.14159265358979323846
 
 void render_options_init(render_options *o)
 {
@@ -180,7 +181,7 @@ static int setup_camera(const render_options *o, const render_mesh *meshes, int 
     }
     radius = sqrt(radius);
     if (!(radius > 0) || !isfinite(radius)) radius = 1;
-    double az = o->azimuth * RENDER_PI / 180, el = o->elevation * RENDER_PI / 180;
+    double az = o->azimuth * CLI_PI / 180, el = o->elevation * CLI_PI / 180;
     to_eye[0] = sin(az) * cos(el);
     to_eye[1] = sin(el);
     to_eye[2] = cos(az) * cos(el);
@@ -413,9 +414,9 @@ int render_write_png(const char *path, const unsigned char *rgb, int w, int h, c
 {
     char *tmp = NULL, *target = NULL;
     int direct = 0;
-    if (cli_output_target(path, &target, &direct, err, n)) return 1;
+    if (cd_output_path_resolve(path, &target, &direct, err, n)) return 1;
     /* a device or FIFO is written in place, never replaced by a file */
-    int fd = direct ? open(target, O_WRONLY | O_TRUNC) : cli_temp_create(target, &tmp);
+    int fd = direct ? open(target, O_WRONLY | O_TRUNC) : cd_temp_create(target, &tmp);
     if (fd < 0) {
         snprintf(err, n, "cannot write %s: %s", path, strerror(errno));
         free(target);

@@ -2,6 +2,7 @@
  * Every message names the file and the JSON path of the problem, e.g.
  * "scene.json: groups[1].keys[0].rotate: expected an array of 3 numbers". */
 #include "scene.h"
+#include "common.h"
 #include <cjson/cJSON.h>
 #include <ctype.h>
 #include <errno.h>
@@ -828,7 +829,7 @@ static void eval_numeric(const scene_group *g, const int *idx, int n, double fra
 
 void scene_axis_angle_matrix(const double axis[3], double degrees, double R[9])
 {
-    double a = degrees * (SCENE_PI / 180), c = cos(a), s = sin(a), t = 1 - c;
+    double a = degrees * (CLI_PI / 180), c = cos(a), s = sin(a), t = 1 - c;
     double x = axis[0], y = axis[1], z = axis[2];
     R[0] = t * x * x + c;     R[1] = t * x * y - s * z; R[2] = t * x * z + s * y;
     R[3] = t * x * y + s * z; R[4] = t * y * y + c;     R[5] = t * y * z - s * x;
@@ -858,7 +859,7 @@ void scene_euler_matrix(const double e[3], const char *order, double R[9])
 
 static void quat_from_axis(const double axis[3], double degrees, double q[4])
 {
-    double h = degrees * (SCENE_PI / 360), s = sin(h);
+    double h = degrees * (CLI_PI / 360), s = sin(h);
     q[0] = cos(h);
     q[1] = axis[0] * s;
     q[2] = axis[1] * s;

@@ -94,7 +94,6 @@ int cmd_animate(int argc, char **argv);
 int cmd_render(int argc, char **argv);
 int cmd_pc2_merge(int argc, char **argv);
 int cmd_pc2_info(int argc, char **argv);
-#define SCENE_PI 3.14159265358979323846
 /* Rotation matrices (row-major 3x3) of the scene's two rotation forms. */
 void scene_axis_angle_matrix(const double axis[3], double degrees, double R[9]);
 void scene_euler_matrix(const double e[3], const char *order, double R[9]);

@@ -33,6 +33,26 @@ void cd_log(cd_context *ctx, cd_log_level level, const char *fmt, ...) CD_PRINTF
 int cd_report_progress(cd_context *ctx, const char *what, double fraction);
 void cd_clear_error(cd_context *ctx);
 
+/* The one cleanup convention for a function that holds resources: its
+ * result lives in a cd_status named `status`, and every failure jumps to
+ * its single `done:` label, which releases what the function still holds
+ * and returns status.  CD_TRY takes a call's status; CD_TRY_ALLOC allocates
+ * count elements of *ptr (cd_malloc_array) and fails naming what; the
+ * OpenCL code adds CD_CL_CHECK for cl_int results (opencl/runtime.h). */
+#define CD_TRY(expr)                                                                                                   \
+    do {                                                                                                               \
+        status = (expr);                                                                                               \
+        if (status != CD_OK) goto done;                                                                                \
+    } while (0)
+#define CD_TRY_ALLOC(ctx, ptr, count, what)                                                                            \
+    do {                                                                                                               \
+        (ptr) = cd_malloc_array((size_t)(count), sizeof *(ptr));                                                       \
+        if (!(ptr)) {                                                                                                  \
+            status = cd_fail_alloc((ctx), (what), (size_t)(count), sizeof *(ptr));                                     \
+            goto done;                                                                                                 \
+        }                                                                                                              \
+    } while (0)
+
 struct cd_cage {
     int32_t vertex_count;
     int32_t triangle_count;

@@ -5,6 +5,7 @@
 #include "test.h"
 #include "geometry.h"
 #include "cagedeform.h"
+#include "cli/common.h"
 #include "cli/scene.h"
 #include "cli/pc2.h"
 #include "cli/render.h"
@@ -289,7 +290,7 @@ static void test_scene_keys_exact(void)
 static double rotation_angle(const double R[9])
 {
     double c = (R[0] + R[4] + R[8] - 1) / 2;
-    return acos(fmax(-1, fmin(1, c))) * 180 / SCENE_PI;
+    return acos(fmax(-1, fmin(1, c))) * 180 / CLI_PI;
 }
 
 static void test_scene_interpolation(void)
@@ -325,7 +326,7 @@ static void test_scene_interpolation(void)
     /* different axes: the shortest arc, halfway is half the relative angle */
     scene_group_transform(&sc.groups[0], 15, t, R, s);
     CHECK_NEAR(rotation_angle(R), 45, 1e-9);
-    CHECK_NEAR(R[4], cos(SCENE_PI / 4), 1e-12); /* about x */
+    CHECK_NEAR(R[4], cos(CLI_PI / 4), 1e-12); /* about x */
     CHECK_NEAR(t[0], 10, 0); /* translation holds after its last key */
     /* smooth: monotone, no overshoot past the plateau (y 5 at 10 and 20), eases at the ends */
     double prev = -1;

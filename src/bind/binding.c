@@ -214,24 +214,31 @@ const double *cd_binding_rest_cage(const cd_binding *b) { return b ? b->rest_cag
 const int32_t *cd_binding_cage_triangles(const cd_binding *b) { return b ? b->cage_triangles : NULL; }
 const double *cd_binding_rest_points(const cd_binding *b) { return b ? b->rest_points : NULL; }
 
-cd_status cd_binding_set_triangles(cd_context *ctx, cd_binding *b, const int32_t *tris, int64_t count)
+cd_status cd_model_triangles_replace(cd_context *ctx, const char *fn, const int32_t *tris, int64_t count,
+                                     int64_t point_count, int32_t **triangles, int64_t *triangle_count)
 {
-    if (!b || (!tris && count > 0) || count < 0)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_set_triangles: bad argument");
+    if ((!tris && count > 0) || count < 0) return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: bad argument", fn);
     for (int64_t i = 0; i < 3 * count; i++)
-        if (tris[i] < 0 || tris[i] >= b->point_count)
+        if (tris[i] < 0 || tris[i] >= point_count)
             return cd_fail(ctx, CD_ERR_INPUT, "triangle %lld refers to point %d, but there are %lld",
-                           (long long)(i / 3), tris[i], (long long)b->point_count);
+                           (long long)(i / 3), tris[i], (long long)point_count);
     int32_t *copy = NULL;
     if (count > 0) {
         copy = cd_malloc_array((size_t)count * 3, sizeof *copy);
-        if (!copy) return cd_fail_alloc(ctx, "the binding's triangles", (size_t)count * 3, sizeof *copy);
+        if (!copy) return cd_fail_alloc(ctx, "the model triangles", (size_t)count * 3, sizeof *copy);
         memcpy(copy, tris, sizeof *copy * 3 * (size_t)count);
     }
-    free(b->model_triangles);
-    b->model_triangles = copy;
-    b->model_triangle_count = count;
+    free(*triangles);
+    *triangles = copy;
+    *triangle_count = count;
     return CD_OK;
+}
+
+cd_status cd_binding_set_triangles(cd_context *ctx, cd_binding *b, const int32_t *tris, int64_t count)
+{
+    if (!b) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_set_triangles: bad argument");
+    return cd_model_triangles_replace(ctx, "cd_binding_set_triangles", tris, count, b->point_count,
+                                      &b->model_triangles, &b->model_triangle_count);
 }
 
 const int32_t *cd_binding_triangles(const cd_binding *b, int64_t *count)

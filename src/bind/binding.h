@@ -52,6 +52,11 @@ cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_ve
                            int32_t cage_triangle_count, cd_precision precision,
                            cd_binding **out);
 /* Checks that the weights fit in memory before allocating them. */
+/* Replaces *triangles (count x 3 indices below point_count, copied; NULL
+ * when count is 0) for fn's set_triangles: CD_ERR_ARGUMENT, CD_ERR_INPUT
+ * naming the triangle, CD_ERR_MEMORY; on failure nothing changes. */
+cd_status cd_model_triangles_replace(cd_context *ctx, const char *fn, const int32_t *tris, int64_t count,
+                                     int64_t point_count, int32_t **triangles, int64_t *triangle_count);
 cd_status cd_binding_check_memory(cd_context *ctx, int64_t point_count, int32_t cage_vertex_count,
                                   cd_precision precision);
 

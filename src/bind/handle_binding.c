@@ -7,6 +7,7 @@
  * responses separate per coordinate (the Laplacian's one matrix for x, y and
  * z), one field per handle suffices. */
 #include "bind/handle_binding.h"
+#include "bind/binding.h"
 #include <inttypes.h>
 #include <math.h>
 #include <stdlib.h>
@@ -256,22 +257,9 @@ const float *cd_handle_binding_responses(const cd_handle_binding *hb, const doub
 cd_status cd_handle_binding_set_triangles(cd_context *ctx, cd_handle_binding *hb, const int32_t *tris,
                                           int64_t count)
 {
-    if (!hb || (!tris && count > 0) || count < 0)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_handle_binding_set_triangles: bad argument");
-    for (int64_t i = 0; i < 3 * count; i++)
-        if (tris[i] < 0 || tris[i] >= hb->point_count)
-            return cd_fail(ctx, CD_ERR_INPUT, "triangle %lld refers to point %d, but there are %lld",
-                           (long long)(i / 3), tris[i], (long long)hb->point_count);
-    int32_t *copy = NULL;
-    if (count > 0) {
-        copy = cd_malloc_array((size_t)count * 3, sizeof *copy);
-        if (!copy) return cd_fail_alloc(ctx, "the model triangles", (size_t)count * 3, sizeof *copy);
-        memcpy(copy, tris, sizeof *copy * 3 * (size_t)count);
-    }
-    free(hb->model_triangles);
-    hb->model_triangles = copy;
-    hb->model_triangle_count = count;
-    return CD_OK;
+    if (!hb) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_handle_binding_set_triangles: bad argument");
+    return cd_model_triangles_replace(ctx, "cd_handle_binding_set_triangles", tris, count, hb->point_count,
+                                      &hb->model_triangles, &hb->model_triangle_count);
 }
 
 const int32_t *cd_handle_binding_triangles(const cd_handle_binding *hb, int64_t *count)

@@ -5,6 +5,7 @@
 #ifndef CD_ATOMIC_FILE_H
 #define CD_ATOMIC_FILE_H
 #include "internal.h"
+#include "core/output_path.h"
 #include <stdio.h>
 #include <stdint.h>
 
@@ -17,17 +18,9 @@ typedef struct cd_atomic_file {
 
 cd_status cd_atomic_open(cd_context *ctx, const char *path, cd_atomic_file *af);
 
-/* Where an output goes, by one rule for every writer (README "Output
- * files"): a symbolic link is written through (its final target is
- * replaced, the link stays; a link to nothing is refused); a character
- * device or a FIFO is written in place (*direct = 1); a directory, block
- * device or socket is refused.  *target (malloc'd) is the path to replace
- * or to open.  CD_OK, or CD_ERR_IO with a message naming path. */
+/* cd_output_path_resolve (output_path.h: the one rule for every writer)
+ * with its message in ctx: CD_OK, or CD_ERR_IO / CD_ERR_MEMORY naming path. */
 cd_status cd_output_target(cd_context *ctx, const char *path, char **target, int *direct);
-/* Creates a temporary next to target, named so that it fits NAME_MAX (the
- * file name is shortened before ".tmp.XXXXXX" where needed), mode 0666 less
- * the umask.  Returns the descriptor and *temp (malloc'd), or -1 with errno. */
-int cd_temp_create(const char *target, char **temp);
 /* Closes (checking every error), then renames; on failure removes the
  * temporary and returns CD_ERR_IO naming the path. */
 cd_status cd_atomic_commit(cd_context *ctx, cd_atomic_file *af, int write_failed, int saved_errno);

@@ -92,12 +92,12 @@ const size_t *cd_cl_group_size(const struct cd_cl_state *cl);
 /* Tiles of CD_TILE points, x[] y[] z[] relative to center; padding repeats the last point. */
 void *cd_cl_pack_points(const double *pts, int64_t n, int64_t tiles, int dbl, const double center[3]);
 void *cd_cl_pack_triangles(const struct cd_cage_geometry *g, int dbl, double tau);
-#define CD_CL_CHECK(ctx, call, what)                \
-    do {                                            \
-        cl_int cd_rc_ = (call);                     \
-        if (cd_rc_ != CL_SUCCESS) {                 \
-            status = cd_cl_fail(ctx, what, cd_rc_); \
-            goto done;                              \
-        }                                           \
+/* A cl_int result under the library's cleanup convention (CD_TRY,
+ * internal.h): anything but CL_SUCCESS sets status to CD_ERR_DEVICE with a
+ * message naming what and the OpenCL error, and jumps to done. */
+#define CD_CL_CHECK(ctx, call, what)                                                                                   \
+    do {                                                                                                               \
+        cl_int cd_rc_ = (call);                                                                                        \
+        if (cd_rc_ != CL_SUCCESS) CD_TRY(cd_cl_fail((ctx), (what), cd_rc_));                                           \
     } while (0)
 #endif

@@ -396,20 +396,6 @@ static cd_status check_cage(cd_context *ctx, const cd_cage *cage)
     return CD_OK;
 }
 
-#define TRY(expr)                                                                                  \
-    do {                                                                                           \
-        st = (expr);                                                                               \
-        if (st != CD_OK) goto fail;                                                                \
-    } while (0)
-#define ALLOC(ptr, count, what)                                                                    \
-    do {                                                                                           \
-        (ptr) = cd_malloc_array((size_t)(count), sizeof *(ptr));                                   \
-        if (!(ptr)) {                                                                              \
-            st = cd_fail(ctx, CD_ERR_MEMORY, "cage solver: out of memory for %s", what);           \
-            goto fail;                                                                             \
-        }                                                                                          \
-    } while (0)
-
 cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *handles,
                            int64_t handle_count_in, const cd_solver_options *options, cd_solver **out)
 {
@@ -426,16 +412,16 @@ cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *
             return CD_ERR_ARGUMENT;
         cd_struct_read(&opt, sizeof opt, options);
     }
-    cd_status st = check_options(ctx, &opt);
-    if (st != CD_OK) return st;
+    cd_status status = check_options(ctx, &opt);
+    if (status != CD_OK) return status;
     if (handle_count < 1)
         return cd_fail(ctx, CD_ERR_ARGUMENT,
                        "cage solver: at least one handle is needed: the system is singular "
                        "without one (handle_count is %lld)",
                        (long long)handle_count_in);
     if (!handles) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_solver_create: handles is NULL");
-    st = check_cage(ctx, cage);
-    if (st != CD_OK) return st;
+    status = check_cage(ctx, cage);
+    if (status != CD_OK) return status;
 
     cd_solver *s = calloc(1, sizeof *s);
     if (!s) return cd_fail_alloc(ctx, "a cage solver", 1, sizeof *s);
@@ -448,40 +434,40 @@ cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *
     const int32_t *tri = cage->triangles;
     int tcount = cage->triangle_count;
 
-    ALLOC(s->rest, (size_t)n * 3, "the rest cage");
+    CD_TRY_ALLOC(ctx, s->rest, (size_t)n * 3, "the rest cage");
     for (int i = 0; i < n; i++)
         for (int c = 0; c < 3; c++) s->rest[i + (size_t)c * n] = vx[3 * i + c];
     double lo[3], hi[3];
     s->diagonal = cd_bbox(vx, n, lo, hi);
     if (!(s->diagonal > 0) || !isfinite(s->diagonal)) s->diagonal = 1.0;
 
-    TRY(cd_adjacency_build(ctx, n, tri, tcount, &s->adj));
-    ALLOC(s->component, n, "the cage components");
-    TRY(cd_components(ctx, &s->adj, s->component, &s->component_count));
-    TRY(check_handles(ctx, s, handles, handle_count, &pos));
+    CD_TRY(cd_adjacency_build(ctx, n, tri, tcount, &s->adj));
+    CD_TRY_ALLOC(ctx, s->component, n, "the cage components");
+    CD_TRY(cd_components(ctx, &s->adj, s->component, &s->component_count));
+    CD_TRY(check_handles(ctx, s, handles, handle_count, &pos));
 
     int m = s->adj.start[n];
     if (opt.method == CD_METHOD_ARAP) {
-        ALLOC(s->edge_w, m, "the ARAP weights");
-        TRY(cd_arap_weights(ctx, &s->adj, vx, tri, tcount, opt.laplacian, s->edge_w));
-        TRY(cd_graph_laplacian(ctx, &s->adj, s->edge_w, &s->K));
-        ALLOC(s->rot, (size_t)n * 9, "the ARAP rotations");
-        ALLOC(s->rhs, (size_t)n * 3, "the ARAP right-hand side");
+        CD_TRY_ALLOC(ctx, s->edge_w, m, "the ARAP weights");
+        CD_TRY(cd_arap_weights(ctx, &s->adj, vx, tri, tcount, opt.laplacian, s->edge_w));
+        CD_TRY(cd_graph_laplacian(ctx, &s->adj, s->edge_w, &s->K));
+        CD_TRY_ALLOC(ctx, s->rot, (size_t)n * 9, "the ARAP rotations");
+        CD_TRY_ALLOC(ctx, s->rhs, (size_t)n * 3, "the ARAP right-hand side");
     } else {
-        ALLOC(lap_w, m, "the Laplacian weights");
-        TRY(cd_laplacian_weights(ctx, &s->adj, vx, tri, tcount, opt.laplacian, lap_w,
+        CD_TRY_ALLOC(ctx, lap_w, m, "the Laplacian weights");
+        CD_TRY(cd_laplacian_weights(ctx, &s->adj, vx, tri, tcount, opt.laplacian, lap_w,
                                  &s->fallback_rows));
-        TRY(cd_normal_matrix(ctx, &s->adj, lap_w, &s->K));
+        CD_TRY(cd_normal_matrix(ctx, &s->adj, lap_w, &s->K));
         free(lap_w);
         lap_w = NULL;
     }
-    ALLOC(s->b0, (size_t)n * 3, "the right-hand side");
-    ALLOC(s->cur, (size_t)n * 3, "the solution");
+    CD_TRY_ALLOC(ctx, s->b0, (size_t)n * 3, "the right-hand side");
+    CD_TRY_ALLOC(ctx, s->cur, (size_t)n * 3, "the solution");
     cd_symmetric_mul3(&s->K, s->rest, s->b0);
 
     if (!cd_cholmod_start(&s->cm)) {
-        st = cd_fail(ctx, CD_ERR_SOLVER, "cage solver: cholmod_start failed");
-        goto fail;
+        status = cd_fail(ctx, CD_ERR_SOLVER, "cage solver: cholmod_start failed");
+        goto done;
     }
     s->cm_started = 1;
     size_t upper = 0;
@@ -491,8 +477,8 @@ cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *
     s->A = cholmod_allocate_sparse((size_t)n, (size_t)n, upper, 1, 1, 1, CHOLMOD_REAL, &s->cm);
     s->B = cholmod_allocate_dense((size_t)n, 3, (size_t)n, CHOLMOD_REAL, &s->cm);
     if (!s->A || !s->B || s->cm.status < CHOLMOD_OK) {
-        st = cholmod_failure(ctx, &s->cm, "allocating the system");
-        goto fail;
+        status = cholmod_failure(ctx, &s->cm, "allocating the system");
+        goto done;
     }
     {
         int *Ap = s->A->p, *Ai = s->A->i, a = 0;
@@ -504,21 +490,21 @@ cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *
         Ap[n] = a;
     }
     fill_system(s, pos);
-    TRY(cd_cholmod_factor(ctx, &s->cm, s->A, &s->F, &s->analyses, &s->factorizations,
+    CD_TRY(cd_cholmod_factor(ctx, &s->cm, s->A, &s->F, &s->analyses, &s->factorizations,
                           "the cage system", &s->analyse_seconds, &s->factor_seconds));
 
-    ALLOC(s->handles, handle_count, "the handles");
-    ALLOC(s->u, (size_t)handle_count * 3, "the handle targets");
+    CD_TRY_ALLOC(ctx, s->handles, handle_count, "the handles");
+    CD_TRY_ALLOC(ctx, s->u, (size_t)handle_count * 3, "the handle targets");
     memcpy(s->handles, handles, (size_t)handle_count * sizeof *handles);
     s->handle_count = handle_count;
     s->handle_pos = pos;
     *out = s;
     return CD_OK;
-fail:
+done:
     free(pos);
     free(lap_w);
     cd_solver_destroy(s);
-    return st;
+    return status;
 }
 
 cd_status cd_solver_set_handles(cd_context *ctx, cd_solver *s, const int32_t *handles,
