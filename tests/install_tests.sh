@@ -69,8 +69,12 @@ for lib in "$P/lib/libcagedeform.so.$VERSION" "$P/lib/libcagedeform.a"; do
     missing=$(comm -23 <(echo "$decl") <(echo "$defined") | tr '\n' ' ')
     [ -z "$missing" ] && ok || bad "declared in cagedeform.h but not defined in $(basename "$lib"): $missing"
 done
-# the CLI uses only the public API: its objects call no other cd_ function
-cli_private=$(nm -u "$BUILD"/obj/cli/*.o 2>/dev/null | awk '{print $2}' | grep '^cd_' | sort -u | comm -23 - <(echo "$decl") | tr '\n' ' ')
+# the CLI uses only the public API: its objects call no other cd_ function but
+# the library's output-path rule, which it links itself (Makefile CLI_SHARED_OBJ)
+shared=$(nm --defined-only "$BUILD"/obj/src/core/output_path.o | awk '$2 == "T" {print $3}')
+[ -n "$shared" ] && ok || bad "$BUILD/obj/src/core/output_path.o defines no function"
+cli_private=$(nm -u "$BUILD"/obj/cli/*.o 2>/dev/null | awk '{print $2}' | grep '^cd_' | sort -u |
+    comm -23 - <(printf '%s\n' $decl $shared | sort -u) | tr '\n' ' ')
 [ -z "$cli_private" ] && ok || bad "the CLI calls functions that are not in cagedeform.h: $cli_private"
 # symbol hygiene: every global symbol either library defines (functions, data,
 # weak C++ template instances) is declared in the header; the shared library's
