@@ -15,6 +15,12 @@ arguments or input, an OSError for files) with the library's message.
     binding = cage.bind(points)              # or cd.Binding(cage, points)
     one = binding.evaluate(deformed_cage)    # (V, 3) -> (n, 3)
     many = binding.evaluate(frames)          # (F, V, 3) -> (F, n, 3) float32, one pass over the weights
+
+    same = cd.evaluate_streamed(cage, points, frames)   # no weight matrix: tiles bound and dropped
+    cd.evaluate_streamed(cage, points, frames, sink=lambda block: ...)   # block by block
+
+    hb = cd.HandleBinding(cage, points, handles=[4, 5, 6, 7])   # Laplacian solver fixed at bind time
+    posed = hb.pose({4: t4, 5: t5, 6: t6, 7: t7})                # any order; points x handles per pose
 """
 import os
 
@@ -24,12 +30,15 @@ from ._core import (ArgumentError, Binding, Cage, Context, Error, InputError, Me
                     autocage_measure, list_devices, load_obj, vertex_normals, write_obj)
 from ._core import IOError_ as IOError  # noqa: A001 (an OSError)
 from ._core import MemoryError_ as MemoryError  # noqa: A001 (a MemoryError)
+from ._handles import HandleBinding, bind_file_kind, load_bind_file
+from ._stream import StreamBlock, evaluate_streamed, memory_limit, stream_tile_points
 from . import _lib
 
 __version__ = _lib.cd_version().decode()
-__all__ = ["ArgumentError", "Binding", "Cage", "Context", "Error", "InputError", "IOError", "MemoryError", "Mesh",
-           "Solver", "autocage", "autocage_measure", "deform", "list_devices", "load_obj", "vertex_normals",
-           "write_obj", "__version__"]
+__all__ = ["ArgumentError", "Binding", "Cage", "Context", "Error", "HandleBinding", "InputError", "IOError",
+           "MemoryError", "Mesh", "Solver", "StreamBlock", "autocage", "autocage_measure", "bind_file_kind", "deform",
+           "evaluate_streamed", "list_devices", "load_bind_file", "load_obj", "memory_limit", "stream_tile_points",
+           "vertex_normals", "write_obj", "__version__"]
 
 if tuple(int(x) for x in __version__.split(".")[:2]) != _lib.API_VERSION:
     raise ImportError("cagedeform: the bundled library is %s, this package needs %d.%d.x"

@@ -83,6 +83,7 @@ class Context:
         L.cd_context_options_init(byref(o))
         o.backend, o.precision, o.device_index = BACKENDS[backend], PRECISIONS[precision], int(device)
         o.memory_limit = int(memory_limit)
+        self._busy = None  # set while a call that calls back into Python (evaluate_streamed) runs on it
         self._log_cb = None
         if log is not None:
             def trampoline(user, level, message):
@@ -129,11 +130,15 @@ _local = threading.local()
 
 
 def _ctx(context):
-    if context is not None:
-        return context
-    if getattr(_local, "context", None) is None:
-        _local.context = Context()
-    return _local.context
+    if context is None:
+        if getattr(_local, "context", None) is None:
+            _local.context = Context()
+        context = _local.context
+    if getattr(context, "_busy", None):
+        # the library is inside a call on this context (its sink called us): a second call would share its state
+        raise RuntimeError("cagedeform: this context is in use by %s, whose sink is running: make calls inside the "
+                           "sink with another Context (context=cd.Context())" % context._busy)
+    return context
 
 
 def list_devices():
@@ -193,6 +198,11 @@ class Cage:
     def bind(self, points, context=None):
         """Binds points (n x 3) to this cage: a Binding."""
         return Binding(self, points, context)
+
+    def bind_handles(self, points, handles, **options):
+        """Binds points (n x 3) in handle space: a HandleBinding (options as HandleBinding's)."""
+        from ._handles import HandleBinding
+        return HandleBinding(self, points, handles, **options)
 
     def __repr__(self):
         return "<cagedeform.Cage: %d vertices, %d triangles>" % (self.vertex_count, self.triangle_count)

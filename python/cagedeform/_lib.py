@@ -146,3 +146,39 @@ cd_autocage = _fn("cd_autocage", ST, P, c_double_p, c_int64, c_int32_p, c_int64,
 cd_autocage_measure = _fn("cd_autocage_measure", ST, P, c_double_p, c_int64, c_int32_p, c_int64, c_double_p, c_int64,
                           c_int32_p, c_int64, POINTER(AutocageReport))
 cd_free = _fn("cd_free", None, c_void_p)
+
+
+# Streamed evaluation and handle-space bindings
+class StreamBlock(Structure):
+    _fields_ = [("first_point", c_int64), ("point_count", c_int64), ("first_frame", c_int64),
+                ("frame_count", c_int64), ("positions", c_float_p), ("positions_d", c_double_p)]
+
+
+STREAM_SINK_FN = CFUNCTYPE(c_int, c_void_p, POINTER(StreamBlock))
+cd_memory_limit = _fn("cd_memory_limit", c_uint64, P)
+cd_evaluate_streamed = _fn("cd_evaluate_streamed", ST, P, P, c_double_p, c_int64, c_int64, c_double_p, c_size_t, c_int,
+                           STREAM_SINK_FN, c_void_p)
+cd_stream_tile_points = _fn("cd_stream_tile_points", c_int64, P, c_int64, c_int64)
+cd_bind_handles = _fn("cd_bind_handles", ST, P, P, c_double_p, c_int64, c_int32_p, c_int64, POINTER(SolverOptions),
+                      POINTER(P))
+cd_handle_binding_destroy = _fn("cd_handle_binding_destroy", None, P)
+cd_handle_binding_point_count = _fn("cd_handle_binding_point_count", c_int64, P)
+cd_handle_binding_handle_count = _fn("cd_handle_binding_handle_count", c_int64, P)
+cd_handle_binding_handles = _fn("cd_handle_binding_handles", c_int32_p, P)
+cd_handle_binding_cage_vertex_count = _fn("cd_handle_binding_cage_vertex_count", c_int64, P)
+cd_handle_binding_cage_triangle_count = _fn("cd_handle_binding_cage_triangle_count", c_int64, P)
+cd_handle_binding_rest_cage = _fn("cd_handle_binding_rest_cage", c_double_p, P)
+cd_handle_binding_cage_triangles = _fn("cd_handle_binding_cage_triangles", c_int32_p, P)
+cd_handle_binding_rest_points = _fn("cd_handle_binding_rest_points", c_double_p, P)
+cd_handle_binding_solver = _fn("cd_handle_binding_solver", None, P, POINTER(SolverOptions))
+cd_handle_binding_separable = _fn("cd_handle_binding_separable", c_int, P)
+cd_handle_binding_responses = _fn("cd_handle_binding_responses", c_float_p, P, POINTER(c_double_p))
+cd_handle_binding_set_triangles = _fn("cd_handle_binding_set_triangles", ST, P, P, c_int32_p, c_int64)
+cd_handle_binding_triangles = _fn("cd_handle_binding_triangles", c_int32_p, P, c_int64_p)
+cd_handle_binding_pose = _fn("cd_handle_binding_pose", ST, P, P, c_int32_p, c_double_p, c_int64, c_double_p, c_size_t)
+cd_handle_binding_pose_f = _fn("cd_handle_binding_pose_f", ST, P, P, c_int32_p, c_double_p, c_int64, c_float_p,
+                               c_size_t)
+cd_handle_binding_save = _fn("cd_handle_binding_save", ST, P, P, c_char_p)
+cd_handle_binding_load = _fn("cd_handle_binding_load", ST, P, c_char_p, POINTER(P))
+cd_bind_file_kind = _fn("cd_bind_file_kind", ST, P, c_char_p, POINTER(c_int))
+BIND_KINDS = {1: "weights", 2: "handles"}
