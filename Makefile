@@ -149,8 +149,8 @@ test-asan: deps asan
 # Fuzzing (fuzz/run.sh): the libFuzzer harnesses fuzz/fuzz_*.c, built with clang
 # (-fsanitize=fuzzer,address,undefined) into $(BUILD)/fuzz, each run for
 # FUZZ_SECONDS on a copy of its seed corpus fuzz/corpus/TARGET; fails on any
-# finding.  FUZZ_TARGETS picks some of: obj handles bindfile scene pc2.  clang is
-# installed here only (normal builds do not need it).
+# finding.  FUZZ_TARGETS picks some of: obj handles bindfile handle_bindfile
+# scene pc2.  clang is installed here only (normal builds do not need it).
 FUZZ_SECONDS ?= 60
 FUZZ_TARGETS ?=
 FUZZ_PACKAGES := clang libclang-rt-14-dev

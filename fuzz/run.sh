@@ -6,9 +6,9 @@
 #
 #   bash fuzz/run.sh [SECONDS] [TARGET...]     (make fuzz FUZZ_SECONDS=60)
 #
-# TARGET is obj, handles, bindfile, scene or pc2 (default: all that build).  The
-# seeds are fuzz/corpus/TARGET/; each run works on a copy under
-# build/fuzz/corpus/TARGET/, so the repository is not changed.  With
+# TARGET is obj, handles, bindfile, handle_bindfile, scene or pc2 (default: all
+# that build).  The seeds are fuzz/corpus/TARGET/; each run works on a copy
+# under build/fuzz/corpus/TARGET/, so the repository is not changed.  With
 # FUZZ_MERGE=1 the new inputs that add coverage are merged (minimised) back
 # into fuzz/corpus/TARGET/.  FUZZ_BUILD_ONLY=1 builds and stops.  CLANG and
 # CLANGXX pick the compilers (default clang, clang++).
@@ -17,7 +17,7 @@ cd "$(dirname "$0")/.." || exit 2
 SECS=${1:-${FUZZ_SECONDS:-60}}
 shift || true
 TARGETS=("$@")
-[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(obj handles bindfile scene pc2)
+[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(obj handles bindfile handle_bindfile scene pc2)
 CLANG=${CLANG:-clang}
 CLANGXX=${CLANGXX:-clang++}
 B=build/fuzz
@@ -38,7 +38,7 @@ make -s BUILD=$B CC="$CLANG $QUAD" CXX="$CLANGXX" OPT=-O1 SAN="-fsanitize=fuzzer
 CPPFLAGS="-Iinclude -Isrc -I. -I/usr/include/suitesparse -D_POSIX_C_SOURCE=200809L -DCL_TARGET_OPENCL_VERSION=120"
 LIBS="-lOpenCL -lcholmod -lsuitesparseconfig -lcjson -lpng -lquadmath -lm -lpthread"
 # target -> extra sources (front-end files that are not in the library)
-declare -A EXTRA=([obj]="" [handles]="cli/handles.c" [bindfile]="" [scene]="cli/scene.c" [pc2]="cli/pc2.c cli/outputs.c")
+declare -A EXTRA=([obj]="" [handles]="cli/handles.c" [bindfile]="" [handle_bindfile]="" [scene]="cli/scene.c" [pc2]="cli/pc2.c cli/outputs.c")
 
 built=()
 for t in "${TARGETS[@]}"; do

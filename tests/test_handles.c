@@ -206,10 +206,87 @@ static void test_handles_file(void)
     case_close(&c);
 }
 
+static uint64_t fnv_payload(const unsigned char *p, size_t len)
+{
+    uint64_t h = 0xcbf29ce484222325ull;
+    for (size_t i = 0; i < len; i += 8) {
+        uint64_t w = 0;
+        for (int k = 7; k >= 0; k--) w = (w << 8) | (i + (size_t)k < len ? p[i + (size_t)k] : 0);
+        h = (h ^ w) * 0x100000001b3ull;
+    }
+    return h;
+}
+
+/* Writes buf with a recomputed checksum and loads it: the status, and the message in msg. */
+static cd_status load_forged(cd_context *ctx, const char *path, unsigned char *buf, size_t size, char *msg, size_t cap)
+{
+    uint64_t h = fnv_payload(buf + 64, size - 64);
+    for (int k = 0; k < 8; k++) buf[48 + k] = (unsigned char)(h >> (8 * k));
+    FILE *f = fopen(path, "wb");
+    CHECK(f != NULL && fwrite(buf, 1, size, f) == size);
+    if (f) fclose(f);
+    cd_handle_binding *hb = (cd_handle_binding *)&hb;
+    cd_status st = cd_handle_binding_load(ctx, path, &hb);
+    snprintf(msg, cap, "%s", st == CD_OK ? "" : cd_last_error(ctx));
+    CHECK((st == CD_OK) == (hb != NULL));
+    if (st == CD_OK) cd_handle_binding_destroy(hb);
+    return st;
+}
+
+/* Fields behind a valid checksum that no writer makes are refused, naming them (the fuzzer found an
+ * exact flag of 5 accepted as 1, so that the binding saved back differently). */
+static void test_handles_file_forged(void)
+{
+    handles_case c;
+    case_open(&c, CD_BACKEND_REFERENCE);
+    cd_handle_binding *hb = NULL;
+    CHECK(cd_bind_handles(c.ctx, c.cage, c.p, c.n, c.handles, 6, NULL, &hb) == CD_OK);
+    char path[1024], forged[1024], msg[2048];
+    snprintf(path, sizeof path, "%s/forge.cgb", test_tmpdir());
+    snprintf(forged, sizeof forged, "%s/forged.cgb", test_tmpdir());
+    CHECK(cd_handle_binding_save(c.ctx, hb, path) == CD_OK);
+    FILE *f = fopen(path, "rb");
+    unsigned char *file = malloc(1 << 22), *buf = malloc(1 << 22);
+    size_t size = f && file ? fread(file, 1, 1 << 22, f) : 0;
+    if (f) fclose(f);
+    CHECK(size > 64 && size < (1 << 22) && buf);
+    /* the solver fields follow the rest cage, cage triangles, rest points and the 6 handles */
+    size_t handles = 64 + 24 * (size_t)c.m.nv + 12 * (size_t)c.m.nt + 24 * (size_t)c.n, solver = handles + 4 * 6;
+    struct { size_t at; int32_t value; const char *message; } cases[] = {
+        {0, 0, NULL},
+        {solver + 4, 1, NULL},
+        {solver + 4, 2, "exact-handles flag 2 is neither 0 nor 1"},
+        {solver + 4, -1, "exact-handles flag -1 is neither 0 nor 1"},
+        {solver, 7, "unknown Laplacian code 7"},
+        {handles + 4, c.handles[0], "handle 1 (cage vertex 0) is out of range or repeated"},
+        {60, 3, "implausible counts"},
+    };
+    for (size_t k = 0; size && k < sizeof cases / sizeof cases[0]; k++) {
+        memcpy(buf, file, size);
+        if (cases[k].at) memcpy(buf + cases[k].at, &cases[k].value, 4);
+        cd_status st = load_forged(c.ctx, forged, buf, size, msg, sizeof msg);
+        if (!cases[k].message) {
+            CHECK(st == CD_OK);
+        } else {
+            CHECK(st == CD_ERR_INPUT && strstr(msg, cases[k].message) && strstr(msg, forged));
+            if (!strstr(msg, cases[k].message)) fprintf(stderr, "    case %zu: %s\n", k, msg);
+        }
+    }
+    double weight = -1;
+    memcpy(buf, file, size);
+    memcpy(buf + solver + 8, &weight, sizeof weight);
+    CHECK(load_forged(c.ctx, forged, buf, size, msg, sizeof msg) == CD_ERR_INPUT && strstr(msg, "handle weight -1"));
+    free(file);
+    free(buf);
+    cd_handle_binding_destroy(hb);
+    case_close(&c);
+}
+
 void register_handles_tests(void)
 {
     test_register("handles/opencl", test_handles_opencl);
     test_register("handles/reference", test_handles_reference);
     test_register("handles/refusals", test_handles_refusals);
     test_register("handles/file", test_handles_file);
+    test_register("handles/file_forged", test_handles_file_forged);
 }

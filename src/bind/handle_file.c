@@ -117,6 +117,9 @@ static cd_status read_payload(cd_context *ctx, const char *name, const cd_bind_h
     hb->exact = solver[1] != 0;
     if (solver[0] != CD_LAPLACIAN_UNIFORM && solver[0] != CD_LAPLACIAN_COTAN)
         return cd_fail(ctx, CD_ERR_INPUT, "%s: unknown Laplacian code %d", name, solver[0]);
+    /* the writer stores 0 or 1: anything else was not written by it (and would not save back the same) */
+    if (solver[1] != 0 && solver[1] != 1)
+        return cd_fail(ctx, CD_ERR_INPUT, "%s: exact-handles flag %d is neither 0 nor 1", name, solver[1]);
     return CD_OK;
 }
 
