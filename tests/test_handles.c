@@ -2,6 +2,7 @@
  * evaluation, for every linear solver; the handle set is checked; the bind
  * file (format version 2) round-trips and is told apart from version 1. */
 #include "cagedeform.h"
+#include "bind/handle_binding.h"
 #include "geometry.h"
 #include "test.h"
 #include <stdio.h>
@@ -278,6 +279,48 @@ static void test_handles_file_forged(void)
     CHECK(load_forged(c.ctx, forged, buf, size, msg, sizeof msg) == CD_ERR_INPUT && strstr(msg, "handle weight -1"));
     free(file);
     free(buf);
+/* A pose big enough to be split over threads equals base + R d summed
+ * here, and is the same to the bit on one thread and on several. */
+static void test_handles_pose_threads(void)
+{
+    handles_case c;
+    case_open(&c, CD_BACKEND_OPENCL);
+    const int n = 70000; /* several pose slices */
+    unsigned seed = 5;
+    double *p = malloc(sizeof(double) * 3 * (size_t)n);
+    for (int i = 0; i < 3 * n; i++) p[i] = geom_random(&seed, -0.7, 0.7);
+    cd_handle_binding *hb = NULL;
+    cd_status st = cd_bind_handles(c.ctx, c.cage, p, n, c.handles, 6, NULL, &hb);
+    if (st == CD_ERR_DEVICE) test_skip(cd_last_error(c.ctx));
+    else CHECK(st == CD_OK);
+    size_t n3 = 3 * (size_t)n;
+    double *one = malloc(sizeof(double) * n3), *many = malloc(sizeof(double) * n3);
+    if (hb && one && many) {
+        const char *old = getenv("POCL_MAX_PTHREAD_COUNT");
+        char *saved = old ? strdup(old) : NULL;
+        setenv("POCL_MAX_PTHREAD_COUNT", "1", 1);
+        CHECK(cd_handle_binding_pose(c.ctx, hb, c.handles, c.targets, 6, one, n3) == CD_OK);
+        setenv("POCL_MAX_PTHREAD_COUNT", "3", 1);
+        CHECK(cd_handle_binding_pose(c.ctx, hb, c.handles, c.targets, 6, many, n3) == CD_OK);
+        if (saved) setenv("POCL_MAX_PTHREAD_COUNT", saved, 1);
+        else unsetenv("POCL_MAX_PTHREAD_COUNT");
+        free(saved);
+        CHECK(memcmp(one, many, sizeof(double) * n3) == 0);
+        double d[18], worst = 0;
+        for (int k = 0; k < 6; k++)
+            for (int a = 0; a < 3; a++) d[3 * k + a] = c.targets[3 * k + a] - c.m.v[3 * c.handles[k] + a];
+        CHECK(hb->layout == CD_HANDLE_LAYOUT_SEPARABLE);
+        for (int i = 0; i < n && hb->layout == CD_HANDLE_LAYOUT_SEPARABLE; i++)
+            for (int a = 0; a < 3; a++) {
+                double x = hb->base[3 * i + a];
+                for (int k = 0; k < 6; k++) x += (double)hb->response[6 * (size_t)i + k] * d[3 * k + a];
+                worst = fmax(worst, fabs(x - many[3 * i + a]));
+            }
+        CHECK(worst < 1e-12);
+    }
+    free(one);
+    free(many);
+    free(p);
     cd_handle_binding_destroy(hb);
     case_close(&c);
 }
@@ -289,4 +332,5 @@ void register_handles_tests(void)
     test_register("handles/refusals", test_handles_refusals);
     test_register("handles/file", test_handles_file);
     test_register("handles/file_forged", test_handles_file_forged);
+    test_register("handles/pose_threads", test_handles_pose_threads);
 }

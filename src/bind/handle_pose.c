@@ -2,13 +2,14 @@
  * d is the targets' offset from the rest targets, in the binding's handle
  * order (the caller may give the handles in any order). */
 #include "bind/handle_binding.h"
+#include "host/host.h"
 #include <inttypes.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-/* Writes the binding's handle list ("0 1 2 ... (12 handles)", 1-based) into buf. */
+/* Writes the binding's handle list ("0 1 2 ...", 0-based cage vertices) into buf. */
 static void handle_list(const cd_handle_binding *hb, char *buf, size_t n)
 {
     size_t at = 0;
@@ -71,24 +72,75 @@ static cd_status target_offsets(cd_context *ctx, const cd_handle_binding *hb, co
     return st;
 }
 
-static void pose_points(const cd_handle_binding *hb, const double *d, double *od, float *of)
+/* One pose over points [first, last): x = base + sum_k r[k] d[k] (separable:
+ * one response per handle, the same for x, y, z) or x[c] = base[c] + sum_j
+ * r[3 j + c] d[j] over the 3 h handle coordinates (general).  The products
+ * are summed in double in the order of the fields, so any split of the
+ * points gives the same bits. */
+static void pose_range(const cd_handle_binding *hb, const double *d, double *od, float *of, int64_t first,
+                       int64_t last)
 {
     const size_t fc = (size_t)hb->field_count, h = (size_t)hb->handle_count;
-    for (int64_t p = 0; p < hb->point_count; p++) {
+    const int separable = hb->layout == CD_HANDLE_LAYOUT_SEPARABLE;
+    for (int64_t p = first; p < last; p++) {
         const float *r = hb->response + (size_t)p * fc;
-        double x[3] = {hb->base[3 * p], hb->base[3 * p + 1], hb->base[3 * p + 2]};
-        if (hb->layout == CD_HANDLE_LAYOUT_SEPARABLE) {
-            for (size_t k = 0; k < h; k++)
-                for (int c = 0; c < 3; c++) x[c] += (double)r[k] * d[3 * k + (size_t)c];
+        const double *b = hb->base + 3 * (size_t)p;
+        double x = b[0], y = b[1], z = b[2];
+        if (separable) {
+            for (size_t k = 0; k < h; k++) {
+                const double w = r[k];
+                x += w * d[3 * k];
+                y += w * d[3 * k + 1];
+                z += w * d[3 * k + 2];
+            }
         } else {
-            for (size_t k = 0; k < 3 * h; k++)
-                for (int c = 0; c < 3; c++) x[c] += (double)r[3 * k + (size_t)c] * d[k];
+            for (size_t k = 0; k < 3 * h; k++) {
+                const double dk = d[k];
+                x += (double)r[3 * k] * dk;
+                y += (double)r[3 * k + 1] * dk;
+                z += (double)r[3 * k + 2] * dk;
+            }
         }
-        for (int c = 0; c < 3; c++) {
-            if (od) od[3 * p + c] = x[c];
-            else of[3 * p + c] = (float)x[c];
+        if (od) {
+            od[3 * p] = x;
+            od[3 * p + 1] = y;
+            od[3 * p + 2] = z;
+        } else {
+            of[3 * p] = (float)x;
+            of[3 * p + 1] = (float)y;
+            of[3 * p + 2] = (float)z;
         }
     }
+}
+
+/* Points per slice of a threaded pose: enough work to pay for a thread. */
+#define POSE_SLICE 16384
+
+typedef struct {
+    const cd_handle_binding *hb;
+    const double *d;
+    double *od;
+    float *of;
+} pose_job;
+
+static void pose_slice(void *arg, int index, int thread)
+{
+    (void)thread;
+    const pose_job *j = arg;
+    int64_t first = (int64_t)index * POSE_SLICE, last = first + POSE_SLICE;
+    if (last > j->hb->point_count) last = j->hb->point_count;
+    pose_range(j->hb, j->d, j->od, j->of, first, last);
+}
+
+/* A pose reads field_count floats and writes 3 values a point: memory bound,
+ * so every core helps (the slices are disjoint; each point's sum is the same
+ * whichever thread computes it). */
+static void pose_points(const cd_handle_binding *hb, const double *d, double *od, float *of)
+{
+    pose_job job = {hb, d, od, of};
+    int64_t slices = (hb->point_count + POSE_SLICE - 1) / POSE_SLICE;
+    if (slices < 2 || slices > INT32_MAX) pose_range(hb, d, od, of, 0, hb->point_count);
+    else cd_host_parallel((int)slices, pose_slice, &job);
 }
 
 static cd_status pose_common(cd_context *ctx, const cd_handle_binding *hb, const int32_t *handles,
