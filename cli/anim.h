@@ -30,6 +30,7 @@ typedef struct anim_model {
 } anim_model;
 
 typedef struct anim {
+    const char *command;    /* "animate" or "render", for messages */
     scene *sc;
     cd_context *ctx;
     cli_options *o;

@@ -95,6 +95,7 @@ static int choose_evaluation(anim *a, int eval);
 int anim_open(anim *a, scene *sc, cd_context *ctx, cli_options *o, int eval, const cli_autocage_args *ac)
 {
     memset(a, 0, sizeof *a);
+    a->command = eval == EVAL_NONE ? "render" : "animate";
     a->sc = sc;
     a->ctx = ctx;
     a->o = o;
@@ -202,7 +203,7 @@ static int bind_models(anim *a)
             unbound++;
         }
     if (!unbound) return EXIT_OK;
-    a->streamed = cli_use_streaming(a->o, a->ctx, "animate", dense);
+    a->streamed = cli_use_streaming(a->o, a->ctx, a->command, dense);
     for (int i = 0; i < a->nm; i++) {
         anim_model *am = &a->models[i];
         if (am->binding || am->hb) continue;
