@@ -279,6 +279,10 @@ static void test_handles_file_forged(void)
     CHECK(load_forged(c.ctx, forged, buf, size, msg, sizeof msg) == CD_ERR_INPUT && strstr(msg, "handle weight -1"));
     free(file);
     free(buf);
+    cd_handle_binding_destroy(hb);
+    case_close(&c);
+}
+
 /* A pose big enough to be split over threads equals base + R d summed
  * here, and is the same to the bit on one thread and on several. */
 static void test_handles_pose_threads(void)
