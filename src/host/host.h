@@ -4,6 +4,7 @@
 #ifndef CD_HOST_H
 #define CD_HOST_H
 #include "bind/binding.h"
+#include "opencl/runtime.h"
 
 /* Threads the host kernels use: POCL_MAX_PTHREAD_COUNT when set (the same
  * count as the OpenCL CPU device), else every online core; 1 .. 64.  The
@@ -28,4 +29,37 @@ int cd_host_batch(const cd_binding *b, int32_t frames, const double *cages, floa
 int cd_host_interpolate(const cd_binding *b, const double *deformed, double *out_d, float *out_f);
 /* Which variant cd_host_batch runs on this CPU, and on how many threads. */
 const char *cd_host_batch_path(void);
+/* The MVC bind on the host (bind_kernel.c): kernels/mvc.cl's mvc_bind for
+ * single-precision bindings, the same hard pairs handed to the careful path. */
+typedef enum { CD_HOST_ISA_NONE = 0, CD_HOST_ISA_AVX2 = 1, CD_HOST_ISA_AVX512 = 2 } cd_host_isa;
+/* The variant this CPU runs: AVX-512F, else AVX2+FMA, else none (the OpenCL
+ * kernel runs).  CAGEDEFORM_HOST_BIND_ISA=avx512|avx2|none forces one (none
+ * where the CPU lacks it): tests and benchmarks. */
+cd_host_isa cd_host_bind_isa(void);
+const char *cd_host_isa_name(cd_host_isa isa);
+typedef struct {
+    int32_t point, tri;
+} cd_hard_pair;
+/* Coordinates (relative to the cage centre) up to which the host kernel's
+ * reciprocals stay in range; larger cages take the OpenCL kernel. */
+#define CD_HOST_BIND_MAX_COORDINATE 1e9
+typedef struct {
+    const float *points;         /* cd_cl_pack_points: tiles of x[16] y[16] z[16] */
+    const float *tris;           /* cd_cl_pack_triangles: CD_TRI_STRIDE floats each */
+    const int32_t *tri_vertices; /* 3 per triangle */
+    int32_t triangle_count, vertex_count;
+    int64_t point_count;         /* hard pairs of padding lanes are not listed */
+    float *weights;              /* the binding's tiled weights */
+    int32_t *flags;              /* set to 1: the point's list ran out of memory, recompute it whole */
+    int32_t *final_flags;        /* mvc_normalize's flags of the tiles normalised in place */
+    unsigned char *tile_done;    /* 1: the tile had no hard pair and is normalised */
+} cd_host_bind_job;
+/* Binds tiles first .. first+count-1 on every thread (weight rows zeroed
+ * and filled), appending the hard pairs to *pairs (grown as needed; per
+ * point in triangle order).  Returns non-zero if memory ran out. */
+int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t first, int64_t count,
+                       cd_hard_pair **pairs, size_t *pair_count, size_t *pair_cap);
+/* mvc_normalize on one tile's row, the same float arithmetic: flags_in 2 is
+ * left alone, otherwise flags_out gets 4 (sum cancels) or the side flag. */
+void cd_host_normalize_tile(float *w, int32_t m, const int32_t *flags_in, int32_t *flags_out);
 #endif

@@ -1,7 +1,10 @@
 /* The OpenCL bind: the MVC kernel over tiles of points, then the careful host
  * path (on every core) for the pairs the kernel hands back (hard pairs),
  * then the normalisation kernel.  Steps: prepare_inputs, create_device_objects,
- * run_kernel_chunks, careful_path, normalize_weights, finish_weights. */
+ * run_kernel_chunks, careful_path, normalize_weights, finish_weights.  On a
+ * CPU device on host memory a single-precision bind runs the same two
+ * kernels hand-written for the host instead (src/host/bind_kernel.c:
+ * run_host_chunks, careful_on_host, normalize_on_host). */
 #include "bind/binding.h"
 #include "host/host.h"
 #include "opencl/runtime.h"
@@ -15,9 +18,7 @@
 #define CD_HARD_ELEVATION_FLOAT 0.02
 #define CD_HARD_ELEVATION_DOUBLE 1e-4
 
-typedef struct {
-    int32_t point, tri;
-} hard_pair;
+typedef cd_hard_pair hard_pair;
 
 /* Everything one bind works with, host and device side. */
 typedef struct {
@@ -34,6 +35,9 @@ typedef struct {
     hard_pair *hard, *all_hard;
     size_t all_count, all_cap;
     char *near_mark;
+    cd_host_isa host_isa;       /* not NONE: the host kernels run (no device objects) */
+    int32_t *final_flags;       /* host: flags of the tiles the host kernel normalised */
+    unsigned char *tile_done;   /* host: 1 for those tiles */
     cl_kernel kbind, knorm;
     cl_mem mpts, mtris, mverts, mw, mcount, mhard, mflags;
 } bind_job;
@@ -212,6 +216,24 @@ static void careful_slice(void *arg, int slice, int thread)
     free(row);
 }
 
+/* The careful path on every core over the host's weights and flags. */
+static cd_status careful_on_host(bind_job *j)
+{
+    int any = j->all_count > 0;
+    for (int64_t p = 0; p < j->b->point_count && !any; p++) any = j->flags[p] != 0;
+    if (any) {
+        careful_arg a = {j, cd_host_threads()};
+        cd_host_parallel(a.slices, careful_slice, &a);
+    }
+    cd_status status = CD_OK;
+    for (int64_t p = 0; p < j->b->point_count; p++) {
+        j->b->near_surface_count += j->near_mark[p];
+        if (j->flags[p] == 3 && status == CD_OK)
+            status = cd_fail(j->ctx, CD_ERR_MEMORY, "out of memory on the careful path");
+    }
+    return status;
+}
+
 /* Reads the flags and maps the weights, runs the careful path on every core,
  * writes them back. */
 static cd_status careful_path(bind_job *j)
@@ -226,21 +248,63 @@ static cd_status careful_path(bind_job *j)
     void *mapped = clEnqueueMapBuffer(q, j->mw, CL_TRUE, CL_MAP_READ | CL_MAP_WRITE, 0, j->wbytes, 0, NULL, NULL, &err);
     CD_CL_CHECK(ctx, err, "clEnqueueMapBuffer(weights)");
     if (mapped != j->b->weights) memcpy(j->b->weights, mapped, j->wbytes);
-    int any = j->all_count > 0;
-    for (int64_t p = 0; p < j->b->point_count && !any; p++) any = j->flags[p] != 0;
-    if (any) {
-        careful_arg a = {j, cd_host_threads()};
-        cd_host_parallel(a.slices, careful_slice, &a);
-    }
-    for (int64_t p = 0; p < j->b->point_count; p++) {
-        j->b->near_surface_count += j->near_mark[p];
-        if (j->flags[p] == 3 && status == CD_OK)
-            status = cd_fail(ctx, CD_ERR_MEMORY, "out of memory on the careful path");
-    }
+    status = careful_on_host(j);
     if (mapped != j->b->weights) memcpy(mapped, j->b->weights, j->wbytes);
     CD_CL_CHECK(ctx, clEnqueueUnmapMemObject(q, j->mw, mapped, 0, NULL, NULL), "clEnqueueUnmapMemObject(weights)");
 done:
     return status;
+}
+
+/* The host kernel chunk by chunk (progress and cancellation on the calling
+ * thread between chunks), collecting the hard pairs. */
+static cd_status run_host_chunks(bind_job *j)
+{
+    cd_host_bind_job hj = {j->pts, j->tris, j->tri_vertices, j->g->triangle_count, j->g->vertex_count,
+                           j->b->point_count, j->b->weights, j->flags, j->final_flags, j->tile_done};
+    for (int64_t first = 0; first < j->tiles; first += j->chunk) {
+        const int64_t count = first + j->chunk <= j->tiles ? j->chunk : j->tiles - first;
+        if (cd_host_bind_tiles(&hj, j->host_isa, first, count, &j->all_hard, &j->all_count, &j->all_cap))
+            return cd_fail(j->ctx, CD_ERR_MEMORY, "out of memory for the careful pairs");
+        if (cd_report_progress(j->ctx, "bind", (double)(first + count) / (double)j->tiles))
+            return cd_fail(j->ctx, CD_ERR_CANCELLED, "bind cancelled");
+    }
+    return CD_OK;
+}
+
+/* mvc_normalize on the host for the tiles the host kernel left (those with
+ * hard pairs), on every core; the others' flags from the kernel. */
+static void normalize_tile_job(void *arg, int index, int thread)
+{
+    bind_job *j = arg;
+    (void)thread;
+    const int64_t tile = index;
+    if (j->tile_done[tile]) {
+        memcpy(j->flags + tile * CD_TILE, j->final_flags + tile * CD_TILE, CD_TILE * sizeof *j->flags);
+        return;
+    }
+    float *w = (float *)j->b->weights + (size_t)tile * (size_t)j->g->vertex_count * CD_TILE;
+    cd_host_normalize_tile(w, j->g->vertex_count, j->flags + tile * CD_TILE, j->flags + tile * CD_TILE);
+}
+
+static cd_status normalize_on_host(bind_job *j)
+{
+    cd_host_parallel((int)j->tiles, normalize_tile_job, j);
+    return CD_OK;
+}
+
+/* The host kernels run where the device is this CPU on host memory, the
+ * binding is single precision, the CPU has a variant and the coordinates
+ * keep the reciprocals in range. */
+static cd_host_isa host_kernel_isa(const bind_job *j)
+{
+    if (j->dbl || !j->cl->host_kernels || j->tiles > INT32_MAX) return CD_HOST_ISA_NONE;
+    const cd_host_isa isa = cd_host_bind_isa();
+    const float *p = j->pts, *t = j->tris;
+    for (size_t i = 0; isa != CD_HOST_ISA_NONE && i < (size_t)j->tiles * 3 * CD_TILE; i++)
+        if (!(fabsf(p[i]) <= CD_HOST_BIND_MAX_COORDINATE)) return CD_HOST_ISA_NONE;
+    for (size_t i = 0; isa != CD_HOST_ISA_NONE && i < (size_t)j->g->triangle_count * CD_TRI_STRIDE; i++)
+        if (i % CD_TRI_STRIDE < 9 && !(fabsf(t[i]) <= CD_HOST_BIND_MAX_COORDINATE)) return CD_HOST_ISA_NONE;
+    return isa;
 }
 
 /* The normalisation kernel (points flagged 2 are already normalised); the
@@ -312,6 +376,26 @@ static void release_job(bind_job *j, cd_status status)
     free(j->hard);
     free(j->all_hard);
     free(j->near_mark);
+    free(j->final_flags);
+    free(j->tile_done);
+}
+
+/* The kernels: on the device, or the host kernels (host_kernel_isa). */
+static cd_status run_kernels(bind_job *j, cl_program prog)
+{
+    cd_status status = prepare_inputs(j);
+    if (status != CD_OK) return status;
+    j->host_isa = host_kernel_isa(j);
+    if (j->host_isa == CD_HOST_ISA_NONE) {
+        if ((status = create_device_objects(j, prog)) == CD_OK) status = run_kernel_chunks(j);
+        return status;
+    }
+    cd_log(j->ctx, CD_LOG_INFO, "bind: host kernel (%s) on %d threads", cd_host_isa_name(j->host_isa),
+           cd_host_threads());
+    j->final_flags = cd_malloc_array((size_t)j->npad, sizeof *j->final_flags);
+    j->tile_done = cd_calloc_array((size_t)j->tiles, 1);
+    if (!j->final_flags || !j->tile_done) return cd_fail(j->ctx, CD_ERR_MEMORY, "out of memory preparing the bind");
+    return run_host_chunks(j);
 }
 
 cd_status cd_bind_opencl(cd_context *ctx, const cd_cage_geometry *g, cd_binding *b)
@@ -329,12 +413,13 @@ cd_status cd_bind_opencl(cd_context *ctx, const cd_cage_geometry *g, cd_binding 
     if (status != CD_OK) return status;
     j.cl = ctx->cl;
     const double started = cd_now(); /* step times for cd_binding_timings (binding.c adds them up) */
-    if ((status = prepare_inputs(&j)) == CD_OK && (status = create_device_objects(&j, prog)) == CD_OK)
-        status = run_kernel_chunks(&j);
+    status = run_kernels(&j, prog);
+    const int host = j.host_isa != CD_HOST_ISA_NONE;
     const double kernel_done = cd_now();
-    if (status == CD_OK) status = careful_path(&j);
+    if (status == CD_OK) status = host ? careful_on_host(&j) : careful_path(&j);
     const double careful_done = cd_now();
-    if (status == CD_OK && (status = normalize_weights(&j)) == CD_OK) status = finish_weights(&j);
+    if (status == CD_OK && (status = host ? normalize_on_host(&j) : normalize_weights(&j)) == CD_OK)
+        status = finish_weights(&j);
     b->timings.kernel = kernel_done - started;
     b->timings.careful = careful_done - kernel_done;
     b->timings.careful_pairs = (int64_t)j.all_count;

@@ -1,0 +1,232 @@
+/* The MVC bind on the host for CPU devices: kernels/mvc.cl's mvc_bind and
+ * mvc_normalize hand-written with vector intrinsics (bind_body.h), all live
+ * values in registers, reciprocal square roots and reciprocals with a
+ * Newton step instead of PoCL's 7 divisions and 3 square roots per pair.
+ * Variants chosen at run time: AVX-512F (16 lanes, one tile at a time) and
+ * AVX2 + FMA (8 lanes, half a tile); without them the OpenCL kernel runs.
+ * Tiles are shared out over cd_host_parallel's threads; a tile's weight row
+ * stays in L2 while it is accumulated and, if none of its pairs is hard,
+ * normalised right away (the row is still in cache). */
+#include "host/host.h"
+#include <stdlib.h>
+#include <string.h>
+
+/* Per-thread list of hard pairs (point, triangle). */
+typedef struct {
+    cd_hard_pair *pairs;
+    size_t count, cap;
+    int64_t tile_hard; /* pairs of the tile being bound (real points only) */
+} host_pairs;
+
+/* Appends the hard lanes (bits) of the points from `first` on against
+ * triangle t; out of memory: the point is flagged for a whole recomputation,
+ * as the kernel does when its list is full. */
+static void host_pairs_add(const cd_host_bind_job *job, host_pairs *list, int64_t first, unsigned bits, int32_t t)
+{
+    for (int l = 0; bits; l++, bits >>= 1) {
+        if (!(bits & 1u)) continue;
+        const int64_t point = first + l;
+        if (point >= job->point_count) continue; /* padding lanes: zeroed by the caller */
+        list->tile_hard++;
+        if (list->count == list->cap) {
+            size_t cap = list->cap ? 2 * list->cap : 4096;
+            cd_hard_pair *grown = realloc(list->pairs, cap * sizeof *grown);
+            if (!grown) {
+                job->flags[point] = 1;
+                continue;
+            }
+            list->pairs = grown;
+            list->cap = cap;
+        }
+        list->pairs[list->count++] = (cd_hard_pair){(int32_t)point, t};
+    }
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define HAVE_X86_VARIANTS 1
+
+/* ---- AVX2 + FMA: 8 lanes, __m256 masks */
+#pragma GCC push_options
+#pragma GCC target("avx2,fma")
+#define VF __m256
+#define VM __m256
+#define LANES 8
+#define NAME(x) x##_avx2
+#define ATTR __attribute__((target("avx2,fma")))
+#define B(p) _mm256_broadcast_ss(p)
+#define C(k) _mm256_set1_ps(k)
+#define LOAD(p) _mm256_loadu_ps(p)
+#define STORE(p, v) _mm256_storeu_ps(p, v)
+#define ADD _mm256_add_ps
+#define SUB _mm256_sub_ps
+#define MUL _mm256_mul_ps
+#define DIV _mm256_div_ps
+#define SQRT _mm256_sqrt_ps
+#define RSQRT _mm256_rsqrt_ps
+#define RCP _mm256_rcp_ps
+#define FMADD _mm256_fmadd_ps
+#define FMSUB _mm256_fmsub_ps
+#define FNMADD _mm256_fnmadd_ps
+#define MIN _mm256_min_ps
+#define MAX _mm256_max_ps
+#define ABS(a) _mm256_andnot_ps(_mm256_set1_ps(-0.0f), a)
+#define LT(a, b) _mm256_cmp_ps(a, b, _CMP_LT_OQ)
+#define GT(a, b) _mm256_cmp_ps(a, b, _CMP_GT_OQ)
+#define EQ(a, b) _mm256_cmp_ps(a, b, _CMP_EQ_OQ)
+#define NLT_INF(a) _mm256_cmp_ps(a, _mm256_set1_ps(__builtin_inff()), _CMP_NLT_UQ)
+#define MOR _mm256_or_ps
+#define BLEND(m, f, t) _mm256_blendv_ps(f, t, m)
+#define BITS(m) ((unsigned)_mm256_movemask_ps(m))
+#include "host/bind_body.h"
+#include "host/bind_undef.h"
+#pragma GCC pop_options
+
+/* ---- AVX-512F: 16 lanes (one tile), __mmask16 masks.  Not run on the
+ * development machine (no AVX-512): compiled and selectable. */
+#pragma GCC push_options
+#pragma GCC target("avx512f")
+#define VF __m512
+#define VM __mmask16
+#define LANES 16
+#define NAME(x) x##_avx512
+#define ATTR __attribute__((target("avx512f")))
+#define B(p) _mm512_set1_ps(*(p))
+#define C(k) _mm512_set1_ps(k)
+#define LOAD(p) _mm512_loadu_ps(p)
+#define STORE(p, v) _mm512_storeu_ps(p, v)
+#define ADD _mm512_add_ps
+#define SUB _mm512_sub_ps
+#define MUL _mm512_mul_ps
+#define DIV _mm512_div_ps
+#define SQRT _mm512_sqrt_ps
+#define RSQRT _mm512_rsqrt14_ps
+#define RCP _mm512_rcp14_ps
+#define FMADD _mm512_fmadd_ps
+#define FMSUB _mm512_fmsub_ps
+#define FNMADD _mm512_fnmadd_ps
+#define MIN _mm512_min_ps
+#define MAX _mm512_max_ps
+#define ABS(a) _mm512_abs_ps(a)
+#define LT(a, b) _mm512_cmp_ps_mask(a, b, _CMP_LT_OQ)
+#define GT(a, b) _mm512_cmp_ps_mask(a, b, _CMP_GT_OQ)
+#define EQ(a, b) _mm512_cmp_ps_mask(a, b, _CMP_EQ_OQ)
+#define NLT_INF(a) _mm512_cmp_ps_mask(a, _mm512_set1_ps(__builtin_inff()), _CMP_NLT_UQ)
+#define MOR(a, b) ((__mmask16)((a) | (b)))
+#define BLEND(m, f, t) _mm512_mask_blend_ps(m, f, t)
+#define BITS(m) ((unsigned)(m))
+#include "host/bind_body.h"
+#include "host/bind_undef.h"
+#pragma GCC pop_options
+#endif
+
+cd_host_isa cd_host_bind_isa(void)
+{
+#ifdef HAVE_X86_VARIANTS
+    const char *force = getenv("CAGEDEFORM_HOST_BIND_ISA");
+    __builtin_cpu_init();
+    const int avx512 = __builtin_cpu_supports("avx512f");
+    const int avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    if (force && *force) {
+        if (!strcmp(force, "avx512")) return avx512 ? CD_HOST_ISA_AVX512 : CD_HOST_ISA_NONE;
+        if (!strcmp(force, "avx2")) return avx2 ? CD_HOST_ISA_AVX2 : CD_HOST_ISA_NONE;
+        return CD_HOST_ISA_NONE; /* "none" or anything else: the OpenCL kernel */
+    }
+    if (avx512) return CD_HOST_ISA_AVX512;
+    if (avx2) return CD_HOST_ISA_AVX2;
+#endif
+    return CD_HOST_ISA_NONE;
+}
+
+const char *cd_host_isa_name(cd_host_isa isa)
+{
+    switch (isa) {
+    case CD_HOST_ISA_AVX512: return "AVX-512F, 16 lanes";
+    case CD_HOST_ISA_AVX2: return "AVX2+FMA, 8 lanes";
+    default: return "none";
+    }
+}
+
+/* mvc_normalize for one tile, the same float arithmetic in the same order:
+ * sums and absolute sums over the row, flag 2 points left alone, flag 4
+ * where the sum cancels, else the side flag (0 inside, 8 outside, 16 not
+ * sure); flags_in and flags_out may be the same array. */
+void cd_host_normalize_tile(float *w, int32_t m, const int32_t *flags_in, int32_t *flags_out)
+{
+    float sum[CD_TILE] = {0}, asum[CD_TILE] = {0}, scale[CD_TILE];
+    for (int32_t v = 0; v < m; v++)
+        for (int l = 0; l < CD_TILE; l++) {
+            const float x = w[(size_t)v * CD_TILE + (size_t)l];
+            sum[l] += x;
+            asum[l] += x < 0 ? -x : x;
+        }
+    for (int l = 0; l < CD_TILE; l++) {
+        const float as = sum[l] < 0 ? -sum[l] : sum[l];
+        const int lost = asum[l] > 16.0f * as;
+        const int sure = 8.0f * as >= asum[l] && asum[l] > 0;
+        scale[l] = 1.0f / sum[l];
+        if (flags_in[l] == 2) {
+            scale[l] = 1;
+            flags_out[l] = 2;
+        } else if (lost) flags_out[l] = 4;
+        else flags_out[l] = sure ? (sum[l] > 0 ? 8 : 0) : 16;
+    }
+    for (int32_t v = 0; v < m; v++)
+        for (int l = 0; l < CD_TILE; l++) w[(size_t)v * CD_TILE + (size_t)l] *= scale[l];
+}
+
+typedef struct {
+    const cd_host_bind_job *job;
+    cd_host_isa isa;
+    int64_t first;
+    host_pairs lists[64];
+} bind_run;
+
+static void bind_one(void *arg, int index, int thread)
+{
+    bind_run *r = arg;
+    const cd_host_bind_job *job = r->job;
+    const int64_t tile = r->first + index;
+    host_pairs *list = &r->lists[thread];
+    list->tile_hard = 0;
+#ifdef HAVE_X86_VARIANTS
+    if (r->isa == CD_HOST_ISA_AVX512) bind_tile_avx512(job, tile, list);
+    else bind_tile_avx2(job, tile, list);
+#endif
+    int any = list->tile_hard > 0;
+    for (int l = 0; l < CD_TILE && !any; l++) any = job->flags[tile * CD_TILE + l] != 0;
+    if (any) return;
+    /* no hard pair: normalised now, while the row is in cache */
+    static const int32_t none[CD_TILE];
+    float *w = job->weights + (size_t)tile * (size_t)job->vertex_count * CD_TILE;
+    cd_host_normalize_tile(w, job->vertex_count, none, job->final_flags + tile * CD_TILE);
+    job->tile_done[tile] = 1;
+}
+
+int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t first, int64_t count,
+                       cd_hard_pair **pairs, size_t *pair_count, size_t *pair_cap)
+{
+    bind_run *r = calloc(1, sizeof *r);
+    if (!r) return -1;
+    r->job = job;
+    r->isa = isa;
+    r->first = first;
+    cd_host_parallel((int)count, bind_one, r);
+    int failed = 0;
+    for (int t = 0; t < 64; t++) {
+        host_pairs *l = &r->lists[t];
+        if (l->count && !failed) {
+            if (*pair_count + l->count > *pair_cap) {
+                size_t cap = (*pair_cap + l->count) * 2;
+                cd_hard_pair *grown = realloc(*pairs, cap * sizeof *grown);
+                if (!grown) failed = 1;
+                else *pairs = grown, *pair_cap = cap;
+            }
+            if (!failed) memcpy(*pairs + *pair_count, l->pairs, l->count * sizeof *l->pairs);
+            if (!failed) *pair_count += l->count;
+        }
+        free(l->pairs);
+    }
+    free(r);
+    return failed ? -1 : 0;
+}
