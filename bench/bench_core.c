@@ -19,6 +19,16 @@
 
 typedef struct { int bind, interp, batch, e2e, create; double ref_pairs; } reps_t;
 
+/* The library's note of which bind kernel ran (its log callback): the host
+ * kernel on CPU devices, else the OpenCL kernel. */
+static char bind_path[256] = "OpenCL kernel (mvc_bind)";
+static void note_bind_path(void *user, cd_log_level level, const char *message)
+{
+    (void)user;
+    (void)level;
+    if (!strncmp(message, "bind: host kernel ", 18)) snprintf(bind_path, sizeof bind_path, "%s", message + 6);
+}
+
 /* Working sets above this are read from DRAM: twice the last-level cache
  * (64 MB when the C library does not say). */
 static double bench_dram_bytes(void)
@@ -64,6 +74,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     }
 
     /* ---- bind */
+    snprintf(bind_path, sizeof bind_path, "OpenCL kernel (mvc_bind)"); /* the log says if the host kernel ran */
     const double fma_bind = bench_limit_now('f', threads, 0);
     double t[128];
     cd_binding *b = NULL;
@@ -102,6 +113,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
            pairs / bind.median / 1e6, pairs / bind.max / 1e6, pairs / bind.min / 1e6, bind.median, bind_gflops,
            bench_pct(bind_gflops, fma_bind_limit), ref_mps, (long long)nref, pairs / bind.median / 1e6 / ref_mps, dw, (long long)outside,
            (long long)nref);
+    printf("   bind path: %s; FMA peak measured around it %.0f GFLOP/s\n", bind_path, fma_bind_limit);
 
     /* ---- cage solver: factorisation (analysis + numeric), refactorisation, per-frame solve */
     int h = m / 3 < 12 ? m / 3 : 12;
@@ -266,6 +278,8 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
                 pairs / bind.median / 1e6, pairs / bind.max / 1e6, pairs / bind.min / 1e6, ref_mps, pairs / bind.median / 1e6 / ref_mps, dw,
                 bind_gflops);
         bench_json_fraction(js, "fraction_of_fma_peak", bind_gflops, fma_bind_limit);
+        fprintf(js, ", \"fma_peak_gflops\": %.3f, ", fma_bind_limit);
+        bench_json_str(js, "path", bind_path);
         fprintf(js, "},\n");
         fprintf(js, " \"solver\": {");
         bench_json_stats(js, "factor_ms", create, 1e3);
@@ -348,7 +362,17 @@ int main(int argc, char **argv)
         return 2;
     }
     int threads = bench_threads();
-    cd_context *ocl = bench_context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
+    cd_context_options oo;
+    cd_context_options_init(&oo);
+    oo.backend = CD_BACKEND_OPENCL;
+    oo.precision = CD_PRECISION_SINGLE;
+    oo.log = note_bind_path;
+    cd_context *ocl = NULL;
+    char cerr[512] = "";
+    if (cd_context_create(&oo, &ocl, cerr, sizeof cerr) != CD_OK) {
+        fprintf(stderr, "bench: context: %s\n", cerr);
+        return 4;
+    }
     cd_context *ref = bench_context(CD_BACKEND_REFERENCE, CD_PRECISION_DOUBLE);
     char dev[512];
     bench_device(ocl, dev, sizeof dev);

@@ -67,6 +67,7 @@ int main(int argc, char **argv)
     register_robust_tests();
     register_autocage_tests();
     register_batch_tests();
+    register_host_bind_tests();
     register_api_lengths_tests();
     register_stream_tests();
     register_handles_tests();

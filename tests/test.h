@@ -42,6 +42,7 @@ void register_api_tests(void);
 void register_robust_tests(void);
 void register_autocage_tests(void);
 void register_batch_tests(void);
+void register_host_bind_tests(void);
 void register_api_lengths_tests(void);
 void register_stream_tests(void);
 void register_handles_tests(void);

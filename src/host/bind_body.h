@@ -56,70 +56,84 @@ ATTR static inline VF NAME(angle_exact)(VF s, VF d)
     return BLEND(LT(d, C(0.0f)), p, SUB(C(3.1415926535897931f), p));
 }
 
-/* theta / |c| from |c|^2 and a_k . a_{k+1}: one rsqrt and a Newton step
- * give 1/|c| and |c| = |c|^2 / |c|. */
+/* theta_k / |c_k| from |c_k|^2 and a_k . a_{k+1}: one rsqrt and a Newton
+ * step give 1/|c| and |c| = |c|^2 / |c|; lanes with |c_k|^2 below FLT_MIN
+ * (where rsqrt flushes) take true square roots and divisions, as the
+ * kernel. */
 ATTR static inline VF NAME(angle_over_s)(VF s2, VF d)
 {
+    if (BITS(LT(s2, C(1.17549435e-38f)))) {
+        const VF s = SQRT(s2);
+        return DIV(NAME(angle_exact)(s, d), s);
+    }
     VF y = RSQRT(s2);
     y = MUL(MUL(C(0.5f), y), FNMADD(MUL(s2, y), y, C(3.0f)));
     return NAME(angle_over)(MUL(s2, y), d, y);
 }
 
-/* One triangle against LANES points (x, y, z): the three weights (times
- * the kernel's -1/2 in mvc_normalize's convention: unnormalised) in w[0..2],
- * hard lanes zeroed; returns the hard lanes as bits.  The hard pairs are the
- * kernel's: det^2 < tau^2 |N|^2 min_k |a_k|^2, det == 0, min_k |a_k|^2 == 0,
- * or w0 + w1 + w2 not finite. */
-ATTR static inline unsigned NAME(pair_block)(const float *restrict T, VF x, VF y, VF z, VF w[3])
+/* Rows of the per-triangle scratch (CD_TILE lanes each, in L1): the three
+ * steps of a triangle are short dependency chains over both halves of a
+ * tile (AVX2), so the out-of-order core overlaps them; one long chain per
+ * half ran latency-bound at half the speed. */
+#ifndef CD_BIND_SCRATCH
+#define CD_BIND_SCRATCH
+enum { S_C = 0, S_S2 = 9, S_D = 12, S_DET = 15, S_Q = 16, S_ROWS = 19 };
+#endif
+
+/* Step 1 for LANES points at p (x[], y[], z[] CD_TILE apart): a_k = p_k - x,
+ * c_k = a_k x e_k, |c_k|^2, a_k . a_{k+1}, and det = a_0 . N, set to 0 for
+ * near pairs (det^2 < tau^2 |N|^2 min_k |a_k|^2, det == 0, or min_k |a_k|^2
+ * == 0: the kernel's elevation test), which makes their weights non-finite
+ * (1/det), so step 3's finiteness test hands them back as the kernel does. */
+ATTR static inline void NAME(geometry)(const float *restrict T, const float *restrict p, float (*S)[CD_TILE], int off)
 {
-    /* a_k = p_k - x; c_k = a_k x e_k; the Gram entries c_j . c_k replace the
-     * mean vector m = sum g_k c_k (w_j = m . c_{j+1} / det), so c_k dies early */
+    const VF x = LOAD(p), y = LOAD(p + CD_TILE), z = LOAD(p + 2 * CD_TILE);
     const VF ax0 = SUB(B(T + 0), x), ay0 = SUB(B(T + 1), y), az0 = SUB(B(T + 2), z);
     const VF det = FMADD(ax0, B(T + 18), FMADD(ay0, B(T + 19), MUL(az0, B(T + 20))));
     VF r2 = FMADD(ax0, ax0, FMADD(ay0, ay0, MUL(az0, az0)));
     const VF ax1 = SUB(B(T + 3), x), ay1 = SUB(B(T + 4), y), az1 = SUB(B(T + 5), z);
-    const VF d01 = FMADD(ax0, ax1, FMADD(ay0, ay1, MUL(az0, az1)));
+    STORE(S[S_D] + off, FMADD(ax0, ax1, FMADD(ay0, ay1, MUL(az0, az1))));
     r2 = MIN(r2, FMADD(ax1, ax1, FMADD(ay1, ay1, MUL(az1, az1))));
-    const VF cx0 = FMSUB(ay0, B(T + 11), MUL(az0, B(T + 10)));
-    const VF cy0 = FMSUB(az0, B(T + 9), MUL(ax0, B(T + 11)));
-    const VF cz0 = FMSUB(ax0, B(T + 10), MUL(ay0, B(T + 9)));
-    const VF s0 = FMADD(cx0, cx0, FMADD(cy0, cy0, MUL(cz0, cz0)));
+    VF cx = FMSUB(ay0, B(T + 11), MUL(az0, B(T + 10)));
+    VF cy = FMSUB(az0, B(T + 9), MUL(ax0, B(T + 11)));
+    VF cz = FMSUB(ax0, B(T + 10), MUL(ay0, B(T + 9)));
+    STORE(S[S_C + 0] + off, cx), STORE(S[S_C + 1] + off, cy), STORE(S[S_C + 2] + off, cz);
+    STORE(S[S_S2] + off, FMADD(cx, cx, FMADD(cy, cy, MUL(cz, cz))));
     const VF ax2 = SUB(B(T + 6), x), ay2 = SUB(B(T + 7), y), az2 = SUB(B(T + 8), z);
-    const VF d20 = FMADD(ax2, ax0, FMADD(ay2, ay0, MUL(az2, az0)));
-    const VF d12 = FMADD(ax1, ax2, FMADD(ay1, ay2, MUL(az1, az2)));
+    STORE(S[S_D + 2] + off, FMADD(ax2, ax0, FMADD(ay2, ay0, MUL(az2, az0))));
+    STORE(S[S_D + 1] + off, FMADD(ax1, ax2, FMADD(ay1, ay2, MUL(az1, az2))));
     r2 = MIN(r2, FMADD(ax2, ax2, FMADD(ay2, ay2, MUL(az2, az2))));
     const VM near = MOR(MOR(LT(MUL(det, det), MUL(B(T + 21), r2)), EQ(det, C(0.0f))), EQ(r2, C(0.0f)));
-    const VF cx1 = FMSUB(ay1, B(T + 14), MUL(az1, B(T + 13)));
-    const VF cy1 = FMSUB(az1, B(T + 12), MUL(ax1, B(T + 14)));
-    const VF cz1 = FMSUB(ax1, B(T + 13), MUL(ay1, B(T + 12)));
-    const VF s1 = FMADD(cx1, cx1, FMADD(cy1, cy1, MUL(cz1, cz1)));
-    const VF g01 = FMADD(cx0, cx1, FMADD(cy0, cy1, MUL(cz0, cz1)));
-    const VF cx2 = FMSUB(ay2, B(T + 17), MUL(az2, B(T + 16)));
-    const VF cy2 = FMSUB(az2, B(T + 15), MUL(ax2, B(T + 17)));
-    const VF cz2 = FMSUB(ax2, B(T + 16), MUL(ay2, B(T + 15)));
-    const VF s2 = FMADD(cx2, cx2, FMADD(cy2, cy2, MUL(cz2, cz2)));
-    const VF g12 = FMADD(cx1, cx2, FMADD(cy1, cy2, MUL(cz1, cz2)));
-    const VF g20 = FMADD(cx2, cx0, FMADD(cy2, cy0, MUL(cz2, cz0)));
-    VF q0, q1, q2; /* theta_k / |c_k| */
-    if (BITS(LT(MIN(MIN(s0, s1), s2), C(1.17549435e-38f)))) {
-        const VF r0 = SQRT(s0), r1 = SQRT(s1), rr2 = SQRT(s2);
-        q0 = DIV(NAME(angle_exact)(r0, d01), r0);
-        q1 = DIV(NAME(angle_exact)(r1, d12), r1);
-        q2 = DIV(NAME(angle_exact)(rr2, d20), rr2);
-    } else {
-        q0 = NAME(angle_over_s)(s0, d01);
-        q1 = NAME(angle_over_s)(s1, d12);
-        q2 = NAME(angle_over_s)(s2, d20);
-    }
-    const VF inv = DIV(C(-0.5f), det);
-    const VF mx = FMADD(q0, cx0, FMADD(q1, cx1, MUL(q2, cx2)));
-    const VF my = FMADD(q0, cy0, FMADD(q1, cy1, MUL(q2, cy2)));
-    const VF mz = FMADD(q0, cz0, FMADD(q1, cz1, MUL(q2, cz2)));
-    w[0] = MUL(FMADD(mx, cx1, FMADD(my, cy1, MUL(mz, cz1))), inv);
-    w[1] = MUL(FMADD(mx, cx2, FMADD(my, cy2, MUL(mz, cz2))), inv);
-    w[2] = MUL(FMADD(mx, cx0, FMADD(my, cy0, MUL(mz, cz0))), inv);
-    (void)g01, (void)g12, (void)g20;
-    const VM hard = MOR(near, NLT_INF(ABS(ADD(ADD(w[0], w[1]), w[2]))));
+    STORE(S[S_DET] + off, BLEND(near, det, C(0.0f)));
+    cx = FMSUB(ay1, B(T + 14), MUL(az1, B(T + 13)));
+    cy = FMSUB(az1, B(T + 12), MUL(ax1, B(T + 14)));
+    cz = FMSUB(ax1, B(T + 13), MUL(ay1, B(T + 12)));
+    STORE(S[S_C + 3] + off, cx), STORE(S[S_C + 4] + off, cy), STORE(S[S_C + 5] + off, cz);
+    STORE(S[S_S2 + 1] + off, FMADD(cx, cx, FMADD(cy, cy, MUL(cz, cz))));
+    cx = FMSUB(ay2, B(T + 17), MUL(az2, B(T + 16)));
+    cy = FMSUB(az2, B(T + 15), MUL(ax2, B(T + 17)));
+    cz = FMSUB(ax2, B(T + 16), MUL(ay2, B(T + 15)));
+    STORE(S[S_C + 6] + off, cx), STORE(S[S_C + 7] + off, cy), STORE(S[S_C + 8] + off, cz);
+    STORE(S[S_S2 + 2] + off, FMADD(cx, cx, FMADD(cy, cy, MUL(cz, cz))));
+}
+
+/* Step 3: the mean vector m = sum_k theta_k / |c_k| c_k (times -1/2, in
+ * 1/det), the weights w_j = m . c_{j+1} / det (unnormalised, as the
+ * kernel's); hard lanes (w0 + w1 + w2 not finite, near pairs included)
+ * zeroed and returned as bits. */
+ATTR static inline unsigned NAME(weights)(float (*S)[CD_TILE], int off, VF w[3])
+{
+    const VF q0 = LOAD(S[S_Q] + off), q1 = LOAD(S[S_Q + 1] + off), q2 = LOAD(S[S_Q + 2] + off);
+#define CK(i) LOAD(S[S_C + (i)] + off)
+    const VF mx = FMADD(q0, CK(0), FMADD(q1, CK(3), MUL(q2, CK(6))));
+    const VF my = FMADD(q0, CK(1), FMADD(q1, CK(4), MUL(q2, CK(7))));
+    const VF mz = FMADD(q0, CK(2), FMADD(q1, CK(5), MUL(q2, CK(8))));
+    const VF inv = DIV(C(-0.5f), LOAD(S[S_DET] + off));
+    w[0] = MUL(FMADD(mx, CK(3), FMADD(my, CK(4), MUL(mz, CK(5)))), inv);
+    w[1] = MUL(FMADD(mx, CK(6), FMADD(my, CK(7), MUL(mz, CK(8)))), inv);
+    w[2] = MUL(FMADD(mx, CK(0), FMADD(my, CK(1), MUL(mz, CK(2)))), inv);
+#undef CK
+    const VM hard = NLT_INF(ABS(ADD(ADD(w[0], w[1]), w[2])));
     const unsigned bits = BITS(hard);
     if (bits) {
         w[0] = BLEND(hard, w[0], C(0.0f));
@@ -139,21 +153,20 @@ ATTR static void NAME(bind_tile)(const cd_host_bind_job *job, int64_t tile, host
     float *restrict w = job->weights + (size_t)tile * (size_t)m * CD_TILE;
     memset(w, 0, sizeof(float) * (size_t)m * CD_TILE);
     const float *pt = job->points + (size_t)tile * 3 * CD_TILE;
+    float S[S_ROWS][CD_TILE] __attribute__((aligned(64)));
     for (int32_t t = 0; t < nt; t++) {
         const float *const T = job->tris + (size_t)t * CD_TRI_STRIDE;
+        for (int h = 0; h < CD_TILE; h += LANES) NAME(geometry)(T, pt + h, S, h);
+        for (int h = 0; h < CD_TILE; h += LANES)
+            for (int k = 0; k < 3; k++)
+                STORE(S[S_Q + k] + h, NAME(angle_over_s)(LOAD(S[S_S2 + k] + h), LOAD(S[S_D + k] + h)));
         const int32_t *tv = job->tri_vertices + 3 * (size_t)t;
-        for (int h = 0; h < CD_TILE / LANES; h++) {
-            const float *p = pt + h * LANES, *Th = T;
-            /* opaque pointers: the points are reloaded from L1 every
-             * triangle instead of holding 3 x CD_TILE / LANES registers, and
-             * the record's broadcasts use one base register (not 17
-             * hoisted addresses) */
-            __asm__("" : "+r"(p), "+r"(Th));
+        for (int h = 0; h < CD_TILE; h += LANES) {
             VF wk[3];
-            const unsigned bits = NAME(pair_block)(Th, LOAD(p), LOAD(p + CD_TILE), LOAD(p + 2 * CD_TILE), wk);
-            if (bits) host_pairs_add(job, list, tile * CD_TILE + h * LANES, bits, t);
+            const unsigned bits = NAME(weights)(S, h, wk);
+            if (bits) host_pairs_add(job, list, tile * CD_TILE + h, bits, t);
             for (int k = 0; k < 3; k++) {
-                float *row = w + (size_t)tv[k] * CD_TILE + h * LANES;
+                float *row = w + (size_t)tv[k] * CD_TILE + h;
                 STORE(row, ADD(LOAD(row), wk[k]));
             }
         }

@@ -1,0 +1,248 @@
+/* The host bind kernel (src/host/bind_kernel.c) against the OpenCL kernel it
+ * replaces on CPU devices and against the double reference: every ISA
+ * variant this CPU has (forced with CAGEDEFORM_HOST_BIND_ISA), on points
+ * inside, on and near the surface, far away and on the degenerate
+ * configurations the kernel hands to the careful path (a face's plane, an
+ * edge's line); partition of unity and linear precision; the same pairs
+ * taken to the careful path; CAGEDEFORM_HOST_KERNELS=0 and =none give the
+ * OpenCL kernel (the library's log says which ran). */
+#include "test.h"
+#include "cagedeform.h"
+#include "geometry.h"
+#include "host/host.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct {
+    int host_runs; /* the log said the host kernel ran */
+    char isa[64];
+} bind_log;
+
+static void note_log(void *user, cd_log_level level, const char *message)
+{
+    bind_log *l = user;
+    (void)level;
+    const char *tag = "bind: host kernel (";
+    if (!strncmp(message, tag, strlen(tag))) {
+        l->host_runs++;
+        snprintf(l->isa, sizeof l->isa, "%.*s", (int)strcspn(message + strlen(tag), ")"), message + strlen(tag));
+    }
+}
+
+static cd_context *make_context(cd_backend backend, cd_precision precision, const char *host_kernels, bind_log *log)
+{
+    cd_context_options o;
+    cd_context_options_init(&o);
+    o.backend = backend;
+    o.precision = precision;
+    o.log = note_log;
+    o.log_user = log;
+    if (host_kernels) setenv("CAGEDEFORM_HOST_KERNELS", host_kernels, 1);
+    cd_context *ctx = NULL;
+    char dev[256];
+    if (cd_context_create(&o, &ctx, NULL, 0) != CD_OK ||
+        (backend == CD_BACKEND_OPENCL && cd_device_name(ctx, dev, sizeof dev, NULL) != CD_OK)) {
+        cd_context_destroy(ctx);
+        ctx = NULL;
+    }
+    unsetenv("CAGEDEFORM_HOST_KERNELS");
+    return ctx;
+}
+
+enum { KIND_INSIDE, KIND_NEAR, KIND_ON, KIND_FAR, KIND_PLANE, KIND_COUNT };
+static const char *kind_names[KIND_COUNT] = {"inside", "near surface", "on surface", "far", "face plane / edge line"};
+
+/* Points of every kind around the cage (unit-scale icosphere or cube). */
+static int make_points(const test_mesh *c, double **out, int **kind)
+{
+    const int per = 1200, n = 5 * per;
+    double *p = malloc(sizeof(double) * 3 * (size_t)n);
+    int *k = malloc(sizeof(int) * (size_t)n);
+    unsigned s = 77;
+    for (int i = 0; i < n; i++) {
+        const int kd = i / per, t = (int)geom_random(&s, 0, c->nt - 1e-9);
+        const double *a = c->v + 3 * c->t[3 * t], *b = c->v + 3 * c->t[3 * t + 1], *d = c->v + 3 * c->t[3 * t + 2];
+        double u = geom_random(&s, 0, 1), v = geom_random(&s, 0, 1);
+        if (u + v > 1) u = 1 - u, v = 1 - v;
+        double q[3], e[3], f[3], nrm[3];
+        for (int j = 0; j < 3; j++) {
+            q[j] = a[j] + u * (b[j] - a[j]) + v * (d[j] - a[j]);
+            e[j] = b[j] - a[j];
+            f[j] = d[j] - a[j];
+        }
+        nrm[0] = e[1] * f[2] - e[2] * f[1], nrm[1] = e[2] * f[0] - e[0] * f[2], nrm[2] = e[0] * f[1] - e[1] * f[0];
+        const double nl = sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
+        double off = 0, scale = 1;
+        if (kd == KIND_INSIDE) scale = geom_random(&s, 0.05, 0.9);
+        else if (kd == KIND_NEAR) off = (i % 2 ? 1 : -1) * pow(10, -geom_random(&s, 3, 9));
+        else if (kd == KIND_FAR) scale = geom_random(&s, 2, 6);
+        for (int j = 0; j < 3; j++) p[3 * i + j] = q[j] * scale + off * nrm[j] / nl;
+        if (kd == KIND_ON && i % 3 == 0)
+            for (int j = 0; j < 3; j++) p[3 * i + j] = a[j]; /* a cage vertex */
+        if (kd == KIND_PLANE) {
+            /* outside the cage in a face's plane, or on the line of an edge */
+            const double g = geom_random(&s, 1.2, 3);
+            for (int j = 0; j < 3; j++)
+                p[3 * i + j] = i % 2 ? a[j] + g * (u * e[j] + v * f[j]) / (u + v + 1e-3) : a[j] + g * e[j];
+        }
+        k[i] = kd;
+    }
+    *out = p;
+    *kind = k;
+    return n;
+}
+
+/* Largest |w - w_ref| per kind of point, and the weights' partition of unity
+ * and linear precision (|sum w - 1|, |sum w v - x| / diagonal) at the
+ * points inside. */
+static void compare(const cd_binding *b, const cd_binding *ref, const test_mesh *c, const double *p, const int *kind,
+                    int n, double err[KIND_COUNT], double *unity, double *linear)
+{
+    double *w = malloc(sizeof(double) * (size_t)c->nv), *wr = malloc(sizeof(double) * (size_t)c->nv);
+    memset(err, 0, sizeof(double) * KIND_COUNT);
+    *unity = *linear = 0;
+    for (int i = 0; i < n; i++) {
+        CHECK(cd_binding_weights(NULL, b, i, w, (size_t)c->nv) == CD_OK);
+        CHECK(cd_binding_weights(NULL, ref, i, wr, (size_t)c->nv) == CD_OK);
+        double sum = 0, x[3] = {0, 0, 0};
+        for (int v = 0; v < c->nv; v++) {
+            err[kind[i]] = fmax(err[kind[i]], fabs(w[v] - wr[v]));
+            sum += w[v];
+            for (int j = 0; j < 3; j++) x[j] += w[v] * c->v[3 * v + j];
+        }
+        if (kind[i] == KIND_INSIDE) {
+            *unity = fmax(*unity, fabs(sum - 1));
+            for (int j = 0; j < 3; j++) *linear = fmax(*linear, fabs(x[j] - p[3 * i + j]) / 2);
+        }
+    }
+    free(w);
+    free(wr);
+}
+
+static int64_t careful_pairs(cd_context *ctx, const cd_binding *b)
+{
+    cd_bind_timings t;
+    memset(&t, 0, sizeof t);
+    t.struct_size = sizeof t;
+    if (cd_binding_timings(ctx, b, &t) != CD_OK) return -1;
+    return t.careful_pairs;
+}
+
+/* One cage: every variant against the OpenCL kernel and the reference. */
+static void check_cage(test_mesh c, const char *name)
+{
+    bind_log hlog = {0}, olog = {0};
+    cd_context *ref = make_context(CD_BACKEND_REFERENCE, CD_PRECISION_DOUBLE, NULL, NULL);
+    cd_context *host = make_context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE, NULL, &hlog);
+    cd_context *ocl = make_context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE, "0", &olog);
+    if (!host || !ocl) {
+        test_skip("no OpenCL device");
+        goto out;
+    }
+    cd_cage *cage = NULL;
+    CHECK(cd_cage_create(ref, c.v, c.nv, c.t, c.nt, &cage, NULL) == CD_OK);
+    double *p;
+    int *kind;
+    const int n = make_points(&c, &p, &kind);
+    cd_binding *bref = NULL, *bocl = NULL;
+    CHECK(cd_bind(ref, cage, p, n, &bref) == CD_OK);
+    CHECK(cd_bind(ocl, cage, p, n, &bocl) == CD_OK);
+    CHECK(olog.host_runs == 0); /* CAGEDEFORM_HOST_KERNELS=0: the OpenCL kernel */
+    double eo[KIND_COUNT], uo, lo;
+    compare(bocl, bref, &c, p, kind, n, eo, &uo, &lo);
+    const char *isas[2] = {"avx2", "avx512"};
+    const cd_host_isa ids[2] = {CD_HOST_ISA_AVX2, CD_HOST_ISA_AVX512};
+    int variants = 0;
+    for (int v = 0; v < 2; v++) {
+        setenv("CAGEDEFORM_HOST_BIND_ISA", isas[v], 1);
+        const int supported = cd_host_bind_isa() == ids[v];
+        hlog.host_runs = 0;
+        cd_binding *b = NULL;
+        CHECK(cd_bind(host, cage, p, n, &b) == CD_OK);
+        unsetenv("CAGEDEFORM_HOST_BIND_ISA");
+        if (!supported || !b) {
+            CHECK(hlog.host_runs == 0); /* a variant the CPU lacks: the OpenCL kernel */
+            fprintf(stderr, "    [host bind] %s: %s not on this CPU (OpenCL kernel ran)\n", name, isas[v]);
+            cd_binding_destroy(b);
+            continue;
+        }
+        if (hlog.host_runs == 0) { /* a device that is not this CPU: no host kernels */
+            cd_binding_destroy(b);
+            continue;
+        }
+        variants++;
+        double e[KIND_COUNT], unity, linear;
+        compare(b, bref, &c, p, kind, n, e, &unity, &linear);
+        fprintf(stderr, "    [host bind %s] %s (%d points): |w - w_double| host / opencl:", hlog.isa, name, n);
+        for (int k = 0; k < KIND_COUNT; k++) fprintf(stderr, " %s %.2g / %.2g;", kind_names[k], e[k], eo[k]);
+        fprintf(stderr, " |sum w - 1| %.2g; |sum w v - x|/diag %.2g; careful pairs %lld / %lld\n", unity, linear,
+                (long long)careful_pairs(host, b), (long long)careful_pairs(ocl, bocl));
+        /* the float kernel's accuracy: within 4x the OpenCL kernel's error, and
+         * 1e-5 (the cl_float tests' tolerance) where the weights are well
+         * conditioned; far points lose digits to the normalisation in both */
+        for (int k = 0; k < KIND_COUNT; k++) {
+            CHECK(e[k] <= 4 * eo[k] + 1e-7);
+            CHECK(e[k] <= (k == KIND_FAR ? 2e-3 : 1e-5));
+        }
+        CHECK(unity < 1e-5);
+        CHECK(linear < 1e-5);
+        CHECK(careful_pairs(host, b) == careful_pairs(ocl, bocl));
+        CHECK(cd_binding_near_surface_count(b) == cd_binding_near_surface_count(bocl));
+        cd_binding_destroy(b);
+    }
+    if (variants == 0) test_skip("no host bind variant on this CPU and device");
+    free(p);
+    free(kind);
+    cd_binding_destroy(bref);
+    cd_binding_destroy(bocl);
+    cd_cage_destroy(cage);
+out:
+    cd_context_destroy(ref);
+    cd_context_destroy(host);
+    cd_context_destroy(ocl);
+    geom_free(&c);
+}
+
+static void test_host_bind_icosphere(void) { check_cage(geom_icosphere(2), "icosphere(2)"); }
+static void test_host_bind_cube(void)
+{
+    test_mesh cube = geom_cube();
+    check_cage(geom_subdivide(cube, 2), "cube/4");
+    geom_free(&cube);
+}
+
+/* CAGEDEFORM_HOST_BIND_ISA=none: the OpenCL kernel, with the host kernels on. */
+static void test_host_bind_none(void)
+{
+    bind_log log = {0};
+    cd_context *ctx = make_context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE, NULL, &log);
+    if (!ctx) {
+        test_skip("no OpenCL device");
+        return;
+    }
+    test_mesh c = geom_icosphere(1);
+    cd_cage *cage = NULL;
+    CHECK(cd_cage_create(ctx, c.v, c.nv, c.t, c.nt, &cage, NULL) == CD_OK);
+    double p[3 * 40];
+    unsigned s = 3;
+    for (int i = 0; i < 120; i++) p[i] = geom_random(&s, -0.4, 0.4);
+    cd_binding *b = NULL;
+    setenv("CAGEDEFORM_HOST_BIND_ISA", "none", 1);
+    CHECK(cd_bind(ctx, cage, p, 40, &b) == CD_OK);
+    unsetenv("CAGEDEFORM_HOST_BIND_ISA");
+    CHECK(log.host_runs == 0);
+    cd_binding_destroy(b);
+    cd_cage_destroy(cage);
+    cd_context_destroy(ctx);
+    geom_free(&c);
+}
+
+void register_host_bind_tests(void)
+{
+    test_register("host_bind/icosphere_matches_opencl_and_double", test_host_bind_icosphere);
+    test_register("host_bind/cube_matches_opencl_and_double", test_host_bind_cube);
+    test_register("host_bind/isa_none_runs_opencl", test_host_bind_none);
+}
