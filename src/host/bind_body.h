@@ -4,41 +4,14 @@
  *   B(p) (broadcast *p), C(k) (constant), LOAD, STORE, ADD, SUB, MUL,
  *   FMADD(a,b,c) = a*b+c, FMSUB(a,b,c) = a*b-c, FNMADD(a,b,c) = c-a*b, MIN, MAX, ABS,
  *   DIV, SQRT, RSQRT, RCP (approximations of at least 11 bits), LT, GT, EQ, NLT_INF (not
- *   below +inf: NaN or inf), MOR, BLEND(m, f, t) (t where m), BITS(m) (lane l -> bit l).
+ *   below +inf: NaN or inf), MOR, BLEND(m, f, t) (t where m), BITS(m) (lane l -> bit l),
+ *   MASKV(m, v) (v where m, else 0), FLIP(m, v) (-v where m).
  * It is kernels/mvc.cl's mvc_bind, pair for pair: the same formula (mean
  * vector, the same Cephes atan), the same hard pairs (see hard_mask), with
  * the divisions and square roots replaced by reciprocal square roots and
  * reciprocals refined by one Newton step (relative error ~2 ulp instead of
  * 0.5; the tests' float tolerance is 1e-5) and one true division (1/det,
  * which decides NaN and inf as the kernel does). */
-
-/* theta / s for theta = atan2(s, d), s >= 0, as the kernel's angle() with
- * the division t = num/den by rcp + one Newton step (den >= max(s, |d|) >=
- * sqrt(FLT_MIN) is normal here: smaller s take angle_exact; the dispatch
- * keeps coordinates below 1e9, so den < 2^126); inv_s ~ 1/s.  For small
- * angles (0 <= s <= d tan(pi/8): far points, points near a face's plane)
- * atan(t) = t u(t^2) with t = s/d gives theta/s = u/d without 1/s, whose
- * error would otherwise enter twice (through s = |c|^2 / |c| and 1/s). */
-ATTR static inline VF NAME(angle_over)(VF s, VF d, VF inv_s)
-{
-    const VF ad = ABS(d);
-    const VF lo = MIN(ad, s), hi = MAX(ad, s);
-    const VM reduce = GT(lo, MUL(hi, C(0.41421356237f)));
-    const VF num = BLEND(reduce, lo, SUB(lo, hi));
-    const VF den = BLEND(reduce, hi, ADD(lo, hi));
-    VF r = RCP(den);
-    r = MUL(r, FNMADD(den, r, C(2.0f)));
-    const VF t = MUL(num, r), z = MUL(t, t);
-    VF p = FMADD(FMADD(FMADD(C(8.05374449538e-2f), z, C(-1.38776856032e-1f)), z, C(1.99777106478e-1f)), z,
-                 C(-3.33329491539e-1f));
-    const VF u = FMADD(p, z, C(1.0f));
-    const VM wide = GT(s, ad), behind = LT(d, C(0.0f));
-    p = MUL(t, u);
-    p = BLEND(reduce, p, ADD(p, C(0.78539816339744831f)));
-    p = BLEND(wide, p, SUB(C(1.5707963267948966f), p));
-    p = BLEND(behind, p, SUB(C(3.1415926535897931f), p));
-    return BLEND(MOR(MOR(reduce, wide), behind), MUL(r, u), MUL(p, inv_s));
-}
 
 /* The same with true divisions and square roots (lanes where some |c_k|^2
  * is below FLT_MIN, where rsqrt would flush): g_k = theta_k / s_k. */
@@ -56,29 +29,71 @@ ATTR static inline VF NAME(angle_exact)(VF s, VF d)
     return BLEND(LT(d, C(0.0f)), p, SUB(C(3.1415926535897931f), p));
 }
 
-/* theta_k / |c_k| from |c_k|^2 and a_k . a_{k+1}: one rsqrt and a Newton
- * step give 1/|c| and |c| = |c|^2 / |c|; lanes with |c_k|^2 below FLT_MIN
- * (where rsqrt flushes) take true square roots and divisions, as the
- * kernel. */
-ATTR static inline VF NAME(angle_over_s)(VF s2, VF d)
-{
-    if (BITS(LT(s2, C(1.17549435e-38f)))) {
-        const VF s = SQRT(s2);
-        return DIV(NAME(angle_exact)(s, d), s);
-    }
-    VF y = RSQRT(s2);
-    y = MUL(MUL(C(0.5f), y), FNMADD(MUL(s2, y), y, C(3.0f)));
-    return NAME(angle_over)(MUL(s2, y), d, y);
-}
-
 /* Rows of the per-triangle scratch (CD_TILE lanes each, in L1): the three
  * steps of a triangle are short dependency chains over both halves of a
  * tile (AVX2), so the out-of-order core overlaps them; one long chain per
  * half ran latency-bound at half the speed. */
 #ifndef CD_BIND_SCRATCH
 #define CD_BIND_SCRATCH
-enum { S_C = 0, S_S2 = 9, S_D = 12, S_DET = 15, S_Q = 16, S_ROWS = 19 };
+enum { S_C = 0, S_S2 = 9, S_D = 12, S_DET = 15, S_Q = 16, S_T = 19, S_R = 22, S_Y = 25, S_A = 28, S_B = 31, S_ROWS = 34 };
 #endif
+
+/* theta_k / |c_k| for theta_k = atan2(|c_k|, d_k) (d_k = a_k . a_{k+1}) in
+ * two steps over the scratch, so that the six chains of a triangle (two
+ * halves x three edges) overlap.  Step 1: y = 1/|c| by rsqrt and a Newton
+ * step, s = |c|^2 y, the kernel's reduction of atan2 to t in [0, tan(pi/8)]
+ * with t = num/den by rcp + a Newton step (den >= max(s, |d|) >=
+ * sqrt(FLT_MIN) is normal; the dispatch keeps coordinates below 1e9, so den
+ * < 2^126), and theta = A + B atan(t) for the kernel's three reflections.
+ * Returns the lanes with |c|^2 below FLT_MIN (rsqrt flushes them): those
+ * are recomputed by angle_exact. */
+ATTR static inline unsigned NAME(angle_prepare)(float (*S)[CD_TILE], int k, int off)
+{
+    const VF s2 = LOAD(S[S_S2 + k] + off), d = LOAD(S[S_D + k] + off);
+    VF y = RSQRT(s2);
+    y = MUL(MUL(C(0.5f), y), FNMADD(MUL(s2, y), y, C(3.0f)));
+    const VF s = MUL(s2, y), ad = ABS(d);
+    const VF lo = MIN(ad, s), hi = MAX(ad, s);
+    const VM reduce = GT(lo, MUL(hi, C(0.41421356237f)));
+    const VF num = SUB(lo, MASKV(reduce, hi)), den = ADD(hi, MASKV(reduce, lo));
+    VF r = RCP(den);
+    r = MUL(r, FNMADD(den, r, C(2.0f)));
+    STORE(S[S_T + k] + off, MUL(num, r));
+    STORE(S[S_R + k] + off, r);
+    STORE(S[S_Y + k] + off, y);
+    const VM wide = GT(s, ad), behind = LT(d, C(0.0f));
+    VF a = MASKV(reduce, C(0.78539816339744831f)), b = C(1.0f);
+    a = ADD(FLIP(wide, a), MASKV(wide, C(1.5707963267948966f))); /* pi/2 - a */
+    a = ADD(FLIP(behind, a), MASKV(behind, C(3.1415926535897931f)));
+    b = FLIP(behind, FLIP(wide, b));
+    STORE(S[S_A + k] + off, a);
+    STORE(S[S_B + k] + off, b);
+    return BITS(LT(s2, C(1.17549435e-38f)));
+}
+
+/* Step 2: the kernel's Cephes polynomial atan(t) = t u(t^2), theta / s.
+ * Where no reflection applies (a = 0: 0 <= s <= d tan(pi/8), far points
+ * and points near a face's plane) theta / s = t u / s = u / den, without
+ * 1/s, whose error would otherwise enter twice (through s and 1/s). */
+ATTR static inline void NAME(angle_finish)(float (*S)[CD_TILE], int k, int off)
+{
+    const VF t = LOAD(S[S_T + k] + off), z = MUL(t, t), a = LOAD(S[S_A + k] + off);
+    const VF p = FMADD(FMADD(FMADD(C(8.05374449538e-2f), z, C(-1.38776856032e-1f)), z, C(1.99777106478e-1f)), z,
+                       C(-3.33329491539e-1f));
+    const VF u = FMADD(p, z, C(1.0f));
+    const VF theta = FMADD(LOAD(S[S_B + k] + off), MUL(t, u), a);
+    STORE(S[S_Q + k] + off,
+          BLEND(EQ(a, C(0.0f)), MUL(theta, LOAD(S[S_Y + k] + off)), MUL(LOAD(S[S_R + k] + off), u)));
+}
+
+/* theta / s with true square roots and divisions (the kernel's arithmetic),
+ * for the rare vectors with some |c|^2 below FLT_MIN. */
+ATTR static inline void NAME(angle_redo)(float (*S)[CD_TILE], int k, int off)
+{
+    const VF s = SQRT(LOAD(S[S_S2 + k] + off));
+    STORE(S[S_Q + k] + off, DIV(NAME(angle_exact)(s, LOAD(S[S_D + k] + off)), s));
+}
+
 
 /* Step 1 for LANES points at p (x[], y[], z[] CD_TILE apart): a_k = p_k - x,
  * c_k = a_k x e_k, |c_k|^2, a_k . a_{k+1}, and det = a_0 . N, set to 0 for
@@ -155,20 +170,41 @@ ATTR static void NAME(bind_tile)(const cd_host_bind_job *job, int64_t tile, host
     const float *pt = job->points + (size_t)tile * 3 * CD_TILE;
     float S[S_ROWS][CD_TILE] __attribute__((aligned(64)));
     for (int32_t t = 0; t < nt; t++) {
-        const float *const T = job->tris + (size_t)t * CD_TRI_STRIDE;
+        const float *T = job->tris + (size_t)t * CD_TRI_STRIDE;
+        /* opaque: the record's 22 broadcasts address one register, not 22
+         * strength-reduced pointers */
+        __asm__("" : "+r"(T));
+#ifdef CD_MCA_MARKERS /* llvm-mca regions for tuning (never in the build) */
+        __asm__ volatile("# LLVM-MCA-BEGIN tri");
+#endif
+#pragma GCC unroll 2
         for (int h = 0; h < CD_TILE; h += LANES) NAME(geometry)(T, pt + h, S, h);
+        unsigned tiny = 0;
+#pragma GCC unroll 2
         for (int h = 0; h < CD_TILE; h += LANES)
-            for (int k = 0; k < 3; k++)
-                STORE(S[S_Q + k] + h, NAME(angle_over_s)(LOAD(S[S_S2 + k] + h), LOAD(S[S_D + k] + h)));
+#pragma GCC unroll 3
+            for (int k = 0; k < 3; k++) tiny |= NAME(angle_prepare)(S, k, h);
+#pragma GCC unroll 2
+        for (int h = 0; h < CD_TILE; h += LANES)
+#pragma GCC unroll 3
+            for (int k = 0; k < 3; k++) NAME(angle_finish)(S, k, h);
+        if (__builtin_expect(tiny != 0, 0))
+            for (int h = 0; h < CD_TILE; h += LANES)
+                for (int k = 0; k < 3; k++) NAME(angle_redo)(S, k, h);
         const int32_t *tv = job->tri_vertices + 3 * (size_t)t;
+#pragma GCC unroll 2
         for (int h = 0; h < CD_TILE; h += LANES) {
             VF wk[3];
             const unsigned bits = NAME(weights)(S, h, wk);
-            if (bits) host_pairs_add(job, list, tile * CD_TILE + h, bits, t);
+            if (__builtin_expect(bits != 0, 0)) host_pairs_add(job, list, tile * CD_TILE + h, bits, t);
+#pragma GCC unroll 3
             for (int k = 0; k < 3; k++) {
                 float *row = w + (size_t)tv[k] * CD_TILE + h;
                 STORE(row, ADD(LOAD(row), wk[k]));
             }
         }
+#ifdef CD_MCA_MARKERS
+        __asm__ volatile("# LLVM-MCA-END tri");
+#endif
     }
 }

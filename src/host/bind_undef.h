@@ -28,3 +28,5 @@
 #undef MOR
 #undef BLEND
 #undef BITS
+#undef MASKV
+#undef FLIP
