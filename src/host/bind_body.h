@@ -5,7 +5,7 @@
  *   FMADD(a,b,c) = a*b+c, FMSUB(a,b,c) = a*b-c, FNMADD(a,b,c) = c-a*b, MIN, MAX, ABS,
  *   DIV, SQRT, RSQRT, RCP (approximations of at least 11 bits), LT, GT, EQ, NLT_INF (not
  *   below +inf: NaN or inf), MOR, BLEND(m, f, t) (t where m), BITS(m) (lane l -> bit l),
- *   MASKV(m, v) (v where m, else 0), FLIP(m, v) (-v where m).
+ *   MASKV(m, v) (v where m, else 0), FLIP(m, v) (-v where m), AND, XOR (bitwise).
  * It is kernels/mvc.cl's mvc_bind, pair for pair: the same formula (mean
  * vector, the same Cephes atan), the same hard pairs (see hard_mask), with
  * the divisions and square roots replaced by reciprocal square roots and
@@ -61,11 +61,14 @@ ATTR static inline unsigned NAME(angle_prepare)(float (*S)[CD_TILE], int k, int 
     STORE(S[S_T + k] + off, MUL(num, r));
     STORE(S[S_R + k] + off, r);
     STORE(S[S_Y + k] + off, y);
-    const VM wide = GT(s, ad), behind = LT(d, C(0.0f));
+    const VM wide = GT(s, ad);
     VF a = MASKV(reduce, C(0.78539816339744831f)), b = C(1.0f);
     a = ADD(FLIP(wide, a), MASKV(wide, C(1.5707963267948966f))); /* pi/2 - a */
-    a = ADD(FLIP(behind, a), MASKV(behind, C(3.1415926535897931f)));
-    b = FLIP(behind, FLIP(wide, b));
+    b = FLIP(wide, b);
+    /* behind (d < 0): pi - theta = pi/2 - (theta - pi/2), by d's sign bit */
+    const VF sign = AND(d, C(-0.0f));
+    a = ADD(XOR(SUB(a, C(1.5707963267948966f)), sign), C(1.5707963267948966f));
+    b = XOR(b, sign);
     STORE(S[S_A + k] + off, a);
     STORE(S[S_B + k] + off, b);
     return BITS(LT(s2, C(1.17549435e-38f)));

@@ -30,3 +30,5 @@
 #undef BITS
 #undef MASKV
 #undef FLIP
+#undef AND
+#undef XOR
