@@ -338,10 +338,11 @@ int main(int argc, char **argv)
                 pct(c, "bind.fraction_of_fma_peak"), sig(num(c, "bind.reference_mpairs_s")), sig(num(c, "bind.speedup_vs_reference")), sig(num(c, "solver.factor_ms.median")),
                 sig(num(c, "solver.solve_ms.median")), grouped(num(c, "peak_mb")));
         }
+        const char *bind_path = str(cJSON_GetObjectItemCaseSensitive(c0, "bind"), "path");
         out("\nBind path: %s. Bind FLOP rate: %.0f FLOP per pair counted from kernels/mvc.cl (an FMA counts 2; the "
-            "OpenCL kernel has 7 divisions and 3 square roots per pair, the host kernel one division and reciprocal square "
-            "roots and reciprocals refined by a Newton step), the same count for either path.\n",
-            str(cJSON_GetObjectItemCaseSensitive(c0, "bind"), "path"), 187.0 /* BENCH_BIND_FLOP_PER_PAIR, bench_common.h */);
+            "OpenCL kernel has 7 divisions and 3 square roots per pair, the host kernel one division and\n"
+            "reciprocal square roots and reciprocals refined by a Newton step), the same count for either path.\n",
+            bind_path, 187.0 /* BENCH_BIND_FLOP_PER_PAIR, bench_common.h */);
         out("\n| case | weights MB | interpolation ms | G weights/s | GB/s (of the read bandwidth for that size, measured around it) | scalar reference ms "
             "(speed-up) | batched, %s frames: GFLOP/s (of the FMA peak measured around it) | end to end frames/s (batched) |\n|---|---|---|---|---|---|---|---|\n",
             grouped(num(c0, "batch.frames")));

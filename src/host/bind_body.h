@@ -35,7 +35,19 @@ ATTR static inline VF NAME(angle_exact)(VF s, VF d)
  * half ran latency-bound at half the speed. */
 #ifndef CD_BIND_SCRATCH
 #define CD_BIND_SCRATCH
-enum { S_C = 0, S_S2 = 9, S_D = 12, S_DET = 15, S_Q = 16, S_T = 19, S_R = 22, S_Y = 25, S_A = 28, S_B = 31, S_ROWS = 34 };
+enum {
+    S_C = 0, /* c_k, 9 rows */
+    S_S2 = 9,
+    S_D = 12,
+    S_DET = 15,
+    S_Q = 16,
+    S_T = 19,
+    S_R = 22,
+    S_Y = 25,
+    S_A = 28,
+    S_B = 31,
+    S_ROWS = 34
+};
 #endif
 
 /* theta_k / |c_k| for theta_k = atan2(|c_k|, d_k) (d_k = a_k . a_{k+1}) in

@@ -264,7 +264,7 @@ static cd_status run_host_chunks(bind_job *j)
     for (int64_t first = 0; first < j->tiles; first += j->chunk) {
         const int64_t count = first + j->chunk <= j->tiles ? j->chunk : j->tiles - first;
         if (cd_host_bind_tiles(&hj, j->host_isa, first, count, &j->all_hard, &j->all_count, &j->all_cap))
-            return cd_fail(j->ctx, CD_ERR_MEMORY, "out of memory for the careful pairs");
+            return cd_fail_alloc(j->ctx, "the careful pairs", j->all_count + 1, sizeof *j->all_hard);
         if (cd_report_progress(j->ctx, "bind", (double)(first + count) / (double)j->tiles))
             return cd_fail(j->ctx, CD_ERR_CANCELLED, "bind cancelled");
     }
@@ -394,7 +394,8 @@ static cd_status run_kernels(bind_job *j, cl_program prog)
            cd_host_threads());
     j->final_flags = cd_malloc_array((size_t)j->npad, sizeof *j->final_flags);
     j->tile_done = cd_calloc_array((size_t)j->tiles, 1);
-    if (!j->final_flags || !j->tile_done) return cd_fail(j->ctx, CD_ERR_MEMORY, "out of memory preparing the bind");
+    if (!j->final_flags) return cd_fail_alloc(j->ctx, "the host bind's flags", (size_t)j->npad, sizeof *j->final_flags);
+    if (!j->tile_done) return cd_fail_alloc(j->ctx, "the host bind's tile marks", (size_t)j->tiles, 1);
     return run_host_chunks(j);
 }
 
