@@ -187,16 +187,13 @@ void cd_host_normalize_tile(float *w, int32_t m, const int32_t *flags_in, int32_
 typedef struct {
     const cd_host_bind_job *job;
     cd_host_isa isa;
-    int64_t first;
+    int64_t first, count, next; /* next: the first tile no thread has taken yet */
     host_pairs lists[64];
 } bind_run;
 
-static void bind_one(void *arg, int index, int thread)
+static void bind_tile(bind_run *r, int64_t tile, host_pairs *list)
 {
-    bind_run *r = arg;
     const cd_host_bind_job *job = r->job;
-    const int64_t tile = r->first + index;
-    host_pairs *list = &r->lists[thread];
     list->tile_hard = 0;
 #ifdef HAVE_X86_VARIANTS
     if (r->isa == CD_HOST_ISA_AVX512) bind_tile_avx512(job, tile, list);
@@ -212,6 +209,21 @@ static void bind_one(void *arg, int index, int thread)
     job->tile_done[tile] = 1;
 }
 
+/* One thread: tiles taken one at a time from a shared counter, so a thread
+ * slowed by other work on its core takes fewer (the machine is shared);
+ * each thread's tiles come in increasing order, so every point's hard
+ * pairs stay in triangle order. */
+static void bind_worker(void *arg, int index, int thread)
+{
+    bind_run *r = arg;
+    (void)index;
+    for (;;) {
+        const int64_t i = __atomic_fetch_add(&r->next, 1, __ATOMIC_RELAXED);
+        if (i >= r->count) break;
+        bind_tile(r, r->first + i, &r->lists[thread]);
+    }
+}
+
 int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t first, int64_t count,
                        cd_hard_pair **pairs, size_t *pair_count, size_t *pair_cap)
 {
@@ -220,7 +232,9 @@ int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t fir
     r->job = job;
     r->isa = isa;
     r->first = first;
-    cd_host_parallel((int)count, bind_one, r);
+    r->count = count;
+    const int threads = cd_host_threads();
+    cd_host_parallel(count < threads ? (int)count : threads, bind_worker, r);
     int failed = 0;
     for (int t = 0; t < 64; t++) {
         host_pairs *l = &r->lists[t];
