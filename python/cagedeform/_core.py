@@ -111,6 +111,9 @@ class Context:
         return buf.value.decode("utf-8", "replace")
 
     def close(self):
+        if getattr(self, "_busy", None):
+            raise RuntimeError("cagedeform: this context is in use by %s: it cannot be closed inside the sink"
+                               % self._busy)
         _release(self, "cd_context_destroy")
 
     def __enter__(self):

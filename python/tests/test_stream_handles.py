@@ -132,6 +132,9 @@ def test_the_sink_cannot_reuse_the_streaming_context():
     with pytest.raises(RuntimeError, match="in use by evaluate_streamed"):
         cd.evaluate_streamed(cage, inner_points(100), box(), sink=sink, context=ctx)
     assert inner == [100]  # another context inside the sink works
+    with pytest.raises(RuntimeError, match="cannot be closed inside the sink"):
+        cd.evaluate_streamed(cage, inner_points(100), box(), sink=lambda b: ctx.close(), context=ctx)
+    assert cd.evaluate_streamed(cage, inner_points(5), box(), context=ctx).shape == (5, 3)  # still open
 
 
 def test_streamed_arguments_are_checked():
