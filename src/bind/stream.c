@@ -127,6 +127,8 @@ static cd_status bind_tile(cd_context *ctx, const cd_cage_geometry *g, const dou
     tb->point_count = count;
     tb->tile_count = (count + CD_TILE - 1) / CD_TILE;
     tb->near_surface_count = 0;
+    free(tb->side); /* each bind allocates the tile's sides afresh */
+    tb->side = NULL;
     memcpy(tb->rest_points, points + 3 * first, sizeof(double) * 3 * (size_t)count);
     return ctx->options.backend == CD_BACKEND_REFERENCE ? cd_bind_reference(ctx, g, tb) : cd_bind_opencl(ctx, g, tb);
 }
