@@ -172,14 +172,13 @@ static int quick(void)
         bad |= !ok;
         printf("| %d | %d | %d | %d | %d | %.2f | %.2f / %.2f / %.2f | %.4f | %.4f | %.2f%s | %s |\n", budgets[i],
                (int)cnt, (int)cnv, (int)r.components, (int)r.genus, el, r.seconds_voxels, r.seconds_decimation,
-               r.seconds_validation,
-               r.max_distance / r.diagonal, r.mean_distance / r.diagonal, r.volume_ratio,
+               r.seconds_validation, r.max_distance / r.diagonal, r.mean_distance / r.diagonal, r.volume_ratio,
                r.model_volume_voxel ? " (voxel)" : "", ok ? "pass" : "FAIL");
         cd_free(cv);
         cd_free(ct);
     }
-    printf("\n200-triangle cage in %.2f s (target < 10 s): %s.  Distances relative to the bounding-box diagonal.\n", t200,
-           t200 < 10 ? "met" : "NOT met");
+    printf("\n200-triangle cage in %.2f s (target < 10 s): %s.  Distances relative to the bounding-box diagonal.\n",
+           t200, t200 < 10 ? "met" : "NOT met");
     cd_mesh_destroy(mesh);
     free(v);
     free(t);
@@ -230,9 +229,10 @@ static int pairs(void)
     closedir(d);
     qsort(names, (size_t)n, sizeof *names, cmp_str);
     const double margin = 0.005;
-    printf("| model (triangles) | published cage | triangles (published / generated) | volume / model: published | "
-           "generated | max distance: published | generated | mean distance: published | generated | published: vertices "
-           "outside | generated: time, checks |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+    printf(
+        "| model (triangles) | published cage | triangles (published / generated) | volume / model: published | "
+        "generated | max distance: published | generated | mean distance: published | generated | published: vertices "
+        "outside | generated: time, checks |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     int bad = 0;
     double sum_ratio = 0;
     int rows = 0, tighter = 0, closer = 0;
@@ -246,7 +246,8 @@ static int pairs(void)
         int nc = 0;
         while ((e = readdir(pdir)) && nc < 16) {
             size_t l = strlen(e->d_name);
-            if (!strncmp(e->d_name, "cage", 4) && l > 4 && !strcmp(e->d_name + l - 4, ".obj") && !strstr(e->d_name, "deformed"))
+            if (!strncmp(e->d_name, "cage", 4) && l > 4 && !strcmp(e->d_name + l - 4, ".obj") &&
+                !strstr(e->d_name, "deformed"))
                 cages[nc++] = strdup(e->d_name);
         }
         closedir(pdir);
@@ -261,7 +262,8 @@ static int pairs(void)
             if (!load(ctx, cp, &pc)) continue;
             double *wv;
             int32_t *wt, wn;
-            weld(cd_mesh_vertices(pc), cd_mesh_vertex_count(pc), cd_mesh_triangles(pc), cd_mesh_triangle_count(pc), &wv, &wn, &wt);
+            weld(cd_mesh_vertices(pc), cd_mesh_vertex_count(pc), cd_mesh_triangles(pc), cd_mesh_triangle_count(pc), &wv,
+                 &wn, &wt);
             int32_t budget = cd_mesh_triangle_count(pc);
             cd_autocage_report pr = {.struct_size = sizeof pr};
             int pub = cd_autocage_measure(ctx, cd_mesh_vertices(m), cd_mesh_vertex_count(m), cd_mesh_triangles(m),
@@ -284,16 +286,17 @@ static int pairs(void)
                 bad |= st != CD_OK;
             } else {
                 int64_t outside;
-                int ok = check(ctx, cd_mesh_vertices(m), cd_mesh_vertex_count(m), cv, cnv, ct, cnt, o.max_triangles, &outside);
+                int ok = check(ctx, cd_mesh_vertices(m), cd_mesh_vertex_count(m), cv, cnv, ct, cnt, o.max_triangles,
+                               &outside);
                 bad |= !ok;
                 const char *star = pr.model_volume_voxel ? "*" : "";
                 /* both ratios over the same model volume (cd_autocage_measure's) */
                 double gen_ratio = pr.model_volume > 0 ? r.cage_volume / pr.model_volume : r.volume_ratio;
                 printf("| %s (%d) | %s | %d / %d | %.2f%s | %.2f%s | %.3f | %.3f | %.3f | %.3f | %lld | %.2f s, %s |\n",
                        names[i], (int)cd_mesh_triangle_count(m), cages[c], budget, (int)cnt, pr.volume_ratio, star,
-                       gen_ratio,
-                       star, pr.max_distance / pr.diagonal, r.max_distance / r.diagonal, pr.mean_distance / pr.diagonal,
-                       r.mean_distance / r.diagonal, (long long)pr.outside_count, el, ok ? "pass" : "FAIL");
+                       gen_ratio, star, pr.max_distance / pr.diagonal, r.max_distance / r.diagonal,
+                       pr.mean_distance / pr.diagonal, r.mean_distance / r.diagonal, (long long)pr.outside_count, el,
+                       ok ? "pass" : "FAIL");
                 if (pub && pr.volume_ratio > 0) {
                     sum_ratio += r.cage_volume / pr.cage_volume;
                     rows++;
@@ -314,10 +317,11 @@ static int pairs(void)
         free(names[i]);
     }
     if (rows)
-        printf("\n%d cages: generated volume / published volume %.2f on average; generated smaller in %d, mean distance "
-               "smaller in %d.  * = voxel estimate of the model volume (open model).  Distances relative to the "
-               "model's bounding-box diagonal; generated margin %.3f.\n",
-               rows, sum_ratio / rows, tighter, closer, margin);
+        printf(
+            "\n%d cages: generated volume / published volume %.2f on average; generated smaller in %d, mean distance "
+            "smaller in %d.  * = voxel estimate of the model volume (open model).  Distances relative to the "
+            "model's bounding-box diagonal; generated margin %.3f.\n",
+            rows, sum_ratio / rows, tighter, closer, margin);
     return bad;
 }
 

@@ -31,8 +31,8 @@ static void cpu_model(char *buf, size_t size)
         }
     }
     fclose(f);
-    snprintf(buf, size, "%s (family %d model %d stepping %d%s%s)", name, family, model, stepping, avx512 ? ", AVX-512" : "",
-             vm ? ", virtual machine" : "");
+    snprintf(buf, size, "%s (family %d model %d stepping %d%s%s)", name, family, model, stepping,
+             avx512 ? ", AVX-512" : "", vm ? ", virtual machine" : "");
 }
 
 /* PoCL (first platform with a CPU device, else the first): platform name and
@@ -83,12 +83,16 @@ int main(int argc, char **argv)
     double read_med = 0, fma_med = 0;
     bench_limits_t l = bench_measure_limits(threads, full, &read_med, &fma_med);
     printf("limits with %d thread%s: read bandwidth", threads, threads > 1 ? "s" : "");
-    for (int i = 0; i < l.curve_n; i++) printf(" %.0f MB: %.1f GB/s%s", l.curve_mb[i], l.curve_gbs[i], i + 1 < l.curve_n ? "," : "");
-    printf(" (limit %.1f GB/s, median of trials %.1f); fp32 FMA peak %.0f GFLOP/s (median %.0f)\n", l.read_gbs, read_med,
-           l.fma_gflops, fma_med);
+    for (int i = 0; i < l.curve_n; i++)
+        printf(" %.0f MB: %.1f GB/s%s", l.curve_mb[i], l.curve_gbs[i], i + 1 < l.curve_n ? "," : "");
+    printf(" (limit %.1f GB/s, median of trials %.1f); fp32 FMA peak %.0f GFLOP/s (median %.0f)\n", l.read_gbs,
+           read_med, l.fma_gflops, fma_med);
     if (json) {
         FILE *js = fopen(json, "w");
-        if (!js) { perror(json); return 4; }
+        if (!js) {
+            perror(json);
+            return 4;
+        }
         fprintf(js, "{");
         bench_json_str(js, "cpu", cpu);
         fprintf(js, ", ");
@@ -101,13 +105,16 @@ int main(int argc, char **argv)
         bench_json_str(js, "compiler", "gcc " __VERSION__);
         fprintf(js, ", ");
         bench_json_str(js, "isa", bench_isa_name());
-        fprintf(js, ", \"cores\": %ld, \"memory_gb\": %.2f, \"compute_units\": %u, \"threads\": %d, \"mode\": \"%s\",\n", cores, mem_gb,
-                units, threads, full ? "full" : "quick");
+        fprintf(js,
+                ", \"cores\": %ld, \"memory_gb\": %.2f, \"compute_units\": %u, \"threads\": %d, \"mode\": \"%s\",\n",
+                cores, mem_gb, units, threads, full ? "full" : "quick");
         fprintf(js, " \"read_curve\": [");
         for (int i = 0; i < l.curve_n; i++) fprintf(js, "%s[%.0f, %.3f]", i ? ", " : "", l.curve_mb[i], l.curve_gbs[i]);
-        fprintf(js, "],\n \"read_gbs\": %.3f, \"read_gbs_median\": %.3f, \"fma_gflops\": %.2f, \"fma_gflops_median\": %.2f, "
-                    "\"wrong_results\": 0}\n",
-                l.read_gbs, read_med, l.fma_gflops, fma_med);
+        fprintf(
+            js,
+            "],\n \"read_gbs\": %.3f, \"read_gbs_median\": %.3f, \"fma_gflops\": %.2f, \"fma_gflops_median\": %.2f, "
+            "\"wrong_results\": 0}\n",
+            l.read_gbs, read_med, l.fma_gflops, fma_med);
         fclose(js);
     }
     return 0;

@@ -19,11 +19,11 @@ char *openblas_get_corename(void);
 #define FRAMES 64
 
 static const bench_case_def peer_cases[] = {
-    {"dragon-11264", "dragon subsample, 11,264-triangle cage", "models/stanford_dragon_vrip.obj.gz", "prism4", NULL, 64, 16, 1,
-     437645, "prism4", NULL},
+    {"dragon-11264", "dragon subsample, 11,264-triangle cage", "models/stanford_dragon_vrip.obj.gz", "prism4", NULL, 64,
+     16, 1, 437645, "prism4", NULL},
     {"igea-704", "Igea, 704-triangle cage", "models/igea.obj", "prism2", NULL, 2, 1, 1, 134345, "prism2", NULL},
-    {"dragon-44", "Stanford dragon, 44-triangle cage", "models/stanford_dragon_vrip.obj.gz", "prism0", NULL, 1, 1, 1, 437645,
-     "prism0", NULL},
+    {"dragon-44", "Stanford dragon, 44-triangle cage", "models/stanford_dragon_vrip.obj.gz", "prism0", NULL, 1, 1, 1,
+     437645, "prism0", NULL},
 };
 
 /* The library's note of which batched path ran (its log callback). */
@@ -39,9 +39,12 @@ static void note_path(void *user, cd_log_level level, const char *message)
  * (44-triangle prism cage) and on 4,096 points (98k weights: the threaded
  * host path on a CPU device, a kernel launch on others), medians of
  * many calls; a second context's first call (the programs are shared). */
-typedef struct { double eval_us, eval_f_us, device_us, new_context_ms; } per_call_t;
+typedef struct {
+    double eval_us, eval_f_us, device_us, new_context_ms;
+} per_call_t;
 
-static double median_call_us(cd_context *ctx, const cd_binding *b, const double *cage, double *o, float *of, size_t len, int f)
+static double median_call_us(cd_context *ctx, const cd_binding *b, const double *cage, double *o, float *of, size_t len,
+                             int f)
 {
     const size_t clen = 3 * (size_t)cd_binding_cage_vertex_count(b);
     enum { CALLS = 501 };
@@ -65,16 +68,19 @@ static per_call_t measure_per_call(void)
     double *pts = bench_points_in("prism0", 4096, 77u), *o = bench_alloc(sizeof(double) * 3 * 4096);
     float *of = bench_alloc(sizeof(float) * 3 * 4096);
     cd_binding *tiny, *dev;
-    if (cd_bind(ctx, cage, pts, 4, &tiny) != CD_OK || cd_bind(ctx, cage, pts, 4096, &dev) != CD_OK) bench_die(ctx, "cd_bind");
+    if (cd_bind(ctx, cage, pts, 4, &tiny) != CD_OK || cd_bind(ctx, cage, pts, 4096, &dev) != CD_OK)
+        bench_die(ctx, "cd_bind");
     r.eval_us = median_call_us(ctx, tiny, cm.v, o, of, 12, 0);
     r.eval_f_us = median_call_us(ctx, tiny, cm.v, o, of, 12, 1);
     r.device_us = median_call_us(ctx, dev, cm.v, o, of, 3 * 4096, 0);
     double t0 = bench_now();
     cd_context *second = bench_context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
-    if (cd_evaluate(second, dev, cm.v, 3 * (size_t)cm.nv, o, 3 * 4096) != CD_OK) bench_die(second, "cd_evaluate (second context)");
+    if (cd_evaluate(second, dev, cm.v, 3 * (size_t)cm.nv, o, 3 * 4096) != CD_OK)
+        bench_die(second, "cd_evaluate (second context)");
     r.new_context_ms = 1e3 * (bench_now() - t0);
     printf("per call: cd_evaluate %.1f us, cd_evaluate_f %.1f us (4 points, 44-triangle cage); 4,096 points (98k "
-           "weights) %.1f us; a new context's first call %.2f ms\n", r.eval_us, r.eval_f_us, r.device_us, r.new_context_ms);
+           "weights) %.1f us; a new context's first call %.2f ms\n",
+           r.eval_us, r.eval_f_us, r.device_us, r.new_context_ms);
     cd_context_destroy(second);
     cd_binding_destroy(tiny);
     cd_binding_destroy(dev);
@@ -122,13 +128,18 @@ int main(int argc, char **argv)
     snprintf(blas, sizeof blas, "OpenBLAS %s (core %s)", openblas_get_config(), openblas_get_corename());
     printf("peers: %d threads; %s; device %s\n", threads, blas, dev);
     FILE *js = json ? fopen(json, "w") : NULL;
-    if (json && !js) { perror(json); return 4; }
+    if (json && !js) {
+        perror(json);
+        return 4;
+    }
     if (js) {
         fprintf(js, "{\"kind\": \"peers\", \"mode\": \"%s\", \"threads\": %d, ", full ? "full" : "quick", threads);
         bench_json_str(js, "blas", blas);
         per_call_t pc = measure_per_call();
-        fprintf(js, ", \"per_call\": {\"evaluate_us\": %.2f, \"evaluate_f_us\": %.2f, \"device_path_us\": %.2f, "
-                    "\"new_context_ms\": %.3f}", pc.eval_us, pc.eval_f_us, pc.device_us, pc.new_context_ms);
+        fprintf(js,
+                ", \"per_call\": {\"evaluate_us\": %.2f, \"evaluate_f_us\": %.2f, \"device_path_us\": %.2f, "
+                "\"new_context_ms\": %.3f}",
+                pc.eval_us, pc.eval_f_us, pc.device_us, pc.new_context_ms);
         fprintf(js, ", \"frames\": %d, \"cases\": [", FRAMES);
     }
     const int ncases = first_only ? 1 : (int)(sizeof peer_cases / sizeof peer_cases[0]);
@@ -138,7 +149,8 @@ int main(int argc, char **argv)
         const int64_t n = c.n;
         const int32_t m = c.cage.nv;
         cd_cage *cage;
-        if (cd_cage_create(ref, c.cage.v, m, c.cage.t, c.cage.nt, &cage, NULL) != CD_OK) bench_die(ref, "cd_cage_create");
+        if (cd_cage_create(ref, c.cage.v, m, c.cage.t, c.cage.nt, &cage, NULL) != CD_OK)
+            bench_die(ref, "cd_cage_create");
         cd_binding *b;
         if (cd_bind(ocl, cage, c.points, n, &b) != CD_OK) bench_die(ocl, "cd_bind");
         /* the same matrices: W row-major float, D = displacements of FRAMES cages */
@@ -156,7 +168,8 @@ int main(int argc, char **argv)
             for (int32_t v = 0; v < m; v++)
                 for (int j = 0; j < 3; j++) {
                     double x = rest[3 * v + j];
-                    double y = x * (1 + 0.01 * f) + 0.02 * c.diag * sin(0.3 * f + 7.0 * rest[3 * v + (j + 1) % 3] / c.diag);
+                    double y = x * (1 + 0.01 * f) +
+                               0.02 * c.diag * sin(0.3 * f + 7.0 * rest[3 * v + (j + 1) % 3] / c.diag);
                     cages[((size_t)f * (size_t)m + (size_t)v) * 3 + (size_t)j] = y;
                     D[(size_t)v * 3 * FRAMES + 3 * (size_t)f + (size_t)j] = (float)(y - x);
                 }
@@ -165,18 +178,19 @@ int main(int argc, char **argv)
         double t[32];
         /* warm-up both (OpenBLAS starts its threads, PoCL builds or loads the kernel) */
         cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), ours, nout);
-        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, (int)n, 3 * FRAMES, m, 1.0f, W, m, D, 3 * FRAMES, 0.0f, C, 3 * FRAMES);
+        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, (int)n, 3 * FRAMES, m, 1.0f, W, m, D, 3 * FRAMES, 0.0f,
+                    C, 3 * FRAMES);
         const double fma_before = bench_limit_now('f', threads, 0);
         /* ours and sgemm alternate, so a change in the machine's load falls on both */
         double tb[32];
         for (int r = 0; r < reps; r++) {
             double t0 = bench_now();
-            if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), ours,
-                                  nout) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
+            if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), ours, nout) != CD_OK)
+                bench_die(ocl, "cd_evaluate_batch");
             t[r] = bench_now() - t0;
             t0 = bench_now();
-            cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, (int)n, 3 * FRAMES, m, 1.0f, W, m, D, 3 * FRAMES, 0.0f, C,
-                        3 * FRAMES);
+            cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, (int)n, 3 * FRAMES, m, 1.0f, W, m, D, 3 * FRAMES,
+                        0.0f, C, 3 * FRAMES);
             tb[r] = bench_now() - t0;
         }
         bstats so = bench_stats(t, reps);
@@ -191,13 +205,15 @@ int main(int argc, char **argv)
                     e = fmax(e, fabs((double)ours[((size_t)f * (size_t)n + (size_t)i) * 3 + (size_t)j] -
                                      (pts[3 * i + j] + (double)C[(size_t)i * 3 * FRAMES + 3 * (size_t)f + (size_t)j])));
         printf("   batched path: %s\n", batch_path);
-        bench_check(e <= 1e-5 * c.scale, peer_cases[ci].name, "batched interpolation vs sgemm: largest difference", e, 1e-5 * c.scale);
-        double *o = bench_alloc(sizeof(double) * 3 * (size_t)n), er = 0;
-        if (cd_evaluate(ref, b, cages + (size_t)(FRAMES - 1) * 3 * (size_t)m, CAGE_LEN(b), o,
-                        3 * (size_t)n) != CD_OK) bench_die(ref, "cd_evaluate");
-        for (size_t i = 0; i < 3 * (size_t)n; i++) er = fmax(er, fabs(o[i] - (double)ours[(size_t)(FRAMES - 1) * 3 * (size_t)n + i]));
-        bench_check(er <= 1e-5 * c.scale, peer_cases[ci].name, "batched interpolation vs the reference: largest difference", er,
+        bench_check(e <= 1e-5 * c.scale, peer_cases[ci].name, "batched interpolation vs sgemm: largest difference", e,
                     1e-5 * c.scale);
+        double *o = bench_alloc(sizeof(double) * 3 * (size_t)n), er = 0;
+        if (cd_evaluate(ref, b, cages + (size_t)(FRAMES - 1) * 3 * (size_t)m, CAGE_LEN(b), o, 3 * (size_t)n) != CD_OK)
+            bench_die(ref, "cd_evaluate");
+        for (size_t i = 0; i < 3 * (size_t)n; i++)
+            er = fmax(er, fabs(o[i] - (double)ours[(size_t)(FRAMES - 1) * 3 * (size_t)n + i]));
+        bench_check(er <= 1e-5 * c.scale, peer_cases[ci].name,
+                    "batched interpolation vs the reference: largest difference", er, 1e-5 * c.scale);
         /* one frame: cd_evaluate_f against sgemm with 3 columns */
         float *of = bench_alloc(sizeof(float) * 3 * (size_t)n), *C1 = bench_alloc(sizeof(float) * 3 * (size_t)n);
         float *D1 = bench_alloc(sizeof(float) * 3 * (size_t)m);
@@ -217,18 +233,25 @@ int main(int argc, char **argv)
         bstats s1b = bench_stats(tb, reps1);
         double e1 = 0;
         for (size_t i = 0; i < 3 * (size_t)n; i++) e1 = fmax(e1, fabs((double)of[i] - (pts[i] + (double)C1[i])));
-        bench_check(e1 <= 1e-5 * c.scale, peer_cases[ci].name, "interpolation vs sgemm: largest difference", e1, 1e-5 * c.scale);
+        bench_check(e1 <= 1e-5 * c.scale, peer_cases[ci].name, "interpolation vs sgemm: largest difference", e1,
+                    1e-5 * c.scale);
 
         const double flop = 6.0 * (double)n * m * FRAMES, go = flop / so.median / 1e9, gb = flop / sb.median / 1e9;
         const double wgb = (double)n * m * 4 / 1e9;
         printf("%s: %lld points x %d cage vertices (%s)\n", peer_cases[ci].name, (long long)n, m, c.model_desc);
-        printf("   %d frames: ours %.2f ms (%.2f-%.2f) = %.1f GFLOP/s; sgemm %.2f ms (%.2f-%.2f) = %.1f GFLOP/s; ours is %.2fx sgemm's "
+        printf("   %d frames: ours %.2f ms (%.2f-%.2f) = %.1f GFLOP/s; sgemm %.2f ms (%.2f-%.2f) = %.1f GFLOP/s; ours "
+               "is %.2fx sgemm's "
                "speed (%s)",
-               FRAMES, 1e3 * so.median, 1e3 * so.min, 1e3 * so.max, go, 1e3 * sb.median, 1e3 * sb.min, 1e3 * sb.max, gb, sb.median / so.median,
-               sb.median / so.median >= 1 ? "ahead" : sb.median / so.median >= 1 / 1.2 ? "within 20%" : "behind by more than 20%");
-        printf("; FMA peak measured around them %.0f GFLOP/s: ours %s, sgemm %s", fma, bench_pct(go, fma), bench_pct(gb, fma));
+               FRAMES, 1e3 * so.median, 1e3 * so.min, 1e3 * so.max, go, 1e3 * sb.median, 1e3 * sb.min, 1e3 * sb.max, gb,
+               sb.median / so.median,
+               sb.median / so.median >= 1         ? "ahead"
+               : sb.median / so.median >= 1 / 1.2 ? "within 20%"
+                                                  : "behind by more than 20%");
+        printf("; FMA peak measured around them %.0f GFLOP/s: ours %s, sgemm %s", fma, bench_pct(go, fma),
+               bench_pct(gb, fma));
         printf("; max difference %.2g\n", e);
-        printf("   1 frame: ours %.3f ms (%.1f GB/s of weights), sgemm (3 columns) %.3f ms (%.1f GB/s): ours is %.2fx sgemm's speed\n",
+        printf("   1 frame: ours %.3f ms (%.1f GB/s of weights), sgemm (3 columns) %.3f ms (%.1f GB/s): ours is %.2fx "
+               "sgemm's speed\n",
                1e3 * s1o.median, wgb / s1o.median, 1e3 * s1b.median, wgb / s1b.median, s1b.median / s1o.median);
         fflush(stdout);
         if (js) {
@@ -238,15 +261,19 @@ int main(int argc, char **argv)
             bench_json_str(js, "label", peer_cases[ci].label);
             fprintf(js, ", ");
             bench_json_str(js, "model", c.model_desc);
-            fprintf(js, ", \"real_data\": %s, \"points\": %lld, \"cage_vertices\": %d, \"cage_triangles\": %d, \"frames\": %d,\n   ",
+            fprintf(js,
+                    ", \"real_data\": %s, \"points\": %lld, \"cage_vertices\": %d, \"cage_triangles\": %d, \"frames\": "
+                    "%d,\n   ",
                     c.real ? "true" : "false", (long long)n, m, c.cage.nt, FRAMES);
             bench_json_str(js, "batch_path", batch_path);
             fprintf(js, ", ");
             bench_json_stats(js, "ours_ms", so, 1e3);
             fprintf(js, ", ");
             bench_json_stats(js, "sgemm_ms", sb, 1e3);
-            fprintf(js, ",\n   \"ours_gflops\": %.3f, \"sgemm_gflops\": %.3f, \"speed_vs_sgemm\": %.3f, \"fma_gflops\": %.2f, ", go, gb,
-                    sb.median / so.median, fma);
+            fprintf(
+                js,
+                ",\n   \"ours_gflops\": %.3f, \"sgemm_gflops\": %.3f, \"speed_vs_sgemm\": %.3f, \"fma_gflops\": %.2f, ",
+                go, gb, sb.median / so.median, fma);
             bench_json_fraction(js, "ours_fraction_of_fma_peak", go, fma);
             fprintf(js, ", ");
             bench_json_fraction(js, "sgemm_fraction_of_fma_peak", gb, fma); /* the cross-check of the FMA peak */
@@ -254,7 +281,9 @@ int main(int argc, char **argv)
             bench_json_stats(js, "single_ours_ms", s1o, 1e3);
             fprintf(js, ", ");
             bench_json_stats(js, "single_sgemm_ms", s1b, 1e3);
-            fprintf(js, ", \"single_speed_vs_sgemm\": %.3f, \"weights_gb\": %.4f, \"max_diff\": %.3g, \"max_diff_reference\": %.3g}",
+            fprintf(js,
+                    ", \"single_speed_vs_sgemm\": %.3f, \"weights_gb\": %.4f, \"max_diff\": %.3g, "
+                    "\"max_diff_reference\": %.3g}",
                     s1b.median / s1o.median, wgb, fmax(e, e1), er);
         }
         free(W);
@@ -271,8 +300,8 @@ int main(int argc, char **argv)
         bench_free_case(&c);
     }
     if (js) {
-        fprintf(js, "],\n \"peak_mb\": %.1f, \"bench_defects\": %d, \"wrong_results\": %d}\n", bench_peak_mb(), bench_defects,
-                bench_failures);
+        fprintf(js, "],\n \"peak_mb\": %.1f, \"bench_defects\": %d, \"wrong_results\": %d}\n", bench_peak_mb(),
+                bench_defects, bench_failures);
         fclose(js);
     }
     cd_context_destroy(ocl);

@@ -53,11 +53,17 @@ static int obj_bbox(const char *path, double lo[3], double hi[3])
     if (!f) return 0;
     char line[512];
     long n = 0;
-    for (int j = 0; j < 3; j++) { lo[j] = HUGE_VAL; hi[j] = -HUGE_VAL; }
+    for (int j = 0; j < 3; j++) {
+        lo[j] = HUGE_VAL;
+        hi[j] = -HUGE_VAL;
+    }
     while (fgets(line, sizeof line, f)) {
         double p[3];
         if (line[0] != 'v' || line[1] != ' ' || sscanf(line + 2, "%lf %lf %lf", &p[0], &p[1], &p[2]) != 3) continue;
-        for (int j = 0; j < 3; j++) { lo[j] = fmin(lo[j], p[j]); hi[j] = fmax(hi[j], p[j]); }
+        for (int j = 0; j < 3; j++) {
+            lo[j] = fmin(lo[j], p[j]);
+            hi[j] = fmax(hi[j], p[j]);
+        }
         n++;
     }
     fclose(f);
@@ -69,7 +75,10 @@ static int obj_bbox(const char *path, double lo[3], double hi[3])
 static int fit_axis(test_mesh *cage, const double lo[3], const double hi[3])
 {
     double c[3], h[3], s[3];
-    for (int j = 0; j < 3; j++) { c[j] = 0.5 * (lo[j] + hi[j]); h[j] = fmax(0.5 * (hi[j] - lo[j]), 1e-9); }
+    for (int j = 0; j < 3; j++) {
+        c[j] = 0.5 * (lo[j] + hi[j]);
+        h[j] = fmax(0.5 * (hi[j] - lo[j]), 1e-9);
+    }
     int a = 0;
     for (int j = 1; j < 3; j++)
         if (h[j] > h[a]) a = j;
@@ -135,11 +144,14 @@ static int write_scene(const char *path, const int32_t handles[12], const char *
     fprintf(f, " \"models\": [{\"name\": \"model\", \"path\": \"model.obj\"}],\n \"groups\": [\n");
     fprintf(f, "   {\"name\": \"fixed\", \"vertices\": [%d, %d, %d, %d, %d, %d]},\n", handles[0], handles[1],
             handles[2], handles[3], handles[4], handles[5]);
-    fprintf(f, "   {\"name\": \"far\", \"vertices\": [%d, %d, %d, %d, %d, %d], \"interpolation\": \"smooth\", "
-               "\"keys\": [\n", handles[6], handles[7], handles[8], handles[9], handles[10], handles[11]);
+    fprintf(f,
+            "   {\"name\": \"far\", \"vertices\": [%d, %d, %d, %d, %d, %d], \"interpolation\": \"smooth\", "
+            "\"keys\": [\n",
+            handles[6], handles[7], handles[8], handles[9], handles[10], handles[11]);
     fprintf(f, "     {\"frame\": 1, \"translate\": [0, 0, 0]},\n");
-    fprintf(f, "     {\"frame\": 120, \"translate\": [0, %.6g, 0], "
-               "\"rotate\": {\"axis\": [1, 0, 0], \"angle\": 30}},\n",
+    fprintf(f,
+            "     {\"frame\": 120, \"translate\": [0, %.6g, 0], "
+            "\"rotate\": {\"axis\": [1, 0, 0], \"angle\": 30}},\n",
             0.2 * reach);
     fprintf(f, "     {\"frame\": 240, \"translate\": [0, %.6g, %.6g], \"scale\": 0.9}]}],\n", -0.1 * reach,
             0.15 * reach);
@@ -159,7 +171,10 @@ static int setup(const char *dir, const char *model)
     snprintf(path, sizeof path, "%s/cage.obj", dir);
     if (!write_obj(path, cage.v, cage.nv, cage.t, cage.nt)) return die("cannot write cage.obj");
     double clo = HUGE_VAL, chi = -HUGE_VAL;
-    for (int32_t i = 0; i < cage.nv; i++) { clo = fmin(clo, cage.v[3 * i + a]); chi = fmax(chi, cage.v[3 * i + a]); }
+    for (int32_t i = 0; i < cage.nv; i++) {
+        clo = fmin(clo, cage.v[3 * i + a]);
+        chi = fmax(chi, cage.v[3 * i + a]);
+    }
     double *bent = malloc(sizeof(double) * 3 * (size_t)cage.nv);
     if (!bent) return die("out of memory");
     bend(cage.v, bent, cage.nv, a, clo, chi, 40);
@@ -335,13 +350,16 @@ static void write_md(FILE *md, const result *r, int n, double handles_over_raw)
         fprintf(md, "| %s%s | %.2f s | %.0f MB | %s |\n", r[i].name, r[i].rc ? " (FAILED)" : "", r[i].seconds,
                 r[i].peak_mb, tt);
     }
-    fprintf(md, "\nstreamed / dense, same run (23k-vertex dragon, 11,264-triangle cage): deform %.2fx, 240-frame ARAP "
-                "animation %.2fx (target: at most 1.2x)\n", ratio(r, n, "sub-deform-streamed", "sub-deform-dense"),
+    fprintf(md,
+            "\nstreamed / dense, same run (23k-vertex dragon, 11,264-triangle cage): deform %.2fx, 240-frame ARAP "
+            "animation %.2fx (target: at most 1.2x)\n",
+            ratio(r, n, "sub-deform-streamed", "sub-deform-dense"),
             ratio(r, n, "sub-animate-arap-streamed", "sub-animate-arap-dense"));
     if (handles_over_raw > 0)
-        fprintf(md, "handle-space frames at %.2f of the raw write rate (medians of 3 alternating runs; target: at "
-                    "least 0.5: %s)\n", handles_over_raw,
-                handles_over_raw >= 0.5 ? "met" : "MISSED");
+        fprintf(md,
+                "handle-space frames at %.2f of the raw write rate (medians of 3 alternating runs; target: at "
+                "least 0.5: %s)\n",
+                handles_over_raw, handles_over_raw >= 0.5 ? "met" : "MISSED");
 }
 
 static int summary(const char *mode, const char *in, const char *out_json, const char *out_md)
@@ -373,8 +391,9 @@ static int summary(const char *mode, const char *in, const char *out_json, const
     if (!js || !md) return die("cannot write the summary");
     fprintf(js, "{\"mode\": \"%s\", \"runs\": [", mode);
     for (int i = 0; i < n; i++) fprintf(js, "%s%s", i ? ", " : "", r[i].line);
-    fprintf(js, "],\n \"streamed_over_dense_deform\": %.3f, \"streamed_over_dense_animate_arap_240\": %.3f, "
-                "\"handle_frames_over_raw_write_rate\": %.3f}\n",
+    fprintf(js,
+            "],\n \"streamed_over_dense_deform\": %.3f, \"streamed_over_dense_animate_arap_240\": %.3f, "
+            "\"handle_frames_over_raw_write_rate\": %.3f}\n",
             ratio(r, n, "sub-deform-streamed", "sub-deform-dense"),
             ratio(r, n, "sub-animate-arap-streamed", "sub-animate-arap-dense"), q);
     write_md(md, r, n, q);
@@ -388,8 +407,7 @@ int main(int argc, char **argv)
     if (argc == 4 && !strcmp(argv[1], "tube")) return tube(atol(argv[2]), argv[3]);
     if (argc >= 6 && !strcmp(argv[1], "run") && !strcmp(argv[4], "--")) return run(argv[2], argv[3], argv + 5);
     if (argc == 6 && !strcmp(argv[1], "summary")) return summary(argv[2], argv[3], argv[4], argv[5]);
-    if (argc == 6 && !strcmp(argv[1], "write-rate"))
-        return write_rate(atof(argv[2]), atoi(argv[3]), argv[4], argv[5]);
+    if (argc == 6 && !strcmp(argv[1], "write-rate")) return write_rate(atof(argv[2]), atoi(argv[3]), argv[4], argv[5]);
     fprintf(stderr, "usage: bench_scale setup DIR MODEL.obj | tube N OUT.obj | run NAME OUT.jsonl -- COMMAND... | "
                     "summary MODE IN.jsonl OUT.json OUT.md | write-rate BYTES FRAMES PATH OUT.jsonl\n");
     return 2;

@@ -29,8 +29,8 @@ static bench_limits_t size_limits;
 
 /* Binds n points (inside the unit prism) to the unit cage `spec`, times the
  * bind and the interpolation, checks both on a sample. */
-static point_result measure(cd_context *ocl, cd_context *ref, const char *spec, const double *pts, int64_t n, int bind_reps,
-                            int interp_reps, cd_binding **keep)
+static point_result measure(cd_context *ocl, cd_context *ref, const char *spec, const double *pts, int64_t n,
+                            int bind_reps, int interp_reps, cd_binding **keep)
 {
     point_result r;
     memset(&r, 0, sizeof r);
@@ -72,13 +72,17 @@ static point_result measure(cd_context *ocl, cd_context *ref, const char *spec, 
             t[q] = bench_now() - t0;
         }
         r.interp = bench_stats(t, interp_reps);
-        r.read_now = fmax(r.read_now, bench_limit_now('r', bench_threads(), (double)cd_binding_bytes(n, cm.nv, CD_PRECISION_SINGLE)));
+        r.read_now = fmax(
+            r.read_now, bench_limit_now('r', bench_threads(), (double)cd_binding_bytes(n, cm.nv, CD_PRECISION_SINGLE)));
         if (size_limits.ok) /* the best seen: other tenants only lower it */
-            r.read_now = fmax(r.read_now, bench_read_limit_at(&size_limits, (double)cd_binding_bytes(n, cm.nv, CD_PRECISION_SINGLE) / 1e6));
+            r.read_now = fmax(
+                r.read_now,
+                bench_read_limit_at(&size_limits, (double)cd_binding_bytes(n, cm.nv, CD_PRECISION_SINGLE) / 1e6));
         if (cd_evaluate(ref, b, moved, CAGE_LEN(b), o2, 3 * (size_t)n) != CD_OK)
             bench_die(ref, "cd_evaluate (reference)");
         for (size_t i = 0; i < 3 * (size_t)n; i++) r.e_interp = fmax(r.e_interp, fabs(o[i] - o2[i]));
-        bench_check(r.e_interp <= 1e-5 * 3.5, where, "interpolation: largest difference to the reference", r.e_interp, 3.5e-5);
+        bench_check(r.e_interp <= 1e-5 * 3.5, where, "interpolation: largest difference to the reference", r.e_interp,
+                    3.5e-5);
         free(moved);
         free(o);
         free(o2);
@@ -95,14 +99,18 @@ static point_result measure(cd_context *ocl, cd_context *ref, const char *spec, 
 
 static void json_point(FILE *js, const point_result *r)
 {
-    double pairs = (double)r->n * r->t, w = (double)r->n * r->m, mb = (double)cd_binding_bytes(r->n, r->m, CD_PRECISION_SINGLE) / 1e6;
+    double pairs = (double)r->n * r->t, w = (double)r->n * r->m,
+           mb = (double)cd_binding_bytes(r->n, r->m, CD_PRECISION_SINGLE) / 1e6;
     fprintf(js, "{\"points\": %lld, \"cage_vertices\": %d, \"cage_triangles\": %d, ", (long long)r->n, r->m, r->t);
     bench_json_stats(js, "bind_s", r->bind, 1);
-    fprintf(js, ", \"mpairs_s\": %.3f, \"ns_per_pair\": %.4f", pairs / r->bind.median / 1e6, 1e9 * r->bind.median / pairs);
+    fprintf(js, ", \"mpairs_s\": %.3f, \"ns_per_pair\": %.4f", pairs / r->bind.median / 1e6,
+            1e9 * r->bind.median / pairs);
     if (r->interp.n) {
         fprintf(js, ", ");
         bench_json_stats(js, "interp_ms", r->interp, 1e3);
-        fprintf(js, ", \"gweights_s\": %.4f, \"ns_per_weight\": %.5f, \"gbs\": %.3f, \"weights_mb\": %.1f, \"read_now_gbs\": %.3f, ",
+        fprintf(js,
+                ", \"gweights_s\": %.4f, \"ns_per_weight\": %.5f, \"gbs\": %.3f, \"weights_mb\": %.1f, "
+                "\"read_now_gbs\": %.3f, ",
                 w / r->interp.median / 1e9, 1e9 * r->interp.median / w, mb / 1e3 / r->interp.median, mb, r->read_now);
         bench_json_fraction(js, "fraction_of_read_bandwidth", mb / 1e3 / r->interp.median, r->read_now);
     }
@@ -112,12 +120,12 @@ static void json_point(FILE *js, const point_result *r)
 static void print_point(const point_result *r)
 {
     double pairs = (double)r->n * r->t, w = (double)r->n * r->m;
-    printf("%9lld %7d %7d %10.4f %9.1f %9.3f", (long long)r->n, r->t, r->m, r->bind.median, pairs / r->bind.median / 1e6,
-           1e9 * r->bind.median / pairs);
+    printf("%9lld %7d %7d %10.4f %9.1f %9.3f", (long long)r->n, r->t, r->m, r->bind.median,
+           pairs / r->bind.median / 1e6, 1e9 * r->bind.median / pairs);
     if (r->interp.n) {
         double gbs = (double)cd_binding_bytes(r->n, r->m, CD_PRECISION_SINGLE) / 1e9 / r->interp.median;
-        printf(" %9.3f %9.3f %8.4f %7.1f %6s", 1e3 * r->interp.median, w / r->interp.median / 1e9, 1e9 * r->interp.median / w, gbs,
-               bench_pct(gbs, r->read_now));
+        printf(" %9.3f %9.3f %8.4f %7.1f %6s", 1e3 * r->interp.median, w / r->interp.median / 1e9,
+               1e9 * r->interp.median / w, gbs, bench_pct(gbs, r->read_now));
     }
     printf("\n");
 }
@@ -155,7 +163,8 @@ static int run_size(int full, const char *json, cd_context *ocl, cd_context *ref
     const int nsizes = full ? 5 : 4, ncages = 6, reps_b = 3, reps_i = full ? 9 : 5;
     const int64_t cage_points = full ? 30000 : 10000;
     point_result vs[5], cs[6];
-    const char *head = "   points   tris  cverts     bind s   Mpair/s   ns/pair  interp ms  Gweight/s  ns/wt     GB/s  of read bw (this size, now)\n";
+    const char *head = "   points   tris  cverts     bind s   Mpair/s   ns/pair  interp ms  Gweight/s  ns/wt     GB/s  "
+                       "of read bw (this size, now)\n";
     printf("model size, 176-triangle cage (90 vertices)\n%s", head);
     double *pts = bench_points_in("prism0", sizes[nsizes - 1], 77u);
     for (int i = 0; i < nsizes; i++) {
@@ -201,12 +210,17 @@ static int run_size(int full, const char *json, cd_context *ocl, cd_context *ref
     double interp_per = cost_split(wx, ti, nsizes, &interp_fixed);
     printf("\ngrowth (log-log slopes, sizes from the second on): bind ~ points^%.2f x triangles^%.2f, "
            "interpolation ~ points^%.2f x cage vertices^%.2f (1 = linear)\n"
-           "time = fixed cost per call (from the smallest size) + cost per unit (from the largest): bind %.3f ms + %.3f ns per pair; interpolation %.3f ms + %.4f ns per weight\n",
+           "time = fixed cost per call (from the smallest size) + cost per unit (from the largest): bind %.3f ms + "
+           "%.3f ns per pair; interpolation %.3f ms + %.4f ns per weight\n",
            bind_n, bind_t, interp_n, interp_m, 1e3 * bind_fixed, 1e9 * bind_per, 1e3 * interp_fixed, 1e9 * interp_per);
     if (json) {
         FILE *js = fopen(json, "w");
-        if (!js) { perror(json); return 4; }
-        fprintf(js, "{\"kind\": \"size\", \"mode\": \"%s\", \"threads\": %d,\n \"vertex_sweep\": [", full ? "full" : "quick", bench_threads());
+        if (!js) {
+            perror(json);
+            return 4;
+        }
+        fprintf(js, "{\"kind\": \"size\", \"mode\": \"%s\", \"threads\": %d,\n \"vertex_sweep\": [",
+                full ? "full" : "quick", bench_threads());
         for (int i = 0; i < nsizes; i++) {
             fprintf(js, "%s\n  ", i ? "," : "");
             json_point(js, &vs[i]);
@@ -216,11 +230,13 @@ static int run_size(int full, const char *json, cd_context *ocl, cd_context *ref
             fprintf(js, "%s\n  ", i ? "," : "");
             json_point(js, &cs[i]);
         }
-        fprintf(js, "],\n \"growth\": {\"bind_vs_points\": %.3f, \"bind_vs_triangles\": %.3f, \"interp_vs_points\": %.3f, "
-                    "\"interp_vs_cage_vertices\": %.3f, \"bind_fixed_ms\": %.4f, \"bind_ns_per_pair\": %.4f, \"interp_fixed_ms\": %.4f, "
-                    "\"interp_ns_per_weight\": %.5f},\n \"peak_mb\": %.1f, \"wrong_results\": %d}\n",
-                bind_n, bind_t, interp_n, interp_m, 1e3 * bind_fixed, 1e9 * bind_per, 1e3 * interp_fixed, 1e9 * interp_per,
-                bench_peak_mb(), bench_failures);
+        fprintf(js,
+                "],\n \"growth\": {\"bind_vs_points\": %.3f, \"bind_vs_triangles\": %.3f, \"interp_vs_points\": %.3f, "
+                "\"interp_vs_cage_vertices\": %.3f, \"bind_fixed_ms\": %.4f, \"bind_ns_per_pair\": %.4f, "
+                "\"interp_fixed_ms\": %.4f, "
+                "\"interp_ns_per_weight\": %.5f},\n \"peak_mb\": %.1f, \"wrong_results\": %d}\n",
+                bind_n, bind_t, interp_n, interp_m, 1e3 * bind_fixed, 1e9 * bind_per, 1e3 * interp_fixed,
+                1e9 * interp_per, bench_peak_mb(), bench_failures);
         fclose(js);
     }
     return 0;
@@ -252,10 +268,13 @@ static int run_threads(int full, const char *json, const char *limits, cd_contex
     point_result in = measure(ocl, ref, "prism1", pi, ni, 1, full ? 15 : 7, NULL);
     free(pi);
     double mb = (double)cd_binding_bytes(ni, in.m, CD_PRECISION_SINGLE) / 1e6, gbs = mb / 1e3 / in.interp.median;
-    printf("interpolation, %d cage vertices, %lld points (%.0f MB of weights): %.2f ms (%.2f-%.2f), %.1f GB/s", in.m, (long long)ni, mb,
-           1e3 * in.interp.median, 1e3 * in.interp.min, 1e3 * in.interp.max, gbs);
-    printf(" = %s of the read bandwidth for this size measured around it (%.1f GB/s)", bench_pct(gbs, in.read_now), in.read_now);
-    if (lim.ok) printf("; %s of the run's read limit with %d threads (%.1f GB/s)", bench_pct(gbs, lim.read_gbs), lim.threads, lim.read_gbs);
+    printf("interpolation, %d cage vertices, %lld points (%.0f MB of weights): %.2f ms (%.2f-%.2f), %.1f GB/s", in.m,
+           (long long)ni, mb, 1e3 * in.interp.median, 1e3 * in.interp.min, 1e3 * in.interp.max, gbs);
+    printf(" = %s of the read bandwidth for this size measured around it (%.1f GB/s)", bench_pct(gbs, in.read_now),
+           in.read_now);
+    if (lim.ok)
+        printf("; %s of the run's read limit with %d threads (%.1f GB/s)", bench_pct(gbs, lim.read_gbs), lim.threads,
+               lim.read_gbs);
     printf("\n");
     /* batched interpolation: the 11,264-triangle cage */
     int64_t nq = full ? 16000 : 4000;
@@ -267,51 +286,61 @@ static int run_threads(int full, const char *json, const char *limits, cd_contex
     test_mesh cm = bench_unit_cage("prism4");
     double *cg = bench_alloc(sizeof(double) * 3 * (size_t)cm.nv * frames);
     for (int f = 0; f < frames; f++)
-        for (int32_t i = 0; i < 3 * cm.nv; i++) cg[(size_t)f * 3 * (size_t)cm.nv + (size_t)i] = cm.v[i] * (1 + 0.01 * f);
+        for (int32_t i = 0; i < 3 * cm.nv; i++)
+            cg[(size_t)f * 3 * (size_t)cm.nv + (size_t)i] = cm.v[i] * (1 + 0.01 * f);
     float *out = bench_alloc(sizeof(float) * 3 * (size_t)nq * frames);
     const double fma_batch_before = bench_limit_now('f', threads, 0);
     double t[16];
     int reps = full ? 5 : 3;
     for (int r = 0; r < reps; r++) {
         double t0 = bench_now();
-        if (cd_evaluate_batch(ocl, bq, frames, cg, (size_t)frames * CAGE_LEN(bq), out,
-                              3 * (size_t)nq * frames) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
+        if (cd_evaluate_batch(ocl, bq, frames, cg, (size_t)frames * CAGE_LEN(bq), out, 3 * (size_t)nq * frames) !=
+            CD_OK)
+            bench_die(ocl, "cd_evaluate_batch");
         t[r] = bench_now() - t0;
     }
     bstats bs = bench_stats(t, reps);
     const double fma_batch = fmax(fmax(fma_batch_before, bench_limit_now('f', threads, 0)), lim.fma_gflops);
     double *o = bench_alloc(sizeof(double) * 3 * (size_t)nq), e = 0;
-    if (cd_evaluate(ref, bq, cg + (size_t)(frames - 1) * 3 * (size_t)cm.nv, CAGE_LEN(bq), o,
-                    3 * (size_t)nq) != CD_OK) bench_die(ref, "cd_evaluate");
-    for (size_t i = 0; i < 3 * (size_t)nq; i++) e = fmax(e, fabs(o[i] - out[(size_t)(frames - 1) * 3 * (size_t)nq + i]));
+    if (cd_evaluate(ref, bq, cg + (size_t)(frames - 1) * 3 * (size_t)cm.nv, CAGE_LEN(bq), o, 3 * (size_t)nq) != CD_OK)
+        bench_die(ref, "cd_evaluate");
+    for (size_t i = 0; i < 3 * (size_t)nq; i++)
+        e = fmax(e, fabs(o[i] - out[(size_t)(frames - 1) * 3 * (size_t)nq + i]));
     bench_check(e <= 3.5e-5, "threads: batched interpolation", "largest difference to the reference", e, 3.5e-5);
     double gf = 6.0 * (double)nq * cm.nv * frames / bs.median / 1e9;
-    printf("batched interpolation, %d cage vertices, %lld points, %d frames: %.1f GFLOP/s (%.1f-%.1f)", cm.nv, (long long)nq, frames, gf,
-           6.0 * (double)nq * cm.nv * frames / bs.max / 1e9, 6.0 * (double)nq * cm.nv * frames / bs.min / 1e9);
+    printf("batched interpolation, %d cage vertices, %lld points, %d frames: %.1f GFLOP/s (%.1f-%.1f)", cm.nv,
+           (long long)nq, frames, gf, 6.0 * (double)nq * cm.nv * frames / bs.max / 1e9,
+           6.0 * (double)nq * cm.nv * frames / bs.min / 1e9);
     printf(" = %s of the FMA peak measured around it (%.0f GFLOP/s)\n", bench_pct(gf, fma_batch), fma_batch);
     if (json) {
         FILE *js = fopen(json, "w");
-        if (!js) { perror(json); return 4; }
+        if (!js) {
+            perror(json);
+            return 4;
+        }
         fprintf(js, "{\"kind\": \"threads\", \"mode\": \"%s\", \"threads\": %d, ", full ? "full" : "quick", threads);
         bench_json_str(js, "device", dev);
         fprintf(js, ",\n \"bind\": ");
         json_point(js, &b);
         fprintf(js, ",\n \"interpolate\": ");
         json_point(js, &in);
-        fprintf(js, ",\n \"batch\": {\"points\": %lld, \"cage_vertices\": %d, \"frames\": %d, ", (long long)nq, cm.nv, frames);
+        fprintf(js, ",\n \"batch\": {\"points\": %lld, \"cage_vertices\": %d, \"frames\": %d, ", (long long)nq, cm.nv,
+                frames);
         bench_json_stats(js, "seconds", bs, 1);
         fprintf(js, ", \"gflops\": %.3f, \"gflops_min\": %.3f, \"gflops_max\": %.3f, \"max_error\": %.3g},\n", gf,
                 6.0 * (double)nq * cm.nv * frames / bs.max / 1e9, 6.0 * (double)nq * cm.nv * frames / bs.min / 1e9, e);
-        fprintf(js, " \"limits\": {\"threads\": %d, \"read_gbs\": %.3f, \"fma_gflops\": %.2f},\n", lim.threads, lim.read_gbs, lim.fma_gflops);
-        fprintf(js, " \"limits_now\": {\"read_gbs\": %.3f, \"fma_gflops_bind\": %.2f, \"fma_gflops_batch\": %.2f},\n", in.read_now,
-                fma_bind, fma_batch);
+        fprintf(js, " \"limits\": {\"threads\": %d, \"read_gbs\": %.3f, \"fma_gflops\": %.2f},\n", lim.threads,
+                lim.read_gbs, lim.fma_gflops);
+        fprintf(js, " \"limits_now\": {\"read_gbs\": %.3f, \"fma_gflops_bind\": %.2f, \"fma_gflops_batch\": %.2f},\n",
+                in.read_now, fma_bind, fma_batch);
         fprintf(js, " ");
         bench_json_fraction(js, "fraction_of_read_bandwidth", gbs, in.read_now);
         fprintf(js, ", ");
         bench_json_fraction(js, "fraction_of_fma_peak", gf, fma_batch);
         fprintf(js, ", \"bind_gflops\": %.3f, ", bind_gf);
         bench_json_fraction(js, "bind_fraction_of_fma_peak", bind_gf, fma_bind);
-        fprintf(js, ", \"peak_mb\": %.1f, \"bench_defects\": %d, \"wrong_results\": %d}\n", bench_peak_mb(), bench_defects, bench_failures);
+        fprintf(js, ", \"peak_mb\": %.1f, \"bench_defects\": %d, \"wrong_results\": %d}\n", bench_peak_mb(),
+                bench_defects, bench_failures);
         fclose(js);
     }
     (void)q;

@@ -61,12 +61,11 @@ static void cage_free(cd_cage *c)
 static cd_cage *icosahedron(void)
 {
     const double p = (1.0 + sqrt(5.0)) / 2.0;
-    static const int32_t tri[60] = {0, 11, 5, 0, 5, 1,  0, 1, 7,   0, 7,  10, 0, 10, 11,
-                                    1, 5,  9, 5, 11, 4, 11, 10, 2, 10, 7, 6,  7, 1,  8,
-                                    3, 9,  4, 3, 4,  2, 3, 2,  6,  3,  6, 8,  3, 8,  9,
-                                    4, 9,  5, 2, 4,  11, 6, 2, 10, 8,  6, 7,  9, 8,  1};
-    const double v0[36] = {-1, p, 0, 1, p, 0, -1, -p, 0, 1, -p, 0, 0, -1, p, 0, 1, p,
-                           0, -1, -p, 0, 1, -p, p, 0, -1, p, 0, 1, -p, 0, -1, -p, 0, 1};
+    static const int32_t tri[60] = {0, 11, 5,  0, 5,  1, 0, 1, 7, 0, 7,  10, 0, 10, 11, 1, 5, 9, 5, 11,
+                                    4, 11, 10, 2, 10, 7, 6, 7, 1, 8, 3,  9,  4, 3,  4,  2, 3, 2, 6, 3,
+                                    6, 8,  3,  8, 9,  4, 9, 5, 2, 4, 11, 6,  2, 10, 8,  6, 7, 9, 8, 1};
+    const double v0[36] = {-1, p,  0,  1, p, 0,  -1, -p, 0,  1, -p, 0, 0,  -1, p,  0,  1, p,
+                           0,  -1, -p, 0, 1, -p, p,  0,  -1, p, 0,  1, -p, 0,  -1, -p, 0, 1};
     double *v = xmalloc(sizeof v0);
     int32_t *t = xmalloc(sizeof tri);
     memcpy(v, v0, sizeof v0);
@@ -93,15 +92,13 @@ static cd_cage *cylinder(int seg, int rings, double r, double h)
     v[3 * top + 2] = h;
     for (int i = 0; i + 1 < rings; i++)
         for (int j = 0; j < seg; j++) {
-            int a = i * seg + j, b = i * seg + (j + 1) % seg, c = (i + 1) * seg + (j + 1) % seg,
-                d = (i + 1) * seg + j;
+            int a = i * seg + j, b = i * seg + (j + 1) % seg, c = (i + 1) * seg + (j + 1) % seg, d = (i + 1) * seg + j;
             int32_t tr[6] = {a, b, c, a, c, d};
             memcpy(t + 3 * q, tr, sizeof tr);
             q += 2;
         }
     for (int j = 0; j < seg; j++) {
-        int32_t tr[6] = {bottom, (j + 1) % seg, j, top, (rings - 1) * seg + j,
-                         (rings - 1) * seg + (j + 1) % seg};
+        int32_t tr[6] = {bottom, (j + 1) % seg, j, top, (rings - 1) * seg + j, (rings - 1) * seg + (j + 1) % seg};
         memcpy(t + 3 * q, tr, sizeof tr);
         q += 2;
     }
@@ -160,8 +157,7 @@ static void spread_handles(const cd_cage *c, int h, int32_t *handles)
         int best = 0;
         for (int i = 0; i < n; i++) {
             const double *q = c->vertices + 3 * i;
-            double dd = (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) +
-                        (p[2] - q[2]) * (p[2] - q[2]);
+            double dd = (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]);
             if (dd < d[i]) d[i] = dd;
             if (d[i] > d[best]) best = i;
         }
@@ -188,19 +184,20 @@ static int cmp_double(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-typedef struct { double median, min, max; } timing;
+typedef struct {
+    double median, min, max;
+} timing;
 
 static timing summarize(double *t, int count)
 {
     qsort(t, (size_t)count, sizeof *t, cmp_double);
-    timing r = {count % 2 ? t[count / 2] : 0.5 * (t[count / 2 - 1] + t[count / 2]), t[0],
-                t[count - 1]};
+    timing r = {count % 2 ? t[count / 2] : 0.5 * (t[count / 2 - 1] + t[count / 2]), t[0], t[count - 1]};
     return r;
 }
 
 /* Times `frames` solves; returns ms statistics. */
-static timing time_solves(cd_context *ctx, cd_solver *s, const cd_cage *c, const int32_t *handles,
-                          int h, int frames, double *out)
+static timing time_solves(cd_context *ctx, cd_solver *s, const cd_cage *c, const int32_t *handles, int h, int frames,
+                          double *out)
 {
     double *u = xmalloc(sizeof(double) * 3 * (size_t)h), *t = xmalloc(sizeof(double) * (size_t)frames);
     size_t cap = 3 * (size_t)c->vertex_count;
@@ -275,14 +272,13 @@ static void bench_cage(const char *name, const cd_cage *c, int h, int quick)
             if (cd_solver_create(ctx, c, handles, h, &o, &s10) != CD_OK) die("create", ctx);
             timing a = time_solves(ctx, s10, c, handles, h, arap_frames, out);
             if (cd_solver_last_iterations(s10) != 10) die("ARAP iterations", ctx);
-            snprintf(arap, sizeof arap, "%7.3f (frame of 10: %.3f)", (a.median - solve.median) / 10,
-                     a.median);
+            snprintf(arap, sizeof arap, "%7.3f (frame of 10: %.3f)", (a.median - solve.median) / 10, a.median);
             cd_solver_destroy(s10);
         }
-        printf("%-8s %6d %6d  %-26s %8ld %9ld %-5s %8.3f %8.3f %8.3f %8.3f  %7.4f %7.4f %7.4f  %s\n",
-               name, c->triangle_count, n, configs[ci].label, st.matrix_nnz, st.factor_nnz,
-               st.supernodal ? "super" : "simpl", create_ms, 1e3 * st.analyse_seconds,
-               1e3 * st.factor_seconds, refactor.median, solve.median, solve.min, solve.max, arap);
+        printf("%-8s %6d %6d  %-26s %8ld %9ld %-5s %8.3f %8.3f %8.3f %8.3f  %7.4f %7.4f %7.4f  %s\n", name,
+               c->triangle_count, n, configs[ci].label, st.matrix_nnz, st.factor_nnz, st.supernodal ? "super" : "simpl",
+               create_ms, 1e3 * st.analyse_seconds, 1e3 * st.factor_seconds, refactor.median, solve.median, solve.min,
+               solve.max, arap);
         cd_solver_destroy(s);
     }
     cd_context_destroy(ctx);
@@ -296,16 +292,15 @@ int main(int argc, char **argv)
     int quick = argc > 1 && strcmp(argv[1], "quick") == 0;
     cd_cage *ico = icosahedron();
     cd_cage *cyl88 = cylinder(11, 4, 1.0, 2.0);
-    cd_cage *big = cylinder(11, 2, 1.0, 2.0); /* 44 triangles */
+    cd_cage *big = cylinder(11, 2, 1.0, 2.0);         /* 44 triangles */
     for (int k = 0; k < 4; k++) big = subdivide(big); /* 44 * 256 = 11264 */
     printf("cage solver benchmark%s: times in ms; solve = one frame (new targets, one "
            "cholmod_solve2 of 3 columns);\n"
            "refactor = cd_solver_set_handles with a new set (numeric only); ARAP iter = (ARAP frame "
            "with 10 iterations - initial solve) / 10\n\n",
            quick ? " (quick)" : "");
-    printf("%-8s %6s %6s  %-26s %8s %9s %-5s %8s %8s %8s %8s  %7s %7s %7s  %s\n", "cage", "tris",
-           "verts", "method", "nnz(A)", "nnz(L)", "kind", "create", "analyse", "factor",
-           "refactor", "solve", "min", "max", "ARAP iter");
+    printf("%-8s %6s %6s  %-26s %8s %9s %-5s %8s %8s %8s %8s  %7s %7s %7s  %s\n", "cage", "tris", "verts", "method",
+           "nnz(A)", "nnz(L)", "kind", "create", "analyse", "factor", "refactor", "solve", "min", "max", "ARAP iter");
     bench_cage("ico", ico, 8, quick);
     bench_cage("cyl88", cyl88, 12, quick);
     bench_cage("cyl11k", big, 12, quick);

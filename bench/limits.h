@@ -40,20 +40,20 @@ typedef float bench_f16 __attribute__((vector_size(64)));
 
 /* iters x ACC vectors of FMAs a = a * m + c on registers; returns a sum of
  * the accumulators (so the loop is not dead code). */
-#define BENCH_FMA_LOOP(name, isa, vec, lanes, acc)                                  \
-    BENCH_TARGET(isa) static float name(long iters)                                 \
-    {                                                                               \
-        vec a[acc], m, c;                                                           \
-        for (int k = 0; k < lanes; k++) m[k] = 0.999999f, c[k] = 1e-7f;             \
-        for (int i = 0; i < acc; i++) a[i] = m * (float)(i + 1);                    \
-        for (long it = 0; it < iters; it++) {                                       \
+#define BENCH_FMA_LOOP(name, isa, vec, lanes, acc)                                      \
+    BENCH_TARGET(isa) static float name(long iters)                                     \
+    {                                                                                   \
+        vec a[acc], m, c;                                                               \
+        for (int k = 0; k < lanes; k++) m[k] = 0.999999f, c[k] = 1e-7f;                 \
+        for (int i = 0; i < acc; i++) a[i] = m * (float)(i + 1);                        \
+        for (long it = 0; it < iters; it++) {                                           \
             _Pragma("GCC unroll 32") for (int i = 0; i < acc; i++) a[i] = a[i] * m + c; \
-        }                                                                           \
-        vec s = a[0];                                                               \
-        for (int i = 1; i < acc; i++) s += a[i];                                    \
-        float r = 0;                                                                \
-        for (int k = 0; k < lanes; k++) r += s[k];                                  \
-        return r;                                                                   \
+        }                                                                               \
+        vec s = a[0];                                                                   \
+        for (int i = 1; i < acc; i++) s += a[i];                                        \
+        float r = 0;                                                                    \
+        for (int k = 0; k < lanes; k++) r += s[k];                                      \
+        return r;                                                                       \
     }
 BENCH_FMA_LOOP(bench_fma_avx512, "avx512f,fma", bench_f16, 16, 24)
 BENCH_FMA_LOOP(bench_fma_avx2, "avx2,fma", bench_f8, 8, 12)
@@ -61,21 +61,21 @@ BENCH_FMA_LOOP(bench_fma_sse2, "sse2", bench_f4, 4, 12)
 
 /* Sum over n floats (n a multiple of 8 vectors), 8 independent accumulators:
  * bound by the loads, not by the add latency. */
-#define BENCH_READ_LOOP(name, isa, vec)                                             \
-    BENCH_TARGET(isa) static float name(const float *data, size_t n, int reps)      \
-    {                                                                               \
-        const vec *p = (const vec *)(const void *)data;                             \
-        const size_t count = n / (sizeof(vec) / sizeof(float));                     \
+#define BENCH_READ_LOOP(name, isa, vec)                                                     \
+    BENCH_TARGET(isa) static float name(const float *data, size_t n, int reps)              \
+    {                                                                                       \
+        const vec *p = (const vec *)(const void *)data;                                     \
+        const size_t count = n / (sizeof(vec) / sizeof(float));                             \
         vec a0 = {0}, a1 = {0}, a2 = {0}, a3 = {0}, a4 = {0}, a5 = {0}, a6 = {0}, a7 = {0}; \
-        for (int r = 0; r < reps; r++)                                              \
-            for (size_t i = 0; i + 8 <= count; i += 8) {                            \
-                a0 += p[i], a1 += p[i + 1], a2 += p[i + 2], a3 += p[i + 3];         \
-                a4 += p[i + 4], a5 += p[i + 5], a6 += p[i + 6], a7 += p[i + 7];     \
-            }                                                                       \
-        vec s = ((a0 + a1) + (a2 + a3)) + ((a4 + a5) + (a6 + a7));                  \
-        float r = 0;                                                                \
-        for (size_t k = 0; k < sizeof(vec) / sizeof(float); k++) r += s[k];         \
-        return r;                                                                   \
+        for (int r = 0; r < reps; r++)                                                      \
+            for (size_t i = 0; i + 8 <= count; i += 8) {                                    \
+                a0 += p[i], a1 += p[i + 1], a2 += p[i + 2], a3 += p[i + 3];                 \
+                a4 += p[i + 4], a5 += p[i + 5], a6 += p[i + 6], a7 += p[i + 7];             \
+            }                                                                               \
+        vec s = ((a0 + a1) + (a2 + a3)) + ((a4 + a5) + (a6 + a7));                          \
+        float r = 0;                                                                        \
+        for (size_t k = 0; k < sizeof(vec) / sizeof(float); k++) r += s[k];                 \
+        return r;                                                                           \
     }
 BENCH_READ_LOOP(bench_read_avx512, "avx512f", bench_f16)
 BENCH_READ_LOOP(bench_read_avx2, "avx2", bench_f8)
@@ -109,13 +109,21 @@ static double bench_fma_flop_per_iter(bench_isa isa)
     return isa == BENCH_ISA_AVX512 ? 24.0 * 16 * 2 : isa == BENCH_ISA_AVX2 ? 12.0 * 8 * 2 : 12.0 * 4 * 2;
 }
 
-typedef struct { bench_isa isa; long iters; const float *data; size_t n; int reps; float result; } bench_job;
+typedef struct {
+    bench_isa isa;
+    long iters;
+    const float *data;
+    size_t n;
+    int reps;
+    float result;
+} bench_job;
 
 static void *bench_fma_thread(void *arg)
 {
     bench_job *j = arg;
     j->result = j->isa == BENCH_ISA_AVX512 ? bench_fma_avx512(j->iters)
-                : j->isa == BENCH_ISA_AVX2 ? bench_fma_avx2(j->iters) : bench_fma_sse2(j->iters);
+                : j->isa == BENCH_ISA_AVX2 ? bench_fma_avx2(j->iters)
+                                           : bench_fma_sse2(j->iters);
     return NULL;
 }
 
@@ -123,8 +131,8 @@ static void *bench_read_thread(void *arg)
 {
     bench_job *j = arg;
     j->result = j->isa == BENCH_ISA_AVX512 ? bench_read_avx512(j->data, j->n, j->reps)
-                : j->isa == BENCH_ISA_AVX2   ? bench_read_avx2(j->data, j->n, j->reps)
-                                             : bench_read_sse2(j->data, j->n, j->reps);
+                : j->isa == BENCH_ISA_AVX2 ? bench_read_avx2(j->data, j->n, j->reps)
+                                           : bench_read_sse2(j->data, j->n, j->reps);
     return NULL;
 }
 
@@ -161,7 +169,11 @@ static double bench_fma_gflops(int threads, int trials, double *median)
     }
     if (median) {
         for (int i = 1; i < trials; i++) /* insertion sort: trials <= 32 */
-            for (int k = i; k > 0 && g[k] < g[k - 1]; k--) { double x = g[k]; g[k] = g[k - 1]; g[k - 1] = x; }
+            for (int k = i; k > 0 && g[k] < g[k - 1]; k--) {
+                double x = g[k];
+                g[k] = g[k - 1];
+                g[k - 1] = x;
+            }
         *median = trials % 2 ? g[trials / 2] : 0.5 * (g[trials / 2 - 1] + g[trials / 2]);
     }
     return best;
@@ -199,7 +211,11 @@ static double bench_read_gbs_isa(int threads, size_t bytes, int trials, double *
     free(data);
     if (median) {
         for (int i = 1; i < trials; i++)
-            for (int k = i; k > 0 && g[k] < g[k - 1]; k--) { double x = g[k]; g[k] = g[k - 1]; g[k - 1] = x; }
+            for (int k = i; k > 0 && g[k] < g[k - 1]; k--) {
+                double x = g[k];
+                g[k] = g[k - 1];
+                g[k - 1] = x;
+            }
         *median = trials % 2 ? g[trials / 2] : 0.5 * (g[trials / 2 - 1] + g[trials / 2]);
     }
     return best;

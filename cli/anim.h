@@ -11,39 +11,39 @@
 #include <pthread.h>
 #include <signal.h>
 
-#define BATCH 8     /* frames per batch (aligned to scene frame numbers) */
-#define BLK 256     /* points per block of the affine kernel */
+#define BATCH 8 /* frames per batch (aligned to scene frame numbers) */
+#define BLK 256 /* points per block of the affine kernel */
 
 enum { EVAL_AUTO, EVAL_DIRECT, EVAL_AFFINE, EVAL_NONE /* positions by anim_model_positions only */ };
 enum { MODE_DIRECT, MODE_AFFINE_SEPARABLE, MODE_AFFINE_GENERAL };
 
 typedef struct anim_model {
     const scene_model *sm;
-    cd_mesh *mesh;          /* NULL for a bind-file-only model */
-    cd_binding *binding;    /* NULL for a streamed model */
-    int streamed;           /* evaluated without the weight matrix (cd_evaluate_streamed) */
-    cd_handle_binding *hb;  /* a handle-space bind file: posed through the affine fields only */
+    cd_mesh *mesh;         /* NULL for a bind-file-only model */
+    cd_binding *binding;   /* NULL for a streamed model */
+    int streamed;          /* evaluated without the weight matrix (cd_evaluate_streamed) */
+    cd_handle_binding *hb; /* a handle-space bind file: posed through the affine fields only */
     int64_t n;
-    size_t npad;            /* n rounded up to BLK */
-    float *base;            /* affine: 3 planar arrays of npad (x, y, z) */
-    float *resp;            /* separable: handles x npad; general: 3 handles x 3 x npad */
+    size_t npad; /* n rounded up to BLK */
+    float *base; /* affine: 3 planar arrays of npad (x, y, z) */
+    float *resp; /* separable: handles x npad; general: 3 handles x 3 x npad */
 } anim_model;
 
 typedef struct anim {
-    const char *command;    /* "animate" or "render", for messages */
+    const char *command; /* "animate" or "render", for messages */
     scene *sc;
     cd_context *ctx;
     cli_options *o;
-    cli_mesh cm;            /* the cage file (topology as in the file) */
+    cli_mesh cm; /* the cage file (topology as in the file) */
     cd_cage *cage;
-    int32_t m;              /* cage vertices */
-    const double *rest;     /* rest cage */
+    int32_t m;          /* cage vertices */
+    const double *rest; /* rest cage */
     cd_solver *solver;
-    double *rest_targets;   /* handles x 3 */
+    double *rest_targets; /* handles x 3 */
     anim_model *models;
     int nm;
     int mode;
-    int streamed;           /* some model is streamed */
+    int streamed; /* some model is streamed */
 } anim;
 
 /* Engine (anim_engine.c).  anim_open loads the cage and the models, binds
@@ -58,8 +58,7 @@ cd_status anim_cage(anim *a, int frame, double *targets, double *cage);
 cd_status anim_frames(anim *a, int frame, int count, double *cages, float **model_out, double *targets, float *d,
                       int *failed_frame);
 /* One model's positions (double) for one frame's cage and handle targets: dense, streamed or posed. */
-cd_status anim_model_positions(anim *a, const anim_model *am, const double *cage, const double *targets,
-                               double *pos);
+cd_status anim_model_positions(anim *a, const anim_model *am, const double *cage, const double *targets, double *pos);
 const char *anim_mode_name(const anim *a);
 /* Model triangles: the mesh's, else the bind file's. */
 const int32_t *anim_model_triangles(const anim_model *am, int32_t *count);
@@ -71,8 +70,8 @@ int anim_handle_fields(anim *a, anim_model *am, int separable);
 
 /* Output pipeline (anim_writer.c, anim_pipeline.c). */
 typedef struct batch_buf {
-    int index;     /* run index of the first frame */
-    int frame;     /* its frame number */
+    int index; /* run index of the first frame */
+    int frame; /* its frame number */
     int count;
     float **model; /* per model count x n x 3 */
     double *cage;  /* count x m x 3 */
@@ -86,10 +85,10 @@ typedef struct writer {
     pthread_t thread;
     int started;
     cd_context *ctx;
-    cd_mesh **meshes;     /* per model: the mesh this writer saves through */
+    cd_mesh **meshes; /* per model: the mesh this writer saves through */
     int own_meshes;
-    double *dbuf;         /* largest model x 3 */
-    float *cbuf;          /* cage x 3 floats */
+    double *dbuf; /* largest model x 3 */
+    float *cbuf;  /* cage x 3 floats */
 } writer;
 
 struct pipeline {
@@ -98,26 +97,26 @@ struct pipeline {
     int first_index_frame; /* frame number of run index 0 */
     int total;             /* frames in the run */
     pthread_mutex_t mu;
-    pthread_cond_t cv;     /* any change */
+    pthread_cond_t cv; /* any change */
     batch_buf *bufs;
     int nbufs;
     int *work, work_head, work_count;
     int *free_list, free_count;
     int closing;
-    int stop;              /* an error: stop everything */
-    unsigned char *done;   /* per run index */
+    int stop;            /* an error: stop everything */
+    unsigned char *done; /* per run index */
     int done_count;
     int err_frame;
     char err_msg[4096];
     cd_status err_st;
-    pc2_writer *pc2;       /* per model (if outputs.pc2) */
+    pc2_writer *pc2; /* per model (if outputs.pc2) */
     pc2_writer cage_pc2;
     int have_pc2, have_cage_pc2;
     int model_pc2_written; /* the streamed run wrote the models' samples already */
     int obj_dir_per_frame, cage_dir_per_frame;
     writer *writers;
     int nwriters;
-    double t0, t1;         /* computing started, writers joined */
+    double t0, t1; /* computing started, writers joined */
 };
 
 extern volatile sig_atomic_t anim_interrupted;

@@ -53,16 +53,15 @@ static int check_loaded_binding(anim *a, int i)
     cd_status st = cd_binding_check_cage(a->ctx, am->binding, a->cm.vertices, a->cm.vertex_count, a->cm.triangles,
                                          a->cm.triangle_count);
     if (st != CD_OK) {
-        fprintf(stderr, "%s: %s: %s: %s was bound to another cage: %s\n", cli_program, sc->file, path,
-                am->sm->bind, cd_last_error(a->ctx));
+        fprintf(stderr, "%s: %s: %s: %s was bound to another cage: %s\n", cli_program, sc->file, path, am->sm->bind,
+                cd_last_error(a->ctx));
         return EXIT_INPUT;
     }
     const double *bc = cd_binding_rest_cage(am->binding);
     for (int32_t k = 0; k < 3 * a->m; k++)
         if (fabs(bc[k] - a->rest[k]) > 1e-9 * (fabs(a->rest[k]) + 1)) {
             fprintf(stderr, "%s: %s: %s: %s was bound to another cage (vertex %d is elsewhere)\n", cli_program,
-                    sc->file,
-                    path, am->sm->bind, k / 3);
+                    sc->file, path, am->sm->bind, k / 3);
             return EXIT_INPUT;
         }
     if (am->mesh) {
@@ -70,8 +69,8 @@ static int check_loaded_binding(anim *a, int i)
         const double *mv = cd_mesh_vertices(am->mesh), *bv = cd_binding_rest_points(am->binding);
         if (n != cd_binding_point_count(am->binding)) {
             fprintf(stderr, "%s: %s: %s: %s has %d vertices, %s was bound with %lld: not the bound model\n",
-                    cli_program,
-                    sc->file, path, am->sm->path, n, am->sm->bind, (long long)cd_binding_point_count(am->binding));
+                    cli_program, sc->file, path, am->sm->path, n, am->sm->bind,
+                    (long long)cd_binding_point_count(am->binding));
             return EXIT_INPUT;
         }
         for (int64_t k = 0; k < 3 * (int64_t)n; k++)
@@ -145,7 +144,10 @@ int anim_open(anim *a, scene *sc, cd_context *ctx, cli_options *o, int eval, con
     a->nm = sc->model_count;
     a->models = calloc((size_t)a->nm, sizeof *a->models);
     a->rest_targets = malloc(sizeof(double) * 3 * (size_t)sc->handle_count);
-    if (!a->models || !a->rest_targets) { fprintf(stderr, "%s: out of memory\n", cli_program); return EXIT_RESOURCE; }
+    if (!a->models || !a->rest_targets) {
+        fprintf(stderr, "%s: out of memory\n", cli_program);
+        return EXIT_RESOURCE;
+    }
     for (int32_t h = 0; h < sc->handle_count; h++)
         memcpy(a->rest_targets + 3 * h, a->rest + 3 * (size_t)sc->handles[h], 3 * sizeof(double));
     /* the solver first: a bad handle set fails before the (long) binds */
@@ -238,7 +240,8 @@ static int choose_evaluation(anim *a, int eval)
     if (eval == EVAL_NONE) return EXIT_OK;
     if (posed && eval == EVAL_DIRECT)
         return cli_usage_error("--evaluation direct: %s names a handle-space bind file (bind --handles), which holds "
-                               "no weights: it is posed through the affine evaluation", sc->file);
+                               "no weights: it is posed through the affine evaluation",
+                               sc->file);
     if (eval == EVAL_DIRECT) return EXIT_OK;
     if (sc->solver.method != CD_METHOD_LAPLACIAN) {
         if (eval == EVAL_AFFINE)
@@ -506,17 +509,22 @@ cd_status anim_frames(anim *a, int frame, int count, double *cages, float **mode
     for (int f = 0; f < count; f++) {
         double *t = targets + (size_t)f * 3 * (size_t)nh;
         cd_status st = anim_cage(a, frame + f, t, cages + (size_t)f * 3 * (size_t)a->m);
-        if (st != CD_OK) { *failed_frame = frame + f; return st; }
+        if (st != CD_OK) {
+            *failed_frame = frame + f;
+            return st;
+        }
         for (int32_t k = 0; k < 3 * nh; k++)
             d[(size_t)f * 3 * (size_t)nh + (size_t)k] = (float)(t[k] - a->rest_targets[k]);
     }
     for (int mi = 0; mi < a->nm; mi++) {
         anim_model *am = &a->models[mi];
         if (a->mode == MODE_DIRECT) {
-            cd_status st = cd_evaluate_batch(a->ctx, am->binding, count, cages,
-                                             (size_t)count * CAGE_LEN(am->binding), model_out[mi],
-                                             (size_t)count * 3 * (size_t)am->n);
-            if (st != CD_OK) { *failed_frame = frame; return st; }
+            cd_status st = cd_evaluate_batch(a->ctx, am->binding, count, cages, (size_t)count * CAGE_LEN(am->binding),
+                                             model_out[mi], (size_t)count * 3 * (size_t)am->n);
+            if (st != CD_OK) {
+                *failed_frame = frame;
+                return st;
+            }
         } else {
             float *outs[BATCH];
             for (int f = 0; f < count; f++) outs[f] = model_out[mi] + (size_t)f * 3 * (size_t)am->n;
@@ -548,8 +556,7 @@ static int positions_block(void *user, const cd_stream_block *b)
     return 0;
 }
 
-cd_status anim_model_positions(anim *a, const anim_model *am, const double *cage, const double *targets,
-                               double *pos)
+cd_status anim_model_positions(anim *a, const anim_model *am, const double *cage, const double *targets, double *pos)
 {
     if (am->hb)
         return cd_handle_binding_pose(a->ctx, am->hb, a->sc->handles, targets, a->sc->handle_count, pos,

@@ -21,9 +21,10 @@ static int check_handle_binding(anim *a, int i, const char *path)
     const double *bc = cd_handle_binding_rest_cage(hb);
     if (cd_handle_binding_cage_vertex_count(hb) != a->m ||
         cd_handle_binding_cage_triangle_count(hb) != a->cm.triangle_count) {
-        fprintf(stderr, "%s: %s: %s: %s was bound to a cage of %d vertices and %d triangles, the scene's has %d "
-                        "and %d\n", cli_program, sc->file, path, am->sm->bind,
-                (int)cd_handle_binding_cage_vertex_count(hb),
+        fprintf(stderr,
+                "%s: %s: %s: %s was bound to a cage of %d vertices and %d triangles, the scene's has %d "
+                "and %d\n",
+                cli_program, sc->file, path, am->sm->bind, (int)cd_handle_binding_cage_vertex_count(hb),
                 (int)cd_handle_binding_cage_triangle_count(hb), (int)a->m, a->cm.triangle_count);
         return EXIT_INPUT;
     }
@@ -39,9 +40,11 @@ static int check_handle_binding(anim *a, int i, const char *path)
         int found = 0;
         for (int32_t k = 0; k < nh && !found; k++) found = bh[k] == sc->handles[s];
         if (!found) {
-            fprintf(stderr, "%s: %s: %s: cage vertex %d is a handle of the scene (group \"%s\") but not of %s (%d "
-                            "handles): bind again with the scene's handles\n", cli_program, sc->file, path,
-                    sc->handles[s], sc->groups[sc->handle_group[s]].name, am->sm->bind, nh);
+            fprintf(stderr,
+                    "%s: %s: %s: cage vertex %d is a handle of the scene (group \"%s\") but not of %s (%d "
+                    "handles): bind again with the scene's handles\n",
+                    cli_program, sc->file, path, sc->handles[s], sc->groups[sc->handle_group[s]].name, am->sm->bind,
+                    nh);
             return EXIT_INPUT;
         }
     }
@@ -53,9 +56,11 @@ static int check_handle_binding(anim *a, int i, const char *path)
     cd_solver_options bs;
     cd_handle_binding_solver(hb, &bs);
     if (!same_solver(&bs, &sc->solver)) {
-        fprintf(stderr, "%s: %s: %s: %s was bound with another cage solver (%s Laplacian, %s): the scene's "
-                        "\"solver\" must match it\n", cli_program, sc->file, path, am->sm->bind,
-                bs.laplacian == CD_LAPLACIAN_COTAN ? "cotan" : "uniform", bs.exact ? "exact" : "penalty");
+        fprintf(stderr,
+                "%s: %s: %s: %s was bound with another cage solver (%s Laplacian, %s): the scene's "
+                "\"solver\" must match it\n",
+                cli_program, sc->file, path, am->sm->bind, bs.laplacian == CD_LAPLACIAN_COTAN ? "cotan" : "uniform",
+                bs.exact ? "exact" : "penalty");
         return EXIT_INPUT;
     }
     return EXIT_OK;
@@ -68,16 +73,16 @@ static int check_model(anim *a, int i, const char *path)
     int32_t n = cd_mesh_vertex_count(am->mesh);
     const double *mv = cd_mesh_vertices(am->mesh), *bv = cd_handle_binding_rest_points(am->hb);
     if (n != cd_handle_binding_point_count(am->hb)) {
-        fprintf(stderr, "%s: %s: %s: %s has %d vertices, %s was bound with %lld: not the bound model\n",
-                cli_program, a->sc->file, path, am->sm->path, n, am->sm->bind,
-                (long long)cd_handle_binding_point_count(am->hb));
+        fprintf(stderr, "%s: %s: %s: %s has %d vertices, %s was bound with %lld: not the bound model\n", cli_program,
+                a->sc->file, path, am->sm->path, n, am->sm->bind, (long long)cd_handle_binding_point_count(am->hb));
         return EXIT_INPUT;
     }
     for (int64_t k = 0; k < 3 * (int64_t)n; k++)
         if (fabs(mv[k] - bv[k]) > 1e-6 * (fabs(bv[k]) + 1)) {
-            fprintf(stderr, "%s: %s: %s: vertex %lld of %s is not where it was when %s was bound: not the bound "
-                            "model\n", cli_program, a->sc->file, path, (long long)(k / 3 + 1), am->sm->path,
-                    am->sm->bind);
+            fprintf(stderr,
+                    "%s: %s: %s: vertex %lld of %s is not where it was when %s was bound: not the bound "
+                    "model\n",
+                    cli_program, a->sc->file, path, (long long)(k / 3 + 1), am->sm->path, am->sm->bind);
             return EXIT_INPUT;
         }
     return EXIT_OK;

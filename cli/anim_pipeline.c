@@ -147,7 +147,10 @@ static void pl_wait(pipeline *pl, progress_line *prog)
     struct timespec ts;
     clock_gettime(CLOCK_REALTIME, &ts);
     ts.tv_nsec += 200000000L;
-    if (ts.tv_nsec >= 1000000000L) { ts.tv_sec++; ts.tv_nsec -= 1000000000L; }
+    if (ts.tv_nsec >= 1000000000L) {
+        ts.tv_sec++;
+        ts.tv_nsec -= 1000000000L;
+    }
     pthread_cond_timedwait(&pl->cv, &pl->mu, &ts);
     int dc = pl->done_count;
     pthread_mutex_unlock(&pl->mu);
@@ -165,8 +168,10 @@ static int overflowed(const anim *a, const batch_buf *b, int *frame, char *msg, 
         if (i < 0) continue;
         *frame = b->frame + (int)(i / (int64_t)per);
         int64_t v = i % (int64_t)per;
-        snprintf(msg, n, "vertex %lld of model %s is not finite (coordinate %d overflows float): the deformed cage "
-                 "is too large", (long long)(v / 3 + 1), a->models[mi].sm->name, (int)(v % 3) + 1);
+        snprintf(msg, n,
+                 "vertex %lld of model %s is not finite (coordinate %d overflows float): the deformed cage "
+                 "is too large",
+                 (long long)(v / 3 + 1), a->models[mi].sm->name, (int)(v % 3) + 1);
         return 1;
     }
     return 0;
@@ -192,7 +197,10 @@ static void pl_compute(pipeline *pl, int first, int last, progress_line *prog)
         if (next + count - 1 > last) count = last - next + 1;
         pthread_mutex_lock(&pl->mu);
         while (!pl->free_count && !pl->stop && !anim_interrupted) pl_wait(pl, prog);
-        if (pl->stop || anim_interrupted) { pthread_mutex_unlock(&pl->mu); break; }
+        if (pl->stop || anim_interrupted) {
+            pthread_mutex_unlock(&pl->mu);
+            break;
+        }
         int bi = pl->free_list[--pl->free_count];
         int dc = pl->done_count;
         pthread_mutex_unlock(&pl->mu);
@@ -245,8 +253,7 @@ static int pl_finish_caches(pipeline *pl, int prefix, int *code, int *complete, 
             if (*code == EXIT_OK) *code = EXIT_RESOURCE;
             *complete = 0;
             *failed = 1;
-        } else if (prefix > 0)
-            wrote = 1;
+        } else if (prefix > 0) wrote = 1;
     }
     if (pl->have_cage_pc2) {
         if (pc2_finish(&pl->cage_pc2, prefix, err, sizeof err)) {
@@ -254,8 +261,7 @@ static int pl_finish_caches(pipeline *pl, int prefix, int *code, int *complete, 
             if (*code == EXIT_OK) *code = EXIT_RESOURCE;
             *complete = 0;
             *failed = 1;
-        } else if (prefix > 0)
-            wrote = 1;
+        } else if (prefix > 0) wrote = 1;
     }
     pl->have_pc2 = pl->have_cage_pc2 = 0;
     return wrote;
@@ -295,9 +301,8 @@ int pl_finish(pipeline *pl, const cli_options *o, int code, int first, int last)
                     sc->out_pc2 || sc->out_cage_pc2 ? "; no point cache was written" : "");
     } else {
         double el = pl->t1 - pl->t0;
-        cli_note(o, "animate: %d frames in %.3f s (%.1f frames/s), %d writer thread%s, evaluation %s\n", pl->total,
-                 el, el > 0 ? pl->total / el : 0, pl->nwriters, pl->nwriters == 1 ? "" : "s",
-                 anim_mode_name(pl->a));
+        cli_note(o, "animate: %d frames in %.3f s (%.1f frames/s), %d writer thread%s, evaluation %s\n", pl->total, el,
+                 el > 0 ? pl->total / el : 0, pl->nwriters, pl->nwriters == 1 ? "" : "s", anim_mode_name(pl->a));
     }
     return code;
 }

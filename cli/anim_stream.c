@@ -13,13 +13,13 @@
 #include <unistd.h>
 
 typedef struct stream_chunk {
-    int first;          /* its first frame number */
-    int index;          /* run index of that frame */
+    int first; /* its first frame number */
+    int index; /* run index of that frame */
     int count;
-    int capacity;       /* frames the buffers hold */
-    double *cages;      /* capacity x m x 3 */
-    double *targets;    /* handles x 3 */
-    float **model;      /* per model capacity x n x 3 when whole frames are kept, else NULL */
+    int capacity;    /* frames the buffers hold */
+    double *cages;   /* capacity x m x 3 */
+    double *targets; /* handles x 3 */
+    float **model;   /* per model capacity x n x 3 when whole frames are kept, else NULL */
 } stream_chunk;
 
 typedef struct chunk_sink {
@@ -27,7 +27,7 @@ typedef struct chunk_sink {
     const stream_chunk *c;
     int mi;
     char err[4096];
-    int failed;         /* 1: a write failed (err), 2: interrupted */
+    int failed; /* 1: a write failed (err), 2: interrupted */
 } chunk_sink;
 
 /* Points of frames of the chunk: kept for the OBJ writer, or written to the PC2 now. */
@@ -35,7 +35,10 @@ static int put_positions(chunk_sink *s, int32_t frame, int64_t first_point, int6
 {
     const stream_chunk *c = s->c;
     const anim_model *am = &s->pl->a->models[s->mi];
-    if (anim_interrupted) { s->failed = 2; return 1; }
+    if (anim_interrupted) {
+        s->failed = 2;
+        return 1;
+    }
     if (c->model) {
         memcpy(c->model[s->mi] + ((size_t)frame * (size_t)am->n + (size_t)first_point) * 3, xyz,
                sizeof(float) * 3 * (size_t)count);
@@ -82,7 +85,10 @@ static int compute_chunk(pipeline *pl, stream_chunk *c, float *tmp)
     anim *a = pl->a;
     for (int f = 0; f < c->count; f++) {
         cd_status st = anim_cage(a, c->first + f, c->targets, c->cages + (size_t)f * 3 * (size_t)a->m);
-        if (st != CD_OK) { pl_fail(pl, c->first + f, st, cd_last_error(a->ctx)); return 1; }
+        if (st != CD_OK) {
+            pl_fail(pl, c->first + f, st, cd_last_error(a->ctx));
+            return 1;
+        }
     }
     for (int mi = 0; mi < a->nm; mi++) {
         const anim_model *am = &a->models[mi];
@@ -92,12 +98,18 @@ static int compute_chunk(pipeline *pl, stream_chunk *c, float *tmp)
         s.c = c;
         s.mi = mi;
         size_t cages_len = 3 * (size_t)a->m * (size_t)c->count;
-        cd_status st = am->streamed ? cd_evaluate_streamed(a->ctx, a->cage, cd_mesh_vertices(am->mesh), am->n,
-                                                           c->count, c->cages, cages_len, 0, stream_block, &s)
+        cd_status st = am->streamed ? cd_evaluate_streamed(a->ctx, a->cage, cd_mesh_vertices(am->mesh), am->n, c->count,
+                                                           c->cages, cages_len, 0, stream_block, &s)
                                     : dense_chunk(a, &s, tmp);
         if (s.failed == 2) return 1; /* interrupted: the finished chunks stand */
-        if (s.failed == 1) { pl_fail(pl, c->first, CD_ERR_IO, s.err); return 1; }
-        if (st != CD_OK) { pl_fail(pl, c->first, st, cd_last_error(a->ctx)); return 1; }
+        if (s.failed == 1) {
+            pl_fail(pl, c->first, CD_ERR_IO, s.err);
+            return 1;
+        }
+        if (st != CD_OK) {
+            pl_fail(pl, c->first, st, cd_last_error(a->ctx));
+            return 1;
+        }
     }
     return 0;
 }
@@ -149,7 +161,10 @@ static void stream_frames(pipeline *pl, stream_chunk *c, int first, int last, pr
     for (int mi = 0; mi < a->nm; mi++)
         if (!a->models[mi].streamed && (size_t)a->models[mi].n > maxn) maxn = (size_t)a->models[mi].n;
     float *tmp = malloc(sizeof(float) * 3 * maxn * BATCH);
-    if (!tmp) { pl_fail(pl, first, CD_ERR_MEMORY, "out of memory for a batch of frames"); return; }
+    if (!tmp) {
+        pl_fail(pl, first, CD_ERR_MEMORY, "out of memory for a batch of frames");
+        return;
+    }
     for (int start = first; start <= last && !pl->stop && !anim_interrupted; start += c->capacity) {
         c->first = start;
         c->index = start - first;

@@ -123,8 +123,7 @@ int write_frame(writer *w, const batch_buf *b, int f)
             }
             for (size_t i = 0; i < 3 * (size_t)am->n; i++) w->dbuf[i] = float_decimal(pos[i]);
             cd_status st;
-            if (w->meshes[mi])
-                st = cd_mesh_save_obj(w->ctx, w->meshes[mi], w->dbuf, MESH_LEN(w->meshes[mi]), path);
+            if (w->meshes[mi]) st = cd_mesh_save_obj(w->ctx, w->meshes[mi], w->dbuf, MESH_LEN(w->meshes[mi]), path);
             else {
                 int32_t nt = 0;
                 const int32_t *t = anim_model_triangles(am, &nt);

@@ -19,7 +19,6 @@
 #include <string.h>
 #include <unistd.h>
 
-
 static int parse_range(const char *s, int *a, int *b)
 {
     char *e;
@@ -64,8 +63,8 @@ static const char *take_option(int *argc, char **argv, const char *name, int has
 
 static int refuse_solver_options(int argc, char **argv, const char *cmd)
 {
-    static const char *const opts[] = {"--method", "--laplacian", "--weight", "--exact", "--iterations",
-                                       "--tolerance", "--handles", "--model", "--weld", NULL};
+    static const char *const opts[] = {"--method",    "--laplacian", "--weight", "--exact", "--iterations",
+                                       "--tolerance", "--handles",   "--model",  "--weld",  NULL};
     for (int i = 0; i < argc; i++)
         for (int k = 0; opts[k]; k++)
             if (!strcmp(argv[i], opts[k]))
@@ -156,13 +155,17 @@ int cmd_animate(int argc, char **argv)
         nwriters = sc.out_obj || sc.out_cage_obj ? (int)(cpus < 1 ? 1 : cpus > 8 ? 8 : cpus) : 1;
     }
     cd_context *ctx;
-    if (cli_context(&o, &ctx) != CD_OK) { scene_free(&sc); return EXIT_USAGE; }
+    if (cli_context(&o, &ctx) != CD_OK) {
+        scene_free(&sc);
+        return EXIT_USAGE;
+    }
     anim a;
     double t0 = cli_now();
     code = anim_open(&a, &sc, ctx, &o, eval, &ac);
     if (code == EXIT_OK) {
-        cli_note(&o, "animate: %d models, cage %d vertices, %d handles in %d groups, frames %d to %d; setup %.2f s; "
-                     "evaluation %s\n",
+        cli_note(&o,
+                 "animate: %d models, cage %d vertices, %d handles in %d groups, frames %d to %d; setup %.2f s; "
+                 "evaluation %s\n",
                  a.nm, a.m, sc.handle_count, sc.group_count, first, last, cli_now() - t0, anim_mode_name(&a));
         const char *base = o.output ? o.output : sc.dir;
         code = a.streamed && a.mode == MODE_DIRECT ? run_streamed(&a, &o, base, first, last)
@@ -201,7 +204,10 @@ static int draw_scene_frame(anim *a, const cli_options *o, render_options *ro, i
     for (int mi = 0; mi < a->nm && st == CD_OK; mi++) {
         anim_model *am = &a->models[mi];
         pos[mi] = malloc(sizeof(double) * 3 * (size_t)(am->n ? am->n : 1));
-        if (!pos[mi]) { st = CD_ERR_MEMORY; break; }
+        if (!pos[mi]) {
+            st = CD_ERR_MEMORY;
+            break;
+        }
         st = anim_model_positions(a, am, cage, targets, pos[mi]);
         rm[mi].vertices = pos[mi];
         rm[mi].vertex_count = (int32_t)am->n;
@@ -224,8 +230,7 @@ static int draw_scene_frame(anim *a, const cli_options *o, render_options *ro, i
             render_write_png(o->output, rgb, ro->width, ro->height, err, sizeof err)) {
             fprintf(stderr, "%s: %s\n", cli_program, err);
             code = EXIT_RESOURCE;
-        } else
-            cli_note(o, "wrote %s (frame %d, %dx%d)\n", o->output, frame, ro->width, ro->height);
+        } else cli_note(o, "wrote %s (frame %d, %dx%d)\n", o->output, frame, ro->width, ro->height);
     }
     for (int mi = 0; pos && mi < a->nm; mi++) free(pos[mi]);
     free(pos);
@@ -254,7 +259,10 @@ static int render_scene(cd_context *ctx, cli_options *o, render_options *ro, con
             c = cli_check_command_files("render", in, out);
         }
         if (!c && !sc.model_count) c = cli_check_command_files("render", in, out);
-        if (c) { scene_free(&sc); return c; }
+        if (c) {
+            scene_free(&sc);
+            return c;
+        }
     }
     int frame = sc.start;
     if (frame_s) {
@@ -262,8 +270,7 @@ static int render_scene(cd_context *ctx, cli_options *o, render_options *ro, con
         if (!parse_range(frame_s, &fa, &fb) || fa != fb)
             code = cli_usage_error("--frame needs a frame number, not '%s'", frame_s);
         else if (fa < sc.start || fa > sc.start + sc.frames - 1)
-            code = cli_usage_error("--frame %d: the scene has frames %d to %d", fa, sc.start,
-                                   sc.start + sc.frames - 1);
+            code = cli_usage_error("--frame %d: the scene has frames %d to %d", fa, sc.start, sc.start + sc.frames - 1);
         frame = fa;
     }
     anim a;
@@ -285,16 +292,18 @@ static int render_objs(cd_context *ctx, const cli_options *o, const render_optio
     if (st == CD_OK && npos == 2) st = cd_mesh_load_obj(ctx, paths[1], &cm);
     if (st != CD_OK) code = cli_report(ctx, st, NULL);
     else {
-        render_mesh one = {cd_mesh_vertices(mesh), cd_mesh_vertex_count(mesh), cd_mesh_triangles(mesh),
-                           cd_mesh_triangle_count(mesh), {0.80f, 0.74f, 0.62f}};
+        render_mesh one = {cd_mesh_vertices(mesh),
+                           cd_mesh_vertex_count(mesh),
+                           cd_mesh_triangles(mesh),
+                           cd_mesh_triangle_count(mesh),
+                           {0.80f, 0.74f, 0.62f}};
         render_wire wire = {cm ? cd_mesh_vertices(cm) : NULL, cm ? cd_mesh_vertex_count(cm) : 0,
                             cm ? cd_mesh_triangles(cm) : NULL, cm ? cd_mesh_triangle_count(cm) : 0, NULL};
         if (render_draw(ro, &one, 1, cm ? &wire : NULL, rgb, err, sizeof err) ||
             render_write_png(o->output, rgb, ro->width, ro->height, err, sizeof err)) {
             fprintf(stderr, "%s: %s\n", cli_program, err);
             code = EXIT_RESOURCE;
-        } else
-            cli_note(o, "wrote %s (%dx%d)\n", o->output, ro->width, ro->height);
+        } else cli_note(o, "wrote %s (%dx%d)\n", o->output, ro->width, ro->height);
     }
     cd_mesh_destroy(mesh);
     cd_mesh_destroy(cm);
@@ -349,10 +358,8 @@ int cmd_render(int argc, char **argv)
     if (!rgb) {
         fprintf(stderr, "%s: out of memory\n", cli_program);
         code = EXIT_RESOURCE;
-    } else if (is_scene)
-        code = render_scene(ctx, &o, &ro, argv[0], frame_s, cage_flag != NULL, rgb);
-    else
-        code = render_objs(ctx, &o, &ro, argv, npos, rgb);
+    } else if (is_scene) code = render_scene(ctx, &o, &ro, argv[0], frame_s, cage_flag != NULL, rgb);
+    else code = render_objs(ctx, &o, &ro, argv, npos, rgb);
     free(rgb);
     cd_context_destroy(ctx);
     return code;
@@ -375,7 +382,8 @@ int cmd_pc2_merge(int argc, char **argv)
         if (!c && cli_paths_check(&p, perr, sizeof perr)) c = EXIT_USAGE;
         cli_paths_free(&p);
         if (c) {
-            fprintf(stderr, "%s: pc2-merge: %s\n", cli_program, c == EXIT_RESOURCE && !perr[0] ? "out of memory" : perr);
+            fprintf(stderr, "%s: pc2-merge: %s\n", cli_program,
+                    c == EXIT_RESOURCE && !perr[0] ? "out of memory" : perr);
             return c;
         }
     }

@@ -51,7 +51,8 @@ int cli_autocage_take_options(int *argc, char **argv, cli_autocage_args *a, int 
                 if (is_auto) a->autocage = 1;
             } else if (!strcmp(s, "--margin")) {
                 if (!parse_real(val, 0, 1, &a->options.margin)) {
-                    cli_usage_error("--margin needs a number in [0, 1] (relative to the bounding-box diagonal), not '%s'", val);
+                    cli_usage_error(
+                        "--margin needs a number in [0, 1] (relative to the bounding-box diagonal), not '%s'", val);
                     return -1;
                 }
             } else if (!strcmp(s, "--resolution")) {
@@ -65,8 +66,7 @@ int cli_autocage_take_options(int *argc, char **argv, cli_autocage_args *a, int 
                     cli_usage_error("--closing needs a number in [0, 1] (relative to the diagonal), not '%s'", val);
                     return -1;
                 }
-            } else
-                a->cage_output = val;
+            } else a->cage_output = val;
             i++;
             continue;
         }
@@ -80,14 +80,14 @@ static void summary(FILE *f, const char *what, const cd_autocage_report *r)
 {
     double d = r->diagonal > 0 ? r->diagonal : 1;
     fprintf(f,
-             "%s: %lld triangles, %lld vertices, %lld piece%s, genus %lld; clearance >= %.4g (margin %.4g); "
-             "distance to the model "
-             "max %.4g, mean %.4g (%.4f, %.4f of the diagonal); volume %.4g = %.3f x the model's%s; %.2f s%s\n",
-             what, (long long)r->triangle_count, (long long)r->vertex_count, (long long)r->components,
-             r->components == 1 ? "" : "s", (long long)r->genus,
-             r->min_clearance, r->margin, r->max_distance, r->mean_distance, r->max_distance / d, r->mean_distance / d,
-             r->cage_volume, r->volume_ratio, r->model_volume_voxel ? " (voxel estimate)" : "", r->seconds,
-             r->fallback_box ? "; bounding box (budget too small for a tight cage)" : "");
+            "%s: %lld triangles, %lld vertices, %lld piece%s, genus %lld; clearance >= %.4g (margin %.4g); "
+            "distance to the model "
+            "max %.4g, mean %.4g (%.4f, %.4f of the diagonal); volume %.4g = %.3f x the model's%s; %.2f s%s\n",
+            what, (long long)r->triangle_count, (long long)r->vertex_count, (long long)r->components,
+            r->components == 1 ? "" : "s", (long long)r->genus, r->min_clearance, r->margin, r->max_distance,
+            r->mean_distance, r->max_distance / d, r->mean_distance / d, r->cage_volume, r->volume_ratio,
+            r->model_volume_voxel ? " (voxel estimate)" : "", r->seconds,
+            r->fallback_box ? "; bounding box (budget too small for a tight cage)" : "");
 }
 
 cd_status cli_autocage_make(cd_context *ctx, const cli_options *o, const cd_mesh *model, const char *model_path,
@@ -152,7 +152,10 @@ static cd_status read_point_cloud(cd_context *ctx, const char *path, double **ou
         if (n == cap) {
             cap = cap ? 2 * cap : 1024;
             double *g = cap < ((size_t)INT32_MAX) ? realloc(v, sizeof(double) * 3 * cap) : NULL;
-            if (!g) { st = CD_ERR_MEMORY; break; }
+            if (!g) {
+                st = CD_ERR_MEMORY;
+                break;
+            }
             v = g;
         }
         char *e;
@@ -163,7 +166,10 @@ static cd_status read_point_cloud(cd_context *ctx, const char *path, double **ou
     int bad = ferror(f);
     fclose(f);
     if (st == CD_OK && (bad || n == 0)) st = CD_ERR_IO;
-    if (st != CD_OK) { free(v); return st; }
+    if (st != CD_OK) {
+        free(v);
+        return st;
+    }
     (void)ctx;
     *out = v;
     *count = (int32_t)n;
@@ -212,8 +218,7 @@ int cmd_autocage(int argc, char **argv)
     int32_t *t = NULL;
     int64_t nv = 0, nt = 0;
     cd_autocage_report rep = {.struct_size = sizeof rep};
-    if (cloud)
-        st = cd_autocage(ctx, cloud, cloud_count, NULL, 0, &a.options, &v, &nv, &t, &nt, &rep);
+    if (cloud) st = cd_autocage(ctx, cloud, cloud_count, NULL, 0, &a.options, &v, &nv, &t, &nt, &rep);
     else
         st = cd_autocage(ctx, cd_mesh_vertices(model), cd_mesh_vertex_count(model), cd_mesh_triangles(model),
                          cd_mesh_triangle_count(model), &a.options, &v, &nv, &t, &nt, &rep);
@@ -231,8 +236,9 @@ int cmd_autocage(int argc, char **argv)
         goto out;
     }
     summary(stdout, o.output, &rep);
-    cli_note(&o, "autocage: read %.2f s, cage %.2f s (voxels %.2f, decimation %.2f, validation %.2f), %d voxels on the "
-                 "longest axis\n",
+    cli_note(&o,
+             "autocage: read %.2f s, cage %.2f s (voxels %.2f, decimation %.2f, validation %.2f), %d voxels on the "
+             "longest axis\n",
              t1 - t0, rep.seconds, rep.seconds_voxels, rep.seconds_decimation, rep.seconds_validation, rep.resolution);
 out:
     free(cloud);

@@ -10,9 +10,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define NEED_POSITIONAL(n, usage)                                                                  \
-    do {                                                                                           \
-        if (npos != (n)) return cli_usage_error("expected: %s", usage);                            \
+#define NEED_POSITIONAL(n, usage)                                       \
+    do {                                                                \
+        if (npos != (n)) return cli_usage_error("expected: %s", usage); \
     } while (0)
 
 static int finish(cd_context *ctx, int code)
@@ -44,8 +44,7 @@ int cmd_devices(int argc, char **argv)
     }
     if (count == 0)
         printf("no OpenCL devices (install an ICD such as pocl-opencl-icd; --backend reference needs none)\n");
-    else
-        fputs(buf, stdout);
+    else fputs(buf, stdout);
     free(buf);
     cd_context_destroy(ctx);
     return EXIT_OK;
@@ -70,8 +69,7 @@ static cd_status solve_cage(cd_context *ctx, const cli_options *o, const cd_cage
     if (st == CD_OK)
         st = cd_solver_solve(ctx, solver, h.target, TARGETS_LEN(solver), out, 3 * (size_t)cd_cage_vertex_count(cage));
     double t2 = cli_now();
-    if (st != CD_OK)
-        *exit_code = cli_report(ctx, st, handles_path);
+    if (st != CD_OK) *exit_code = cli_report(ctx, st, handles_path);
     else
         cli_note(o, "cage solve: %d handles, factorisation %.2f ms, solve %.2f ms%s\n", h.count, 1e3 * (t1 - t0),
                  1e3 * (t2 - t1), o->solver.method == CD_METHOD_ARAP ? " (ARAP)" : "");
@@ -142,24 +140,39 @@ int cmd_bind(int argc, char **argv)
     cd_binding *b = NULL;
     int code;
     cd_status st = cd_mesh_load_obj(ctx, argv[0], &model);
-    if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
+    if (st != CD_OK) {
+        code = cli_report(ctx, st, NULL);
+        goto out;
+    }
     st = cli_load_cage_mesh(ctx, argv[1], o.weld, NULL, &cm);
-    if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
+    if (st != CD_OK) {
+        code = cli_report(ctx, st, NULL);
+        goto out;
+    }
     tm.read = cli_lap(&mark);
     st = cli_make_cage(ctx, &o, argv[1], &cm, &cage);
-    if (st != CD_OK) { code = cli_exit_code(st); goto out; }
+    if (st != CD_OK) {
+        code = cli_exit_code(st);
+        goto out;
+    }
     tm.checks = cli_lap(&mark);
     if (o.handles_path) {
         code = cli_bind_handles(ctx, &o, cage, model, argv[0]);
         goto out;
     }
     st = cli_bind_model_timed(ctx, &o, cage, model, argv[0], &b, &tm);
-    if (st != CD_OK) { code = cli_report(ctx, st, "bind"); goto out; }
+    if (st != CD_OK) {
+        code = cli_report(ctx, st, "bind");
+        goto out;
+    }
     mark = cli_now();
     cli_hold_signals();
     st = cd_binding_save(ctx, b, o.output);
     cli_release_signals();
-    if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
+    if (st != CD_OK) {
+        code = cli_report(ctx, st, NULL);
+        goto out;
+    }
     tm.write = cli_lap(&mark);
     cli_note(&o, "wrote %s (%.1f MiB)\n", o.output, cd_binding_serialized_size(b) / 1048576.0);
     cli_timings_report(&o, &tm);
@@ -179,15 +192,23 @@ static int evaluate_and_write(cd_context *ctx, const cli_options *o, const cd_bi
 {
     int64_t n = cd_binding_point_count(b);
     double *pos = malloc(sizeof(double) * 3 * (size_t)n);
-    if (!pos) { fprintf(stderr, "%s: out of memory\n", cli_program); return EXIT_RESOURCE; }
+    if (!pos) {
+        fprintf(stderr, "%s: out of memory\n", cli_program);
+        return EXIT_RESOURCE;
+    }
     double t0 = cli_now();
     cd_status st = cd_evaluate(ctx, b, cage, CAGE_LEN(b), pos, 3 * (size_t)n);
     double t1 = cli_now();
-    if (st != CD_OK) { free(pos); return cli_report(ctx, st, "evaluate"); }
+    if (st != CD_OK) {
+        free(pos);
+        return cli_report(ctx, st, "evaluate");
+    }
     int64_t bad = cli_first_nonfinite(pos, 3 * (size_t)n);
     if (bad >= 0) {
-        fprintf(stderr, "%s: %s: vertex %lld of the deformed model is not finite (coordinate %d overflows%s): the "
-                "deformed cage is too large\n", cli_program, o->output, (long long)(bad / 3 + 1), (int)(bad % 3) + 1,
+        fprintf(stderr,
+                "%s: %s: vertex %lld of the deformed model is not finite (coordinate %d overflows%s): the "
+                "deformed cage is too large\n",
+                cli_program, o->output, (long long)(bad / 3 + 1), (int)(bad % 3) + 1,
                 o->ctx.backend == CD_BACKEND_REFERENCE ? "" : " float, the OpenCL backend's precision");
         free(pos);
         return EXIT_INPUT;
@@ -195,8 +216,7 @@ static int evaluate_and_write(cd_context *ctx, const cli_options *o, const cd_bi
     tm->interpolation = t1 - t0;
     tm->has_interpolation = 1;
     cli_hold_signals();
-    if (model)
-        st = cd_mesh_save_obj(ctx, model, pos, MESH_LEN(model), o->output);
+    if (model) st = cd_mesh_save_obj(ctx, model, pos, MESH_LEN(model), o->output);
     else {
         int64_t nt = 0;
         const int32_t *tris = cd_binding_triangles(b, &nt);
@@ -217,13 +237,21 @@ static int stream_and_write(cd_context *ctx, const cli_options *o, const cd_cage
 {
     int32_t n = cd_mesh_vertex_count(model);
     double *pos = malloc(sizeof(double) * 3 * (size_t)(n ? n : 1));
-    if (!pos) { fprintf(stderr, "%s: out of memory\n", cli_program); return EXIT_RESOURCE; }
+    if (!pos) {
+        fprintf(stderr, "%s: out of memory\n", cli_program);
+        return EXIT_RESOURCE;
+    }
     cd_status st = cli_stream_deform(ctx, o, cage, model, model_path, deformed, pos);
-    if (st != CD_OK) { free(pos); return cli_report(ctx, st, "streamed evaluation"); }
+    if (st != CD_OK) {
+        free(pos);
+        return cli_report(ctx, st, "streamed evaluation");
+    }
     int64_t bad = cli_first_nonfinite(pos, 3 * (size_t)n);
     if (bad >= 0) {
-        fprintf(stderr, "%s: %s: vertex %lld of the deformed model is not finite (coordinate %d overflows): the "
-                "deformed cage is too large\n", cli_program, o->output, (long long)(bad / 3 + 1), (int)(bad % 3) + 1);
+        fprintf(stderr,
+                "%s: %s: vertex %lld of the deformed model is not finite (coordinate %d overflows): the "
+                "deformed cage is too large\n",
+                cli_program, o->output, (long long)(bad / 3 + 1), (int)(bad % 3) + 1);
         free(pos);
         return EXIT_INPUT;
     }
@@ -240,7 +268,7 @@ static int stream_and_write(cd_context *ctx, const cli_options *o, const cd_cage
 /* Loads a deformed cage and checks it against the binding's cage; returns
  * an exit code (messages printed). */
 static int load_deformed(cd_context *ctx, const cli_options *o, const char *path, const cli_mesh *rest,
-                               const cd_binding *b, cli_mesh *out)
+                         const cd_binding *b, cli_mesh *out)
 {
     cd_status st = cli_load_cage_mesh(ctx, path, o->weld, rest, out);
     if (st != CD_OK) return cli_report(ctx, st, NULL);
@@ -275,10 +303,16 @@ int cmd_apply(int argc, char **argv)
     if (!o.output) return cli_usage_error("apply: -o OUT.obj is required");
     if (o.handles_path && solver_options_given(&o))
         return cli_usage_error("apply --handles: the cage solver (--method, --laplacian, --weight, --exact) was fixed "
-                               "when %s was bound", argv[0]);
+                               "when %s was bound",
+                               argv[0]);
     {
-        const char *in[] = {"the bind file", argv[0], o.handles_path ? "the targets" : "the deformed cage",
-                            o.handles_path ? o.handles_path : argv[1], "--model", o.model_path, NULL};
+        const char *in[] = {"the bind file",
+                            argv[0],
+                            o.handles_path ? "the targets" : "the deformed cage",
+                            o.handles_path ? o.handles_path : argv[1],
+                            "--model",
+                            o.model_path,
+                            NULL};
         const char *out[] = {"-o", o.output, NULL};
         int c = cli_check_command_files("apply", in, out);
         if (c) return c;
@@ -292,14 +326,17 @@ int cmd_apply(int argc, char **argv)
     int kind_code = cli_bind_kind(ctx, argv[0], &kind);
     if (kind_code != EXIT_OK) return finish(ctx, kind_code);
     if (kind == CD_BIND_KIND_HANDLES && !o.handles_path) {
-        fprintf(stderr, "%s: %s is a handle-space binding (bind --handles): pose it with --handles TARGETS.txt, "
-                        "not a deformed cage\n", cli_program, argv[0]);
+        fprintf(stderr,
+                "%s: %s is a handle-space binding (bind --handles): pose it with --handles TARGETS.txt, "
+                "not a deformed cage\n",
+                cli_program, argv[0]);
         return finish(ctx, EXIT_USAGE);
     }
     if (kind == CD_BIND_KIND_WEIGHTS && o.handles_path) {
-        fprintf(stderr, "%s: %s holds weights, not handle responses: give a deformed cage (or bind with --handles "
-                        "for posing from targets; deform --handles solves the cage from targets)\n", cli_program,
-                argv[0]);
+        fprintf(stderr,
+                "%s: %s holds weights, not handle responses: give a deformed cage (or bind with --handles "
+                "for posing from targets; deform --handles solves the cage from targets)\n",
+                cli_program, argv[0]);
         return finish(ctx, EXIT_USAGE);
     }
     if (o.handles_path) return finish(ctx, cli_apply_handles(ctx, &o, argv[0]));
@@ -308,10 +345,16 @@ int cmd_apply(int argc, char **argv)
     cli_mesh dm = {0};
     int code;
     cd_status st = cd_binding_load(ctx, argv[0], &b);
-    if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
+    if (st != CD_OK) {
+        code = cli_report(ctx, st, NULL);
+        goto out;
+    }
     if (o.model_path) {
         st = cd_mesh_load_obj(ctx, o.model_path, &model);
-        if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
+        if (st != CD_OK) {
+            code = cli_report(ctx, st, NULL);
+            goto out;
+        }
         int32_t n = cd_mesh_vertex_count(model);
         if (n != cd_binding_point_count(b)) {
             fprintf(stderr, "%s: %s has %d vertices but %s was bound with %lld: not the bound model\n", cli_program,
@@ -333,7 +376,10 @@ int cmd_apply(int argc, char **argv)
     tm.read = cli_lap(&mark); /* with the checks of the model and deformed cage against the binding */
     char device[1024];
     st = cd_device_name(ctx, device, sizeof device, NULL); /* sets the device up: timed apart from the interpolation */
-    if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
+    if (st != CD_OK) {
+        code = cli_report(ctx, st, NULL);
+        goto out;
+    }
     tm.device = cli_lap(&mark);
     tm.interpolation_builds = o.ctx.backend == CD_BACKEND_OPENCL;
     code = evaluate_and_write(ctx, &o, b, dm.vertices, model, &tm);
@@ -362,9 +408,13 @@ int cmd_deform(int argc, char **argv)
                                "      (--autocage N [--autocage-output CAGE.obj] in place of CAGE.obj)");
     if (!o.output) return cli_usage_error("deform: -o OUT.obj is required");
     {
-        const char *in[] = {"the model", argv[0], "the cage", ac.autocage ? NULL : argv[1],
+        const char *in[] = {"the model",
+                            argv[0],
+                            "the cage",
+                            ac.autocage ? NULL : argv[1],
                             o.handles_path ? "the handle file" : "the deformed cage",
-                            o.handles_path ? o.handles_path : argv[2], NULL};
+                            o.handles_path ? o.handles_path : argv[2],
+                            NULL};
         const char *out[] = {"-o", o.output, "--autocage-output", ac.cage_output, NULL};
         int c = cli_check_command_files("deform", in, out);
         if (c) return c;
@@ -381,26 +431,41 @@ int cmd_deform(int argc, char **argv)
     double *solved = NULL;
     int code;
     cd_status st = cd_mesh_load_obj(ctx, argv[0], &model);
-    if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
+    if (st != CD_OK) {
+        code = cli_report(ctx, st, NULL);
+        goto out;
+    }
     tm.read = cli_lap(&mark);
     st = ac.autocage ? cli_autocage_make(ctx, &o, model, argv[0], &ac, &cm)
                      : cli_load_cage_mesh(ctx, argv[1], o.weld, NULL, &cm);
-    if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
+    if (st != CD_OK) {
+        code = cli_report(ctx, st, NULL);
+        goto out;
+    }
     *(ac.autocage ? &tm.autocage : &tm.read) += cli_lap(&mark);
     st = cli_make_cage(ctx, &o, argv[1], &cm, &cage);
-    if (st != CD_OK) { code = cli_exit_code(st); goto out; }
+    if (st != CD_OK) {
+        code = cli_exit_code(st);
+        goto out;
+    }
     tm.checks = cli_lap(&mark);
     const double *deformed;
     if (o.handles_path) {
         solved = malloc(sizeof(double) * 3 * (size_t)cd_cage_vertex_count(cage));
-        if (!solved) { code = EXIT_RESOURCE; goto out; }
+        if (!solved) {
+            code = EXIT_RESOURCE;
+            goto out;
+        }
         if (solve_cage(ctx, &o, cage, o.handles_path, solved, &code) != CD_OK) goto out;
         tm.solve = cli_lap(&mark);
         deformed = solved;
     } else {
         /* check the deformed cage before the (long) bind */
         st = cli_load_cage_mesh(ctx, argv[2], o.weld, &cm, &dm);
-        if (st != CD_OK) { code = cli_report(ctx, st, NULL); goto out; }
+        if (st != CD_OK) {
+            code = cli_report(ctx, st, NULL);
+            goto out;
+        }
         if (dm.vertex_count != cm.vertex_count || dm.triangle_count != cm.triangle_count ||
             memcmp(dm.triangles, cm.triangles, sizeof(int32_t) * 3 * (size_t)cm.triangle_count)) {
             fprintf(stderr, "%s: deformed cage %s does not match cage %s: ", cli_program, argv[2], argv[1]);
@@ -425,7 +490,10 @@ int cmd_deform(int argc, char **argv)
         goto out;
     }
     st = cli_bind_model_timed(ctx, &o, cage, model, argv[0], &b, &tm);
-    if (st != CD_OK) { code = cli_report(ctx, st, "bind"); goto out; }
+    if (st != CD_OK) {
+        code = cli_report(ctx, st, "bind");
+        goto out;
+    }
     code = evaluate_and_write(ctx, &o, b, deformed, model, &tm);
 out:
     free(solved);
@@ -456,8 +524,8 @@ int cmd_check(int argc, char **argv)
         fprintf(stderr, "%s: cage %s: %s%s\n", cli_program, argv[0], cd_last_error(ctx), cli_cage_hint(ctx, o.weld));
         code = cli_exit_code(st);
     } else {
-        printf("%s: valid cage: %d vertices, %d triangles, volume %.6g, diagonal %.6g, shortest edge %.3g%s\n",
-               argv[0], cm.vertex_count, cm.triangle_count, rep.volume, rep.diagonal, rep.min_edge,
+        printf("%s: valid cage: %d vertices, %d triangles, volume %.6g, diagonal %.6g, shortest edge %.3g%s\n", argv[0],
+               cm.vertex_count, cm.triangle_count, rep.volume, rep.diagonal, rep.min_edge,
                rep.flipped ? " (inward: will be flipped)" : "");
         if (npos == 2) {
             cd_mesh *model = NULL;

@@ -31,10 +31,8 @@ int cli_exit_code(cd_status st)
 int cli_report(cd_context *ctx, cd_status st, const char *what)
 {
     const char *msg = ctx ? cd_last_error(ctx) : "";
-    if (what)
-        fprintf(stderr, "%s: %s: %s\n", cli_program, what, msg[0] ? msg : cd_status_name(st));
-    else
-        fprintf(stderr, "%s: %s\n", cli_program, msg[0] ? msg : cd_status_name(st));
+    if (what) fprintf(stderr, "%s: %s: %s\n", cli_program, what, msg[0] ? msg : cd_status_name(st));
+    else fprintf(stderr, "%s: %s\n", cli_program, msg[0] ? msg : cd_status_name(st));
     return cli_exit_code(st);
 }
 
@@ -79,7 +77,10 @@ void cli_hold_signals(void)
 
 void cli_release_signals(void) { sigprocmask(SIG_SETMASK, &held_previous, NULL); }
 
-typedef struct { double start, last; int shown; } progress_state;
+typedef struct {
+    double start, last;
+    int shown;
+} progress_state;
 static progress_state progress;
 
 /* Shown on a terminal only, and only once the work has taken a second. */
@@ -87,7 +88,11 @@ static int show_progress(void *user, const char *what, double fraction)
 {
     (void)user;
     double t = cli_now();
-    if (fraction <= 0 || progress.start == 0) { progress.start = t; progress.last = 0; progress.shown = 0; }
+    if (fraction <= 0 || progress.start == 0) {
+        progress.start = t;
+        progress.last = 0;
+        progress.shown = 0;
+    }
     if (t - progress.start < 1.0) return 0;
     if (fraction < 1 && t - progress.last < 0.2) return 0;
     progress.last = t;
@@ -95,7 +100,11 @@ static int show_progress(void *user, const char *what, double fraction)
     double left = fraction > 0 ? elapsed * (1 - fraction) / fraction : 0;
     fprintf(stderr, "\r%s: %5.1f%%  %.1f s elapsed, %.1f s left   ", what, 100 * fraction, elapsed, left);
     progress.shown = 1;
-    if (fraction >= 1) { fprintf(stderr, "\n"); progress.start = 0; progress.shown = 0; }
+    if (fraction >= 1) {
+        fprintf(stderr, "\n");
+        progress.start = 0;
+        progress.shown = 0;
+    }
     return 0;
 }
 
@@ -122,10 +131,26 @@ int cli_parse_size(const char *s, uint64_t *out)
     if (end == s || !isfinite(v) || v <= 0) return 0;
     double unit = 1;
     switch (*end) {
-    case 'k': case 'K': unit = 1024.0; end++; break;
-    case 'm': case 'M': unit = 1048576.0; end++; break;
-    case 'g': case 'G': unit = 1073741824.0; end++; break;
-    case 't': case 'T': unit = 1099511627776.0; end++; break;
+    case 'k':
+    case 'K':
+        unit = 1024.0;
+        end++;
+        break;
+    case 'm':
+    case 'M':
+        unit = 1048576.0;
+        end++;
+        break;
+    case 'g':
+    case 'G':
+        unit = 1073741824.0;
+        end++;
+        break;
+    case 't':
+    case 'T':
+        unit = 1099511627776.0;
+        end++;
+        break;
     default: break;
     }
     if (unit > 1 && *end == 'i') end++;
@@ -153,11 +178,24 @@ int cli_parse(int argc, char **argv, cli_options *o, int *npos)
     for (int i = 0; i < argc; i++) {
         const char *a = argv[i];
         const char *val = i + 1 < argc ? argv[i + 1] : NULL;
-#define NEED_VALUE() do { if (!val) { cli_usage_error("option %s needs a value", a); return -1; } i++; } while (0)
-        if (!strcmp(a, "-o") || !strcmp(a, "--output")) { NEED_VALUE(); o->output = val; }
-        else if (!strcmp(a, "--model")) { NEED_VALUE(); o->model_path = val; }
-        else if (!strcmp(a, "--handles")) { NEED_VALUE(); o->handles_path = val; }
-        else if (!strcmp(a, "--quiet") || !strcmp(a, "-q")) o->quiet = 1;
+#define NEED_VALUE()                                       \
+    do {                                                   \
+        if (!val) {                                        \
+            cli_usage_error("option %s needs a value", a); \
+            return -1;                                     \
+        }                                                  \
+        i++;                                               \
+    } while (0)
+        if (!strcmp(a, "-o") || !strcmp(a, "--output")) {
+            NEED_VALUE();
+            o->output = val;
+        } else if (!strcmp(a, "--model")) {
+            NEED_VALUE();
+            o->model_path = val;
+        } else if (!strcmp(a, "--handles")) {
+            NEED_VALUE();
+            o->handles_path = val;
+        } else if (!strcmp(a, "--quiet") || !strcmp(a, "-q")) o->quiet = 1;
         else if (!strcmp(a, "--timings")) o->timings = 1;
         else if (!strcmp(a, "--weld")) o->weld = 1;
         else if (!strcmp(a, "--streaming")) o->streaming = 1;
@@ -169,18 +207,23 @@ int cli_parse(int argc, char **argv, cli_options *o, int *npos)
                 return -1;
             }
             o->ctx.memory_limit = (size_t)bytes;
-        }
-        else if (!strcmp(a, "--list-devices")) o->list_devices = 1;
+        } else if (!strcmp(a, "--list-devices")) o->list_devices = 1;
         else if (!strcmp(a, "--backend")) {
             NEED_VALUE();
             if (!strcmp(val, "opencl")) o->ctx.backend = CD_BACKEND_OPENCL;
             else if (!strcmp(val, "reference")) o->ctx.backend = CD_BACKEND_REFERENCE;
-            else { cli_usage_error("--backend must be opencl or reference, not '%s'", val); return -1; }
+            else {
+                cli_usage_error("--backend must be opencl or reference, not '%s'", val);
+                return -1;
+            }
         } else if (!strcmp(a, "--precision")) {
             NEED_VALUE();
             if (!strcmp(val, "single") || !strcmp(val, "float")) o->ctx.precision = CD_PRECISION_SINGLE;
             else if (!strcmp(val, "double")) o->ctx.precision = CD_PRECISION_DOUBLE;
-            else { cli_usage_error("--precision must be single or double, not '%s'", val); return -1; }
+            else {
+                cli_usage_error("--precision must be single or double, not '%s'", val);
+                return -1;
+            }
         } else if (!strcmp(a, "--device")) {
             NEED_VALUE();
             if (!strcmp(val, "list")) o->list_devices = 1;
@@ -198,12 +241,18 @@ int cli_parse(int argc, char **argv, cli_options *o, int *npos)
             NEED_VALUE();
             if (!strcmp(val, "uniform")) o->solver.laplacian = CD_LAPLACIAN_UNIFORM;
             else if (!strcmp(val, "cotan")) o->solver.laplacian = CD_LAPLACIAN_COTAN;
-            else { cli_usage_error("--laplacian must be uniform or cotan, not '%s'", val); return -1; }
+            else {
+                cli_usage_error("--laplacian must be uniform or cotan, not '%s'", val);
+                return -1;
+            }
         } else if (!strcmp(a, "--method")) {
             NEED_VALUE();
             if (!strcmp(val, "laplacian")) o->solver.method = CD_METHOD_LAPLACIAN;
             else if (!strcmp(val, "arap")) o->solver.method = CD_METHOD_ARAP;
-            else { cli_usage_error("--method must be laplacian or arap, not '%s'", val); return -1; }
+            else {
+                cli_usage_error("--method must be laplacian or arap, not '%s'", val);
+                return -1;
+            }
         } else if (!strcmp(a, "--exact")) o->solver.exact = 1;
         else if (!strcmp(a, "--iterations")) {
             NEED_VALUE();
@@ -220,8 +269,7 @@ int cli_parse(int argc, char **argv, cli_options *o, int *npos)
         } else if (a[0] == '-' && a[1]) {
             cli_usage_error("unknown option '%s'", a);
             return -1;
-        } else
-            argv[n++] = argv[i];
+        } else argv[n++] = argv[i];
 #undef NEED_VALUE
     }
     *npos = n;
@@ -249,7 +297,10 @@ void cli_mesh_free(cli_mesh *m)
     memset(m, 0, sizeof *m);
 }
 
-typedef struct { double p[3]; int32_t index; } keyed_vertex;
+typedef struct {
+    double p[3];
+    int32_t index;
+} keyed_vertex;
 
 static int cmp_vertex(const void *a, const void *b)
 {
@@ -270,7 +321,10 @@ cd_status cli_load_cage_mesh(cd_context *ctx, const char *path, int weld, const 
     out->original_vertex_count = nv;
     out->vertices = malloc(sizeof(double) * 3 * (size_t)(nv ? nv : 1));
     out->triangles = malloc(sizeof(int32_t) * 3 * (size_t)(nt ? nt : 1));
-    if (!out->vertices || !out->triangles) { cli_mesh_free(out); return CD_ERR_MEMORY; }
+    if (!out->vertices || !out->triangles) {
+        cli_mesh_free(out);
+        return CD_ERR_MEMORY;
+    }
     if (!weld && !(like && like->weld_map)) {
         memcpy(out->vertices, v, sizeof(double) * 3 * (size_t)nv);
         memcpy(out->triangles, t, sizeof(int32_t) * 3 * (size_t)nt);
@@ -279,7 +333,10 @@ cd_status cli_load_cage_mesh(cd_context *ctx, const char *path, int weld, const 
         return CD_OK;
     }
     out->weld_map = malloc(sizeof(int32_t) * (size_t)(nv ? nv : 1));
-    if (!out->weld_map) { cli_mesh_free(out); return CD_ERR_MEMORY; }
+    if (!out->weld_map) {
+        cli_mesh_free(out);
+        return CD_ERR_MEMORY;
+    }
     int32_t nw = 0;
     if (like && like->weld_map) {
         /* a deformed cage follows the rest cage's welding, vertex for vertex */
@@ -297,12 +354,22 @@ cd_status cli_load_cage_mesh(cd_context *ctx, const char *path, int weld, const 
         for (int32_t i = 0; i < nv; i++) memcpy(out->vertices + 3 * out->weld_map[i], v + 3 * i, sizeof(double) * 3);
     } else {
         keyed_vertex *k = malloc(sizeof *k * (size_t)(nv ? nv : 1));
-        if (!k) { cli_mesh_free(out); return CD_ERR_MEMORY; }
-        for (int32_t i = 0; i < nv; i++) { memcpy(k[i].p, v + 3 * i, sizeof k[i].p); k[i].index = i; }
+        if (!k) {
+            cli_mesh_free(out);
+            return CD_ERR_MEMORY;
+        }
+        for (int32_t i = 0; i < nv; i++) {
+            memcpy(k[i].p, v + 3 * i, sizeof k[i].p);
+            k[i].index = i;
+        }
         qsort(k, (size_t)nv, sizeof *k, cmp_vertex);
         /* first, assign each group of identical positions its lowest index */
         int32_t *rep = malloc(sizeof(int32_t) * (size_t)(nv ? nv : 1));
-        if (!rep) { free(k); cli_mesh_free(out); return CD_ERR_MEMORY; }
+        if (!rep) {
+            free(k);
+            cli_mesh_free(out);
+            return CD_ERR_MEMORY;
+        }
         for (int32_t i = 0; i < nv; i++) {
             int32_t first = i;
             while (first > 0 && !memcmp(k[first - 1].p, k[i].p, sizeof k[i].p)) first--;
@@ -374,14 +441,22 @@ cd_status cli_bind_model_timed(cd_context *ctx, const cli_options *o, const cd_c
     double mark = cli_now();
     st = cd_binding_outside(ctx, *out, &outside, &t->outside_winding, NULL, 0);
     t->outside = cli_lap(&mark);
-    if (st != CD_OK) { cd_binding_destroy(*out); *out = NULL; return st; }
+    if (st != CD_OK) {
+        cd_binding_destroy(*out);
+        *out = NULL;
+        return st;
+    }
     t->outside_count = outside;
     if (outside > 0)
-        fprintf(stderr, "%s: warning: %lld of %d vertices of %s lie outside the cage; their coordinates are "
-                        "still defined (they follow the cage more loosely)\n",
+        fprintf(stderr,
+                "%s: warning: %lld of %d vertices of %s lie outside the cage; their coordinates are "
+                "still defined (they follow the cage more loosely)\n",
                 cli_program, (long long)outside, n, model_path);
     st = cd_binding_set_triangles(ctx, *out, cd_mesh_triangles(model), cd_mesh_triangle_count(model));
-    if (st != CD_OK) { cd_binding_destroy(*out); *out = NULL; }
+    if (st != CD_OK) {
+        cd_binding_destroy(*out);
+        *out = NULL;
+    }
     return st;
 }
 

@@ -31,10 +31,10 @@ typedef struct cli_options {
     cd_context_options ctx;
     cd_solver_options solver;
     int quiet;
-    int timings;              /* --timings: the full breakdown */
+    int timings; /* --timings: the full breakdown */
     int weld;
     int list_devices;
-    int streaming;            /* --streaming: never the dense weight matrix */
+    int streaming; /* --streaming: never the dense weight matrix */
 } cli_options;
 
 extern const char *cli_program;
@@ -64,16 +64,14 @@ typedef struct cli_mesh {
     double *vertices;   /* after welding (owned) */
     int32_t *triangles; /* after welding (owned) */
     int32_t vertex_count, triangle_count;
-    int32_t *weld_map;  /* original vertex -> welded vertex, NULL if not welded */
+    int32_t *weld_map; /* original vertex -> welded vertex, NULL if not welded */
     int32_t original_vertex_count;
 } cli_mesh;
-cd_status cli_load_cage_mesh(cd_context *ctx, const char *path, int weld, const cli_mesh *weld_like,
-                             cli_mesh *out);
+cd_status cli_load_cage_mesh(cd_context *ctx, const char *path, int weld, const cli_mesh *weld_like, cli_mesh *out);
 void cli_mesh_free(cli_mesh *m);
 /* The command line's hint after a failed cage check ("" if none): --weld for an open cage. */
 const char *cli_cage_hint(cd_context *ctx, int welded);
-cd_status cli_make_cage(cd_context *ctx, const cli_options *o, const char *path, const cli_mesh *m,
-                        cd_cage **cage);
+cd_status cli_make_cage(cd_context *ctx, const cli_options *o, const char *path, const cli_mesh *m, cd_cage **cage);
 /* Binds the model's vertices, reporting outside points and a timing line
  * for the bind. */
 cd_status cli_bind_model(cd_context *ctx, const cli_options *o, const cd_cage *cage, const cd_mesh *model,

@@ -21,8 +21,10 @@ int cli_bind_handles(cd_context *ctx, const cli_options *o, const cd_cage *cage,
         return rc == 2 ? EXIT_RESOURCE : EXIT_INPUT;
     }
     int32_t n = cd_mesh_vertex_count(model);
-    cli_note(o, "binding %d vertices to %d handles of a %d-vertex cage (handle space, streamed; the targets in %s "
-                "are not used)\n", n, h.count, cd_cage_vertex_count(cage), o->handles_path);
+    cli_note(o,
+             "binding %d vertices to %d handles of a %d-vertex cage (handle space, streamed; the targets in %s "
+             "are not used)\n",
+             n, h.count, cd_cage_vertex_count(cage), o->handles_path);
     cd_handle_binding *hb = NULL;
     double t0 = cli_now();
     cd_status st = cd_bind_handles(ctx, cage, cd_mesh_vertices(model), n, h.index, h.count, &o->solver, &hb);
@@ -47,8 +49,7 @@ int cli_bind_handles(cd_context *ctx, const cli_options *o, const cd_cage *cage,
 }
 
 /* The model given with --model must be the bound one. */
-static int check_model(const cd_handle_binding *hb, const cd_mesh *model, const char *model_path,
-                       const char *bind_path)
+static int check_model(const cd_handle_binding *hb, const cd_mesh *model, const char *model_path, const char *bind_path)
 {
     int32_t n = cd_mesh_vertex_count(model);
     if (n != cd_handle_binding_point_count(hb)) {
@@ -71,7 +72,10 @@ static int pose_and_write(cd_context *ctx, const cli_options *o, const cd_handle
 {
     int64_t n = cd_handle_binding_point_count(hb);
     double *pos = malloc(sizeof(double) * 3 * (size_t)n);
-    if (!pos) { fprintf(stderr, "%s: out of memory\n", cli_program); return EXIT_RESOURCE; }
+    if (!pos) {
+        fprintf(stderr, "%s: out of memory\n", cli_program);
+        return EXIT_RESOURCE;
+    }
     double t0 = cli_now();
     cd_status st = cd_handle_binding_pose(ctx, hb, h->index, h->target, h->count, pos, 3 * (size_t)n);
     double t1 = cli_now();
@@ -83,15 +87,16 @@ static int pose_and_write(cd_context *ctx, const cli_options *o, const cd_handle
     }
     int64_t bad = cli_first_nonfinite(pos, 3 * (size_t)n);
     if (bad >= 0) {
-        fprintf(stderr, "%s: %s: vertex %lld of the posed model is not finite (coordinate %d overflows): the targets "
-                "are too far\n", cli_program, o->output, (long long)(bad / 3 + 1), (int)(bad % 3) + 1);
+        fprintf(stderr,
+                "%s: %s: vertex %lld of the posed model is not finite (coordinate %d overflows): the targets "
+                "are too far\n",
+                cli_program, o->output, (long long)(bad / 3 + 1), (int)(bad % 3) + 1);
         free(pos);
         return EXIT_INPUT;
     }
     cli_note(o, "pose from %d handle targets: %.2f ms\n", h->count, 1e3 * (t1 - t0));
     cli_hold_signals();
-    if (model)
-        st = cd_mesh_save_obj(ctx, model, pos, MESH_LEN(model), o->output);
+    if (model) st = cd_mesh_save_obj(ctx, model, pos, MESH_LEN(model), o->output);
     else {
         int64_t nt = 0;
         const int32_t *tris = cd_handle_binding_triangles(hb, &nt);

@@ -21,7 +21,10 @@ int handles_parse(const char *name, const char *text, size_t len, int32_t nv, ha
     size_t cap = 0;
     int32_t *first_line = NULL; /* line where each cage vertex was first used */
     if (nv > 0) first_line = calloc((size_t)nv, sizeof *first_line);
-    if (!first_line) { snprintf(err, err_size, "%s: out of memory", name); return 1; }
+    if (!first_line) {
+        snprintf(err, err_size, "%s: out of memory", name);
+        return 1;
+    }
     size_t pos = 0;
     int line = 0, rc = 0;
     /* what the OBJ and JSON readers accept: a UTF-8 byte order mark, and
@@ -33,11 +36,19 @@ int handles_parse(const char *name, const char *text, size_t len, int32_t nv, ha
         line++;
         char buf[512];
         size_t l = end - pos;
-        if (l >= sizeof buf) { snprintf(err, err_size, "%s:%d: line too long", name, line); rc = 1; break; }
+        if (l >= sizeof buf) {
+            snprintf(err, err_size, "%s:%d: line too long", name, line);
+            rc = 1;
+            break;
+        }
         memcpy(buf, text + pos, l);
         buf[l] = 0;
         pos = end + 1 + (end + 1 < len && text[end] == '\r' && text[end + 1] == '\n');
-        if (memchr(buf, 0, l)) { snprintf(err, err_size, "%s:%d: binary data (NUL byte)", name, line); rc = 1; break; }
+        if (memchr(buf, 0, l)) {
+            snprintf(err, err_size, "%s:%d: binary data (NUL byte)", name, line);
+            rc = 1;
+            break;
+        }
         char *hash = strchr(buf, '#');
         if (hash) *hash = 0;
         char *p = buf;
@@ -93,7 +104,11 @@ int handles_parse(const char *name, const char *text, size_t len, int32_t nv, ha
             if (ni) out->index = ni;
             double *nt3 = realloc(out->target, cap * 3 * sizeof *nt3);
             if (nt3) out->target = nt3;
-            if (!ni || !nt3) { snprintf(err, err_size, "%s: out of memory", name); rc = 1; break; }
+            if (!ni || !nt3) {
+                snprintf(err, err_size, "%s: out of memory", name);
+                rc = 1;
+                break;
+            }
         }
         first_line[idx] = line;
         out->index[out->count] = (int32_t)idx;
@@ -102,7 +117,8 @@ int handles_parse(const char *name, const char *text, size_t len, int32_t nv, ha
     }
     free(first_line);
     if (!rc && out->count == 0) {
-        snprintf(err, err_size, "%s: no handles (at least one is needed: without one the cage system is singular)", name);
+        snprintf(err, err_size, "%s: no handles (at least one is needed: without one the cage system is singular)",
+                 name);
         rc = 1;
     }
     if (rc) handles_free(out);
@@ -113,16 +129,27 @@ int handles_read(const char *path, int32_t nv, handle_set *out, char *err, size_
 {
     memset(out, 0, sizeof *out);
     FILE *f = fopen(path, "rb");
-    if (!f) { snprintf(err, err_size, "cannot open %s: %s", path, strerror(errno)); return 2; }
+    if (!f) {
+        snprintf(err, err_size, "cannot open %s: %s", path, strerror(errno));
+        return 2;
+    }
     size_t cap = 1 << 16, len = 0;
     char *text = malloc(cap);
     size_t got;
     while (text && (got = fread(text + len, 1, cap - len, f)) > 0) {
         len += got;
         if (len == cap) {
-            if (cap > ((size_t)1 << 30)) { free(text); text = NULL; break; }
+            if (cap > ((size_t)1 << 30)) {
+                free(text);
+                text = NULL;
+                break;
+            }
             char *grown = realloc(text, cap * 2);
-            if (!grown) { free(text); text = NULL; break; }
+            if (!grown) {
+                free(text);
+                text = NULL;
+                break;
+            }
             text = grown;
             cap *= 2;
         }

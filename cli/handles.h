@@ -14,7 +14,7 @@ typedef struct handle_set {
  * On error returns non-zero with "PATH:LINE: what" in err. */
 int handles_read(const char *path, int32_t vertex_count, handle_set *out, char *err, size_t err_size);
 /* Same from a text buffer (name is used in messages). */
-int handles_parse(const char *name, const char *text, size_t len, int32_t vertex_count, handle_set *out,
-                  char *err, size_t err_size);
+int handles_parse(const char *name, const char *text, size_t len, int32_t vertex_count, handle_set *out, char *err,
+                  size_t err_size);
 void handles_free(handle_set *h);
 #endif

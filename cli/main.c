@@ -97,11 +97,18 @@ static int run(int argc, char **argv)
         printf(help, cd_version());
         return argc < 2 ? EXIT_USAGE : EXIT_OK;
     }
-    if (!strcmp(argv[1], "--version")) { printf("cagedeform %s\n", cd_version()); return EXIT_OK; }
+    if (!strcmp(argv[1], "--version")) {
+        printf("cagedeform %s\n", cd_version());
+        return EXIT_OK;
+    }
     for (int i = 2; i < argc; i++)
-        if (!strcmp(argv[i], "-h") || !strcmp(argv[i], "--help")) { printf(help, cd_version()); return EXIT_OK; }
+        if (!strcmp(argv[i], "-h") || !strcmp(argv[i], "--help")) {
+            printf(help, cd_version());
+            return EXIT_OK;
+        }
     for (int i = 2; i < argc; i++)
-        if (!strcmp(argv[i], "--list-devices") || (!strcmp(argv[i], "--device") && i + 1 < argc && !strcmp(argv[i + 1], "list")))
+        if (!strcmp(argv[i], "--list-devices") ||
+            (!strcmp(argv[i], "--device") && i + 1 < argc && !strcmp(argv[i + 1], "list")))
             return cmd_devices(0, NULL);
     const char *cmd = argv[1];
     argc -= 2;

@@ -78,7 +78,10 @@ static char *resolve_new(cli_paths *p, const char *path)
             }
             snprintf(tmp, sizeof tmp, "%s/%s", s + 1, rest);
             snprintf(rest, sizeof rest, "%.4000s", tmp);
-            if (s == head) { head[1] = 0; continue; }
+            if (s == head) {
+                head[1] = 0;
+                continue;
+            }
             *s = 0;
         }
         char out[2 * PATH_MAX];
@@ -140,7 +143,11 @@ int cli_paths_output(cli_paths *p, const char *label, const char *path, int fram
         return 1;
     }
     cli_path_entry *e = add(p, label, path, frame, 1);
-    if (!e) { free(target); snprintf(err, n, "out of memory"); return 1; }
+    if (!e) {
+        free(target);
+        snprintf(err, n, "out of memory");
+        return 1;
+    }
     if (exists) {
         e->exists = 1;
         e->dev = st.st_dev;
@@ -148,7 +155,11 @@ int cli_paths_output(cli_paths *p, const char *label, const char *path, int fram
         e->stream = S_ISCHR(st.st_mode);
     } else {
         e->resolved = resolve_new(p, target);
-        if (!e->resolved) { free(target); snprintf(err, n, "cannot resolve %s", path); return 1; }
+        if (!e->resolved) {
+            free(target);
+            snprintf(err, n, "cannot resolve %s", path);
+            return 1;
+        }
     }
     free(target);
     return 0;
@@ -201,4 +212,3 @@ int cli_paths_check(cli_paths *p, char *err, size_t n)
 }
 
 /* ------------------------------------------------------------------ */
-

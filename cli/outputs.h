@@ -19,15 +19,15 @@
 #include <sys/types.h>
 
 typedef struct cli_path_entry {
-    const char *label;  /* "the cage", "-o", "outputs.obj" (not owned) */
-    char *path;         /* as spelled (owned) */
-    int frame;          /* the frame a pattern was expanded for, or INT_MIN */
+    const char *label; /* "the cage", "-o", "outputs.obj" (not owned) */
+    char *path;        /* as spelled (owned) */
+    int frame;         /* the frame a pattern was expanded for, or INT_MIN */
     int output;
-    int stream;         /* a character device: may repeat */
+    int stream; /* a character device: may repeat */
     int exists;
     dev_t dev;
     ino_t ino;
-    char *resolved;     /* where it does not exist yet (owned) */
+    char *resolved; /* where it does not exist yet (owned) */
 } cli_path_entry;
 
 typedef struct cli_paths {

@@ -100,7 +100,10 @@ int pc2_create(pc2_writer *w, const char *path, int32_t points, float start, flo
     w->start = start;
     w->rate = rate;
     int direct = 0;
-    if (cd_output_path_resolve(path, &w->path, &direct, err, n)) { pc2_abort(w); return 1; }
+    if (cd_output_path_resolve(path, &w->path, &direct, err, n)) {
+        pc2_abort(w);
+        return 1;
+    }
     struct stat st;
     if (direct && stat(w->path, &st) == 0 && !S_ISCHR(st.st_mode)) {
         snprintf(err, n, "cannot write %s: it is a FIFO, and a point cache is written at offsets", path);
@@ -116,7 +119,10 @@ int pc2_create(pc2_writer *w, const char *path, int32_t points, float start, flo
         }
     } else {
         w->fd = make_temp(w->path, &w->temp, err, n);
-        if (w->fd < 0) { pc2_abort(w); return 1; }
+        if (w->fd < 0) {
+            pc2_abort(w);
+            return 1;
+        }
     }
     pc2_header h = {1, points, start, rate, 0};
     unsigned char hb[PC2_HEADER_BYTES];
@@ -139,12 +145,18 @@ int pc2_write_sample(pc2_writer *w, int64_t sample, const float *xyz, char *err,
         e = write_all_at(w->fd, xyz, bytes, off);
     } else {
         unsigned char *tmp = malloc(bytes ? bytes : 1);
-        if (!tmp) { snprintf(err, n, "cannot write %s: out of memory", w->path); return 1; }
+        if (!tmp) {
+            snprintf(err, n, "cannot write %s: out of memory", w->path);
+            return 1;
+        }
         for (size_t i = 0; i < (size_t)w->points * 3; i++) put_f32(tmp + 4 * i, xyz[i]);
         e = write_all_at(w->fd, tmp, bytes, off);
         free(tmp);
     }
-    if (e) { snprintf(err, n, "cannot write %s: %s", w->path, strerror(e)); return 1; }
+    if (e) {
+        snprintf(err, n, "cannot write %s: %s", w->path, strerror(e));
+        return 1;
+    }
     return 0;
 }
 
@@ -158,12 +170,18 @@ int pc2_write_points(pc2_writer *w, int64_t sample, int64_t first_point, int64_t
         e = write_all_at(w->fd, xyz, bytes, off);
     } else {
         unsigned char *tmp = malloc(bytes ? bytes : 1);
-        if (!tmp) { snprintf(err, n, "cannot write %s: out of memory", w->path); return 1; }
+        if (!tmp) {
+            snprintf(err, n, "cannot write %s: out of memory", w->path);
+            return 1;
+        }
         for (size_t i = 0; i < (size_t)count * 3; i++) put_f32(tmp + 4 * i, xyz[i]);
         e = write_all_at(w->fd, tmp, bytes, off);
         free(tmp);
     }
-    if (e) { snprintf(err, n, "cannot write %s: %s", w->path, strerror(e)); return 1; }
+    if (e) {
+        snprintf(err, n, "cannot write %s: %s", w->path, strerror(e));
+        return 1;
+    }
     return 0;
 }
 
@@ -179,7 +197,10 @@ void pc2_abort(pc2_writer *w)
 
 int pc2_finish(pc2_writer *w, int32_t samples, char *err, size_t n)
 {
-    if (samples <= 0) { pc2_abort(w); return 0; }
+    if (samples <= 0) {
+        pc2_abort(w);
+        return 0;
+    }
     pc2_header h = {1, w->points, w->start, w->rate, samples};
     unsigned char hb[PC2_HEADER_BYTES];
     pc2_encode_header(&h, hb);
@@ -187,13 +208,24 @@ int pc2_finish(pc2_writer *w, int32_t samples, char *err, size_t n)
     const char *what = "write";
     if (!e && w->temp) {
         off_t size = (off_t)PC2_HEADER_BYTES + (off_t)samples * (off_t)w->points * 12;
-        if (ftruncate(w->fd, size) != 0) { e = errno; what = "truncate"; }
-        else if (fsync(w->fd) != 0 && errno != EINVAL && errno != ENOTSUP) { e = errno; what = "sync"; }
+        if (ftruncate(w->fd, size) != 0) {
+            e = errno;
+            what = "truncate";
+        } else if (fsync(w->fd) != 0 && errno != EINVAL && errno != ENOTSUP) {
+            e = errno;
+            what = "sync";
+        }
     }
     int c = close(w->fd);
     w->fd = -1;
-    if (!e && c != 0) { e = errno; what = "close"; }
-    if (!e && w->temp && rename(w->temp, w->path) != 0) { e = errno; what = "rename the temporary onto"; }
+    if (!e && c != 0) {
+        e = errno;
+        what = "close";
+    }
+    if (!e && w->temp && rename(w->temp, w->path) != 0) {
+        e = errno;
+        what = "rename the temporary onto";
+    }
     if (e) {
         snprintf(err, n, "cannot %s %s: %s", what, w->path, strerror(e));
         pc2_abort(w);
@@ -238,7 +270,10 @@ int pc2_read_header(const char *path, pc2_header *h, char *err, size_t n)
     memset(h, 0, sizeof *h);
     /* O_NONBLOCK: a FIFO must not block the open; it is refused below */
     int fd = open(path, O_RDONLY | O_NONBLOCK);
-    if (fd < 0) { snprintf(err, n, "cannot open %s: %s", path, strerror(errno)); return 2; }
+    if (fd < 0) {
+        snprintf(err, n, "cannot open %s: %s", path, strerror(errno));
+        return 2;
+    }
     struct stat st;
     if (fstat(fd, &st) != 0) {
         snprintf(err, n, "cannot read %s: %s", path, strerror(errno));
@@ -247,8 +282,11 @@ int pc2_read_header(const char *path, pc2_header *h, char *err, size_t n)
     }
     if (!S_ISREG(st.st_mode)) {
         snprintf(err, n, "%s: not a regular file (%s): a point cache is read at offsets", path,
-                 S_ISDIR(st.st_mode) ? "a directory" : S_ISFIFO(st.st_mode) ? "a FIFO" :
-                 S_ISCHR(st.st_mode) ? "a character device" : S_ISBLK(st.st_mode) ? "a block device" : "a socket");
+                 S_ISDIR(st.st_mode)    ? "a directory"
+                 : S_ISFIFO(st.st_mode) ? "a FIFO"
+                 : S_ISCHR(st.st_mode)  ? "a character device"
+                 : S_ISBLK(st.st_mode)  ? "a block device"
+                                        : "a socket");
         close(fd);
         return 1;
     }
@@ -256,12 +294,15 @@ int pc2_read_header(const char *path, pc2_header *h, char *err, size_t n)
     ssize_t got = pread(fd, hb, sizeof hb, 0);
     int e = errno;
     close(fd);
-    if (got < 0) { snprintf(err, n, "cannot read %s: %s", path, strerror(e)); return 2; }
+    if (got < 0) {
+        snprintf(err, n, "cannot read %s: %s", path, strerror(e));
+        return 2;
+    }
     if (decode_header(path, hb, (size_t)got, h, err, n)) return 1;
     uint64_t want;
     if (!pc2_data_bytes(h->points, h->samples, &want)) {
-        snprintf(err, n, "%s: bad counts in the header: %d points x %d samples is more data than a file can hold",
-                 path, h->points, h->samples);
+        snprintf(err, n, "%s: bad counts in the header: %d points x %d samples is more data than a file can hold", path,
+                 h->points, h->samples);
         return 1;
     }
     want += PC2_HEADER_BYTES;
@@ -289,16 +330,24 @@ int pc2_start_frame_error(int64_t frame, char *err, size_t n)
 {
     float f = (float)frame;
     if ((double)f == (double)frame) return 0;
-    snprintf(err, n, "frame %lld cannot start a point cache: PC2 keeps the start frame as a 32-bit float, exact for "
-             "every frame number only up to 2^24 = 16777216 (it would read %.0f)", (long long)frame, (double)f);
+    snprintf(err, n,
+             "frame %lld cannot start a point cache: PC2 keeps the start frame as a 32-bit float, exact for "
+             "every frame number only up to 2^24 = 16777216 (it would read %.0f)",
+             (long long)frame, (double)f);
     return 1;
 }
 
 int pc2_read_sample(const char *path, const pc2_header *h, int32_t sample, float *xyz, char *err, size_t n)
 {
-    if (sample < 0 || sample >= h->samples) { snprintf(err, n, "%s: no sample %d", path, sample); return 1; }
+    if (sample < 0 || sample >= h->samples) {
+        snprintf(err, n, "%s: no sample %d", path, sample);
+        return 1;
+    }
     int fd = open(path, O_RDONLY);
-    if (fd < 0) { snprintf(err, n, "cannot open %s: %s", path, strerror(errno)); return 2; }
+    if (fd < 0) {
+        snprintf(err, n, "cannot open %s: %s", path, strerror(errno));
+        return 2;
+    }
     size_t bytes = (size_t)h->points * 12;
     unsigned char *buf = malloc(bytes);
     ssize_t got = buf ? pread(fd, buf, bytes, (off_t)PC2_HEADER_BYTES + (off_t)sample * (off_t)bytes) : -1;
@@ -313,7 +362,10 @@ int pc2_read_sample(const char *path, const pc2_header *h, int32_t sample, float
     return 0;
 }
 
-typedef struct part { const char *path; pc2_header h; } part;
+typedef struct part {
+    const char *path;
+    pc2_header h;
+} part;
 
 static int cmp_part(const void *a, const void *b)
 {
@@ -334,22 +386,27 @@ static int check_continues(const part *bp, const part *ap, char *err, size_t n)
         float fe = (float)fabs(expect);
         double ulp = (double)nextafterf(fe, INFINITY) - fe;
         if (ulp > 1e-3 * a->rate) {
-            snprintf(err, n, "%s and %s: frames near %.10g with sample rate %g cannot be told apart in PC2's 32-bit "
-                     "float start frame", bp->path, ap->path, expect, a->rate);
+            snprintf(err, n,
+                     "%s and %s: frames near %.10g with sample rate %g cannot be told apart in PC2's 32-bit "
+                     "float start frame",
+                     bp->path, ap->path, expect, a->rate);
             return 1;
         }
         tol = 1e-3 * a->rate + ulp;
     }
     if (fabs((double)a->start - expect) <= tol) return 0;
     if (integral && (double)(float)expect != expect)
-        snprintf(err, n, "%s covers frames %.10g to %.10g; the next part would have to start at frame %.10g, which "
+        snprintf(err, n,
+                 "%s covers frames %.10g to %.10g; the next part would have to start at frame %.10g, which "
                  "PC2's 32-bit float start frame cannot hold (every frame number only up to 2^24 = 16777216); %s "
-                 "starts at %.10g", bp->path, b->start, last, expect, ap->path, a->start);
+                 "starts at %.10g",
+                 bp->path, b->start, last, expect, ap->path, a->start);
     else if (a->start < expect)
         snprintf(err, n, "%s starts at frame %.10g, but %s covers frames %.10g to %.10g: the parts overlap", ap->path,
                  a->start, bp->path, b->start, last);
     else
-        snprintf(err, n, "%s ends at frame %.10g, %s starts at frame %.10g: frames are missing in between "
+        snprintf(err, n,
+                 "%s ends at frame %.10g, %s starts at frame %.10g: frames are missing in between "
                  "(%.10g to %.10g)",
                  bp->path, last, ap->path, a->start, expect, (double)a->start - a->rate);
     return 1;
@@ -357,15 +414,24 @@ static int check_continues(const part *bp, const part *ap, char *err, size_t n)
 
 int pc2_merge(const char *out, const char *const *paths, int count, char *err, size_t n)
 {
-    if (count < 1) { snprintf(err, n, "no parts to merge"); return 1; }
+    if (count < 1) {
+        snprintf(err, n, "no parts to merge");
+        return 1;
+    }
     part *p = calloc((size_t)count, sizeof *p);
-    if (!p) { snprintf(err, n, "out of memory"); return 2; }
+    if (!p) {
+        snprintf(err, n, "out of memory");
+        return 2;
+    }
     int rc = 0;
     for (int i = 0; i < count && !rc; i++) {
         p[i].path = paths[i];
         rc = pc2_read_header(paths[i], &p[i].h, err, n);
     }
-    if (rc) { free(p); return rc; }
+    if (rc) {
+        free(p);
+        return rc;
+    }
     qsort(p, (size_t)count, sizeof *p, cmp_part);
     int64_t total = 0;
     for (int i = 0; i < count; i++) {
@@ -389,15 +455,26 @@ int pc2_merge(const char *out, const char *const *paths, int count, char *err, s
             return 1;
         }
     }
-    if (total > INT32_MAX) { snprintf(err, n, "too many samples (%lld)", (long long)total); free(p); return 1; }
+    if (total > INT32_MAX) {
+        snprintf(err, n, "too many samples (%lld)", (long long)total);
+        free(p);
+        return 1;
+    }
     pc2_writer w;
-    if (pc2_create(&w, out, p[0].h.points, p[0].h.start, p[0].h.rate, err, n)) { free(p); return 2; }
+    if (pc2_create(&w, out, p[0].h.points, p[0].h.start, p[0].h.rate, err, n)) {
+        free(p);
+        return 2;
+    }
     size_t chunk = 1 << 20;
     char *buf = malloc(chunk);
     off_t woff = PC2_HEADER_BYTES;
     for (int i = 0; i < count && !rc && buf; i++) {
         int fd = open(p[i].path, O_RDONLY);
-        if (fd < 0) { snprintf(err, n, "cannot open %s: %s", p[i].path, strerror(errno)); rc = 2; break; }
+        if (fd < 0) {
+            snprintf(err, n, "cannot open %s: %s", p[i].path, strerror(errno));
+            rc = 2;
+            break;
+        }
         uint64_t left = 0;
         (void)pc2_data_bytes(p[i].h.points, p[i].h.samples, &left); /* checked by pc2_read_header */
         off_t roff = PC2_HEADER_BYTES;
@@ -411,17 +488,27 @@ int pc2_merge(const char *out, const char *const *paths, int count, char *err, s
                 break;
             }
             int e = write_all_at(w.fd, buf, (size_t)got, woff);
-            if (e) { snprintf(err, n, "cannot write %s: %s", out, strerror(e)); rc = 2; break; }
+            if (e) {
+                snprintf(err, n, "cannot write %s: %s", out, strerror(e));
+                rc = 2;
+                break;
+            }
             roff += got;
             woff += got;
             left -= (uint64_t)got;
         }
         close(fd);
     }
-    if (!buf) { snprintf(err, n, "out of memory"); rc = 2; }
+    if (!buf) {
+        snprintf(err, n, "out of memory");
+        rc = 2;
+    }
     free(buf);
     free(p);
-    if (rc) { pc2_abort(&w); return rc; }
+    if (rc) {
+        pc2_abort(&w);
+        return rc;
+    }
     if (total == 0) {
         /* an empty cache is still a valid merge result */
         pc2_header h = {1, w.points, w.start, w.rate, 0};

@@ -22,7 +22,7 @@ typedef struct pc2_header {
 typedef struct pc2_writer {
     int fd;
     char *path;
-    char *temp;        /* NULL when writing a device directly */
+    char *temp; /* NULL when writing a device directly */
     int32_t points;
     float start, rate;
 } pc2_writer;

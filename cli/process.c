@@ -50,7 +50,11 @@ static char cache_dir[PATH_MAX];  /* PoCL's kernel cache in use */
 static char temp_cache[PATH_MAX]; /* our temporary cache (removed at exit), or "" */
 static volatile sig_atomic_t finished;
 
-static void say(const char *s) { ssize_t r = write(2, s, strlen(s)); (void)r; }
+static void say(const char *s)
+{
+    ssize_t r = write(2, s, strlen(s));
+    (void)r;
+}
 
 static void on_abort(int sig)
 {
@@ -89,14 +93,13 @@ static void at_exit(void)
      * when PoCL cannot write its cache, for one); say what it was */
     char msg[1024];
     if (fsize_text[0])
-        snprintf(msg, sizeof msg, "%s: a library ended the process (message above), most likely PoCL's kernel "
+        snprintf(msg, sizeof msg,
+                 "%s: a library ended the process (message above), most likely PoCL's kernel "
                  "compiler: it writes files of up to about 2 MiB (temporaries and its cache, in %.400s) on every "
                  "run, more than the file-size limit (%s) allows; raise the limit or use --backend reference\n",
                  cli_program, cache_dir, fsize_text);
-    else if (limit_text[0])
-        snprintf(msg, sizeof msg, "%s", limit_text);
-    else
-        snprintf(msg, sizeof msg, "%s: a library ended the process (message above)\n", cli_program);
+    else if (limit_text[0]) snprintf(msg, sizeof msg, "%s", limit_text);
+    else snprintf(msg, sizeof msg, "%s: a library ended the process (message above)\n", cli_program);
     say(msg);
     remove_temp_cache();
     _exit(EXIT_RESOURCE);
@@ -113,9 +116,11 @@ static void describe_limits(void)
         which = "ulimit -d";
     }
     if (least != RLIM_INFINITY)
-        snprintf(limit_text, sizeof limit_text, "%s: out of address space under the limit %s %llu KiB: a library "
+        snprintf(limit_text, sizeof limit_text,
+                 "%s: out of address space under the limit %s %llu KiB: a library "
                  "(PoCL, LLVM, OpenBLAS) could not map memory or start a thread and gave up; raise the limit or use "
-                 "--backend reference\n", cli_program, which, (unsigned long long)(least / 1024));
+                 "--backend reference\n",
+                 cli_program, which, (unsigned long long)(least / 1024));
     if (getrlimit(RLIMIT_FSIZE, &fs) == 0 && fs.rlim_cur != RLIM_INFINITY)
         snprintf(fsize_text, sizeof fsize_text, "ulimit -f %llu KiB", (unsigned long long)(fs.rlim_cur / 1024));
 }
@@ -146,14 +151,26 @@ static int cache_writable(const char *dir, char *why, size_t n)
     for (;;) {
         struct stat st;
         if (stat(p, &st) == 0) {
-            if (!S_ISDIR(st.st_mode)) { snprintf(why, n, "%s is not a folder", p); return 0; }
-            if (access(p, W_OK | X_OK) != 0) { snprintf(why, n, "%s: %s", p, strerror(errno)); return 0; }
+            if (!S_ISDIR(st.st_mode)) {
+                snprintf(why, n, "%s is not a folder", p);
+                return 0;
+            }
+            if (access(p, W_OK | X_OK) != 0) {
+                snprintf(why, n, "%s: %s", p, strerror(errno));
+                return 0;
+            }
             return 1;
         }
-        if (errno != ENOENT) { snprintf(why, n, "%s: %s", p, strerror(errno)); return 0; }
+        if (errno != ENOENT) {
+            snprintf(why, n, "%s: %s", p, strerror(errno));
+            return 0;
+        }
         char *s = strrchr(p, '/');
         if (!s) return access(".", W_OK | X_OK) == 0;
-        if (s == p) { p[1] = 0; continue; }
+        if (s == p) {
+            p[1] = 0;
+            continue;
+        }
         *s = 0;
     }
 }
@@ -172,13 +189,17 @@ static int check_pocl_cache(void)
     const char *tmp = getenv("TMPDIR");
     snprintf(temp_cache, sizeof temp_cache, "%s/cagedeform-pocl-XXXXXX", tmp && tmp[0] ? tmp : "/tmp");
     if (!mkdtemp(temp_cache)) {
-        fprintf(stderr, "%s: warning: PoCL's kernel cache folder cannot be written (%s), nor a temporary one "
-                "(%s: %s): the OpenCL backend may fail\n", cli_program, why, temp_cache, strerror(errno));
+        fprintf(stderr,
+                "%s: warning: PoCL's kernel cache folder cannot be written (%s), nor a temporary one "
+                "(%s: %s): the OpenCL backend may fail\n",
+                cli_program, why, temp_cache, strerror(errno));
         temp_cache[0] = 0;
         return 0;
     }
-    fprintf(stderr, "%s: warning: PoCL's kernel cache folder cannot be written (%s): using a temporary one "
-            "(kernels are compiled again on every run; set POCL_CACHE_DIR to a writable folder)\n", cli_program, why);
+    fprintf(stderr,
+            "%s: warning: PoCL's kernel cache folder cannot be written (%s): using a temporary one "
+            "(kernels are compiled again on every run; set POCL_CACHE_DIR to a writable folder)\n",
+            cli_program, why);
     setenv("POCL_CACHE_DIR", temp_cache, 1);
     setenv("CAGEDEFORM_TEMP_POCL_CACHE", temp_cache, 1);
     snprintf(cache_dir, sizeof cache_dir, "%s", temp_cache);

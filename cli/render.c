@@ -141,7 +141,11 @@ static void bbox_add(double lo[3], double hi[3], const double *v, int32_t n)
 static void normalize3(double v[3])
 {
     double l = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-    if (l > 0) { v[0] /= l; v[1] /= l; v[2] /= l; }
+    if (l > 0) {
+        v[0] /= l;
+        v[1] /= l;
+        v[2] /= l;
+    }
 }
 
 static void cross3(const double a[3], const double b[3], double c[3])
@@ -173,7 +177,10 @@ static int setup_camera(const render_options *o, const render_mesh *meshes, int 
     double lo[3] = {DBL_MAX, DBL_MAX, DBL_MAX}, hi[3] = {-DBL_MAX, -DBL_MAX, -DBL_MAX};
     for (int m = 0; m < nm; m++) bbox_add(lo, hi, meshes[m].vertices, meshes[m].vertex_count);
     if (wire && o->fit_wire) bbox_add(lo, hi, wire->vertices, wire->vertex_count);
-    if (!(lo[0] <= hi[0])) { snprintf(err, n, "nothing to draw"); return 1; }
+    if (!(lo[0] <= hi[0])) {
+        snprintf(err, n, "nothing to draw");
+        return 1;
+    }
     double center[3], radius = 0;
     for (int k = 0; k < 3; k++) {
         center[k] = 0.5 * (lo[k] + hi[k]);
@@ -191,7 +198,10 @@ static int setup_camera(const render_options *o, const render_mesh *meshes, int 
         cam->fwd[k] = -to_eye[k];
     }
     double world_up[3] = {0, 1, 0};
-    if (fabs(to_eye[1]) > 0.999) { world_up[1] = 0; world_up[2] = -1; }
+    if (fabs(to_eye[1]) > 0.999) {
+        world_up[1] = 0;
+        world_up[2] = -1;
+    }
     cross3(cam->fwd, world_up, cam->right);
     normalize3(cam->right);
     cross3(cam->right, cam->fwd, cam->up);
@@ -252,8 +262,8 @@ static void project_all(const camera *cam, const double *v, size_t nv, double di
 }
 
 /* One shaded mesh: vertex normals from the faces, Lambert shading (two-sided) plus ambient light. */
-static int draw_mesh(raster *r, const camera *cam, const render_mesh *M, const double light[3], double dist,
-                     char *err, size_t n)
+static int draw_mesh(raster *r, const camera *cam, const render_mesh *M, const double light[3], double dist, char *err,
+                     size_t n)
 {
     const float ambient = 0.18f, diffuse = 0.82f;
     size_t nv = (size_t)M->vertex_count;
@@ -337,7 +347,9 @@ static void downsample(const raster *r, const render_options *o, unsigned char *
                         s += r->color[3 * ((size_t)(y * SS + dy) * (size_t)r->w + (size_t)(x * SS + dx)) + k];
                 s /= SS * SS;
                 int v = (int)lrintf(s * 255);
-                rgb[3 * ((size_t)y * (size_t)o->width + (size_t)x) + k] = (unsigned char)(v < 0 ? 0 : v > 255 ? 255 : v);
+                rgb[3 * ((size_t)y * (size_t)o->width + (size_t)x) + k] = (unsigned char)(v < 0     ? 0
+                                                                                          : v > 255 ? 255
+                                                                                                    : v);
             }
 }
 
@@ -368,7 +380,10 @@ int render_draw(const render_options *o, const render_mesh *meshes, int nm, cons
 
 /* ------------------------------------------------------------------ */
 
-typedef struct png_failure { jmp_buf jump; char msg[256]; } png_failure;
+typedef struct png_failure {
+    jmp_buf jump;
+    char msg[256];
+} png_failure;
 
 static void png_error_fn(png_structp png, png_const_charp msg)
 {
@@ -388,7 +403,10 @@ static void png_warning_fn(png_structp png, png_const_charp msg)
 static int encode_png(FILE *f, const unsigned char *rgb, int w, int h, png_failure *fail)
 {
     png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, fail, png_error_fn, png_warning_fn);
-    if (!png) { snprintf(fail->msg, sizeof fail->msg, "out of memory"); return 1; }
+    if (!png) {
+        snprintf(fail->msg, sizeof fail->msg, "out of memory");
+        return 1;
+    }
     png_infop info = png_create_info_struct(png);
     if (!info) {
         png_destroy_write_struct(&png, NULL);
@@ -437,11 +455,26 @@ int render_write_png(const char *path, const unsigned char *rgb, int w, int h, c
     int bad = encode_png(f, rgb, w, h, &fail);
     int e = 0;
     /* libpng says "Write Error"; the reason (EFBIG, ENOSPC) is in errno */
-    if (bad && errno && ferror(f)) { e = errno; fail.msg[0] = 0; }
-    if (!bad && (fflush(f) != 0 || ferror(f))) { bad = 1; e = errno; }
-    if (!bad && !direct && fsync(fileno(f)) != 0 && errno != EINVAL) { bad = 1; e = errno; }
-    if (fclose(f) != 0 && !bad) { bad = 1; e = errno; }
-    if (!bad && !direct && rename(tmp, target) != 0) { bad = 1; e = errno; }
+    if (bad && errno && ferror(f)) {
+        e = errno;
+        fail.msg[0] = 0;
+    }
+    if (!bad && (fflush(f) != 0 || ferror(f))) {
+        bad = 1;
+        e = errno;
+    }
+    if (!bad && !direct && fsync(fileno(f)) != 0 && errno != EINVAL) {
+        bad = 1;
+        e = errno;
+    }
+    if (fclose(f) != 0 && !bad) {
+        bad = 1;
+        e = errno;
+    }
+    if (!bad && !direct && rename(tmp, target) != 0) {
+        bad = 1;
+        e = errno;
+    }
     if (bad) {
         snprintf(err, n, "cannot write %s: %s", path, fail.msg[0] ? fail.msg : strerror(e ? e : EIO));
         if (tmp) unlink(tmp);

@@ -11,7 +11,7 @@ typedef struct render_mesh {
     int32_t vertex_count;
     const int32_t *triangles;
     int32_t triangle_count;
-    float color[3];         /* 0..1 */
+    float color[3]; /* 0..1 */
 } render_mesh;
 
 /* A wireframe (the cage): every triangle edge once; vertices with mark[i]
@@ -25,9 +25,9 @@ typedef struct render_wire {
 } render_wire;
 
 typedef struct render_options {
-    int width, height;          /* pixels */
-    double azimuth, elevation;  /* degrees: 0, 0 looks along -z with y up */
-    int fit_wire;               /* include the wireframe in the fitted box */
+    int width, height;         /* pixels */
+    double azimuth, elevation; /* degrees: 0, 0 looks along -z with y up */
+    int fit_wire;              /* include the wireframe in the fitted box */
 } render_options;
 
 void render_options_init(render_options *o); /* 480 x 360, azimuth 30, elevation 20 */

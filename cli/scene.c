@@ -29,10 +29,8 @@ static int failf(parser *p, const char *path, const char *fmt, ...)
     va_start(ap, fmt);
     vsnprintf(msg, sizeof msg, fmt, ap);
     va_end(ap);
-    if (path && path[0])
-        snprintf(p->err, p->err_size, "%s: %s: %s", p->file, path, msg);
-    else
-        snprintf(p->err, p->err_size, "%s: %s", p->file, msg);
+    if (path && path[0]) snprintf(p->err, p->err_size, "%s: %s: %s", p->file, path, msg);
+    else snprintf(p->err, p->err_size, "%s: %s", p->file, msg);
     return 1;
 }
 
@@ -104,10 +102,12 @@ static int check_keys(parser *p, const char *path, const cJSON *obj, const char 
             size_t l = strlen(list);
             snprintf(list + l, sizeof list - l, "%s%s", i ? ", " : "", known[i]);
             int e = edit_distance(k, known[i]);
-            if (e < best_d) { best_d = e; best = known[i]; }
+            if (e < best_d) {
+                best_d = e;
+                best = known[i];
+            }
         }
-        if (best)
-            return failf(p, path, "unknown key \"%s\" (did you mean \"%s\"? known keys: %s)", k, best, list);
+        if (best) return failf(p, path, "unknown key \"%s\" (did you mean \"%s\"? known keys: %s)", k, best, list);
         return failf(p, path, "unknown key \"%s\" (known keys: %s)", k, list);
     }
     return 0;
@@ -116,7 +116,11 @@ static int check_keys(parser *p, const char *path, const cJSON *obj, const char 
 static void join_path(char *out, size_t n, const char *path, const char *key)
 {
     size_t o = 0, lp = path ? strlen(path) : 0, lk = strlen(key);
-    if (lp && lp + 1 < n) { memcpy(out, path, lp); out[lp] = '.'; o = lp + 1; }
+    if (lp && lp + 1 < n) {
+        memcpy(out, path, lp);
+        out[lp] = '.';
+        o = lp + 1;
+    }
     if (o + lk >= n) lk = n - o - 1;
     memcpy(out + o, key, lk);
     out[o + lk] = 0;
@@ -167,7 +171,10 @@ static int get_choice(parser *p, const char *path, const cJSON *v, const char *c
     if (get_string(p, path, v, &s)) return 1;
     char list[256] = "";
     for (int i = 0; choices[i]; i++) {
-        if (!strcmp(s, choices[i])) { *out = i; return 0; }
+        if (!strcmp(s, choices[i])) {
+            *out = i;
+            return 0;
+        }
         size_t l = strlen(list);
         snprintf(list + l, sizeof list - l, "%s\"%s\"", i ? " or " : "", choices[i]);
     }
@@ -217,7 +224,10 @@ static char *default_name(const char *path)
     const char *dot = strrchr(b, '.');
     size_t n = dot && dot != b ? (size_t)(dot - b) : strlen(b);
     char *r = malloc(n + 1);
-    if (r) { memcpy(r, b, n); r[n] = 0; }
+    if (r) {
+        memcpy(r, b, n);
+        r[n] = 0;
+    }
     return r;
 }
 
@@ -307,7 +317,8 @@ static int parse_rotate(parser *p, const char *path, const cJSON *v, scene_group
                     if (order[i] < 'x' || order[i] > 'z') ok = 0;
                 }
                 if (ok && (order[0] == order[1] || order[1] == order[2] || order[0] == order[2])) ok = 0;
-                if (!ok) return failf(p, sub, "\"%s\" is not an order of the axes x, y, z (such as \"xyz\" or \"zyx\")", s);
+                if (!ok)
+                    return failf(p, sub, "\"%s\" is not an order of the axes x, y, z (such as \"xyz\" or \"zyx\")", s);
             }
             form = SCENE_ROT_EULER;
         } else {
@@ -326,8 +337,9 @@ static int parse_rotate(parser *p, const char *path, const cJSON *v, scene_group
             form = SCENE_ROT_AXIS;
         }
     } else {
-        return failf(p, path, "expected an array of 3 numbers (Euler angles) or an object {\"axis\", \"angle\"} or "
-                              "{\"euler\", \"order\"}, found %s",
+        return failf(p, path,
+                     "expected an array of 3 numbers (Euler angles) or an object {\"axis\", \"angle\"} or "
+                     "{\"euler\", \"order\"}, found %s",
                      type_name(v));
     }
     if (g->rotate_form == SCENE_ROT_NONE) {
@@ -464,8 +476,9 @@ static int parse_groups(parser *p, const cJSON *v, scene *sc)
                 if (ki > 0 && !(k->frame > g->keys[ki - 1].frame)) {
                     char fp[224];
                     join_path(fp, sizeof fp, kp, cJSON_GetObjectItemCaseSensitive(kv, "time") ? "time" : "frame");
-                    return failf(p, fp, "%.17g is not after the previous key's frame %.17g (keys go in increasing frame order)",
-                                 k->frame, g->keys[ki - 1].frame);
+                    return failf(
+                        p, fp, "%.17g is not after the previous key's frame %.17g (keys go in increasing frame order)",
+                        k->frame, g->keys[ki - 1].frame);
                 }
                 if (k->has_translate) g->translate_keys[g->translate_count++] = ki;
                 if (k->has_rotate) g->rotate_keys[g->rotate_count++] = ki;
@@ -492,8 +505,10 @@ static int check_pattern(parser *p, const char *path, const char *pat, int *has_
         else if (n == 7 && !strncmp(q + 1, "frame:", 6) && q[7] >= '1' && q[7] <= '9') *has_frame = 1;
         else if (n == 8 && !strncmp(q + 1, "frame:0", 7) && q[8] >= '1' && q[8] <= '9') *has_frame = 1;
         else
-            return failf(p, path, "unknown placeholder \"%.*s\" in \"%s\" (known: {model}, {frame}, {frame:N} or {frame:0N}, N 1 to 9)",
-                         (int)(n + 2), q, pat);
+            return failf(
+                p, path,
+                "unknown placeholder \"%.*s\" in \"%s\" (known: {model}, {frame}, {frame:N} or {frame:0N}, N 1 to 9)",
+                (int)(n + 2), q, pat);
         q = e;
     }
     size_t l = strlen(pat);
@@ -518,7 +533,8 @@ static int parse_outputs(parser *p, const cJSON *v, scene *sc)
         if (check_pattern(p, path, s, &hm, &hf)) return 1;
         int per_frame = i == 1 || i == 2, per_model = i <= 1;
         if (per_frame && !hf) return failf(p, path, "\"%s\" needs {frame} (one file per frame)", s);
-        if (!per_frame && hf) return failf(p, path, "\"%s\": a point cache holds every frame, {frame} does not belong here", s);
+        if (!per_frame && hf)
+            return failf(p, path, "\"%s\": a point cache holds every frame, {frame} does not belong here", s);
         if (!per_model && hm) return failf(p, path, "\"%s\": the cage is not a model, {model} does not belong here", s);
         if (per_model && !hm && sc->model_count > 1)
             return failf(p, path, "\"%s\" needs {model}: the scene has %d models", s, sc->model_count);
@@ -531,30 +547,30 @@ static int parse_outputs(parser *p, const cJSON *v, scene *sc)
     int nm = sc->model_count;
     /* at the first and the last frame (frame patterns of different widths meet at long numbers) */
     for (int fi = 0; fi < 2; fi++)
-    for (int i = 0; i < 4; i++)
-        for (int mi = 0; mi < (i <= 1 ? nm : 1); mi++) {
-            if (!*slots[i]) continue;
-            int frame = fi ? sc->start + sc->frames - 1 : sc->start;
-            scene_output_path(*slots[i], "", sc->models[mi].name, frame, a, sizeof a);
-            for (int j = i; j < 4; j++)
-                for (int mj = 0; mj < (j <= 1 ? nm : 1); mj++) {
-                    if (!*slots[j] || (j == i && mj <= mi)) continue;
-                    scene_output_path(*slots[j], "", sc->models[mj].name, frame, b, sizeof b);
-                    if (!strcmp(a, b)) {
-                        if (i == j)
-                            return failf(p, names[i], "models \"%s\" and \"%s\" would both write %s", sc->models[mi].name,
-                                         sc->models[mj].name, a);
-                        return failf(p, names[j], "would write %s, which %s writes too", b, names[i]);
+        for (int i = 0; i < 4; i++)
+            for (int mi = 0; mi < (i <= 1 ? nm : 1); mi++) {
+                if (!*slots[i]) continue;
+                int frame = fi ? sc->start + sc->frames - 1 : sc->start;
+                scene_output_path(*slots[i], "", sc->models[mi].name, frame, a, sizeof a);
+                for (int j = i; j < 4; j++)
+                    for (int mj = 0; mj < (j <= 1 ? nm : 1); mj++) {
+                        if (!*slots[j] || (j == i && mj <= mi)) continue;
+                        scene_output_path(*slots[j], "", sc->models[mj].name, frame, b, sizeof b);
+                        if (!strcmp(a, b)) {
+                            if (i == j)
+                                return failf(p, names[i], "models \"%s\" and \"%s\" would both write %s",
+                                             sc->models[mi].name, sc->models[mj].name, a);
+                            return failf(p, names[j], "would write %s, which %s writes too", b, names[i]);
+                        }
                     }
-                }
-        }
+            }
     return 0;
 }
 
-int scene_parse(const char *name, const char *dir, const char *text, size_t len, scene *sc, char *err,
-                size_t err_size)
+int scene_parse(const char *name, const char *dir, const char *text, size_t len, scene *sc, char *err, size_t err_size)
 {
-    static const char *const known[] = {"fps", "start", "frames", "cage", "models", "solver", "groups", "outputs", NULL};
+    static const char *const known[] = {"fps",    "start",  "frames",  "cage", "models",
+                                        "solver", "groups", "outputs", NULL};
     memset(sc, 0, sizeof *sc);
     parser p = {name, dir, err, err_size};
     err[0] = 0;
@@ -563,8 +579,16 @@ int scene_parse(const char *name, const char *dir, const char *text, size_t len,
     sc->fps = 24;
     sc->start = 1;
     cd_solver_options_init(&sc->solver);
-    if (!sc->file || !sc->dir) { failf(&p, NULL, "out of memory"); scene_free(sc); return 1; }
-    if (memchr(text, 0, len)) { failf(&p, NULL, "binary data (NUL byte): not a JSON scene file"); scene_free(sc); return 1; }
+    if (!sc->file || !sc->dir) {
+        failf(&p, NULL, "out of memory");
+        scene_free(sc);
+        return 1;
+    }
+    if (memchr(text, 0, len)) {
+        failf(&p, NULL, "binary data (NUL byte): not a JSON scene file");
+        scene_free(sc);
+        return 1;
+    }
     const char *end = NULL;
     cJSON *root = cJSON_ParseWithLengthOpts(text, len, &end, 0);
     if (!root) {
@@ -572,10 +596,13 @@ int scene_parse(const char *name, const char *dir, const char *text, size_t len,
         if (pos > len) pos = len;
         int line = 1, col = 1;
         for (size_t i = 0; i < pos; i++) {
-            if (text[i] == '\n') { line++; col = 1; }
-            else col++;
+            if (text[i] == '\n') {
+                line++;
+                col = 1;
+            } else col++;
         }
-        snprintf(err, err_size, "%s:%d:%d: JSON syntax error%s", name, line, col, pos >= len ? " (unexpected end)" : "");
+        snprintf(err, err_size, "%s:%d:%d: JSON syntax error%s", name, line, col,
+                 pos >= len ? " (unexpected end)" : "");
         scene_free(sc);
         return 1;
     }
@@ -585,37 +612,60 @@ int scene_parse(const char *name, const char *dir, const char *text, size_t len,
     if (pos < len) {
         int line = 1, col = 1;
         for (size_t i = 0; i < pos; i++) {
-            if (text[i] == '\n') { line++; col = 1; }
-            else col++;
+            if (text[i] == '\n') {
+                line++;
+                col = 1;
+            } else col++;
         }
         snprintf(err, err_size, "%s:%d:%d: unexpected text after the scene object", name, line, col);
         rc = 1;
         goto done;
     }
-    if (!cJSON_IsObject(root)) { rc = failf(&p, NULL, "expected a JSON object, found %s", type_name(root)); goto done; }
+    if (!cJSON_IsObject(root)) {
+        rc = failf(&p, NULL, "expected a JSON object, found %s", type_name(root));
+        goto done;
+    }
     if ((rc = check_keys(&p, "", root, known))) goto done;
     const cJSON *c;
     if ((c = cJSON_GetObjectItemCaseSensitive(root, "fps"))) {
         if ((rc = get_number(&p, "fps", c, &sc->fps))) goto done;
-        if (sc->fps <= 0) { rc = failf(&p, "fps", "must be positive"); goto done; }
+        if (sc->fps <= 0) {
+            rc = failf(&p, "fps", "must be positive");
+            goto done;
+        }
     }
     if ((c = cJSON_GetObjectItemCaseSensitive(root, "start")))
         if ((rc = get_int(&p, "start", c, 0, MAX_FRAME, &sc->start))) goto done;
-    if (!(c = cJSON_GetObjectItemCaseSensitive(root, "frames"))) { rc = failf(&p, NULL, "needs \"frames\" (the frame count)"); goto done; }
+    if (!(c = cJSON_GetObjectItemCaseSensitive(root, "frames"))) {
+        rc = failf(&p, NULL, "needs \"frames\" (the frame count)");
+        goto done;
+    }
     if ((rc = get_int(&p, "frames", c, 1, MAX_FRAME, &sc->frames))) goto done;
-    if ((double)sc->start + sc->frames - 1 > MAX_FRAME) { rc = failf(&p, "frames", "the last frame is after %d", MAX_FRAME); goto done; }
+    if ((double)sc->start + sc->frames - 1 > MAX_FRAME) {
+        rc = failf(&p, "frames", "the last frame is after %d", MAX_FRAME);
+        goto done;
+    }
     const char *s;
     /* no "cage": animate --autocage N makes one from the first model */
     if ((c = cJSON_GetObjectItemCaseSensitive(root, "cage"))) {
         if ((rc = get_string(&p, "cage", c, &s))) goto done;
         sc->cage = resolve(dir, s);
-        if (!sc->cage) { rc = failf(&p, NULL, "out of memory"); goto done; }
+        if (!sc->cage) {
+            rc = failf(&p, NULL, "out of memory");
+            goto done;
+        }
     }
-    if (!(c = cJSON_GetObjectItemCaseSensitive(root, "models"))) { rc = failf(&p, NULL, "needs \"models\""); goto done; }
+    if (!(c = cJSON_GetObjectItemCaseSensitive(root, "models"))) {
+        rc = failf(&p, NULL, "needs \"models\"");
+        goto done;
+    }
     if ((rc = parse_models(&p, c, sc))) goto done;
     if ((c = cJSON_GetObjectItemCaseSensitive(root, "solver")))
         if ((rc = parse_solver(&p, c, &sc->solver))) goto done;
-    if (!(c = cJSON_GetObjectItemCaseSensitive(root, "groups"))) { rc = failf(&p, NULL, "needs \"groups\" (handle vertex groups)"); goto done; }
+    if (!(c = cJSON_GetObjectItemCaseSensitive(root, "groups"))) {
+        rc = failf(&p, NULL, "needs \"groups\" (handle vertex groups)");
+        goto done;
+    }
     if ((rc = parse_groups(&p, c, sc))) goto done;
     if ((c = cJSON_GetObjectItemCaseSensitive(root, "outputs")))
         if ((rc = parse_outputs(&p, c, sc))) goto done;
@@ -623,7 +673,10 @@ int scene_parse(const char *name, const char *dir, const char *text, size_t len,
     for (int g = 0; g < sc->group_count; g++) total += sc->groups[g].vertex_count;
     sc->handles = malloc(sizeof(int32_t) * (size_t)total);
     sc->handle_group = malloc(sizeof(int32_t) * (size_t)total);
-    if (!sc->handles || !sc->handle_group) { rc = failf(&p, NULL, "out of memory"); goto done; }
+    if (!sc->handles || !sc->handle_group) {
+        rc = failf(&p, NULL, "out of memory");
+        goto done;
+    }
     for (int g = 0; g < sc->group_count; g++)
         for (int32_t i = 0; i < sc->groups[g].vertex_count; i++) {
             sc->handle_group[sc->handle_count] = g;
@@ -639,15 +692,27 @@ int scene_load(const char *path, scene *sc, char *err, size_t err_size)
 {
     memset(sc, 0, sizeof *sc);
     FILE *f = fopen(path, "rb");
-    if (!f) { snprintf(err, err_size, "cannot open %s: %s", path, strerror(errno)); return 2; }
+    if (!f) {
+        snprintf(err, err_size, "cannot open %s: %s", path, strerror(errno));
+        return 2;
+    }
     size_t cap = 1 << 16, len = 0, got;
     char *text = malloc(cap);
     while (text && (got = fread(text + len, 1, cap - len, f)) > 0) {
         len += got;
         if (len == cap) {
-            if (cap >= ((size_t)64 << 20)) { free(text); text = NULL; errno = EFBIG; break; }
+            if (cap >= ((size_t)64 << 20)) {
+                free(text);
+                text = NULL;
+                errno = EFBIG;
+                break;
+            }
             char *g = realloc(text, cap * 2);
-            if (!g) { free(text); text = NULL; break; }
+            if (!g) {
+                free(text);
+                text = NULL;
+                break;
+            }
             text = g;
             cap *= 2;
         }
@@ -690,8 +755,9 @@ int scene_check_cage(scene *sc, const double *rest, int32_t nv, char *err, size_
                 int og = owner[2 * v], oi = owner[2 * v + 1];
                 free(owner);
                 if (og == g) return failf(&p, path, "cage vertex %d is listed twice (also at vertices[%d])", v, oi);
-                return failf(&p, path, "cage vertex %d is already in groups[%d] (\"%s\"): a vertex belongs to one group", v,
-                             og, sc->groups[og].name);
+                return failf(&p, path,
+                             "cage vertex %d is already in groups[%d] (\"%s\"): a vertex belongs to one group", v, og,
+                             sc->groups[og].name);
             }
             owner[2 * v] = g;
             owner[2 * v + 1] = i;
@@ -780,13 +846,22 @@ static const double *channel(const scene_key *k, int ch)
 static int locate(const scene_group *g, const int *idx, int n, double frame, int *at)
 {
     *at = -1;
-    if (frame <= g->keys[idx[0]].frame) { *at = 0; return 0; }
-    if (frame >= g->keys[idx[n - 1]].frame) { *at = n - 1; return n - 1; }
+    if (frame <= g->keys[idx[0]].frame) {
+        *at = 0;
+        return 0;
+    }
+    if (frame >= g->keys[idx[n - 1]].frame) {
+        *at = n - 1;
+        return n - 1;
+    }
     int lo = 0, hi = n - 1; /* keys[idx[lo]].frame < frame < keys[idx[hi]].frame */
     while (hi - lo > 1) {
         int mid = (lo + hi) / 2;
         double f = g->keys[idx[mid]].frame;
-        if (f == frame) { *at = mid; return mid; }
+        if (f == frame) {
+            *at = mid;
+            return mid;
+        }
         if (f < frame) lo = mid;
         else hi = mid;
     }
@@ -811,7 +886,10 @@ static void eval_numeric(const scene_group *g, const int *idx, int n, double fra
 {
     int at;
     int i = locate(g, idx, n, frame, &at);
-    if (at >= 0) { memcpy(out, channel(&g->keys[idx[at]], ch), 3 * sizeof(double)); return; }
+    if (at >= 0) {
+        memcpy(out, channel(&g->keys[idx[at]], ch), 3 * sizeof(double));
+        return;
+    }
     const scene_key *a = &g->keys[idx[i]], *b = &g->keys[idx[i + 1]];
     const double *va = channel(a, ch), *vb = channel(b, ch);
     double h = b->frame - a->frame, u = (frame - a->frame) / h;
@@ -831,9 +909,15 @@ void scene_axis_angle_matrix(const double axis[3], double degrees, double R[9])
 {
     double a = degrees * (CLI_PI / 180), c = cos(a), s = sin(a), t = 1 - c;
     double x = axis[0], y = axis[1], z = axis[2];
-    R[0] = t * x * x + c;     R[1] = t * x * y - s * z; R[2] = t * x * z + s * y;
-    R[3] = t * x * y + s * z; R[4] = t * y * y + c;     R[5] = t * y * z - s * x;
-    R[6] = t * x * z - s * y; R[7] = t * y * z + s * x; R[8] = t * z * z + c;
+    R[0] = t * x * x + c;
+    R[1] = t * x * y - s * z;
+    R[2] = t * x * z + s * y;
+    R[3] = t * x * y + s * z;
+    R[4] = t * y * y + c;
+    R[5] = t * y * z - s * x;
+    R[6] = t * x * z - s * y;
+    R[7] = t * y * z + s * x;
+    R[8] = t * z * z + c;
 }
 
 static void matmul3(const double A[9], const double B[9], double C[9])
@@ -869,9 +953,15 @@ static void quat_from_axis(const double axis[3], double degrees, double q[4])
 static void quat_matrix(const double q[4], double R[9])
 {
     double w = q[0], x = q[1], y = q[2], z = q[3];
-    R[0] = 1 - 2 * (y * y + z * z); R[1] = 2 * (x * y - w * z);     R[2] = 2 * (x * z + w * y);
-    R[3] = 2 * (x * y + w * z);     R[4] = 1 - 2 * (x * x + z * z); R[5] = 2 * (y * z - w * x);
-    R[6] = 2 * (x * z - w * y);     R[7] = 2 * (y * z + w * x);     R[8] = 1 - 2 * (x * x + y * y);
+    R[0] = 1 - 2 * (y * y + z * z);
+    R[1] = 2 * (x * y - w * z);
+    R[2] = 2 * (x * z + w * y);
+    R[3] = 2 * (x * y + w * z);
+    R[4] = 1 - 2 * (x * x + z * z);
+    R[5] = 2 * (y * z - w * x);
+    R[6] = 2 * (x * z - w * y);
+    R[7] = 2 * (y * z + w * x);
+    R[8] = 1 - 2 * (x * x + y * y);
 }
 
 static void eval_axis_rotation(const scene_group *g, double frame, double R[9])
@@ -879,9 +969,15 @@ static void eval_axis_rotation(const scene_group *g, double frame, double R[9])
     const int *idx = g->rotate_keys;
     int n = g->rotate_count, at;
     int i = locate(g, idx, n, frame, &at);
-    if (at >= 0) { scene_axis_angle_matrix(g->keys[idx[at]].axis, g->keys[idx[at]].angle, R); return; }
+    if (at >= 0) {
+        scene_axis_angle_matrix(g->keys[idx[at]].axis, g->keys[idx[at]].angle, R);
+        return;
+    }
     const scene_key *a = &g->keys[idx[i]], *b = &g->keys[idx[i + 1]];
-    if (g->interpolation == SCENE_STEP) { scene_axis_angle_matrix(a->axis, a->angle, R); return; }
+    if (g->interpolation == SCENE_STEP) {
+        scene_axis_angle_matrix(a->axis, a->angle, R);
+        return;
+    }
     double u = (frame - a->frame) / (b->frame - a->frame);
     if (g->interpolation == SCENE_SMOOTH) u = u * u * (3 - 2 * u);
     double d = a->axis[0] * b->axis[0] + a->axis[1] * b->axis[1] + a->axis[2] * b->axis[2];
@@ -903,14 +999,19 @@ static void eval_axis_rotation(const scene_group *g, double frame, double R[9])
         dot = -dot;
     }
     double wa, wb;
-    if (dot > 1 - 1e-12) { wa = 1 - u; wb = u; }
-    else {
+    if (dot > 1 - 1e-12) {
+        wa = 1 - u;
+        wb = u;
+    } else {
         double th = acos(dot), s = sin(th);
         wa = sin((1 - u) * th) / s;
         wb = sin(u * th) / s;
     }
     double l = 0;
-    for (int k = 0; k < 4; k++) { q[k] = wa * qa[k] + wb * qb[k]; l += q[k] * q[k]; }
+    for (int k = 0; k < 4; k++) {
+        q[k] = wa * qa[k] + wb * qb[k];
+        l += q[k] * q[k];
+    }
     l = sqrt(l);
     for (int k = 0; k < 4; k++) q[k] /= l;
     quat_matrix(q, R);
@@ -956,12 +1057,15 @@ int scene_output_path(const char *pat, const char *base, const char *model, int 
 {
     size_t o = 0;
     int ok = 1;
-#define PUT(str, len)                                                                                              \
-    do {                                                                                                           \
-        size_t l_ = (len);                                                                                         \
-        if (o + l_ >= n) { ok = 0; break; }                                                                        \
-        memcpy(buf + o, (str), l_);                                                                                \
-        o += l_;                                                                                                   \
+#define PUT(str, len)               \
+    do {                            \
+        size_t l_ = (len);          \
+        if (o + l_ >= n) {          \
+            ok = 0;                 \
+            break;                  \
+        }                           \
+        memcpy(buf + o, (str), l_); \
+        o += l_;                    \
     } while (0)
     if (pat[0] != '/' && base && base[0] && strcmp(base, ".")) {
         PUT(base, strlen(base));
@@ -970,7 +1074,10 @@ int scene_output_path(const char *pat, const char *base, const char *model, int 
     for (const char *q = pat; *q && ok; q++) {
         if (*q == '{') {
             const char *e = strchr(q, '}');
-            if (!e) { PUT(q, 1); continue; }
+            if (!e) {
+                PUT(q, 1);
+                continue;
+            }
             if (!strncmp(q, "{model}", 7)) PUT(model ? model : "", model ? strlen(model) : 0);
             else if (!strncmp(q, "{frame", 6)) {
                 int width = 4;
@@ -978,11 +1085,9 @@ int scene_output_path(const char *pat, const char *base, const char *model, int 
                 char num[32];
                 int l = snprintf(num, sizeof num, "%0*d", width, frame);
                 PUT(num, (size_t)l);
-            } else
-                PUT(q, (size_t)(e - q + 1));
+            } else PUT(q, (size_t)(e - q + 1));
             q = e;
-        } else
-            PUT(q, 1);
+        } else PUT(q, 1);
     }
 #undef PUT
     if (o < n) buf[o] = 0;

@@ -15,8 +15,8 @@ typedef struct scene_key {
     double frame;
     int has_translate, has_rotate, has_scale;
     double translate[3];
-    double axis[3], angle;   /* SCENE_ROT_AXIS: unit axis, angle in degrees */
-    double euler[3];         /* SCENE_ROT_EULER: degrees about x, y, z */
+    double axis[3], angle; /* SCENE_ROT_AXIS: unit axis, angle in degrees */
+    double euler[3];       /* SCENE_ROT_EULER: degrees about x, y, z */
     double scale[3];
 } scene_key;
 
@@ -25,10 +25,10 @@ typedef struct scene_group {
     int32_t *vertices;
     int32_t vertex_count;
     int has_pivot;
-    double pivot[3];          /* given, or the rest centroid after scene_check_cage */
-    int interpolation;        /* SCENE_LINEAR, SCENE_SMOOTH, SCENE_STEP */
-    int rotate_form;          /* SCENE_ROT_* used by the keys of this group */
-    char euler_order[4];      /* "xyz" ...: applied first to last, about the world axes */
+    double pivot[3];     /* given, or the rest centroid after scene_check_cage */
+    int interpolation;   /* SCENE_LINEAR, SCENE_SMOOTH, SCENE_STEP */
+    int rotate_form;     /* SCENE_ROT_* used by the keys of this group */
+    char euler_order[4]; /* "xyz" ...: applied first to last, about the world axes */
     scene_key *keys;
     int key_count;
     /* keys that give each channel (indices into keys, in frame order) */
@@ -38,15 +38,15 @@ typedef struct scene_group {
 
 typedef struct scene_model {
     char *name;
-    char *path;               /* resolved against the scene's directory; NULL if only a bind file */
-    char *bind;               /* resolved; NULL: bind when the scene runs */
+    char *path; /* resolved against the scene's directory; NULL if only a bind file */
+    char *bind; /* resolved; NULL: bind when the scene runs */
 } scene_model;
 
 typedef struct scene {
-    char *file;               /* the scene file name as given (messages) */
-    char *dir;                /* its directory ("." if none) */
+    char *file; /* the scene file name as given (messages) */
+    char *dir;  /* its directory ("." if none) */
     double fps;
-    int start, frames;        /* frames start .. start + frames - 1 */
+    int start, frames; /* frames start .. start + frames - 1 */
     char *cage;
     scene_model *models;
     int model_count;
@@ -58,7 +58,7 @@ typedef struct scene {
     /* all handle vertices, group by group in the listed order */
     int32_t *handles;
     int32_t handle_count;
-    int32_t *handle_group;    /* group of each handle */
+    int32_t *handle_group; /* group of each handle */
 } scene;
 
 /* Reads and validates a scene file: syntax (line:column), unknown keys,
@@ -86,8 +86,7 @@ void scene_group_transform(const scene_group *g, double frame, double t[3], doub
  * number zero-padded to 4 digits, "{frame:N}" to N digits; relative
  * results are put under base (the scene's directory or -o DIR).  Returns
  * 0, or 1 if the result does not fit. */
-int scene_output_path(const char *pattern, const char *base, const char *model, int frame, char *buf,
-                      size_t buf_size);
+int scene_output_path(const char *pattern, const char *base, const char *model, int frame, char *buf, size_t buf_size);
 
 /* Commands (animate.c) */
 int cmd_animate(int argc, char **argv);

@@ -21,8 +21,8 @@ static int add_output(cli_paths *p, const char *label, const scene *sc, const ch
     return cli_paths_output(p, label, path, frame, fifo_ok, err, n);
 }
 
-int scene_check_outputs(const scene *sc, const char *scene_path, const char *base, int first, int last,
-                        char *err, size_t n)
+int scene_check_outputs(const scene *sc, const char *scene_path, const char *base, int first, int last, char *err,
+                        size_t n)
 {
     cli_paths p;
     cli_paths_init(&p);
@@ -41,8 +41,8 @@ int scene_check_outputs(const scene *sc, const char *scene_path, const char *bas
     }
     for (int f = first; sc->out_cage_obj && f <= last && !rc; f++)
         if (add_output(&p, "outputs.cage_obj", sc, sc->out_cage_obj, base, NULL, f, 1, err, n)) rc = 2;
-    if (!rc && sc->out_cage_pc2 && add_output(&p, "outputs.cage_pc2", sc, sc->out_cage_pc2, base, NULL, INT_MIN, 0,
-                                              err, n))
+    if (!rc && sc->out_cage_pc2 &&
+        add_output(&p, "outputs.cage_pc2", sc, sc->out_cage_pc2, base, NULL, INT_MIN, 0, err, n))
         rc = 2;
     if (!rc && cli_paths_check(&p, err, n)) rc = 1;
     cli_paths_free(&p);

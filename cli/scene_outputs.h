@@ -9,6 +9,6 @@
  * input, or the first frame cannot start a PC2), or 2 (an output cannot be
  * written there: a directory, a dangling link; or out of memory), message
  * in err. */
-int scene_check_outputs(const scene *sc, const char *scene_path, const char *base, int first, int last,
-                        char *err, size_t err_size);
+int scene_check_outputs(const scene *sc, const char *scene_path, const char *base, int first, int last, char *err,
+                        size_t err_size);
 #endif

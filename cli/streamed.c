@@ -57,8 +57,9 @@ cd_status cli_stream_deform(cd_context *ctx, const cli_options *o, const cd_cage
     st = cd_cage_winding(ctx, cage, pts, n, NULL, &outside);
     if (st != CD_OK) return st;
     if (outside > 0)
-        fprintf(stderr, "%s: warning: %lld of %d vertices of %s lie outside the cage; their coordinates are "
-                        "still defined (they follow the cage more loosely)\n",
+        fprintf(stderr,
+                "%s: warning: %lld of %d vertices of %s lie outside the cage; their coordinates are "
+                "still defined (they follow the cage more loosely)\n",
                 cli_program, (long long)outside, n, model_path);
     cli_note(o, "streamed bind and interpolation: %.3f s (%.1f M vertex-triangle pairs/s), tiles of %lld points\n",
              t1 - t0, (double)n * cd_cage_triangle_count(cage) / (t1 - t0) / 1e6,

@@ -27,7 +27,9 @@ const char *cli_kernel_cache_name(cd_kernel_cache c)
     }
 }
 
-typedef struct { double setup, other, total; } sums;
+typedef struct {
+    double setup, other, total;
+} sums;
 
 static sums add_up(const cli_timings *t)
 {
@@ -59,8 +61,7 @@ static void summary(const cli_options *o, const cli_timings *t, sums s)
         snprintf(parts, sizeof parts, "read %.3f, checks %.3f%s, device %.3f, kernels %.3f (%s), outside test %.3f",
                  t->read, t->checks, solve, t->bind.device + t->device, t->bind.kernels,
                  cli_kernel_cache_name(t->bind.kernel_cache), t->outside);
-    else
-        snprintf(parts, sizeof parts, "read %.3f, checks %.3f%s, device %.3f", t->read, t->checks, solve, t->device);
+    else snprintf(parts, sizeof parts, "read %.3f, checks %.3f%s, device %.3f", t->read, t->checks, solve, t->device);
     cli_note(o, "%sset-up %.3f s: %s, other %.3f%s; write %.3f s; total %.3f s\n", bind, s.setup, parts, s.other,
              interp, t->write, s.total);
 }
@@ -91,11 +92,14 @@ static void table(const cli_options *o, const cli_timings *t, sums s)
     if (t->has_bind) {
         cli_note(o, "    %-13s %8.3f  %s: kernel build and first run on one tile%s\n", "kernels", b->kernels,
                  cli_kernel_cache_name(b->kernel_cache),
-                 b->kernel_cache == CD_KERNELS_BUILT ? " (PoCL compiled them: its cache was cold)"
-                 : b->kernel_cache == CD_KERNELS_CACHED ? " (from PoCL's kernel cache)" : "");
-        cli_note(o, "    %-13s %8.3f  %lld of %lld points outside the cage (winding numbers for %lld points, the "
-                 "bind's weight sums told the side of the others)\n", "outside test", t->outside,
-                 (long long)t->outside_count, (long long)t->points, (long long)t->outside_winding);
+                 b->kernel_cache == CD_KERNELS_BUILT    ? " (PoCL compiled them: its cache was cold)"
+                 : b->kernel_cache == CD_KERNELS_CACHED ? " (from PoCL's kernel cache)"
+                                                        : "");
+        cli_note(o,
+                 "    %-13s %8.3f  %lld of %lld points outside the cage (winding numbers for %lld points, the "
+                 "bind's weight sums told the side of the others)\n",
+                 "outside test", t->outside, (long long)t->outside_count, (long long)t->points,
+                 (long long)t->outside_winding);
     }
     cli_note(o, "    %-13s %8.3f  not measured apart (allocations, messages)\n", "other", s.other);
     if (t->has_interpolation)

@@ -60,7 +60,6 @@ int cmd_warm(int argc, char **argv)
              seconds[0]);
     if (dst == CD_OK)
         cli_note(&o, ", double precision %s (%.2f s)\n", cli_kernel_cache_name(t[1].kernel_cache), seconds[1]);
-    else
-        cli_note(&o, "; double precision: not available on this device\n");
+    else cli_note(&o, "; double precision: not available on this device\n");
     return EXIT_OK;
 }

@@ -6,8 +6,14 @@
 #include <stdio.h>
 #include <string.h>
 
-#define TRY(call) do { cd_status st_ = (call); if (st_ != CD_OK) { \
-    fprintf(stderr, "%s: %s\n", #call, cd_last_error(ctx)); goto done; } } while (0)
+#define TRY(call)                                                   \
+    do {                                                            \
+        cd_status st_ = (call);                                     \
+        if (st_ != CD_OK) {                                         \
+            fprintf(stderr, "%s: %s\n", #call, cd_last_error(ctx)); \
+            goto done;                                              \
+        }                                                           \
+    } while (0)
 
 int main(int argc, char **argv)
 {
@@ -27,9 +33,12 @@ int main(int argc, char **argv)
     cd_solver *solver = NULL;
     int rc = 1;
     char err[256];
-    if (cd_context_create(&opt, &ctx, err, sizeof err) != CD_OK) { fprintf(stderr, "%s\n", err); return 1; }
-    printf("cagedeform %s (header %d.%d.%d)\n", cd_version(), CAGEDEFORM_VERSION_MAJOR,
-           CAGEDEFORM_VERSION_MINOR, CAGEDEFORM_VERSION_PATCH);
+    if (cd_context_create(&opt, &ctx, err, sizeof err) != CD_OK) {
+        fprintf(stderr, "%s\n", err);
+        return 1;
+    }
+    printf("cagedeform %s (header %d.%d.%d)\n", cd_version(), CAGEDEFORM_VERSION_MAJOR, CAGEDEFORM_VERSION_MINOR,
+           CAGEDEFORM_VERSION_PATCH);
     TRY(cd_cage_create(ctx, cage_xyz, 8, cage_tris, 12, &cage, NULL));
     TRY(cd_bind(ctx, cage, points, 4, &bind));
     cd_solver_options so;

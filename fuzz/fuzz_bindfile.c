@@ -41,14 +41,20 @@ static void finding(const char *what, const char *detail)
 static void setup(void)
 {
     memfd = memfd_create("fuzz_bindfile_input", 0);
-    if (memfd < 0) { perror("memfd_create"); exit(1); }
+    if (memfd < 0) {
+        perror("memfd_create");
+        exit(1);
+    }
     snprintf(in_path, sizeof in_path, "/proc/self/fd/%d", memfd);
     cd_context_options o;
     cd_context_options_init(&o);
     o.backend = CD_BACKEND_REFERENCE;
     o.memory_limit = (size_t)256 << 20; /* a valid header may ask for this much, no more */
     char err[256];
-    if (cd_context_create(&o, &ctx, err, sizeof err) != CD_OK) { fprintf(stderr, "%s\n", err); exit(1); }
+    if (cd_context_create(&o, &ctx, err, sizeof err) != CD_OK) {
+        fprintf(stderr, "%s\n", err);
+        exit(1);
+    }
 }
 
 static int write_input(const uint8_t *data, size_t size)
@@ -145,8 +151,8 @@ static void one(const uint8_t *data, size_t size)
         cd_status fst = cd_binding_load(ctx, in_path, &fb);
         if (fst != st) {
             char both[4200];
-            snprintf(both, sizeof both, "buffer: %s (%s); file: %s (%s)", cd_status_name(st), msg,
-                     cd_status_name(fst), cd_last_error(ctx));
+            snprintf(both, sizeof both, "buffer: %s (%s); file: %s (%s)", cd_status_name(st), msg, cd_status_name(fst),
+                     cd_last_error(ctx));
             finding("cd_binding_load and cd_binding_deserialize disagree", both);
         }
         if (fst != CD_OK && !strstr(cd_last_error(ctx), in_path))

@@ -54,10 +54,16 @@ static void cleanup(void)
 static void setup(void)
 {
     memfd = memfd_create("fuzz_handle_bindfile_input", 0);
-    if (memfd < 0) { perror("memfd_create"); exit(1); }
+    if (memfd < 0) {
+        perror("memfd_create");
+        exit(1);
+    }
     snprintf(in_path, sizeof in_path, "/proc/self/fd/%d", memfd);
     snprintf(out_dir, sizeof out_dir, "%s/fuzz_hb_XXXXXX", access("/dev/shm", W_OK) == 0 ? "/dev/shm" : "/tmp");
-    if (!mkdtemp(out_dir)) { perror("mkdtemp"); exit(1); }
+    if (!mkdtemp(out_dir)) {
+        perror("mkdtemp");
+        exit(1);
+    }
     snprintf(out_path, sizeof out_path, "%s/again.cgb", out_dir);
     atexit(cleanup);
     cd_context_options o;
@@ -65,7 +71,10 @@ static void setup(void)
     o.backend = CD_BACKEND_REFERENCE;
     o.memory_limit = (size_t)256 << 20;
     char err[256];
-    if (cd_context_create(&o, &ctx, err, sizeof err) != CD_OK) { fprintf(stderr, "%s\n", err); exit(1); }
+    if (cd_context_create(&o, &ctx, err, sizeof err) != CD_OK) {
+        fprintf(stderr, "%s\n", err);
+        exit(1);
+    }
 }
 
 static int write_input(const uint8_t *data, size_t size)
@@ -128,8 +137,9 @@ static void check_structure(const cd_handle_binding *hb)
         if (!isfinite(base[i])) finding("accepted non-finite base position", NULL);
     cd_solver_options so;
     cd_handle_binding_solver(hb, &so);
-    if (so.method != CD_METHOD_LAPLACIAN || (so.laplacian != CD_LAPLACIAN_UNIFORM && so.laplacian !=
-        CD_LAPLACIAN_COTAN) || (so.exact != 0 && so.exact != 1) || !isfinite(so.weight) || so.weight <= 0)
+    if (so.method != CD_METHOD_LAPLACIAN ||
+        (so.laplacian != CD_LAPLACIAN_UNIFORM && so.laplacian != CD_LAPLACIAN_COTAN) ||
+        (so.exact != 0 && so.exact != 1) || !isfinite(so.weight) || so.weight <= 0)
         finding("accepted binding with an invalid solver", NULL);
 }
 
@@ -215,8 +225,7 @@ static void check_saved(const cd_handle_binding *hb, const uint8_t *data, size_t
     double *t = malloc(sizeof(double) * 3 * (size_t)h), *b = malloc(sizeof(double) * 3 * (size_t)n);
     if (!t || !b) abort();
     for (int64_t i = 0; i < h; i++)
-        for (int c = 0; c < 3; c++)
-            t[3 * i + c] = rc[3 * (size_t)hs[i] + (size_t)c] + offset(i, c);
+        for (int c = 0; c < 3; c++) t[3 * i + c] = rc[3 * (size_t)hs[i] + (size_t)c] + offset(i, c);
     if (cd_handle_binding_pose(ctx, back, hs, t, h, b, 3 * (size_t)n) != CD_OK)
         finding("the reloaded copy does not pose", cd_last_error(ctx));
     if (memcmp(b, posed, sizeof(double) * 3 * (size_t)n) != 0) finding("the reloaded copy poses differently", NULL);

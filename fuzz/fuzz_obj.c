@@ -49,11 +49,17 @@ static void finding(const char *what, const char *detail)
 static void setup(void)
 {
     memfd = memfd_create("fuzz_obj_input", 0);
-    if (memfd < 0) { perror("memfd_create"); exit(1); }
+    if (memfd < 0) {
+        perror("memfd_create");
+        exit(1);
+    }
     snprintf(in_path, sizeof in_path, "/proc/self/fd/%d", memfd);
     const char *base = access("/dev/shm", W_OK) == 0 ? "/dev/shm" : getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp";
     snprintf(out_dir, sizeof out_dir, "%s/fuzz_obj.XXXXXX", base);
-    if (!mkdtemp(out_dir)) { perror("mkdtemp"); exit(1); }
+    if (!mkdtemp(out_dir)) {
+        perror("mkdtemp");
+        exit(1);
+    }
     snprintf(out_path, sizeof out_path, "%s/out.obj", out_dir);
     atexit(remove_out_dir);
     cd_context_options o;
@@ -61,7 +67,10 @@ static void setup(void)
     o.backend = CD_BACKEND_REFERENCE; /* no OpenCL in the fuzzer */
     o.precision = CD_PRECISION_DOUBLE;
     char err[256];
-    if (cd_context_create(&o, &ctx, err, sizeof err) != CD_OK) { fprintf(stderr, "%s\n", err); exit(1); }
+    if (cd_context_create(&o, &ctx, err, sizeof err) != CD_OK) {
+        fprintf(stderr, "%s\n", err);
+        exit(1);
+    }
 }
 
 static int write_input(const uint8_t *data, size_t size)
@@ -129,7 +138,8 @@ static void as_cage(const cd_mesh *m)
             for (int k = 0; k < 3; k++) c[k] += v[3 * i + k] / nv;
         memcpy(pts, c, sizeof c);
         np = 1;
-        for (int32_t i = 0; i < nv && np < 9; i += 1 + nv / 8, np++) memcpy(pts + 3 * np, v + 3 * i, 3 * sizeof(double));
+        for (int32_t i = 0; i < nv && np < 9; i += 1 + nv / 8, np++)
+            memcpy(pts + 3 * np, v + 3 * i, 3 * sizeof(double));
         double w[9];
         int64_t outside = 0;
         st = cd_cage_winding(ctx, cage, pts, np, w, &outside);

@@ -115,7 +115,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     for (int i = 0; i < n; i++) {
         size_t len = size - pos;
         if (i < n - 1) {
-            if (pos + 2 > size) { n = i; break; }
+            if (pos + 2 > size) {
+                n = i;
+                break;
+            }
             len = (size_t)data[pos] | (size_t)data[pos + 1] << 8;
             pos += 2;
             if (len > size - pos) len = size - pos;

@@ -77,7 +77,8 @@ static void check_scene(scene *sc)
     }
     double *targets = malloc(sizeof(double) * 3 * (size_t)(sc->handle_count ? sc->handle_count : 1));
     if (!targets) abort();
-    double frames[] = {sc->start, sc->start + 0.5 * sc->frames, sc->start + sc->frames - 1.0, -1e9, 1e12, sc->start - 0.25};
+    double frames[] = {sc->start,       sc->start + 0.5 * sc->frames, sc->start + sc->frames - 1.0, -1e9, 1e12,
+                       sc->start - 0.25};
     for (size_t f = 0; f < sizeof frames / sizeof *frames; f++) scene_targets(sc, rest, frames[f], targets);
     for (int g = 0; g < sc->group_count; g++) {
         double t[3], R[9], s[3];

@@ -152,13 +152,13 @@ const char *cd_status_name(cd_status status);
 typedef struct cd_context cd_context;
 
 typedef enum cd_backend {
-    CD_BACKEND_OPENCL = 0,    /* OpenCL kernels (default) */
-    CD_BACKEND_REFERENCE = 1  /* plain double-precision C, no OpenCL */
+    CD_BACKEND_OPENCL = 0,   /* OpenCL kernels (default) */
+    CD_BACKEND_REFERENCE = 1 /* plain double-precision C, no OpenCL */
 } cd_backend;
 
 typedef enum cd_precision {
-    CD_PRECISION_SINGLE = 0,  /* float weights (default) */
-    CD_PRECISION_DOUBLE = 1   /* double weights; OpenCL needs cl_khr_fp64 */
+    CD_PRECISION_SINGLE = 0, /* float weights (default) */
+    CD_PRECISION_DOUBLE = 1  /* double weights; OpenCL needs cl_khr_fp64 */
 } cd_precision;
 
 typedef enum cd_log_level { CD_LOG_INFO = 0, CD_LOG_WARNING = 1 } cd_log_level;
@@ -172,15 +172,15 @@ typedef void (*cd_log_fn)(void *user, cd_log_level level, const char *message);
 typedef int (*cd_progress_fn)(void *user, const char *what, double fraction);
 
 typedef struct cd_context_options {
-    size_t struct_size;       /* sizeof(cd_context_options): set by cd_context_options_init */
+    size_t struct_size; /* sizeof(cd_context_options): set by cd_context_options_init */
     cd_backend backend;
     cd_precision precision;
-    int device_index;         /* index into cd_list_devices order; -1 = first CPU, else first */
-    cd_log_fn log;            /* may be NULL */
+    int device_index; /* index into cd_list_devices order; -1 = first CPU, else first */
+    cd_log_fn log;    /* may be NULL */
     void *log_user;
-    cd_progress_fn progress;  /* may be NULL */
+    cd_progress_fn progress; /* may be NULL */
     void *progress_user;
-    size_t memory_limit;      /* bytes the weights may use; 0 = physical memory */
+    size_t memory_limit; /* bytes the weights may use; 0 = physical memory */
 } cd_context_options;
 
 /* Fills the defaults: struct_size, OpenCL, single precision, device -1, no
@@ -195,8 +195,7 @@ void cd_context_options_init(cd_context_options *options);
  * message is written to err (err_size bytes at most, NUL-terminated).
  * Errors: CD_ERR_ARGUMENT (out NULL, unknown backend or precision, a
  * struct_size this library does not read), CD_ERR_MEMORY. */
-cd_status cd_context_create(const cd_context_options *options, cd_context **out,
-                            char *err, size_t err_size);
+cd_status cd_context_create(const cd_context_options *options, cd_context **out, char *err, size_t err_size);
 /* Releases the context and its OpenCL objects.  Objects made with it stay
  * valid (they do not refer to it).  NULL is accepted. */
 void cd_context_destroy(cd_context *ctx);
@@ -228,11 +227,11 @@ cd_status cd_device_name(cd_context *ctx, char *buf, size_t buf_size, size_t *ne
 typedef struct cd_cage cd_cage;
 
 typedef struct cd_cage_report {
-    size_t struct_size;     /* set by the caller: sizeof(cd_cage_report) */
-    int flipped;            /* 1 if the cage was inward and has been reoriented */
-    double diagonal;        /* bounding-box diagonal */
-    double min_edge;        /* shortest edge */
-    double volume;          /* enclosed volume (positive) */
+    size_t struct_size; /* set by the caller: sizeof(cd_cage_report) */
+    int flipped;        /* 1 if the cage was inward and has been reoriented */
+    double diagonal;    /* bounding-box diagonal */
+    double min_edge;    /* shortest edge */
+    double volume;      /* enclosed volume (positive) */
 } cd_cage_report;
 
 /* Copies and validates a cage (vertices: vertex_count x 3, triangles:
@@ -245,9 +244,8 @@ typedef struct cd_cage_report {
  * a warning to the log callback).  report (may be NULL) is filled on
  * success.  Other errors: CD_ERR_ARGUMENT (out, vertices or triangles
  * NULL), CD_ERR_MEMORY. */
-cd_status cd_cage_create(cd_context *ctx, const double *vertices, int64_t vertex_count,
-                         const int32_t *triangles, int64_t triangle_count,
-                         cd_cage **out, cd_cage_report *report /* may be NULL */);
+cd_status cd_cage_create(cd_context *ctx, const double *vertices, int64_t vertex_count, const int32_t *triangles,
+                         int64_t triangle_count, cd_cage **out, cd_cage_report *report /* may be NULL */);
 void cd_cage_destroy(cd_cage *cage); /* NULL is accepted */
 /* Queries (0 / NULL for a NULL cage). */
 int64_t cd_cage_vertex_count(const cd_cage *cage);
@@ -260,8 +258,8 @@ const int32_t *cd_cage_triangles(const cd_cage *cage); /* as oriented by the cag
  * NULL) receives point_count values; *outside_count (may be NULL) counts
  * points below 0.5.  Errors: CD_ERR_ARGUMENT (NULL ctx or cage, NULL points
  * with point_count > 0, point_count < 0), CD_ERR_MEMORY, CD_ERR_DEVICE. */
-cd_status cd_cage_winding(cd_context *ctx, const cd_cage *cage, const double *points,
-                          int64_t point_count, double *winding, int64_t *outside_count);
+cd_status cd_cage_winding(cd_context *ctx, const cd_cage *cage, const double *points, int64_t point_count,
+                          double *winding, int64_t *outside_count);
 
 /* ------------------------------------------------------------------ */
 /* Binding: mean value coordinates of points with respect to a cage.    */
@@ -281,10 +279,8 @@ uint64_t cd_binding_bytes(int64_t point_count, int64_t cage_vertex_count, cd_pre
  * coordinate), CD_ERR_MEMORY (the message names the bytes needed and the
  * limit), CD_ERR_DEVICE (OpenCL), CD_ERR_CANCELLED (progress callback).
  * Points outside the cage are bound too (their coordinates are defined). */
-cd_status cd_bind(cd_context *ctx, const cd_cage *cage, const double *points,
-                  int64_t point_count, cd_binding **out);
-cd_status cd_bind_f(cd_context *ctx, const cd_cage *cage, const float *points,
-                    int64_t point_count, cd_binding **out);
+cd_status cd_bind(cd_context *ctx, const cd_cage *cage, const double *points, int64_t point_count, cd_binding **out);
+cd_status cd_bind_f(cd_context *ctx, const cd_cage *cage, const float *points, int64_t point_count, cd_binding **out);
 void cd_binding_destroy(cd_binding *binding); /* NULL is accepted */
 
 /* Queries (0 / NULL / CD_PRECISION_SINGLE for a NULL binding). */
@@ -317,16 +313,15 @@ const int32_t *cd_binding_triangles(const cd_binding *binding, int64_t *triangle
  * (row_capacity values).  ctx may be NULL (only used for the message).
  * Errors: CD_ERR_ARGUMENT (NULL binding or row, a point outside
  * 0..point_count-1, a row shorter than cage_vertex_count). */
-cd_status cd_binding_weights(cd_context *ctx, const cd_binding *binding, int64_t point,
-                             double *row, size_t row_capacity);
+cd_status cd_binding_weights(cd_context *ctx, const cd_binding *binding, int64_t point, double *row,
+                             size_t row_capacity);
 
 /* Checks a deformed cage against the bound one: vertex count, finite
  * coordinates and, if triangles is not NULL, the same triangles (either
  * winding).  Errors: CD_ERR_ARGUMENT (NULL binding or cage_vertices),
  * CD_ERR_INPUT (the message says what differs). */
-cd_status cd_binding_check_cage(cd_context *ctx, const cd_binding *binding,
-                                const double *cage_vertices, int64_t vertex_count,
-                                const int32_t *triangles, int64_t triangle_count);
+cd_status cd_binding_check_cage(cd_context *ctx, const cd_binding *binding, const double *cage_vertices,
+                                int64_t vertex_count, const int32_t *triangles, int64_t triangle_count);
 
 /* Deformed points for a deformed cage into the caller's out (point_count x
  * 3 doubles, or floats for cd_evaluate_f and cd_evaluate_ff; out_capacity
@@ -339,12 +334,12 @@ cd_status cd_binding_check_cage(cd_context *ctx, const cd_binding *binding,
  * Errors: CD_ERR_ARGUMENT (NULL ctx, binding, cage or out; deformed_len or
  * out_capacity too small: nothing written), CD_ERR_INPUT (a non-finite cage
  * coordinate), CD_ERR_MEMORY, CD_ERR_DEVICE. */
-cd_status cd_evaluate(cd_context *ctx, const cd_binding *binding, const double *deformed_cage,
-                      size_t deformed_len, double *out, size_t out_capacity);
-cd_status cd_evaluate_f(cd_context *ctx, const cd_binding *binding, const double *deformed_cage,
-                        size_t deformed_len, float *out, size_t out_capacity);
-cd_status cd_evaluate_ff(cd_context *ctx, const cd_binding *binding, const float *deformed_cage,
-                         size_t deformed_len, float *out, size_t out_capacity);
+cd_status cd_evaluate(cd_context *ctx, const cd_binding *binding, const double *deformed_cage, size_t deformed_len,
+                      double *out, size_t out_capacity);
+cd_status cd_evaluate_f(cd_context *ctx, const cd_binding *binding, const double *deformed_cage, size_t deformed_len,
+                        float *out, size_t out_capacity);
+cd_status cd_evaluate_ff(cd_context *ctx, const cd_binding *binding, const float *deformed_cage, size_t deformed_len,
+                         float *out, size_t out_capacity);
 
 /* Several frames in one pass over the weights (a matrix-matrix product):
  * cages holds frame_count deformed cages one after the other (each
@@ -354,10 +349,10 @@ cd_status cd_evaluate_ff(cd_context *ctx, const cd_binding *binding, const float
  * Results equal cd_evaluate_f frame by frame (to float rounding).
  * frame_count 0 does nothing.  Errors: as cd_evaluate; CD_ERR_ARGUMENT
  * also for frame_count < 0. */
-cd_status cd_evaluate_batch(cd_context *ctx, const cd_binding *binding, int64_t frame_count,
-                            const double *cages, size_t cages_len, float *out, size_t out_capacity);
-cd_status cd_evaluate_batch_ff(cd_context *ctx, const cd_binding *binding, int64_t frame_count,
-                               const float *cages, size_t cages_len, float *out, size_t out_capacity);
+cd_status cd_evaluate_batch(cd_context *ctx, const cd_binding *binding, int64_t frame_count, const double *cages,
+                            size_t cages_len, float *out, size_t out_capacity);
+cd_status cd_evaluate_batch_ff(cd_context *ctx, const cd_binding *binding, int64_t frame_count, const float *cages,
+                               size_t cages_len, float *out, size_t out_capacity);
 
 /* Bind files (format in README "Bind file"), from a path or from memory.
  * Save is atomic: the file appears whole or not at all.  Load and
@@ -374,10 +369,8 @@ cd_status cd_binding_load(cd_context *ctx, const char *path, cd_binding **out);
  * smaller buffer is CD_ERR_ARGUMENT and nothing is written.  The bytes are
  * those cd_binding_save writes. */
 uint64_t cd_binding_serialized_size(const cd_binding *binding);
-cd_status cd_binding_serialize(cd_context *ctx, const cd_binding *binding,
-                               void *buffer, size_t buffer_size);
-cd_status cd_binding_deserialize(cd_context *ctx, const void *buffer, size_t size,
-                                 cd_binding **out);
+cd_status cd_binding_serialize(cd_context *ctx, const cd_binding *binding, void *buffer, size_t buffer_size);
+cd_status cd_binding_deserialize(cd_context *ctx, const void *buffer, size_t size, cd_binding **out);
 
 /* ------------------------------------------------------------------ */
 /* Cage solver: Laplacian least squares / ARAP from handle targets.     */
@@ -388,13 +381,13 @@ typedef enum cd_laplacian { CD_LAPLACIAN_UNIFORM = 0, CD_LAPLACIAN_COTAN = 1 } c
 typedef enum cd_method { CD_METHOD_LAPLACIAN = 0, CD_METHOD_ARAP = 1 } cd_method;
 
 typedef struct cd_solver_options {
-    size_t struct_size;     /* sizeof(cd_solver_options): set by cd_solver_options_init */
+    size_t struct_size; /* sizeof(cd_solver_options): set by cd_solver_options_init */
     cd_method method;
     cd_laplacian laplacian;
-    double weight;          /* handle weight w (penalty form); default 1 */
-    int exact;              /* 1: handles met exactly (unknowns eliminated) */
-    int arap_iterations;    /* ARAP: most iterations per solve; default 10 */
-    double arap_tolerance;  /* ARAP: stop when relative change < this; default 1e-6 */
+    double weight;         /* handle weight w (penalty form); default 1 */
+    int exact;             /* 1: handles met exactly (unknowns eliminated) */
+    int arap_iterations;   /* ARAP: most iterations per solve; default 10 */
+    double arap_tolerance; /* ARAP: stop when relative change < this; default 1e-6 */
 } cd_solver_options;
 
 /* Fills the defaults (Laplacian, uniform, weight 1, penalty form, 10 ARAP
@@ -407,22 +400,20 @@ void cd_solver_options_init(cd_solver_options *options);
  * (NULL cage, handles or out; handle_count < 1; an invalid option),
  * CD_ERR_INPUT (a handle out of range or repeated, a cage component
  * without a handle), CD_ERR_SOLVER (CHOLMOD failed), CD_ERR_MEMORY. */
-cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *handles,
-                           int64_t handle_count, const cd_solver_options *options,
-                           cd_solver **out);
+cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *handles, int64_t handle_count,
+                           const cd_solver_options *options, cd_solver **out);
 void cd_solver_destroy(cd_solver *solver); /* NULL is accepted */
 /* Replaces the handle set: numeric refactorisation, symbolic analysis
  * reused.  Errors as cd_solver_create; on failure the solver keeps its
  * previous handles and stays usable. */
-cd_status cd_solver_set_handles(cd_context *ctx, cd_solver *solver, const int32_t *handles,
-                                int64_t handle_count);
+cd_status cd_solver_set_handles(cd_context *ctx, cd_solver *solver, const int32_t *handles, int64_t handle_count);
 /* targets: handle_count x 3 (in the order of the handle set) in an array of
  * targets_len values; out: the caller's cage_vertex_count x 3 doubles
  * (capacity in values).  Errors: CD_ERR_ARGUMENT (NULL solver, targets or
  * out; targets_len or out too small: nothing written), CD_ERR_INPUT (a
  * non-finite target), CD_ERR_SOLVER. */
-cd_status cd_solver_solve(cd_context *ctx, cd_solver *solver, const double *targets, size_t targets_len,
-                          double *out, size_t out_capacity);
+cd_status cd_solver_solve(cd_context *ctx, cd_solver *solver, const double *targets, size_t targets_len, double *out,
+                          size_t out_capacity);
 /* Handles of the current set (0 for NULL): targets hold 3 values each. */
 int64_t cd_solver_handle_count(const cd_solver *solver);
 /* Counters: numeric factorisations and symbolic analyses done so far (0 for
@@ -453,8 +444,8 @@ const int32_t *cd_mesh_triangles(const cd_mesh *mesh);
  * if the input had normals.  Atomic (temporary + rename).  Errors:
  * CD_ERR_ARGUMENT (NULL mesh or path, positions_len too small, a
  * non-finite position), CD_ERR_IO, CD_ERR_MEMORY. */
-cd_status cd_mesh_save_obj(cd_context *ctx, const cd_mesh *mesh, const double *positions,
-                           size_t positions_len, const char *path);
+cd_status cd_mesh_save_obj(cd_context *ctx, const cd_mesh *mesh, const double *positions, size_t positions_len,
+                           const char *path);
 /* Unit vertex normals, area-weighted: each polygon of the mesh adds its
  * vector area (the sum of its fan triangles' cross products) to each of its
  * vertices; a vertex of no polygon or of zero total area gets 0 0 0.  These
@@ -462,20 +453,19 @@ cd_status cd_mesh_save_obj(cd_context *ctx, const cd_mesh *mesh, const double *p
  * cd_mesh_save_obj (NULL: the mesh's own); normals receives vertex_count x
  * 3 doubles (capacity in values).  Errors: CD_ERR_ARGUMENT (NULL mesh or
  * normals, an array too small: nothing written), CD_ERR_MEMORY. */
-cd_status cd_mesh_normals(cd_context *ctx, const cd_mesh *mesh, const double *positions,
-                          size_t positions_len, double *normals, size_t normals_capacity);
+cd_status cd_mesh_normals(cd_context *ctx, const cd_mesh *mesh, const double *positions, size_t positions_len,
+                          double *normals, size_t normals_capacity);
 /* The same from arrays (triangles only): vertices vertex_count x 3,
  * triangles triangle_count x 3.  Errors: CD_ERR_ARGUMENT (a NULL array with
  * a count, a negative or too large count, capacity too small), CD_ERR_INPUT
  * (an index out of range, a non-finite vertex). */
-cd_status cd_vertex_normals(cd_context *ctx, const double *vertices, int64_t vertex_count,
-                            const int32_t *triangles, int64_t triangle_count, double *normals,
-                            size_t normals_capacity);
+cd_status cd_vertex_normals(cd_context *ctx, const double *vertices, int64_t vertex_count, const int32_t *triangles,
+                            int64_t triangle_count, double *normals, size_t normals_capacity);
 /* Writes a plain mesh (v and f lines only) from arrays.  Atomic.  Errors:
  * CD_ERR_ARGUMENT (NULL path, a NULL array with a count, a negative count,
  * a non-finite vertex, an index out of range), CD_ERR_IO, CD_ERR_MEMORY. */
-cd_status cd_write_obj(cd_context *ctx, const char *path, const double *vertices,
-                       int64_t vertex_count, const int32_t *triangles, int64_t triangle_count);
+cd_status cd_write_obj(cd_context *ctx, const char *path, const double *vertices, int64_t vertex_count,
+                       const int32_t *triangles, int64_t triangle_count);
 
 /* ------------------------------------------------------------------ */
 /* Automatic cages (section owned by src/autocage*.c).                  */
@@ -499,25 +489,25 @@ typedef struct cd_autocage_options {
 void cd_autocage_options_init(cd_autocage_options *options);
 
 typedef struct cd_autocage_report {
-    size_t struct_size;      /* set by the caller: sizeof(cd_autocage_report) */
+    size_t struct_size; /* set by the caller: sizeof(cd_autocage_report) */
     int64_t triangle_count, vertex_count;
-    int64_t components;      /* connected pieces of the cage */
-    int64_t genus;           /* total genus (handles) of the cage */
-    int resolution;          /* voxels on the longest axis actually used */
-    int attempts;            /* 1 unless holes had to be closed further to meet the budget */
-    int fallback_box;        /* 1 if the budget could only be met by the bounding box */
-    double diagonal;         /* model bounding-box diagonal */
-    double margin;           /* clearance enforced (absolute) */
-    double closing;          /* closing radius used (absolute) */
-    double min_clearance;    /* smallest distance of a model vertex to the cage (absolute) */
-    double max_distance;     /* largest distance from the cage surface to the model (absolute) */
-    double mean_distance;    /* area-weighted mean distance from the cage surface to the model */
+    int64_t components;   /* connected pieces of the cage */
+    int64_t genus;        /* total genus (handles) of the cage */
+    int resolution;       /* voxels on the longest axis actually used */
+    int attempts;         /* 1 unless holes had to be closed further to meet the budget */
+    int fallback_box;     /* 1 if the budget could only be met by the bounding box */
+    double diagonal;      /* model bounding-box diagonal */
+    double margin;        /* clearance enforced (absolute) */
+    double closing;       /* closing radius used (absolute) */
+    double min_clearance; /* smallest distance of a model vertex to the cage (absolute) */
+    double max_distance;  /* largest distance from the cage surface to the model (absolute) */
+    double mean_distance; /* area-weighted mean distance from the cage surface to the model */
     double cage_volume;
-    double model_volume;     /* the model's enclosed volume if it is closed, else its voxel volume */
-    int model_volume_voxel;  /* 1 if model_volume is a voxel estimate */
-    double volume_ratio;     /* cage_volume / model_volume */
-    int64_t outside_count;   /* model vertices outside the cage (winding < 0.5): 0 for cd_autocage */
-    double seconds;          /* total time */
+    double model_volume;    /* the model's enclosed volume if it is closed, else its voxel volume */
+    int model_volume_voxel; /* 1 if model_volume is a voxel estimate */
+    double volume_ratio;    /* cage_volume / model_volume */
+    int64_t outside_count;  /* model vertices outside the cage (winding < 0.5): 0 for cd_autocage */
+    double seconds;         /* total time */
     double seconds_voxels, seconds_decimation, seconds_validation;
 } cd_autocage_report;
 
@@ -527,11 +517,10 @@ typedef struct cd_autocage_report {
  * they are NULL.  options and report may be NULL.  Distances in the report
  * are measured to the model's vertices (and to points sampled on model
  * triangles longer than the margin). */
-cd_status cd_autocage(cd_context *ctx, const double *vertices, int64_t vertex_count,
-                      const int32_t *triangles, int64_t triangle_count,
-                      const cd_autocage_options *options, double **cage_vertices,
-                      int64_t *cage_vertex_count, int32_t **cage_triangles,
-                      int64_t *cage_triangle_count, cd_autocage_report *report);
+cd_status cd_autocage(cd_context *ctx, const double *vertices, int64_t vertex_count, const int32_t *triangles,
+                      int64_t triangle_count, const cd_autocage_options *options, double **cage_vertices,
+                      int64_t *cage_vertex_count, int32_t **cage_triangles, int64_t *cage_triangle_count,
+                      cd_autocage_report *report);
 
 /* Measures any closed cage against a model, e.g. a published one to compare
  * with: fills the report's counts, components, genus, min_clearance (over
@@ -539,11 +528,9 @@ cd_status cd_autocage(cd_context *ctx, const double *vertices, int64_t vertex_co
  * (model volume exact if the model is closed, else a voxel estimate),
  * outside_count and seconds; diagonal is the model's.  Distances here are to
  * the model vertices only. */
-cd_status cd_autocage_measure(cd_context *ctx, const double *vertices, int64_t vertex_count,
-                              const int32_t *triangles, int64_t triangle_count,
-                              const double *cage_vertices, int64_t cage_vertex_count,
-                              const int32_t *cage_triangles, int64_t cage_triangle_count,
-                              cd_autocage_report *report);
+cd_status cd_autocage_measure(cd_context *ctx, const double *vertices, int64_t vertex_count, const int32_t *triangles,
+                              int64_t triangle_count, const double *cage_vertices, int64_t cage_vertex_count,
+                              const int32_t *cage_triangles, int64_t cage_triangle_count, cd_autocage_report *report);
 
 /* Frees memory the library allocated for the caller (NULL is accepted). */
 void cd_free(void *p);
@@ -694,24 +681,24 @@ typedef enum cd_kernel_cache {
  * normalize (to rounding): bind is the per-bind work, what a benchmark
  * that binds on a warm context measures. */
 typedef struct cd_bind_timings {
-    size_t struct_size;         /* set by the caller: sizeof(cd_bind_timings) */
-    double total;               /* the whole call */
-    double device;              /* OpenCL platform, device, context and queue set-up */
-    double kernels;             /* building the bind kernels and their first run on one tile
+    size_t struct_size; /* set by the caller: sizeof(cd_bind_timings) */
+    double total;       /* the whole call */
+    double device;      /* OpenCL platform, device, context and queue set-up */
+    double kernels;     /* building the bind kernels and their first run on one tile
                                    (where PoCL compiles each kernel for the device) */
     cd_kernel_cache kernel_cache;
-    double bind;                /* the bind proper: all of the call but device and kernels */
-    double prepare;             /* input checks, copies of points and cage, cage geometry, and the
+    double bind;               /* the bind proper: all of the call but device and kernels */
+    double prepare;            /* input checks, copies of points and cage, cage geometry, and the
                                    rest of the call outside the backend */
-    double kernel;              /* the MVC pass over all pairs, with its buffers (OpenCL) or the
+    double kernel;             /* the MVC pass over all pairs, with its buffers (OpenCL) or the
                                    whole double-precision bind (reference backend) */
-    double careful;             /* the careful host path: hard pairs in double/quad precision,
+    double careful;            /* the careful host path: hard pairs in double/quad precision,
                                    points on the cage recomputed whole */
-    double normalize;           /* normalisation, points well outside recomputed in double, release
+    double normalize;          /* normalisation, points well outside recomputed in double, release
                                    of the device buffers */
-    int64_t pairs;              /* points x cage triangles */
-    int64_t careful_pairs;      /* pairs that took the careful path */
-    int64_t recomputed_points;  /* points recomputed whole on the host (on the cage, far outside) */
+    int64_t pairs;             /* points x cage triangles */
+    int64_t careful_pairs;     /* pairs that took the careful path */
+    int64_t recomputed_points; /* points recomputed whole on the host (on the cage, far outside) */
 } cd_bind_timings;
 
 /* Copies the timings of the bind that made the binding into *timings

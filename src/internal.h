@@ -39,26 +39,26 @@ void cd_clear_error(cd_context *ctx);
  * and returns status.  CD_TRY takes a call's status; CD_TRY_ALLOC allocates
  * count elements of *ptr (cd_malloc_array) and fails naming what; the
  * OpenCL code adds CD_CL_CHECK for cl_int results (opencl/runtime.h). */
-#define CD_TRY(expr)                                                                                                   \
-    do {                                                                                                               \
-        status = (expr);                                                                                               \
-        if (status != CD_OK) goto done;                                                                                \
+#define CD_TRY(expr)                    \
+    do {                                \
+        status = (expr);                \
+        if (status != CD_OK) goto done; \
     } while (0)
-#define CD_TRY_ALLOC(ctx, ptr, count, what)                                                                            \
-    do {                                                                                                               \
-        (ptr) = cd_malloc_array((size_t)(count), sizeof *(ptr));                                                       \
-        if (!(ptr)) {                                                                                                  \
-            status = cd_fail_alloc((ctx), (what), (size_t)(count), sizeof *(ptr));                                     \
-            goto done;                                                                                                 \
-        }                                                                                                              \
+#define CD_TRY_ALLOC(ctx, ptr, count, what)                                        \
+    do {                                                                           \
+        (ptr) = cd_malloc_array((size_t)(count), sizeof *(ptr));                   \
+        if (!(ptr)) {                                                              \
+            status = cd_fail_alloc((ctx), (what), (size_t)(count), sizeof *(ptr)); \
+            goto done;                                                             \
+        }                                                                          \
     } while (0)
 
 struct cd_cage {
     int32_t vertex_count;
     int32_t triangle_count;
-    double *vertices;     /* vertex_count x 3 */
-    int32_t *triangles;   /* triangle_count x 3, outward oriented */
-    double diagonal;      /* bounding-box diagonal */
+    double *vertices;   /* vertex_count x 3 */
+    int32_t *triangles; /* triangle_count x 3, outward oriented */
+    double diagonal;    /* bounding-box diagonal */
     double volume;
 };
 
@@ -67,8 +67,8 @@ struct cd_cage {
 #define CD_STRUCT_MIN(type, last_field) (offsetof(type, last_field) + sizeof(((type *)0)->last_field))
 /* CD_ERR_ARGUMENT with a message (to ctx and, if not NULL, err) unless the
  * caller's struct_size is in min_size..full_size. */
-cd_status cd_struct_size_check(cd_context *ctx, char *err, size_t err_size, const char *what,
-                               const void *caller_struct, size_t min_size, size_t full_size);
+cd_status cd_struct_size_check(cd_context *ctx, char *err, size_t err_size, const char *what, const void *caller_struct,
+                               size_t min_size, size_t full_size);
 /* Copies the caller's first struct_size bytes over dst (which holds the
  * defaults); dst->struct_size becomes full_size. */
 void cd_struct_read(void *dst, size_t full_size, const void *caller_struct);

@@ -40,11 +40,11 @@ static int32_t midpoint(test_mesh *m, int32_t *keys, int32_t *vals, int32_t *cou
 test_mesh geom_icosphere(int levels)
 {
     const double g = (1 + sqrt(5.0)) / 2;
-    const double base[12][3] = {{-1, g, 0}, {1, g, 0}, {-1, -g, 0}, {1, -g, 0}, {0, -1, g}, {0, 1, g},
-                                {0, -1, -g}, {0, 1, -g}, {g, 0, -1}, {g, 0, 1}, {-g, 0, -1}, {-g, 0, 1}};
-    const int32_t faces[20][3] = {{0, 11, 5}, {0, 5, 1}, {0, 1, 7}, {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
-                                  {11, 10, 2}, {10, 7, 6}, {7, 1, 8}, {3, 9, 4}, {3, 4, 2}, {3, 2, 6}, {3, 6, 8},
-                                  {3, 8, 9}, {4, 9, 5}, {2, 4, 11}, {6, 2, 10}, {8, 6, 7}, {9, 8, 1}};
+    const double base[12][3] = {{-1, g, 0},  {1, g, 0},  {-1, -g, 0}, {1, -g, 0}, {0, -1, g},  {0, 1, g},
+                                {0, -1, -g}, {0, 1, -g}, {g, 0, -1},  {g, 0, 1},  {-g, 0, -1}, {-g, 0, 1}};
+    const int32_t faces[20][3] = {{0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+                                  {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+                                  {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
     int32_t ntf = 20;
     for (int l = 0; l < levels; l++) ntf *= 4;
     int32_t nvf = ntf / 2 + 2;
@@ -135,7 +135,9 @@ test_mesh geom_subdivide(test_mesh in, int levels)
                 if (found < 0) {
                     found = o.nv++;
                     for (int j = 0; j < 3; j++) o.v[3 * found + j] = 0.5 * (m.v[3 * a + j] + m.v[3 * b + j]);
-                    keys[3 * nk] = lo; keys[3 * nk + 1] = hi; keys[3 * nk + 2] = found;
+                    keys[3 * nk] = lo;
+                    keys[3 * nk + 1] = hi;
+                    keys[3 * nk + 2] = found;
                     nk++;
                 }
                 mid[k] = found;
@@ -150,7 +152,8 @@ test_mesh geom_subdivide(test_mesh in, int levels)
         m = o;
     }
     if (levels == 0) {
-        test_mesh c = {in.nv, in.nt, malloc(sizeof(double) * 3 * (size_t)in.nv), malloc(sizeof(int32_t) * 3 * (size_t)in.nt)};
+        test_mesh c = {in.nv, in.nt, malloc(sizeof(double) * 3 * (size_t)in.nv),
+                       malloc(sizeof(int32_t) * 3 * (size_t)in.nt)};
         memcpy(c.v, in.v, sizeof(double) * 3 * (size_t)in.nv);
         memcpy(c.t, in.t, sizeof(int32_t) * 3 * (size_t)in.nt);
         return c;

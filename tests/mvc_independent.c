@@ -81,8 +81,8 @@ static quad arc(const quad *u, const quad *v, quad *sine)
     return near_pi ? M_PIq - a : a;
 }
 
-static int finish(const quad *acc, quad total, const double *vertices, int32_t nv, const quad *xq,
-                  quad scale, double *w, double *residual)
+static int finish(const quad *acc, quad total, const double *vertices, int32_t nv, const quad *xq, quad scale,
+                  double *w, double *residual)
 {
     if (!(total != 0) || isnanq(total) || isinfq(total)) return MVCQ_ERROR;
     quad r[3] = {-xq[0], -xq[1], -xq[2]};
@@ -95,9 +95,8 @@ static int finish(const quad *acc, quad total, const double *vertices, int32_t n
     return 0;
 }
 
-int mvcq_weights(const double *vertices, int32_t nv, const int32_t *tris, int32_t nt,
-                 const double x[3], int options, double *w, double *residual, int32_t *face,
-                 double *cond)
+int mvcq_weights(const double *vertices, int32_t nv, const int32_t *tris, int32_t nt, const double x[3], int options,
+                 double *w, double *residual, int32_t *face, double *cond)
 {
     if (face) *face = -1;
     if (cond) *cond = 1;

@@ -37,8 +37,7 @@ enum {
  * convex cage, large far outside; 1 when the point is on the cage): the
  * factor by which rounding errors of the contributions grow in the
  * normalised weights.  Returns an MVCQ_ kind. */
-int mvcq_weights(const double *vertices, int32_t vertex_count, const int32_t *triangles,
-                 int32_t triangle_count, const double x[3], int options, double *w,
-                 double *residual, int32_t *face, double *cond);
+int mvcq_weights(const double *vertices, int32_t vertex_count, const int32_t *triangles, int32_t triangle_count,
+                 const double x[3], int options, double *w, double *residual, int32_t *face, double *cond);
 
 #endif

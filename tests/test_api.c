@@ -89,7 +89,10 @@ static void write_file(const char *path, const void *data, size_t size)
 
 /* fd 1 and 2 go to a file between capture_begin and capture_end; the
  * latter returns the number of bytes written and shows them. */
-typedef struct { int out, err; char path[600]; } capture;
+typedef struct {
+    int out, err;
+    char path[600];
+} capture;
 
 static void capture_begin(capture *c, const char *name)
 {
@@ -130,18 +133,18 @@ static long capture_end(capture *c)
 
 /* Runs CALL (which uses the fresh context E) and checks its status is WANT
  * and that E then has a message. */
-#define EXPECT_FAIL(backend, want, call)                                                           \
-    do {                                                                                           \
-        cd_context *E = new_context(backend, CD_PRECISION_SINGLE);                                 \
-        cd_status st_ = (call);                                                                    \
-        const char *msg_ = cd_last_error(E);                                                       \
-        if (st_ != (want))                                                                         \
-            fprintf(stderr, "    %s: status %d (%s), expected %d; message '%s'\n", #call, (int)st_,  \
-                    cd_status_name(st_), (int)(want), msg_);                                       \
-        CHECK(st_ == (want));                                                                      \
+#define EXPECT_FAIL(backend, want, call)                                                            \
+    do {                                                                                            \
+        cd_context *E = new_context(backend, CD_PRECISION_SINGLE);                                  \
+        cd_status st_ = (call);                                                                     \
+        const char *msg_ = cd_last_error(E);                                                        \
+        if (st_ != (want))                                                                          \
+            fprintf(stderr, "    %s: status %d (%s), expected %d; message '%s'\n", #call, (int)st_, \
+                    cd_status_name(st_), (int)(want), msg_);                                        \
+        CHECK(st_ == (want));                                                                       \
         if (!msg_ || !msg_[0]) fprintf(stderr, "    %s: no message\n", #call);                      \
-        CHECK(msg_ && msg_[0]);                                                                    \
-        cd_context_destroy(E);                                                                     \
+        CHECK(msg_ &&msg_[0]);                                                                      \
+        cd_context_destroy(E);                                                                      \
     } while (0)
 #define REF CD_BACKEND_REFERENCE
 #define OCL CD_BACKEND_OPENCL
@@ -171,8 +174,8 @@ static void test_version_and_status(void)
              CAGEDEFORM_VERSION_PATCH);
     CHECK(cd_version() != NULL);
     CHECK(strcmp(cd_version(), want) == 0);
-    cd_status all[] = {CD_OK,        CD_ERR_ARGUMENT, CD_ERR_INPUT,     CD_ERR_IO,      CD_ERR_MEMORY,
-                       CD_ERR_DEVICE, CD_ERR_SOLVER,  CD_ERR_CANCELLED, CD_ERR_INTERNAL};
+    cd_status all[] = {CD_OK,         CD_ERR_ARGUMENT, CD_ERR_INPUT,     CD_ERR_IO,      CD_ERR_MEMORY,
+                       CD_ERR_DEVICE, CD_ERR_SOLVER,   CD_ERR_CANCELLED, CD_ERR_INTERNAL};
     for (size_t i = 0; i < sizeof all / sizeof *all; i++) {
         const char *n = cd_status_name(all[i]);
         CHECK(n && n[0]);
@@ -300,7 +303,11 @@ static void test_cage_errors(void)
     t[4] = t[3]; /* repeated vertex */
     EXPECT_FAIL(REF, CD_ERR_INPUT, cd_cage_create(E, v, m.nv, t, m.nt, &cage, NULL));
     RESET();
-    { int32_t s = t[3]; t[3] = t[4]; t[4] = s; } /* one triangle flipped */
+    {
+        int32_t s = t[3];
+        t[3] = t[4];
+        t[4] = s;
+    } /* one triangle flipped */
     EXPECT_FAIL(REF, CD_ERR_INPUT, cd_cage_create(E, v, m.nv, t, m.nt, &cage, NULL));
     RESET();
     memcpy(t + 3, t, 3 * sizeof(int32_t)); /* duplicate triangle */
@@ -315,7 +322,7 @@ static void test_cage_errors(void)
     memcpy(v + 3 * t[0], v + 3 * t[1], 3 * sizeof(double)); /* zero-area triangles */
     EXPECT_FAIL(REF, CD_ERR_INPUT, cd_cage_create(E, v, m.nv, t, m.nt, &cage, NULL));
     RESET();
-    {   /* a fourth triangle on an edge: not edge-manifold */
+    { /* a fourth triangle on an edge: not edge-manifold */
         int32_t *t2 = malloc(tb + 3 * sizeof(int32_t));
         memcpy(t2, t, tb);
         int32_t opp = -1;
@@ -328,7 +335,11 @@ static void test_cage_errors(void)
     CHECK(cage == NULL);
     /* an inward cage is flipped, and the warning goes to the log callback only */
     RESET();
-    for (int32_t i = 0; i < m.nt; i++) { int32_t s = t[3 * i + 1]; t[3 * i + 1] = t[3 * i + 2]; t[3 * i + 2] = s; }
+    for (int32_t i = 0; i < m.nt; i++) {
+        int32_t s = t[3 * i + 1];
+        t[3 * i + 1] = t[3 * i + 2];
+        t[3 * i + 2] = s;
+    }
     int logged = 0;
     cd_context_options o;
     cd_context_options_init(&o);
@@ -410,7 +421,7 @@ static void test_binding_errors(void)
     pf[1] = INFINITY;
     EXPECT_FAIL(REF, CD_ERR_INPUT, cd_bind_f(E, cage, pf, 1, &b));
     CHECK(b == NULL);
-    {   /* a memory limit below the weights: refused with the bytes needed */
+    { /* a memory limit below the weights: refused with the bytes needed */
         cd_context_options o;
         cd_context_options_init(&o);
         o.backend = REF;
@@ -421,7 +432,7 @@ static void test_binding_errors(void)
         CHECK(strstr(cd_last_error(small), "GiB") != NULL);
         cd_context_destroy(small);
     }
-    {   /* cancellation from the progress callback, both backends */
+    { /* cancellation from the progress callback, both backends */
         for (int be = 0; be < 2; be++) {
             if (be == 1 && !opencl_available()) break;
             int calls = 0;
@@ -523,19 +534,19 @@ static void test_binding_errors(void)
             double *cages = malloc(sizeof(double) * 6 * (size_t)m.nv);
             memcpy(cages, m.v, sizeof(double) * 3 * (size_t)m.nv);
             memcpy(cages + 3 * m.nv, m.v, sizeof(double) * 3 * (size_t)m.nv);
-            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, NULL, 2, cages, (size_t)2 * CAGE_LEN(NULL), batch,
-                                                              6 * (size_t)n));
-            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, 2, NULL, (size_t)2 * CAGE_LEN(b), batch,
-                                                              6 * (size_t)n));
-            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, 2, cages, (size_t)2 * CAGE_LEN(b), NULL,
-                                                              6 * (size_t)n));
-            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, 2, cages, (size_t)2 * CAGE_LEN(b), batch,
-                                                              6 * (size_t)n - 1));
-            EXPECT_FAIL(B, CD_ERR_ARGUMENT, cd_evaluate_batch(E, b, -1, cages, (size_t)1 * CAGE_LEN(b), batch,
-                                                              6 * (size_t)n));
+            EXPECT_FAIL(B, CD_ERR_ARGUMENT,
+                        cd_evaluate_batch(E, NULL, 2, cages, (size_t)2 * CAGE_LEN(NULL), batch, 6 * (size_t)n));
+            EXPECT_FAIL(B, CD_ERR_ARGUMENT,
+                        cd_evaluate_batch(E, b, 2, NULL, (size_t)2 * CAGE_LEN(b), batch, 6 * (size_t)n));
+            EXPECT_FAIL(B, CD_ERR_ARGUMENT,
+                        cd_evaluate_batch(E, b, 2, cages, (size_t)2 * CAGE_LEN(b), NULL, 6 * (size_t)n));
+            EXPECT_FAIL(B, CD_ERR_ARGUMENT,
+                        cd_evaluate_batch(E, b, 2, cages, (size_t)2 * CAGE_LEN(b), batch, 6 * (size_t)n - 1));
+            EXPECT_FAIL(B, CD_ERR_ARGUMENT,
+                        cd_evaluate_batch(E, b, -1, cages, (size_t)1 * CAGE_LEN(b), batch, 6 * (size_t)n));
             cages[3 * m.nv + 4] = NAN;
-            EXPECT_FAIL(B, CD_ERR_INPUT, cd_evaluate_batch(E, b, 2, cages, (size_t)2 * CAGE_LEN(b), batch,
-                                                           6 * (size_t)n));
+            EXPECT_FAIL(B, CD_ERR_INPUT,
+                        cd_evaluate_batch(E, b, 2, cages, (size_t)2 * CAGE_LEN(b), batch, 6 * (size_t)n));
             free(batch);
             free(cages);
         }
@@ -738,7 +749,7 @@ static void test_solver_errors(void)
     o.arap_tolerance = -1;
     EXPECT_FAIL(REF, CD_ERR_ARGUMENT, cd_solver_create(E, cage, h, 3, &o, &s));
     CHECK(s == NULL);
-    {   /* two separate cubes, handles on one only: singular */
+    { /* two separate cubes, handles on one only: singular */
         test_mesh q = geom_cube();
         double v2[48];
         int32_t t2[72];
@@ -1000,7 +1011,10 @@ static void test_threads_reference(void) { threads_case(REF, CD_PRECISION_DOUBLE
 
 static void test_threads_opencl(void)
 {
-    if (!opencl_available()) { test_skip("no OpenCL device"); return; }
+    if (!opencl_available()) {
+        test_skip("no OpenCL device");
+        return;
+    }
     threads_case(OCL, CD_PRECISION_SINGLE);
 }
 

@@ -18,7 +18,10 @@ static cd_context *context_for(cd_backend backend)
     if (cd_context_create(&o, &ctx, NULL, 0) != CD_OK) return NULL;
     if (backend == CD_BACKEND_OPENCL) {
         char name[256];
-        if (cd_device_name(ctx, name, sizeof name, NULL) != CD_OK) { cd_context_destroy(ctx); return NULL; }
+        if (cd_device_name(ctx, name, sizeof name, NULL) != CD_OK) {
+            cd_context_destroy(ctx);
+            return NULL;
+        }
     }
     return ctx;
 }
@@ -49,7 +52,10 @@ static void test_short_deformed_cage(void)
     double *p = inner_points(n);
     for (int be = 0; be < 2; be++) {
         cd_context *ctx = context_for(be ? CD_BACKEND_OPENCL : CD_BACKEND_REFERENCE);
-        if (!ctx) { test_skip("no OpenCL device"); continue; }
+        if (!ctx) {
+            test_skip("no OpenCL device");
+            continue;
+        }
         cd_cage *cage = NULL;
         cd_binding *b = NULL;
         CHECK(cd_cage_create(ctx, ico.v, ico.nv, ico.t, ico.nt, &cage, NULL) == CD_OK);
@@ -111,7 +117,10 @@ static void test_float_deformed_cage(void)
     }
     for (int be = 0; be < 2; be++) {
         cd_context *ctx = context_for(be ? CD_BACKEND_OPENCL : CD_BACKEND_REFERENCE);
-        if (!ctx) { test_skip("no OpenCL device"); continue; }
+        if (!ctx) {
+            test_skip("no OpenCL device");
+            continue;
+        }
         cd_cage *cage = NULL;
         cd_binding *b = NULL;
         CHECK(cd_cage_create(ctx, ico.v, ico.nv, ico.t, ico.nt, &cage, NULL) == CD_OK);
@@ -192,8 +201,8 @@ static void test_struct_sizes(void)
     unsigned char *raw = malloc(sizeof(cd_autocage_report) + 8);
     memset(raw, 0xAB, sizeof(cd_autocage_report) + 8);
     memcpy(raw, &old, sizeof old);
-    CHECK(cd_autocage(ctx, cube.v, cube.nv, cube.t, cube.nt, &ao, &cv, &cnv, &ct, &cnt,
-                      (cd_autocage_report *)raw) == CD_OK);
+    CHECK(cd_autocage(ctx, cube.v, cube.nv, cube.t, cube.nt, &ao, &cv, &cnv, &ct, &cnt, (cd_autocage_report *)raw) ==
+          CD_OK);
     cd_autocage_report rep;
     memcpy(&rep, raw, sizeof rep);
     CHECK(rep.struct_size == old && rep.triangle_count == cnt && rep.vertex_count == cnv);

@@ -50,7 +50,9 @@ static double now_s(void)
 /* Manifoldness: every directed edge once, its reverse once; the faces   */
 /* around every vertex form a single fan.                                */
 
-typedef struct { int32_t a, b, face; } dedge;
+typedef struct {
+    int32_t a, b, face;
+} dedge;
 static int cmp_dedge(const void *x, const void *y)
 {
     const dedge *p = x, *q = y;
@@ -89,10 +91,13 @@ static int is_closed_manifold(const double *v, int32_t nv, const int32_t *t, int
     if (ok) qsort(e, ne, sizeof *e, cmp_dedge);
     for (size_t i = 0; ok && i < ne; i++) {
         if (i + 1 < ne && e[i].a == e[i + 1].a && e[i].b == e[i + 1].b) ok = 0; /* edge used twice one way */
-        if (!find_dedge(e, ne, e[i].b, e[i].a)) ok = 0;                       /* open or inconsistent */
+        if (!find_dedge(e, ne, e[i].b, e[i].a)) ok = 0;                         /* open or inconsistent */
     }
     for (int32_t x = 0; ok && x < nv; x++) {
-        if (deg[x] < 3) { ok = 0; break; } /* unused or degenerate vertex */
+        if (deg[x] < 3) {
+            ok = 0;
+            break;
+        } /* unused or degenerate vertex */
         /* walk the fan: from face f with edge (x, y), the next face has edge (x, z) where f = (x, y, z) */
         size_t lo = 0, hi = ne;
         while (lo < hi) {
@@ -104,7 +109,10 @@ static int is_closed_manifold(const double *v, int32_t nv, const int32_t *t, int
         int32_t steps = 0, y = start->b;
         do {
             const dedge *d = find_dedge(e, ne, x, y);
-            if (!d) { ok = 0; break; }
+            if (!d) {
+                ok = 0;
+                break;
+            }
             const int32_t *f = t + 3 * (size_t)d->face;
             int k = f[0] == x ? 0 : f[1] == x ? 1 : 2;
             y = f[(k + 2) % 3];
@@ -186,7 +194,8 @@ static int tri_tri_disjoint_intersect(const double *const A[3], const double *co
     for (int k = 0; k < 3; k++) da[k] = vdot(n2, A[k]) + d2;
     if ((da[0] > 0 && da[1] > 0 && da[2] > 0) || (da[0] < 0 && da[1] < 0 && da[2] < 0)) return 0;
     double L = 0;
-    for (int k = 0; k < 3; k++) L = fmax(L, fmax(fabs(A[k][0] - B[k][0]), fmax(fabs(A[k][1] - B[k][1]), fabs(A[k][2] - B[k][2]))));
+    for (int k = 0; k < 3; k++)
+        L = fmax(L, fmax(fabs(A[k][0] - B[k][0]), fmax(fabs(A[k][1] - B[k][1]), fabs(A[k][2] - B[k][2]))));
     if (fabs(db[0]) < 1e-12 * sc1 * L && fabs(db[1]) < 1e-12 * sc1 * L && fabs(db[2]) < 1e-12 * sc1 * L)
         return coplanar_overlap(n1, A, B);
     /* general position: some edge of one crosses the other */
@@ -251,8 +260,7 @@ static int64_t count_self_intersections(const double *v, const int32_t *t, int32
                 vsub(e2, B[2], B[0]);
                 vcross(n2, e1, e2);
                 bad += vdot(n1, n2) < -(1 - 1e-12) * sqrt(vdot(n1, n1) * vdot(n2, n2));
-            } else
-                bad++;
+            } else bad++;
         }
     return bad;
 }
@@ -336,7 +344,8 @@ static double diagonal(const double *v, int32_t n)
             lo[k] = fmin(lo[k], v[3 * (size_t)i + k]);
             hi[k] = fmax(hi[k], v[3 * (size_t)i + k]);
         }
-    return sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) + (hi[2] - lo[2]) * (hi[2] - lo[2]));
+    return sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
+                (hi[2] - lo[2]) * (hi[2] - lo[2]));
 }
 
 /* ------------------------------------------------------------------ */
@@ -418,12 +427,14 @@ static void check_cage(const char *name, const double *mv, int32_t mn, const int
     if (!(clearance >= margin * diag * (1 - 1e-9)))
         fprintf(stderr, "    %s: clearance %.9g < margin %.9g\n", name, clearance, margin * diag);
     CHECK(clearance >= margin * diag * (1 - 1e-9));
-    CHECK(fabs(clearance - r->rep.min_clearance) <= 1e-9 * diag + 1e-3 * clearance || r->rep.min_clearance <= clearance);
+    CHECK(fabs(clearance - r->rep.min_clearance) <= 1e-9 * diag + 1e-3 * clearance ||
+          r->rep.min_clearance <= clearance);
     CHECK_NEAR(r->rep.cage_volume, signed_volume(r->v, r->t, r->nt), 1e-9 * r->rep.cage_volume);
-    fprintf(stderr, "    %-28s %5d tris %4d verts  %d piece(s) genus %d  max %.4f mean %.4f of diag  vol/model %.3f%s  %.2f s\n",
-            name, (int)r->nt, (int)r->nv, (int)r->rep.components, (int)r->rep.genus, r->rep.max_distance / diag,
-            r->rep.mean_distance / diag,
-            r->rep.volume_ratio, r->rep.model_volume_voxel ? " (voxel)" : "", r->seconds);
+    fprintf(
+        stderr,
+        "    %-28s %5d tris %4d verts  %d piece(s) genus %d  max %.4f mean %.4f of diag  vol/model %.3f%s  %.2f s\n",
+        name, (int)r->nt, (int)r->nv, (int)r->rep.components, (int)r->rep.genus, r->rep.max_distance / diag,
+        r->rep.mean_distance / diag, r->rep.volume_ratio, r->rep.model_volume_voxel ? " (voxel)" : "", r->seconds);
 }
 
 static int make_cage(const double *mv, int32_t mn, const int32_t *mt, int32_t mnt, int32_t budget, double margin,
@@ -455,7 +466,8 @@ static void free_result(cage_result *r)
 static void run_and_check(const char *name, const test_mesh *m, int32_t budget, double margin, cage_result *keep)
 {
     cage_result r;
-    if (make_cage(m->v, m->nv, m->t, m->nt, budget, margin, &r)) check_cage(name, m->v, m->nv, m->t, m->nt, margin, budget, &r);
+    if (make_cage(m->v, m->nv, m->t, m->nt, budget, margin, &r))
+        check_cage(name, m->v, m->nv, m->t, m->nt, margin, budget, &r);
     if (keep) *keep = r;
     else free_result(&r);
 }
@@ -545,7 +557,8 @@ static test_mesh torus(double R, double r, int nu, int nv)
         }
     for (int j = 0; j < nv; j++)
         for (int i = 0; i < nu; i++) {
-            int32_t a = j * nu + i, bb = j * nu + (i + 1) % nu, c = ((j + 1) % nv) * nu + (i + 1) % nu, d = ((j + 1) % nv) * nu + i;
+            int32_t a = j * nu + i, bb = j * nu + (i + 1) % nu, c = ((j + 1) % nv) * nu + (i + 1) % nu,
+                    d = ((j + 1) % nv) * nu + i;
             add_t(&b, a, bb, c);
             add_t(&b, a, c, d);
         }
@@ -607,11 +620,11 @@ static void test_u_shape(void)
     run_and_check("U shape, 300", &b.m, 300, 0.01, &r);
     double hull = 20.0;
     fprintf(stderr, "    U: cage volume %.3f / hull %.1f = %.3f\n", r.rep.cage_volume, hull, r.rep.cage_volume / hull);
-    CHECK(r.rep.cage_volume / hull < 0.85);          /* spanning the gap would give about 1 */
-    CHECK(winding_at(&r, 2.5, 2.5, 0.5) < 0.5);     /* the middle of the gap is outside */
+    CHECK(r.rep.cage_volume / hull < 0.85);     /* spanning the gap would give about 1 */
+    CHECK(winding_at(&r, 2.5, 2.5, 0.5) < 0.5); /* the middle of the gap is outside */
     free_result(&r);
     run_and_check("U shape, 40", &b.m, 40, 0.01, &r);
-    CHECK(winding_at(&r, 2.5, 3.0, 0.5) < 0.5);     /* even with 40 triangles */
+    CHECK(winding_at(&r, 2.5, 3.0, 0.5) < 0.5); /* even with 40 triangles */
     free_result(&r);
     geom_free(&b.m);
 }
@@ -641,7 +654,7 @@ static void test_broken_mesh(void)
         const double *c = s.v + 3 * s.t[3 * f];
         if (c[2] > 0.93) continue; /* the hole */
         add_t(&b, s.t[3 * f], s.t[3 * f + 1], s.t[3 * f + 2]);
-        if (f % 7 == 0) add_t(&b, s.t[3 * f], s.t[3 * f + 1], s.t[3 * f + 2]); /* duplicate */
+        if (f % 7 == 0) add_t(&b, s.t[3 * f], s.t[3 * f + 1], s.t[3 * f + 2]);  /* duplicate */
         if (f % 11 == 0) add_t(&b, s.t[3 * f], s.t[3 * f + 2], s.t[3 * f + 1]); /* flipped duplicate */
     }
     int32_t fin = add_v(&b, 1.3, 0, 0); /* fin on edge 0-... : a third face on an existing edge */
@@ -664,7 +677,8 @@ static void test_point_cloud(void)
         if (x * x + y * y + z * z < 1 && (x > -0.2 || z > 0.3)) add_v(&b, 2 * x, y, 0.5 * z);
     }
     cage_result r;
-    if (make_cage(b.m.v, b.m.nv, NULL, 0, 80, 0.02, &r)) check_cage("point cloud", b.m.v, b.m.nv, NULL, 0, 0.02, 80, &r);
+    if (make_cage(b.m.v, b.m.nv, NULL, 0, 80, 0.02, &r))
+        check_cage("point cloud", b.m.v, b.m.nv, NULL, 0, 0.02, 80, &r);
     free_result(&r);
     geom_free(&b.m);
 }
@@ -833,8 +847,9 @@ static void pair(const char *name, const char *cage_file)
         CHECK(st == CD_OK);
         double d = pr.diagonal;
         if (st == CD_OK)
-            fprintf(stderr, "    published %s: vol/model %.3f max %.4f mean %.4f, %lld outside; generated: vol/model %.3f "
-                            "max %.4f mean %.4f\n",
+            fprintf(stderr,
+                    "    published %s: vol/model %.3f max %.4f mean %.4f, %lld outside; generated: vol/model %.3f "
+                    "max %.4f mean %.4f\n",
                     cage_file, pr.volume_ratio, pr.max_distance / d, pr.mean_distance / d, (long long)pr.outside_count,
                     r.rep.volume_ratio, r.rep.max_distance / d, r.rep.mean_distance / d);
         cd_context_destroy(ctx);

@@ -28,14 +28,16 @@ static void batch_case(cd_backend backend, cd_precision precision)
         CHECK(st == CD_OK);
         double *cages = malloc(sizeof(double) * 3 * (size_t)m.nv * (size_t)frames);
         for (int f = 0; f < frames; f++)
-            for (int i = 0; i < 3 * m.nv; i++) cages[(size_t)f * 3 * (size_t)m.nv + (size_t)i] = m.v[i] * (1 + 0.05 * f) + geom_random(&s, -0.1, 0.1);
-        float *batch = malloc(sizeof(float) * 3 * (size_t)n * (size_t)frames), *one = malloc(sizeof(float) * 3 * (size_t)n);
+            for (int i = 0; i < 3 * m.nv; i++)
+                cages[(size_t)f * 3 * (size_t)m.nv + (size_t)i] = m.v[i] * (1 + 0.05 * f) + geom_random(&s, -0.1, 0.1);
+        float *batch = malloc(sizeof(float) * 3 * (size_t)n * (size_t)frames),
+              *one = malloc(sizeof(float) * 3 * (size_t)n);
         CHECK(cd_evaluate_batch(ctx, b, frames, cages, (size_t)frames * CAGE_LEN(b), batch,
                                 3 * (size_t)n * (size_t)frames) == CD_OK);
         double e = 0;
         for (int f = 0; f < frames; f++) {
-            CHECK(cd_evaluate_f(ctx, b, cages + (size_t)f * 3 * (size_t)m.nv, CAGE_LEN(b), one,
-                                3 * (size_t)n) == CD_OK);
+            CHECK(cd_evaluate_f(ctx, b, cages + (size_t)f * 3 * (size_t)m.nv, CAGE_LEN(b), one, 3 * (size_t)n) ==
+                  CD_OK);
             for (int i = 0; i < 3 * n; i++) e = fmax(e, fabs(one[i] - batch[(size_t)f * 3 * (size_t)n + (size_t)i]));
         }
         CHECK(e < 2e-6);
@@ -93,7 +95,8 @@ static void test_host_kernels_match_opencl(void)
     CHECK(cd_bind(host, cage, p, n, &b) == CD_OK);
     double *cages = malloc(sizeof(double) * 3 * (size_t)m.nv * (size_t)frames);
     for (int f = 0; f < frames; f++)
-        for (int i = 0; i < 3 * m.nv; i++) cages[(size_t)f * 3 * (size_t)m.nv + (size_t)i] = m.v[i] * (1 - 0.03 * f) + geom_random(&s, -0.1, 0.1);
+        for (int i = 0; i < 3 * m.nv; i++)
+            cages[(size_t)f * 3 * (size_t)m.nv + (size_t)i] = m.v[i] * (1 - 0.03 * f) + geom_random(&s, -0.1, 0.1);
     const size_t len = 3 * (size_t)n, blen = len * (size_t)frames;
     double *od[2] = {malloc(sizeof(double) * len), malloc(sizeof(double) * len)};
     float *of[2] = {malloc(sizeof(float) * len), malloc(sizeof(float) * len)};

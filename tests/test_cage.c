@@ -107,7 +107,9 @@ static void test_degenerate_and_duplicate(void)
     test_mesh m = geom_cube();
     int32_t *t = malloc(sizeof(int32_t) * 39);
     memcpy(t, m.t, sizeof(int32_t) * 36);
-    t[36] = 0; t[37] = 2; t[38] = 1; /* triangle 1 again */
+    t[36] = 0;
+    t[37] = 2;
+    t[38] = 1; /* triangle 1 again */
     expect_refused(m.v, m.nv, t, 13, "duplicates");
     memcpy(t, m.t, sizeof(int32_t) * 36);
     t[3 * 5 + 1] = t[3 * 5]; /* repeats a vertex */
@@ -157,8 +159,9 @@ static void test_winding_both_backends(void)
         double w[5];
         int64_t outside = -1;
         cd_status st = cd_cage_winding(ctx, cage, pts, 5, w, &outside);
-        if (st == CD_ERR_DEVICE) { test_skip(cd_last_error(ctx)); }
-        else {
+        if (st == CD_ERR_DEVICE) {
+            test_skip(cd_last_error(ctx));
+        } else {
             CHECK(st == CD_OK);
             double tol = backend ? 1e-12 : 1e-5;
             CHECK_NEAR(w[0], 1, tol);

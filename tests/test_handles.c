@@ -100,7 +100,10 @@ static void solvers_case(cd_backend backend)
         if (variant == 3) so.weight = 0.25;
         cd_handle_binding *hb = NULL;
         cd_status st = cd_bind_handles(c.ctx, c.cage, c.p, c.n, c.handles, 6, &so, &hb);
-        if (st == CD_ERR_DEVICE) { test_skip(cd_last_error(c.ctx)); break; }
+        if (st == CD_ERR_DEVICE) {
+            test_skip(cd_last_error(c.ctx));
+            break;
+        }
         CHECK(st == CD_OK);
         if (!hb) break;
         CHECK(cd_handle_binding_point_count(hb) == c.n);
@@ -253,7 +256,11 @@ static void test_handles_file_forged(void)
     CHECK(size > 64 && size < (1 << 22) && buf);
     /* the solver fields follow the rest cage, cage triangles, rest points and the 6 handles */
     size_t handles = 64 + 24 * (size_t)c.m.nv + 12 * (size_t)c.m.nt + 24 * (size_t)c.n, solver = handles + 4 * 6;
-    struct { size_t at; int32_t value; const char *message; } cases[] = {
+    struct {
+        size_t at;
+        int32_t value;
+        const char *message;
+    } cases[] = {
         {0, 0, NULL},
         {solver + 4, 1, NULL},
         {solver + 4, 2, "exact-handles flag 2 is neither 0 nor 1"},

@@ -43,18 +43,27 @@ static double rnd(double lo, double hi)
 static void *xmalloc(size_t n)
 {
     void *p = malloc(n ? n : 1);
-    if (!p) { fprintf(stderr, "out of memory\n"); exit(2); }
+    if (!p) {
+        fprintf(stderr, "out of memory\n");
+        exit(2);
+    }
     return p;
 }
 static void *xcalloc(size_t n, size_t s)
 {
     void *p = calloc(n ? n : 1, s ? s : 1);
-    if (!p) { fprintf(stderr, "out of memory\n"); exit(2); }
+    if (!p) {
+        fprintf(stderr, "out of memory\n");
+        exit(2);
+    }
     return p;
 }
 
 static double dot3(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-static void sub3(const double *a, const double *b, double *c) { for (int k = 0; k < 3; k++) c[k] = a[k] - b[k]; }
+static void sub3(const double *a, const double *b, double *c)
+{
+    for (int k = 0; k < 3; k++) c[k] = a[k] - b[k];
+}
 static void cross3(const double *a, const double *b, double *c)
 {
     c[0] = a[1] * b[2] - a[2] * b[1];
@@ -214,7 +223,11 @@ static cage_t voxel_cage(const char *name, const int n[3], double *const grid[3]
                             }
                             q[m] = map[key];
                         }
-                        if (!side) { int32_t s = q[1]; q[1] = q[3]; q[3] = s; } /* -axis: reversed */
+                        if (!side) {
+                            int32_t s = q[1];
+                            q[1] = q[3];
+                            q[3] = s;
+                        } /* -axis: reversed */
                         int32_t *t = c.t + 3 * c.nt;
                         if ((i + j + k + axis) % 2 == 0) {
                             t[0] = q[0], t[1] = q[1], t[2] = q[2], t[3] = q[0], t[4] = q[2], t[5] = q[3];
@@ -267,7 +280,11 @@ static void orient_outward_convex(cage_t *c)
         sub3(c->v + 3 * f[1], c->v + 3 * f[0], e1);
         sub3(c->v + 3 * f[2], c->v + 3 * f[0], e2);
         cross3(e1, e2, nn);
-        if (dot3(nn, c->v + 3 * f[0]) < 0) { int32_t s = f[1]; f[1] = f[2]; f[2] = s; }
+        if (dot3(nn, c->v + 3 * f[0]) < 0) {
+            int32_t s = f[1];
+            f[1] = f[2];
+            f[2] = s;
+        }
     }
 }
 
@@ -278,11 +295,11 @@ static cage_t make_icosphere(const char *name, int levels)
     c.name = name;
     c.convex = 1;
     const double p = (1 + sqrt(5.0)) / 2;
-    const double base[12][3] = {{-1, p, 0}, {1, p, 0}, {-1, -p, 0}, {1, -p, 0}, {0, -1, p}, {0, 1, p},
-                                {0, -1, -p}, {0, 1, -p}, {p, 0, -1}, {p, 0, 1}, {-p, 0, -1}, {-p, 0, 1}};
-    const int faces[20][3] = {{0, 11, 5}, {0, 5, 1}, {0, 1, 7}, {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
-                              {11, 10, 2}, {10, 7, 6}, {7, 1, 8}, {3, 9, 4}, {3, 4, 2}, {3, 2, 6}, {3, 6, 8},
-                              {3, 8, 9}, {4, 9, 5}, {2, 4, 11}, {6, 2, 10}, {8, 6, 7}, {9, 8, 1}};
+    const double base[12][3] = {{-1, p, 0},  {1, p, 0},  {-1, -p, 0}, {1, -p, 0}, {0, -1, p},  {0, 1, p},
+                                {0, -1, -p}, {0, 1, -p}, {p, 0, -1},  {p, 0, 1},  {-p, 0, -1}, {-p, 0, 1}};
+    const int faces[20][3] = {{0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+                              {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+                              {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
     int nt = 20, nv = 12;
     for (int l = 0; l < levels; l++) nt *= 4;
     int maxv = 12 + 30 * (1 << (2 * levels)); /* generous */
@@ -306,7 +323,10 @@ static cage_t make_icosphere(const char *name, int levels)
                 int32_t a = cur[3 * t + k], b = cur[3 * t + (k + 1) % 3];
                 int32_t lo = a < b ? a : b, hi = a < b ? b : a, found = -1;
                 for (int32_t e = 0; e < ne; e++)
-                    if (ea[3 * e] == lo && ea[3 * e + 1] == hi) { found = ea[3 * e + 2]; break; }
+                    if (ea[3 * e] == lo && ea[3 * e + 1] == hi) {
+                        found = ea[3 * e + 2];
+                        break;
+                    }
                 if (found < 0) {
                     double q[3];
                     for (int j = 0; j < 3; j++) q[j] = (c.v[3 * a + j] + c.v[3 * b + j]) / 2;
@@ -404,17 +424,48 @@ static void tri_normal(const cage_t *c, int32_t t, double *n)
 /* Point sets                                                           */
 
 enum {
-    CAT_INTERIOR, CAT_OUTSIDE, CAT_FAR, CAT_VERTEX, CAT_EDGE, CAT_FACE,
-    CAT_NEAR_VERTEX_IN, CAT_NEAR_VERTEX_OUT, CAT_NEAR_EDGE_IN, CAT_NEAR_EDGE_OUT,
-    CAT_NEAR_FACE_IN, CAT_NEAR_FACE_OUT, CAT_VNEAR_FACE_IN, CAT_VNEAR_FACE_OUT,
-    CAT_PLANE_OUT, CAT_PLANE_IN, CAT_WALL_EDGE, CAT_WALL_NEAR_IN, CAT_WALL_NEAR_OUT, CAT_ELEV, CAT_COUNT
+    CAT_INTERIOR,
+    CAT_OUTSIDE,
+    CAT_FAR,
+    CAT_VERTEX,
+    CAT_EDGE,
+    CAT_FACE,
+    CAT_NEAR_VERTEX_IN,
+    CAT_NEAR_VERTEX_OUT,
+    CAT_NEAR_EDGE_IN,
+    CAT_NEAR_EDGE_OUT,
+    CAT_NEAR_FACE_IN,
+    CAT_NEAR_FACE_OUT,
+    CAT_VNEAR_FACE_IN,
+    CAT_VNEAR_FACE_OUT,
+    CAT_PLANE_OUT,
+    CAT_PLANE_IN,
+    CAT_WALL_EDGE,
+    CAT_WALL_NEAR_IN,
+    CAT_WALL_NEAR_OUT,
+    CAT_ELEV,
+    CAT_COUNT
 };
-static const char *cat_names[CAT_COUNT] = {
-    "interior", "outside", "far", "on-vertex", "on-edge", "on-face",
-    "1e-9 vertex in", "1e-9 vertex out", "1e-9 edge in", "1e-9 edge out",
-    "1e-9 face in", "1e-9 face out", "1e-12 face in", "1e-12 face out",
-    "face plane out", "face plane in", "wall shared edge", "1e-9 wall in", "1e-9 wall out",
-    "at switch elevations"};
+static const char *cat_names[CAT_COUNT] = {"interior",
+                                           "outside",
+                                           "far",
+                                           "on-vertex",
+                                           "on-edge",
+                                           "on-face",
+                                           "1e-9 vertex in",
+                                           "1e-9 vertex out",
+                                           "1e-9 edge in",
+                                           "1e-9 edge out",
+                                           "1e-9 face in",
+                                           "1e-9 face out",
+                                           "1e-12 face in",
+                                           "1e-12 face out",
+                                           "face plane out",
+                                           "face plane in",
+                                           "wall shared edge",
+                                           "1e-9 wall in",
+                                           "1e-9 wall out",
+                                           "at switch elevations"};
 
 typedef struct point_t {
     double x[3];
@@ -434,8 +485,8 @@ typedef struct case_t {
     cd_cage *cd;
     point_t *p;
     int np, cap;
-    double *xyz;    /* np x 3 */
-    double *indep;  /* np x nv, independent weights */
+    double *xyz;   /* np x 3 */
+    double *indep; /* np x nv, independent weights */
     int *indep_kind;
     double *indep_residual;
     int indep_done;
@@ -450,7 +501,10 @@ static point_t *add_point(case_t *cs, const double *x, int cat)
     if (cs->np == cs->cap) {
         cs->cap = cs->cap ? 2 * cs->cap : 256;
         point_t *grown = realloc(cs->p, sizeof *grown * (size_t)cs->cap);
-        if (!grown) { fprintf(stderr, "out of memory\n"); exit(2); }
+        if (!grown) {
+            fprintf(stderr, "out of memory\n");
+            exit(2);
+        }
         cs->p = grown;
     }
     point_t *p = &cs->p[cs->np++];
@@ -606,8 +660,9 @@ static void build_points(case_t *cs, int n_interior, int n_outside, int n_vertex
                             s * dist * diag * nn[k];
                 in = cage_inside(c, pt);
                 if (in >= 0)
-                    add_point(cs, pt, lv ? (in ? CAT_VNEAR_FACE_IN : CAT_VNEAR_FACE_OUT)
-                                         : (in ? CAT_NEAR_FACE_IN : CAT_NEAR_FACE_OUT));
+                    add_point(cs, pt,
+                              lv ? (in ? CAT_VNEAR_FACE_IN : CAT_VNEAR_FACE_OUT)
+                                 : (in ? CAT_NEAR_FACE_IN : CAT_NEAR_FACE_OUT));
             }
     }
     /* in the plane of a face, off the triangle: p0 + alpha e1 + beta e2 */
@@ -818,8 +873,8 @@ static void build_cases(void)
     /* C: in the planes of the notch's walls, through the interior (inside)
      * and beyond the cage or inside the notch (outside) */
     const double cpts[][3] = {{-0.25, 0.5, 0.1}, {-0.25, -0.5, -0.3}, {-0.5, -0.25, 0.2}, {-0.625, 0.25, -0.125},
-                              {1.0, -0.25, 0.2}, {0.25, 0.25, 0.7}, {-0.25, 0.0, 0.75}, {0.3, 0.0, 0.5},
-                              {0.3, 0.0, -0.5}, {0.6, -0.25, -0.7}, {0.1, 0.0, 0.0}};
+                              {1.0, -0.25, 0.2}, {0.25, 0.25, 0.7},   {-0.25, 0.0, 0.75}, {0.3, 0.0, 0.5},
+                              {0.3, 0.0, -0.5},  {0.6, -0.25, -0.7},  {0.1, 0.0, 0.0}};
     for (size_t i = 0; i < sizeof cpts / sizeof cpts[0]; i++) {
         int in = cage_inside(&cases[C_CSHAPE].cage, cpts[i]);
         if (in >= 0) add_point(&cases[C_CSHAPE], cpts[i], in ? CAT_PLANE_IN : CAT_PLANE_OUT);
@@ -830,7 +885,8 @@ static void build_cases(void)
         cd_cage_report rep = {.struct_size = sizeof rep};
         cd_status st = cd_cage_create(reference_ctx(), c->v, c->nv, c->t, c->nt, &cases[i].cd, &rep);
         CHECK(st == CD_OK); /* a valid closed, consistently oriented cage */
-        if (st != CD_OK) fprintf(stderr, "    generated cage %s refused: %s\n", c->name, cd_last_error(reference_ctx()));
+        if (st != CD_OK)
+            fprintf(stderr, "    generated cage %s refused: %s\n", c->name, cd_last_error(reference_ctx()));
         CHECK(st != CD_OK || rep.flipped == 0); /* generated outward */
         independent_weights(&cases[i]);
     }
@@ -855,7 +911,10 @@ static const double *case_weights(case_t *cs, int b)
 {
     if (cs->bind_state[b] == 0) {
         cd_context *ctx = backend_context(b);
-        if (!ctx) { cs->bind_state[b] = -1; return NULL; }
+        if (!ctx) {
+            cs->bind_state[b] = -1;
+            return NULL;
+        }
         cd_status st = cd_bind(ctx, cs->cd, cs->xyz, cs->np, &cs->bind[b]);
         CHECK(st == CD_OK);
         if (st != CD_OK) {
@@ -965,9 +1024,11 @@ static void check_linear_precision(int b)
             double tol = backends[b].ptol * tol_factor(cs, &cs->p[i]);
             if (!(e <= tol) || !(eu <= tol)) {
                 if (bad++ < 3)
-                    fprintf(stderr, "    %s %s point %d (%s) %.17g %.17g %.17g: |sum w p - x|/diag %.3g, |sum w - 1| %.3g > %.1g\n",
-                            backends[b].name, c->name, i, cat_names[cs->p[i].cat], cs->p[i].x[0], cs->p[i].x[1],
-                            cs->p[i].x[2], e, eu, tol);
+                    fprintf(
+                        stderr,
+                        "    %s %s point %d (%s) %.17g %.17g %.17g: |sum w p - x|/diag %.3g, |sum w - 1| %.3g > %.1g\n",
+                        backends[b].name, c->name, i, cat_names[cs->p[i].cat], cs->p[i].x[0], cs->p[i].x[1],
+                        cs->p[i].x[2], e, eu, tol);
             }
         }
         CHECK(bad == 0);
@@ -1007,13 +1068,15 @@ static void check_affine(int b)
         double A[9], t[3], det;
         do {
             for (int k = 0; k < 9; k++) A[k] = (k % 4 == 0 ? 1 : 0) + rnd(-0.4, 0.4);
-            det = A[0] * (A[4] * A[8] - A[5] * A[7]) - A[1] * (A[3] * A[8] - A[5] * A[6]) + A[2] * (A[3] * A[7] - A[4] * A[6]);
+            det = A[0] * (A[4] * A[8] - A[5] * A[7]) - A[1] * (A[3] * A[8] - A[5] * A[6]) +
+                  A[2] * (A[3] * A[7] - A[4] * A[6]);
         } while (fabs(det) < 0.5);
         for (int k = 0; k < 3; k++) t[k] = rnd(-2, 2);
         double *P = xmalloc(sizeof(double) * 3 * (size_t)c->nv);
         for (int32_t j = 0; j < c->nv; j++)
             for (int r = 0; r < 3; r++)
-                P[3 * j + r] = A[3 * r] * c->v[3 * j] + A[3 * r + 1] * c->v[3 * j + 1] + A[3 * r + 2] * c->v[3 * j + 2] + t[r];
+                P[3 * j + r] = A[3 * r] * c->v[3 * j] + A[3 * r + 1] * c->v[3 * j + 1] +
+                               A[3 * r + 2] * c->v[3 * j + 2] + t[r];
         double *out = xmalloc(sizeof(double) * 3 * (size_t)cs->np);
         cd_context *ctx = backend_context(b);
         cd_status st = cd_evaluate(ctx, cs->bind[b], P, CAGE_LEN(cs->bind[b]), out, 3 * (size_t)cs->np);
@@ -1063,7 +1126,10 @@ static void check_translation(int b)
         double *P0 = xmalloc(sizeof(double) * 3 * (size_t)cs->np);
         for (int i = 0; i < 3 * cs->np; i++) P0[i] = nearbyint(cs->xyz[i] * 1099511627776.0) / 1099511627776.0;
         double *W0 = bind_weights(b, cs, P0, cs->np);
-        if (!W0) { free(P0); return; }
+        if (!W0) {
+            free(P0);
+            return;
+        }
         for (int oi = 0; oi < 2; oi++) {
             const double *t = offsets[oi];
             double *V = xmalloc(sizeof(double) * 3 * (size_t)c->nv), *P = xmalloc(sizeof(double) * 3 * (size_t)cs->np);
@@ -1096,7 +1162,8 @@ static void check_translation(int b)
                 D0[j] = c->v[j] + d;
                 D[j] = V[j] + d;
             }
-            double *out = xmalloc(sizeof(double) * 3 * (size_t)cs->np), *out0 = xmalloc(sizeof(double) * 3 * (size_t)cs->np);
+            double *out = xmalloc(sizeof(double) * 3 * (size_t)cs->np),
+                   *out0 = xmalloc(sizeof(double) * 3 * (size_t)cs->np);
             double pe = 0;
             cd_binding *bind0 = NULL;
             CHECK(cd_bind(ctx, cs->cd, P0, cs->np, &bind0) == CD_OK);
@@ -1109,9 +1176,12 @@ static void check_translation(int b)
                     pe = fmax(pe, norm3(r) / c->diag / tol_factor(cs, &cs->p[i]));
                 }
             }
-            fprintf(stderr, "    [%s] %-8s offset %5g: max |w(moved) - w| %.2g (inside/near points), worst |diff| / tolerance %.2g "
-                            "(point %d, %s); cd_evaluate |out - t - out0| / diag / tolerance factor %.2g\n",
-                    backends[b].name, c->name, t[0], emax, enorm, worst, worst >= 0 ? cat_names[cs->p[worst].cat] : "-", pe);
+            fprintf(
+                stderr,
+                "    [%s] %-8s offset %5g: max |w(moved) - w| %.2g (inside/near points), worst |diff| / tolerance %.2g "
+                "(point %d, %s); cd_evaluate |out - t - out0| / diag / tolerance factor %.2g\n",
+                backends[b].name, c->name, t[0], emax, enorm, worst, worst >= 0 ? cat_names[cs->p[worst].cat] : "-",
+                pe);
             CHECK(bad == 0);
             CHECK(pe <= backends[b].ptol);
             free(V), free(P), free(row), free(D), free(D0), free(out), free(out0);
@@ -1158,7 +1228,9 @@ static void check_independent(int b)
             double tol = backends[b].wtol * tol_factor(cs, &cs->p[i]);
             if (!(e <= tol)) {
                 if (bad++ < 4)
-                    fprintf(stderr, "    %s %s point %d (%s) (%.17g, %.17g, %.17g): weight %d = %.17g, independent %.17g (|diff| %.3g > %.1g)\n",
+                    fprintf(stderr,
+                            "    %s %s point %d (%s) (%.17g, %.17g, %.17g): weight %d = %.17g, independent %.17g "
+                            "(|diff| %.3g > %.1g)\n",
                             backends[b].name, c->name, i, cat_names[cs->p[i].cat], cs->p[i].x[0], cs->p[i].x[1],
                             cs->p[i].x[2], jw, w[jw], q[jw], e, tol);
             }
@@ -1210,8 +1282,10 @@ static void check_surface(int b)
         CHECK(bad == 0);
         CHECK(n > 0);
         if (c->dyadic) CHECK(nexact == n); /* the generator built them exactly */
-        fprintf(stderr, "    [%s] %-8s surface (%d points, %d exact): max |w - piecewise linear| vertex %.2g edge %.2g face %.2g\n",
-                backends[b].name, c->name, n, nexact, emax[0], emax[1], emax[2]);
+        fprintf(
+            stderr,
+            "    [%s] %-8s surface (%d points, %d exact): max |w - piecewise linear| vertex %.2g edge %.2g face %.2g\n",
+            backends[b].name, c->name, n, nexact, emax[0], emax[1], emax[2]);
         free(expect);
     }
 }
@@ -1248,8 +1322,9 @@ static void test_float_vs_double(void)
         stat_print(&st, "max |w_float - w_double|", "cl_float vs ref", c->name);
         CHECK(bad == 0);
     }
-    fprintf(stderr, "    max weight difference OpenCL float vs reference double: inside/on/near the surface %.3g; "
-                    "outside (> 1e-3 diag from the surface, not far) %.3g; far (2-20 diagonals) %.3g\n",
+    fprintf(stderr,
+            "    max weight difference OpenCL float vs reference double: inside/on/near the surface %.3g; "
+            "outside (> 1e-3 diag from the surface, not far) %.3g; far (2-20 diagonals) %.3g\n",
             in_near, outside, far);
 }
 
@@ -1306,7 +1381,8 @@ static void check_continuity(int b)
         double n2[3];
         tri_normal(c, other, n2);
         for (int k = 0; k < 3; k++) edir[k] = -(n[k] + n2[k]);
-        if (norm3(edir) < 1e-9) memcpy(edir, n, sizeof edir), edir[0] = -edir[0], edir[1] = -edir[1], edir[2] = -edir[2];
+        if (norm3(edir) < 1e-9)
+            memcpy(edir, n, sizeof edir), edir[0] = -edir[0], edir[1] = -edir[1], edir[2] = -edir[2];
         normalize3(edir);
 
         /* (a) approach q and e from inside (and q from outside):
@@ -1328,8 +1404,7 @@ static void check_continuity(int b)
             for (int32_t j = 0; j < c->nv; j++) expect_row[j] = 0;
             if (seq < 2)
                 for (int k = 0; k < 3; k++) expect_row[f[k]] += bq[k];
-            else
-                expect_row[f[0]] += 0.5, expect_row[f[1]] += 0.5;
+            else expect_row[f[0]] += 0.5, expect_row[f[1]] += 0.5;
             double err[NA];
             for (int s = 0; s < NA; s++) err[s] = row_diff(W + (size_t)(seq * NA + s) * c->nv, expect_row, c->nv);
             /* error ~ C d (1 + log(d0 / d)), C from the first sample */
@@ -1341,12 +1416,16 @@ static void check_continuity(int b)
                 if (dist[s] == 0) bound = floor_;
                 if (!(err[s] <= bound) || !(err[s] <= 1.5 * err[s - 1] + floor_)) { /* bound, monotone enough */
                     ok = 0;
-                    fprintf(stderr, "    d = %g: |w - linear| %.3g (bound %.3g, previous %.3g)\n", dist[s], err[s], bound, err[s - 1]);
+                    fprintf(stderr, "    d = %g: |w - linear| %.3g (bound %.3g, previous %.3g)\n", dist[s], err[s],
+                            bound, err[s - 1]);
                 }
             }
             CHECK(ok);
             fprintf(stderr, "    [%s] %-8s approach %-11s: |w - linear| at d = 1e-3..1e-13, 0:", backends[b].name,
-                    c->name, seq == 0 ? "face inside" : seq == 1 ? "face outside" : "edge inside");
+                    c->name,
+                    seq == 0   ? "face inside"
+                    : seq == 1 ? "face outside"
+                               : "edge inside");
             for (int s = 0; s < NA; s++) fprintf(stderr, " %.2g", err[s]);
             fprintf(stderr, "%s\n", ok ? "" : "  <- not converging like O(d log d)");
             free(expect_row);
@@ -1365,7 +1444,7 @@ static void check_continuity(int b)
         }
         enum { NS = 12 };
         double heights[NS] = {1e-13 * diag, 1e-4 * dmin, 0.02 * dmin, 1e-12 * diag, 1e-10 * diag, 1e-8 * diag,
-                              1e-6 * diag, 1e-5 * diag, 1e-3 * diag, 0.015 * dmin, 0.03 * dmin, 2e-4 * dmin};
+                              1e-6 * diag,  1e-5 * diag, 1e-3 * diag, 0.015 * dmin, 0.03 * dmin,  2e-4 * dmin};
         const int nstep = 8;
         double *P = xmalloc(sizeof(double) * 3 * (size_t)(nstep + 2 * NS));
         for (int s = 0; s < nstep; s++)
@@ -1376,7 +1455,10 @@ static void check_continuity(int b)
                 for (int k = 0; k < 3; k++) P[3 * (nstep + 2 * s + side) + k] = q[k] - h * n[k];
             }
         W = bind_weights(b, cs, P, nstep + 2 * NS);
-        if (!W) { free(P); return; }
+        if (!W) {
+            free(P);
+            return;
+        }
         double jmax = 0, smax = 0;
         int ok = 1;
         for (int s = 0; s + 1 < nstep; s++) {
@@ -1385,7 +1467,8 @@ static void check_continuity(int b)
             /* O(1e-7): the gradient (grad / diag, measured above) times the step */
             if (!(d <= 4 * grad * 1e-7 + floor_)) {
                 ok = 0;
-                fprintf(stderr, "    step %d -> %d (1e-7 diag each): |dw| = %.3g > %.3g\n", s, s + 1, d, 4 * grad * 1e-7 + floor_);
+                fprintf(stderr, "    step %d -> %d (1e-7 diag each): |dw| = %.3g > %.3g\n", s, s + 1, d,
+                        4 * grad * 1e-7 + floor_);
             }
         }
         for (int s = 0; s < NS; s++) {
@@ -1417,7 +1500,8 @@ static void check_winding(int b)
     build_cases();
     cd_context *ctx = backend_context(b);
     if (!ctx) return;
-    const double tol = backends[b].precision == CD_PRECISION_SINGLE || backends[b].backend == CD_BACKEND_OPENCL ? 1e-4 : 1e-10;
+    const double tol = backends[b].precision == CD_PRECISION_SINGLE || backends[b].backend == CD_BACKEND_OPENCL ? 1e-4
+                                                                                                                : 1e-10;
     for (int ci = 0; ci < C_COUNT; ci++) {
         case_t *cs = &cases[ci];
         const cage_t *c = &cs->cage;
@@ -1461,7 +1545,8 @@ static void check_winding(int b)
     /* an inward-oriented cube is flipped by cd_cage_create: still 1 inside */
     cage_t *cube = &cases[C_CUBE].cage;
     int32_t *tf = xmalloc(sizeof(int32_t) * 3 * (size_t)cube->nt);
-    for (int32_t t = 0; t < cube->nt; t++) tf[3 * t] = cube->t[3 * t], tf[3 * t + 1] = cube->t[3 * t + 2], tf[3 * t + 2] = cube->t[3 * t + 1];
+    for (int32_t t = 0; t < cube->nt; t++)
+        tf[3 * t] = cube->t[3 * t], tf[3 * t + 1] = cube->t[3 * t + 2], tf[3 * t + 2] = cube->t[3 * t + 1];
     cd_cage *inward = NULL;
     cd_cage_report rep = {.struct_size = sizeof rep};
     CHECK(cd_cage_create(ctx, cube->v, cube->nv, tf, cube->nt, &inward, &rep) == CD_OK);
@@ -1527,8 +1612,9 @@ static void test_independent_self(void)
             if (!cs->p[i].exp_n) CHECK(k == MVCQ_REGULAR);
         }
     }
-    fprintf(stderr, "    quad linear-precision residual |sum w p - x| / diag / conditioning: max %.2g (points in a face's "
-                    "plane: %.2g; raw max over all %.2g; worst: %s, %s); kinds regular %d vertex %d edge %d face %d\n",
+    fprintf(stderr,
+            "    quad linear-precision residual |sum w p - x| / diag / conditioning: max %.2g (points in a face's "
+            "plane: %.2g; raw max over all %.2g; worst: %s, %s); kinds regular %d vertex %d edge %d face %d\n",
             rmax, rplane, rraw, cases[rcase].cage.name, cat_names[rworst], counts[0], counts[1], counts[2], counts[3]);
     /* near a face the paper's sin(h) ~ (distance / size)^2 keeps only
      * eps_q / sin(h) relative digits (a factor common to the triangle's
@@ -1577,8 +1663,12 @@ static void test_independent_self(void)
 static void test_shared_pairs(void)
 {
     const char *root = test_shared_data();
-    if (!root) { test_skip("no shared data (../shared/data)"); return; }
-    static const char *pairs[3][2] = {{"qmvc_bench", "cage_qmvc"}, {"qmvc_spikybox", "cage_qmvc"}, {"cactus", "cage_qmvc"}};
+    if (!root) {
+        test_skip("no shared data (../shared/data)");
+        return;
+    }
+    static const char *pairs[3][2] = {
+        {"qmvc_bench", "cage_qmvc"}, {"qmvc_spikybox", "cage_qmvc"}, {"cactus", "cage_qmvc"}};
     cd_context *ref = backend_context(B_REF);
     if (!ref) return;
     int done = 0;
@@ -1605,7 +1695,8 @@ static void test_shared_pairs(void)
         CHECK(cd_mesh_triangle_count(defm) == cd_mesh_triangle_count(cagem));
         cd_cage *cage = NULL;
         cd_cage_report rep = {.struct_size = sizeof rep};
-        st = cd_cage_create(ref, cd_mesh_vertices(cagem), ncv, cd_mesh_triangles(cagem), cd_mesh_triangle_count(cagem), &cage, &rep);
+        st = cd_cage_create(ref, cd_mesh_vertices(cagem), ncv, cd_mesh_triangles(cagem), cd_mesh_triangle_count(cagem),
+                            &cage, &rep);
         CHECK(st == CD_OK);
         if (st != CD_OK) {
             fprintf(stderr, "    %s cage: %s\n", pairs[pi][0], cd_last_error(ref));
@@ -1650,7 +1741,8 @@ static void test_shared_pairs(void)
             }
             if (i % 150 == 0) { /* a few against the quad evaluation */
                 double *wq = xmalloc(sizeof(double) * (size_t)ncv);
-                CHECK(mvcq_weights(cv, ncv, cd_cage_triangles(cage), cd_cage_triangle_count(cage), pts + 3 * i, 0, wq, NULL, NULL, NULL) >= 0);
+                CHECK(mvcq_weights(cv, ncv, cd_cage_triangles(cage), cd_cage_triangle_count(cage), pts + 3 * i, 0, wq,
+                                   NULL, NULL, NULL) >= 0);
                 qdiff = fmax(qdiff, row_diff(row, wq, ncv));
                 free(wq);
             }
@@ -1673,8 +1765,9 @@ static void test_shared_pairs(void)
             }
             CHECK(ddiff <= 1e-5);
         }
-        fprintf(stderr, "    %s (%d of %d vertices, cage %d/%d): reproduction double %.2g float %.2g; |w_f - w_d| %.2g; "
-                        "vs quad %.2g; deformed pose: float vs double %.2g of the diagonal (points moved up to %.2g)\n",
+        fprintf(stderr,
+                "    %s (%d of %d vertices, cage %d/%d): reproduction double %.2g float %.2g; |w_f - w_d| %.2g; "
+                "vs quad %.2g; deformed pose: float vs double %.2g of the diagonal (points moved up to %.2g)\n",
                 pairs[pi][0], n, nmv, ncv, (int)cd_cage_triangle_count(cage), rep_d, rep_f, wdiff, qdiff, ddiff, moved);
         done++;
         free(od), free(of), free(row), free(rowf), free(pts);

@@ -33,10 +33,7 @@ static cd_context *new_ctx(void)
     return ctx;
 }
 
-static void tmp_path(char *out, size_t size, const char *name)
-{
-    snprintf(out, size, "%s/%s", test_tmpdir(), name);
-}
+static void tmp_path(char *out, size_t size, const char *name) { snprintf(out, size, "%s/%s", test_tmpdir(), name); }
 
 static void write_bytes(const char *path, const char *data, size_t len)
 {
@@ -97,10 +94,7 @@ static int count_prefixed(const char *dir, const char *prefix)
     return n;
 }
 
-static int same_doubles(const double *a, const double *b, size_t n)
-{
-    return memcmp(a, b, n * sizeof(double)) == 0;
-}
+static int same_doubles(const double *a, const double *b, size_t n) { return memcmp(a, b, n * sizeof(double)) == 0; }
 
 /* Loads text; returns the mesh (or NULL with a printed message). */
 static cd_mesh *load_text(cd_context *ctx, const char *name, const char *text)
@@ -135,9 +129,21 @@ static uint64_t rnd(void)
 
 static double awkward_value(int i)
 {
-    static const double fixed[] = {0.0, 0.1, 1.0 / 3.0, 0.30000000000000004, 1e-300, 4.9e-324,
-                                   2.2250738585072014e-308, 1.7976931348623157e308, 1e22, 1e23,
-                                   123456789.125, 0.000123, 1e15, 999999999999999.9, 3.0e-5,
+    static const double fixed[] = {0.0,
+                                   0.1,
+                                   1.0 / 3.0,
+                                   0.30000000000000004,
+                                   1e-300,
+                                   4.9e-324,
+                                   2.2250738585072014e-308,
+                                   1.7976931348623157e308,
+                                   1e22,
+                                   1e23,
+                                   123456789.125,
+                                   0.000123,
+                                   1e15,
+                                   999999999999999.9,
+                                   3.0e-5,
                                    0.6470680000000001};
     int nfixed = (int)(sizeof fixed / sizeof fixed[0]);
     if (i < nfixed) return (i % 2 ? -1 : 1) * fixed[i];
@@ -152,9 +158,9 @@ static double awkward_value(int i)
         } while (!isfinite(d));
         return d;
     }
-    case 1: return (double)(int64_t)(r % 2000001 - 1000000) / 1000.0; /* short decimals */
+    case 1: return (double)(int64_t)(r % 2000001 - 1000000) / 1000.0;             /* short decimals */
     case 2: return (double)(float)((double)(r >> 11) / 9007199254740992.0 - 0.5); /* floats */
-    default: return ((double)(r >> 11) / 9007199254740992.0 - 0.5) * 200.0;   /* full doubles */
+    default: return ((double)(r >> 11) / 9007199254740992.0 - 0.5) * 200.0;       /* full doubles */
     }
 }
 
@@ -210,16 +216,34 @@ static void test_roundtrip_generated(void)
 static void test_numbers_exact(void)
 {
     static const char *const nums[] = {
-        "0.1", "0.30000000000000004", "1.7976931348623157e308", "4.9e-324",
-        "2.2250738585072014e-308", "123456789012345678901234567890",
-        "0.000000000000000000000000000001", "-0", "+1e22", "1e23", "9007199254740993",
-        "0.6470680000000000000000001", "0.647068", "-0.0503644", ".5", "5.", "1E-3",
-        "3.14159265358979323846264338327950288", "1e-400", "0.0000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000049406564584124654"};
+        "0.1",
+        "0.30000000000000004",
+        "1.7976931348623157e308",
+        "4.9e-324",
+        "2.2250738585072014e-308",
+        "123456789012345678901234567890",
+        "0.000000000000000000000000000001",
+        "-0",
+        "+1e22",
+        "1e23",
+        "9007199254740993",
+        "0.6470680000000000000000001",
+        "0.647068",
+        "-0.0503644",
+        ".5",
+        "5.",
+        "1E-3",
+        "3.14159265358979323846264338327950288",
+        "1e-400",
+        "0."
+        "00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+        "00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000"
+        "00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000004"
+        "9406564584124654"};
     int n = (int)(sizeof nums / sizeof nums[0]);
     char text[8192];
     size_t len = 0;
-    for (int i = 0; i < n; i++)
-        len += (size_t)snprintf(text + len, sizeof text - len, "v %s 1 %s\n", nums[i], nums[i]);
+    for (int i = 0; i < n; i++) len += (size_t)snprintf(text + len, sizeof text - len, "v %s 1 %s\n", nums[i], nums[i]);
     snprintf(text + len, sizeof text - len, "f 1 2 3\n");
     cd_context *ctx = new_ctx();
     cd_mesh *m = load_text(ctx, "numbers.obj", text);
@@ -230,8 +254,7 @@ static void test_numbers_exact(void)
             double want = strtod(nums[i], NULL);
             if (memcmp(&cd_mesh_vertices(m)[3 * i], &want, sizeof want) != 0 ||
                 memcmp(&cd_mesh_vertices(m)[3 * i + 2], &want, sizeof want) != 0) {
-                fprintf(stderr, "    %s read as %.17g, strtod %.17g\n", nums[i],
-                        cd_mesh_vertices(m)[3 * i], want);
+                fprintf(stderr, "    %s read as %.17g, strtod %.17g\n", nums[i], cd_mesh_vertices(m)[3 * i], want);
                 bad++;
             }
         }
@@ -261,13 +284,10 @@ static void test_polygons_fan(void)
     char text[16384];
     size_t len = 0;
     /* 0..5 a hexagon's ring, 6.. a 300-gon (over tinyobjloader's 255) */
-    for (int i = 0; i < 6; i++)
-        len += (size_t)snprintf(text + len, sizeof text - len, "v %d %d 0\n", i, i * i);
+    for (int i = 0; i < 6; i++) len += (size_t)snprintf(text + len, sizeof text - len, "v %d %d 0\n", i, i * i);
     for (int i = 0; i < 300; i++)
-        len += (size_t)snprintf(text + len, sizeof text - len, "v %g %g 1\n", cos(i * 0.0209),
-                                sin(i * 0.0209));
-    len += (size_t)snprintf(text + len, sizeof text - len,
-                            "f 1 2 3 4\nf 2 3 4 5 6\nf 6 5 4\nf 1 2 3 4 5 6\nf");
+        len += (size_t)snprintf(text + len, sizeof text - len, "v %g %g 1\n", cos(i * 0.0209), sin(i * 0.0209));
+    len += (size_t)snprintf(text + len, sizeof text - len, "f 1 2 3 4\nf 2 3 4 5 6\nf 6 5 4\nf 1 2 3 4 5 6\nf");
     for (int i = 0; i < 300; i++) len += (size_t)snprintf(text + len, sizeof text - len, " %d", 7 + i);
     len += (size_t)snprintf(text + len, sizeof text - len, "\nf 1 3 5\n");
 
@@ -418,9 +438,16 @@ static void test_metadata_survives(void)
         if (txt) {
             CHECK(strstr(txt, "\nmtllib missing_materials.mtl other.mtl\n") != NULL);
             CHECK(strstr(txt, "\nvt 0.25 0.75\nvt 0.5 0.125\nvt 1 1\n") != NULL);
-            const char *seq[] = {"\no thing\n", "\ng head left\n", "\nusemtl skin\n", "\ns 1\n",
-                                 "\nf 1/1 2/2 3/3\nf 1/1 3/3 4/2\n", "\nusemtl eyes\n",
-                                 "\ns off\n", "\nf 2/2 5/3 3/1\n", "\ng body\n", "\nf 4 3 5\n"};
+            const char *seq[] = {"\no thing\n",
+                                 "\ng head left\n",
+                                 "\nusemtl skin\n",
+                                 "\ns 1\n",
+                                 "\nf 1/1 2/2 3/3\nf 1/1 3/3 4/2\n",
+                                 "\nusemtl eyes\n",
+                                 "\ns off\n",
+                                 "\nf 2/2 5/3 3/1\n",
+                                 "\ng body\n",
+                                 "\nf 4 3 5\n"};
             const char *p = txt;
             for (size_t i = 0; i < sizeof seq / sizeof seq[0]; i++) {
                 const char *q = p ? strstr(p, seq[i]) : NULL;
@@ -465,14 +492,13 @@ static void test_normals_recomputed(void)
     char text[4096];
     size_t len = 0;
     for (int y = 0; y < 3; y++)
-        for (int x = 0; x < 3; x++)
-            len += (size_t)snprintf(text + len, sizeof text - len, "v %d %d 0\n", x, y);
+        for (int x = 0; x < 3; x++) len += (size_t)snprintf(text + len, sizeof text - len, "v %d %d 0\n", x, y);
     len += (size_t)snprintf(text + len, sizeof text - len, "vn 1 0 0\n");
     for (int y = 0; y < 2; y++)
         for (int x = 0; x < 2; x++) {
             int a = y * 3 + x + 1;
-            len += (size_t)snprintf(text + len, sizeof text - len, "f %d//1 %d//1 %d//1 %d//1\n", a,
-                                    a + 1, a + 4, a + 3);
+            len += (size_t)snprintf(text + len, sizeof text - len, "f %d//1 %d//1 %d//1 %d//1\n", a, a + 1, a + 4,
+                                    a + 3);
         }
     cd_context *ctx = new_ctx();
     cd_mesh *m = load_text(ctx, "flat.obj", text);
@@ -525,13 +551,16 @@ static void test_normals_recomputed(void)
 typedef struct bad_case {
     const char *name;
     const char *text;
-    size_t len;         /* 0: strlen(text) */
-    int line;           /* line the message must name (0: only the file) */
-    const char *words;  /* must also appear in the message */
+    size_t len;        /* 0: strlen(text) */
+    int line;          /* line the message must name (0: only the file) */
+    const char *words; /* must also appear in the message */
 } bad_case;
 
 #define TRI "v 0 0 0\nv 1 0 0\nv 0 1 0\n"
-#define BINARY(name, lit, line, words) {name, lit, sizeof(lit) - 1, line, words}
+#define BINARY(name, lit, line, words)          \
+    {                                           \
+        name, lit, sizeof(lit) - 1, line, words \
+    }
 
 static const bad_case bad_cases[] = {
     {"empty.obj", "", 0, 1, "no vertices"},
@@ -591,11 +620,11 @@ static void test_refused_inputs(void)
         cd_status st = cd_mesh_load_obj(ctx, path, &m);
         const char *msg = cd_last_error(ctx);
         snprintf(line, sizeof line, "line %d", b->line);
-        int ok = st == CD_ERR_INPUT && m == NULL && strstr(msg, path) &&
-                 (b->line == 0 || strstr(msg, line)) && strstr(msg, b->words);
+        int ok = st == CD_ERR_INPUT && m == NULL && strstr(msg, path) && (b->line == 0 || strstr(msg, line)) &&
+                 strstr(msg, b->words);
         if (!ok)
-            fprintf(stderr, "    %s: status %d, message \"%s\" (want %s, \"%s\")\n", b->name,
-                    (int)st, msg, line, b->words);
+            fprintf(stderr, "    %s: status %d, message \"%s\" (want %s, \"%s\")\n", b->name, (int)st, msg, line,
+                    b->words);
         CHECK(ok);
     }
 
@@ -776,7 +805,7 @@ static void test_disk_full(void)
 /* A locale with a decimal comma changes neither reading nor writing. */
 static void test_locale_independent(void)
 {
-    static const char *const names[] = {"de_DE.UTF-8", "de_DE.utf8", "fr_FR.UTF-8", "fr_FR.utf8",
+    static const char *const names[] = {"de_DE.UTF-8", "de_DE.utf8",  "fr_FR.UTF-8", "fr_FR.utf8",
                                         "ru_RU.UTF-8", "nl_NL.UTF-8", NULL};
     const char *set = NULL;
     for (int i = 0; names[i] && !set; i++) set = setlocale(LC_NUMERIC, names[i]);
@@ -817,7 +846,8 @@ static const struct orig_case {
     {"pairs/qmvc_bench/orig/Bench_Cage.obj", "pairs/qmvc_bench/cage_qmvc.obj", 24, 44},
     {"pairs/qmvc_bench/orig/Bench_Cage_Deformed.obj", "pairs/qmvc_bench/cage_qmvc_deformed.obj", 24, 44},
     {"pairs/qmvc_firehydrant/orig/FireHydrant_Cage.obj", "pairs/qmvc_firehydrant/cage_qmvc.obj", 48, 92},
-    {"pairs/qmvc_firehydrant/orig/FireHydrant_Cage_Deformed.obj", "pairs/qmvc_firehydrant/cage_qmvc_deformed.obj", 48, 92},
+    {"pairs/qmvc_firehydrant/orig/FireHydrant_Cage_Deformed.obj", "pairs/qmvc_firehydrant/cage_qmvc_deformed.obj", 48,
+     92},
     {"pairs/qmvc_firehydrant/orig/cage.obj", "pairs/qmvc_firehydrant/cage_pgc.obj", 68, 132},
     {"pairs/qmvc_manhead/orig/ManHead.obj", "pairs/qmvc_manhead/model.obj", 24658, 49220},
     {"pairs/qmvc_manhead/orig/ManHead_Cage.obj", "pairs/qmvc_manhead/cage_qmvc.obj", 12, 20},

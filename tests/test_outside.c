@@ -8,7 +8,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef struct { double *p; int64_t n, cap; } point_set;
+typedef struct {
+    double *p;
+    int64_t n, cap;
+} point_set;
 
 static void add_point(point_set *s, double x, double y, double z)
 {
@@ -49,14 +52,20 @@ static point_set probe_points(const test_mesh *m, unsigned seed)
     for (int32_t t = 0; t < m->nt; t++) {
         const double *a = m->v + 3 * m->t[3 * t], *b = m->v + 3 * m->t[3 * t + 1], *c = m->v + 3 * m->t[3 * t + 2];
         double e1[3], e2[3], n[3];
-        for (int k = 0; k < 3; k++) { e1[k] = b[k] - a[k]; e2[k] = c[k] - a[k]; }
+        for (int k = 0; k < 3; k++) {
+            e1[k] = b[k] - a[k];
+            e2[k] = c[k] - a[k];
+        }
         n[0] = e1[1] * e2[2] - e1[2] * e2[1];
         n[1] = e1[2] * e2[0] - e1[0] * e2[2];
         n[2] = e1[0] * e2[1] - e1[1] * e2[0];
         double len = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
         for (int j = 0; j < 4; j++) {
             double u = geom_random(&seed, 0, 1), v = geom_random(&seed, 0, 1);
-            if (u + v > 1) { u = 1 - u; v = 1 - v; }
+            if (u + v > 1) {
+                u = 1 - u;
+                v = 1 - v;
+            }
             double delta = deltas[(t * 4 + j) % 7] * d * (j % 2 ? 1 : -1);
             double x[3];
             for (int k = 0; k < 3; k++) x[k] = a[k] + u * e1[k] + v * e2[k] + delta * n[k] / len;
@@ -160,7 +169,12 @@ static test_mesh torus(int around, int tube, double major, double minor)
             int32_t a = i * tube + j, b = ((i + 1) % around) * tube + j, c = ((i + 1) % around) * tube + (j + 1) % tube,
                     d = i * tube + (j + 1) % tube;
             int32_t *t = m.t + 6 * (i * tube + j);
-            t[0] = a; t[1] = b; t[2] = c; t[3] = a; t[4] = c; t[5] = d;
+            t[0] = a;
+            t[1] = b;
+            t[2] = c;
+            t[3] = a;
+            t[4] = c;
+            t[5] = d;
         }
     return m;
 }
@@ -184,8 +198,14 @@ static test_mesh nested_spheres(void)
     test_mesh a = geom_icosphere(1);
     test_mesh m = {2 * a.nv, 2 * a.nt, malloc(sizeof(double) * 6 * (size_t)a.nv),
                    malloc(sizeof(int32_t) * 6 * (size_t)a.nt)};
-    for (int32_t i = 0; i < 3 * a.nv; i++) { m.v[i] = a.v[i]; m.v[3 * a.nv + i] = 0.5 * a.v[i]; }
-    for (int32_t i = 0; i < 3 * a.nt; i++) { m.t[i] = a.t[i]; m.t[3 * a.nt + i] = a.t[i] + a.nv; }
+    for (int32_t i = 0; i < 3 * a.nv; i++) {
+        m.v[i] = a.v[i];
+        m.v[3 * a.nv + i] = 0.5 * a.v[i];
+    }
+    for (int32_t i = 0; i < 3 * a.nt; i++) {
+        m.t[i] = a.t[i];
+        m.t[3 * a.nt + i] = a.t[i] + a.nv;
+    }
     geom_free(&a);
     return m;
 }
@@ -222,8 +242,12 @@ static void test_outside_unsound_cages(void)
 static void test_outside_real_cages(void)
 {
     const char *data = test_shared_data();
-    if (!data) { test_skip("no ../shared/data"); return; }
-    static const char *pairs[][2] = {{"qmvc_ogre", "cage_qmvc.obj"}, {"junyu_armadillo", "cage_100.obj"},
+    if (!data) {
+        test_skip("no ../shared/data");
+        return;
+    }
+    static const char *pairs[][2] = {{"qmvc_ogre", "cage_qmvc.obj"},
+                                     {"junyu_armadillo", "cage_100.obj"},
                                      {"neuralcage_smpl_rest", "cage_neuralcage_v77.obj"}};
     for (int i = 0; i < 3; i++) {
         char mp[1024], cp[1024];

@@ -61,14 +61,14 @@ static double *inner_points(int n)
 /* Child scenarios (run in a re-executed test runner)                   */
 
 static int child_failures;
-#define CHILD_CHECK(cond, ...)                                                                     \
-    do {                                                                                           \
-        if (!(cond)) {                                                                             \
-            child_failures++;                                                                      \
-            printf("FAIL: %s:%d: %s: ", __FILE__, __LINE__, #cond);                                \
-            printf(__VA_ARGS__);                                                                   \
-            printf("\n");                                                                          \
-        }                                                                                          \
+#define CHILD_CHECK(cond, ...)                                      \
+    do {                                                            \
+        if (!(cond)) {                                              \
+            child_failures++;                                       \
+            printf("FAIL: %s:%d: %s: ", __FILE__, __LINE__, #cond); \
+            printf(__VA_ARGS__);                                    \
+            printf("\n");                                           \
+        }                                                           \
     } while (0)
 
 /* The reference backend does everything without OpenCL. */
@@ -89,8 +89,9 @@ static void child_reference_works(void)
     char name[256];
     CHILD_CHECK(cd_device_name(ref, name, sizeof name, NULL) == CD_OK, "reference device name");
     int64_t outside = -1;
-    if (cage) CHILD_CHECK(cd_cage_winding(ref, cage, pts, n, NULL, &outside) == CD_OK && outside == 0,
-                          "reference winding: %s", cd_last_error(ref));
+    if (cage)
+        CHILD_CHECK(cd_cage_winding(ref, cage, pts, n, NULL, &outside) == CD_OK && outside == 0,
+                    "reference winding: %s", cd_last_error(ref));
     if (b) {
         /* MVC reproduce affine maps: a translated cage translates the points */
         double moved[3 * 8], out[3 * 50];
@@ -187,8 +188,8 @@ static void child_file_size_limit(void)
     snprintf(path, sizeof path, "%s/big.obj", dir);
     cd_status st = cd_write_obj(ref, path, m.v, m.nv, m.t, m.nt);
     CHILD_CHECK(st == CD_ERR_IO, "cd_write_obj over the size limit: status %d", (int)st);
-    CHILD_CHECK(strstr(cd_last_error(ref), "big.obj") && strstr(cd_last_error(ref), "File too large"),
-                "message: %s", cd_last_error(ref));
+    CHILD_CHECK(strstr(cd_last_error(ref), "big.obj") && strstr(cd_last_error(ref), "File too large"), "message: %s",
+                cd_last_error(ref));
     snprintf(path, sizeof path, "%s/keep.obj", dir); /* exists: must be kept as it is */
     st = cd_write_obj(ref, path, m.v, m.nv, m.t, m.nt);
     CHILD_CHECK(st == CD_ERR_IO, "cd_write_obj onto an existing file: status %d", (int)st);
@@ -235,7 +236,10 @@ __attribute__((constructor)) static void robust_child(void)
     if (!strcmp(which, "no-device")) child_no_device();
     else if (!strcmp(which, "build-failure")) child_build_failure();
     else if (!strcmp(which, "file-size")) child_file_size_limit();
-    else { printf("FAIL: unknown scenario %s\n", which); child_failures++; }
+    else {
+        printf("FAIL: unknown scenario %s\n", which);
+        child_failures++;
+    }
     printf("DONE %d\n", child_failures);
     fflush(stdout);
     exit(child_failures ? 1 : 0); /* exit, not _exit: LeakSanitizer checks the child too */
@@ -269,7 +273,11 @@ static void run_child(const char *scenario, const char *const *extra_env)
     pid_t pid = fork();
     if (pid == 0) {
         int fd = open(out_path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
-        if (fd >= 0) { dup2(fd, 1); dup2(fd, 2); close(fd); }
+        if (fd >= 0) {
+            dup2(fd, 1);
+            dup2(fd, 2);
+            close(fd);
+        }
         char *argv[] = {(char *)"test_runner", NULL};
         execve("/proc/self/exe", argv, env);
         _exit(127);
@@ -284,7 +292,10 @@ static void run_child(const char *scenario, const char *const *extra_env)
     int done = 0, fails = 0, sanitizer = 0;
     while (f && fgets(line, sizeof line, f)) {
         if (!strncmp(line, "DONE", 4)) done = 1;
-        if (!strncmp(line, "FAIL:", 5)) { fails++; fprintf(stderr, "    child %s: %s", scenario, line); }
+        if (!strncmp(line, "FAIL:", 5)) {
+            fails++;
+            fprintf(stderr, "    child %s: %s", scenario, line);
+        }
         if (strstr(line, "Sanitizer") || strstr(line, "runtime error:")) {
             sanitizer = 1;
             fprintf(stderr, "    child %s: %s", scenario, line);
@@ -559,7 +570,10 @@ static unsigned char *valid_bind_buffer(cd_context *ref, size_t *size)
         cd_binding_set_triangles(ref, b, tris, 2);
         *size = (size_t)cd_binding_serialized_size(b);
         buf = malloc(*size);
-        if (buf && cd_binding_serialize(ref, b, buf, *size) != CD_OK) { free(buf); buf = NULL; }
+        if (buf && cd_binding_serialize(ref, b, buf, *size) != CD_OK) {
+            free(buf);
+            buf = NULL;
+        }
     }
     cd_binding_destroy(b);
     cd_cage_destroy(cage);
@@ -593,7 +607,10 @@ static void test_bind_buffer_corruption(void)
     size_t size = 0;
     unsigned char *buf = valid_bind_buffer(ref, &size);
     CHECK(buf != NULL);
-    if (!buf) { cd_context_destroy(ref); return; }
+    if (!buf) {
+        cd_context_destroy(ref);
+        return;
+    }
     cd_binding *b = NULL;
     CHECK(cd_binding_deserialize(ref, buf, size, &b) == CD_OK);
     cd_binding_destroy(b);
@@ -602,7 +619,8 @@ static void test_bind_buffer_corruption(void)
         b = NULL;
         cd_status st = cd_binding_deserialize(ref, buf, len, &b);
         if (st != CD_ERR_INPUT || b || !cd_last_error(ref)[0]) {
-            if (truncation_ok) fprintf(stderr, "    truncated to %zu: status %d (%s)\n", len, (int)st, cd_last_error(ref));
+            if (truncation_ok)
+                fprintf(stderr, "    truncated to %zu: status %d (%s)\n", len, (int)st, cd_last_error(ref));
             truncation_ok = 0;
         }
         cd_binding_destroy(b);
@@ -636,10 +654,17 @@ static void test_bind_buffer_forged(void)
     size_t size = 0;
     unsigned char *buf = valid_bind_buffer(ref, &size);
     CHECK(buf != NULL);
-    if (!buf) { cd_context_destroy(ref); return; }
+    if (!buf) {
+        cd_context_destroy(ref);
+        return;
+    }
     /* payload offsets: rest cage 8x3 f64, cage triangles 12x3 i32, rest points 10x3 f64, model triangles 2x3 */
     const size_t off_tris = 64 + 8 * 24, off_points = off_tris + 12 * 12, off_mtris = off_points + 10 * 24;
-    struct { size_t off; int32_t value; const char *what; } cases[] = {
+    struct {
+        size_t off;
+        int32_t value;
+        const char *what;
+    } cases[] = {
         {off_tris, 8, "cage triangle 0 has an index out of range"},
         {off_tris + 4, -1, "cage triangle 0 has an index out of range"},
         {off_mtris + 8, 10, "model triangle 0 has an index out of range"},
@@ -676,8 +701,10 @@ static void test_bind_buffer_forged(void)
 static void known_bug(int fixed, const char *what)
 {
     if (fixed) CHECK(1);
-    else if (getenv("ROBUST_STRICT")) { fprintf(stderr, "    KNOWN BUG: %s\n", what); CHECK(0); }
-    else {
+    else if (getenv("ROBUST_STRICT")) {
+        fprintf(stderr, "    KNOWN BUG: %s\n", what);
+        CHECK(0);
+    } else {
         char msg[512];
         snprintf(msg, sizeof msg, "KNOWN BUG: %s", what);
         test_skip(msg);
@@ -689,7 +716,11 @@ static void test_known_bug_nonfinite_bind(void)
     cd_context *ref = make_ctx(CD_BACKEND_REFERENCE, 0);
     size_t size = 0;
     unsigned char *buf = valid_bind_buffer(ref, &size);
-    if (!buf) { cd_context_destroy(ref); known_bug(0, "could not make a bind buffer"); return; }
+    if (!buf) {
+        cd_context_destroy(ref);
+        known_bug(0, "could not make a bind buffer");
+        return;
+    }
     const size_t off_w = 64 + 8 * 24 + 12 * 12 + 10 * 24 + 2 * 12;
     double inf = INFINITY;
     float fnan = NAN;

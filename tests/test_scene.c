@@ -35,10 +35,14 @@ static void test_scene_parse_valid(void)
 {
     const char *text =
         "{\"fps\": 30, \"start\": 0, \"frames\": 10, \"cage\": \"c/cage.obj\", \"comment\": \"hello\",\n"
-        " \"models\": [{\"path\": \"a.obj\", \"name\": \"alpha\"}, {\"path\": \"/abs/b.obj\", \"bind\": \"b.cgb\"}, \"sub/c.obj\"],\n"
-        " \"solver\": {\"method\": \"arap\", \"laplacian\": \"cotan\", \"weight\": 2.5, \"exact\": true, \"iterations\": 7, \"tolerance\": 1e-4},\n"
-        " \"groups\": [{\"name\": \"L\", \"vertices\": [0, 1, 2, 3], \"pivot\": [1, 2, 3], \"interpolation\": \"smooth\",\n"
-        "   \"keys\": [{\"frame\": 0, \"translate\": [0, 0, 0]}, {\"frame\": 5, \"rotate\": [0, 0, 90], \"scale\": 2}]},\n"
+        " \"models\": [{\"path\": \"a.obj\", \"name\": \"alpha\"}, {\"path\": \"/abs/b.obj\", \"bind\": \"b.cgb\"}, "
+        "\"sub/c.obj\"],\n"
+        " \"solver\": {\"method\": \"arap\", \"laplacian\": \"cotan\", \"weight\": 2.5, \"exact\": true, "
+        "\"iterations\": 7, \"tolerance\": 1e-4},\n"
+        " \"groups\": [{\"name\": \"L\", \"vertices\": [0, 1, 2, 3], \"pivot\": [1, 2, 3], \"interpolation\": "
+        "\"smooth\",\n"
+        "   \"keys\": [{\"frame\": 0, \"translate\": [0, 0, 0]}, {\"frame\": 5, \"rotate\": [0, 0, 90], \"scale\": "
+        "2}]},\n"
         "  {\"vertices\": [8]}],\n"
         " \"outputs\": {\"pc2\": \"out/{model}.pc2\", \"obj\": \"out/{model}_{frame:05}.obj\", \"cage_obj\": null}}";
     scene sc;
@@ -82,8 +86,10 @@ static void test_scene_parse_valid(void)
     scene_free(&sc);
 
     /* keys in seconds: time 0 is the first frame */
-    rc = parse("{" BASE ", \"fps\": 25, \"start\": 10, \"groups\": [{\"vertices\": [0], \"keys\": [{\"time\": 0.5, \"scale\": 2}]}]}",
-               &sc, err, sizeof err);
+    rc = parse(
+        "{" BASE
+        ", \"fps\": 25, \"start\": 10, \"groups\": [{\"vertices\": [0], \"keys\": [{\"time\": 0.5, \"scale\": 2}]}]}",
+        &sc, err, sizeof err);
     CHECK(rc == 0);
     if (rc) return;
     CHECK(sc.groups[0].keys[0].frame == 22.5);
@@ -103,9 +109,13 @@ static void test_scene_output_path(void)
 /* Every malformed scene fails with the JSON path of the problem. */
 static void test_scene_errors(void)
 {
-    static const struct { const char *text, *expect; } cases[] = {
-        {"{" BASE ", \"groups\": [{\"vertices\": [0]}], \"fsp\": 24}", "scene.json: unknown key \"fsp\" (did you mean \"fps\"?"},
-        {"{" BASE ", \"groups\": [{\"vertices\": [0]}, {\"vertices\": [1], \"keys\": [{\"frame\": 1, \"rotate\": [0, 1]}]}]}",
+    static const struct {
+        const char *text, *expect;
+    } cases[] = {
+        {"{" BASE ", \"groups\": [{\"vertices\": [0]}], \"fsp\": 24}",
+         "scene.json: unknown key \"fsp\" (did you mean \"fps\"?"},
+        {"{" BASE
+         ", \"groups\": [{\"vertices\": [0]}, {\"vertices\": [1], \"keys\": [{\"frame\": 1, \"rotate\": [0, 1]}]}]}",
          "scene.json: groups[1].keys[0].rotate: expected an array of 3 numbers"},
         {"{" BASE ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": 1, \"rotate\": \"x\"}]}]}",
          "groups[0].keys[0].rotate: expected an array of 3 numbers (Euler angles) or an object"},
@@ -120,7 +130,8 @@ static void test_scene_errors(void)
         {"{" BASE "}", "needs \"groups\""},
         {"{\"cage\": \"c.obj\", \"models\": [\"m.obj\"], \"groups\": [{\"vertices\": [0]}]}", "needs \"frames\""},
         {"{" BASE ", \"frames\": 3, \"groups\": [{\"vertices\": [0]}]}", "scene.json: key \"frames\" appears twice"},
-        {"{" BASE ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": 5, \"scale\": 1}, {\"frame\": 5, \"scale\": 2}]}]}",
+        {"{" BASE
+         ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": 5, \"scale\": 1}, {\"frame\": 5, \"scale\": 2}]}]}",
          "groups[0].keys[1].frame: 5 is not after the previous key's frame 5"},
         {"{" BASE ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": 1}]}]}",
          "groups[0].keys[0]: a key needs at least one of"},
@@ -128,20 +139,27 @@ static void test_scene_errors(void)
          "groups[0].keys[0]: give \"frame\" or \"time\", not both"},
         {"{" BASE ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"scale\": 1}]}]}",
          "groups[0].keys[0]: needs \"frame\" (or \"time\" in seconds)"},
-        {"{" BASE ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"time\": 1, \"scale\": 1}, {\"frame\": 25, \"scale\": 2}]}]}",
+        {"{" BASE
+         ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"time\": 1, \"scale\": 1}, {\"frame\": 25, \"scale\": 2}]}]}",
          "groups[0].keys[1].frame: 25 is not after the previous key's frame 25"},
-        {"{" BASE ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": 1, \"rotate\": {\"axis\": [0,0,1], \"angle\": 5}}, "
+        {"{" BASE
+         ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": 1, \"rotate\": {\"axis\": [0,0,1], \"angle\": 5}}, "
          "{\"frame\": 2, \"rotate\": [1,2,3]}]}]}",
          "groups[0].keys[1].rotate: this group's earlier keys rotate with \"axis\" and \"angle\""},
-        {"{" BASE ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": 1, \"rotate\": {\"axis\": [0,0,0], \"angle\": 5}}]}]}",
+        {"{" BASE ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": 1, \"rotate\": {\"axis\": [0,0,0], "
+                  "\"angle\": 5}}]}]}",
          "groups[0].keys[0].rotate.axis: the axis has no direction"},
-        {"{" BASE ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": 1, \"rotate\": {\"euler\": [0,0,0], \"order\": \"xxz\"}}]}]}",
+        {"{" BASE ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": 1, \"rotate\": {\"euler\": [0,0,0], "
+                  "\"order\": \"xxz\"}}]}]}",
          "groups[0].keys[0].rotate.order: \"xxz\" is not an order"},
         {"{" BASE ", \"groups\": [{\"vertices\": [0], \"interpolation\": \"cubic\"}]}",
          "groups[0].interpolation: \"cubic\" is not one of \"linear\" or \"smooth\" or \"step\""},
-        {"{" BASE ", \"solver\": {\"method\": \"fem\"}, \"groups\": [{\"vertices\": [0]}]}", "solver.method: \"fem\" is not one of"},
-        {"{" BASE ", \"solver\": {\"weight\": -1}, \"groups\": [{\"vertices\": [0]}]}", "solver.weight: must be positive"},
-        {"{" BASE ", \"solver\": {\"exact\": 1}, \"groups\": [{\"vertices\": [0]}]}", "solver.exact: expected true or false"},
+        {"{" BASE ", \"solver\": {\"method\": \"fem\"}, \"groups\": [{\"vertices\": [0]}]}",
+         "solver.method: \"fem\" is not one of"},
+        {"{" BASE ", \"solver\": {\"weight\": -1}, \"groups\": [{\"vertices\": [0]}]}",
+         "solver.weight: must be positive"},
+        {"{" BASE ", \"solver\": {\"exact\": 1}, \"groups\": [{\"vertices\": [0]}]}",
+         "solver.exact: expected true or false"},
         {"{" BASE ", \"fps\": 0, \"groups\": [{\"vertices\": [0]}]}", "scene.json: fps: must be positive"},
         {"{\"frames\": 0, \"cage\": \"c.obj\", \"models\": [\"m.obj\"], \"groups\": [{\"vertices\": [0]}]}",
          "scene.json: frames: 0 is out of range"},
@@ -149,9 +167,11 @@ static void test_scene_errors(void)
          "scene.json: cage: expected a string, found a number"},
         {"{\"frames\": 2, \"cage\": \"c.obj\", \"models\": [{\"name\": \"x\"}], \"groups\": [{\"vertices\": [0]}]}",
          "models[0]: needs \"path\""},
-        {"{\"frames\": 2, \"cage\": \"c.obj\", \"models\": [\"a/m.obj\", \"b/m.obj\"], \"groups\": [{\"vertices\": [0]}]}",
+        {"{\"frames\": 2, \"cage\": \"c.obj\", \"models\": [\"a/m.obj\", \"b/m.obj\"], \"groups\": [{\"vertices\": "
+         "[0]}]}",
          "models[1]: models[0] already has the name \"m\""},
-        {"{" BASE ", \"groups\": [{\"vertices\": [0]}], \"outputs\": {\"obj\": \"out.obj\"}}", "outputs.obj: \"out.obj\" needs {frame}"},
+        {"{" BASE ", \"groups\": [{\"vertices\": [0]}], \"outputs\": {\"obj\": \"out.obj\"}}",
+         "outputs.obj: \"out.obj\" needs {frame}"},
         {"{" BASE ", \"groups\": [{\"vertices\": [0]}], \"outputs\": {\"pc2\": \"a_{frame}.pc2\"}}",
          "outputs.pc2: \"a_{frame}.pc2\": a point cache holds every frame"},
         {"{" BASE ", \"groups\": [{\"vertices\": [0]}], \"outputs\": {\"obj\": \"a_{fram}.obj\"}}",
@@ -163,10 +183,13 @@ static void test_scene_errors(void)
         {"{\"frames\": 2, \"cage\": \"c.obj\", \"models\": [\"a.obj\", \"b.obj\"], \"groups\": [{\"vertices\": [0]}], "
          "\"outputs\": {\"pc2\": \"x.pc2\"}}",
          "outputs.pc2: \"x.pc2\" needs {model}: the scene has 2 models"},
-        {"{" BASE ", \"groups\": [{\"vertices\": [0]}], \"outputs\": {\"stl\": \"x\"}}", "outputs: unknown key \"stl\""},
-        {"{" BASE ", \"groups\": [{\"vertices\": [0]}], \"outputs\": {\"obj\": \"f{frame:1}.obj\", \"cage_obj\": \"f{frame:2}.obj\"}}",
+        {"{" BASE ", \"groups\": [{\"vertices\": [0]}], \"outputs\": {\"stl\": \"x\"}}",
+         "outputs: unknown key \"stl\""},
+        {"{" BASE ", \"groups\": [{\"vertices\": [0]}], \"outputs\": {\"obj\": \"f{frame:1}.obj\", \"cage_obj\": "
+                  "\"f{frame:2}.obj\"}}",
          "outputs.cage_obj: would write f20.obj, which outputs.obj writes too"},
-        {"{" BASE ", \"groups\": [{\"vertices\": [0]}], \"outputs\": {\"pc2\": \"\"}}", "outputs.pc2: the string is empty"},
+        {"{" BASE ", \"groups\": [{\"vertices\": [0]}], \"outputs\": {\"pc2\": \"\"}}",
+         "outputs.pc2: the string is empty"},
         {"{" BASE ",\n \"groups\": [{\"vertices\": [0],}]}", "scene.json:2:"},
         {"{" BASE ", \"groups\": [{\"vertices\": [0]}]} trailing", "unexpected text after the scene object"},
         {"[1, 2]", "scene.json: expected a JSON object, found an array"},
@@ -193,7 +216,9 @@ static void test_scene_check_cage(void)
     const char *t = "{" BASE ", \"groups\": [{\"vertices\": [0, 1, 2, 3]}, {\"vertices\": [32, 36]}]}";
     CHECK(parse(t, &sc, err, sizeof err) == 0);
     CHECK(scene_check_cage(&sc, cage, 36, err, sizeof err) == 1);
-    CHECK(strstr(err, "scene.json: groups[1].vertices[1]: cage vertex 36 is out of range (the cage has vertices 0 to 35)") != NULL);
+    CHECK(strstr(err,
+                 "scene.json: groups[1].vertices[1]: cage vertex 36 is out of range (the cage has vertices 0 to 35)") !=
+          NULL);
     scene_free(&sc);
     t = "{" BASE ", \"groups\": [{\"name\": \"left\", \"vertices\": [0, 1, 2, 3]}, {\"vertices\": [32, 2]}]}";
     CHECK(parse(t, &sc, err, sizeof err) == 0);
@@ -202,7 +227,8 @@ static void test_scene_check_cage(void)
     scene_free(&sc);
     t = "{" BASE ", \"groups\": [{\"vertices\": [0, 1, 0]}]}";
     CHECK(parse(t, &sc, err, sizeof err) == 0);
-    CHECK(scene_check_cage(&sc, cage, 36, err, sizeof err) == 1 && strstr(err, "groups[0].vertices[2]: cage vertex 0 is listed twice"));
+    CHECK(scene_check_cage(&sc, cage, 36, err, sizeof err) == 1 &&
+          strstr(err, "groups[0].vertices[2]: cage vertex 0 is listed twice"));
     scene_free(&sc);
     /* default pivot: the rest centroid */
     t = "{" BASE ", \"groups\": [{\"vertices\": [32, 33, 34, 35]}]}";
@@ -226,16 +252,22 @@ static void test_scene_keys_exact(void)
     static const char *interp[] = {"linear", "smooth", "step"};
     for (int m = 0; m < 3; m++) {
         char text[2048];
-        snprintf(text, sizeof text,
-                 "{" BASE ", \"groups\": [{\"vertices\": [32, 33, 34, 35], \"interpolation\": \"%s\", \"keys\": ["
-                 "{\"frame\": 1, \"translate\": [0.1, 0.2, 0.3], \"rotate\": {\"axis\": [0, 0, 1], \"angle\": 10}, \"scale\": 1},"
-                 "{\"frame\": 7, \"translate\": [1, -2, 0.5], \"rotate\": {\"axis\": [0, 0, 1], \"angle\": 250}, \"scale\": [2, 1, 0.5]},"
-                 "{\"frame\": 12.5, \"translate\": [0.7, 0.3, 0], \"rotate\": {\"axis\": [1, 1, 0], \"angle\": -40}, \"scale\": 1.5},"
-                 "{\"frame\": 20, \"translate\": [0, 0, 1e-3], \"rotate\": {\"axis\": [1, 1, 0], \"angle\": 0}, \"scale\": 0.75}]},"
-                 "{\"vertices\": [0, 1, 2, 3], \"interpolation\": \"%s\", \"keys\": ["
-                 "{\"frame\": 2, \"rotate\": {\"euler\": [10, 20, 30], \"order\": \"zyx\"}}, {\"frame\": 9, \"translate\": [1, 1, 1]},"
-                 "{\"frame\": 15, \"rotate\": {\"euler\": [-90, 0, 45], \"order\": \"zyx\"}, \"translate\": [0, 0, 0]}]}]}",
-                 interp[m], interp[m]);
+        snprintf(
+            text, sizeof text,
+            "{" BASE ", \"groups\": [{\"vertices\": [32, 33, 34, 35], \"interpolation\": \"%s\", \"keys\": ["
+            "{\"frame\": 1, \"translate\": [0.1, 0.2, 0.3], \"rotate\": {\"axis\": [0, 0, 1], \"angle\": 10}, "
+            "\"scale\": 1},"
+            "{\"frame\": 7, \"translate\": [1, -2, 0.5], \"rotate\": {\"axis\": [0, 0, 1], \"angle\": 250}, \"scale\": "
+            "[2, 1, 0.5]},"
+            "{\"frame\": 12.5, \"translate\": [0.7, 0.3, 0], \"rotate\": {\"axis\": [1, 1, 0], \"angle\": -40}, "
+            "\"scale\": 1.5},"
+            "{\"frame\": 20, \"translate\": [0, 0, 1e-3], \"rotate\": {\"axis\": [1, 1, 0], \"angle\": 0}, \"scale\": "
+            "0.75}]},"
+            "{\"vertices\": [0, 1, 2, 3], \"interpolation\": \"%s\", \"keys\": ["
+            "{\"frame\": 2, \"rotate\": {\"euler\": [10, 20, 30], \"order\": \"zyx\"}}, {\"frame\": 9, \"translate\": "
+            "[1, 1, 1]},"
+            "{\"frame\": 15, \"rotate\": {\"euler\": [-90, 0, 45], \"order\": \"zyx\"}, \"translate\": [0, 0, 0]}]}]}",
+            interp[m], interp[m]);
         scene sc;
         char err[1024];
         int rc = parse(text, &sc, err, sizeof err);
@@ -267,7 +299,8 @@ static void test_scene_keys_exact(void)
                         double d[3];
                         for (int c = 0; c < 3; c++) d[c] = K->scale[c] * (p[c] - G->pivot[c]);
                         for (int c = 0; c < 3; c++) {
-                            double want = G->pivot[c] + K->translate[c] + (Rk[3 * c] * d[0] + Rk[3 * c + 1] * d[1] + Rk[3 * c + 2] * d[2]);
+                            double want = G->pivot[c] + K->translate[c] +
+                                          (Rk[3 * c] * d[0] + Rk[3 * c + 1] * d[1] + Rk[3 * c + 2] * d[2]);
                             CHECK(tg[3 * i + c] == want);
                         }
                     }
@@ -297,12 +330,15 @@ static void test_scene_interpolation(void)
 {
     const char *text =
         "{" BASE ", \"groups\": ["
-        "{\"vertices\": [0], \"keys\": [{\"frame\": 0, \"translate\": [0, 0, 0], \"rotate\": {\"axis\": [0, 0, 1], \"angle\": 0}},"
+        "{\"vertices\": [0], \"keys\": [{\"frame\": 0, \"translate\": [0, 0, 0], \"rotate\": {\"axis\": [0, 0, 1], "
+        "\"angle\": 0}},"
         "  {\"frame\": 10, \"translate\": [10, -4, 2], \"rotate\": {\"axis\": [0, 0, 1], \"angle\": 720}},"
         "  {\"frame\": 20, \"rotate\": {\"axis\": [1, 0, 0], \"angle\": 90}}]},"
         "{\"vertices\": [1], \"interpolation\": \"smooth\", \"keys\": [{\"frame\": 0, \"translate\": [0, 0, 0]},"
-        "  {\"frame\": 10, \"translate\": [1, 5, 1]}, {\"frame\": 20, \"translate\": [2, 5, 0]}, {\"frame\": 30, \"translate\": [3, 0, 0]}]},"
-        "{\"vertices\": [2], \"interpolation\": \"step\", \"keys\": [{\"frame\": 0, \"scale\": 1}, {\"frame\": 10, \"scale\": 3}]}"
+        "  {\"frame\": 10, \"translate\": [1, 5, 1]}, {\"frame\": 20, \"translate\": [2, 5, 0]}, {\"frame\": 30, "
+        "\"translate\": [3, 0, 0]}]},"
+        "{\"vertices\": [2], \"interpolation\": \"step\", \"keys\": [{\"frame\": 0, \"scale\": 1}, {\"frame\": 10, "
+        "\"scale\": 3}]}"
         "]}";
     scene sc;
     char err[1024];
@@ -327,7 +363,7 @@ static void test_scene_interpolation(void)
     scene_group_transform(&sc.groups[0], 15, t, R, s);
     CHECK_NEAR(rotation_angle(R), 45, 1e-9);
     CHECK_NEAR(R[4], cos(CLI_PI / 4), 1e-12); /* about x */
-    CHECK_NEAR(t[0], 10, 0); /* translation holds after its last key */
+    CHECK_NEAR(t[0], 10, 0);                  /* translation holds after its last key */
     /* smooth: monotone, no overshoot past the plateau (y 5 at 10 and 20), eases at the ends */
     double prev = -1;
     int monotone_x = 1, within = 1;
@@ -393,8 +429,8 @@ static void test_pc2_write_read(void)
     size_t got = fread(buf, 1, sizeof buf, f);
     fclose(f);
     CHECK(got == 32 + 4 * 5 * 12);
-    static const unsigned char head[32] = {'P', 'O', 'I', 'N', 'T', 'C', 'A', 'C', 'H', 'E', '2', 0, 1, 0, 0, 0,
-                                           5, 0, 0, 0, 0, 0, 0x30, 0x41, 0, 0, 0x80, 0x3f, 4, 0, 0, 0};
+    static const unsigned char head[32] = {'P', 'O', 'I', 'N', 'T', 'C', 'A',  'C',  'H', 'E', '2',  0,    1, 0, 0, 0,
+                                           5,   0,   0,   0,   0,   0,   0x30, 0x41, 0,   0,   0x80, 0x3f, 4, 0, 0, 0};
     CHECK(!memcmp(buf, head, 32)); /* 11.0f = 0x41300000, 1.0f = 0x3f800000 */
     float v;
     memcpy(&v, buf + 32 + 4 * (2 * 15 + 7), 4);
@@ -514,7 +550,7 @@ static void test_render_cube(void)
     CHECK(render_draw(&o, &m, 1, NULL, rgb, err, sizeof err) == 0);
     /* the centre is the shaded cube, the corner is background */
     const unsigned char *c = rgb + 3 * (24 * 64 + 32), *k = rgb + 0;
-    CHECK(c[0] > c[2]);            /* clay colour */
+    CHECK(c[0] > c[2]);                /* clay colour */
     CHECK(k[2] >= k[0] && k[2] > 200); /* light blue-grey background */
     int covered = 0;
     for (int i = 0; i < 64 * 48; i++)
@@ -565,7 +601,10 @@ static void test_scene_solver_affine(void)
         cd_solver_options so;
         cd_solver_options_init(&so);
         if (variant == 1) so.exact = 1;
-        if (variant == 2) { so.laplacian = CD_LAPLACIAN_COTAN; so.weight = 3; }
+        if (variant == 2) {
+            so.laplacian = CD_LAPLACIAN_COTAN;
+            so.weight = 3;
+        }
         cd_solver *s = NULL;
         CHECK(cd_solver_create(ctx, cage, handles, 3, &so, &s) == CD_OK);
         if (!s) continue;

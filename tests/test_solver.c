@@ -36,7 +36,8 @@ static cd_cage *cage_new(const double *v, int nv, const int32_t *t, int nt)
     for (int f = 0; f < nt; f++) {
         const double *a = v + 3 * t[3 * f], *b = v + 3 * t[3 * f + 1], *d = v + 3 * t[3 * f + 2];
         vol += (a[0] * (b[1] * d[2] - b[2] * d[1]) - a[1] * (b[0] * d[2] - b[2] * d[0]) +
-                a[2] * (b[0] * d[1] - b[1] * d[0])) / 6.0;
+                a[2] * (b[0] * d[1] - b[1] * d[0])) /
+               6.0;
     }
     if (vol < 0) { /* make it outward */
         for (int f = 0; f < nt; f++) {
@@ -81,12 +82,11 @@ static int closed_oriented(const cd_cage *c)
 static cd_cage *make_icosahedron(void)
 {
     const double p = (1.0 + sqrt(5.0)) / 2.0;
-    double v[12 * 3] = {-1, p, 0, 1, p, 0, -1, -p, 0, 1, -p, 0, 0, -1, p, 0, 1, p,
-                        0, -1, -p, 0, 1, -p, p, 0, -1, p, 0, 1, -p, 0, -1, -p, 0, 1};
-    static const int32_t t[20 * 3] = {0, 11, 5, 0, 5, 1,  0, 1, 7,   0, 7,  10, 0, 10, 11,
-                                      1, 5,  9, 5, 11, 4, 11, 10, 2, 10, 7, 6,  7, 1,  8,
-                                      3, 9,  4, 3, 4,  2, 3, 2,  6,  3,  6, 8,  3, 8,  9,
-                                      4, 9,  5, 2, 4,  11, 6, 2, 10, 8,  6, 7,  9, 8,  1};
+    double v[12 * 3] = {-1, p,  0,  1, p, 0,  -1, -p, 0,  1, -p, 0, 0,  -1, p,  0,  1, p,
+                        0,  -1, -p, 0, 1, -p, p,  0,  -1, p, 0,  1, -p, 0,  -1, -p, 0, 1};
+    static const int32_t t[20 * 3] = {0, 11, 5,  0, 5,  1, 0, 1, 7, 0, 7,  10, 0, 10, 11, 1, 5, 9, 5, 11,
+                                      4, 11, 10, 2, 10, 7, 6, 7, 1, 8, 3,  9,  4, 3,  4,  2, 3, 2, 6, 3,
+                                      6, 8,  3,  8, 9,  4, 9, 5, 2, 4, 11, 6,  2, 10, 8,  6, 7, 9, 8, 1};
     for (int i = 0; i < 12; i++) {
         double r = sqrt(v[3 * i] * v[3 * i] + v[3 * i + 1] * v[3 * i + 1] + v[3 * i + 2] * v[3 * i + 2]);
         for (int k = 0; k < 3; k++) v[3 * i + k] /= r;
@@ -215,15 +215,13 @@ static cd_cage *make_cylinder(int seg, int rings, double r, double h)
     v[3 * top + 2] = h;
     for (int i = 0; i + 1 < rings; i++)
         for (int j = 0; j < seg; j++) {
-            int a = i * seg + j, b = i * seg + (j + 1) % seg, c = (i + 1) * seg + (j + 1) % seg,
-                d = (i + 1) * seg + j;
+            int a = i * seg + j, b = i * seg + (j + 1) % seg, c = (i + 1) * seg + (j + 1) % seg, d = (i + 1) * seg + j;
             int32_t tri[6] = {a, b, c, a, c, d};
             memcpy(t + 3 * q, tri, sizeof tri);
             q += 2;
         }
     for (int j = 0; j < seg; j++) {
-        int32_t tri[6] = {bottom, (j + 1) % seg, j, top, (rings - 1) * seg + j,
-                          (rings - 1) * seg + (j + 1) % seg};
+        int32_t tri[6] = {bottom, (j + 1) % seg, j, top, (rings - 1) * seg + j, (rings - 1) * seg + (j + 1) % seg};
         memcpy(t + 3 * q, tri, sizeof tri);
         q += 2;
     }
@@ -248,11 +246,9 @@ static double rnd(void) /* uniform in [-1, 1) */
 static void axis_angle(const double axis[3], double angle, double R[9])
 {
     double l = sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
-    double x = axis[0] / l, y = axis[1] / l, z = axis[2] / l, c = cos(angle), s = sin(angle),
-           C = 1 - c;
-    double M[9] = {c + x * x * C,     x * y * C - z * s, x * z * C + y * s,
-                   y * x * C + z * s, c + y * y * C,     y * z * C - x * s,
-                   z * x * C - y * s, z * y * C + x * s, c + z * z * C};
+    double x = axis[0] / l, y = axis[1] / l, z = axis[2] / l, c = cos(angle), s = sin(angle), C = 1 - c;
+    double M[9] = {c + x * x * C,     x * y * C - z * s, x * z * C + y * s, y * x * C + z * s, c + y * y * C,
+                   y * z * C - x * s, z * x * C - y * s, z * y * C + x * s, c + z * z * C};
     memcpy(R, M, sizeof M);
 }
 
@@ -290,8 +286,7 @@ static void rest_targets(const cd_cage *c, const int32_t *handles, int h, double
         for (int q = 0; q < 3; q++) targets[3 * k + q] = c->vertices[3 * handles[k] + q];
 }
 
-static void random_targets(const cd_cage *c, const int32_t *handles, int h, double amp,
-                           double *targets)
+static void random_targets(const cd_cage *c, const int32_t *handles, int h, double amp, double *targets)
 {
     rest_targets(c, handles, h, targets);
     for (int k = 0; k < 3 * h; k++) targets[k] += amp * rnd();
@@ -356,12 +351,10 @@ static double *dense_laplacian(const cd_cage *c, int cotan)
                 d = c->triangles[3 * f + (k + 2) % 3];
             double w = 1.0;
             if (cotan) {
-                const double *pa = c->vertices + 3 * a, *pb = c->vertices + 3 * b,
-                             *pd = c->vertices + 3 * d;
+                const double *pa = c->vertices + 3 * a, *pb = c->vertices + 3 * b, *pd = c->vertices + 3 * d;
                 double u[3] = {pa[0] - pd[0], pa[1] - pd[1], pa[2] - pd[2]};
                 double v[3] = {pb[0] - pd[0], pb[1] - pd[1], pb[2] - pd[2]};
-                double x = u[1] * v[2] - u[2] * v[1], y = u[2] * v[0] - u[0] * v[2],
-                       z = u[0] * v[1] - u[1] * v[0];
+                double x = u[1] * v[2] - u[2] * v[1], y = u[2] * v[0] - u[0] * v[2], z = u[0] * v[1] - u[1] * v[0];
                 w = 0.5 * (u[0] * v[0] + u[1] * v[1] + u[2] * v[2]) / sqrt(x * x + y * y + z * z);
                 W[(size_t)a * n + b] += w;
                 W[(size_t)b * n + a] += w;
@@ -420,8 +413,8 @@ static void dense_lstsq(int rows, int cols, double *M, double *b, double *x)
 }
 
 /* Penalty solution: min |L x - L P|^2 + w^2 sum |x_h - u|^2. */
-static double *dense_penalty(const cd_cage *c, const double *L, const int32_t *handles, int h,
-                             double w, const double *targets)
+static double *dense_penalty(const cd_cage *c, const double *L, const int32_t *handles, int h, double w,
+                             const double *targets)
 {
     int n = c->vertex_count, rows = n + h;
     double *M = calloc((size_t)rows * n, sizeof *M), *b = calloc((size_t)rows * 3, sizeof *b);
@@ -441,8 +434,7 @@ static double *dense_penalty(const cd_cage *c, const double *L, const int32_t *h
 }
 
 /* Exact solution: min |L_F x_F + L_H u - L P|, x_H = u. */
-static double *dense_exact(const cd_cage *c, const double *L, const int32_t *handles, int h,
-                           const double *targets)
+static double *dense_exact(const cd_cage *c, const double *L, const int32_t *handles, int h, const double *targets)
 {
     int n = c->vertex_count;
     int *hp = malloc(sizeof(int) * (size_t)n), *fidx = malloc(sizeof(int) * (size_t)n), nf = 0;
@@ -493,8 +485,8 @@ static void test_options_default(void)
 
 static void test_generators(void)
 {
-    cd_cage *c[5] = {make_icosahedron(), make_icosphere(2), make_box(3, 1, 2, 3),
-                     make_cylinder(11, 4, 1, 2), make_cylinder(11, 2, 1, 2)};
+    cd_cage *c[5] = {make_icosahedron(), make_icosphere(2), make_box(3, 1, 2, 3), make_cylinder(11, 4, 1, 2),
+                     make_cylinder(11, 2, 1, 2)};
     int expect[5] = {20, 320, 108, 88, 44};
     for (int i = 0; i < 5; i++) {
         CHECK(c[i]->triangle_count == expect[i]);
@@ -646,8 +638,8 @@ static void test_penalty_converges(void)
         for (int wi = 1; wi < 4; wi++) CHECK(err[wi] < 0.5 * err[wi - 1]);
         CHECK(err[0] > 1e-3); /* the penalty form really differs at w = 1 */
         CHECK(err[3] < 1e-5);
-        fprintf(stderr, "    lap %d: |penalty - exact| for w = 1, 10, 100, 1000: %.3g %.3g %.3g %.3g\n",
-                lap, err[0], err[1], err[2], err[3]);
+        fprintf(stderr, "    lap %d: |penalty - exact| for w = 1, 10, 100, 1000: %.3g %.3g %.3g %.3g\n", lap, err[0],
+                err[1], err[2], err[3]);
         free(exact);
     }
     cage_free(c);
@@ -663,8 +655,7 @@ static int count_obtuse(const cd_cage *c, double *min_angle_deg, double *max_ang
             const double *a = c->vertices + 3 * c->triangles[3 * f + k],
                          *b = c->vertices + 3 * c->triangles[3 * f + (k + 1) % 3],
                          *d = c->vertices + 3 * c->triangles[3 * f + (k + 2) % 3];
-            double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]},
-                   v[3] = {d[0] - a[0], d[1] - a[1], d[2] - a[2]};
+            double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v[3] = {d[0] - a[0], d[1] - a[1], d[2] - a[2]};
             double cs = (u[0] * v[0] + u[1] * v[1] + u[2] * v[2]) /
                         sqrt((u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
             double ang = acos(cs > 1 ? 1 : cs < -1 ? -1 : cs) * 180 / M_PI;
@@ -696,8 +687,7 @@ static void test_cotan_obtuse(void)
     for (int ex = 0; ex < 2; ex++) {
         cd_solver_options o = options(CD_METHOD_LAPLACIAN, CD_LAPLACIAN_COTAN, ex, 1.0);
         double *x = solve_once(c, handles, h, targets, &o);
-        double *ref = ex ? dense_exact(c, L, handles, h, targets)
-                         : dense_penalty(c, L, handles, h, 1.0, targets);
+        double *ref = ex ? dense_exact(c, L, handles, h, targets) : dense_penalty(c, L, handles, h, 1.0, targets);
         if (x) {
             CHECK(all_finite(x, 3 * (size_t)n));
             double e = max_diff(x, ref, 3 * (size_t)n);
@@ -729,8 +719,8 @@ static void test_cotan_degenerate(void)
     CHECK(cd_adjacency_build(ctx, n, c->triangles, c->triangle_count, &adj) == CD_OK);
     double *w = malloc(sizeof(double) * (size_t)adj.start[n]);
     int fallback = -1;
-    CHECK(cd_laplacian_weights(ctx, &adj, c->vertices, c->triangles, c->triangle_count,
-                               CD_LAPLACIAN_COTAN, w, &fallback) == CD_OK);
+    CHECK(cd_laplacian_weights(ctx, &adj, c->vertices, c->triangles, c->triangle_count, CD_LAPLACIAN_COTAN, w,
+                               &fallback) == CD_OK);
     CHECK(all_finite(w, (size_t)adj.start[n]));
     int bounded = 1;
     for (int i = 0; i < n; i++) {
@@ -801,11 +791,11 @@ static void test_cotan_degenerate(void)
 static void test_guarded_cot(void)
 {
     double a[3] = {0, 0, 0}, b[3] = {1, 0, 0}, c[3] = {0, 1, 0}, mid[3] = {0.5, 1e-12, 0};
-    CHECK_NEAR(cd_guarded_cot(b, c, a), 0.0, 1e-15);            /* right angle */
-    CHECK_NEAR(cd_guarded_cot(a, c, b), 1.0, 1e-15);            /* 45 degrees */
-    double big = cd_guarded_cot(a, b, mid);                      /* ~180 degrees */
+    CHECK_NEAR(cd_guarded_cot(b, c, a), 0.0, 1e-15); /* right angle */
+    CHECK_NEAR(cd_guarded_cot(a, c, b), 1.0, 1e-15); /* 45 degrees */
+    double big = cd_guarded_cot(a, b, mid);          /* ~180 degrees */
     CHECK(isfinite(big) && big <= -1000 && big >= -0.5 / CD_COT_FLOOR);
-    double small = cd_guarded_cot(mid, b, a);                    /* ~0 degrees */
+    double small = cd_guarded_cot(mid, b, a); /* ~0 degrees */
     CHECK(isfinite(small) && small >= 1000 && small <= 0.5 / CD_COT_FLOOR);
     CHECK(cd_guarded_cot(a, a, a) == 0.0);
     double nan3[3] = {NAN, 0, 0};
@@ -939,8 +929,7 @@ static void test_arap_rigid(void)
                 CHECK(cd_solver_solve(ctx, s, targets, TARGETS_LEN(s), x, 3 * (size_t)n) == CD_OK);
                 double e = max_diff(x, expect, 3 * (size_t)n);
                 int its = cd_solver_last_iterations(s);
-                fprintf(stderr, "    cage %d lap %d exact %d: %d iterations, error %.3g\n", ci, lap,
-                        ex, its, e);
+                fprintf(stderr, "    cage %d lap %d exact %d: %d iterations, error %.3g\n", ci, lap, ex, its, e);
                 CHECK(e <= 1e-6);
                 CHECK(its > 1 && its < 3000);
                 /* The Laplacian method is not rotation invariant: it fails this. */
@@ -966,15 +955,15 @@ static double volume_of(const cd_cage *c, const double *x)
         const double *a = x + 3 * c->triangles[3 * f], *b = x + 3 * c->triangles[3 * f + 1],
                      *d = x + 3 * c->triangles[3 * f + 2];
         vol += (a[0] * (b[1] * d[2] - b[2] * d[1]) - a[1] * (b[0] * d[2] - b[2] * d[0]) +
-                a[2] * (b[0] * d[1] - b[1] * d[0])) / 6.0;
+                a[2] * (b[0] * d[1] - b[1] * d[0])) /
+               6.0;
     }
     return vol;
 }
 
 /* Mean relative edge-length change and the ARAP energy (edge weights as
  * the solver's for `lap`, optimal rotations) of a deformed cage. */
-static void distortion(const cd_cage *c, const double *x, cd_laplacian lap, double *edge_err,
-                       double *energy)
+static void distortion(const cd_cage *c, const double *x, cd_laplacian lap, double *edge_err, double *energy)
 {
     int n = c->vertex_count;
     cd_adjacency adj;
@@ -1017,17 +1006,14 @@ static void distortion(const cd_cage *c, const double *x, cd_laplacian lap, doub
     cd_adjacency_free(&adj);
 }
 
-static void twist_targets(const cd_cage *c, const int32_t *handles, int h, double height,
-                          double angle, double *targets)
+static void twist_targets(const cd_cage *c, const int32_t *handles, int h, double height, double angle, double *targets)
 {
     double axis[3] = {0, 0, 1}, R[9], zero[3] = {0, 0, 0};
     axis_angle(axis, angle, R);
     for (int k = 0; k < h; k++) {
         const double *p = c->vertices + 3 * handles[k];
-        if (p[2] > 0.5 * height)
-            apply(R, zero, p, targets + 3 * k);
-        else
-            memcpy(targets + 3 * k, p, 3 * sizeof(double));
+        if (p[2] > 0.5 * height) apply(R, zero, p, targets + 3 * k);
+        else memcpy(targets + 3 * k, p, 3 * sizeof(double));
     }
 }
 
@@ -1057,7 +1043,9 @@ static void test_arap_less_distortion(void)
             distortion(c, xl, (cd_laplacian)lap, &el, &El);
             distortion(c, xa, (cd_laplacian)lap, &ea, &Ea);
             double vl = volume_of(c, xl) / c->volume, va = volume_of(c, xa) / c->volume;
-            fprintf(stderr, "    lap %d: edge-length error Laplacian %.4f ARAP %.4f; ARAP energy %.4f vs %.4f; volume ratio %.4f vs %.4f\n",
+            fprintf(stderr,
+                    "    lap %d: edge-length error Laplacian %.4f ARAP %.4f; ARAP energy %.4f vs %.4f; volume ratio "
+                    "%.4f vs %.4f\n",
                     lap, el, ea, El, Ea, vl, va);
             /* ARAP: lower energy, edge lengths and volume kept better */
             CHECK(Ea < (lap ? 0.8 : 0.5) * El);
@@ -1103,8 +1091,8 @@ static void test_arap_energy_decreases(void)
                 prev = E;
                 free(x);
             }
-            fprintf(stderr, "    lap %d exact %d: ARAP energy %.5f after 0 iterations, %.5f after 12\n",
-                    lap, ex, e0, elast);
+            fprintf(stderr, "    lap %d exact %d: ARAP energy %.5f after 0 iterations, %.5f after 12\n", lap, ex, e0,
+                    elast);
             CHECK(monotone);
             CHECK(elast < 0.7 * e0);
         }
@@ -1348,8 +1336,7 @@ static void test_components(void)
             double targets[12], shift[2] = {1.0, -2.0};
             double *out = malloc(sizeof(double) * 72);
             for (int k = 0; k < 4; k++)
-                for (int q = 0; q < 3; q++)
-                    targets[3 * k + q] = v[3 * both[k] + q] + (q == 1 ? shift[k >= 2] : 0.0);
+                for (int q = 0; q < 3; q++) targets[3 * k + q] = v[3 * both[k] + q] + (q == 1 ? shift[k >= 2] : 0.0);
             CHECK(cd_solver_solve(ctx, s, targets, TARGETS_LEN(s), out, 72) == CD_OK);
             double e = 0;
             for (int i = 0; i < 24; i++)
@@ -1396,8 +1383,7 @@ static void test_cholmod_failure(void)
     Ax[0] = 1, Ax[1] = 2, Ax[2] = 1;
     cholmod_factor *F = NULL;
     int analyses = 0, factorizations = 0;
-    cd_status st = cd_cholmod_factor(ctx, &cm, A, &F, &analyses, &factorizations, "the test matrix",
-                                     NULL, NULL);
+    cd_status st = cd_cholmod_factor(ctx, &cm, A, &F, &analyses, &factorizations, "the test matrix", NULL, NULL);
     CHECK(st == CD_ERR_SOLVER);
     CHECK(F == NULL);
     CHECK(has_text(ctx, "status 1", "not positive definite"));
@@ -1447,8 +1433,8 @@ static void test_normal_matrix(void)
     cd_adjacency adj;
     CHECK(cd_adjacency_build(NULL, n, c->triangles, c->triangle_count, &adj) == CD_OK);
     double *w = malloc(sizeof(double) * (size_t)adj.start[n]);
-    CHECK(cd_laplacian_weights(NULL, &adj, c->vertices, c->triangles, c->triangle_count,
-                               CD_LAPLACIAN_COTAN, w, NULL) == CD_OK);
+    CHECK(cd_laplacian_weights(NULL, &adj, c->vertices, c->triangles, c->triangle_count, CD_LAPLACIAN_COTAN, w, NULL) ==
+          CD_OK);
     cd_symmetric K;
     CHECK(cd_normal_matrix(NULL, &adj, w, &K) == CD_OK);
     double *L = dense_laplacian(c, 1);

@@ -6,13 +6,13 @@
 #include <string.h>
 
 typedef struct collect {
-    float *f;          /* frames x n x 3 */
+    float *f; /* frames x n x 3 */
     double *d;
     int64_t n;
     int32_t frames;
     unsigned char *seen; /* per point and frame: deliveries */
     int blocks;
-    int fail_at;       /* block number at which to stop (0: never) */
+    int fail_at; /* block number at which to stop (0: never) */
 } collect;
 
 static int collect_block(void *user, const cd_stream_block *b)

@@ -84,7 +84,10 @@ static void test_bind_timings_reference_and_abi(void)
     check_adds_up(&t, 50 * (int64_t)m.nt);
     CHECK(t.device == 0 && t.kernels == 0 && t.kernel_cache == CD_KERNELS_NOT_BUILT && t.careful == 0);
     /* a newer caller's larger struct: refused, its bytes untouched */
-    struct { cd_bind_timings t; double later; } newer;
+    struct {
+        cd_bind_timings t;
+        double later;
+    } newer;
     memset(&newer, 0x7f, sizeof newer);
     newer.t.struct_size = sizeof newer;
     CHECK(cd_binding_timings(ctx, b, &newer.t) == CD_ERR_ARGUMENT);

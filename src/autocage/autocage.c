@@ -46,7 +46,8 @@ static cd_status make_points(cd_context *ctx, const double *v, int32_t nv, const
     for (int pass = 0; pass < 8; pass++) {
         extra = 0;
         for (int32_t f = 0; f < nt; f++) {
-            const double *a = v + 3 * (size_t)t[3 * f], *b = v + 3 * (size_t)t[3 * f + 1], *c = v + 3 * (size_t)t[3 * f + 2];
+            const double *a = v + 3 * (size_t)t[3 * f], *b = v + 3 * (size_t)t[3 * f + 1],
+                         *c = v + 3 * (size_t)t[3 * f + 2];
             double l = sqrt(fmax(ac_dist2(a, b), fmax(ac_dist2(b, c), ac_dist2(c, a))));
             if (l <= spacing) continue;
             int64_t k = (int64_t)ceil(l / spacing);
@@ -63,7 +64,8 @@ static cd_status make_points(cd_context *ctx, const double *v, int32_t nv, const
     memcpy(p, v, sizeof(double) * 3 * (size_t)nv);
     int64_t n = nv;
     for (int32_t f = 0; f < nt && extra > 0; f++) {
-        const double *a = v + 3 * (size_t)t[3 * f], *b = v + 3 * (size_t)t[3 * f + 1], *c = v + 3 * (size_t)t[3 * f + 2];
+        const double *a = v + 3 * (size_t)t[3 * f], *b = v + 3 * (size_t)t[3 * f + 1],
+                     *c = v + 3 * (size_t)t[3 * f + 2];
         double l = sqrt(fmax(ac_dist2(a, b), fmax(ac_dist2(b, c), ac_dist2(c, a))));
         if (l <= spacing) continue;
         int64_t k = (int64_t)ceil(l / spacing);
@@ -98,7 +100,10 @@ static double mesh_volume(const double *v, const int32_t *t, int32_t nt)
     return vol / 6;
 }
 
-typedef struct { int32_t lo, hi; int forward; } uedge;
+typedef struct {
+    int32_t lo, hi;
+    int forward;
+} uedge;
 static int cmp_uedge(const void *x, const void *y)
 {
     const uedge *a = x, *b = y;
@@ -120,11 +125,10 @@ static int closed_and_oriented(const int32_t *t, int32_t nt)
     qsort(e, 3 * (size_t)nt, sizeof *e, cmp_uedge);
     int ok = 1;
     for (size_t i = 0; i < 3 * (size_t)nt && ok; i += 2) {
-        if (i + 1 >= 3 * (size_t)nt || e[i].lo != e[i + 1].lo || e[i].hi != e[i + 1].hi || e[i].forward == e[i + 1].forward ||
-            e[i].lo == e[i].hi)
+        if (i + 1 >= 3 * (size_t)nt || e[i].lo != e[i + 1].lo || e[i].hi != e[i + 1].hi ||
+            e[i].forward == e[i + 1].forward || e[i].lo == e[i].hi)
             ok = 0;
-        else if (i + 2 < 3 * (size_t)nt && e[i + 2].lo == e[i].lo && e[i + 2].hi == e[i].hi)
-            ok = 0;
+        else if (i + 2 < 3 * (size_t)nt && e[i + 2].lo == e[i].lo && e[i + 2].hi == e[i].hi) ok = 0;
     }
     free(e);
     return ok;
@@ -217,7 +221,8 @@ static int make_box(const ac_bvh *b, int oriented, double grow, double **v, int3
         return 0;
     }
     /* grown a little more than the margin: rounding of the rotation */
-    double g = grow * (1 + 1e-9) + 1e-12 * (fabs(lo[0]) + fabs(hi[0]) + fabs(lo[1]) + fabs(hi[1]) + fabs(lo[2]) + fabs(hi[2]));
+    double g = grow * (1 + 1e-9) +
+               1e-12 * (fabs(lo[0]) + fabs(hi[0]) + fabs(lo[1]) + fabs(hi[1]) + fabs(lo[2]) + fabs(hi[2]));
     for (int i = 0; i < 8; i++)
         for (int k = 0; k < 3; k++) {
             double x = 0;
@@ -242,7 +247,8 @@ static void cage_distances(const ac_bvh *b, const double *v, int32_t nv, const i
     }
     const double want = 20000;
     for (int32_t f = 0; f < nt; f++) {
-        const double *a = v + 3 * (size_t)t[3 * f], *bb = v + 3 * (size_t)t[3 * f + 1], *c = v + 3 * (size_t)t[3 * f + 2];
+        const double *a = v + 3 * (size_t)t[3 * f], *bb = v + 3 * (size_t)t[3 * f + 1],
+                     *c = v + 3 * (size_t)t[3 * f + 2];
         double n[3];
         ac_tri_normal(n, a, bb, c);
         double fa = 0.5 * ac_norm(n);
@@ -283,7 +289,8 @@ static double min_clearance(const ac_bvh *b, const double *v, const int32_t *t, 
 {
     double best = DBL_MAX;
     for (int32_t f = 0; f < nt; f++) {
-        const double *A = v + 3 * (size_t)t[3 * f], *B = v + 3 * (size_t)t[3 * f + 1], *C = v + 3 * (size_t)t[3 * f + 2];
+        const double *A = v + 3 * (size_t)t[3 * f], *B = v + 3 * (size_t)t[3 * f + 1],
+                     *C = v + 3 * (size_t)t[3 * f + 2];
         int32_t stack[256];
         int sp = 0;
         stack[sp++] = 0;
@@ -329,9 +336,9 @@ typedef struct attempt_result {
 
 /* Voxels, extraction and decimation with one closing radius. */
 static cd_status attempt(cd_context *ctx, const double *mv, const int32_t *mt, int32_t mnt, const double *pts,
-                         int32_t npts, const ac_bvh *bvh, const double lo[3], const double hi[3], double h, double margin,
-                         double closing_cells, int32_t target, int escalating, double *model_volume, int *need_more,
-                         attempt_result *res, double *t_vox, double *t_dec)
+                         int32_t npts, const ac_bvh *bvh, const double lo[3], const double hi[3], double h,
+                         double margin, double closing_cells, int32_t target, int escalating, double *model_volume,
+                         int *need_more, attempt_result *res, double *t_vox, double *t_dec)
 {
     memset(res, 0, sizeof *res);
     *need_more = 0;
@@ -361,7 +368,8 @@ static cd_status attempt(cd_context *ctx, const double *mv, const int32_t *mt, i
     int32_t comps, genus;
     int64_t need;
     topology(t, nv, nt, &comps, &genus, &need);
-    cd_log(ctx, CD_LOG_INFO, "autocage: voxel cage with closing %.1f cells: %d triangles, %d pieces, genus %d, %zu solid cells",
+    cd_log(ctx, CD_LOG_INFO,
+           "autocage: voxel cage with closing %.1f cells: %d triangles, %d pieces, genus %d, %zu solid cells",
            closing_cells, nt, comps, genus, solid);
     /* Handles and pieces cost triangles and make the constrained collapse
      * stall: close them (next attempt) unless the budget clearly affords them. */
@@ -476,7 +484,8 @@ static int validate(cd_context *ctx, const ac_bvh *bvh, const double *v, int32_t
         *err = ac_bvh_validate(ctx, bvh, v, t, nt, margin * (1 - 1e-9), &val);
         if (*err != CD_OK) return 0;
         if (val.outside || val.multiple || val.too_close) {
-            cd_log(ctx, CD_LOG_INFO, "autocage: candidate leaves %lld points outside, %lld doubly inside, %lld too close",
+            cd_log(ctx, CD_LOG_INFO,
+                   "autocage: candidate leaves %lld points outside, %lld doubly inside, %lld too close",
                    (long long)val.outside, (long long)val.multiple, (long long)val.too_close);
             ok = 0;
         }
@@ -550,7 +559,9 @@ static cd_status autocage_plan_for(cd_context *ctx, const double *vertices, int3
     return CD_OK;
 }
 
-typedef struct { double vox, dec, val; } autocage_times;
+typedef struct {
+    double vox, dec, val;
+} autocage_times;
 
 /* Attempts with a growing closing radius (automatic closing) until a
  * candidate passes the validation; best stays empty if none does. */
@@ -611,8 +622,10 @@ static cd_status keep_smaller_box(cd_context *ctx, const ac_bvh *bvh, const auto
         double bvol = fabs(mesh_volume(bv, bt, 12));
         if (!best->v || bvol < fabs(mesh_volume(best->v, best->t, best->nt))) {
             if (!best->v)
-                cd_log(ctx, CD_LOG_WARNING, "autocage: the budget of %d triangles could not be met by a tight cage; "
-                                            "using a bounding box", pl->target);
+                cd_log(ctx, CD_LOG_WARNING,
+                       "autocage: the budget of %d triangles could not be met by a tight cage; "
+                       "using a bounding box",
+                       pl->target);
             free(best->v);
             free(best->t);
             best->v = bv;
@@ -797,8 +810,8 @@ cd_status cd_autocage(cd_context *ctx, const double *vertices, int64_t vertex_co
     if (options && cd_struct_size_check(ctx, NULL, 0, "cd_autocage: options", options,
                                         CD_STRUCT_MIN(cd_autocage_options, closing), sizeof *options) != CD_OK)
         return CD_ERR_ARGUMENT;
-    if (report && cd_struct_size_check(ctx, NULL, 0, "cd_autocage: report", report, REPORT_MIN,
-                                       sizeof *report) != CD_OK)
+    if (report &&
+        cd_struct_size_check(ctx, NULL, 0, "cd_autocage: report", report, REPORT_MIN, sizeof *report) != CD_OK)
         return CD_ERR_ARGUMENT;
     cd_autocage_options opt;
     cd_autocage_options_init(&opt);
@@ -826,8 +839,8 @@ cd_status cd_autocage_measure(cd_context *ctx, const double *vertices, int64_t v
     if (counts_in_range(ctx, "cd_autocage_measure", vertex_count, triangle_count) != CD_OK ||
         counts_in_range(ctx, "cd_autocage_measure", cage_vertex_count, cage_triangle_count) != CD_OK)
         return CD_ERR_ARGUMENT;
-    if (report && cd_struct_size_check(ctx, NULL, 0, "cd_autocage_measure: report", report, REPORT_MIN,
-                                       sizeof *report) != CD_OK)
+    if (report &&
+        cd_struct_size_check(ctx, NULL, 0, "cd_autocage_measure: report", report, REPORT_MIN, sizeof *report) != CD_OK)
         return CD_ERR_ARGUMENT;
     cd_autocage_report full;
     cd_status st = measure_run(ctx, vertices, narrow(vertex_count), triangles, narrow(triangle_count), cage_vertices,

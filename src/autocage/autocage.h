@@ -52,8 +52,7 @@ static inline void ac_tri_normal(double n[3], const double a[3], const double b[
 double ac_point_tri_dist2(const double p[3], const double a[3], const double b[3], const double c[3]);
 double ac_seg_seg_dist2(const double p1[3], const double q1[3], const double p2[3], const double q2[3]);
 /* Squared distance between segment pq and triangle abc (0 if they meet). */
-double ac_seg_tri_dist2(const double p[3], const double q[3], const double a[3], const double b[3],
-                        const double c[3]);
+double ac_seg_tri_dist2(const double p[3], const double q[3], const double a[3], const double b[3], const double c[3]);
 /* 1 if segment pq and triangle abc come closer than eps (conservative). */
 int ac_seg_tri_near(const double p[3], const double q[3], const double a[3], const double b[3], const double c[3],
                     double eps);
@@ -65,8 +64,7 @@ double ac_solid_angle(const double x[3], const double a[3], const double b[3], c
  * destroyed, columns of V are the eigenvectors of the eigenvalues w. */
 void ac_jacobi3(double A[3][3], double V[3][3], double w[3]);
 /* Akenine-Moller triangle / axis-aligned cube overlap (cube centre, half side). */
-int ac_tri_box_overlap(const double centre[3], double half, const double a[3], const double b[3],
-                       const double c[3]);
+int ac_tri_box_overlap(const double centre[3], double half, const double a[3], const double b[3], const double c[3]);
 /* 4 sqrt(3) area / sum of squared edges: 1 equilateral, 0 degenerate. */
 double ac_tri_quality(const double a[3], const double b[3], const double c[3]);
 
@@ -121,24 +119,23 @@ cd_status ac_vox_solidify(cd_context *ctx, ac_vox *g, double closing_cells, int 
 double ac_vox_model_volume(cd_context *ctx, ac_vox *g);
 
 /* Triangle mesh of the solid's boundary (vertices at grid nodes, outward). */
-cd_status ac_vox_extract(cd_context *ctx, const ac_vox *g, double **verts, int32_t *nv, int32_t **tris,
-                         int32_t *nt);
+cd_status ac_vox_extract(cd_context *ctx, const ac_vox *g, double **verts, int32_t *nv, int32_t **tris, int32_t *nt);
 
 /* ------------------------------------------------------------------ */
 /* Point tree (autocage_points.c).                                      */
 
 typedef struct ac_node {
     double lo[3], hi[3];
-    double c[3], r;         /* bounding sphere */
-    int32_t child;          /* children child, child + 1; -1 for a leaf */
-    int32_t first, count;   /* points of a leaf */
-    double n[3], s0, s1;    /* leaves: slab s0 <= n.p <= s1 holding the points (n unit) */
+    double c[3], r;       /* bounding sphere */
+    int32_t child;        /* children child, child + 1; -1 for a leaf */
+    int32_t first, count; /* points of a leaf */
+    double n[3], s0, s1;  /* leaves: slab s0 <= n.p <= s1 holding the points (n unit) */
 } ac_node;
 
 typedef struct ac_bvh {
     ac_node *node;
     int32_t nodes;
-    double *p;      /* points in tree order */
+    double *p; /* points in tree order */
     int32_t n;
 } ac_bvh;
 
@@ -161,8 +158,7 @@ typedef struct ac_star {
     double lo[3], hi[3]; /* box of all old and new faces */
 } ac_star;
 
-enum { AC_OK = 0, AC_FAIL_CLEAR = 1, AC_FAIL_SWALLOW = 2, AC_FAIL_GEOM = 3, AC_FAIL_TOPO = 4,
-       AC_FAIL_CROSS = 5 };
+enum { AC_OK = 0, AC_FAIL_CLEAR = 1, AC_FAIL_SWALLOW = 2, AC_FAIL_GEOM = 3, AC_FAIL_TOPO = 4, AC_FAIL_CROSS = 5 };
 /* Checks that after the change every point is still at least margin from
  * the new faces and that no point changes side (winding).  Assumes both held
  * before.  On AC_FAIL_CLEAR, *deficit = margin - smallest distance. */
@@ -174,7 +170,7 @@ int ac_bvh_check_star(const ac_bvh *b, const ac_star *s, double margin, double *
  * points (the model vertices). */
 typedef struct ac_validation {
     int64_t outside, multiple, too_close; /* winding < 0.5, winding > 1.5, closer than margin */
-    double min_clearance; /* over all points (a lower bound where whole nodes were cleared) */
+    double min_clearance;                 /* over all points (a lower bound where whole nodes were cleared) */
 } ac_validation;
 cd_status ac_bvh_validate(cd_context *ctx, const ac_bvh *b, const double *cv, const int32_t *ct, int32_t nt,
                           double margin, ac_validation *out);
@@ -185,12 +181,12 @@ double ac_bvh_nearest(const ac_bvh *b, const double q[3]);
 /* Decimation (autocage_decimate.c).                                    */
 
 typedef struct ac_decimate_params {
-    int32_t target;       /* most triangles */
-    double margin;        /* clearance from the points */
-    double h;             /* voxel size (tolerances) */
-    int tighten_sweeps;   /* passes of flips and inward moves once the budget is met (0: none) */
-    double vol_weight;    /* cost of growing the cage (x voxel size x volume) added to the quadric error */
-    double origin[3];     /* quadrics are relative to this point (precision far from 0,0,0) */
+    int32_t target;                  /* most triangles */
+    double margin;                   /* clearance from the points */
+    double h;                        /* voxel size (tolerances) */
+    int tighten_sweeps;              /* passes of flips and inward moves once the budget is met (0: none) */
+    double vol_weight;               /* cost of growing the cage (x voxel size x volume) added to the quadric error */
+    double origin[3];                /* quadrics are relative to this point (precision far from 0,0,0) */
     double progress_lo, progress_hi; /* range of the progress fraction reported */
 } ac_decimate_params;
 
@@ -199,8 +195,8 @@ typedef struct ac_decimate_params {
  * CD_OK even when the target is not reached (check *nt).  quadrics (may be
  * NULL): if *quadrics is set, the error quadrics of the vertices (10 each) to
  * start from (taken over); on return, those of the result (caller frees). */
-cd_status ac_decimate(cd_context *ctx, const ac_bvh *b, const ac_decimate_params *prm, double **verts,
-                      int32_t *nv, int32_t **tris, int32_t *nt, double **quadrics);
+cd_status ac_decimate(cd_context *ctx, const ac_bvh *b, const ac_decimate_params *prm, double **verts, int32_t *nv,
+                      int32_t **tris, int32_t *nt, double **quadrics);
 
 /* All-pairs self-intersection test of a closed mesh (grid accelerated):
  * number of offending triangle pairs (non-adjacent pairs closer than eps,

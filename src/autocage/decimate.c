@@ -35,9 +35,9 @@ typedef struct fgrid {
 } fgrid;
 
 typedef struct change {
-    int32_t W;          /* the vertex that moves (the kept one of a collapse) */
-    int32_t removed;    /* the vertex that disappears, -1 for a move */
-    double P[3];        /* new position of W */
+    int32_t W;       /* the vertex that moves (the kept one of a collapse) */
+    int32_t removed; /* the vertex that disappears, -1 for a move */
+    double P[3];     /* new position of W */
     int nold, nnew;
     int32_t old[AC_MAX_STAR];
     int32_t nt[AC_MAX_STAR][3];
@@ -576,7 +576,8 @@ static int check_face_pair(const dec *d, const int32_t *new_face, const double *
     const int32_t *fv = d->fv + 3 * (size_t)f;
     const double *t2[3] = {P(d, fv[0]), P(d, fv[1]), P(d, fv[2])};
     for (int k = 0; k < 3; k++)
-        if (ac_min(t2[0][k], ac_min(t2[1][k], t2[2][k])) > hi[k] || ac_max(t2[0][k], ac_max(t2[1][k], t2[2][k])) < lo[k])
+        if (ac_min(t2[0][k], ac_min(t2[1][k], t2[2][k])) > hi[k] ||
+            ac_max(t2[0][k], ac_max(t2[1][k], t2[2][k])) < lo[k])
             return AC_OK;
     int fi = 0, gi = 0;
     int s = shared(new_face, fv, &fi, &gi);
@@ -584,8 +585,7 @@ static int check_face_pair(const dec *d, const int32_t *new_face, const double *
         if (ac_tri_tri_near(t1, t2, d->eps_far)) return AC_FAIL_CROSS;
     } else if (s == 1) {
         if (shared_vertex_conflict(t1, fi, t2, gi, d->eps_share)) return AC_FAIL_CROSS;
-    } else if (s == 3)
-        return AC_FAIL_TOPO;
+    } else if (s == 3) return AC_FAIL_TOPO;
     return AC_OK;
 }
 
@@ -606,7 +606,8 @@ static int check_cage_crossings(dec *d, const change *c)
         for (int z = r0[2]; z <= r1[2]; z++)
             for (int y = r0[1]; y <= r1[1]; y++)
                 for (int x = r0[0]; x <= r1[0]; x++) {
-                    size_t cell_index = (size_t)x + (size_t)d->grid.n[0] * ((size_t)y + (size_t)d->grid.n[1] * (size_t)z);
+                    size_t cell_index = (size_t)x +
+                                        (size_t)d->grid.n[0] * ((size_t)y + (size_t)d->grid.n[1] * (size_t)z);
                     ac_ilist *cell = &d->grid.cells[cell_index];
                     for (int32_t e = 0; e < cell->n; e++) {
                         int32_t f = cell->a[e];
@@ -871,7 +872,8 @@ static int try_collapse(dec *d, int32_t u, int32_t v)
         }
         double nl = ac_norm(n), push = 0;
         int ok = nl > 0;
-        if (ok) for (int k = 0; k < 3; k++) n[k] /= nl;
+        if (ok)
+            for (int k = 0; k < 3; k++) n[k] /= nl;
         for (int i = 0; i < c->nold && ok; i++) {
             const int32_t *f = d->fv + 3 * (size_t)c->old[i];
             double t[3], pa[3];
@@ -987,7 +989,9 @@ static int flip_edge(dec *d, int32_t f, int k, int mode, double dv_tol)
     }
     const double *A = P(d, a), *B = P(d, b), *C = P(d, cc), *D = P(d, dd);
     /* volume change: new faces (c, a, d), (d, b, c) minus old (a, b, c), (b, a, d) */
-    double dv = (signed_vol6(A, C, A, D) + signed_vol6(A, D, B, C) - signed_vol6(A, A, B, C) - signed_vol6(A, B, A, D)) / 6;
+    double dv = (signed_vol6(A, C, A, D) + signed_vol6(A, D, B, C) - signed_vol6(A, A, B, C) -
+                 signed_vol6(A, B, A, D)) /
+                6;
     double qold = ac_min(ac_tri_quality(A, B, C), ac_tri_quality(B, A, D));
     double qnew = ac_min(ac_tri_quality(C, A, D), ac_tri_quality(D, B, C));
     if (mode == 0 && !(dv < -dv_tol && qnew >= ac_min(qold, QMIN[0]))) return 0;
@@ -1030,7 +1034,8 @@ static int flip_sweep(dec *d, int mode)
 /* Taubin lambda/mu smoothing (uniform weights) of the current positions. */
 static double *smoothed_copy(const dec *d, int iterations)
 {
-    double *a = cd_malloc_array((size_t)d->nv, 3 * sizeof(double)), *b = cd_malloc_array((size_t)d->nv, 3 * sizeof(double));
+    double *a = cd_malloc_array((size_t)d->nv, 3 * sizeof(double)),
+           *b = cd_malloc_array((size_t)d->nv, 3 * sizeof(double));
     if (!a || !b) {
         free(a);
         free(b);
@@ -1049,7 +1054,8 @@ static double *smoothed_copy(const dec *d, int iterations)
                 for (int j = 0; j < 3; j++) c[j] += q[j];
             }
             for (int j = 0; j < 3; j++)
-                b[3 * (size_t)v + j] = l->n ? a[3 * (size_t)v + j] + f * (c[j] / l->n - a[3 * (size_t)v + j]) : a[3 * (size_t)v + j];
+                b[3 * (size_t)v + j] = l->n ? a[3 * (size_t)v + j] + f * (c[j] / l->n - a[3 * (size_t)v + j])
+                                            : a[3 * (size_t)v + j];
         }
         double *s = a;
         a = b;
@@ -1084,8 +1090,8 @@ static void dec_free(dec *d)
 
 /* The decimation state for a staircase mesh.  Takes *verts (always; set to
  * NULL) and *quadrics when given; copies and frees *tris once allocated. */
-static cd_status dec_create(cd_context *ctx, const ac_bvh *b, const ac_decimate_params *prm, double **verts,
-                            int32_t nv, int32_t **tris, int32_t nt, double **quadrics, dec **out)
+static cd_status dec_create(cd_context *ctx, const ac_bvh *b, const ac_decimate_params *prm, double **verts, int32_t nv,
+                            int32_t **tris, int32_t nt, double **quadrics, dec **out)
 {
     dec *d = calloc(1, sizeof *d);
     *out = d;
@@ -1103,8 +1109,7 @@ static cd_status dec_create(cd_context *ctx, const ac_bvh *b, const ac_decimate_
     if (quadrics && *quadrics) {
         d->quad = *quadrics;
         *quadrics = NULL;
-    } else
-        d->quad = cd_calloc_array((size_t)d->nv, 10 * sizeof(double));
+    } else d->quad = cd_calloc_array((size_t)d->nv, 10 * sizeof(double));
     d->fv = cd_malloc_array((size_t)d->fcap, 3 * sizeof(int32_t));
     d->fdead = cd_calloc_array((size_t)d->fcap, 1);
     d->vdead = cd_calloc_array((size_t)d->nv, 1);
@@ -1155,8 +1160,7 @@ static cd_status dec_smooth_quadrics(dec *d)
 
 static cd_status dec_out_of_memory(dec *d, const char *what)
 {
-    return cd_fail(d->ctx, CD_ERR_MEMORY, "autocage: out of memory allocating %s (%d live triangles)", what,
-                   d->live_f);
+    return cd_fail(d->ctx, CD_ERR_MEMORY, "autocage: out of memory allocating %s (%d live triangles)", what, d->live_f);
 }
 
 /* Collapses the cheapest edge until the budget is met; when none is left,
@@ -1168,8 +1172,9 @@ static cd_status dec_collapse_to_budget(dec *d)
     int64_t iter = 0, round_collapses = 0;
     while (d->live_f > target) {
         if ((++iter & 255) == 0 && start > target &&
-            cd_report_progress(d->ctx, "autocage", prm->progress_lo + (prm->progress_hi - prm->progress_lo) * 0.8 *
-                                                       (double)(start - d->live_f) / (double)(start - target)))
+            cd_report_progress(d->ctx, "autocage",
+                               prm->progress_lo + (prm->progress_hi - prm->progress_lo) * 0.8 *
+                                                      (double)(start - d->live_f) / (double)(start - target)))
             return cd_fail(d->ctx, CD_ERR_CANCELLED, "autocage: cancelled");
         if (d->hn == 0) {
             if (round_collapses == 0) {
@@ -1244,11 +1249,13 @@ static void dec_log_stats(const dec *d, int32_t nt_in, int64_t checks_collapse, 
            (long long)(d->fails[3] - fails_collapse[3]), (long long)(d->fails[4] - fails_collapse[4]),
            (long long)(d->fails[5] - fails_collapse[5]));
     cd_log(d->ctx, CD_LOG_INFO,
-           "autocage: decimation %d -> %d triangles: %lld checks (%lld clearance, %lld winding, %lld shape, %lld topology, "
+           "autocage: decimation %d -> %d triangles: %lld checks (%lld clearance, %lld winding, %lld shape, %lld "
+           "topology, "
            "%lld crossing refusals; %lld outward), %lld inward moves and %lld flips in %lld checks",
-           nt_in, d->live_f, (long long)d->checks, (long long)d->fails[AC_FAIL_CLEAR], (long long)d->fails[AC_FAIL_SWALLOW],
-           (long long)d->fails[AC_FAIL_GEOM], (long long)d->fails[AC_FAIL_TOPO], (long long)d->fails[AC_FAIL_CROSS],
-           (long long)d->outward, (long long)d->moves, (long long)d->flips, (long long)(d->checks - checks_collapse));
+           nt_in, d->live_f, (long long)d->checks, (long long)d->fails[AC_FAIL_CLEAR],
+           (long long)d->fails[AC_FAIL_SWALLOW], (long long)d->fails[AC_FAIL_GEOM], (long long)d->fails[AC_FAIL_TOPO],
+           (long long)d->fails[AC_FAIL_CROSS], (long long)d->outward, (long long)d->moves, (long long)d->flips,
+           (long long)(d->checks - checks_collapse));
 }
 
 /* The live vertices and faces as new arrays (vertex quadrics too when asked for). */
@@ -1320,7 +1327,10 @@ cd_status ac_decimate(cd_context *ctx, const ac_bvh *b, const ac_decimate_params
 /* ------------------------------------------------------------------ */
 /* Independent all-pairs self-intersection count (final validation).    */
 
-typedef struct { double x; int32_t f; } sweep_key;
+typedef struct {
+    double x;
+    int32_t f;
+} sweep_key;
 static int cmp_sweep(const void *a, const void *b)
 {
     const sweep_key *p = a, *q = b;
@@ -1340,7 +1350,8 @@ int64_t ac_self_intersections(const double *v, int32_t nv, const int32_t *t, int
         return -1;
     }
     for (int32_t f = 0; f < nt; f++) {
-        const double *a = v + 3 * (size_t)t[3 * f], *b = v + 3 * (size_t)t[3 * f + 1], *c = v + 3 * (size_t)t[3 * f + 2];
+        const double *a = v + 3 * (size_t)t[3 * f], *b = v + 3 * (size_t)t[3 * f + 1],
+                     *c = v + 3 * (size_t)t[3 * f + 2];
         for (int k = 0; k < 3; k++) {
             box[6 * (size_t)f + k] = ac_min(a[k], ac_min(b[k], c[k])) - eps;
             box[6 * (size_t)f + 3 + k] = ac_max(a[k], ac_max(b[k], c[k])) + eps;
@@ -1369,8 +1380,7 @@ int64_t ac_self_intersections(const double *v, int32_t nv, const int32_t *t, int
                 unit_normal(t1[0], t1[1], t1[2], n1, &l1);
                 unit_normal(t2[0], t2[1], t2[2], n2, &l2);
                 bad += ac_dot(n1, n2) < -0.999999;
-            } else
-                bad++;
+            } else bad++;
         }
     }
     free(box);

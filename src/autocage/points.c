@@ -96,7 +96,8 @@ cd_status ac_bvh_build(cd_context *ctx, ac_bvh *b, const double *pts, int32_t n)
         ac_node *nd = &b->node[i];
         double r2 = 0;
         for (int k = 0; k < 3; k++) nd->c[k] = 0.5 * (nd->lo[k] + nd->hi[k]);
-        for (int32_t j = nd->first; j < nd->first + nd->count; j++) r2 = ac_max(r2, ac_dist2(nd->c, b->p + 3 * (size_t)j));
+        for (int32_t j = nd->first; j < nd->first + nd->count; j++)
+            r2 = ac_max(r2, ac_dist2(nd->c, b->p + 3 * (size_t)j));
         nd->r = sqrt(r2) * (1 + 1e-12);
         nd->n[0] = nd->n[1] = nd->n[2] = 0;
         nd->s0 = -DBL_MAX;
@@ -151,8 +152,7 @@ void ac_tri_set(ac_tri *t, const double a[3], const double b[3], const double c[
     double l = ac_norm(t->n);
     if (l > 0)
         for (int k = 0; k < 3; k++) t->n[k] /= l;
-    else
-        t->n[0] = t->n[1] = t->n[2] = 0;
+    else t->n[0] = t->n[1] = t->n[2] = 0;
     t->d = -ac_dot(t->n, a);
 }
 

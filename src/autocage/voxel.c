@@ -22,12 +22,14 @@ cd_status ac_vox_init(cd_context *ctx, ac_vox *g, const double lo[3], const doub
     size_t count = 1;
     for (int k = 0; k < 3; k++) {
         double cells = ceil((hi[k] - lo[k]) / h) + 1 + 2.0 * pad;
-        if (!(cells < 4096)) return cd_fail(ctx, CD_ERR_ARGUMENT, "autocage: voxel grid too large (%g cells on an axis)", cells);
+        if (!(cells < 4096))
+            return cd_fail(ctx, CD_ERR_ARGUMENT, "autocage: voxel grid too large (%g cells on an axis)", cells);
         g->n[k] = (int)cells;
         g->origin[k] = 0.5 * (lo[k] + hi[k]) - 0.5 * g->n[k] * h;
         count *= (size_t)g->n[k];
     }
-    if (count > (size_t)INT32_MAX / 2) return cd_fail(ctx, CD_ERR_ARGUMENT, "autocage: voxel grid too large (%zu cells)", count);
+    if (count > (size_t)INT32_MAX / 2)
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "autocage: voxel grid too large (%zu cells)", count);
     g->h = h;
     g->count = count;
     g->flag = calloc(count, 1);
@@ -121,7 +123,8 @@ void ac_vox_mark_triangles(ac_vox *g, const double *v, const int32_t *t, int32_t
 {
     const double h = g->h, half = 0.5 * h * (1 + 1e-9);
     for (int32_t f = 0; f < nt; f++) {
-        const double *a = v + 3 * (size_t)t[3 * f], *b = v + 3 * (size_t)t[3 * f + 1], *c = v + 3 * (size_t)t[3 * f + 2];
+        const double *a = v + 3 * (size_t)t[3 * f], *b = v + 3 * (size_t)t[3 * f + 1],
+                     *c = v + 3 * (size_t)t[3 * f + 2];
         int lo[3], hi[3];
         for (int k = 0; k < 3; k++) {
             lo[k] = cell_of(g, fmin(a[k], fmin(b[k], c[k])) - 1e-9 * h, k);
@@ -136,7 +139,8 @@ void ac_vox_mark_triangles(ac_vox *g, const double *v, const int32_t *t, int32_t
                 for (int x = lo[0]; x <= hi[0]; x++) {
                     size_t i = ac_vox_index(g, x, y, z);
                     if (g->flag[i] & AC_SURF) continue;
-                    double ctr[3] = {g->origin[0] + (x + 0.5) * h, g->origin[1] + (y + 0.5) * h, g->origin[2] + (z + 0.5) * h};
+                    double ctr[3] = {g->origin[0] + (x + 0.5) * h, g->origin[1] + (y + 0.5) * h,
+                                     g->origin[2] + (z + 0.5) * h};
                     if (ac_tri_box_overlap(ctr, half, a, b, c)) g->flag[i] |= AC_SURF;
                 }
     }
@@ -145,7 +149,11 @@ void ac_vox_mark_triangles(ac_vox *g, const double *v, const int32_t *t, int32_t
 /* ------------------------------------------------------------------ */
 /* Ray parity vote.                                                     */
 
-typedef struct { int32_t col; int32_t up; double depth; } crossing;
+typedef struct {
+    int32_t col;
+    int32_t up;
+    double depth;
+} crossing;
 
 static int cmp_crossing(const void *x, const void *y)
 {
@@ -176,7 +184,10 @@ cd_status ac_vox_vote(cd_context *ctx, ac_vox *g, const double *v, const int32_t
         int b = (a + 1) % 3, c = (a + 2) % 3;
         size_t cap = 1024, n = 0;
         crossing *cr = malloc(cap * sizeof *cr);
-        if (!cr) { st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory (ray vote)"); break; }
+        if (!cr) {
+            st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory (ray vote)");
+            break;
+        }
         for (int32_t f = 0; f < nt; f++) {
             const double *P[3] = {v + 3 * (size_t)t[3 * f], v + 3 * (size_t)t[3 * f + 1], v + 3 * (size_t)t[3 * f + 2]};
             double q[3][2];
@@ -208,7 +219,8 @@ cd_status ac_vox_vote(cd_context *ctx, ac_vox *g, const double *v, const int32_t
             }
             for (int ic = ic0; ic <= ic1; ic++)
                 for (int ib = ib0; ib <= ib1; ib++) {
-                    double x[2] = {g->origin[b] + (ib + 0.5 + off[a][0]) * h, g->origin[c] + (ic + 0.5 + off[a][1]) * h};
+                    double x[2] = {g->origin[b] + (ib + 0.5 + off[a][0]) * h,
+                                   g->origin[c] + (ic + 0.5 + off[a][1]) * h};
                     double e[3];
                     int in = 1;
                     for (int k = 0; k < 3 && in; k++) {
@@ -221,7 +233,10 @@ cd_status ac_vox_vote(cd_context *ctx, ac_vox *g, const double *v, const int32_t
                     double depth = (e[1] * P[0][a] + e[2] * P[1][a] + e[0] * P[2][a]) / area;
                     if (n == cap) {
                         crossing *bigger = realloc(cr, 2 * cap * sizeof *cr);
-                        if (!bigger) { st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory (ray vote)"); goto axis_done; }
+                        if (!bigger) {
+                            st = cd_fail(ctx, CD_ERR_MEMORY, "autocage: out of memory (ray vote)");
+                            goto axis_done;
+                        }
                         cr = bigger;
                         cap *= 2;
                     }
@@ -380,12 +395,17 @@ static cd_status edt(cd_context *ctx, const ac_vox *g, uint8_t mask, double *d)
     return CD_OK;
 }
 
-typedef struct { uint8_t blocked; } block_mask;
+typedef struct {
+    uint8_t blocked;
+} block_mask;
 static int free_unless(const ac_vox *g, size_t i, const void *user)
 {
     return !(g->flag[i] & ((const block_mask *)user)->blocked);
 }
-typedef struct { const double *d; double r2; } far_from;
+typedef struct {
+    const double *d;
+    double r2;
+} far_from;
 static int free_if_far(const ac_vox *g, size_t i, const void *user)
 {
     (void)g;
@@ -485,7 +505,7 @@ static void make_well_composed(ac_vox *g)
 
 cd_status ac_vox_solidify(cd_context *ctx, ac_vox *g, double closing_cells, int use_vote, size_t *solid)
 {
-    for (size_t i = 0; i < g->count; i++) g->flag[i] &= (uint8_t)~(AC_SOLID | AC_TMP);
+    for (size_t i = 0; i < g->count; i++) g->flag[i] &= (uint8_t) ~(AC_SOLID | AC_TMP);
     block_mask bm = {(uint8_t)(AC_SURF | AC_NEAR | (use_vote ? AC_VOTE : 0))};
     cd_status st = flood_from_border(ctx, g, AC_TMP, free_unless, &bm);
     if (st != CD_OK) return st;
@@ -597,8 +617,12 @@ cd_status ac_vox_extract(cd_context *ctx, const ac_vox *g, double **verts_out, i
                         id[c] = node[ni];
                     }
                     int32_t *t = tris + 3 * nt;
-                    t[0] = id[0]; t[1] = id[1]; t[2] = id[2];
-                    t[3] = id[0]; t[4] = id[2]; t[5] = id[3];
+                    t[0] = id[0];
+                    t[1] = id[1];
+                    t[2] = id[2];
+                    t[3] = id[0];
+                    t[4] = id[2];
+                    t[5] = id[3];
                     nt += 2;
                 }
             }

@@ -38,8 +38,16 @@ static uint64_t payload_bytes(int64_t n, int32_t m, int32_t t, int64_t f, uint32
 
 static header header_of(const cd_binding *b)
 {
-    header h = {CD_BIND_VERSION, b->precision == CD_PRECISION_DOUBLE, b->point_count,
-                b->model_triangle_count, b->cage_vertex_count, b->cage_triangle_count, 0, 0, 0, 0};
+    header h = {CD_BIND_VERSION,
+                b->precision == CD_PRECISION_DOUBLE,
+                b->point_count,
+                b->model_triangle_count,
+                b->cage_vertex_count,
+                b->cage_triangle_count,
+                0,
+                0,
+                0,
+                0};
     h.payload = payload_bytes(h.n, h.m, h.t, h.f, h.word12);
     return h;
 }
@@ -107,7 +115,10 @@ cd_status cd_binding_save(cd_context *ctx, const cd_binding *b, const char *path
     cd_bind_sink s = {af.file, NULL, 0, 0, FNV_OFFSET, {0}, 0, 0};
     if (fwrite(hdr, 1, sizeof hdr, af.file) != sizeof hdr) s.failed = 1;
     if (!s.failed) st = emit_payload(ctx, b, &s);
-    if (st != CD_OK) { cd_atomic_abort(&af); return st; }
+    if (st != CD_OK) {
+        cd_atomic_abort(&af);
+        return st;
+    }
     int err = s.failed ? errno : 0;
     if (!s.failed) {
         header h = header_of(b);
@@ -123,8 +134,7 @@ cd_status cd_binding_save(cd_context *ctx, const cd_binding *b, const char *path
 }
 
 /* The header of a weight bind file: version, counts, size. */
-static cd_status check_header(cd_context *ctx, const char *name, const unsigned char *hdr, uint64_t total,
-                              header *h)
+static cd_status check_header(cd_context *ctx, const char *name, const unsigned char *hdr, uint64_t total, header *h)
 {
     cd_status st = cd_bind_decode_header(ctx, name, hdr, total, h);
     if (st != CD_OK) return st;
@@ -132,10 +142,13 @@ static cd_status check_header(cd_context *ctx, const char *name, const unsigned 
         return cd_fail(ctx, CD_ERR_INPUT,
                        "%s is a handle-space bind file (format version 2, from `bind --handles`): it holds the "
                        "model's response to its handles, not weights; pose it with `apply --handles` "
-                       "(cd_handle_binding_load)", name);
+                       "(cd_handle_binding_load)",
+                       name);
     if (h->version != CD_BIND_VERSION)
-        return cd_fail(ctx, CD_ERR_INPUT, "%s: bind file format version %u, this program reads versions 1 and 2: "
-                       "bind again", name, h->version);
+        return cd_fail(ctx, CD_ERR_INPUT,
+                       "%s: bind file format version %u, this program reads versions 1 and 2: "
+                       "bind again",
+                       name, h->version);
     if (h->word12 > 1) return cd_fail(ctx, CD_ERR_INPUT, "%s: unknown precision code %u", name, h->word12);
     if (h->n < 1 || h->n > INT32_MAX - CD_TILE || h->m < 4 || h->m > (1 << 24) || h->t < 4 || h->t > (1 << 26) ||
         h->f < 0 || h->f > ((int64_t)1 << 32) || (uint64_t)h->n * (uint64_t)h->m > ((uint64_t)1 << 50))
@@ -146,8 +159,7 @@ static cd_status check_header(cd_context *ctx, const char *name, const unsigned 
 }
 
 /* The payload into b, then the checksum. */
-static cd_status read_payload(cd_context *ctx, const char *name, const header *h, cd_bind_source *src,
-                              cd_binding *b)
+static cd_status read_payload(cd_context *ctx, const char *name, const header *h, cd_bind_source *src, cd_binding *b)
 {
     const size_t ws = h->word12 ? 8 : 4;
     unsigned char *row = cd_malloc_array((size_t)h->m, ws);
@@ -202,10 +214,13 @@ static cd_status check_contents(cd_context *ctx, const char *name, const header 
             const char *at = (const char *)b->weights + cd_weight_index(i, v, h->m) * ws;
             double w;
             if (h->word12) memcpy(&w, at, sizeof w);
-            else { float f; memcpy(&f, at, sizeof f); w = f; }
+            else {
+                float f;
+                memcpy(&f, at, sizeof f);
+                w = f;
+            }
             if (!isfinite(w))
-                return cd_fail(ctx, CD_ERR_INPUT, "%s: weight %d of point %lld is not finite", name, v,
-                               (long long)i);
+                return cd_fail(ctx, CD_ERR_INPUT, "%s: weight %d of point %lld is not finite", name, v, (long long)i);
         }
     for (int64_t i = h->n; i < b->tile_count * CD_TILE; i++)
         for (int32_t v = 0; v < h->m; v++) memset((char *)b->weights + cd_weight_index(i, v, h->m) * ws, 0, ws);

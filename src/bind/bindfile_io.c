@@ -5,7 +5,10 @@
 void cd_bind_hash(cd_bind_sink *s, const unsigned char *p, size_t len)
 {
     uint64_t h = s->hash;
-    while (len > 0 && s->npending > 0 && s->npending < 8) { s->pending[s->npending++] = *p++; len--; }
+    while (len > 0 && s->npending > 0 && s->npending < 8) {
+        s->pending[s->npending++] = *p++;
+        len--;
+    }
     if (s->npending == 8) {
         uint64_t w;
         memcpy(&w, s->pending, 8);
@@ -19,7 +22,10 @@ void cd_bind_hash(cd_bind_sink *s, const unsigned char *p, size_t len)
         p += 8;
         len -= 8;
     }
-    while (len > 0) { s->pending[s->npending++] = *p++; len--; }
+    while (len > 0) {
+        s->pending[s->npending++] = *p++;
+        len--;
+    }
     s->hash = h;
 }
 
@@ -30,7 +36,10 @@ void cd_bind_put(cd_bind_sink *s, const void *data, size_t len)
     if (s->file) {
         if (fwrite(data, 1, len, s->file) != len) s->failed = 1;
     } else {
-        if (s->pos + len > s->mem_size) { s->failed = 1; return; }
+        if (s->pos + len > s->mem_size) {
+            s->failed = 1;
+            return;
+        }
         memcpy(s->mem + s->pos, data, len);
         s->pos += len;
     }
@@ -48,7 +57,6 @@ int cd_bind_get(cd_bind_source *src, void *out, size_t len)
     cd_bind_hash(&src->hash, out, len);
     return 1;
 }
-
 
 uint64_t cd_bind_source_checksum(cd_bind_source *src)
 {

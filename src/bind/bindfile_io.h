@@ -12,7 +12,7 @@
 #define FNV_PRIME 0x100000001b3ull
 
 typedef struct cd_bind_sink {
-    FILE *file;           /* or */
+    FILE *file; /* or */
     unsigned char *mem;
     size_t mem_size, pos;
     uint64_t hash;

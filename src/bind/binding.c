@@ -28,7 +28,10 @@ static uint64_t available_memory(void)
         char line[256];
         unsigned long long kb;
         while (fgets(line, sizeof line, f))
-            if (sscanf(line, "MemAvailable: %llu kB", &kb) == 1) { fclose(f); return (uint64_t)kb * 1024; }
+            if (sscanf(line, "MemAvailable: %llu kB", &kb) == 1) {
+                fclose(f);
+                return (uint64_t)kb * 1024;
+            }
         fclose(f);
     }
     return cd_physical_memory();
@@ -87,8 +90,8 @@ static uint64_t next_serial(void)
     return s;
 }
 
-cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_vertex_count,
-                           int32_t cage_triangle_count, cd_precision precision, cd_binding **out)
+cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_vertex_count, int32_t cage_triangle_count,
+                           cd_precision precision, cd_binding **out)
 {
     *out = NULL;
     cd_status st = cd_binding_check_memory(ctx, point_count, cage_vertex_count, precision);
@@ -126,8 +129,8 @@ void cd_binding_destroy(cd_binding *b)
     free(b);
 }
 
-static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double *pd, const float *pf,
-                             int64_t n, cd_binding **out)
+static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double *pd, const float *pf, int64_t n,
+                             cd_binding **out)
 {
     if (!out) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind: out is NULL");
     *out = NULL;
@@ -143,8 +146,7 @@ static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double 
             return cd_fail(ctx, CD_ERR_INPUT, "point %" PRId64 " has a non-finite coordinate (%g)", i / 3, v);
     }
     cd_binding *b;
-    cd_status st = cd_binding_alloc(ctx, n, cage->vertex_count, cage->triangle_count,
-                                    ctx->options.precision, &b);
+    cd_status st = cd_binding_alloc(ctx, n, cage->vertex_count, cage->triangle_count, ctx->options.precision, &b);
     if (st != CD_OK) return st;
     for (int64_t i = 0; i < 3 * n; i++) b->rest_points[i] = pd ? pd[i] : (double)pf[i];
     memcpy(b->rest_cage, cage->vertices, sizeof(double) * 3 * (size_t)cage->vertex_count);
@@ -162,7 +164,10 @@ static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double 
         backend = cd_now() - backend_started;
         cd_geometry_free(&g);
     }
-    if (st != CD_OK) { cd_binding_destroy(b); return st; }
+    if (st != CD_OK) {
+        cd_binding_destroy(b);
+        return st;
+    }
     if (b->near_surface_count > 0)
         cd_log(ctx, CD_LOG_WARNING,
                "%" PRId64 " of %" PRId64 " points lie within 1e-6 of the cage's diagonal of its surface: their "
@@ -237,8 +242,8 @@ cd_status cd_model_triangles_replace(cd_context *ctx, const char *fn, const int3
 cd_status cd_binding_set_triangles(cd_context *ctx, cd_binding *b, const int32_t *tris, int64_t count)
 {
     if (!b) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_set_triangles: bad argument");
-    return cd_model_triangles_replace(ctx, "cd_binding_set_triangles", tris, count, b->point_count,
-                                      &b->model_triangles, &b->model_triangle_count);
+    return cd_model_triangles_replace(ctx, "cd_binding_set_triangles", tris, count, b->point_count, &b->model_triangles,
+                                      &b->model_triangle_count);
 }
 
 const int32_t *cd_binding_triangles(const cd_binding *b, int64_t *count)
@@ -251,8 +256,8 @@ cd_status cd_binding_weights(cd_context *ctx, const cd_binding *b, int64_t point
 {
     if (!b || !row) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_weights: NULL binding or row");
     if (point < 0 || point >= b->point_count)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_weights: point %" PRId64 " is outside 0..%" PRId64,
-                       point, b->point_count - 1);
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_weights: point %" PRId64 " is outside 0..%" PRId64, point,
+                       b->point_count - 1);
     if (cap < (size_t)b->cage_vertex_count)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_weights: the row holds %zu values, %d needed", cap,
                        b->cage_vertex_count);
@@ -267,12 +272,12 @@ cd_status cd_binding_check_cage(cd_context *ctx, const cd_binding *b, const doub
 {
     if (!b || !verts) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_check_cage: NULL argument");
     if (nv != b->cage_vertex_count)
-        return cd_fail(ctx, CD_ERR_INPUT, "the deformed cage has %" PRId64 " vertices, the bound cage %d",
-                       nv, b->cage_vertex_count);
+        return cd_fail(ctx, CD_ERR_INPUT, "the deformed cage has %" PRId64 " vertices, the bound cage %d", nv,
+                       b->cage_vertex_count);
     if (tris) {
         if (nt != b->cage_triangle_count)
-            return cd_fail(ctx, CD_ERR_INPUT, "the deformed cage has %" PRId64 " triangles, the bound cage %d",
-                           nt, b->cage_triangle_count);
+            return cd_fail(ctx, CD_ERR_INPUT, "the deformed cage has %" PRId64 " triangles, the bound cage %d", nt,
+                           b->cage_triangle_count);
         /* the bound cage may have been reoriented as a whole: accept all
          * triangles as bound or all flipped, not a mix */
         int orientation = 0; /* 1 same, 2 flipped */
@@ -310,8 +315,8 @@ typedef struct cage_input {
 
 /* Refuses a NULL or too short cage array (frames cages of the binding's size)
  * and non-finite coordinates; *need receives the values read. */
-static cd_status check_cages(cd_context *ctx, const char *fn, const cd_binding *b, int64_t frames,
-                             cage_input in, size_t *need)
+static cd_status check_cages(cd_context *ctx, const char *fn, const cd_binding *b, int64_t frames, cage_input in,
+                             size_t *need)
 {
     const size_t per = 3 * (size_t)b->cage_vertex_count;
     *need = per * (size_t)frames;
@@ -319,19 +324,19 @@ static cd_status check_cages(cd_context *ctx, const char *fn, const cd_binding *
     if (in.len < *need) {
         if (frames == 1)
             return cd_fail(ctx, CD_ERR_ARGUMENT,
-                           "%s: the deformed cage has %zu values, the bound cage needs %zu (%d vertices x 3)",
-                           fn, in.len, *need, b->cage_vertex_count);
+                           "%s: the deformed cage has %zu values, the bound cage needs %zu (%d vertices x 3)", fn,
+                           in.len, *need, b->cage_vertex_count);
         return cd_fail(ctx, CD_ERR_ARGUMENT,
-                       "%s: the deformed cages have %zu values, %" PRId64 " frames x %d vertices x 3 = %zu needed",
-                       fn, in.len, frames, b->cage_vertex_count, *need);
+                       "%s: the deformed cages have %zu values, %" PRId64 " frames x %d vertices x 3 = %zu needed", fn,
+                       in.len, frames, b->cage_vertex_count, *need);
     }
     for (size_t i = 0; i < *need; i++) {
         double v = in.d ? in.d[i] : (double)in.f[i];
         if (isfinite(v)) continue;
         if (frames == 1)
             return cd_fail(ctx, CD_ERR_INPUT, "deformed cage vertex %zu has a non-finite coordinate", i / 3);
-        return cd_fail(ctx, CD_ERR_INPUT, "frame %zu: deformed cage vertex %zu has a non-finite coordinate",
-                       i / per, i % per / 3);
+        return cd_fail(ctx, CD_ERR_INPUT, "frame %zu: deformed cage vertex %zu has a non-finite coordinate", i / per,
+                       i % per / 3);
     }
     return CD_OK;
 }
@@ -355,8 +360,8 @@ static cd_status evaluate_common(cd_context *ctx, const char *fn, const cd_bindi
 {
     if (!ctx || !b || (!od && !of)) return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: NULL context, binding or output", fn);
     if (cap < (size_t)b->point_count * 3)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: output holds %zu values, %" PRId64 " needed",
-                       fn, cap, b->point_count * 3);
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: output holds %zu values, %" PRId64 " needed", fn, cap,
+                       b->point_count * 3);
     size_t need;
     cd_status st = check_cages(ctx, fn, b, 1, in, &need);
     if (st != CD_OK) return st;
@@ -415,16 +420,15 @@ static cd_status evaluate_batch_common(cd_context *ctx, const char *fn, const cd
     return st;
 }
 
-cd_status cd_evaluate_batch(cd_context *ctx, const cd_binding *b, int64_t frames, const double *cages,
-                            size_t cages_len, float *out, size_t cap)
+cd_status cd_evaluate_batch(cd_context *ctx, const cd_binding *b, int64_t frames, const double *cages, size_t cages_len,
+                            float *out, size_t cap)
 {
-    return evaluate_batch_common(ctx, "cd_evaluate_batch", b, frames, (cage_input){cages, NULL, cages_len}, out,
-                                 cap);
+    return evaluate_batch_common(ctx, "cd_evaluate_batch", b, frames, (cage_input){cages, NULL, cages_len}, out, cap);
 }
 
 cd_status cd_evaluate_batch_ff(cd_context *ctx, const cd_binding *b, int64_t frames, const float *cages,
                                size_t cages_len, float *out, size_t cap)
 {
-    return evaluate_batch_common(ctx, "cd_evaluate_batch_ff", b, frames, (cage_input){NULL, cages, cages_len},
-                                 out, cap);
+    return evaluate_batch_common(ctx, "cd_evaluate_batch_ff", b, frames, (cage_input){NULL, cages, cages_len}, out,
+                                 cap);
 }

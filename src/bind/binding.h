@@ -8,18 +8,18 @@
 
 struct cd_binding {
     int64_t point_count;
-    int64_t tile_count;        /* ceil(point_count / CD_TILE) */
+    int64_t tile_count; /* ceil(point_count / CD_TILE) */
     int32_t cage_vertex_count;
     int32_t cage_triangle_count;
     cd_precision precision;
-    void *weights;             /* tile_count * cage_vertex_count * CD_TILE floats or doubles */
-    double *rest_points;       /* point_count x 3 */
-    double *rest_cage;         /* cage_vertex_count x 3 */
-    int32_t *cage_triangles;   /* cage_triangle_count x 3 */
-    int32_t *model_triangles;  /* optional, model_triangle_count x 3 */
+    void *weights;            /* tile_count * cage_vertex_count * CD_TILE floats or doubles */
+    double *rest_points;      /* point_count x 3 */
+    double *rest_cage;        /* cage_vertex_count x 3 */
+    int32_t *cage_triangles;  /* cage_triangle_count x 3 */
+    int32_t *model_triangles; /* optional, model_triangle_count x 3 */
     int64_t model_triangle_count;
     int64_t near_surface_count; /* points within 1e-6 of the cage diagonal of its surface (bind only) */
-    uint64_t serial;           /* unique in the process: keys the contexts' device caches */
+    uint64_t serial;            /* unique in the process: keys the contexts' device caches */
     cd_bind_timings timings;    /* of the bind that made it (zero if loaded); the backends fill
                                    kernel, careful, normalize and the counts */
     unsigned char *side;        /* CD_SIDE_* per point, as the OpenCL bind's weight sums tell it
@@ -30,8 +30,7 @@ enum { CD_SIDE_UNKNOWN = 0, CD_SIDE_INSIDE = 1, CD_SIDE_OUTSIDE = 2 };
 
 static inline size_t cd_weight_index(int64_t point, int32_t vertex, int32_t vertex_count)
 {
-    return ((size_t)(point / CD_TILE) * (size_t)vertex_count + (size_t)vertex) * CD_TILE +
-           (size_t)(point % CD_TILE);
+    return ((size_t)(point / CD_TILE) * (size_t)vertex_count + (size_t)vertex) * CD_TILE + (size_t)(point % CD_TILE);
 }
 
 /* Weight k (cd_weight_index) of a binding in double, whatever its precision;
@@ -48,9 +47,8 @@ static inline void cd_weight_store(cd_binding *b, size_t k, double w)
 }
 
 /* Allocates an empty binding (weights uninitialised); copies cage and points. */
-cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_vertex_count,
-                           int32_t cage_triangle_count, cd_precision precision,
-                           cd_binding **out);
+cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_vertex_count, int32_t cage_triangle_count,
+                           cd_precision precision, cd_binding **out);
 /* Checks that the weights fit in memory before allocating them. */
 /* Replaces *triangles (count x 3 indices below point_count, copied; NULL
  * when count is 0) for fn's set_triangles: CD_ERR_ARGUMENT, CD_ERR_INPUT
@@ -66,16 +64,14 @@ cd_status cd_bind_opencl(cd_context *ctx, const cd_cage_geometry *g, cd_binding 
 /* Sets up the device and, on the context's first bind in b's precision,
  * builds the kernels and runs them once on one tile (opencl/warm.c):
  * fills t->device, t->kernels and t->kernel_cache for what it did. */
-cd_status cd_bind_opencl_prepare(cd_context *ctx, const cd_cage_geometry *g, const cd_binding *b,
-                                 cd_bind_timings *t);
-cd_status cd_evaluate_reference(cd_context *ctx, const cd_binding *b, const double *deformed,
-                                double *out_d, float *out_f);
-cd_status cd_evaluate_opencl(cd_context *ctx, const cd_binding *b, const double *deformed,
-                             double *out_d, float *out_f);
+cd_status cd_bind_opencl_prepare(cd_context *ctx, const cd_cage_geometry *g, const cd_binding *b, cd_bind_timings *t);
+cd_status cd_evaluate_reference(cd_context *ctx, const cd_binding *b, const double *deformed, double *out_d,
+                                float *out_f);
+cd_status cd_evaluate_opencl(cd_context *ctx, const cd_binding *b, const double *deformed, double *out_d, float *out_f);
 cd_status cd_evaluate_batch_opencl(cd_context *ctx, const cd_binding *b, int32_t frames, const double *cages,
                                    float *out);
 /* How the normalising kernel flags a point's side (kernels/mvc.cl). */
 #define CD_FLAG_SIDE_OUTSIDE 8
-cd_status cd_winding_opencl(cd_context *ctx, const cd_cage_geometry *g, const double *points,
-                            int64_t point_count, double *winding);
+cd_status cd_winding_opencl(cd_context *ctx, const cd_cage_geometry *g, const double *points, int64_t point_count,
+                            double *winding);
 #endif

@@ -23,8 +23,8 @@ cd_status cd_handle_binding_alloc_arrays(cd_context *ctx, cd_handle_binding *hb)
     hb->rest_points = cd_malloc_array(n * 3, sizeof(double));
     hb->base = cd_malloc_array(n * 3, sizeof(double));
     hb->response = cd_malloc_array(n * (size_t)hb->field_count, sizeof(float));
-    if (!hb->handles || !hb->rest_targets || !hb->rest_cage || !hb->cage_triangles || !hb->rest_points ||
-        !hb->base || !hb->response)
+    if (!hb->handles || !hb->rest_targets || !hb->rest_cage || !hb->cage_triangles || !hb->rest_points || !hb->base ||
+        !hb->response)
         return cd_fail(ctx, CD_ERR_MEMORY, "out of memory for a handle-space binding (%.1f MiB of responses)",
                        (double)n * (double)hb->field_count * 4 / 1048576.0);
     return CD_OK;
@@ -45,8 +45,8 @@ void cd_handle_binding_destroy(cd_handle_binding *hb)
 }
 
 /* The cage's response to each handle coordinate: R (3 h x m x 3), p0 and the step. */
-static cd_status solve_responses(cd_context *ctx, cd_solver *solver, const cd_handle_binding *hb, double *R,
-                                 double *p0, double step)
+static cd_status solve_responses(cd_context *ctx, cd_solver *solver, const cd_handle_binding *hb, double *R, double *p0,
+                                 double step)
 {
     size_t mv = 3 * (size_t)hb->cage_vertex_count, h3 = 3 * (size_t)hb->handle_count;
     double *u = cd_malloc_array(h3, sizeof(double));
@@ -137,8 +137,8 @@ static cd_status model_responses(cd_context *ctx, const cd_cage *cage, cd_handle
         j++;
     }
     response_sink sink = {hb, coordinate, step};
-    cd_status st = cd_evaluate_streamed(ctx, cage, hb->rest_points, hb->point_count, frames, cages,
-                                        mv * (size_t)frames, 1, store_block, &sink);
+    cd_status st = cd_evaluate_streamed(ctx, cage, hb->rest_points, hb->point_count, frames, cages, mv * (size_t)frames,
+                                        1, store_block, &sink);
     free(cages);
     free(coordinate);
     return st;
@@ -213,7 +213,10 @@ cd_status cd_bind_handles(cd_context *ctx, const cd_cage *cage, const double *po
     free(R);
     free(p0);
     cd_solver_destroy(solver);
-    if (st != CD_OK) { cd_handle_binding_destroy(hb); return st; }
+    if (st != CD_OK) {
+        cd_handle_binding_destroy(hb);
+        return st;
+    }
     *out = hb;
     return CD_OK;
 }
@@ -222,15 +225,9 @@ int64_t cd_handle_binding_point_count(const cd_handle_binding *hb) { return hb ?
 int64_t cd_handle_binding_handle_count(const cd_handle_binding *hb) { return hb ? hb->handle_count : 0; }
 const int32_t *cd_handle_binding_handles(const cd_handle_binding *hb) { return hb ? hb->handles : NULL; }
 int64_t cd_handle_binding_cage_vertex_count(const cd_handle_binding *hb) { return hb ? hb->cage_vertex_count : 0; }
-int64_t cd_handle_binding_cage_triangle_count(const cd_handle_binding *hb)
-{
-    return hb ? hb->cage_triangle_count : 0;
-}
+int64_t cd_handle_binding_cage_triangle_count(const cd_handle_binding *hb) { return hb ? hb->cage_triangle_count : 0; }
 const double *cd_handle_binding_rest_cage(const cd_handle_binding *hb) { return hb ? hb->rest_cage : NULL; }
-const int32_t *cd_handle_binding_cage_triangles(const cd_handle_binding *hb)
-{
-    return hb ? hb->cage_triangles : NULL;
-}
+const int32_t *cd_handle_binding_cage_triangles(const cd_handle_binding *hb) { return hb ? hb->cage_triangles : NULL; }
 const double *cd_handle_binding_rest_points(const cd_handle_binding *hb) { return hb ? hb->rest_points : NULL; }
 
 void cd_handle_binding_solver(const cd_handle_binding *hb, cd_solver_options *options)
@@ -243,10 +240,7 @@ void cd_handle_binding_solver(const cd_handle_binding *hb, cd_solver_options *op
     options->weight = hb->weight;
 }
 
-int cd_handle_binding_separable(const cd_handle_binding *hb)
-{
-    return hb && hb->layout == CD_HANDLE_LAYOUT_SEPARABLE;
-}
+int cd_handle_binding_separable(const cd_handle_binding *hb) { return hb && hb->layout == CD_HANDLE_LAYOUT_SEPARABLE; }
 
 const float *cd_handle_binding_responses(const cd_handle_binding *hb, const double **base)
 {
@@ -254,8 +248,7 @@ const float *cd_handle_binding_responses(const cd_handle_binding *hb, const doub
     return hb ? hb->response : NULL;
 }
 
-cd_status cd_handle_binding_set_triangles(cd_context *ctx, cd_handle_binding *hb, const int32_t *tris,
-                                          int64_t count)
+cd_status cd_handle_binding_set_triangles(cd_context *ctx, cd_handle_binding *hb, const int32_t *tris, int64_t count)
 {
     if (!hb) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_handle_binding_set_triangles: bad argument");
     return cd_model_triangles_replace(ctx, "cd_handle_binding_set_triangles", tris, count, hb->point_count,

@@ -26,8 +26,16 @@ static uint64_t unpadded_bytes(const cd_bind_header *h, int32_t fields)
 
 static cd_bind_header header_of(const cd_handle_binding *hb)
 {
-    cd_bind_header h = {CD_HANDLE_FILE_VERSION, CD_HANDLE_FILE_KIND, hb->point_count, hb->model_triangle_count,
-                        hb->cage_vertex_count, hb->cage_triangle_count, 0, 0, hb->handle_count, hb->layout};
+    cd_bind_header h = {CD_HANDLE_FILE_VERSION,
+                        CD_HANDLE_FILE_KIND,
+                        hb->point_count,
+                        hb->model_triangle_count,
+                        hb->cage_vertex_count,
+                        hb->cage_triangle_count,
+                        0,
+                        0,
+                        hb->handle_count,
+                        hb->layout};
     h.payload = (unpadded_bytes(&h, hb->field_count) + 7) & ~(uint64_t)7;
     return h;
 }
@@ -78,18 +86,23 @@ cd_status cd_handle_binding_save(cd_context *ctx, const cd_handle_binding *hb, c
 static cd_status check_header(cd_context *ctx, const char *name, const cd_bind_header *h, uint64_t total)
 {
     if (h->version == 1)
-        return cd_fail(ctx, CD_ERR_INPUT, "%s holds weights (bind file format version 1), not handle responses: "
+        return cd_fail(ctx, CD_ERR_INPUT,
+                       "%s holds weights (bind file format version 1), not handle responses: "
                        "deform it with a deformed cage (`apply X.cgb DEFORMED_CAGE.obj`, cd_binding_load), or bind "
-                       "again with --handles", name);
+                       "again with --handles",
+                       name);
     if (h->version != CD_HANDLE_FILE_VERSION || h->word12 != CD_HANDLE_FILE_KIND)
-        return cd_fail(ctx, CD_ERR_INPUT, "%s: bind file format version %u kind %u, this program reads versions "
-                       "1 and 2: bind again", name, h->version, h->word12);
-    if (h->n < 1 || h->n > INT32_MAX - 16 || h->m < 4 || h->m > (1 << 24) || h->t < 4 || h->t > (1 << 26) ||
-        h->f < 0 || h->f > ((int64_t)1 << 32) || h->handles < 1 || h->handles > h->m ||
+        return cd_fail(ctx, CD_ERR_INPUT,
+                       "%s: bind file format version %u kind %u, this program reads versions "
+                       "1 and 2: bind again",
+                       name, h->version, h->word12);
+    if (h->n < 1 || h->n > INT32_MAX - 16 || h->m < 4 || h->m > (1 << 24) || h->t < 4 || h->t > (1 << 26) || h->f < 0 ||
+        h->f > ((int64_t)1 << 32) || h->handles < 1 || h->handles > h->m ||
         (h->layout != CD_HANDLE_LAYOUT_SEPARABLE && h->layout != CD_HANDLE_LAYOUT_GENERAL))
-        return cd_fail(ctx, CD_ERR_INPUT, "%s: implausible counts (%lld points, %d cage vertices, %d cage "
-                       "triangles, %lld triangles, %d handles, layout %d)", name, (long long)h->n, h->m, h->t,
-                       (long long)h->f, h->handles, h->layout);
+        return cd_fail(ctx, CD_ERR_INPUT,
+                       "%s: implausible counts (%lld points, %d cage vertices, %d cage "
+                       "triangles, %lld triangles, %d handles, layout %d)",
+                       name, (long long)h->n, h->m, h->t, (long long)h->f, h->handles, h->layout);
     int32_t fields = h->layout == CD_HANDLE_LAYOUT_SEPARABLE ? h->handles : 9 * h->handles;
     return cd_bind_check_size(ctx, name, h, (unpadded_bytes(h, fields) + 7) & ~(uint64_t)7, total);
 }
@@ -138,10 +151,8 @@ static cd_status check_indices(cd_context *ctx, const char *name, const cd_handl
     for (int32_t i = 0; i < hb->handle_count && st == CD_OK; i++) {
         int32_t v = hb->handles[i];
         if (v < 0 || v >= hb->cage_vertex_count || seen[v])
-            st = cd_fail(ctx, CD_ERR_INPUT, "%s: handle %d (cage vertex %d) is out of range or repeated", name,
-                         i, v);
-        else
-            seen[v] = 1;
+            st = cd_fail(ctx, CD_ERR_INPUT, "%s: handle %d (cage vertex %d) is out of range or repeated", name, i, v);
+        else seen[v] = 1;
     }
     free(seen);
     return st;
@@ -236,10 +247,12 @@ cd_status cd_bind_file_kind(cd_context *ctx, const char *path, cd_bind_kind *kin
     if (h.version == 1) *kind = CD_BIND_KIND_WEIGHTS;
     else if (h.version == CD_HANDLE_FILE_VERSION && h.word12 == CD_HANDLE_FILE_KIND) *kind = CD_BIND_KIND_HANDLES;
     else if (h.version == CD_HANDLE_FILE_VERSION)
-        return cd_fail(ctx, CD_ERR_INPUT, "%s: bind file format version 2 with an unknown kind %u (this program reads "
-                       "version 2 kind 1, handle-space bindings, and version 1, weights)", path, h.word12);
+        return cd_fail(ctx, CD_ERR_INPUT,
+                       "%s: bind file format version 2 with an unknown kind %u (this program reads "
+                       "version 2 kind 1, handle-space bindings, and version 1, weights)",
+                       path, h.word12);
     else
-        return cd_fail(ctx, CD_ERR_INPUT, "%s: bind file format version %u, this program reads versions 1 and 2",
-                       path, h.version);
+        return cd_fail(ctx, CD_ERR_INPUT, "%s: bind file format version %u, this program reads versions 1 and 2", path,
+                       h.version);
     return CD_OK;
 }

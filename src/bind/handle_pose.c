@@ -36,8 +36,9 @@ static cd_status target_offsets(cd_context *ctx, const cd_handle_binding *hb, co
     handle_list(hb, list, sizeof list);
     int32_t *slot = cd_malloc_array((size_t)hb->cage_vertex_count, sizeof(int32_t));
     unsigned char *seen = cd_calloc_array((size_t)(hb->handle_count ? hb->handle_count : 1), 1);
-    cd_status st =
-        slot && seen ? CD_OK : cd_fail_alloc(ctx, "the handle slots", (size_t)hb->cage_vertex_count, sizeof(int32_t));
+    cd_status st = slot && seen
+                       ? CD_OK
+                       : cd_fail_alloc(ctx, "the handle slots", (size_t)hb->cage_vertex_count, sizeof(int32_t));
     for (int32_t v = 0; st == CD_OK && v < hb->cage_vertex_count; v++) slot[v] = -1;
     for (int32_t i = 0; st == CD_OK && i < hb->handle_count; i++) slot[hb->handles[i]] = i;
     for (int64_t i = 0; st == CD_OK && i < count; i++) {
@@ -46,11 +47,9 @@ static cd_status target_offsets(cd_context *ctx, const cd_handle_binding *hb, co
         if (s < 0)
             st = cd_fail(ctx, CD_ERR_INPUT,
                          "target %d is for cage vertex %d, which is not a handle of this binding (it was bound with "
-                         "the %d handles %s, 0-based): bind again with this handle set", (int)i, v,
-                         hb->handle_count,
-                         list);
-        else if (seen[s])
-            st = cd_fail(ctx, CD_ERR_INPUT, "target %d: cage vertex %d has a target already", (int)i, v);
+                         "the %d handles %s, 0-based): bind again with this handle set",
+                         (int)i, v, hb->handle_count, list);
+        else if (seen[s]) st = cd_fail(ctx, CD_ERR_INPUT, "target %d: cage vertex %d has a target already", (int)i, v);
         else {
             seen[s] = 1;
             for (int c = 0; c < 3; c++) {
@@ -65,8 +64,8 @@ static cd_status target_offsets(cd_context *ctx, const cd_handle_binding *hb, co
         if (!seen[i])
             st = cd_fail(ctx, CD_ERR_INPUT,
                          "handle %d (cage vertex %d) of the binding has no target: a pose needs targets for exactly "
-                         "the %d bound handles (%s, 0-based), in any order", i, hb->handles[i],
-                         hb->handle_count, list);
+                         "the %d bound handles (%s, 0-based), in any order",
+                         i, hb->handles[i], hb->handle_count, list);
     free(slot);
     free(seen);
     return st;
@@ -77,8 +76,7 @@ static cd_status target_offsets(cd_context *ctx, const cd_handle_binding *hb, co
  * r[3 j + c] d[j] over the 3 h handle coordinates (general).  The products
  * are summed in double in the order of the fields, so any split of the
  * points gives the same bits. */
-static void pose_range(const cd_handle_binding *hb, const double *d, double *od, float *of, int64_t first,
-                       int64_t last)
+static void pose_range(const cd_handle_binding *hb, const double *d, double *od, float *of, int64_t first, int64_t last)
 {
     const size_t fc = (size_t)hb->field_count, h = (size_t)hb->handle_count;
     const int separable = hb->layout == CD_HANDLE_LAYOUT_SEPARABLE;
@@ -149,13 +147,15 @@ static cd_status pose_common(cd_context *ctx, const cd_handle_binding *hb, const
     if (!hb || !handles || !targets || (!od && !of))
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_handle_binding_pose: NULL argument");
     if (cap / 3 < (size_t)hb->point_count)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_handle_binding_pose: output holds %zu values, %" PRId64 " needed",
-                       cap, 3 * hb->point_count);
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_handle_binding_pose: output holds %zu values, %" PRId64 " needed", cap,
+                       3 * hb->point_count);
     if (count != hb->handle_count) {
         char list[256];
         handle_list(hb, list, sizeof list);
-        return cd_fail(ctx, CD_ERR_INPUT, "%lld targets for a binding of %d handles (%s, 0-based): a pose needs "
-                       "targets for exactly the bound handles", (long long)count, hb->handle_count, list);
+        return cd_fail(ctx, CD_ERR_INPUT,
+                       "%lld targets for a binding of %d handles (%s, 0-based): a pose needs "
+                       "targets for exactly the bound handles",
+                       (long long)count, hb->handle_count, list);
     }
     double *d = cd_malloc_array(3 * (size_t)hb->handle_count, sizeof(double));
     if (!d) return cd_fail_alloc(ctx, "the target offsets", 3 * (size_t)hb->handle_count, sizeof(double));

@@ -71,8 +71,7 @@ static cd_status winding_of(cd_context *ctx, const cd_cage_geometry *g, const cd
     if (!pts) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory for the outside test");
     for (int64_t i = 0; i < count; i++) memcpy(pts + 3 * i, b->rest_points + 3 * list[i], 3 * sizeof(double));
     cd_status st = CD_OK;
-    if (ctx->options.backend == CD_BACKEND_OPENCL)
-        st = cd_winding_opencl(ctx, g, pts, count, w);
+    if (ctx->options.backend == CD_BACKEND_OPENCL) st = cd_winding_opencl(ctx, g, pts, count, w);
     else
         for (int64_t i = 0; i < count; i++) w[i] = cd_winding_point(g, pts + 3 * i);
     free(pts);
@@ -88,14 +87,17 @@ cd_status cd_binding_outside(cd_context *ctx, const cd_binding *b, int64_t *outs
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_outside: outside holds %zu flags, %lld needed",
                        outside_capacity, (long long)b->point_count);
     cd_cage_geometry g;
-    cd_status st = cd_geometry_build(ctx, b->rest_cage, b->cage_vertex_count, b->cage_triangles,
-                                     b->cage_triangle_count, &g);
+    cd_status st = cd_geometry_build(ctx, b->rest_cage, b->cage_vertex_count, b->cage_triangles, b->cage_triangle_count,
+                                     &g);
     if (st != CD_OK) return st;
     const int64_t n = b->point_count;
     const int sides_known = b->side && winding_zero_or_one(b, &g);
     int64_t *list = cd_malloc_array((size_t)n, sizeof *list), count = 0, found = 0;
     double *w = cd_malloc_array((size_t)n, sizeof *w);
-    if (!list || !w) { st = cd_fail(ctx, CD_ERR_MEMORY, "out of memory for the outside test"); goto done; }
+    if (!list || !w) {
+        st = cd_fail(ctx, CD_ERR_MEMORY, "out of memory for the outside test");
+        goto done;
+    }
     for (int64_t p = 0; p < n; p++)
         if (!sides_known || b->side[p] == CD_SIDE_UNKNOWN) list[count++] = p;
     st = winding_of(ctx, &g, b, list, count, w);

@@ -19,9 +19,9 @@
 #define STREAM_BATCH 8            /* frames per pass of the batch kernel */
 
 typedef struct stream_plan {
-    int64_t tile_points;  /* points per tile (a multiple of CD_TILE) */
-    int32_t frame_chunk;  /* frames per product */
-    uint64_t tile_bytes;  /* weights of one tile */
+    int64_t tile_points; /* points per tile (a multiple of CD_TILE) */
+    int32_t frame_chunk; /* frames per product */
+    uint64_t tile_bytes; /* weights of one tile */
 } stream_plan;
 
 /* Progress and log of the per-tile binds, folded into the whole call. */
@@ -94,14 +94,14 @@ static stream_plan make_plan(const cd_context *ctx, int64_t n, int32_t m, int32_
     return plan;
 }
 
-static cd_status check_arguments(cd_context *ctx, const cd_cage *cage, const double *points, int64_t n,
-                                 int64_t frames, const double *cages, size_t cages_len, cd_stream_sink sink)
+static cd_status check_arguments(cd_context *ctx, const cd_cage *cage, const double *points, int64_t n, int64_t frames,
+                                 const double *cages, size_t cages_len, cd_stream_sink sink)
 {
     if (!ctx || !cage || !points || !cages || !sink)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_evaluate_streamed: NULL context, cage, points, cages or sink");
     if (n < 1 || n > (int64_t)INT32_MAX - CD_TILE)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_evaluate_streamed: point count %" PRId64 " out of range (1 .. %d)",
-                       n, INT32_MAX - CD_TILE);
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_evaluate_streamed: point count %" PRId64 " out of range (1 .. %d)", n,
+                       INT32_MAX - CD_TILE);
     if (frames < 1 || frames > INT32_MAX)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_evaluate_streamed: frame count %" PRId64 " out of range (1 .. %d)",
                        frames, INT32_MAX);
@@ -112,7 +112,8 @@ static cd_status check_arguments(cd_context *ctx, const cd_cage *cage, const dou
     if (cages_len / per_cage < (size_t)frames)
         return cd_fail(ctx, CD_ERR_ARGUMENT,
                        "cd_evaluate_streamed: the deformed cages have %zu values, %" PRId64
-                       " frames x %lld vertices x 3 needed", cages_len, frames, (long long)cage->vertex_count);
+                       " frames x %lld vertices x 3 needed",
+                       cages_len, frames, (long long)cage->vertex_count);
     for (size_t i = 0; i < (size_t)frames * per_cage; i++)
         if (!isfinite(cages[i]))
             return cd_fail(ctx, CD_ERR_INPUT, "frame %zu: deformed cage vertex %zu has a non-finite coordinate",
@@ -147,8 +148,7 @@ static cd_status evaluate_tile(cd_context *ctx, const cd_binding *tb, const doub
         float *of = double_output ? NULL : out_f + (size_t)f * per_frame;
         if (ctx->options.backend == CD_BACKEND_REFERENCE)
             st = cd_evaluate_reference(ctx, tb, c + (size_t)f * per_cage, od, of);
-        else
-            st = cd_evaluate_opencl(ctx, tb, c + (size_t)f * per_cage, od, of);
+        else st = cd_evaluate_opencl(ctx, tb, c + (size_t)f * per_cage, od, of);
         if (st != CD_OK) return st;
     }
     return CD_OK;
@@ -187,11 +187,12 @@ static cd_status run_tile(stream_run *r, int64_t first, stream_callbacks *cb)
         int32_t fc = r->frames - f0 < r->plan.frame_chunk ? r->frames - f0 : r->plan.frame_chunk;
         st = evaluate_tile(r->ctx, r->tile, r->cages, f0, fc, r->double_output, r->out_f, r->out_d);
         if (st != CD_OK) return st;
-        cd_stream_block blk = {first, count, f0, fc, r->double_output ? NULL : r->out_f,
-                               r->double_output ? r->out_d : NULL};
+        cd_stream_block blk = {
+            first, count, f0, fc, r->double_output ? NULL : r->out_f, r->double_output ? r->out_d : NULL};
         if (r->sink(r->user, &blk))
-            return cd_fail(r->ctx, CD_ERR_IO, "the output sink failed on points %" PRId64 " to %" PRId64
-                           ", frames %d to %d", first, first + count - 1, f0, f0 + fc - 1);
+            return cd_fail(r->ctx, CD_ERR_IO,
+                           "the output sink failed on points %" PRId64 " to %" PRId64 ", frames %d to %d", first,
+                           first + count - 1, f0, f0 + fc - 1);
     }
     if (cd_report_progress(r->ctx, "streamed evaluation", cb->base + 1.0 / tiles))
         return cd_fail(r->ctx, CD_ERR_CANCELLED, "streamed evaluation cancelled at point %" PRId64, first + count);
@@ -243,8 +244,8 @@ cd_status cd_evaluate_streamed(cd_context *ctx, const cd_cage *cage, const doubl
     if (st == CD_OK) {
         cd_log(ctx, CD_LOG_INFO,
                "streamed evaluation: %" PRId64 " points in tiles of %" PRId64 " (%.1f MiB of weights each), "
-               "%d frames in chunks of %d", point_count, r.plan.tile_points, r.plan.tile_bytes / 1048576.0, r.frames,
-               r.plan.frame_chunk);
+               "%d frames in chunks of %d",
+               point_count, r.plan.tile_points, r.plan.tile_bytes / 1048576.0, r.frames, r.plan.frame_chunk);
         if (r.near_surface > 0)
             cd_log(ctx, CD_LOG_WARNING,
                    "%" PRId64 " of %" PRId64 " points lie within 1e-6 of the cage's diagonal of its surface: their "

@@ -7,7 +7,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef struct { int32_t lo, hi, tri, forward; } half_edge;
+typedef struct {
+    int32_t lo, hi, tri, forward;
+} half_edge;
 
 static int cmp_edge(const void *a, const void *b)
 {
@@ -17,7 +19,9 @@ static int cmp_edge(const void *a, const void *b)
     return x->tri < y->tri ? -1 : x->tri > y->tri;
 }
 
-typedef struct { int32_t v[3], tri; } sorted_tri;
+typedef struct {
+    int32_t v[3], tri;
+} sorted_tri;
 
 static int cmp_tri(const void *a, const void *b)
 {
@@ -48,7 +52,11 @@ static cd_status check_topology(cd_context *ctx, const int32_t *tris, int32_t nt
         int32_t v[3] = {tris[3 * t], tris[3 * t + 1], tris[3 * t + 2]};
         for (int i = 0; i < 2; i++)
             for (int j = 0; j < 2 - i; j++)
-                if (v[j] > v[j + 1]) { int32_t s = v[j]; v[j] = v[j + 1]; v[j + 1] = s; }
+                if (v[j] > v[j + 1]) {
+                    int32_t s = v[j];
+                    v[j] = v[j + 1];
+                    v[j + 1] = s;
+                }
         st3[t] = (sorted_tri){{v[0], v[1], v[2]}, t};
     }
     qsort(st3, (size_t)nt, sizeof *st3, cmp_tri);
@@ -56,8 +64,8 @@ static cd_status check_topology(cd_context *ctx, const int32_t *tris, int32_t nt
         if (!memcmp(st3[i].v, st3[i - 1].v, sizeof st3[i].v)) {
             int32_t a = st3[i - 1].tri < st3[i].tri ? st3[i - 1].tri : st3[i].tri;
             int32_t b = st3[i - 1].tri < st3[i].tri ? st3[i].tri : st3[i - 1].tri;
-            st = cd_fail(ctx, CD_ERR_INPUT, "cage triangles %d and %d are duplicates (vertices %d %d %d)",
-                         a, b, st3[i].v[0], st3[i].v[1], st3[i].v[2]);
+            st = cd_fail(ctx, CD_ERR_INPUT, "cage triangles %d and %d are duplicates (vertices %d %d %d)", a, b,
+                         st3[i].v[0], st3[i].v[1], st3[i].v[2]);
             goto done;
         }
     qsort(edges, (size_t)nt * 3, sizeof *edges, cmp_edge);
@@ -74,8 +82,8 @@ static cd_status check_topology(cd_context *ctx, const int32_t *tris, int32_t nt
         if (count > 2) {
             st = cd_fail(ctx, CD_ERR_INPUT,
                          "the cage is not edge-manifold: edge %d-%d is shared by %zu triangles (%d, %d, %d%s)",
-                         edges[i].lo, edges[i].hi, count, edges[i].tri, edges[i + 1].tri,
-                         edges[i + 2].tri, count > 3 ? ", ..." : "");
+                         edges[i].lo, edges[i].hi, count, edges[i].tri, edges[i + 1].tri, edges[i + 2].tri,
+                         count > 3 ? ", ..." : "");
             goto done;
         }
         if (edges[i].forward == edges[i + 1].forward) {
@@ -114,10 +122,10 @@ cd_status cd_cage_create(cd_context *ctx, const double *verts, int64_t vertex_co
                                        CD_STRUCT_MIN(cd_cage_report, volume), sizeof *report) != CD_OK)
         return CD_ERR_ARGUMENT;
     if (nv < 4) return cd_fail(ctx, CD_ERR_INPUT, "a cage needs at least 4 vertices, this one has %d", nv < 0 ? 0 : nv);
-    if (nt < 4) return cd_fail(ctx, CD_ERR_INPUT, "a closed cage needs at least 4 triangles, this one has %d", nt < 0 ? 0 : nt);
+    if (nt < 4)
+        return cd_fail(ctx, CD_ERR_INPUT, "a closed cage needs at least 4 triangles, this one has %d", nt < 0 ? 0 : nt);
     for (int32_t i = 0; i < 3 * nv; i++)
-        if (!isfinite(verts[i]))
-            return cd_fail(ctx, CD_ERR_INPUT, "cage vertex %d has a non-finite coordinate", i / 3);
+        if (!isfinite(verts[i])) return cd_fail(ctx, CD_ERR_INPUT, "cage vertex %d has a non-finite coordinate", i / 3);
     double lo[3], hi[3];
     double diag = cd_bbox(verts, nv, lo, hi);
     if (!(diag > 0) || !isfinite(diag))
@@ -127,23 +135,24 @@ cd_status cd_cage_create(cd_context *ctx, const double *verts, int64_t vertex_co
         const int32_t *f = tris + 3 * t;
         for (int k = 0; k < 3; k++)
             if (f[k] < 0 || f[k] >= nv)
-                return cd_fail(ctx, CD_ERR_INPUT, "cage triangle %d refers to vertex %" PRId32 ", but there are %d",
-                               t, f[k], nv);
+                return cd_fail(ctx, CD_ERR_INPUT, "cage triangle %d refers to vertex %" PRId32 ", but there are %d", t,
+                               f[k], nv);
         if (f[0] == f[1] || f[1] == f[2] || f[0] == f[2])
-            return cd_fail(ctx, CD_ERR_INPUT, "cage triangle %d is degenerate: it repeats a vertex (%d %d %d)",
-                           t, f[0], f[1], f[2]);
+            return cd_fail(ctx, CD_ERR_INPUT, "cage triangle %d is degenerate: it repeats a vertex (%d %d %d)", t, f[0],
+                           f[1], f[2]);
         const double *a = verts + 3 * f[0], *b = verts + 3 * f[1], *c = verts + 3 * f[2];
         double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e2[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
         double n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]};
         double area2 = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
         if (area2 <= 1e-12 * diag * diag)
-            return cd_fail(ctx, CD_ERR_INPUT, "cage triangle %d (vertices %d %d %d) has zero area", t,
-                           f[0], f[1], f[2]);
+            return cd_fail(ctx, CD_ERR_INPUT, "cage triangle %d (vertices %d %d %d) has zero area", t, f[0], f[1],
+                           f[2]);
         volume6 += a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) +
                    a[2] * (b[0] * c[1] - b[1] * c[0]);
         for (int k = 0; k < 3; k++) {
             const double *p = verts + 3 * f[k], *q = verts + 3 * f[(k + 1) % 3];
-            double l = sqrt((p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]));
+            double l = sqrt((p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) +
+                            (p[2] - q[2]) * (p[2] - q[2]));
             min_edge = fmin(min_edge, l);
         }
     }
@@ -174,8 +183,11 @@ cd_status cd_cage_create(cd_context *ctx, const double *verts, int64_t vertex_co
     cage->volume = fabs(volume6) / 6;
     if (flipped) cd_log(ctx, CD_LOG_WARNING, "the cage was oriented inward; its triangles were flipped");
     if (report) {
-        cd_cage_report full = {.struct_size = sizeof full, .flipped = flipped, .diagonal = diag,
-                               .min_edge = min_edge, .volume = cage->volume};
+        cd_cage_report full = {.struct_size = sizeof full,
+                               .flipped = flipped,
+                               .diagonal = diag,
+                               .min_edge = min_edge,
+                               .volume = cage->volume};
         cd_struct_write(report, &full, sizeof full);
     }
     *out = cage;
@@ -195,18 +207,18 @@ int64_t cd_cage_triangle_count(const cd_cage *c) { return c ? c->triangle_count 
 const double *cd_cage_vertices(const cd_cage *c) { return c ? c->vertices : NULL; }
 const int32_t *cd_cage_triangles(const cd_cage *c) { return c ? c->triangles : NULL; }
 
-cd_status cd_cage_winding(cd_context *ctx, const cd_cage *cage, const double *points, int64_t n,
-                          double *winding, int64_t *outside_count)
+cd_status cd_cage_winding(cd_context *ctx, const cd_cage *cage, const double *points, int64_t n, double *winding,
+                          int64_t *outside_count)
 {
     if (!ctx || !cage || (!points && n > 0) || n < 0)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_cage_winding: bad argument");
     double *w = winding ? winding : cd_malloc_array((size_t)n, sizeof(double));
     if (!w) return cd_fail_alloc(ctx, "winding numbers", (size_t)n, sizeof(double));
     cd_cage_geometry g;
-    cd_status st = cd_geometry_build(ctx, cage->vertices, cage->vertex_count, cage->triangles, cage->triangle_count, &g);
+    cd_status st = cd_geometry_build(ctx, cage->vertices, cage->vertex_count, cage->triangles, cage->triangle_count,
+                                     &g);
     if (st == CD_OK && n > 0) {
-        if (ctx->options.backend == CD_BACKEND_OPENCL)
-            st = cd_winding_opencl(ctx, &g, points, n, w);
+        if (ctx->options.backend == CD_BACKEND_OPENCL) st = cd_winding_opencl(ctx, &g, points, n, w);
         else
             for (int64_t i = 0; i < n; i++) w[i] = cd_winding_point(&g, points + 3 * i);
     }

@@ -71,8 +71,14 @@ cd_status cd_atomic_commit(cd_context *ctx, cd_atomic_file *af, int write_failed
 {
     int failed = write_failed;
     int err = saved_errno;
-    if (!failed && fflush(af->file) != 0) { failed = 1; err = errno; }
-    if (fclose(af->file) != 0 && !failed) { failed = 1; err = errno; }
+    if (!failed && fflush(af->file) != 0) {
+        failed = 1;
+        err = errno;
+    }
+    if (fclose(af->file) != 0 && !failed) {
+        failed = 1;
+        err = errno;
+    }
     af->file = NULL;
     cd_status st = CD_OK;
     if (failed)

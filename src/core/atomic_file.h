@@ -11,8 +11,8 @@
 
 typedef struct cd_atomic_file {
     FILE *file;
-    char *temp_path;   /* NULL when writing directly */
-    char *target;      /* what the temporary is renamed onto (see cd_output_target) */
+    char *temp_path; /* NULL when writing directly */
+    char *target;    /* what the temporary is renamed onto (see cd_output_target) */
     const char *path;
 } cd_atomic_file;
 

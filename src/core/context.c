@@ -14,8 +14,7 @@ const char *cd_version(void)
 {
 #define CD_STR2(x) #x
 #define CD_STR(x) CD_STR2(x)
-    return CD_STR(CAGEDEFORM_VERSION_MAJOR) "." CD_STR(CAGEDEFORM_VERSION_MINOR) "." CD_STR(
-        CAGEDEFORM_VERSION_PATCH);
+    return CD_STR(CAGEDEFORM_VERSION_MAJOR) "." CD_STR(CAGEDEFORM_VERSION_MINOR) "." CD_STR(CAGEDEFORM_VERSION_PATCH);
 }
 
 const char *cd_status_name(cd_status status)
@@ -44,8 +43,7 @@ void cd_context_options_init(cd_context_options *o)
     o->device_index = -1;
 }
 
-cd_status cd_context_create(const cd_context_options *options, cd_context **out, char *err,
-                            size_t err_size)
+cd_status cd_context_create(const cd_context_options *options, cd_context **out, char *err, size_t err_size)
 {
     if (err && err_size) err[0] = 0;
     if (!out) {
@@ -68,12 +66,14 @@ cd_status cd_context_create(const cd_context_options *options, cd_context **out,
         cd_struct_read(&ctx->options, sizeof ctx->options, options);
     }
     if (ctx->options.backend != CD_BACKEND_OPENCL && ctx->options.backend != CD_BACKEND_REFERENCE) {
-        if (err && err_size) snprintf(err, err_size, "cd_context_create: unknown backend %d", (int)ctx->options.backend);
+        if (err && err_size)
+            snprintf(err, err_size, "cd_context_create: unknown backend %d", (int)ctx->options.backend);
         free(ctx);
         return CD_ERR_ARGUMENT;
     }
     if (ctx->options.precision != CD_PRECISION_SINGLE && ctx->options.precision != CD_PRECISION_DOUBLE) {
-        if (err && err_size) snprintf(err, err_size, "cd_context_create: unknown precision %d", (int)ctx->options.precision);
+        if (err && err_size)
+            snprintf(err, err_size, "cd_context_create: unknown precision %d", (int)ctx->options.precision);
         free(ctx);
         return CD_ERR_ARGUMENT;
     }

@@ -35,7 +35,9 @@ int cd_output_path_resolve(const char *path, char **target, int *direct, char *e
     if (S_ISDIR(st.st_mode) || S_ISBLK(st.st_mode) || S_ISSOCK(st.st_mode)) {
         free(resolved);
         snprintf(err, err_size, "cannot write %s: it is a %s", path,
-                 S_ISDIR(st.st_mode) ? "directory" : S_ISBLK(st.st_mode) ? "block device (refused)" : "socket");
+                 S_ISDIR(st.st_mode)   ? "directory"
+                 : S_ISBLK(st.st_mode) ? "block device (refused)"
+                                       : "socket");
         return CD_OUTPUT_PATH_REFUSED;
     }
     *direct = S_ISCHR(st.st_mode) || S_ISFIFO(st.st_mode);
@@ -57,7 +59,10 @@ int cd_temp_create(const char *target, char **temp)
     size_t base = slash ? (size_t)(slash + 1 - target) : 0, name = len - base;
     if (name + sl > NAME_MAX) name = NAME_MAX - sl; /* a long name: its start, then the suffix */
     *temp = malloc(base + name + sl + 1);
-    if (!*temp) { errno = ENOMEM; return -1; }
+    if (!*temp) {
+        errno = ENOMEM;
+        return -1;
+    }
     memcpy(*temp, target, base + name);
     memcpy(*temp + base + name, suffix, sl + 1);
     char *x = *temp + base + name + 5;

@@ -7,8 +7,8 @@
 #include <stdio.h>
 #include <string.h>
 
-cd_status cd_struct_size_check(cd_context *ctx, char *err, size_t err_size, const char *what,
-                               const void *caller_struct, size_t min_size, size_t full_size)
+cd_status cd_struct_size_check(cd_context *ctx, char *err, size_t err_size, const char *what, const void *caller_struct,
+                               size_t min_size, size_t full_size)
 {
     size_t given;
     memcpy(&given, caller_struct, sizeof given);
@@ -47,6 +47,6 @@ void cd_struct_write(void *caller_struct, const void *full, size_t full_size)
 cd_status cd_check_max_count(cd_context *ctx, const char *fn, const char *what, int64_t count)
 {
     if (count <= CD_MAX_COUNT) return CD_OK;
-    return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: %s count %lld is above %d (CD_MAX_COUNT: indices are int32)", fn,
-                   what, (long long)count, CD_MAX_COUNT);
+    return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: %s count %lld is above %d (CD_MAX_COUNT: indices are int32)", fn, what,
+                   (long long)count, CD_MAX_COUNT);
 }

@@ -360,8 +360,7 @@ static cd_status save_body(writer *w, const void *varg, cd_context *ctx, const c
         int64_t f_end = r + 1 < o->run_count ? o->runs[r + 1].first_face : o->face_count;
         if (run->object != cur_o && run->object >= 0) put_statement(w, "o", o->names[run->object]);
         if (run->group != cur_g && run->group >= 0) put_statement(w, "g", o->names[run->group]);
-        if (run->material != cur_m && run->material >= 0)
-            put_statement(w, "usemtl", o->names[run->material]);
+        if (run->material != cur_m && run->material >= 0) put_statement(w, "usemtl", o->names[run->material]);
         if (run->smoothing != cur_s) {
             p = w_room(w);
             memcpy(p, "s ", 2);
@@ -416,8 +415,8 @@ static cd_status mesh_positions(cd_context *ctx, const char *fn, const cd_mesh *
     size_t need = 3 * (size_t)mesh->obj->vertex_count;
     *out = positions ? positions : mesh->obj->positions;
     if (positions && positions_len < need)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: the positions have %zu values, the mesh's %d vertices need %zu",
-                       fn, positions_len, mesh->obj->vertex_count, need);
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "%s: the positions have %zu values, the mesh's %d vertices need %zu", fn,
+                       positions_len, mesh->obj->vertex_count, need);
     return CD_OK;
 }
 
@@ -446,8 +445,7 @@ cd_status cd_mesh_save_obj(cd_context *ctx, const cd_mesh *mesh, const double *p
     if (st != CD_OK) return st;
     for (size_t i = 0; i < (size_t)mesh->obj->vertex_count * 3; i++)
         if (!isfinite(P[i]))
-            return cd_fail(ctx, CD_ERR_ARGUMENT,
-                           "cd_mesh_save_obj: %s: vertex %zu has a non-finite coordinate", path,
+            return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_mesh_save_obj: %s: vertex %zu has a non-finite coordinate", path,
                            i / 3);
     save_args a = {mesh, P};
     return write_atomically(ctx, path, save_body, &a);
@@ -495,8 +493,8 @@ static cd_status plain_body(writer *w, const void *varg, cd_context *ctx, const 
     return CD_OK;
 }
 
-cd_status cd_write_obj(cd_context *ctx, const char *path, const double *vertices,
-                       int64_t vertex_count64, const int32_t *triangles, int64_t triangle_count64)
+cd_status cd_write_obj(cd_context *ctx, const char *path, const double *vertices, int64_t vertex_count64,
+                       const int32_t *triangles, int64_t triangle_count64)
 {
     if (!path) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_write_obj: path is NULL");
     if (vertex_count64 < 0 || triangle_count64 < 0)
@@ -511,13 +509,13 @@ cd_status cd_write_obj(cd_context *ctx, const char *path, const double *vertices
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_write_obj: %s: array is NULL", path);
     for (size_t i = 0; i < (size_t)vertex_count * 3; i++)
         if (!isfinite(vertices[i]))
-            return cd_fail(ctx, CD_ERR_ARGUMENT,
-                           "cd_write_obj: %s: vertex %zu has a non-finite coordinate", path, i / 3);
+            return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_write_obj: %s: vertex %zu has a non-finite coordinate", path,
+                           i / 3);
     for (size_t i = 0; i < (size_t)triangle_count * 3; i++)
         if (triangles[i] < 0 || triangles[i] >= vertex_count)
             return cd_fail(ctx, CD_ERR_ARGUMENT,
-                           "cd_write_obj: %s: triangle %zu has index %d, out of range (%d vertices)",
-                           path, i / 3, (int)triangles[i], (int)vertex_count);
+                           "cd_write_obj: %s: triangle %zu has index %d, out of range (%d vertices)", path, i / 3,
+                           (int)triangles[i], (int)vertex_count);
     plain_args a = {vertices, vertex_count, triangles, triangle_count};
     return write_atomically(ctx, path, plain_body, &a);
 }

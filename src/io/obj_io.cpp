@@ -151,9 +151,8 @@ inline uint64_t mix(uint64_t h, int64_t v)
     return h ^ (h >> 29);
 }
 
-const double kPow10[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,
-                           1e8,  1e9,  1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
-                           1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+const double kPow10[23] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,  1e8,  1e9,  1e10, 1e11,
+                           1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
 
 enum NumResult { NUM_OK, NUM_BAD, NUM_NONFINITE };
 
@@ -176,8 +175,8 @@ NumResult parse_double(const char *s, const char *e, double *out, std::string &s
         p++;
     }
     uint64_t m = 0;
-    int nd = 0;            // significant digits in m
-    bool lost = false;     // digits that did not fit in m
+    int nd = 0;        // significant digits in m
+    bool lost = false; // digits that did not fit in m
     bool digits = false;
     int64_t exp10 = 0;
     while (p < e && is_digit(*p)) {
@@ -228,16 +227,11 @@ NumResult parse_double(const char *s, const char *e, double *out, std::string &s
     if (!lost && m <= (1ULL << 53)) {
         double v;
         bool fast = true;
-        if (m == 0)
-            v = 0.0;
-        else if (exp10 == 0)
-            v = (double)m;
-        else if (exp10 < 0 && exp10 >= -22)
-            v = (double)m / kPow10[-exp10]; // one correctly rounded operation
-        else if (exp10 > 0 && exp10 <= 22)
-            v = (double)m * kPow10[exp10];
-        else
-            fast = false;
+        if (m == 0) v = 0.0;
+        else if (exp10 == 0) v = (double)m;
+        else if (exp10 < 0 && exp10 >= -22) v = (double)m / kPow10[-exp10]; // one correctly rounded operation
+        else if (exp10 > 0 && exp10 <= 22) v = (double)m * kPow10[exp10];
+        else fast = false;
         if (fast) {
             *out = neg ? -v : v;
             return NUM_OK;
@@ -256,7 +250,7 @@ NumResult parse_double(const char *s, const char *e, double *out, std::string &s
 // The validating scan
 
 struct ForwardRef {
-    int64_t index;   // largest 0-based index seen that was not yet defined
+    int64_t index; // largest 0-based index seen that was not yet defined
     int64_t line;
     int corner;
     const char *what, *elem;
@@ -283,22 +277,22 @@ struct Scanner {
     std::vector<size_t> name_offset; // into pool
     std::vector<int32_t> mtllibs;
     int32_t cur_o, cur_g, cur_m;
-    std::vector<cd_obj_run> runs;    // smoothing filled later
+    std::vector<cd_obj_run> runs; // smoothing filled later
     std::string scratch;
 
     Scanner(const char *path_, char *err_, size_t err_size_)
-        : path(path_), err(err_), err_size(err_size_), line(0), tex_dims(0), nvn(0),
-          corners(0), hash(0x243f6a8885a308d3ULL), any_vt(false), any_vn(false), cur_o(-1),
-          cur_g(-1), cur_m(-1)
-    {
-    }
+        : path(path_), err(err_), err_size(err_size_), line(0), tex_dims(0), nvn(0), corners(0),
+          hash(0x243f6a8885a308d3ULL), any_vt(false), any_vn(false), cur_o(-1), cur_g(-1), cur_m(-1)
+    {}
 
     // "PATH: line N: ..." (eof: "PATH: line N (end of file): ...").
     cd_status fail_at(int64_t at_line, const char *fmt, ...) CD_OBJ_PRINTF(3, 4)
     {
         if (err && err_size) {
             int n = std::snprintf(err, err_size, "%s: line %lld%s: ", path,
-                                  (long long)(at_line < 0 ? -at_line : at_line > 0 ? at_line : 1),
+                                  (long long)(at_line < 0   ? -at_line
+                                              : at_line > 0 ? at_line
+                                                            : 1),
                                   at_line <= 0 ? " (end of file)" : "");
             if (n >= 0 && (size_t)n < err_size) {
                 va_list ap;
@@ -332,8 +326,7 @@ struct Scanner {
     }
 
     // Numbers of a v / vt / vn line into vals; returns how many.
-    cd_status numbers(const char *what, const char *p, const char *e, int max_count,
-                      double *vals, int *count)
+    cd_status numbers(const char *what, const char *p, const char *e, int max_count, double *vals, int *count)
     {
         int n = 0;
         for (;;) {
@@ -342,15 +335,12 @@ struct Scanner {
             const char *t = p;
             while (p < e && !is_blank(*p)) p++;
             if (n == max_count)
-                return fail_at(line, "%s: more than %d values ('%s')", what, max_count,
-                               show(t, p).c_str());
+                return fail_at(line, "%s: more than %d values ('%s')", what, max_count, show(t, p).c_str());
             NumResult r = parse_double(t, p, &vals[n], scratch);
             if (r == NUM_BAD)
-                return fail_at(line, "%s: value %d ('%s') is not a number", what, n + 1,
-                               show(t, p).c_str());
+                return fail_at(line, "%s: value %d ('%s') is not a number", what, n + 1, show(t, p).c_str());
             if (r == NUM_NONFINITE)
-                return fail_at(line, "%s: value %d ('%s') is not a finite number", what, n + 1,
-                               show(t, p).c_str());
+                return fail_at(line, "%s: value %d ('%s') is not a finite number", what, n + 1, show(t, p).c_str());
             n++;
         }
         *count = n;
@@ -376,29 +366,28 @@ struct Scanner {
     }
 
     // Resolves one OBJ index against `defined` elements seen so far.
-    cd_status resolve(const char *what, int kind, int64_t idx, int64_t defined, const char *elem,
-                      int corner, const char *t, const char *te, int64_t *out)
+    cd_status resolve(const char *what, int kind, int64_t idx, int64_t defined, const char *elem, int corner,
+                      const char *t, const char *te, int64_t *out)
     {
         static const char *const names[3] = {"vertex", "texture coordinate", "normal"};
         static const char *const plural[3] = {"vertices", "texture coordinates", "normals"};
         if (idx == 0)
-            return fail_at(line, "%s: %s %d ('%s'): %s index 0 is invalid (OBJ indices start at 1)",
-                           what, elem, corner, show(t, te).c_str(), names[kind]);
+            return fail_at(line, "%s: %s %d ('%s'): %s index 0 is invalid (OBJ indices start at 1)", what, elem, corner,
+                           show(t, te).c_str(), names[kind]);
         if (idx < 0) {
             int64_t r = defined + idx;
             if (r < 0)
                 return fail_at(line,
                                "%s: %s %d ('%s'): relative %s index %lld is out of range (%lld %s "
                                "before this line)",
-                               what, elem, corner, show(t, te).c_str(), names[kind], (long long)idx,
-                               (long long)defined, plural[kind]);
+                               what, elem, corner, show(t, te).c_str(), names[kind], (long long)idx, (long long)defined,
+                               plural[kind]);
             *out = r;
             return CD_OK;
         }
         if (idx > kMaxCount)
-            return fail_at(line, "%s: %s %d ('%s'): %s index is out of range (at most %d %s)",
-                           what, elem, corner, show(t, te).c_str(), names[kind], (int)kMaxCount,
-                           plural[kind]);
+            return fail_at(line, "%s: %s %d ('%s'): %s index is out of range (at most %d %s)", what, elem, corner,
+                           show(t, te).c_str(), names[kind], (int)kMaxCount, plural[kind]);
         int64_t r = idx - 1;
         if (r >= defined && r > fwd[kind].index) { // checked at the end of the file
             fwd[kind].index = r;
@@ -465,10 +454,8 @@ struct Scanner {
         }
         int64_t need = kw == 'f' ? 3 : kw == 'l' ? 2 : 1;
         if (n < need) {
-            if (kw == 'f')
-                return fail_at(line, "f: face with %lld vertices (at least 3 needed)", (long long)n);
-            return fail_at(line, "%s: %lld elements (at least %lld needed)", what, (long long)n,
-                           (long long)need);
+            if (kw == 'f') return fail_at(line, "f: face with %lld vertices (at least 3 needed)", (long long)n);
+            return fail_at(line, "%s: %lld elements (at least %lld needed)", what, (long long)n, (long long)need);
         }
         if (kw == 'f') {
             if (n > kMaxCount) return fail_at(line, "f: face with too many vertices");
@@ -509,8 +496,8 @@ struct Scanner {
                     continue;
                 }
                 if (c == '\n' || c == '\r') break;
-                return fail_at(line, "binary data (byte 0x%02x in column %lld): not an OBJ text file",
-                               c, (long long)(q - s + 1));
+                return fail_at(line, "binary data (byte 0x%02x in column %lld): not an OBJ text file", c,
+                               (long long)(q - s + 1));
             }
             char *le = q; // line end
             if (q < end) p = (*q == '\r' && q + 1 < end && q[1] == '\n') ? q + 2 : q + 1;
@@ -524,8 +511,7 @@ struct Scanner {
             size_t kl = (size_t)(ke - k);
             char kw0 = *k;
 
-            bool numeric = (kl == 1 && (kw0 == 'v' || kw0 == 'f' || kw0 == 'l' || kw0 == 'p' ||
-                                        kw0 == 's')) ||
+            bool numeric = (kl == 1 && (kw0 == 'v' || kw0 == 'f' || kw0 == 'l' || kw0 == 'p' || kw0 == 's')) ||
                            (kl == 2 && kw0 == 'v' && (k[1] == 't' || k[1] == 'n'));
             if (numeric) { // a trailing "# comment" is blanked for tinyobjloader
                 for (char *c = ke; c < le; c++) {
@@ -541,10 +527,8 @@ struct Scanner {
                 double v[7];
                 int n = 0;
                 st = numbers("v", ke, le, 7, v, &n);
-                if (st == CD_OK && n < 3)
-                    st = fail_at(line, "v: %d coordinate%s (3 needed)", n, n == 1 ? "" : "s");
-                if (st == CD_OK && pos.size() / 3 >= (size_t)kMaxCount)
-                    st = fail_at(line, "v: too many vertices");
+                if (st == CD_OK && n < 3) st = fail_at(line, "v: %d coordinate%s (3 needed)", n, n == 1 ? "" : "s");
+                if (st == CD_OK && pos.size() / 3 >= (size_t)kMaxCount) st = fail_at(line, "v: too many vertices");
                 if (st == CD_OK) {
                     pos.push_back(v[0]);
                     pos.push_back(v[1]);
@@ -569,8 +553,7 @@ struct Scanner {
                 double v[3];
                 int n = 0;
                 st = numbers("vn", ke, le, 3, v, &n);
-                if (st == CD_OK && n < 3)
-                    st = fail_at(line, "vn: %d value%s (3 needed)", n, n == 1 ? "" : "s");
+                if (st == CD_OK && n < 3) st = fail_at(line, "vn: %d value%s (3 needed)", n, n == 1 ? "" : "s");
                 if (st == CD_OK && nvn >= kMaxCount) st = fail_at(line, "vn: too many normals");
                 if (st == CD_OK) {
                     nvn++;
@@ -606,18 +589,15 @@ struct Scanner {
         int64_t counts[3] = {(int64_t)(pos.size() / 3), (int64_t)(tex.size() / 3), nvn};
         int64_t eof = -(line > 0 ? line : 1);
         if (counts[0] == 0)
-            return fail_at(eof, "no vertices (%s)",
-                           line == 0 ? "empty file" : "no 'v' line in the file");
+            return fail_at(eof, "no vertices (%s)", line == 0 ? "empty file" : "no 'v' line in the file");
         for (int kind = 0; kind < 3; kind++) {
             const ForwardRef &f = fwd[kind];
             if (f.index >= counts[kind])
                 return fail_at(f.line,
                                "%s: %s %d ('%s'): %s index %lld is out of range (%lld %s in the "
                                "file)",
-                               f.what, f.elem, f.corner,
-                               show(f.token.data(), f.token.data() + f.token.size()).c_str(),
-                               names[kind], (long long)(f.index + 1), (long long)counts[kind],
-                               plural[kind]);
+                               f.what, f.elem, f.corner, show(f.token.data(), f.token.data() + f.token.size()).c_str(),
+                               names[kind], (long long)(f.index + 1), (long long)counts[kind], plural[kind]);
         }
         if (face_size.empty()) return fail_at(eof, "no faces (no 'f' line in the file)");
         int64_t tris = corners - 2 * (int64_t)face_size.size();
@@ -657,8 +637,7 @@ cd_status read_whole_file(const char *path, char **out, size_t *out_len, char *e
     // Room for the whole file, its terminating NUL and the read that sees
     // the end; a file that grows meanwhile (or a pipe) grows the buffer.
     size_t cap = 1 << 16;
-    if (S_ISREG(stt.st_mode) && stt.st_size > 0 && (uint64_t)stt.st_size < SIZE_MAX / 4)
-        cap = (size_t)stt.st_size + 2;
+    if (S_ISREG(stt.st_mode) && stt.st_size > 0 && (uint64_t)stt.st_size < SIZE_MAX / 4) cap = (size_t)stt.st_size + 2;
     char *buf = static_cast<char *>(std::malloc(cap));
     if (!buf) {
         close(fd);
@@ -690,8 +669,7 @@ cd_status read_whole_file(const char *path, char **out, size_t *out_len, char *e
             int e = errno;
             std::free(buf);
             close(fd);
-            std::snprintf(err, err_size, "error reading %s: %s", path,
-                          errno_text(e, ebuf, sizeof ebuf));
+            std::snprintf(err, err_size, "error reading %s: %s", path, errno_text(e, ebuf, sizeof ebuf));
             return CD_ERR_IO;
         }
         if (r == 0) break;
@@ -720,7 +698,7 @@ cd_status load_text(const char *path, std::unique_ptr<char, FreeDeleter> &hold, 
     *b = raw;
     *end = raw + len;
     if (len >= 3 && (unsigned char)raw[0] == 0xef && (unsigned char)raw[1] == 0xbb && (unsigned char)raw[2] == 0xbf)
-        *b += 3; // UTF-8 byte order mark
+        *b += 3;                                   // UTF-8 byte order mark
     if (*end > *b && (*end)[-1] == 0x1a) (*end)--; // DOS end-of-file mark
     return CD_OK;
 }
@@ -748,8 +726,8 @@ cd_status run_tinyobj(const char *path, const char *b, const char *end, const Sc
     if ((int64_t)(attrib.vertices.size() / 3) != nv || (int64_t)(attrib.normals.size() / 3) != sc.nvn ||
         (int64_t)(attrib.texcoords.size() / 2) != nvt) {
         std::snprintf(err, err_size, "%s: tinyobjloader read %zu/%zu/%zu v/vt/vn, the validator %lld/%lld/%lld", path,
-                      attrib.vertices.size() / 3, attrib.texcoords.size() / 2, attrib.normals.size() / 3,
-                      (long long)nv, (long long)nvt, (long long)sc.nvn);
+                      attrib.vertices.size() / 3, attrib.texcoords.size() / 2, attrib.normals.size() / 3, (long long)nv,
+                      (long long)nvt, (long long)sc.nvn);
         return CD_ERR_INTERNAL;
     }
     int64_t tf = 0, tc = 0;
@@ -758,8 +736,9 @@ cd_status run_tinyobj(const char *path, const char *b, const char *end, const Sc
         tc += (int64_t)shapes[i].mesh.indices.size();
     }
     if (tf != nfaces || tc != sc.corners) {
-        std::snprintf(err, err_size, "%s: tinyobjloader read %lld faces with %lld corners, the validator %lld with %lld",
-                      path, (long long)tf, (long long)tc, (long long)nfaces, (long long)sc.corners);
+        std::snprintf(err, err_size,
+                      "%s: tinyobjloader read %lld faces with %lld corners, the validator %lld with %lld", path,
+                      (long long)tf, (long long)tc, (long long)nfaces, (long long)sc.corners);
         return CD_ERR_INTERNAL;
     }
     return CD_OK;

@@ -21,37 +21,37 @@ extern "C" {
  * material and smoothing group.  Names are indices into cd_obj_data.names
  * (-1: no such statement before the run). */
 typedef struct cd_obj_run {
-    int64_t first_face;  /* first polygon of the run */
-    int32_t object;      /* text after 'o' */
-    int32_t group;       /* text after 'g' (several names stay one text) */
-    int32_t material;    /* text after 'usemtl' */
-    uint32_t smoothing;  /* smoothing group from tinyobjloader; 0 = off */
+    int64_t first_face; /* first polygon of the run */
+    int32_t object;     /* text after 'o' */
+    int32_t group;      /* text after 'g' (several names stay one text) */
+    int32_t material;   /* text after 'usemtl' */
+    uint32_t smoothing; /* smoothing group from tinyobjloader; 0 = off */
 } cd_obj_run;
 
 typedef struct cd_obj_data {
     int32_t vertex_count;
-    double *positions;         /* 3 per vertex, in file order */
+    double *positions; /* 3 per vertex, in file order */
     int32_t texcoord_count;
-    int32_t texcoord_dims;     /* most values on a vt line (1..3), 0 if none */
-    double *texcoords;         /* 3 per vt line (missing values 0); NULL if none */
-    int32_t normal_count;      /* vn lines of the file (their values are not kept) */
+    int32_t texcoord_dims; /* most values on a vt line (1..3), 0 if none */
+    double *texcoords;     /* 3 per vt line (missing values 0); NULL if none */
+    int32_t normal_count;  /* vn lines of the file (their values are not kept) */
 
-    int64_t face_count;        /* polygons, in file order */
-    int64_t *face_start;       /* face_count + 1 offsets into the corner arrays */
+    int64_t face_count;  /* polygons, in file order */
+    int64_t *face_start; /* face_count + 1 offsets into the corner arrays */
     int64_t corner_count;
-    int32_t *corner_vertex;    /* 0-based position index of each corner */
-    int32_t *corner_texcoord;  /* 0-based vt index or -1; NULL if no corner has one */
-    int32_t *corner_normal;    /* 0-based vn index or -1; NULL if no corner has one */
+    int32_t *corner_vertex;   /* 0-based position index of each corner */
+    int32_t *corner_texcoord; /* 0-based vt index or -1; NULL if no corner has one */
+    int32_t *corner_normal;   /* 0-based vn index or -1; NULL if no corner has one */
 
     int32_t triangle_count;
-    int32_t *triangles;        /* fan (p0, pk, pk+1) of every polygon, in order */
+    int32_t *triangles; /* fan (p0, pk, pk+1) of every polygon, in order */
 
     int32_t run_count;
-    cd_obj_run *runs;          /* sorted by first_face; runs[0].first_face == 0 */
+    cd_obj_run *runs; /* sorted by first_face; runs[0].first_face == 0 */
     int32_t name_count;
-    char **names;              /* NUL-terminated texts (all in one allocation) */
+    char **names; /* NUL-terminated texts (all in one allocation) */
     int32_t mtllib_count;
-    int32_t *mtllibs;          /* names index of the text of each mtllib line */
+    int32_t *mtllibs; /* names index of the text of each mtllib line */
 } cd_obj_data;
 
 /* Reads and validates an OBJ file.  On failure *out is NULL, a message

@@ -10,8 +10,8 @@
  * triangle is small or far.  Included with MVC_REAL, MVC_SQRT, MVC_ATAN2 and
  * MVC_NAME defined (double and __float128 instantiations). */
 
-static void MVC_NAME(const MVC_REAL p[3][3], const MVC_REAL edge[3][3], const MVC_REAL normal[3],
-                     const MVC_REAL x[3], MVC_REAL w[3])
+static void MVC_NAME(const MVC_REAL p[3][3], const MVC_REAL edge[3][3], const MVC_REAL normal[3], const MVC_REAL x[3],
+                     MVC_REAL w[3])
 {
     MVC_REAL a[3][3], c[3][3], g[3];
     for (int k = 0; k < 3; k++)

@@ -10,21 +10,20 @@ typedef struct cd_tri_geom {
     double edge[3][3]; /* p[k+1] - p[k] */
     double normal[3];  /* (p1 - p0) x (p2 - p0) */
     double normal_length;
-    double max_edge2;  /* longest edge, squared */
+    double max_edge2; /* longest edge, squared */
     int32_t v[3];
 } cd_tri_geom;
 
 typedef struct cd_cage_geometry {
     int32_t vertex_count, triangle_count;
     cd_tri_geom *tris;
-    double snap;       /* distance below which a point is on the surface */
-    double near;       /* distance below which a point is "extremely close" (warned about) */
-    double center[3];  /* bounding-box centre: float evaluators work relative to it */
+    double snap;      /* distance below which a point is on the surface */
+    double near;      /* distance below which a point is "extremely close" (warned about) */
+    double center[3]; /* bounding-box centre: float evaluators work relative to it */
 } cd_cage_geometry;
 
-cd_status cd_geometry_build(cd_context *ctx, const double *vertices, int32_t vertex_count,
-                            const int32_t *triangles, int32_t triangle_count,
-                            cd_cage_geometry *out);
+cd_status cd_geometry_build(cd_context *ctx, const double *vertices, int32_t vertex_count, const int32_t *triangles,
+                            int32_t triangle_count, cd_cage_geometry *out);
 void cd_geometry_free(cd_cage_geometry *g);
 
 /* Result of one point-triangle pair. */

@@ -36,9 +36,8 @@
  * weights are steep functions of position. */
 #define CD_NEAR_RELATIVE 1e-6
 
-cd_status cd_geometry_build(cd_context *ctx, const double *vertices, int32_t vertex_count,
-                            const int32_t *triangles, int32_t triangle_count,
-                            cd_cage_geometry *out)
+cd_status cd_geometry_build(cd_context *ctx, const double *vertices, int32_t vertex_count, const int32_t *triangles,
+                            int32_t triangle_count, cd_cage_geometry *out)
 {
     assert(vertices && triangles && vertex_count > 0 && triangle_count > 0); /* a cage checked by the caller */
     memset(out, 0, sizeof *out);
@@ -99,14 +98,29 @@ static double closest_on_triangle(const cd_tri_geom *tg, const double x[3], doub
     double d1 = dot3(ab, ap), d2 = dot3(ac, ap), d3 = dot3(ab, bp), d4 = dot3(ac, bp);
     double d5 = dot3(ab, cp), d6 = dot3(ac, cp);
     double u, v, w;
-    if (d1 <= 0 && d2 <= 0) { u = 1; v = 0; w = 0; }
-    else if (d3 >= 0 && d4 <= d3) { u = 0; v = 1; w = 0; }
-    else if (d6 >= 0 && d5 <= d6) { u = 0; v = 0; w = 1; }
-    else {
+    if (d1 <= 0 && d2 <= 0) {
+        u = 1;
+        v = 0;
+        w = 0;
+    } else if (d3 >= 0 && d4 <= d3) {
+        u = 0;
+        v = 1;
+        w = 0;
+    } else if (d6 >= 0 && d5 <= d6) {
+        u = 0;
+        v = 0;
+        w = 1;
+    } else {
         double vc = d1 * d4 - d3 * d2, vb = d5 * d2 - d1 * d6, va = d3 * d6 - d5 * d4;
-        if (vc <= 0 && d1 >= 0 && d3 <= 0) { v = d1 / (d1 - d3); u = 1 - v; w = 0; }
-        else if (vb <= 0 && d2 >= 0 && d6 <= 0) { w = d2 / (d2 - d6); u = 1 - w; v = 0; }
-        else if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+        if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+            v = d1 / (d1 - d3);
+            u = 1 - v;
+            w = 0;
+        } else if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+            w = d2 / (d2 - d6);
+            u = 1 - w;
+            v = 0;
+        } else if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
             w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
             v = 1 - w;
             u = 0;
@@ -142,8 +156,7 @@ int cd_mvc_pair(const cd_cage_geometry *g, int32_t t, const double x[3], double 
     }
     double dmin = INFINITY;
     for (int k = 0; k < 3; k++) {
-        double d = sqrt((tg->p[k][0] - x[0]) * (tg->p[k][0] - x[0]) +
-                        (tg->p[k][1] - x[1]) * (tg->p[k][1] - x[1]) +
+        double d = sqrt((tg->p[k][0] - x[0]) * (tg->p[k][0] - x[0]) + (tg->p[k][1] - x[1]) * (tg->p[k][1] - x[1]) +
                         (tg->p[k][2] - x[2]) * (tg->p[k][2] - x[2]));
         dmin = fmin(dmin, d);
     }
@@ -220,8 +233,7 @@ double cd_winding_point(const cd_cage_geometry *g, const double x[3])
             d[k] = sqrt(dot3(a[k], a[k]));
         }
         double det = dot3(a[0], tg->normal);
-        double den = d[0] * d[1] * d[2] + dot3(a[0], a[1]) * d[2] + dot3(a[1], a[2]) * d[0] +
-                     dot3(a[2], a[0]) * d[1];
+        double den = d[0] * d[1] * d[2] + dot3(a[0], a[1]) * d[2] + dot3(a[1], a[2]) * d[0] + dot3(a[2], a[0]) * d[1];
         total += 2 * atan2(det, den);
     }
     return total / (4 * CD_PI);

@@ -31,8 +31,8 @@ cd_status cd_bind_reference(cd_context *ctx, const cd_cage_geometry *g, cd_bindi
     return CD_OK;
 }
 
-cd_status cd_evaluate_reference(cd_context *ctx, const cd_binding *b, const double *deformed,
-                                double *out_d, float *out_f)
+cd_status cd_evaluate_reference(cd_context *ctx, const cd_binding *b, const double *deformed, double *out_d,
+                                float *out_f)
 {
     const int32_t m = b->cage_vertex_count;
     double *disp = cd_malloc_array((size_t)m * 3, sizeof(double));

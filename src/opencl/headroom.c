@@ -43,5 +43,6 @@ cd_status cd_cl_check_headroom(cd_context *ctx)
     return cd_fail(ctx, CD_ERR_MEMORY,
                    "not enough address space for the OpenCL runtime: the limit of %llu KiB (ulimit -v or -d) leaves "
                    "less than the %llu MiB that PoCL and LLVM need to start; raise the limit or use the reference "
-                   "backend (--backend reference)", (unsigned long long)(limit >> 10), (unsigned long long)(need >> 20));
+                   "backend (--backend reference)",
+                   (unsigned long long)(limit >> 10), (unsigned long long)(need >> 20));
 }

@@ -62,7 +62,6 @@ cd_kernel_cache cd_cl_kernel_cache_state(const struct cd_cl_state *cl, double si
     if (enabled && !strcmp(enabled, "0")) return CD_KERNELS_BUILT; /* caching disabled: always compiled */
     char top[4096];
     struct stat st;
-    if (!cache_directory(top, sizeof top) || stat(top, &st) != 0 || !S_ISDIR(st.st_mode))
-        return CD_KERNELS_UNKNOWN;
+    if (!cache_directory(top, sizeof top) || stat(top, &st) != 0 || !S_ISDIR(st.st_mode)) return CD_KERNELS_UNKNOWN;
     return scan(top, 3, since) ? CD_KERNELS_BUILT : CD_KERNELS_CACHED;
 }

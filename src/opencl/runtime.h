@@ -45,8 +45,8 @@ struct cd_cl_state {
     cd_cl_binding_cache cache[CD_CL_CACHE_SLOTS];
     unsigned clock;
     /* timings of the one-time set-up, reported by the call that did it */
-    double setup_seconds;         /* cd_cl_ensure: platforms, context, queue */
-    int bind_warmed[2];           /* the bind kernels have run once on this context (opencl/warm.c) */
+    double setup_seconds; /* cd_cl_ensure: platforms, context, queue */
+    int bind_warmed[2];   /* the bind kernels have run once on this context (opencl/warm.c) */
 };
 
 /* One argument for cd_cl_set_args: CD_ARG(variable). */
@@ -95,9 +95,9 @@ void *cd_cl_pack_triangles(const struct cd_cage_geometry *g, int dbl, double tau
 /* A cl_int result under the library's cleanup convention (CD_TRY,
  * internal.h): anything but CL_SUCCESS sets status to CD_ERR_DEVICE with a
  * message naming what and the OpenCL error, and jumps to done. */
-#define CD_CL_CHECK(ctx, call, what)                                                                                   \
-    do {                                                                                                               \
-        cl_int cd_rc_ = (call);                                                                                        \
-        if (cd_rc_ != CL_SUCCESS) CD_TRY(cd_cl_fail((ctx), (what), cd_rc_));                                           \
+#define CD_CL_CHECK(ctx, call, what)                                         \
+    do {                                                                     \
+        cl_int cd_rc_ = (call);                                              \
+        if (cd_rc_ != CL_SUCCESS) CD_TRY(cd_cl_fail((ctx), (what), cd_rc_)); \
     } while (0)
 #endif

@@ -6,8 +6,7 @@
 #include "opencl/runtime.h"
 #include <string.h>
 
-cd_status cd_bind_opencl_prepare(cd_context *ctx, const cd_cage_geometry *g, const cd_binding *b,
-                                 cd_bind_timings *t)
+cd_status cd_bind_opencl_prepare(cd_context *ctx, const cd_cage_geometry *g, const cd_binding *b, cd_bind_timings *t)
 {
     const int dbl = b->precision == CD_PRECISION_DOUBLE;
     const int had_device = ctx->cl != NULL;

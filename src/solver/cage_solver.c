@@ -43,31 +43,30 @@ struct cd_solver {
     cholmod_common cm;
     int cm_started;
     cd_solver_options opt;
-    double w2;           /* weight squared (penalty form) */
+    double w2; /* weight squared (penalty form) */
     int n;
-    double *rest;        /* n x 3 column-major */
-    double diagonal;     /* rest bounding-box diagonal (ARAP tolerance scale) */
-    int *component;      /* connected component of each vertex */
+    double *rest;    /* n x 3 column-major */
+    double diagonal; /* rest bounding-box diagonal (ARAP tolerance scale) */
+    int *component;  /* connected component of each vertex */
     int component_count;
-    cd_adjacency adj;    /* ARAP cells */
-    double *edge_w;      /* ARAP edge weights, parallel to adj.nbr */
-    cd_symmetric K;      /* L^T L (Laplacian) or graph Laplacian (ARAP) */
-    double *b0;          /* K P, n x 3 */
-    cholmod_sparse *A;   /* upper triangle of the system, stype 1 */
+    cd_adjacency adj;  /* ARAP cells */
+    double *edge_w;    /* ARAP edge weights, parallel to adj.nbr */
+    cd_symmetric K;    /* L^T L (Laplacian) or graph Laplacian (ARAP) */
+    double *b0;        /* K P, n x 3 */
+    cholmod_sparse *A; /* upper triangle of the system, stype 1 */
     cholmod_factor *F;
     cholmod_dense *B, *X, *Y, *E; /* right-hand side; cholmod_solve2 workspace */
     int32_t *handles;
     int handle_count;
-    int *handle_pos;     /* n: position in handles or -1 */
-    double *u;           /* handle_count x 3 interleaved: current targets */
-    double *rot;         /* ARAP: 9 n */
-    double *cur;         /* n x 3: the solution (ARAP: current iterate) */
-    double *rhs;         /* ARAP: n x 3 */
+    int *handle_pos; /* n: position in handles or -1 */
+    double *u;       /* handle_count x 3 interleaved: current targets */
+    double *rot;     /* ARAP: 9 n */
+    double *cur;     /* n x 3: the solution (ARAP: current iterate) */
+    double *rhs;     /* ARAP: n x 3 */
     int analyses, factorizations, last_iterations;
     int fallback_rows;
     double analyse_seconds, factor_seconds;
 };
-
 
 void cd_solver_options_init(cd_solver_options *o)
 {
@@ -103,8 +102,8 @@ const char *cd_cholmod_status_text(int status)
 int cd_cholmod_start(cholmod_common *cm)
 {
     if (!cholmod_start(cm)) return 0;
-    cm->print = 0;             /* never print, not even errors */
-    cm->error_handler = NULL;  /* status is checked after every call */
+    cm->print = 0;            /* never print, not even errors */
+    cm->error_handler = NULL; /* status is checked after every call */
     /* Simplicial factors are computed as LL' (not LDL'): LDL' would accept an
      * indefinite matrix without complaint, LL' reports CHOLMOD_NOT_POSDEF. */
     cm->final_ll = 1;
@@ -116,13 +115,12 @@ static cd_status cholmod_failure(cd_context *ctx, cholmod_common *cm, const char
     int status = cm->status;
     if (status == CHOLMOD_OK) status = CHOLMOD_INVALID; /* returned failure without status */
     return cd_fail(ctx, status == CHOLMOD_OUT_OF_MEMORY ? CD_ERR_MEMORY : CD_ERR_SOLVER,
-                   "cage solver: %s failed: CHOLMOD status %d (%s)", what, status,
-                   cd_cholmod_status_text(status));
+                   "cage solver: %s failed: CHOLMOD status %d (%s)", what, status, cd_cholmod_status_text(status));
 }
 
-cd_status cd_cholmod_factor(cd_context *ctx, cholmod_common *cm, cholmod_sparse *A,
-                            cholmod_factor **factor, int *analyses, int *factorizations,
-                            const char *what, double *seconds_analyse, double *seconds_factor)
+cd_status cd_cholmod_factor(cd_context *ctx, cholmod_common *cm, cholmod_sparse *A, cholmod_factor **factor,
+                            int *analyses, int *factorizations, const char *what, double *seconds_analyse,
+                            double *seconds_factor)
 {
     cholmod_factor *f;
     char label[160];
@@ -189,8 +187,8 @@ cd_status cd_cholmod_factor(cd_context *ctx, cholmod_common *cm, cholmod_sparse 
 
 /* Checks a handle set (count, range, repeats, one per component) and
  * returns the positions array (n entries, -1 for free vertices). */
-static cd_status check_handles(cd_context *ctx, const cd_solver *s, const int32_t *handles,
-                               int32_t count, int **pos_out)
+static cd_status check_handles(cd_context *ctx, const cd_solver *s, const int32_t *handles, int32_t count,
+                               int **pos_out)
 {
     *pos_out = NULL;
     if (count < 1)
@@ -304,8 +302,7 @@ static cd_status solve_system(cd_context *ctx, cd_solver *s, double *x)
 {
     cholmod_common *cm = &s->cm;
     cm->status = CHOLMOD_OK;
-    if (!cholmod_solve2(CHOLMOD_A, s->F, s->B, NULL, &s->X, NULL, &s->Y, &s->E, cm) ||
-        cm->status < CHOLMOD_OK || !s->X)
+    if (!cholmod_solve2(CHOLMOD_A, s->F, s->B, NULL, &s->X, NULL, &s->Y, &s->E, cm) || cm->status < CHOLMOD_OK || !s->X)
         return cholmod_failure(ctx, cm, "cholmod_solve2");
     int n = s->n;
     const double *X = s->X->x;
@@ -358,8 +355,7 @@ static cd_status check_options(cd_context *ctx, const cd_solver_options *o)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cage solver: unknown method %d", (int)o->method);
     if (o->laplacian != CD_LAPLACIAN_UNIFORM && o->laplacian != CD_LAPLACIAN_COTAN)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cage solver: unknown Laplacian %d", (int)o->laplacian);
-    if (!(o->weight > 0) || !isfinite(o->weight) || !(o->weight * o->weight > 0) ||
-        !isfinite(o->weight * o->weight))
+    if (!(o->weight > 0) || !isfinite(o->weight) || !(o->weight * o->weight > 0) || !isfinite(o->weight * o->weight))
         return cd_fail(ctx, CD_ERR_ARGUMENT,
                        "cage solver: handle weight must be positive and finite (and so must its "
                        "square), got %g",
@@ -367,11 +363,9 @@ static cd_status check_options(cd_context *ctx, const cd_solver_options *o)
     if (o->exact != 0 && o->exact != 1)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cage solver: exact must be 0 or 1, got %d", o->exact);
     if (o->arap_iterations < 0)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cage solver: arap_iterations must be >= 0, got %d",
-                       o->arap_iterations);
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cage solver: arap_iterations must be >= 0, got %d", o->arap_iterations);
     if (!(o->arap_tolerance >= 0) || !isfinite(o->arap_tolerance))
-        return cd_fail(ctx, CD_ERR_ARGUMENT,
-                       "cage solver: arap_tolerance must be finite and >= 0, got %g",
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cage solver: arap_tolerance must be finite and >= 0, got %g",
                        o->arap_tolerance);
     return CD_OK;
 }
@@ -385,19 +379,17 @@ static cd_status check_cage(cd_context *ctx, const cd_cage *cage)
         for (int k = 0; k < 3; k++) {
             int32_t v = cage->triangles[3 * t + k];
             if (v < 0 || v >= cage->vertex_count)
-                return cd_fail(ctx, CD_ERR_INPUT,
-                               "cage solver: triangle %d uses vertex %d, out of range (%d vertices)",
+                return cd_fail(ctx, CD_ERR_INPUT, "cage solver: triangle %d uses vertex %d, out of range (%d vertices)",
                                (int)t, (int)v, (int)cage->vertex_count);
         }
     for (int64_t k = 0; k < 3 * (int64_t)cage->vertex_count; k++)
         if (!isfinite(cage->vertices[k]))
-            return cd_fail(ctx, CD_ERR_INPUT, "cage solver: vertex %d has a non-finite coordinate",
-                           (int)(k / 3));
+            return cd_fail(ctx, CD_ERR_INPUT, "cage solver: vertex %d has a non-finite coordinate", (int)(k / 3));
     return CD_OK;
 }
 
-cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *handles,
-                           int64_t handle_count_in, const cd_solver_options *options, cd_solver **out)
+cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *handles, int64_t handle_count_in,
+                           const cd_solver_options *options, cd_solver **out)
 {
     if (!out) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_solver_create: out is NULL");
     *out = NULL;
@@ -455,8 +447,7 @@ cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *
         CD_TRY_ALLOC(ctx, s->rhs, (size_t)n * 3, "the ARAP right-hand side");
     } else {
         CD_TRY_ALLOC(ctx, lap_w, m, "the Laplacian weights");
-        CD_TRY(cd_laplacian_weights(ctx, &s->adj, vx, tri, tcount, opt.laplacian, lap_w,
-                                 &s->fallback_rows));
+        CD_TRY(cd_laplacian_weights(ctx, &s->adj, vx, tri, tcount, opt.laplacian, lap_w, &s->fallback_rows));
         CD_TRY(cd_normal_matrix(ctx, &s->adj, lap_w, &s->K));
         free(lap_w);
         lap_w = NULL;
@@ -484,14 +475,13 @@ cd_status cd_solver_create(cd_context *ctx, const cd_cage *cage, const int32_t *
         int *Ap = s->A->p, *Ai = s->A->i, a = 0;
         for (int j = 0; j < n; j++) {
             Ap[j] = a;
-            for (int t = s->K.colptr[j]; t < s->K.colptr[j + 1] && s->K.rowind[t] <= j; t++)
-                Ai[a++] = s->K.rowind[t];
+            for (int t = s->K.colptr[j]; t < s->K.colptr[j + 1] && s->K.rowind[t] <= j; t++) Ai[a++] = s->K.rowind[t];
         }
         Ap[n] = a;
     }
     fill_system(s, pos);
-    CD_TRY(cd_cholmod_factor(ctx, &s->cm, s->A, &s->F, &s->analyses, &s->factorizations,
-                          "the cage system", &s->analyse_seconds, &s->factor_seconds));
+    CD_TRY(cd_cholmod_factor(ctx, &s->cm, s->A, &s->F, &s->analyses, &s->factorizations, "the cage system",
+                             &s->analyse_seconds, &s->factor_seconds));
 
     CD_TRY_ALLOC(ctx, s->handles, handle_count, "the handles");
     CD_TRY_ALLOC(ctx, s->u, (size_t)handle_count * 3, "the handle targets");
@@ -507,8 +497,7 @@ done:
     return status;
 }
 
-cd_status cd_solver_set_handles(cd_context *ctx, cd_solver *s, const int32_t *handles,
-                                int64_t handle_count_in)
+cd_status cd_solver_set_handles(cd_context *ctx, cd_solver *s, const int32_t *handles, int64_t handle_count_in)
 {
     if (!s) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_solver_set_handles: solver is NULL");
     if (cd_check_max_count(ctx, "cd_solver_set_handles", "handle", handle_count_in) != CD_OK) return CD_ERR_ARGUMENT;
@@ -530,8 +519,8 @@ cd_status cd_solver_set_handles(cd_context *ctx, cd_solver *s, const int32_t *ha
     for (int32_t k = 0; same && k < handle_count; k++) same = s->handle_pos[handles[k]] >= 0;
     if (!same) {
         fill_system(s, pos);
-        st = cd_cholmod_factor(ctx, &s->cm, s->A, &s->F, &s->analyses, &s->factorizations,
-                               "the cage system", NULL, &s->factor_seconds);
+        st = cd_cholmod_factor(ctx, &s->cm, s->A, &s->F, &s->analyses, &s->factorizations, "the cage system", NULL,
+                               &s->factor_seconds);
         if (st != CD_OK) {
             fill_system(s, s->handle_pos); /* A back to the factor that is kept */
             free(pos);
@@ -612,17 +601,15 @@ cd_status cd_solver_solve(cd_context *ctx, cd_solver *s, const double *targets, 
                        "values",
                        out_capacity, n, (size_t)n * 3);
     if (targets_len < (size_t)s->handle_count * 3)
-        return cd_fail(ctx, CD_ERR_ARGUMENT,
-                       "cd_solver_solve: the targets have %zu values, %d handles need %zu", targets_len,
-                       s->handle_count, (size_t)s->handle_count * 3);
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_solver_solve: the targets have %zu values, %d handles need %zu",
+                       targets_len, s->handle_count, (size_t)s->handle_count * 3);
     for (int k = 0; k < s->handle_count; k++)
         for (int c = 0; c < 3; c++)
             if (!isfinite(targets[3 * k + c]))
                 return cd_fail(ctx, CD_ERR_INPUT,
                                "cd_solver_solve: target of handle %d (vertex %d) is not finite: "
                                "(%g, %g, %g)",
-                               k, (int)s->handles[k], targets[3 * k], targets[3 * k + 1],
-                               targets[3 * k + 2]);
+                               k, (int)s->handles[k], targets[3 * k], targets[3 * k + 1], targets[3 * k + 2]);
     memcpy(s->u, targets, (size_t)s->handle_count * 3 * sizeof *s->u);
     s->last_iterations = 0;
     double *x = s->cur;
@@ -657,8 +644,7 @@ cd_status cd_solver_solve(cd_context *ctx, cd_solver *s, const double *targets, 
                 }
             it++;
             if (!finite) {
-                st = cd_fail(ctx, CD_ERR_SOLVER,
-                             "cage solver: ARAP iteration %d gave a non-finite cage", it);
+                st = cd_fail(ctx, CD_ERR_SOLVER, "cage solver: ARAP iteration %d gave a non-finite cage", it);
                 break;
             }
             if (change / s->diagonal < s->opt.arap_tolerance) break;

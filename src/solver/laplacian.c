@@ -9,8 +9,7 @@
 
 static cd_status no_memory(cd_context *ctx, const char *what, size_t count, size_t size)
 {
-    return cd_fail(ctx, CD_ERR_MEMORY, "cage solver: out of memory for %s (%zu x %zu bytes)", what,
-                   count, size);
+    return cd_fail(ctx, CD_ERR_MEMORY, "cage solver: out of memory for %s (%zu x %zu bytes)", what, count, size);
 }
 
 static int compare_int(const void *a, const void *b)
@@ -39,8 +38,7 @@ static void sort_ints(int *v, int count)
 /* ------------------------------------------------------------------ */
 /* Adjacency                                                            */
 
-cd_status cd_adjacency_build(cd_context *ctx, int n, const int32_t *tri, int triangle_count,
-                             cd_adjacency *out)
+cd_status cd_adjacency_build(cd_context *ctx, int n, const int32_t *tri, int triangle_count, cd_adjacency *out)
 {
     memset(out, 0, sizeof *out);
     if ((size_t)triangle_count > ((size_t)INT32_MAX) / 6)
@@ -112,10 +110,8 @@ int cd_adjacency_find(const cd_adjacency *adj, int i, int j)
     while (lo <= hi) {
         int mid = lo + (hi - lo) / 2, v = adj->nbr[mid];
         if (v == j) return mid;
-        if (v < j)
-            lo = mid + 1;
-        else
-            hi = mid - 1;
+        if (v < j) lo = mid + 1;
+        else hi = mid - 1;
     }
     return -1;
 }
@@ -171,11 +167,9 @@ double cd_guarded_cot(const double *a, const double *b, const double *c)
     double u[3] = {a[0] - c[0], a[1] - c[1], a[2] - c[2]};
     double v[3] = {b[0] - c[0], b[1] - c[1], b[2] - c[2]};
     double dot = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
-    double x = u[1] * v[2] - u[2] * v[1], y = u[2] * v[0] - u[0] * v[2],
-           z = u[0] * v[1] - u[1] * v[0];
+    double x = u[1] * v[2] - u[2] * v[1], y = u[2] * v[0] - u[0] * v[2], z = u[0] * v[1] - u[1] * v[0];
     double cross = sqrt(x * x + y * y + z * z);
-    double floor_ = CD_COT_FLOOR * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2] + v[0] * v[0] +
-                                     v[1] * v[1] + v[2] * v[2]);
+    double floor_ = CD_COT_FLOOR * (u[0] * u[0] + u[1] * u[1] + u[2] * u[2] + v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
     double den = cross > floor_ ? cross : floor_;
     if (!(den > 0) || !isfinite(den) || !isfinite(dot)) return 0.0;
     double cot = dot / den;
@@ -185,8 +179,8 @@ double cd_guarded_cot(const double *a, const double *b, const double *c)
     return cot;
 }
 
-cd_status cd_cotan_sums(cd_context *ctx, const cd_adjacency *adj, const double *vx,
-                        const int32_t *tri, int triangle_count, double *edge_cot)
+cd_status cd_cotan_sums(cd_context *ctx, const cd_adjacency *adj, const double *vx, const int32_t *tri,
+                        int triangle_count, double *edge_cot)
 {
     for (int k = 0; k < adj->start[adj->n]; k++) edge_cot[k] = 0.0;
     for (int t = 0; t < triangle_count; t++) {
@@ -195,8 +189,7 @@ cd_status cd_cotan_sums(cd_context *ctx, const cd_adjacency *adj, const double *
             double half = 0.5 * cd_guarded_cot(vx + 3 * a, vx + 3 * b, vx + 3 * c);
             int ab = cd_adjacency_find(adj, a, b), ba = cd_adjacency_find(adj, b, a);
             if (ab < 0 || ba < 0)
-                return cd_fail(ctx, CD_ERR_INTERNAL, "cage solver: edge %d-%d missing from adjacency",
-                               a, b);
+                return cd_fail(ctx, CD_ERR_INTERNAL, "cage solver: edge %d-%d missing from adjacency", a, b);
             edge_cot[ab] += half;
             edge_cot[ba] += half;
         }
@@ -204,9 +197,8 @@ cd_status cd_cotan_sums(cd_context *ctx, const cd_adjacency *adj, const double *
     return CD_OK;
 }
 
-cd_status cd_laplacian_weights(cd_context *ctx, const cd_adjacency *adj, const double *vx,
-                               const int32_t *tri, int triangle_count, cd_laplacian kind,
-                               double *w, int *fallback_rows)
+cd_status cd_laplacian_weights(cd_context *ctx, const cd_adjacency *adj, const double *vx, const int32_t *tri,
+                               int triangle_count, cd_laplacian kind, double *w, int *fallback_rows)
 {
     int fallback = 0;
     if (kind == CD_LAPLACIAN_COTAN) {
@@ -237,8 +229,8 @@ cd_status cd_laplacian_weights(cd_context *ctx, const cd_adjacency *adj, const d
     return CD_OK;
 }
 
-cd_status cd_arap_weights(cd_context *ctx, const cd_adjacency *adj, const double *vx,
-                          const int32_t *tri, int triangle_count, cd_laplacian kind, double *w)
+cd_status cd_arap_weights(cd_context *ctx, const cd_adjacency *adj, const double *vx, const int32_t *tri,
+                          int triangle_count, cd_laplacian kind, double *w)
 {
     int m = adj->start[adj->n];
     if (kind != CD_LAPLACIAN_COTAN) {
@@ -248,10 +240,8 @@ cd_status cd_arap_weights(cd_context *ctx, const cd_adjacency *adj, const double
     cd_status st = cd_cotan_sums(ctx, adj, vx, tri, triangle_count, w);
     if (st != CD_OK) return st;
     for (int k = 0; k < m; k++) {
-        if (!isfinite(w[k]))
-            w[k] = 1.0;
-        else if (w[k] < CD_ARAP_MIN_WEIGHT)
-            w[k] = CD_ARAP_MIN_WEIGHT;
+        if (!isfinite(w[k])) w[k] = 1.0;
+        else if (w[k] < CD_ARAP_MIN_WEIGHT) w[k] = CD_ARAP_MIN_WEIGHT;
     }
     return CD_OK;
 }
@@ -284,8 +274,7 @@ static cd_status symmetric_alloc(cd_context *ctx, cd_symmetric *m, int n, size_t
     return CD_OK;
 }
 
-cd_status cd_graph_laplacian(cd_context *ctx, const cd_adjacency *adj, const double *w,
-                             cd_symmetric *out)
+cd_status cd_graph_laplacian(cd_context *ctx, const cd_adjacency *adj, const double *w, cd_symmetric *out)
 {
     int n = adj->n;
     cd_status st = symmetric_alloc(ctx, out, n, (size_t)adj->start[n] + (size_t)n);
@@ -311,8 +300,7 @@ cd_status cd_graph_laplacian(cd_context *ctx, const cd_adjacency *adj, const dou
     return CD_OK;
 }
 
-cd_status cd_normal_matrix(cd_context *ctx, const cd_adjacency *adj, const double *w,
-                           cd_symmetric *out)
+cd_status cd_normal_matrix(cd_context *ctx, const cd_adjacency *adj, const double *w, cd_symmetric *out)
 {
     int n = adj->n;
     memset(out, 0, sizeof *out);
@@ -386,9 +374,8 @@ cd_status cd_normal_matrix(cd_context *ctx, const cd_adjacency *adj, const doubl
                 lkj = q >= 0 ? -w[q] : 0.0;
             }
             if (adj->start[k] == adj->start[k + 1]) continue; /* isolated: zero row */
-            out->val[pos[k]] += lkj; /* L_kk = 1 */
-            for (int b = adj->start[k]; b < adj->start[k + 1]; b++)
-                out->val[pos[adj->nbr[b]]] += -w[b] * lkj;
+            out->val[pos[k]] += lkj;                          /* L_kk = 1 */
+            for (int b = adj->start[k]; b < adj->start[k + 1]; b++) out->val[pos[adj->nbr[b]]] += -w[b] * lkj;
         }
     }
     out->colptr[n] = t;
@@ -456,8 +443,7 @@ void cd_rotation_fit(const double S[9], double R[9])
                 beta += A[k][r] * A[k][r];
                 gamma += A[k][p] * A[k][r];
             }
-            if (gamma == 0.0 || fabs(gamma) <= 1e-15 * sqrt(alpha * beta) || alpha <= negligible ||
-                beta <= negligible)
+            if (gamma == 0.0 || fabs(gamma) <= 1e-15 * sqrt(alpha * beta) || alpha <= negligible || beta <= negligible)
                 continue;
             rotated = 1;
             double zeta = (beta - alpha) / (2.0 * gamma);
@@ -475,8 +461,7 @@ void cd_rotation_fit(const double S[9], double R[9])
         if (!rotated) break;
     }
     double sigma[3];
-    for (int c = 0; c < 3; c++)
-        sigma[c] = sqrt(A[0][c] * A[0][c] + A[1][c] * A[1][c] + A[2][c] * A[2][c]);
+    for (int c = 0; c < 3; c++) sigma[c] = sqrt(A[0][c] * A[0][c] + A[1][c] * A[1][c] + A[2][c] * A[2][c]);
     int o[3] = {0, 1, 2};
     for (int i = 0; i < 3; i++)
         for (int j = i + 1; j < 3; j++)
@@ -516,11 +501,9 @@ void cd_rotation_fit(const double S[9], double R[9])
     u[2][2] = u[0][0] * u[1][1] - u[0][1] * u[1][0];
     /* det(V U^T) = det(V): a reflection flips the smallest singular vector. */
     double detv = v[0][0] * (v[1][1] * v[2][2] - v[1][2] * v[2][1]) -
-                  v[0][1] * (v[1][0] * v[2][2] - v[1][2] * v[2][0]) +
-                  v[0][2] * (v[1][0] * v[2][1] - v[1][1] * v[2][0]);
+                  v[0][1] * (v[1][0] * v[2][2] - v[1][2] * v[2][0]) + v[0][2] * (v[1][0] * v[2][1] - v[1][1] * v[2][0]);
     if (detv < 0)
         for (int r = 0; r < 3; r++) v[2][r] = -v[2][r];
     for (int r = 0; r < 3; r++)
-        for (int c = 0; c < 3; c++)
-            R[3 * r + c] = v[0][r] * u[0][c] + v[1][r] * u[1][c] + v[2][r] * u[2][c];
+        for (int c = 0; c < 3; c++) R[3 * r + c] = v[0][r] * u[0][c] + v[1][r] * u[1][c] + v[2][r] * u[2][c];
 }

@@ -30,8 +30,7 @@ typedef struct cd_symmetric {
 } cd_symmetric;
 
 /* Builds the adjacency from the triangles (indices must be in [0, n)). */
-cd_status cd_adjacency_build(cd_context *ctx, int n, const int32_t *triangles,
-                             int triangle_count, cd_adjacency *out);
+cd_status cd_adjacency_build(cd_context *ctx, int n, const int32_t *triangles, int triangle_count, cd_adjacency *out);
 void cd_adjacency_free(cd_adjacency *adj);
 /* Position of neighbour j in the list of i, or -1. */
 int cd_adjacency_find(const cd_adjacency *adj, int i, int j);
@@ -49,8 +48,8 @@ double cd_guarded_cot(const double *a, const double *b, const double *c);
 /* Per directed edge (parallel to adj->nbr) the half cotangent sum
  * (cot alpha + cot beta) / 2 over the triangles of that edge.  vertices are
  * interleaved xyz. */
-cd_status cd_cotan_sums(cd_context *ctx, const cd_adjacency *adj, const double *vertices,
-                        const int32_t *triangles, int triangle_count, double *edge_cot);
+cd_status cd_cotan_sums(cd_context *ctx, const cd_adjacency *adj, const double *vertices, const int32_t *triangles,
+                        int triangle_count, double *edge_cot);
 
 /* Row weights of the normalised Laplacian delta_i = p_i - sum_j w_ij p_j
  * (sum_j w_ij = 1), parallel to adj->nbr.  Uniform: 1/|N(i)|.  Cotan: the
@@ -59,24 +58,21 @@ cd_status cd_cotan_sums(cd_context *ctx, const cd_adjacency *adj, const double *
  * falls back to uniform weights.  *fallback_rows (may be NULL) counts them. */
 #define CD_COT_ROW_MIN 1e-3
 cd_status cd_laplacian_weights(cd_context *ctx, const cd_adjacency *adj, const double *vertices,
-                               const int32_t *triangles, int triangle_count, cd_laplacian kind,
-                               double *weights, int *fallback_rows);
+                               const int32_t *triangles, int triangle_count, cd_laplacian kind, double *weights,
+                               int *fallback_rows);
 
 /* Symmetric edge weights for ARAP, parallel to adj->nbr: 1 (uniform) or the
  * half cotangent sums clamped below at CD_ARAP_MIN_WEIGHT (a non-finite
  * sum falls back to the uniform weight 1). */
 #define CD_ARAP_MIN_WEIGHT 1e-3
-cd_status cd_arap_weights(cd_context *ctx, const cd_adjacency *adj, const double *vertices,
-                          const int32_t *triangles, int triangle_count, cd_laplacian kind,
-                          double *weights);
+cd_status cd_arap_weights(cd_context *ctx, const cd_adjacency *adj, const double *vertices, const int32_t *triangles,
+                          int triangle_count, cd_laplacian kind, double *weights);
 
 /* K = L^T L for the normalised Laplacian L = I - W (W from
  * cd_laplacian_weights).  Pattern: the 2-ring of every vertex. */
-cd_status cd_normal_matrix(cd_context *ctx, const cd_adjacency *adj, const double *weights,
-                           cd_symmetric *out);
+cd_status cd_normal_matrix(cd_context *ctx, const cd_adjacency *adj, const double *weights, cd_symmetric *out);
 /* K = weighted graph Laplacian: K_ii = sum_j w_ij, K_ij = -w_ij (1-ring). */
-cd_status cd_graph_laplacian(cd_context *ctx, const cd_adjacency *adj, const double *weights,
-                             cd_symmetric *out);
+cd_status cd_graph_laplacian(cd_context *ctx, const cd_adjacency *adj, const double *weights, cd_symmetric *out);
 void cd_symmetric_free(cd_symmetric *m);
 /* y = K x for one column-major n x 3 block. */
 void cd_symmetric_mul3(const cd_symmetric *m, const double *x, double *y);
@@ -94,9 +90,9 @@ void cd_rotation_fit(const double S[9], double R[9]);
  * is unchanged and the message names `what`, the CHOLMOD status number and
  * its meaning (CD_ERR_SOLVER, CD_ERR_MEMORY for CHOLMOD running out of
  * memory).  *seconds_analyse / *seconds_factor (may be NULL) get the times. */
-cd_status cd_cholmod_factor(cd_context *ctx, cholmod_common *cm, cholmod_sparse *A,
-                            cholmod_factor **factor, int *analyses, int *factorizations,
-                            const char *what, double *seconds_analyse, double *seconds_factor);
+cd_status cd_cholmod_factor(cd_context *ctx, cholmod_common *cm, cholmod_sparse *A, cholmod_factor **factor,
+                            int *analyses, int *factorizations, const char *what, double *seconds_analyse,
+                            double *seconds_factor);
 /* "CHOLMOD_NOT_POSDEF: matrix not positive definite" etc. */
 const char *cd_cholmod_status_text(int status);
 /* Starts a cholmod_common that never prints and has no error handler. */
@@ -104,12 +100,12 @@ int cd_cholmod_start(cholmod_common *cm);
 
 /* Figures for benchmarks and tests. */
 typedef struct cd_solver_stats {
-    int n;                  /* unknowns (cage vertices) */
-    long matrix_nnz;        /* entries of the upper triangle factorised */
-    long factor_nnz;        /* entries of the Cholesky factor */
-    int supernodal;         /* 1 if CHOLMOD chose a supernodal factor */
-    double analyse_seconds; /* last cholmod_analyze */
-    double factor_seconds;  /* last cholmod_factorize */
+    int n;                       /* unknowns (cage vertices) */
+    long matrix_nnz;             /* entries of the upper triangle factorised */
+    long factor_nnz;             /* entries of the Cholesky factor */
+    int supernodal;              /* 1 if CHOLMOD chose a supernodal factor */
+    double analyse_seconds;      /* last cholmod_analyze */
+    double factor_seconds;       /* last cholmod_factorize */
     int laplacian_fallback_rows; /* cotan rows that fell back to uniform */
 } cd_solver_stats;
 void cd_solver_get_stats(const cd_solver *solver, cd_solver_stats *stats);
