@@ -17,7 +17,10 @@
 
 #define FRAMES 64 /* frames of the batched interpolation and of the solve timing */
 
-typedef struct { int bind, interp, batch, e2e, create; double ref_pairs; } reps_t;
+typedef struct {
+    int bind, interp, batch, e2e, create;
+    double ref_pairs;
+} reps_t;
 
 /* The library's note of which bind kernel ran (its log callback): the host
  * kernel on CPU devices, else the OpenCL kernel. */
@@ -108,11 +111,12 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     double ref_mps = (double)nref * T / tref / 1e6;
     const double fma_bind_limit = fmax(fmax(fma_bind, fma_bind_after), lim.fma_gflops);
     const double bind_gflops = pairs / bind.median * BENCH_BIND_FLOP_PER_PAIR / 1e9;
-    printf("   bind: %.1f M pairs/s (%.1f-%.1f), %.3f s, %.0f GFLOP/s = %s of the FMA peak (measured around it or at the start); reference %.2f M pairs/s (%lld "
+    printf("   bind: %.1f M pairs/s (%.1f-%.1f), %.3f s, %.0f GFLOP/s = %s of the FMA peak (measured around it or at "
+           "the start); reference %.2f M pairs/s (%lld "
            "points): %.1fx; max |dw| %.2g; sample outside the cage: %lld of %lld\n",
            pairs / bind.median / 1e6, pairs / bind.max / 1e6, pairs / bind.min / 1e6, bind.median, bind_gflops,
-           bench_pct(bind_gflops, fma_bind_limit), ref_mps, (long long)nref, pairs / bind.median / 1e6 / ref_mps, dw, (long long)outside,
-           (long long)nref);
+           bench_pct(bind_gflops, fma_bind_limit), ref_mps, (long long)nref, pairs / bind.median / 1e6 / ref_mps, dw,
+           (long long)outside, (long long)nref);
     printf("   bind path: %s; FMA peak measured around it %.0f GFLOP/s\n", bind_path, fma_bind_limit);
 
     /* ---- cage solver: factorisation (analysis + numeric), refactorisation, per-frame solve */
@@ -125,7 +129,10 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     for (int32_t v = 0; v < m; v++) { /* second set: the last handle moved to a free vertex */
         int used = 0;
         for (int k = 0; k < h; k++) used |= handles[k] == v;
-        if (!used) { other[h - 1] = v; break; }
+        if (!used) {
+            other[h - 1] = v;
+            break;
+        }
     }
     cd_solver *s = NULL;
     for (int r = 0; r < R.create; r++) {
@@ -154,10 +161,11 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         solve_t[f] = bench_now() - t0;
     }
     bstats solve = bench_stats(solve_t, FRAMES);
-    printf("   cage solver (%d handles): factorisation %.2f ms (%.2f-%.2f), refactorisation %.2f ms, solve %.3f ms/frame "
-           "(%.3f-%.3f)\n",
-           h, 1e3 * create.median, 1e3 * create.min, 1e3 * create.max, 1e3 * refactor.median, 1e3 * solve.median,
-           1e3 * solve.min, 1e3 * solve.max);
+    printf(
+        "   cage solver (%d handles): factorisation %.2f ms (%.2f-%.2f), refactorisation %.2f ms, solve %.3f ms/frame "
+        "(%.3f-%.3f)\n",
+        h, 1e3 * create.median, 1e3 * create.min, 1e3 * create.max, 1e3 * refactor.median, 1e3 * solve.median,
+        1e3 * solve.min, 1e3 * solve.max);
 
     /* ---- interpolation, one frame */
     const double *dc = c.deformed ? c.deformed : cages;
@@ -177,8 +185,8 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         bench_die(ref, "cd_evaluate (reference)");
     double tref_eval = bench_now() - t0;
     double e_interp = max_abs_diff_d(out, out_ref, 3 * (size_t)n);
-    bench_check(e_interp <= 1e-5 * c.scale, def->name, "interpolation: largest difference to the reference (same weights)",
-                e_interp, 1e-5 * c.scale);
+    bench_check(e_interp <= 1e-5 * c.scale, def->name,
+                "interpolation: largest difference to the reference (same weights)", e_interp, 1e-5 * c.scale);
     /* end to end on the sample: double reference bind + reference evaluation */
     double *sref = bench_alloc(sizeof(double) * 3 * (size_t)nref), e_sample = 0;
     if (cd_evaluate(ref, bref, dc, CAGE_LEN(bref), sref, 3 * (size_t)nref) != CD_OK)
@@ -186,14 +194,17 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     for (int64_t i = 0; i < nref; i++)
         for (int j = 0; j < 3; j++) e_sample = fmax(e_sample, fabs(sref[3 * i + j] - out[3 * idx[i] + j]));
     bench_check(e_sample <= 1e-4 * c.scale, def->name,
-                "bind + interpolation: largest difference to the double reference on the sample", e_sample, 1e-4 * c.scale);
+                "bind + interpolation: largest difference to the double reference on the sample", e_sample,
+                1e-4 * c.scale);
     const double wmb = wbytes / 1e6;
     const double gbs = wmb / 1e3 / interp.median;
     const double read_curve = lim.ok ? bench_read_limit_at(&lim, wmb) : 0;
     const double read_limit = fmax(fmax(read_now, read_after), read_curve); /* the best seen: others only lower it */
-    printf("   interpolation (%s cage): %.3f ms (%.3f-%.3f), %.2f G weights/s, %.1f GB/s (%.0f MB of weights)", c.deformed ? "published deformed" : "solved",
-           1e3 * interp.median, 1e3 * interp.min, 1e3 * interp.max, (double)n * m / interp.median / 1e9, gbs, wmb);
-    printf(" = %s of the read bandwidth for this size measured around it or at the start of the run, the better (%.1f GB/s; at the start %.1f GB/s; "
+    printf("   interpolation (%s cage): %.3f ms (%.3f-%.3f), %.2f G weights/s, %.1f GB/s (%.0f MB of weights)",
+           c.deformed ? "published deformed" : "solved", 1e3 * interp.median, 1e3 * interp.min, 1e3 * interp.max,
+           (double)n * m / interp.median / 1e9, gbs, wmb);
+    printf(" = %s of the read bandwidth for this size measured around it or at the start of the run, the better (%.1f "
+           "GB/s; at the start %.1f GB/s; "
            "%s of %.1f GB/s from DRAM)",
            bench_pct(gbs, read_limit), read_limit, read_curve,
            wbytes > bench_dram_bytes() ? bench_pct(gbs, lim.read_gbs) : "in cache: not limited by", lim.read_gbs);
@@ -206,8 +217,9 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     int batch_reps = R.batch;
     for (int r = 0; r < batch_reps; r++) {
         t0 = bench_now();
-        if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), outb,
-                              3 * (size_t)n * FRAMES) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
+        if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), outb, 3 * (size_t)n * FRAMES) !=
+            CD_OK)
+            bench_die(ocl, "cd_evaluate_batch");
         t[r] = bench_now() - t0;
         if (r == 0 && t[0] > 4 && batch_reps > 3) batch_reps = 3;
     }
@@ -219,13 +231,14 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     double e_batch = 0;
     const float *last = outb + (size_t)(FRAMES - 1) * 3 * (size_t)n;
     for (size_t i = 0; i < 3 * (size_t)n; i++) e_batch = fmax(e_batch, fabs((double)last[i] - out_ref[i]));
-    bench_check(e_batch <= 1e-5 * c.scale, def->name, "batched interpolation: largest difference to the reference", e_batch,
-                1e-5 * c.scale);
+    bench_check(e_batch <= 1e-5 * c.scale, def->name, "batched interpolation: largest difference to the reference",
+                e_batch, 1e-5 * c.scale);
     const double gflops = 6.0 * (double)n * m * FRAMES / batch.median / 1e9;
-    printf("   batched interpolation, %d frames: %.3f ms/frame (%.3f-%.3f), %.1f GFLOP/s", FRAMES, 1e3 * batch.median / FRAMES,
-           1e3 * batch.min / FRAMES, 1e3 * batch.max / FRAMES, gflops);
-    printf(" = %s of the FMA peak measured around it or at the start of the run, the better (%.0f GFLOP/s; at the start %.0f)", bench_pct(gflops, fma_limit),
-           fma_limit, lim.fma_gflops);
+    printf("   batched interpolation, %d frames: %.3f ms/frame (%.3f-%.3f), %.1f GFLOP/s", FRAMES,
+           1e3 * batch.median / FRAMES, 1e3 * batch.min / FRAMES, 1e3 * batch.max / FRAMES, gflops);
+    printf(" = %s of the FMA peak measured around it or at the start of the run, the better (%.0f GFLOP/s; at the "
+           "start %.0f)",
+           bench_pct(gflops, fma_limit), fma_limit, lim.fma_gflops);
     printf("; max error %.2g\n", e_batch);
 
     /* ---- end to end: solve the cage from the handles, deform the model */
@@ -244,11 +257,12 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         if (cd_solver_solve(ref, s, targets, TARGETS_LEN(s), cages + (size_t)f * 3 * (size_t)m, 3 * (size_t)m) != CD_OK)
             bench_die(ref, "cd_solver_solve");
     }
-    if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), outb,
-                          3 * (size_t)n * FRAMES) != CD_OK) bench_die(ocl, "cd_evaluate_batch");
+    if (cd_evaluate_batch(ocl, b, FRAMES, cages, (size_t)FRAMES * CAGE_LEN(b), outb, 3 * (size_t)n * FRAMES) != CD_OK)
+        bench_die(ocl, "cd_evaluate_batch");
     double tb_e2e = bench_now() - t0;
     double peak = bench_peak_mb();
-    printf("   end to end (solve + interpolate): %.2f ms/frame = %.1f frames/s (%.1f-%.1f); batched %d frames: %.1f frames/s; "
+    printf("   end to end (solve + interpolate): %.2f ms/frame = %.1f frames/s (%.1f-%.1f); batched %d frames: %.1f "
+           "frames/s; "
            "peak memory %.0f MB\n",
            1e3 * e2e.median, 1 / e2e.median, 1 / e2e.max, 1 / e2e.min, FRAMES, FRAMES / tb_e2e, peak);
 
@@ -266,17 +280,21 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         bench_json_str(js, "note", def->note ? def->note : "");
         fprintf(js, ", ");
         bench_json_str(js, "device", device);
-        fprintf(js, ",\n \"real_data\": %s, \"mode\": \"%s\", \"threads\": %d, \"points\": %lld, \"model_vertices\": %lld, "
-                    "\"model_triangles\": %lld, \"subsample\": %d, \"cage_vertices\": %d, \"cage_triangles\": %d, \"handles\": %d, "
-                    "\"load_ms\": %.1f, \"cage_ms\": %.3f, \"outside_sample\": %lld, \"sample_points\": %lld,\n",
+        fprintf(js,
+                ",\n \"real_data\": %s, \"mode\": \"%s\", \"threads\": %d, \"points\": %lld, \"model_vertices\": %lld, "
+                "\"model_triangles\": %lld, \"subsample\": %d, \"cage_vertices\": %d, \"cage_triangles\": %d, "
+                "\"handles\": %d, "
+                "\"load_ms\": %.1f, \"cage_ms\": %.3f, \"outside_sample\": %lld, \"sample_points\": %lld,\n",
                 c.real ? "true" : "false", full ? "full" : "quick", threads, (long long)n, (long long)c.model_vertices,
-                (long long)c.model_triangles, c.subsample, m, T, h, c.load_ms, c.cage_ms, (long long)outside, (long long)nref);
+                (long long)c.model_triangles, c.subsample, m, T, h, c.load_ms, c.cage_ms, (long long)outside,
+                (long long)nref);
         fprintf(js, " \"bind\": {");
         bench_json_stats(js, "seconds", bind, 1);
-        fprintf(js, ", \"mpairs_s\": {\"median\": %.2f, \"min\": %.2f, \"max\": %.2f}, \"reference_mpairs_s\": %.3f, "
-                    "\"speedup_vs_reference\": %.2f, \"max_weight_diff\": %.3g, \"gflops\": %.3f, ",
-                pairs / bind.median / 1e6, pairs / bind.max / 1e6, pairs / bind.min / 1e6, ref_mps, pairs / bind.median / 1e6 / ref_mps, dw,
-                bind_gflops);
+        fprintf(js,
+                ", \"mpairs_s\": {\"median\": %.2f, \"min\": %.2f, \"max\": %.2f}, \"reference_mpairs_s\": %.3f, "
+                "\"speedup_vs_reference\": %.2f, \"max_weight_diff\": %.3g, \"gflops\": %.3f, ",
+                pairs / bind.median / 1e6, pairs / bind.max / 1e6, pairs / bind.min / 1e6, ref_mps,
+                pairs / bind.median / 1e6 / ref_mps, dw, bind_gflops);
         bench_json_fraction(js, "fraction_of_fma_peak", bind_gflops, fma_bind_limit);
         fprintf(js, ", \"fma_peak_gflops\": %.3f, ", fma_bind_limit);
         bench_json_str(js, "path", bind_path);
@@ -289,13 +307,15 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         bench_json_stats(js, "solve_ms", solve, 1e3);
         fprintf(js, "},\n \"interpolate\": {");
         bench_json_stats(js, "ms", interp, 1e3);
-        fprintf(js, ", \"gweights_s\": %.4f, \"gbs\": {\"median\": %.3f, \"min\": %.3f, \"max\": %.3f}, \"weights_mb\": %.1f, "
-                    "\"read_limit_gbs\": %.3f, \"read_limit_run_gbs\": %.3f, "
-                    "\"reference_ms\": %.3f, \"speedup_vs_reference\": %.2f, \"max_error\": %.3g, \"sample_error\": %.3g, "
-                    "\"deformed_cage\": \"%s\", ",
-                (double)n * m / interp.median / 1e9, gbs, wmb / 1e3 / interp.max, wmb / 1e3 / interp.min, wmb, read_limit, read_curve,
-                1e3 * tref_eval, tref_eval / interp.median,
-                e_interp, e_sample, c.deformed ? "published" : "solved");
+        fprintf(
+            js,
+            ", \"gweights_s\": %.4f, \"gbs\": {\"median\": %.3f, \"min\": %.3f, \"max\": %.3f}, \"weights_mb\": %.1f, "
+            "\"read_limit_gbs\": %.3f, \"read_limit_run_gbs\": %.3f, "
+            "\"reference_ms\": %.3f, \"speedup_vs_reference\": %.2f, \"max_error\": %.3g, \"sample_error\": %.3g, "
+            "\"deformed_cage\": \"%s\", ",
+            (double)n * m / interp.median / 1e9, gbs, wmb / 1e3 / interp.max, wmb / 1e3 / interp.min, wmb, read_limit,
+            read_curve, 1e3 * tref_eval, tref_eval / interp.median, e_interp, e_sample,
+            c.deformed ? "published" : "solved");
         bench_json_fraction(js, "fraction_of_read_bandwidth", gbs, read_limit);
         /* the DRAM bandwidth limits only weights beyond the caches (a few MB
          * read from the last-level cache go faster) */
@@ -306,14 +326,17 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         fprintf(js, "},\n");
         fprintf(js, " \"batch\": {\"frames\": %d, ", FRAMES);
         bench_json_stats(js, "ms_per_frame", batch, 1e3 / FRAMES);
-        fprintf(js, ", \"gflops\": %.3f, \"fma_limit_gflops\": %.2f, \"max_error\": %.3g, ", gflops, fma_limit, e_batch);
+        fprintf(js, ", \"gflops\": %.3f, \"fma_limit_gflops\": %.2f, \"max_error\": %.3g, ", gflops, fma_limit,
+                e_batch);
         bench_json_fraction(js, "fraction_of_fma_peak", gflops, fma_limit);
         fprintf(js, "},\n");
         fprintf(js, " \"end_to_end\": {");
         bench_json_stats(js, "frame_ms", e2e, 1e3);
-        fprintf(js, ", \"fps\": %.3f, \"fps_min\": %.3f, \"fps_max\": %.3f, \"batched_fps\": %.3f},\n", 1 / e2e.median, 1 / e2e.max,
-                1 / e2e.min, FRAMES / tb_e2e);
-        fprintf(js, " \"limits\": {\"read_gbs\": %.3f, \"fma_gflops\": %.2f}, \"peak_mb\": %.1f, \"bench_defects\": %d, \"wrong_results\": %d}",
+        fprintf(js, ", \"fps\": %.3f, \"fps_min\": %.3f, \"fps_max\": %.3f, \"batched_fps\": %.3f},\n", 1 / e2e.median,
+                1 / e2e.max, 1 / e2e.min, FRAMES / tb_e2e);
+        fprintf(js,
+                " \"limits\": {\"read_gbs\": %.3f, \"fma_gflops\": %.2f}, \"peak_mb\": %.1f, \"bench_defects\": %d, "
+                "\"wrong_results\": %d}",
                 lim.read_gbs, lim.fma_gflops, peak, bench_defects, wrong);
     }
     free(outb);
@@ -347,7 +370,8 @@ int main(int argc, char **argv)
         else if (!strcmp(argv[i], "--limits") && i + 1 < argc) limits_path = argv[++i];
         else if (argv[i][0] != '-' && !json_path) json_path = argv[i];
         else {
-            fprintf(stderr, "usage: bench_core [quick|full] [JSON] | quick|full --case NAME --json JSON [--limits FILE] | --list quick|full\n");
+            fprintf(stderr, "usage: bench_core [quick|full] [JSON] | quick|full --case NAME --json JSON [--limits "
+                            "FILE] | --list quick|full\n");
             return 2;
         }
     }
@@ -378,11 +402,14 @@ int main(int argc, char **argv)
     bench_device(ocl, dev, sizeof dev);
     bench_limits_t lim = bench_read_limits(limits_path);
     if (!lim.ok) lim = bench_measure_limits_forked(threads, full); /* measured here, in a child process */
-    printf("device: %s; %d threads; limits: read bandwidth %.1f GB/s, fp32 FMA peak %.0f GFLOP/s%s\n", dev, threads, lim.read_gbs,
-           lim.fma_gflops, limits_path ? " (bench_limits, this run)" : " (measured now)");
+    printf("device: %s; %d threads; limits: read bandwidth %.1f GB/s, fp32 FMA peak %.0f GFLOP/s%s\n", dev, threads,
+           lim.read_gbs, lim.fma_gflops, limits_path ? " (bench_limits, this run)" : " (measured now)");
     printf("data: %s\n\n", bench_data_dir() ? bench_data_dir() : "none (generated stand-ins)");
     FILE *js = json_path ? fopen(json_path, "w") : NULL;
-    if (json_path && !js) { perror(json_path); return 4; }
+    if (json_path && !js) {
+        perror(json_path);
+        return 4;
+    }
     if (js && !only) fprintf(js, "{\"cases\": [\n");
     int first = 1;
     for (int i = 0; i < bench_case_count; i++) {

@@ -15,8 +15,8 @@
 
 /* Yoo, "Shape Deformation of Triangular Net" (2007), as the project was told
  * (the paper's Table 1 itself was not available). */
-#define PAPER_SOLVE_S 12.5      /* per frame, 11,264-triangle cage */
-#define PAPER_DEFORM_S 2.0      /* per frame, ~200k-triangle model in a 44-triangle cage */
+#define PAPER_SOLVE_S 12.5 /* per frame, 11,264-triangle cage */
+#define PAPER_DEFORM_S 2.0 /* per frame, ~200k-triangle model in a 44-triangle cage */
 
 static cJSON *read_json(const char *path)
 {
@@ -137,7 +137,9 @@ static const char *sig(double v)
     return out;
 }
 
-typedef struct { char name[256]; } fname;
+typedef struct {
+    char name[256];
+} fname;
 
 static int cmp_name(const void *a, const void *b) { return strcmp(((const fname *)a)->name, ((const fname *)b)->name); }
 
@@ -163,7 +165,10 @@ static int by_threads(const void *a, const void *b)
 static int append_file(FILE *to, const char *path)
 {
     FILE *from = fopen(path, "rb");
-    if (!from) { perror(path); return -1; }
+    if (!from) {
+        perror(path);
+        return -1;
+    }
     char buf[65536];
     size_t n;
     while ((n = fread(buf, 1, sizeof buf, from)) > 0) fwrite(buf, 1, n, to);
@@ -179,7 +184,10 @@ static int write_page(const char *dir, const char *page, const char *intro)
     snprintf(tmp, sizeof tmp, "%s.tmp", page);
     snprintf(results, sizeof results, "%s/results.md", dir);
     FILE *f = fopen(tmp, "w");
-    if (!f) { perror(tmp); return -1; }
+    if (!f) {
+        perror(tmp);
+        return -1;
+    }
     fprintf(f, "<!-- Written by bench/bench_report from the last full benchmark run (make bench-full): "
                "do not edit by hand. -->\n# Benchmarks\n\n");
     int bad = append_file(f, intro);
@@ -189,7 +197,11 @@ static int write_page(const char *dir, const char *page, const char *intro)
                "![speed-up against threads](bench/cores.png)\n");
     bad |= ferror(f);
     bad |= fclose(f);
-    if (bad || rename(tmp, page)) { perror(page); remove(tmp); return -1; }
+    if (bad || rename(tmp, page)) {
+        perror(page);
+        remove(tmp);
+        return -1;
+    }
     printf("page: %s\n", page);
     return 0;
 }
@@ -204,7 +216,10 @@ int main(int argc, char **argv)
     char path[1400];
     snprintf(path, sizeof path, "%s/raw", dir);
     DIR *d = opendir(path);
-    if (!d) { perror(path); return 2; }
+    if (!d) {
+        perror(path);
+        return 2;
+    }
     fname *names = NULL;
     int count = 0;
     struct dirent *e;
@@ -223,7 +238,10 @@ int main(int argc, char **argv)
     for (int i = 0; i < count; i++) {
         snprintf(path, sizeof path, "%s/raw/%s", dir, names[i].name);
         cJSON *j = read_json(path);
-        if (!j) { bad_files++; continue; }
+        if (!j) {
+            bad_files++;
+            continue;
+        }
         double w = num(j, "wrong_results");
         if (!isnan(w)) wrong += (int)w;
         const char *n = names[i].name;
@@ -257,9 +275,12 @@ int main(int argc, char **argv)
     cJSON_AddItemToObject(all, "peers", peers);
     if (size) cJSON_AddItemToObject(all, "size", size);
     cJSON *paper = cJSON_AddObjectToObject(all, "paper");
-    cJSON_AddStringToObject(paper, "reference", "Yoo, D.-J., Shape Deformation of Triangular Net, 2007 (koreascience.kr JAKO200735822318554)");
+    cJSON_AddStringToObject(
+        paper, "reference",
+        "Yoo, D.-J., Shape Deformation of Triangular Net, 2007 (koreascience.kr JAKO200735822318554)");
     cJSON_AddStringToObject(paper, "hardware", "Pentium IV 3 GHz");
-    cJSON_AddStringToObject(paper, "table1", "not available (only the abstract was found); figures below as the project was told");
+    cJSON_AddStringToObject(paper, "table1",
+                            "not available (only the abstract was found); figures below as the project was told");
     cJSON_AddNumberToObject(paper, "cage_solve_11264_s_per_frame", PAPER_SOLVE_S);
     cJSON_AddNumberToObject(paper, "deform_200k_tris_44_cage_s_per_frame", PAPER_DEFORM_S);
     cJSON_AddNumberToObject(paper, "manual_cage_dragon_s", 600);
@@ -271,7 +292,10 @@ int main(int argc, char **argv)
     cJSON_AddNumberToObject(all, "unreadable_files", bad_files);
     snprintf(path, sizeof path, "%s/results.json", dir);
     FILE *f = fopen(path, "w");
-    if (!f) { perror(path); return 2; }
+    if (!f) {
+        perror(path);
+        return 2;
+    }
     char *text = cJSON_Print(all);
     fputs(text, f);
     fputc('\n', f);
@@ -280,27 +304,36 @@ int main(int argc, char **argv)
 
     snprintf(path, sizeof path, "%s/results.md", dir);
     md = fopen(path, "w");
-    if (!md) { perror(path); return 2; }
+    if (!md) {
+        perror(path);
+        return 2;
+    }
     const char *mode = run ? str(run, "mode") : "?";
     out("## Benchmark results (%s run, %s)\n\n", mode, run ? str(run, "date") : "?");
     if (defects)
         out("**BENCH DEFECTS: %d figure%s above %s measured limit** (a limit probe or a FLOP/byte count is wrong: the "
-            "fractions concerned are left out; see BENCH DEFECT in the logs).\n\n", defects, defects == 1 ? "" : "s",
-            defects == 1 ? "its" : "their");
+            "fractions concerned are left out; see BENCH DEFECT in the logs).\n\n",
+            defects, defects == 1 ? "" : "s", defects == 1 ? "its" : "their");
     if (lmax) {
-        out("Machine: %s, %s cores, %.1f GB; %s.  \n", str(lmax, "cpu"), grouped(num(lmax, "cores")), num(lmax, "memory_gb"), str(lmax, "os"));
+        out("Machine: %s, %s cores, %.1f GB; %s.  \n", str(lmax, "cpu"), grouped(num(lmax, "cores")),
+            num(lmax, "memory_gb"), str(lmax, "os"));
         out("OpenCL: %s; device %s.  \n", str(lmax, "opencl_platform"), str(lmax, "opencl_device"));
-        out("Limit probes: %s, all %s threads, best of several trials.  \n", str(lmax, "isa"), grouped(num(lmax, "threads")));
-        out("Built with %s (-O3 -march=native)%s%s; %s.\n\n", str(lmax, "compiler"), run ? ", commit " : "", run ? str(run, "commit") : "",
-            run ? str(run, "data") : "");
+        out("Limit probes: %s, all %s threads, best of several trials.  \n", str(lmax, "isa"),
+            grouped(num(lmax, "threads")));
+        out("Built with %s (-O3 -march=native)%s%s; %s.\n\n", str(lmax, "compiler"), run ? ", commit " : "",
+            run ? str(run, "commit") : "", run ? str(run, "data") : "");
     }
     if (run)
-        out("Load average (1, 5, 15 min) at the start %s, at the end %s: on a shared machine, compare the fractions of the limits "
-            "measured around each kernel (the best of a measurement just before, one just after, in a child process, and the one at "
+        out("Load average (1, 5, 15 min) at the start %s, at the end %s: on a shared machine, compare the fractions of "
+            "the limits "
+            "measured around each kernel (the best of a measurement just before, one just after, in a child process, "
+            "and the one at "
             "the start of the run) rather than the absolute figures.\n\n",
             str(run, "load_start"), str(run, "load_end"));
-    out("Medians of repeated runs, (min-max) in brackets.  Limits measured in the same run, with the kernels' thread count: "
-        "read bandwidth of a STREAM-like sum (the limit: the best of the buffers of 1 GB and more, beyond every cache), fp32 FMA peak of a "
+    out("Medians of repeated runs, (min-max) in brackets.  Limits measured in the same run, with the kernels' thread "
+        "count: "
+        "read bandwidth of a STREAM-like sum (the limit: the best of the buffers of 1 GB and more, beyond every "
+        "cache), fp32 FMA peak of a "
         "register-resident loop.\n\n");
 
     /* limits */
@@ -311,11 +344,12 @@ int main(int argc, char **argv)
         cJSON_ArrayForEach(p, c)
         {
             char one[64];
-            snprintf(one, sizeof one, "%s%s MB: %s", curve[0] ? ", " : "", grouped(cJSON_GetArrayItem(p, 0)->valuedouble),
-                     sig(cJSON_GetArrayItem(p, 1)->valuedouble));
+            snprintf(one, sizeof one, "%s%s MB: %s", curve[0] ? ", " : "",
+                     grouped(cJSON_GetArrayItem(p, 0)->valuedouble), sig(cJSON_GetArrayItem(p, 1)->valuedouble));
             strncat(curve, one, sizeof curve - strlen(curve) - 1);
         }
-        out("| %s | %s | %s | %s |\n", grouped(num(l, "threads")), curve, sig(num(l, "read_gbs")), sig(num(l, "fma_gflops")));
+        out("| %s | %s | %s | %s |\n", grouped(num(l, "threads")), curve, sig(num(l, "read_gbs")),
+            sig(num(l, "fma_gflops")));
     }
     if (limits_end)
         out("| %s (end of run) | | %s | %s |\n", grouped(num(limits_end, "threads")), sig(num(limits_end, "read_gbs")),
@@ -327,15 +361,18 @@ int main(int argc, char **argv)
     if (nc) {
         cJSON *c0 = cJSON_GetArrayItem(cases, 0);
         out("### Cases (%s threads)\n\n", grouped(num(c0, "threads")));
-        out("| case | points used / model vertices | cage triangles (vertices) | bind M pairs/s | bind, of the FMA peak (measured around it) | scalar reference "
-            "M pairs/s (speed-up) | factorisation ms | solve ms/frame | peak memory MB |\n|---|---|---|---|---|---|---|---|---|\n");
+        out("| case | points used / model vertices | cage triangles (vertices) | bind M pairs/s | bind, of the FMA "
+            "peak (measured around it) | scalar reference "
+            "M pairs/s (speed-up) | factorisation ms | solve ms/frame | peak memory MB "
+            "|\n|---|---|---|---|---|---|---|---|---|\n");
         for (int i = 0; i < nc; i++) {
             cJSON *c = cJSON_GetArrayItem(cases, i);
             out("| %s%s | %s / %s | %s (%s) | %s (%s-%s) | %s | %s (%sx) | %s | %s | %s |\n", str(c, "case"),
                 cJSON_IsTrue(cJSON_GetObjectItem(c, "real_data")) ? "" : " (generated)", grouped(num(c, "points")),
                 grouped(num(c, "model_vertices")), grouped(num(c, "cage_triangles")), grouped(num(c, "cage_vertices")),
                 sig(num(c, "bind.mpairs_s.median")), sig(num(c, "bind.mpairs_s.min")), sig(num(c, "bind.mpairs_s.max")),
-                pct(c, "bind.fraction_of_fma_peak"), sig(num(c, "bind.reference_mpairs_s")), sig(num(c, "bind.speedup_vs_reference")), sig(num(c, "solver.factor_ms.median")),
+                pct(c, "bind.fraction_of_fma_peak"), sig(num(c, "bind.reference_mpairs_s")),
+                sig(num(c, "bind.speedup_vs_reference")), sig(num(c, "solver.factor_ms.median")),
                 sig(num(c, "solver.solve_ms.median")), grouped(num(c, "peak_mb")));
         }
         const char *bind_path = str(cJSON_GetObjectItemCaseSensitive(c0, "bind"), "path");
@@ -343,22 +380,27 @@ int main(int argc, char **argv)
             "OpenCL kernel has 7 divisions and 3 square roots per pair, the host kernel one division and\n"
             "reciprocal square roots and reciprocals refined by a Newton step), the same count for either path.\n",
             bind_path, 187.0 /* BENCH_BIND_FLOP_PER_PAIR, bench_common.h */);
-        out("\n| case | weights MB | interpolation ms | G weights/s | GB/s (of the read bandwidth for that size, measured around it) | scalar reference ms "
-            "(speed-up) | batched, %s frames: GFLOP/s (of the FMA peak measured around it) | end to end frames/s (batched) |\n|---|---|---|---|---|---|---|---|\n",
+        out("\n| case | weights MB | interpolation ms | G weights/s | GB/s (of the read bandwidth for that size, "
+            "measured around it) | scalar reference ms "
+            "(speed-up) | batched, %s frames: GFLOP/s (of the FMA peak measured around it) | end to end frames/s "
+            "(batched) |\n|---|---|---|---|---|---|---|---|\n",
             grouped(num(c0, "batch.frames")));
         for (int i = 0; i < nc; i++) {
             cJSON *c = cJSON_GetArrayItem(cases, i);
             out("| %s | %s | %s (%s-%s) | %s | %s (%s of %s) | %s (%sx) | %s (%s) | %s (%s) |\n", str(c, "case"),
-                grouped(num(c, "interpolate.weights_mb")), sig(num(c, "interpolate.ms.median")), sig(num(c, "interpolate.ms.min")),
-                sig(num(c, "interpolate.ms.max")), sig(num(c, "interpolate.gweights_s")), sig(num(c, "interpolate.gbs.median")),
+                grouped(num(c, "interpolate.weights_mb")), sig(num(c, "interpolate.ms.median")),
+                sig(num(c, "interpolate.ms.min")), sig(num(c, "interpolate.ms.max")),
+                sig(num(c, "interpolate.gweights_s")), sig(num(c, "interpolate.gbs.median")),
                 pct(c, "interpolate.fraction_of_read_bandwidth"), sig(num(c, "interpolate.read_limit_gbs")),
-                sig(num(c, "interpolate.reference_ms")), sig(num(c, "interpolate.speedup_vs_reference")), sig(num(c, "batch.gflops")),
-                pct(c, "batch.fraction_of_fma_peak"), sig(num(c, "end_to_end.fps")), sig(num(c, "end_to_end.batched_fps")));
+                sig(num(c, "interpolate.reference_ms")), sig(num(c, "interpolate.speedup_vs_reference")),
+                sig(num(c, "batch.gflops")), pct(c, "batch.fraction_of_fma_peak"), sig(num(c, "end_to_end.fps")),
+                sig(num(c, "end_to_end.batched_fps")));
         }
         out("\n");
         for (int i = 0; i < nc; i++) {
             cJSON *c = cJSON_GetArrayItem(cases, i);
-            out("- %s: %s; cage %s%s%s.\n", str(c, "case"), str(c, "model"), str(c, "cage"), str(c, "note")[0] ? "; " : "", str(c, "note"));
+            out("- %s: %s; cage %s%s%s.\n", str(c, "case"), str(c, "model"), str(c, "cage"),
+                str(c, "note")[0] ? "; " : "", str(c, "note"));
         }
         out("\n");
     }
@@ -367,29 +409,38 @@ int main(int argc, char **argv)
     int np = cJSON_GetArraySize(peers);
     cJSON *pmax = np ? cJSON_GetArrayItem(peers, np - 1) : NULL;
     if (pmax) {
-        out("### Batched interpolation against OpenBLAS sgemm (same matrices, %s threads)\n\n%s.  C = W D with W the weights "
-            "(points x cage vertices, row-major float) and D the displacements of %s frames; ours (cd_evaluate_batch, the whole "
+        out("### Batched interpolation against OpenBLAS sgemm (same matrices, %s threads)\n\n%s.  C = W D with W the "
+            "weights "
+            "(points x cage vertices, row-major float) and D the displacements of %s frames; ours (cd_evaluate_batch, "
+            "the whole "
             "API call) also adds the rest points.  1 frame: cd_evaluate_f against sgemm with 3 columns.\n\n",
             grouped(num(pmax, "threads")), str(pmax, "blas"), grouped(num(pmax, "frames")));
         cJSON *pc0 = cJSON_GetArrayItem(cJSON_GetObjectItemCaseSensitive(pmax, "cases"), 0);
         if (pc0) out("Our batched path: %s.\n\n", str(pc0, "batch_path"));
-        out("| matrices | ours GFLOP/s (of the FMA peak measured around them) | sgemm GFLOP/s | ours / sgemm speed | 1 frame: ours ms | sgemm ms | ours / sgemm speed |\n"
+        out("| matrices | ours GFLOP/s (of the FMA peak measured around them) | sgemm GFLOP/s | ours / sgemm speed | 1 "
+            "frame: ours ms | sgemm ms | ours / sgemm speed |\n"
             "|---|---|---|---|---|---|---|\n");
         cJSON *pc, *list = cJSON_GetObjectItemCaseSensitive(pmax, "cases");
         cJSON_ArrayForEach(pc, list)
         {
             double r = num(pc, "speed_vs_sgemm");
-            out("| %s: %s x %s | %s (%s of peak) | %s (%s) | %.2f (%s) | %s | %s | %.2f |\n", str(pc, "case"), grouped(num(pc, "points")),
-                grouped(num(pc, "cage_vertices")), sig(num(pc, "ours_gflops")), pct(pc, "ours_fraction_of_fma_peak"),
-                sig(num(pc, "sgemm_gflops")), pct(pc, "sgemm_fraction_of_fma_peak"), r,
-                r >= 1 ? "ahead" : r >= 1 / 1.2 ? "within 20%" : "behind by more than 20%", sig(num(pc, "single_ours_ms.median")),
-                sig(num(pc, "single_sgemm_ms.median")), num(pc, "single_speed_vs_sgemm"));
+            out("| %s: %s x %s | %s (%s of peak) | %s (%s) | %.2f (%s) | %s | %s | %.2f |\n", str(pc, "case"),
+                grouped(num(pc, "points")), grouped(num(pc, "cage_vertices")), sig(num(pc, "ours_gflops")),
+                pct(pc, "ours_fraction_of_fma_peak"), sig(num(pc, "sgemm_gflops")),
+                pct(pc, "sgemm_fraction_of_fma_peak"), r,
+                r >= 1         ? "ahead"
+                : r >= 1 / 1.2 ? "within 20%"
+                               : "behind by more than 20%",
+                sig(num(pc, "single_ours_ms.median")), sig(num(pc, "single_sgemm_ms.median")),
+                num(pc, "single_speed_vs_sgemm"));
         }
-        out("\nPer call (%s threads): one cd_evaluate on a 4-point binding (44-triangle cage) %s us, cd_evaluate_f %s us; on "
+        out("\nPer call (%s threads): one cd_evaluate on a 4-point binding (44-triangle cage) %s us, cd_evaluate_f %s "
+            "us; on "
             "4,096 points (98k weights: threads on a CPU device, a kernel launch on others) %s us; a second "
             "context's first call %s ms (programs are built once per process).\n\n",
-            grouped(num(pmax, "threads")), sig(num(pmax, "per_call.evaluate_us")), sig(num(pmax, "per_call.evaluate_f_us")),
-            sig(num(pmax, "per_call.device_path_us")), sig(num(pmax, "per_call.new_context_ms")));
+            grouped(num(pmax, "threads")), sig(num(pmax, "per_call.evaluate_us")),
+            sig(num(pmax, "per_call.evaluate_f_us")), sig(num(pmax, "per_call.device_path_us")),
+            sig(num(pmax, "per_call.new_context_ms")));
     }
 
     /* the paper */
@@ -403,20 +454,25 @@ int main(int argc, char **argv)
         if (!strcmp(n, "igea-44")) cigea = c;
         if (!strcmp(n, "smpl-248")) cbody = c;
     }
-    out("### Against the paper\n\nYoo, \"Shape Deformation of Triangular Net\" (2007), on a Pentium IV 3 GHz.  The paper's Table 1 was not "
+    out("### Against the paper\n\nYoo, \"Shape Deformation of Triangular Net\" (2007), on a Pentium IV 3 GHz.  The "
+        "paper's Table 1 was not "
         "available (only its abstract was found); these are the per-frame figures the project was given.\n\n");
     out("| | paper | this run |\n|---|---|---|\n");
     if (c11k)
-        out("| cage solve per frame, 11,264-triangle cage | %.1f s | %s ms (%s; factorisation once: %s ms) |\n", PAPER_SOLVE_S,
-            sig(num(c11k, "solver.solve_ms.median")), str(c11k, "case"), sig(num(c11k, "solver.factor_ms.median")));
+        out("| cage solve per frame, 11,264-triangle cage | %.1f s | %s ms (%s; factorisation once: %s ms) |\n",
+            PAPER_SOLVE_S, sig(num(c11k, "solver.solve_ms.median")), str(c11k, "case"),
+            sig(num(c11k, "solver.factor_ms.median")));
     if (c200k)
-        out("| model deformation per frame, ~200k-triangle model, 44-triangle cage | %.0f s | %s ms interpolation, %s ms solve + "
+        out("| model deformation per frame, ~200k-triangle model, 44-triangle cage | %.0f s | %s ms interpolation, %s "
+            "ms solve + "
             "interpolation (%s: %s vertices, %s triangles) |\n",
-            PAPER_DEFORM_S, sig(num(c200k, "interpolate.ms.median")), sig(num(c200k, "end_to_end.frame_ms.median")), str(c200k, "case"),
-            grouped(num(c200k, "points")), grouped(num(c200k, "model_triangles")));
-    out("| cage design | by hand: dragon 600 s, body 1,120 s, Igea 1,730 s | generated enclosing prism: %s ms (dragon), %s ms (Igea); "
+            PAPER_DEFORM_S, sig(num(c200k, "interpolate.ms.median")), sig(num(c200k, "end_to_end.frame_ms.median")),
+            str(c200k, "case"), grouped(num(c200k, "points")), grouped(num(c200k, "model_triangles")));
+    out("| cage design | by hand: dragon 600 s, body 1,120 s, Igea 1,730 s | generated enclosing prism: %s ms "
+        "(dragon), %s ms (Igea); "
         "body: published cage read in %s ms (not designed cages: not comparable in quality) |\n\n",
-        cdragon ? sig(num(cdragon, "cage_ms")) : "-", cigea ? sig(num(cigea, "cage_ms")) : "-", cbody ? sig(num(cbody, "cage_ms")) : "-");
+        cdragon ? sig(num(cdragon, "cage_ms")) : "-", cigea ? sig(num(cigea, "cage_ms")) : "-",
+        cbody ? sig(num(cbody, "cage_ms")) : "-");
 
     /* threads */
     int nt = cJSON_GetArraySize(threads);
@@ -426,22 +482,25 @@ int main(int argc, char **argv)
         cJSON *t1 = cJSON_GetArrayItem(threads, 0);
         out("### Scaling with cores (one process per thread count, POCL_MAX_PTHREAD_COUNT)\n\n");
         out("Fractions are of the limits measured around each kernel, with the same thread count.\n\n");
-        out("| threads | read limit GB/s | FMA peak GFLOP/s | bind M pairs/s (%s triangles; of FMA peak) | interpolation GB/s (%s MB of weights; of the "
+        out("| threads | read limit GB/s | FMA peak GFLOP/s | bind M pairs/s (%s triangles; of FMA peak) | "
+            "interpolation GB/s (%s MB of weights; of the "
             "read bandwidth) | batched GFLOP/s (of FMA peak) | sgemm GFLOP/s |\n|---|---|---|---|---|---|---|\n",
             grouped(num(t1, "bind.cage_triangles")), grouped(num(t1, "interpolate.weights_mb")));
-        if (dat) fprintf(dat, "# threads read_gbs fma_gflops bind_mpairs interp_gbs batch_gflops sgemm_gflops (then each / its 1-thread value)\n");
+        if (dat)
+            fprintf(dat, "# threads read_gbs fma_gflops bind_mpairs interp_gbs batch_gflops sgemm_gflops (then each / "
+                         "its 1-thread value)\n");
         double base[6] = {0};
         for (int i = 0; i < nt; i++) {
             cJSON *t = cJSON_GetArrayItem(threads, i), *l = NULL, *p = NULL, *x;
             cJSON_ArrayForEach(x, limits) if (num(x, "threads") == num(t, "threads")) l = x;
             cJSON_ArrayForEach(x, peers) if (num(x, "threads") == num(t, "threads")) p = x;
             double sg = p ? num(cJSON_GetArrayItem(cJSON_GetObjectItem(p, "cases"), 0), "sgemm_gflops") : NAN;
-            double v[6] = {l ? num(l, "read_gbs") : NAN, l ? num(l, "fma_gflops") : NAN, num(t, "bind.mpairs_s"), num(t, "interpolate.gbs"),
-                           num(t, "batch.gflops"), sg};
+            double v[6] = {l ? num(l, "read_gbs") : NAN, l ? num(l, "fma_gflops") : NAN, num(t, "bind.mpairs_s"),
+                           num(t, "interpolate.gbs"),    num(t, "batch.gflops"),         sg};
             if (i == 0) memcpy(base, v, sizeof v);
-            out("| %s | %s | %s | %s (%s) | %s (%s) | %s (%s) | %s |\n", grouped(num(t, "threads")), sig(v[0]), sig(v[1]), sig(v[2]),
-                pct(t, "bind_fraction_of_fma_peak"), sig(v[3]), pct(t, "fraction_of_read_bandwidth"), sig(v[4]),
-                pct(t, "fraction_of_fma_peak"), sig(v[5]));
+            out("| %s | %s | %s | %s (%s) | %s (%s) | %s (%s) | %s |\n", grouped(num(t, "threads")), sig(v[0]),
+                sig(v[1]), sig(v[2]), pct(t, "bind_fraction_of_fma_peak"), sig(v[3]),
+                pct(t, "fraction_of_read_bandwidth"), sig(v[4]), pct(t, "fraction_of_fma_peak"), sig(v[5]));
             if (dat) {
                 fprintf(dat, "%g", num(t, "threads"));
                 for (int k = 0; k < 6; k++) fprintf(dat, " %g", v[k]);
@@ -457,39 +516,47 @@ int main(int argc, char **argv)
     if (size) {
         const char *sweeps[2] = {"vertex_sweep", "cage_sweep"};
         const char *files[2] = {"size_points.dat", "size_cages.dat"};
-        out("### Scaling with size (%s threads, generated points in the prism cage)\n\n", grouped(num(size, "threads")));
+        out("### Scaling with size (%s threads, generated points in the prism cage)\n\n",
+            grouped(num(size, "threads")));
         for (int s = 0; s < 2; s++) {
             cJSON *arr = cJSON_GetObjectItemCaseSensitive(size, sweeps[s]), *p;
             snprintf(path, sizeof path, "%s/%s", dir, files[s]);
             dat = fopen(path, "w");
-            if (dat) fprintf(dat, "# points cage_triangles cage_vertices bind_s interp_s mpairs_s gweights_s pairs weights fraction_of_read_bw\n");
-            out("| points | cage triangles (vertices) | bind s | M pairs/s | ns per pair | interpolation ms | G weights/s | ns per weight | "
+            if (dat)
+                fprintf(dat, "# points cage_triangles cage_vertices bind_s interp_s mpairs_s gweights_s pairs weights "
+                             "fraction_of_read_bw\n");
+            out("| points | cage triangles (vertices) | bind s | M pairs/s | ns per pair | interpolation ms | G "
+                "weights/s | ns per weight | "
                 "GB/s (of the read bandwidth for that size) |\n|---|---|---|---|---|---|---|---|---|\n");
             cJSON_ArrayForEach(p, arr)
             {
                 out("| %s | %s (%s) | %s | %s | %s | %s | %s | %s | %s (%s of %s) |\n", grouped(num(p, "points")),
-                    grouped(num(p, "cage_triangles")), grouped(num(p, "cage_vertices")), sig(num(p, "bind_s.median")), sig(num(p, "mpairs_s")),
-                    sig(num(p, "ns_per_pair")), sig(num(p, "interp_ms.median")), sig(num(p, "gweights_s")), sig(num(p, "ns_per_weight")),
-                    sig(num(p, "gbs")), pct(p, "fraction_of_read_bandwidth"), sig(num(p, "read_now_gbs")));
+                    grouped(num(p, "cage_triangles")), grouped(num(p, "cage_vertices")), sig(num(p, "bind_s.median")),
+                    sig(num(p, "mpairs_s")), sig(num(p, "ns_per_pair")), sig(num(p, "interp_ms.median")),
+                    sig(num(p, "gweights_s")), sig(num(p, "ns_per_weight")), sig(num(p, "gbs")),
+                    pct(p, "fraction_of_read_bandwidth"), sig(num(p, "read_now_gbs")));
                 if (dat)
-                    fprintf(dat, "%g %g %g %g %g %g %g %g %g %g\n", num(p, "points"), num(p, "cage_triangles"), num(p, "cage_vertices"),
-                            num(p, "bind_s.median"), num(p, "interp_ms.median") / 1e3, num(p, "mpairs_s"), num(p, "gweights_s"),
-                            num(p, "points") * num(p, "cage_triangles"), num(p, "points") * num(p, "cage_vertices"),
-                            num(p, "fraction_of_read_bandwidth"));
+                    fprintf(dat, "%g %g %g %g %g %g %g %g %g %g\n", num(p, "points"), num(p, "cage_triangles"),
+                            num(p, "cage_vertices"), num(p, "bind_s.median"), num(p, "interp_ms.median") / 1e3,
+                            num(p, "mpairs_s"), num(p, "gweights_s"), num(p, "points") * num(p, "cage_triangles"),
+                            num(p, "points") * num(p, "cage_vertices"), num(p, "fraction_of_read_bandwidth"));
             }
             if (dat) fclose(dat);
             out("\n");
         }
-        out("Growth (log-log slopes over all but the smallest size; 1 = linear): bind ~ points^%.2f x triangles^%.2f, interpolation ~ "
+        out("Growth (log-log slopes over all but the smallest size; 1 = linear): bind ~ points^%.2f x triangles^%.2f, "
+            "interpolation ~ "
             "points^%.2f x cage vertices^%.2f.\n\n",
-            num(size, "growth.bind_vs_points"), num(size, "growth.bind_vs_triangles"), num(size, "growth.interp_vs_points"),
-            num(size, "growth.interp_vs_cage_vertices"));
-        out("Over the model sizes, time = fixed cost per call (what the smallest size leaves after the unit cost) + cost per unit of work (from the largest size): bind %s ms + %s ns per pair; "
+            num(size, "growth.bind_vs_points"), num(size, "growth.bind_vs_triangles"),
+            num(size, "growth.interp_vs_points"), num(size, "growth.interp_vs_cage_vertices"));
+        out("Over the model sizes, time = fixed cost per call (what the smallest size leaves after the unit cost) + "
+            "cost per unit of work (from the largest size): bind %s ms + %s ns per pair; "
             "interpolation %s ms + %s ns per weight.\n\n",
-            sig(num(size, "growth.bind_fixed_ms")), sig(num(size, "growth.bind_ns_per_pair")), sig(num(size, "growth.interp_fixed_ms")),
-            sig(num(size, "growth.interp_ns_per_weight")));
+            sig(num(size, "growth.bind_fixed_ms")), sig(num(size, "growth.bind_ns_per_pair")),
+            sig(num(size, "growth.interp_fixed_ms")), sig(num(size, "growth.interp_ns_per_weight")));
     }
-    if (wrong || bad_files) out("**%d wrong result(s), %d unreadable result file(s): see the log.**\n", wrong, bad_files);
+    if (wrong || bad_files)
+        out("**%d wrong result(s), %d unreadable result file(s): see the log.**\n", wrong, bad_files);
     else out("Every case checked its output against the double reference on a sample: no wrong result.\n");
     fclose(md);
     cJSON_Delete(all);

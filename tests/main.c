@@ -6,7 +6,10 @@
 #include <unistd.h>
 
 #define MAX_TESTS 512
-static struct { const char *name; test_fn fn; } tests[MAX_TESTS];
+static struct {
+    const char *name;
+    test_fn fn;
+} tests[MAX_TESTS];
 static int test_count;
 static int current_failed, current_skipped, current_checks;
 static char tmpdir[256];
@@ -50,7 +53,10 @@ const char *test_tmpdir(void)
     if (!tmpdir[0]) {
         const char *base = getenv("TMPDIR");
         snprintf(tmpdir, sizeof tmpdir, "%s/cagedeform-test-XXXXXX", base ? base : "/tmp");
-        if (!mkdtemp(tmpdir)) { perror("mkdtemp"); exit(2); }
+        if (!mkdtemp(tmpdir)) {
+            perror("mkdtemp");
+            exit(2);
+        }
     }
     return tmpdir;
 }
@@ -81,8 +87,7 @@ int main(int argc, char **argv)
         tests[i].fn();
         if (current_failed) {
             failed++;
-            fprintf(stderr, "  FAIL %s (%d of %d checks failed)\n", tests[i].name, current_failed,
-                    current_checks);
+            fprintf(stderr, "  FAIL %s (%d of %d checks failed)\n", tests[i].name, current_failed, current_checks);
         } else if (current_skipped && current_checks == 0) {
             skipped++;
         } else if (current_checks == 0) {

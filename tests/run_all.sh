@@ -1,6 +1,6 @@
 #!/bin/bash
 # Runs the unit tests and the CLI, install, scene CLI, robustness, API, Python, hostile-environment,
-# documentation, timing-line and streaming suites; the last line is "all: N passed, N failed, N skipped".
+# documentation, timing-line, streaming and style suites; the last line is "all: N passed, N failed, N skipped".
 BUILD=${1:-build}
 cd "$(dirname "$0")/.." || exit 2
 out=$(mktemp)
@@ -22,6 +22,8 @@ bash tests/hostile_tests.sh "$BUILD" 2>&1 | tee -a "$out"
 hostile_rc=${PIPESTATUS[0]}
 bash tests/stream_tests.sh "$BUILD" 2>&1 | tee -a "$out"
 stream_rc=${PIPESTATUS[0]}
+bash tests/style_tests.sh 2>&1 | tee -a "$out"
+style_rc=${PIPESTATUS[0]}
 bash tests/docs_tests.sh "$BUILD" 2>&1 | tee -a "$out"
 docs_rc=${PIPESTATUS[0]}
 bash tests/timings_tests.sh "$BUILD" 2>&1 | tee -a "$out"
@@ -39,6 +41,7 @@ if [ "$api_rc" != 0 ] && [ "$f" = 0 ]; then f=1; fi
 if [ "$python_rc" != 0 ] && [ "$f" = 0 ]; then f=1; fi
 if [ "$hostile_rc" != 0 ] && [ "$f" = 0 ]; then f=1; fi
 if [ "$stream_rc" != 0 ] && [ "$f" = 0 ]; then f=1; fi
+if [ "$style_rc" != 0 ] && [ "$f" = 0 ]; then f=1; fi
 if [ "$docs_rc" != 0 ] && [ "$f" = 0 ]; then f=1; fi
 if [ "$timings_rc" != 0 ] && [ "$f" = 0 ]; then f=1; fi
 echo "all: $p passed, $f failed, $k skipped"

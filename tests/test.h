@@ -21,14 +21,14 @@ const char *test_shared_data(void);
 const char *test_tmpdir(void);
 
 #define CHECK(cond) test_check(!!(cond), __FILE__, __LINE__, #cond)
-#define CHECK_NEAR(a, b, tol)                                                                      \
-    do {                                                                                           \
-        double cd_a_ = (double)(a), cd_b_ = (double)(b), cd_t_ = (double)(tol);                    \
-        int cd_ok_ = fabs(cd_a_ - cd_b_) <= cd_t_;                                                 \
-        if (!cd_ok_)                                                                               \
-            fprintf(stderr, "    %s = %.17g, %s = %.17g, |diff| %.3g > %.3g\n", #a, cd_a_, #b,      \
-                    cd_b_, fabs(cd_a_ - cd_b_), cd_t_);                                            \
-        test_check(cd_ok_, __FILE__, __LINE__, #a " ~ " #b);                                       \
+#define CHECK_NEAR(a, b, tol)                                                                         \
+    do {                                                                                              \
+        double cd_a_ = (double)(a), cd_b_ = (double)(b), cd_t_ = (double)(tol);                       \
+        int cd_ok_ = fabs(cd_a_ - cd_b_) <= cd_t_;                                                    \
+        if (!cd_ok_)                                                                                  \
+            fprintf(stderr, "    %s = %.17g, %s = %.17g, |diff| %.3g > %.3g\n", #a, cd_a_, #b, cd_b_, \
+                    fabs(cd_a_ - cd_b_), cd_t_);                                                      \
+        test_check(cd_ok_, __FILE__, __LINE__, #a " ~ " #b);                                          \
     } while (0)
 
 /* One line per test file; main.c calls each. */

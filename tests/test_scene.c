@@ -147,10 +147,10 @@ static void test_scene_errors(void)
          "{\"frame\": 2, \"rotate\": [1,2,3]}]}]}",
          "groups[0].keys[1].rotate: this group's earlier keys rotate with \"axis\" and \"angle\""},
         {"{" BASE ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": 1, \"rotate\": {\"axis\": [0,0,0], "
-                  "\"angle\": 5}}]}]}",
+         "\"angle\": 5}}]}]}",
          "groups[0].keys[0].rotate.axis: the axis has no direction"},
         {"{" BASE ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": 1, \"rotate\": {\"euler\": [0,0,0], "
-                  "\"order\": \"xxz\"}}]}]}",
+         "\"order\": \"xxz\"}}]}]}",
          "groups[0].keys[0].rotate.order: \"xxz\" is not an order"},
         {"{" BASE ", \"groups\": [{\"vertices\": [0], \"interpolation\": \"cubic\"}]}",
          "groups[0].interpolation: \"cubic\" is not one of \"linear\" or \"smooth\" or \"step\""},
@@ -186,7 +186,7 @@ static void test_scene_errors(void)
         {"{" BASE ", \"groups\": [{\"vertices\": [0]}], \"outputs\": {\"stl\": \"x\"}}",
          "outputs: unknown key \"stl\""},
         {"{" BASE ", \"groups\": [{\"vertices\": [0]}], \"outputs\": {\"obj\": \"f{frame:1}.obj\", \"cage_obj\": "
-                  "\"f{frame:2}.obj\"}}",
+         "\"f{frame:2}.obj\"}}",
          "outputs.cage_obj: would write f20.obj, which outputs.obj writes too"},
         {"{" BASE ", \"groups\": [{\"vertices\": [0]}], \"outputs\": {\"pc2\": \"\"}}",
          "outputs.pc2: the string is empty"},

@@ -97,8 +97,7 @@ ATTR static inline void NAME(angle_finish)(float (*S)[CD_TILE], int k, int off)
                        C(-3.33329491539e-1f));
     const VF u = FMADD(p, z, C(1.0f));
     const VF theta = FMADD(LOAD(S[S_B + k] + off), MUL(t, u), a);
-    STORE(S[S_Q + k] + off,
-          BLEND(EQ(a, C(0.0f)), MUL(theta, LOAD(S[S_Y + k] + off)), MUL(LOAD(S[S_R + k] + off), u)));
+    STORE(S[S_Q + k] + off, BLEND(EQ(a, C(0.0f)), MUL(theta, LOAD(S[S_Y + k] + off)), MUL(LOAD(S[S_R + k] + off), u)));
 }
 
 /* theta / s with true square roots and divisions (the kernel's arithmetic),
@@ -108,7 +107,6 @@ ATTR static inline void NAME(angle_redo)(float (*S)[CD_TILE], int k, int off)
     const VF s = SQRT(LOAD(S[S_S2 + k] + off));
     STORE(S[S_Q + k] + off, DIV(NAME(angle_exact)(s, LOAD(S[S_D + k] + off)), s));
 }
-
 
 /* Step 1 for LANES points at p (x[], y[], z[] CD_TILE apart): a_k = p_k - x,
  * c_k = a_k x e_k, |c_k|^2, a_k . a_{k+1}, and det = a_0 . N, set to 0 for

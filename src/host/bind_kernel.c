@@ -122,8 +122,9 @@ static void host_pairs_add(const cd_host_bind_job *job, host_pairs *list, int64_
 #define MASKV(m, v) _mm512_maskz_mov_ps(m, v)
 #define AND(a, b) _mm512_castsi512_ps(_mm512_and_epi32(_mm512_castps_si512(a), _mm512_castps_si512(b)))
 #define XOR(a, b) _mm512_castsi512_ps(_mm512_xor_epi32(_mm512_castps_si512(a), _mm512_castps_si512(b)))
-#define FLIP(m, v) _mm512_castsi512_ps(_mm512_mask_xor_epi32(_mm512_castps_si512(v), m, _mm512_castps_si512(v), \
-                                                             _mm512_set1_epi32(INT32_MIN)))
+#define FLIP(m, v)       \
+    _mm512_castsi512_ps( \
+        _mm512_mask_xor_epi32(_mm512_castps_si512(v), m, _mm512_castps_si512(v), _mm512_set1_epi32(INT32_MIN)))
 #include "host/bind_body.h"
 #include "host/bind_undef.h"
 #pragma GCC pop_options
@@ -224,8 +225,8 @@ static void bind_worker(void *arg, int index, int thread)
     }
 }
 
-int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t first, int64_t count,
-                       cd_hard_pair **pairs, size_t *pair_count, size_t *pair_cap)
+int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t first, int64_t count, cd_hard_pair **pairs,
+                       size_t *pair_count, size_t *pair_cap)
 {
     bind_run *r = calloc(1, sizeof *r);
     if (!r) return -1;

@@ -48,17 +48,17 @@ typedef struct {
     const float *tris;           /* cd_cl_pack_triangles: CD_TRI_STRIDE floats each */
     const int32_t *tri_vertices; /* 3 per triangle */
     int32_t triangle_count, vertex_count;
-    int64_t point_count;         /* hard pairs of padding lanes are not listed */
-    float *weights;              /* the binding's tiled weights */
-    int32_t *flags;              /* set to 1: the point's list ran out of memory, recompute it whole */
-    int32_t *final_flags;        /* mvc_normalize's flags of the tiles normalised in place */
-    unsigned char *tile_done;    /* 1: the tile had no hard pair and is normalised */
+    int64_t point_count;      /* hard pairs of padding lanes are not listed */
+    float *weights;           /* the binding's tiled weights */
+    int32_t *flags;           /* set to 1: the point's list ran out of memory, recompute it whole */
+    int32_t *final_flags;     /* mvc_normalize's flags of the tiles normalised in place */
+    unsigned char *tile_done; /* 1: the tile had no hard pair and is normalised */
 } cd_host_bind_job;
 /* Binds tiles first .. first+count-1 on every thread (weight rows zeroed
  * and filled), appending the hard pairs to *pairs (grown as needed; per
  * point in triangle order).  Returns non-zero if memory ran out. */
-int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t first, int64_t count,
-                       cd_hard_pair **pairs, size_t *pair_count, size_t *pair_cap);
+int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t first, int64_t count, cd_hard_pair **pairs,
+                       size_t *pair_count, size_t *pair_cap);
 /* mvc_normalize on one tile's row, the same float arithmetic: flags_in 2 is
  * left alone, otherwise flags_out gets 4 (sum cancels) or the side flag. */
 void cd_host_normalize_tile(float *w, int32_t m, const int32_t *flags_in, int32_t *flags_out);

@@ -35,9 +35,9 @@ typedef struct {
     hard_pair *hard, *all_hard;
     size_t all_count, all_cap;
     char *near_mark;
-    cd_host_isa host_isa;       /* not NONE: the host kernels run (no device objects) */
-    int32_t *final_flags;       /* host: flags of the tiles the host kernel normalised */
-    unsigned char *tile_done;   /* host: 1 for those tiles */
+    cd_host_isa host_isa;     /* not NONE: the host kernels run (no device objects) */
+    int32_t *final_flags;     /* host: flags of the tiles the host kernel normalised */
+    unsigned char *tile_done; /* host: 1 for those tiles */
     cl_kernel kbind, knorm;
     cl_mem mpts, mtris, mverts, mw, mcount, mhard, mflags;
 } bind_job;
@@ -259,8 +259,9 @@ done:
  * thread between chunks), collecting the hard pairs. */
 static cd_status run_host_chunks(bind_job *j)
 {
-    cd_host_bind_job hj = {j->pts, j->tris, j->tri_vertices, j->g->triangle_count, j->g->vertex_count,
-                           j->b->point_count, j->b->weights, j->flags, j->final_flags, j->tile_done};
+    cd_host_bind_job hj = {
+        j->pts,        j->tris,  j->tri_vertices, j->g->triangle_count, j->g->vertex_count, j->b->point_count,
+        j->b->weights, j->flags, j->final_flags,  j->tile_done};
     for (int64_t first = 0; first < j->tiles; first += j->chunk) {
         const int64_t count = first + j->chunk <= j->tiles ? j->chunk : j->tiles - first;
         if (cd_host_bind_tiles(&hj, j->host_isa, first, count, &j->all_hard, &j->all_count, &j->all_cap))

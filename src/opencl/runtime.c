@@ -10,29 +10,60 @@ extern const char cd_kernel_interpolate[]; /* kernels/interpolate.cl */
 
 const char *cd_cl_error_name(cl_int code)
 {
-    switch (code) {
-#define E(x) \
-    case x: return #x;
-        E(CL_SUCCESS)
-        E(CL_DEVICE_NOT_FOUND)
-        E(CL_DEVICE_NOT_AVAILABLE) E(CL_COMPILER_NOT_AVAILABLE) E(CL_MEM_OBJECT_ALLOCATION_FAILURE)
-            E(CL_OUT_OF_RESOURCES) E(CL_OUT_OF_HOST_MEMORY) E(CL_PROFILING_INFO_NOT_AVAILABLE) E(CL_MEM_COPY_OVERLAP)
-                E(CL_IMAGE_FORMAT_MISMATCH) E(CL_IMAGE_FORMAT_NOT_SUPPORTED) E(CL_BUILD_PROGRAM_FAILURE)
-                    E(CL_MAP_FAILURE) E(CL_MISALIGNED_SUB_BUFFER_OFFSET) E(CL_INVALID_VALUE) E(CL_INVALID_DEVICE_TYPE)
-                        E(CL_INVALID_PLATFORM) E(CL_INVALID_DEVICE) E(CL_INVALID_CONTEXT) E(CL_INVALID_QUEUE_PROPERTIES)
-                            E(CL_INVALID_COMMAND_QUEUE) E(CL_INVALID_HOST_PTR) E(CL_INVALID_MEM_OBJECT)
-                                E(CL_INVALID_BINARY) E(CL_INVALID_BUILD_OPTIONS) E(CL_INVALID_PROGRAM)
-                                    E(CL_INVALID_PROGRAM_EXECUTABLE) E(CL_INVALID_KERNEL_NAME)
-                                        E(CL_INVALID_KERNEL_DEFINITION) E(CL_INVALID_KERNEL) E(CL_INVALID_ARG_INDEX)
-                                            E(CL_INVALID_ARG_VALUE) E(CL_INVALID_ARG_SIZE) E(CL_INVALID_KERNEL_ARGS)
-                                                E(CL_INVALID_WORK_DIMENSION) E(CL_INVALID_WORK_GROUP_SIZE)
-                                                    E(CL_INVALID_WORK_ITEM_SIZE) E(CL_INVALID_GLOBAL_OFFSET)
-                                                        E(CL_INVALID_EVENT_WAIT_LIST) E(CL_INVALID_EVENT)
-                                                            E(CL_INVALID_OPERATION) E(CL_INVALID_BUFFER_SIZE)
-                                                                E(CL_INVALID_GLOBAL_WORK_SIZE)
-                                                                    E(CL_PLATFORM_NOT_FOUND_KHR)
-#undef E
+#define E(x)  \
+    {         \
+        x, #x \
     }
+    static const struct {
+        cl_int code;
+        const char *name;
+    } names[] = {E(CL_SUCCESS),
+                 E(CL_DEVICE_NOT_FOUND),
+                 E(CL_DEVICE_NOT_AVAILABLE),
+                 E(CL_COMPILER_NOT_AVAILABLE),
+                 E(CL_MEM_OBJECT_ALLOCATION_FAILURE),
+                 E(CL_OUT_OF_RESOURCES),
+                 E(CL_OUT_OF_HOST_MEMORY),
+                 E(CL_PROFILING_INFO_NOT_AVAILABLE),
+                 E(CL_MEM_COPY_OVERLAP),
+                 E(CL_IMAGE_FORMAT_MISMATCH),
+                 E(CL_IMAGE_FORMAT_NOT_SUPPORTED),
+                 E(CL_BUILD_PROGRAM_FAILURE),
+                 E(CL_MAP_FAILURE),
+                 E(CL_MISALIGNED_SUB_BUFFER_OFFSET),
+                 E(CL_INVALID_VALUE),
+                 E(CL_INVALID_DEVICE_TYPE),
+                 E(CL_INVALID_PLATFORM),
+                 E(CL_INVALID_DEVICE),
+                 E(CL_INVALID_CONTEXT),
+                 E(CL_INVALID_QUEUE_PROPERTIES),
+                 E(CL_INVALID_COMMAND_QUEUE),
+                 E(CL_INVALID_HOST_PTR),
+                 E(CL_INVALID_MEM_OBJECT),
+                 E(CL_INVALID_BINARY),
+                 E(CL_INVALID_BUILD_OPTIONS),
+                 E(CL_INVALID_PROGRAM),
+                 E(CL_INVALID_PROGRAM_EXECUTABLE),
+                 E(CL_INVALID_KERNEL_NAME),
+                 E(CL_INVALID_KERNEL_DEFINITION),
+                 E(CL_INVALID_KERNEL),
+                 E(CL_INVALID_ARG_INDEX),
+                 E(CL_INVALID_ARG_VALUE),
+                 E(CL_INVALID_ARG_SIZE),
+                 E(CL_INVALID_KERNEL_ARGS),
+                 E(CL_INVALID_WORK_DIMENSION),
+                 E(CL_INVALID_WORK_GROUP_SIZE),
+                 E(CL_INVALID_WORK_ITEM_SIZE),
+                 E(CL_INVALID_GLOBAL_OFFSET),
+                 E(CL_INVALID_EVENT_WAIT_LIST),
+                 E(CL_INVALID_EVENT),
+                 E(CL_INVALID_OPERATION),
+                 E(CL_INVALID_BUFFER_SIZE),
+                 E(CL_INVALID_GLOBAL_WORK_SIZE),
+                 E(CL_PLATFORM_NOT_FOUND_KHR)};
+#undef E
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; i++)
+        if (names[i].code == code) return names[i].name;
     return "unknown OpenCL error";
 }
 
