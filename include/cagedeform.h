@@ -592,7 +592,7 @@ int64_t cd_stream_tile_points(const cd_context *ctx, int64_t point_count, int64_
  * binding keeps B and W R (points x handle coordinates; one field per handle
  * when the responses separate per coordinate, as the Laplacian's do), so a
  * pose costs points x handles instead of points x cage vertices, and the
- * binding is small (the full dragon with 12 handles: 63 MB, not 9.9 GB). */
+ * binding is small (the full dragon with 12 handles: a 53 MB file, not 9.9 GB). */
 typedef struct cd_handle_binding cd_handle_binding;
 
 /* Binds points (point_count x 3) for the handle set (0-based cage vertex
