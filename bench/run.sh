@@ -14,7 +14,8 @@
 #   bench_scale.sh  streamed evaluation and handle-space bindings at scale
 #                 (full: the whole dragon, a 1M-vertex tube; quick: the cost
 #                 of streaming on a subsample): BUILD/bench/scale.json, .md
-# then bench_report: BUILD/bench/results.json, results.md (printed), and
+# then bench_report: BUILD/bench/results.json, results.md (printed), (full
+# runs) docs/benchmarks.md and the README's speed table (bench_headline), and
 # gnuplot's PNG plots BUILD/bench/*.png when gnuplot is installed.
 # Logs: BUILD/bench/logs/.  Exit status: 1 if any case produced a wrong
 # result, 2 if a step failed to run, 0 otherwise; never because of a time.
@@ -29,7 +30,7 @@ ROOT=$PWD
 OUT=$BUILD/bench
 RAW=$OUT/raw
 LOG=$OUT/logs
-for b in bench_limits bench_core bench_scaling bench_peers bench_report bench_solver; do
+for b in bench_limits bench_core bench_scaling bench_peers bench_report bench_headline bench_solver; do
     if [ ! -x "$BUILD/$b" ]; then echo "bench/run.sh: $BUILD/$b is missing: run make all first" >&2; exit 2; fi
 done
 rm -rf "$RAW" "$LOG"
@@ -117,6 +118,8 @@ echo
 if [ "$MODE" = full ]; then "$BUILD/bench_report" "$OUT" docs/benchmarks.md bench/benchmarks_intro.md
 else "$BUILD/bench_report" "$OUT"; fi
 report_rc=$?
+# and the README's headline table (bench/bench_headline.c), from the same results
+if [ "$MODE" = full ] && [ "$report_rc" = 0 ]; then "$BUILD/bench_headline" "$OUT" README.md || report_rc=2; fi
 
 if command -v gnuplot >/dev/null 2>&1; then
     (

@@ -64,6 +64,34 @@ for page in README.md docs/*.md; do
     done
 done
 
+# --- the README's speed table is written by bench/bench_headline between its
+# markers, from a run's results, and nothing else of the page changes
+marks=$(grep -c -e '^<!-- bench_headline: begin -->$' -e '^<!-- bench_headline: end -->$' README.md)
+[ "$marks" = 2 ] && ok || bad "README.md needs the two bench_headline markers once each (found $marks lines)"
+if [ -x "$BUILD/bench_headline" ]; then
+    mkdir -p "$T/hl"
+    cat >"$T/hl/results.json" <<'JSON'
+{"run": {"mode": "full", "date": "2026-01-02 03:04 UTC", "load_start": "0.1 0.2 0.3"},
+ "limits": [{"cpu": "Test CPU", "cores": 2, "isa": "AVX2", "opencl_platform": "x, PoCL 9.8+debian", "fma_gflops": 300,
+             "read_gbs": 30}],
+ "cases": [{"case": "dragon-44", "label": "Dragon", "points": 437645,
+            "bind": {"mpairs_s": {"median": 500}, "reference_mpairs_s": 5, "fraction_of_fma_peak": 0.5}}],
+ "peers": []}
+JSON
+    cp README.md "$T/hl/README.md"
+    "$BUILD/bench_headline" "$T/hl" "$T/hl/README.md" >/dev/null 2>&1 && ok || bad "bench_headline failed on a fixture"
+    grep -qF '| bind, Dragon (437,645 points) | 500 M pairs/s = 50% of the FMA peak | scalar double reference: 5 M' \
+        "$T/hl/README.md" && grep -qF '2026-01-02 03:04 UTC' "$T/hl/README.md" && ok ||
+        bad "bench_headline did not write the fixture's figures"
+    outside() { sed '/^<!-- bench_headline: begin -->$/,/^<!-- bench_headline: end -->$/d' "$1"; }
+    cmp -s <(outside README.md) <(outside "$T/hl/README.md") && ok || bad "bench_headline changed README outside its markers"
+    sed -i '/bench_headline: end/d' "$T/hl/README.md"
+    "$BUILD/bench_headline" "$T/hl" "$T/hl/README.md" >/dev/null 2>&1
+    [ $? = 2 ] && ok || bad "bench_headline accepted a README without its end marker"
+else
+    skipped "$BUILD/bench_headline not built"
+fi
+
 # --- --help, the man page and docs/cli.md agree
 help=$("$CLI" --help 2>&1)
 man_text=$(sed 's/\\-/-/g; s/\\f[BIRP]//g' docs/cagedeform.1)

@@ -1,0 +1,325 @@
+/* The README's headline speed table, written from the last full benchmark run
+ * (bench/run.sh full calls it after bench_report), so the README's figures are
+ * never typed by hand.
+ *
+ * usage: bench_headline DIR README.md
+ *   reads DIR/results.json (bench_report) and DIR/scale.json (bench_scale.sh)
+ *   and replaces the lines between the README's markers
+ *   "<!-- bench_headline: begin -->" and "<!-- bench_headline: end -->"
+ *   (atomically: a temporary file renamed over it).  A figure the run lacks
+ *   is left out of the table, never invented.  Exit status 2 on a missing
+ *   marker or an unreadable file. */
+#include <cjson/cJSON.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define BEGIN_MARK "<!-- bench_headline: begin -->"
+#define END_MARK "<!-- bench_headline: end -->"
+/* The paper's Table 1 figures as the project was given them (bench_report.c keeps the same). */
+#define PAPER_SOLVE_S 12.5
+#define PAPER_DEFORM_S 2.0
+
+static char *read_text(const char *path)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) return NULL;
+    size_t cap = 1 << 16, len = 0;
+    char *s = malloc(cap);
+    for (size_t got; s && (got = fread(s + len, 1, cap - len - 1, f)) > 0;) {
+        len += got;
+        if (len + 1 < cap) continue;
+        char *grown = realloc(s, cap *= 2);
+        if (!grown) free(s);
+        s = grown;
+    }
+    fclose(f);
+    if (s) s[len] = 0;
+    return s;
+}
+
+static cJSON *read_json(const char *dir, const char *name)
+{
+    char path[2048];
+    snprintf(path, sizeof path, "%s/%s", dir, name);
+    char *text = read_text(path);
+    cJSON *j = text ? cJSON_Parse(text) : NULL;
+    free(text);
+    return j;
+}
+
+/* The number at a dotted path ("bind.mpairs_s.median"), NAN if absent. */
+static double num(const cJSON *o, const char *path)
+{
+    char key[128];
+    while (o && *path) {
+        size_t n = strcspn(path, ".");
+        snprintf(key, sizeof key, "%.*s", (int)n, path);
+        o = cJSON_GetObjectItemCaseSensitive(o, key);
+        path += n + (path[n] == '.');
+    }
+    return cJSON_IsNumber(o) ? o->valuedouble : NAN;
+}
+
+static const char *str(const cJSON *o, const char *key)
+{
+    const cJSON *v = cJSON_GetObjectItemCaseSensitive(o, key);
+    return cJSON_IsString(v) ? v->valuestring : "?";
+}
+
+static const cJSON *find_case(const cJSON *cases, const char *name)
+{
+    const cJSON *c;
+    cJSON_ArrayForEach(c, cases) if (!strcmp(str(c, "case"), name)) return c;
+    return NULL;
+}
+
+/* The table being written. */
+typedef struct {
+    char *text;
+    size_t len, cap;
+} buffer;
+
+static void put(buffer *b, const char *fmt, ...)
+{
+    char line[2048];
+    va_list ap;
+    va_start(ap, fmt);
+    int n = vsnprintf(line, sizeof line, fmt, ap);
+    va_end(ap);
+    if (n < 0) return;
+    if ((size_t)n >= sizeof line) n = (int)sizeof line - 1;
+    if (b->len + (size_t)n + 1 > b->cap) {
+        size_t cap = 2 * (b->cap + (size_t)n + 1);
+        char *grown = realloc(b->text, cap);
+        if (!grown) return;
+        b->text = grown;
+        b->cap = cap;
+    }
+    memcpy(b->text + b->len, line, (size_t)n + 1);
+    b->len += (size_t)n;
+}
+
+/* 437645 -> "437,645" (the README's style); one of four rotating buffers. */
+static const char *grouped(double v)
+{
+    static char bufs[4][32];
+    static int next;
+    char *out = bufs[next++ % 4], digits[32];
+    snprintf(digits, sizeof digits, "%.0f", v);
+    size_t n = strlen(digits), o = 0;
+    for (size_t i = 0; i < n; i++) {
+        if (i && (n - i) % 3 == 0 && digits[i - 1] != '-') out[o++] = ',';
+        out[o++] = digits[i];
+    }
+    out[o] = 0;
+    return out;
+}
+
+static const char *percent(double fraction, char *buf, size_t n)
+{
+    if (isnan(fraction)) snprintf(buf, n, "n/a");
+    else snprintf(buf, n, "%.0f%%", 100 * fraction);
+    return buf;
+}
+
+/* Bind rows: pairs/s against the scalar reference, and the share of the FMA peak. */
+static void bind_rows(buffer *b, const cJSON *cases)
+{
+    static const char *names[] = {"dragon-44", "dragon-11264", "igea-11264"};
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
+        const cJSON *c = find_case(cases, names[i]);
+        double mp = num(c, "bind.mpairs_s.median"), ref = num(c, "bind.reference_mpairs_s");
+        if (!c || isnan(mp)) continue;
+        char p[32];
+        put(b,
+            "| bind, %s (%s points) | %.0f M pairs/s = %s of the FMA peak | scalar double reference: %.3g M "
+            "pairs/s | %.0fx |\n",
+            str(c, "label"), grouped(num(c, "points")), mp, percent(num(c, "bind.fraction_of_fma_peak"), p, sizeof p), ref,
+            mp / ref);
+    }
+}
+
+/* One frame: time against the reference, and the share of the read bandwidth. */
+static void frame_rows(buffer *b, const cJSON *cases)
+{
+    static const char *names[] = {"dragon-44", "dragon-11264"};
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
+        const cJSON *c = find_case(cases, names[i]);
+        double ms = num(c, "interpolate.ms.median"), ref = num(c, "interpolate.reference_ms");
+        if (!c || isnan(ms)) continue;
+        char p[32];
+        put(b,
+            "| one frame, %s (%.0f MB of weights) | %.3g ms = %s of the read bandwidth | scalar double reference: "
+            "%.3g ms | %.1fx |\n",
+            str(c, "label"), num(c, "interpolate.weights_mb"), ms,
+            percent(num(c, "interpolate.fraction_of_read_bandwidth"), p, sizeof p), ref, ref / ms);
+    }
+}
+
+/* Batched frames and the cost of a call, against OpenBLAS sgemm on the same matrices (all threads). */
+static void peer_rows(buffer *b, const cJSON *peers)
+{
+    const cJSON *all = cJSON_GetArrayItem(peers, cJSON_GetArraySize(peers) - 1), *c;
+    cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(all, "cases"))
+    {
+        double ours = num(c, "ours_gflops"), sgemm = num(c, "sgemm_gflops");
+        if (isnan(ours) || isnan(sgemm)) continue;
+        put(b,
+            "| %.0f frames batched, %s x %s weights (%s) | %.1f GFLOP/s | OpenBLAS `sgemm`: %.1f GFLOP/s | "
+            "%.2fx |\n",
+            num(c, "frames"), grouped(num(c, "points")), grouped(num(c, "cage_vertices")), str(c, "label"), ours, sgemm, ours / sgemm);
+    }
+    double us = num(all, "per_call.evaluate_us");
+    if (!isnan(us)) put(b, "| one `cd_evaluate` call, tiny binding (its fixed cost) | %.2g us | | |\n", us);
+}
+
+/* The paper's Table 1: the cage solve and a whole deformation per frame. */
+static void paper_rows(buffer *b, const cJSON *cases)
+{
+    const cJSON *c = find_case(cases, "dragon-11264");
+    double solve = num(c, "solver.solve_ms.median"), factor = num(c, "solver.factor_ms.median");
+    if (c && !isnan(solve))
+        put(b,
+            "| cage solve per frame, %s-triangle cage | %.3g ms (factored once: %.3g ms) | the paper, Pentium IV "
+            "3 GHz: %.3g s | %.0fx |\n",
+            grouped(num(c, "cage_triangles")), solve, factor, PAPER_SOLVE_S, PAPER_SOLVE_S * 1e3 / solve);
+    c = find_case(cases, "dragon200k-44");
+    double frame = num(c, "end_to_end.frame_ms.median");
+    if (c && !isnan(frame))
+        put(b,
+            "| deform a %.0fk-triangle model in a 44-triangle cage, per frame (solve + interpolation) | %.3g ms | "
+            "the paper: %.3g s | %.0fx |\n",
+            num(c, "model_triangles") / 1e3, frame, PAPER_DEFORM_S, PAPER_DEFORM_S * 1e3 / frame);
+}
+
+/* Beyond memory (bench_scale.sh full): the whole dragon in the 11,264-triangle cage. */
+static void scale_rows(buffer *b, const cJSON *scale)
+{
+    const cJSON *r;
+    cJSON_ArrayForEach(r, cJSON_GetObjectItemCaseSensitive(scale, "runs"))
+    {
+        const char *name = str(r, "name");
+        double s = num(r, "seconds"), mb = num(r, "peak_mb");
+        if (isnan(mb) || strncmp(name, "dragon-", 7) || num(r, "rc") != 0) continue;
+        put(b,
+            "| whole dragon (437,645 vertices), 11,264-triangle cage: %s | %.0f s, peak %.0f MB | its dense weights: "
+            "9.9 GB | |\n",
+            name + 7, s, mb);
+    }
+    double q = num(scale, "handle_frames_over_raw_write_rate");
+    if (q > 0)
+        put(b,
+            "| 240 frames of the dragon's handle-space binding to PC2 | %.2f of the rate of merely writing the "
+            "bytes | | |\n",
+            q);
+}
+
+static int write_readme(const char *path, const char *text, const buffer *table)
+{
+    const char *a = strstr(text, BEGIN_MARK), *z = a ? strstr(a, END_MARK) : NULL;
+    if (!a || !z) {
+        fprintf(stderr, "bench_headline: %s lacks the markers %s ... %s\n", path, BEGIN_MARK, END_MARK);
+        return 2;
+    }
+    a = strchr(a, '\n');
+    char tmp[2100];
+    snprintf(tmp, sizeof tmp, "%s.tmp", path);
+    FILE *f = fopen(tmp, "wb");
+    if (!f) {
+        perror(tmp);
+        return 2;
+    }
+    size_t head = (size_t)(a + 1 - text);
+    int bad = fwrite(text, 1, head, f) != head;
+    bad |= fputs(table->text ? table->text : "", f) == EOF;
+    bad |= fputs(z, f) == EOF;
+    bad |= fclose(f) != 0;
+    if (bad || rename(tmp, path) != 0) {
+        perror(path);
+        remove(tmp);
+        return 2;
+    }
+    return 0;
+}
+
+/* The OpenCL implementation in a few words: "PoCL 3.1" out of PoCL's long platform string. */
+static const char *platform_name(const char *platform, char *buf, size_t n)
+{
+    const char *p = strstr(platform, "PoCL ");
+    if (p) snprintf(buf, n, "PoCL %.*s", (int)strcspn(p + 5, "+ ,"), p + 5);
+    else snprintf(buf, n, "%.40s", platform);
+    return buf;
+}
+
+/* Appends text wrapped at 120 columns (the README's width). */
+static void put_wrapped(buffer *b, const char *text)
+{
+    size_t col = 0;
+    while (*text) {
+        size_t word = strcspn(text, " ");
+        if (col && col + 1 + word > 120) {
+            put(b, "\n");
+            col = 0;
+        } else if (col) {
+            put(b, " ");
+            col++;
+        }
+        put(b, "%.*s", (int)word, text);
+        col += word;
+        text += word;
+        while (*text == ' ') text++;
+    }
+    put(b, "\n\n");
+}
+
+/* The paragraph above the table: when, where, and the limits the fractions refer to. */
+static void intro(buffer *b, const cJSON *results)
+{
+    const cJSON *run = cJSON_GetObjectItemCaseSensitive(results, "run");
+    const cJSON *limits = cJSON_GetObjectItemCaseSensitive(results, "limits");
+    const cJSON *lmax = cJSON_GetArrayItem(limits, cJSON_GetArraySize(limits) - 1);
+    const int full = !strcmp(str(run, "mode"), "full");
+    char text[2048], pl[64];
+    snprintf(text, sizeof text,
+             "From the last %s benchmark run (`make %s`, **%s, %s, %s cores, %s, %s**; load average at the start %s), "
+             "written here by `bench/bench_headline`: medians of repeated runs, every peer in the same run on the same "
+             "data, fractions of the limits measured in the same run (FMA peak %.0f GFLOP/s, read bandwidth %.1f "
+             "GB/s). Full tables, limits and method: [docs/benchmarks.md](docs/benchmarks.md).",
+             full ? "full" : "quick", full ? "bench-full" : "bench", str(run, "date"), str(lmax, "cpu"),
+             grouped(num(lmax, "cores")), str(lmax, "isa"), platform_name(str(lmax, "opencl_platform"), pl, sizeof pl),
+             str(run, "load_start"), num(lmax, "fma_gflops"), num(lmax, "read_gbs"));
+    put_wrapped(b, text);
+}
+
+int main(int argc, char **argv)
+{
+    if (argc != 3) {
+        fprintf(stderr, "usage: bench_headline DIR README.md\n");
+        return 2;
+    }
+    cJSON *results = read_json(argv[1], "results.json"), *scale = read_json(argv[1], "scale.json");
+    char *readme = read_text(argv[2]);
+    if (!results || !readme) {
+        fprintf(stderr, "bench_headline: cannot read %s/results.json or %s\n", argv[1], argv[2]);
+        return 2;
+    }
+    const cJSON *cases = cJSON_GetObjectItemCaseSensitive(results, "cases");
+    buffer table = {0};
+    intro(&table, results);
+    put(&table, "| task (model, cage) | cagedeform | peer | ratio |\n|---|---|---|---|\n");
+    bind_rows(&table, cases);
+    frame_rows(&table, cases);
+    peer_rows(&table, cJSON_GetObjectItemCaseSensitive(results, "peers"));
+    paper_rows(&table, cases);
+    if (scale) scale_rows(&table, scale);
+    int rc = write_readme(argv[2], readme, &table);
+    if (!rc) printf("bench_headline: wrote the speed table of %s\n", argv[2]);
+    free(table.text);
+    free(readme);
+    cJSON_Delete(results);
+    cJSON_Delete(scale);
+    return rc;
+}
