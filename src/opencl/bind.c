@@ -341,7 +341,7 @@ static cd_status finish_weights(bind_job *j)
     const int32_t m = j->g->vertex_count;
     int64_t recomputed = 0;
     double *row = cd_malloc_array((size_t)m, sizeof *row);
-    if (!row) return cd_fail(j->ctx, CD_ERR_MEMORY, "out of memory");
+    if (!row) return cd_fail_alloc(j->ctx, "a row of weights", (size_t)m, sizeof *row);
     for (int64_t p = 0; p < b->point_count; p++)
         if (j->flags[p] == 4) {
             cd_mvc_point(j->g, b->rest_points + 3 * p, row, NULL);

@@ -37,7 +37,7 @@ static cd_status fill_slot(cd_context *ctx, struct cd_cl_state *cl, cl_program p
     CD_CL_CHECK(ctx, err, "clCreateBuffer(weights)");
     if (posix_memalign(&c->displacement_host, 128, disp_bytes) != 0) {
         c->displacement_host = NULL;
-        status = cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+        status = cd_fail_alloc(ctx, "the displacements", disp_bytes, 1);
         goto done;
     }
     c->displacement = clCreateBuffer(cl->context, CL_MEM_READ_ONLY, disp_bytes, NULL, &err);
@@ -157,7 +157,8 @@ cd_status cd_evaluate_opencl(cd_context *ctx, const cd_binding *b, const double 
     /* a CPU device on host memory: the host streams the weights itself, at
      * the read bandwidth and without a kernel launch (src/host/interpolate.c) */
     if (cl->host_kernels && !dbl) {
-        if (cd_host_interpolate(b, deformed, out_d, out_f) != 0) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+        if (cd_host_interpolate(b, deformed, out_d, out_f) != 0)
+            return cd_fail_alloc(ctx, "the displacements", 3 * (size_t)b->cage_vertex_count, sizeof(float));
         return CD_OK;
     }
     if (cl->host_kernels && (double)b->point_count * b->cage_vertex_count <= CD_HOST_INTERPOLATION_WEIGHTS) {
@@ -177,7 +178,7 @@ cd_status cd_evaluate_opencl(cd_context *ctx, const cd_binding *b, const double 
      * (zero-copy on CPU devices; a float delta fits in the first half of a
      * double array); only a double binding with float output needs a temporary. */
     void *delta = (dbl && !out_d) ? cd_malloc_array(count, sizeof(double)) : (out_d ? (void *)out_d : (void *)out_f);
-    if (!delta) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+    if (!delta) return cd_fail_alloc(ctx, "the float displacements of a double binding", count, sizeof(double));
     for (int32_t i = 0; i < 3 * m; i++) {
         double d = deformed[i] - b->rest_cage[i];
         if (dbl) ((double *)c->displacement_host)[i] = d;
@@ -257,7 +258,9 @@ cd_status cd_evaluate_batch_opencl(cd_context *ctx, const cd_binding *b, int32_t
      * GEMM over the tiled weights (src/host/batch.c) beats PoCL's kernel
      * 2-3x and OpenBLAS sgemm on a row-major copy (bench_peers). */
     if (!dbl && cl->host_kernels) {
-        if (cd_host_batch(b, frames, cages, out) != 0) return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+        if (cd_host_batch(b, frames, cages, out) != 0)
+            return cd_fail(ctx, CD_ERR_MEMORY, "out of memory allocating the packed displacements of %d frames",
+                           frames);
         cd_log(ctx, CD_LOG_INFO, "batched interpolation: %s", cd_host_batch_path());
         return CD_OK;
     }
@@ -277,7 +280,8 @@ cd_status cd_evaluate_batch_opencl(cd_context *ctx, const cd_binding *b, int32_t
     void *disp = batch_displacements(b, frames, cages, dbl);
     void *dout = dbl ? cd_malloc_array((size_t)frames * (size_t)n * 3, rs) : NULL;
     if (!rest || !disp || (dbl && !dout)) {
-        status = cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+        status = cd_fail(ctx, CD_ERR_MEMORY,
+                         "out of memory allocating the rest points, displacements and outputs of %d frames", frames);
         goto done;
     }
     mrest = clCreateBuffer(cl->context, CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR,

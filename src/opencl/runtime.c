@@ -294,7 +294,7 @@ cd_status cd_cl_ensure(cd_context *ctx, struct cd_cl_state **out)
     struct cd_cl_state *cl = calloc(1, sizeof *cl);
     if (!cl) {
         free(list);
-        return cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+        return cd_fail_alloc(ctx, "the OpenCL state", 1, sizeof *cl);
     }
     cl->platform = list[pick].platform;
     cl->device = list[pick].device;

@@ -20,7 +20,8 @@ cd_status cd_winding_opencl(cd_context *ctx, const cd_cage_geometry *g, const do
     float *tris = cd_cl_pack_triangles(g, 0, 0);
     float *out = cd_malloc_array((size_t)tiles * CD_TILE, sizeof(float));
     if (!pts || !tris || !out) {
-        status = cd_fail(ctx, CD_ERR_MEMORY, "out of memory");
+        status = cd_fail(ctx, CD_ERR_MEMORY,
+                         "out of memory allocating the packed points and triangles of the winding numbers");
         goto done;
     }
     k = clCreateKernel(prog, "cage_winding", &err);
