@@ -137,8 +137,8 @@ static void bind_rows(buffer *b, const cJSON *cases)
         put(b,
             "| bind, %s (%s points) | %.0f M pairs/s = %s of the FMA peak | scalar double reference: %.3g M "
             "pairs/s | %.0fx |\n",
-            str(c, "label"), grouped(num(c, "points")), mp, percent(num(c, "bind.fraction_of_fma_peak"), p, sizeof p), ref,
-            mp / ref);
+            str(c, "label"), grouped(num(c, "points")), mp, percent(num(c, "bind.fraction_of_fma_peak"), p, sizeof p),
+            ref, mp / ref);
     }
 }
 
@@ -170,7 +170,8 @@ static void peer_rows(buffer *b, const cJSON *peers)
         put(b,
             "| %.0f frames batched, %s x %s weights (%s) | %.1f GFLOP/s | OpenBLAS `sgemm`: %.1f GFLOP/s | "
             "%.2fx |\n",
-            num(c, "frames"), grouped(num(c, "points")), grouped(num(c, "cage_vertices")), str(c, "label"), ours, sgemm, ours / sgemm);
+            num(c, "frames"), grouped(num(c, "points")), grouped(num(c, "cage_vertices")), str(c, "label"), ours, sgemm,
+            ours / sgemm);
     }
     double us = num(all, "per_call.evaluate_us");
     if (!isnan(us)) put(b, "| one `cd_evaluate` call, tiny binding (its fixed cost) | %.2g us | | |\n", us);
