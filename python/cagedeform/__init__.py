@@ -32,7 +32,7 @@ from ._core import IOError_ as IOError  # noqa: A001 (an OSError)
 from ._core import MemoryError_ as MemoryError  # noqa: A001 (a MemoryError)
 from ._handles import HandleBinding, bind_file_kind, load_bind_file
 from ._stream import StreamBlock, evaluate_streamed, memory_limit, stream_tile_points
-from . import _lib
+from . import _core, _lib
 
 __version__ = _lib.cd_version().decode()
 __all__ = ["ArgumentError", "Binding", "Cage", "Context", "Error", "HandleBinding", "InputError", "IOError",
@@ -68,17 +68,28 @@ def _cage_of(cage, context):
                      % type(cage).__name__)
 
 
-def deform(model, cage, deformed, context=None):
+def deform(model, cage, deformed, streaming=None, context=None):
     """Deforms a model through a cage: what `cagedeform deform` computes.
 
     model: (n, 3) points, a Mesh or an OBJ path; cage: a Cage, a Mesh, an
     OBJ path or (vertices, triangles); deformed: the deformed cage's
     vertices ((V, 3), or (F, V, 3) for several frames), a Mesh or an OBJ
     path.  Returns the deformed points ((n, 3) float64, or (F, n, 3)
-    float32 for several frames)."""
+    float32 for several frames).  streaming: True evaluates without the
+    weight matrix (evaluate_streamed), False binds densely, None (the
+    default) streams when the dense weights would exceed the context's
+    memory limit, as the command line does; the results are equal to float
+    rounding."""
     c = _cage_of(cage, context)
-    points = _vertices_of("model", model, context)
+    points = np.asarray(_vertices_of("model", model, context))
     moved = np.asarray(_vertices_of("deformed", deformed, context))
+    if streaming is None:
+        ctx = _core._ctx(context)
+        dense = _lib.cd_binding_bytes(len(points), c.vertex_count, _core.PRECISIONS[ctx.precision])
+        limit = memory_limit(ctx)
+        streaming = bool(limit) and dense > limit
+    if streaming:
+        return evaluate_streamed(c, points, moved, context=context)
     binding = Binding(c, points, context)
     if moved.ndim == 2:
         binding.check_cage(moved, context=context)

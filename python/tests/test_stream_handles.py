@@ -155,6 +155,23 @@ def test_streamed_arguments_are_checked():
         cd.evaluate_streamed(box(), inner_points(20), box())
 
 
+def test_deform_streams_past_the_memory_limit():
+    """cd.deform, as the command line's deform: streamed when the dense weights exceed the limit."""
+    small = cd.Context(memory_limit=100000)
+    points = inner_points(5000, seed=8)  # 5000 x 8 float weights: 160,000 bytes
+    cage = (box(), BOX_TRIANGLES)
+    with pytest.raises(MemoryError, match="memory limit"):
+        cd.deform(points, cage, twisted(box()), streaming=False, context=small)
+    frames = frames_of([0.4, 1.1])
+    tol = 1e-6 * diagonal(frames.reshape(-1, 3))
+    for moved in (frames[1], frames):
+        want = cd.deform(points, cage, moved)  # the default context: dense
+        got = cd.deform(points, cage, moved, context=small)
+        assert got.shape == want.shape and got.dtype == want.dtype
+        np.testing.assert_allclose(got, want, rtol=0, atol=tol)
+        np.testing.assert_allclose(cd.deform(points, cage, moved, streaming=True), want, rtol=0, atol=tol)
+
+
 def test_memory_limit_and_tile_points():
     assert cd.memory_limit(cd.Context(memory_limit=123456)) == 123456
     assert cd.memory_limit() > 0  # the available memory (Linux: MemAvailable)
