@@ -43,7 +43,8 @@ k=2
 while [ "$k" -lt "$NPROC" ]; do THREADS="$THREADS $k"; k=$((k * 2)); done
 [ "$NPROC" -gt 1 ] && THREADS="$THREADS $NPROC"
 if [ -z "${CD_BENCH_DATA:-}" ] && [ -f ../shared/data/README.md ]; then DATA="../shared/data"
-elif [ -n "${CD_BENCH_DATA:-}" ] && [ "$CD_BENCH_DATA" != none ] && [ -f "$CD_BENCH_DATA/README.md" ]; then DATA=$CD_BENCH_DATA
+elif [ -n "${CD_BENCH_DATA:-}" ] && [ "$CD_BENCH_DATA" != none ] && [ -f "$CD_BENCH_DATA/README.md" ]; then
+    DATA=$CD_BENCH_DATA
 else DATA=""; fi
 load() { cut -d' ' -f1-3 /proc/loadavg 2>/dev/null; }
 START=$(date +%s)
@@ -77,7 +78,8 @@ step() {
 }
 
 for k in $THREADS; do
-    step "limits-$k" env POCL_MAX_PTHREAD_COUNT="$k" OPENBLAS_NUM_THREADS="$k" "$BUILD/bench_limits" "$MODE" "$RAW/limits-$k.json"
+    step "limits-$k" env POCL_MAX_PTHREAD_COUNT="$k" OPENBLAS_NUM_THREADS="$k" "$BUILD/bench_limits" "$MODE" \
+        "$RAW/limits-$k.json"
 done
 LIMITS=$RAW/limits-$NPROC.json
 [ "$NPROC" = 1 ] && LIMITS=$RAW/limits-1.json
@@ -87,17 +89,20 @@ CASES=$("$BUILD/bench_core" --list "$MODE")
 i=0
 for c in $CASES; do
     i=$((i + 1))
-    step "case-$c" "$BUILD/bench_core" "$MODE" --case "$c" --json "$RAW/case-$(printf %02d $i)-$c.json" --limits "$LIMITS"
+    step "case-$c" "$BUILD/bench_core" "$MODE" --case "$c" --json "$RAW/case-$(printf %02d $i)-$c.json" \
+        --limits "$LIMITS"
 done
 step solver "$BUILD/bench_solver" $([ "$MODE" = quick ] && echo quick)
 cp "$LOG/solver.log" "$OUT/solver.txt" 2>/dev/null
 
 for k in $THREADS; do
     lim=$RAW/limits-$k.json
-    step "threads-$k" env POCL_MAX_PTHREAD_COUNT="$k" OPENBLAS_NUM_THREADS="$k" "$BUILD/bench_scaling" threads "$MODE" "$RAW/threads-$k.json" --limits "$lim"
+    step "threads-$k" env POCL_MAX_PTHREAD_COUNT="$k" OPENBLAS_NUM_THREADS="$k" "$BUILD/bench_scaling" threads "$MODE" \
+        "$RAW/threads-$k.json" --limits "$lim"
     first=--first
     [ "$k" = "$NPROC" ] && first=""
-    step "peers-$k" env POCL_MAX_PTHREAD_COUNT="$k" OPENBLAS_NUM_THREADS="$k" "$BUILD/bench_peers" "$MODE" "$RAW/peers-$k.json" --limits "$lim" $first
+    step "peers-$k" env POCL_MAX_PTHREAD_COUNT="$k" OPENBLAS_NUM_THREADS="$k" "$BUILD/bench_peers" "$MODE" \
+        "$RAW/peers-$k.json" --limits "$lim" $first
 done
 step size "$BUILD/bench_scaling" size "$MODE" "$RAW/size.json" --limits "$LIMITS"
 step autocage "$BUILD/bench_autocage" quick
@@ -107,7 +112,8 @@ step limits-end "$BUILD/bench_limits" "$MODE" "$RAW/limits-end.json"
 
 SECS=$(( $(date +%s) - START ))
 COMMIT=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
-[ "$COMMIT" != unknown ] && ! git diff --quiet HEAD -- src kernels include bench 2>/dev/null && COMMIT="$COMMIT+uncommitted changes"
+[ "$COMMIT" != unknown ] && ! git diff --quiet HEAD -- src kernels include bench 2>/dev/null &&
+    COMMIT="$COMMIT+uncommitted changes"
 cat >"$RAW/run.json" <<EOF
 {"mode": "$MODE", "date": "$(date -u '+%Y-%m-%d %H:%M UTC')", "commit": "$COMMIT", "data": "real models from ${DATA:-nowhere: generated stand-ins}",
  "nproc": $NPROC, "threads": "$THREADS", "load_start": "$LOAD_START", "load_end": "$(load)", "seconds": $SECS,

@@ -23,7 +23,8 @@ CLANGXX=${CLANGXX:-clang++}
 B=build/fuzz
 SAN="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
 
-command -v "$CLANG" >/dev/null || { echo "fuzz: $CLANG not found (apt-get install clang libclang-rt-14-dev)" >&2; exit 2; }
+command -v "$CLANG" >/dev/null ||
+    { echo "fuzz: $CLANG not found (apt-get install clang libclang-rt-14-dev)" >&2; exit 2; }
 
 # clang has no quadmath.h of its own (src/mvc/reference.c uses __float128): GCC's
 GCCINC=$(gcc -print-file-name=include 2>/dev/null)
@@ -32,13 +33,15 @@ QUAD=""
 
 # The library, instrumented for coverage (no fuzzer main) and sanitizers.
 echo "fuzz: building the library with $CLANG"
-make -s BUILD=$B CC="$CLANG $QUAD" CXX="$CLANGXX" OPT=-O1 SAN="-fsanitize=fuzzer-no-link $SAN" $B/libcagedeform-internal.a ||
+make -s BUILD=$B CC="$CLANG $QUAD" CXX="$CLANGXX" OPT=-O1 SAN="-fsanitize=fuzzer-no-link $SAN" \
+    $B/libcagedeform-internal.a ||
     { echo "fuzz: library build failed" >&2; exit 2; }
 
 CPPFLAGS="-Iinclude -Isrc -I. -I/usr/include/suitesparse -D_POSIX_C_SOURCE=200809L -DCL_TARGET_OPENCL_VERSION=120"
 LIBS="-lOpenCL -lcholmod -lsuitesparseconfig -lcjson -lpng -lquadmath -lm -lpthread"
 # target -> extra sources (front-end files that are not in the library)
-declare -A EXTRA=([obj]="" [handles]="cli/handles.c" [bindfile]="" [handle_bindfile]="" [scene]="cli/scene.c" [pc2]="cli/pc2.c cli/outputs.c")
+declare -A EXTRA=([obj]="" [handles]="cli/handles.c" [bindfile]="" [handle_bindfile]="" [scene]="cli/scene.c" \
+    [pc2]="cli/pc2.c cli/outputs.c")
 
 built=()
 for t in "${TARGETS[@]}"; do
@@ -52,10 +55,12 @@ for t in "${TARGETS[@]}"; do
     ok=1
     for f in "$src" ${EXTRA[$t]}; do
         o=$B/obj/fuzz/$(basename "${f%.c}").o
-        "$CLANG" $CPPFLAGS -std=c99 -Wall -Wextra -g -O1 -fsanitize=fuzzer-no-link $SAN -c "$f" -o "$o" || { ok=0; break; }
+        "$CLANG" $CPPFLAGS -std=c99 -Wall -Wextra -g -O1 -fsanitize=fuzzer-no-link $SAN -c "$f" -o "$o" ||
+            { ok=0; break; }
         objs+=("$o")
     done
-    if [ $ok = 1 ] && "$CLANGXX" -fsanitize=fuzzer $SAN -o $B/fuzz_$t "${objs[@]}" $B/libcagedeform-internal.a $LIBS; then
+    if [ $ok = 1 ] && "$CLANGXX" -fsanitize=fuzzer $SAN -o $B/fuzz_$t "${objs[@]}" $B/libcagedeform-internal.a \
+        $LIBS; then
         built+=("$t")
     else
         echo "fuzz: building fuzz_$t failed" >&2
@@ -81,7 +86,8 @@ for t in "${built[@]}"; do
     rc=$?
     grep -E '^stat::(number_of_executed_units|peak_rss_mb)|^#[0-9]+ +DONE' "$log" | sed "s/^/fuzz: $t: /"
     arts=$(ls "$art" 2>/dev/null | wc -l)
-    if [ $rc != 0 ] || [ "$arts" != 0 ] || grep -qE 'ERROR: (AddressSanitizer|LeakSanitizer)|runtime error:|FINDING' "$log"; then
+    if [ $rc != 0 ] || [ "$arts" != 0 ] ||
+        grep -qE 'ERROR: (AddressSanitizer|LeakSanitizer)|runtime error:|FINDING' "$log"; then
         echo "fuzz: $t: FAILED (exit $rc, $arts artifact(s) in $art); log $log:" >&2
         grep -E -A25 'ERROR: |runtime error:|FINDING|==ERROR' "$log" | head -60 >&2
         failed=1
@@ -89,7 +95,8 @@ for t in "${built[@]}"; do
         echo "fuzz: $t: no finding ($(ls "$work" | wc -l) inputs in the working corpus)"
         if [ -n "${FUZZ_MERGE:-}" ]; then
             mkdir -p fuzz/corpus/$t
-            $B/fuzz_$t -merge=1 fuzz/corpus/$t "$work" >>"$log" 2>&1 && echo "fuzz: $t: corpus now $(ls fuzz/corpus/$t | wc -l) files"
+            $B/fuzz_$t -merge=1 fuzz/corpus/$t "$work" >>"$log" 2>&1 &&
+                echo "fuzz: $t: corpus now $(ls fuzz/corpus/$t | wc -l) files"
         fi
     fi
 done

@@ -20,7 +20,9 @@ expect() {
     local code=$1 pattern=$2 nofile=$3; shift 4
     "$@" >"$T/stdout" 2>"$T/stderr"; local rc=$?
     if [ "$rc" != "$code" ]; then bad "$* -> exit $rc, expected $code: $(head -c 400 "$T/stderr")"; return 1; fi
-    if [ -n "$pattern" ] && ! grep -qE -- "$pattern" "$T/stderr" "$T/stdout"; then bad "$* -> message lacks '$pattern': $(head -c 400 "$T/stderr")"; return 1; fi
+    if [ -n "$pattern" ] && ! grep -qE -- "$pattern" "$T/stderr" "$T/stdout"; then
+        bad "$* -> message lacks '$pattern': $(head -c 400 "$T/stderr")"; return 1
+    fi
     if [ -n "$nofile" ] && [ -e "$nofile" ]; then bad "$* wrote $nofile"; return 1; fi
     ok
 }
@@ -141,7 +143,8 @@ split_check() { # SCENE EVAL FULLDIR
     done
     for f in tube box cage; do
         rm -f "$T/merged.pc2"
-        "$CLI" pc2-merge "$T/merged.pc2" "$T/part_${ev}_14/out/$f.pc2" "$T/part_${ev}_1/out/$f.pc2" "$T/part_${ev}_6/out/$f.pc2" -q \
+        "$CLI" pc2-merge "$T/merged.pc2" "$T/part_${ev}_14/out/$f.pc2" "$T/part_${ev}_1/out/$f.pc2" \
+            "$T/part_${ev}_6/out/$f.pc2" -q \
             || bad "pc2-merge $f"
         cmp -s "$T/merged.pc2" "$full/out/$f.pc2" && ok || bad "$sc ($ev): merged $f.pc2 differs from one run"
     done
@@ -166,7 +169,8 @@ EOF
 expect 0 "" "" -- "$CLI" animate "$T/s/keys.json" -q
 for k in 10 20; do
     [ $k = 10 ] && tr="0.25 0.5 -0.125" || tr="0.5 0 0"
-    grep '^v ' "$D/cage.obj" | sed -n '33,36p' | awk -v t="$tr" '{split(t, d, " "); print $2 + d[1]; print $3 + d[2]; print $4 + d[3]}' > "$T/a.txt"
+    grep '^v ' "$D/cage.obj" | sed -n '33,36p' |
+        awk -v t="$tr" '{split(t, d, " "); print $2 + d[1]; print $3 + d[2]; print $4 + d[3]}' > "$T/a.txt"
     grep '^v ' "$T/s/k/cage_$k.obj" | sed -n '33,36p' | awk '{print $2; print $3; print $4}' > "$T/b.txt"
     d=$(maxdiff "$T/a.txt" "$T/b.txt"); below "$d" 1e-12 && ok || bad "key frame $k missed by $d"
 done
@@ -187,15 +191,20 @@ B=$T/s/bad.json
 mk_bad 's/"fps": 24/"fsp": 24/'
 expect 3 "bad.json: unknown key \"fsp\" \(did you mean \"fps\"" "$T/s/out2" -- "$CLI" animate "$B" -o "$T/s/out2"
 mk_bad 's/"rotate": {"axis": \[0, 0, 1\], "angle": 40}/"rotate": [0, 40]/'
-expect 3 "bad.json: groups\[1\]\.keys\[1\]\.rotate: expected an array of 3 numbers" "$T/s/out2" -- "$CLI" animate "$B" -o "$T/s/out2"
+expect 3 "bad.json: groups\[1\]\.keys\[1\]\.rotate: expected an array of 3 numbers" "$T/s/out2" -- \
+    "$CLI" animate "$B" -o "$T/s/out2"
 mk_bad 's/"scale": 1}/"scale": "big"}/'
-expect 3 "groups\[2\]\.keys\[0\]\.scale: expected a number or an array of 3 numbers, found a string" "$T/s/out2" -- "$CLI" animate "$B" -o "$T/s/out2"
+expect 3 "groups\[2\]\.keys\[0\]\.scale: expected a number or an array of 3 numbers, found a string" "$T/s/out2" -- \
+    "$CLI" animate "$B" -o "$T/s/out2"
 mk_bad 's/\[16, 17, 18, 19\]/[16, 17, 18, 36]/'
-expect 3 "groups\[2\]\.vertices\[3\]: cage vertex 36 is out of range \(the cage has vertices 0 to 35\)" "$T/s/out2" -- "$CLI" animate "$B" -o "$T/s/out2"
+expect 3 "groups\[2\]\.vertices\[3\]: cage vertex 36 is out of range \(the cage has vertices 0 to 35\)" "$T/s/out2" -- \
+    "$CLI" animate "$B" -o "$T/s/out2"
 mk_bad 's/\[16, 17, 18, 19\]/[16, 17, 18, 3]/'
-expect 3 "groups\[2\]\.vertices\[3\]: cage vertex 3 is already in groups\[0\]" "$T/s/out2" -- "$CLI" animate "$B" -o "$T/s/out2"
+expect 3 "groups\[2\]\.vertices\[3\]: cage vertex 3 is already in groups\[0\]" "$T/s/out2" -- \
+    "$CLI" animate "$B" -o "$T/s/out2"
 mk_bad 's/"box.obj"/"no-such.obj"/'
-expect 4 "bad.json: models\[1\]\.path: cannot read .*no-such.obj: No such file" "$T/s/out2" -- "$CLI" animate "$B" -o "$T/s/out2"
+expect 4 "bad.json: models\[1\]\.path: cannot read .*no-such.obj: No such file" "$T/s/out2" -- \
+    "$CLI" animate "$B" -o "$T/s/out2"
 mk_bad 's|../demo/cage.obj|no-cage.obj|'
 expect 4 "bad.json: cage: cannot read .*no-cage.obj" "$T/s/out2" -- "$CLI" animate "$B" -o "$T/s/out2"
 echo "not an obj file" > "$T/s/junk.obj"
@@ -206,10 +215,12 @@ expect 3 "bad.json:1:[0-9]+: JSON syntax error" "$T/s/out2" -- "$CLI" animate "$
 mk_bad 's/{model}_{frame:03}/{model}_{franme}/'
 expect 3 "outputs\.obj: unknown placeholder \"\{franme\}\"" "$T/s/out2" -- "$CLI" animate "$B" -o "$T/s/out2"
 mk_bad 's|out/{model}.pc2|out/all.pc2|'
-expect 3 "outputs\.pc2: \"out/all.pc2\" needs \{model\}: the scene has 2 models" "$T/s/out2" -- "$CLI" animate "$B" -o "$T/s/out2"
+expect 3 "outputs\.pc2: \"out/all.pc2\" needs \{model\}: the scene has 2 models" "$T/s/out2" -- \
+    "$CLI" animate "$B" -o "$T/s/out2"
 "$CLI" bind "$T/s/tube.obj" "$T/s/box.obj" -o "$T/s/other.cgb" -q 2>/dev/null || bad "bind to another cage"
 mk_bad 's|{"path": "tube.obj"}|{"path": "tube.obj", "bind": "other.cgb"}|'
-expect 3 "bad.json: models\[0\]\.bind: .*other.cgb was bound to (another|a different) cage" "$T/s/out2" -- "$CLI" animate "$B" -o "$T/s/out2"
+expect 3 "bad.json: models\[0\]\.bind: .*other.cgb was bound to (another|a different) cage" "$T/s/out2" -- \
+    "$CLI" animate "$B" -o "$T/s/out2"
 mk_bad 's/"outputs": {/"outputs": {"stl": "x", /'
 expect 3 "outputs: unknown key \"stl\"" "$T/s/out2" -- "$CLI" animate "$B" -o "$T/s/out2"
 expect 3 "outputs: unknown key" "$T/s/x.png" -- "$CLI" render "$B" -o "$T/s/x.png"
@@ -227,11 +238,13 @@ expect 0 "animate SCENE.json" "" -- "$CLI" --help
 expect 0 "pc2-merge OUT.pc2" "" -- "$CLI" --help
 expect 0 "render MESH.obj" "" -- "$CLI" --help
 "$CLI" animate "$S" --frames 4 -o "$T/one" -q 2>"$T/stderr"; rc=$?
-check "--frames A runs one frame" [ $rc = 0 ] && [ "$(pc2_int "$T/one/out/tube.pc2" 28)" = 1 ] && [ "$(pc2_float "$T/one/out/tube.pc2" 20)" = 4 ]
+check "--frames A runs one frame" [ $rc = 0 ] && [ "$(pc2_int "$T/one/out/tube.pc2" 28)" = 1 ] &&
+    [ "$(pc2_float "$T/one/out/tube.pc2" 20)" = 4 ]
 check "quiet means silent" [ ! -s "$T/stderr" ]
 
 # pc2-merge refuses what does not fit together, and writes nothing
-"$CLI" animate "$S" --frames 1:5 -o "$T/m1" -q && "$CLI" animate "$S" --frames 9:20 -o "$T/m3" -q || bad "parts for merge tests"
+"$CLI" animate "$S" --frames 1:5 -o "$T/m1" -q && "$CLI" animate "$S" --frames 9:20 -o "$T/m3" -q ||
+    bad "parts for merge tests"
 expect 3 "frames are missing" "$T/x.pc2" -- "$CLI" pc2-merge "$T/x.pc2" "$T/m1/out/tube.pc2" "$T/m3/out/tube.pc2"
 expect 3 "overlap" "$T/x.pc2" -- "$CLI" pc2-merge "$T/x.pc2" "$T/m1/out/tube.pc2" "$T/m1/out/tube.pc2"
 expect 3 "points" "$T/x.pc2" -- "$CLI" pc2-merge "$T/x.pc2" "$T/m1/out/tube.pc2" "$T/m3/out/box.pc2"
@@ -262,7 +275,8 @@ kill -INT $pid; wait $pid; rc=$?
 check "interrupted run exits 6" [ $rc = 6 ]
 grep -q "interrupted after" "$T/int.err" && ok || bad "no interruption message: $(cat "$T/int.err")"
 n=$(pc2_int "$T/int/out/tube.pc2" 28)
-check "partial PC2 header" [ "$n" -gt 0 ] && [ "$n" -lt 200000 ] && [ "$(stat -c %s "$T/int/out/tube.pc2")" = $((32 + NT * n * 12)) ]
+check "partial PC2 header" [ "$n" -gt 0 ] && [ "$n" -lt 200000 ] &&
+    [ "$(stat -c %s "$T/int/out/tube.pc2")" = $((32 + NT * n * 12)) ]
 check "cage frames up to the PC2's" [ -s "$T/int/out/cage_$(printf %04d "$n").obj" ]
 check "cage PC2 as long as the model's" [ "$(pc2_int "$T/int/out/cage.pc2" 28)" = "$n" ]
 find "$T/int" -name '*.tmp.*' | grep -q . && bad "temporary files left after SIGINT" || ok
@@ -280,13 +294,15 @@ expect 2 "--frame 99: the scene has frames 1 to 20" "$T/y.png" -- "$CLI" render 
 expect 2 "-o OUT.png is required" "" -- "$CLI" render "$S"
 
 # the shipped example scenes run on the demo geometry (a few frames each)
-mkdir -p "$T/ex/examples/scenes" && cp "$ROOT"/examples/scenes/*.json "$T/ex/examples/scenes/" && ln -s "$D" "$T/ex/demo_out"
+mkdir -p "$T/ex/examples/scenes" && cp "$ROOT"/examples/scenes/*.json "$T/ex/examples/scenes/" &&
+    ln -s "$D" "$T/ex/demo_out"
 for f in "$T"/ex/examples/scenes/*.json; do
     start=$(grep -o '"start": *[0-9]*' "$f" | grep -o '[0-9]*$'); start=${start:-1}
     expect 0 "" "" -- "$CLI" animate "$f" --frames "$start:$((start + 2))" -o "$T/exout/$(basename "$f" .json)" -q
 done
 # the complete example of docs/formats.md is examples/scenes/complete.json (which ran above)
-awk '/^## Scene files/ {a = 1} a && /^```json/ {j = 1; next} j && /^```/ {exit} j {print}' "$ROOT/docs/formats.md" > "$T/doc.json"
+awk '/^## Scene files/ {a = 1} a && /^```json/ {j = 1; next} j && /^```/ {exit} j {print}' \
+    "$ROOT/docs/formats.md" > "$T/doc.json"
 cmp -s "$T/doc.json" "$ROOT/examples/scenes/complete.json" && ok ||
     bad "the example of docs/formats.md differs from examples/scenes/complete.json"
 # one frame of the demo model: the PC2 equals deform with the written cage

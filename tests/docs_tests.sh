@@ -119,7 +119,8 @@ done
 [ -z "$unknown" ] && ok || bad "named in docs/cli.md or the man page but not in --help:$unknown"
 # each command's --help is the same text, exit 0
 for c in $commands; do
-    out=$("$CLI" "$c" --help 2>&1) && [ "$out" = "$help" ] && ok || bad "cagedeform $c --help differs from cagedeform --help"
+    out=$("$CLI" "$c" --help 2>&1) && [ "$out" = "$help" ] && ok ||
+        bad "cagedeform $c --help differs from cagedeform --help"
 done
 echo "$pass passed, $fail failed, $skip skipped"
 [ "$fail" = 0 ]

@@ -147,7 +147,8 @@ else bad "shot 2: the report names chunk 2's log ('$log') and it holds the error
 check "shot 2: the report quotes the log" grep -q '| flaky: refusing frames 61:120' "$O2/REPORT"
 line=$(grep '^chunk 4/4' "$O2/REPORT")
 check "shot 2: chunk 4 (job script killed) reported as ended without a report: $line" \
-    grep -qE '^chunk 4/4  frames 181:240 +FAILED +exit \?: the task ended without reporting \(JobState=FAILED' <<< "$line"
+    grep -qE '^chunk 4/4  frames 181:240 +FAILED +exit \?: the task ended without reporting \(JobState=FAILED' \
+        <<< "$line"
 check "shot 2: the other chunks done" [ "$(grep -cE '^chunk [13]/4  frames [0-9:]+ +done' "$O2/REPORT")" = 2 ]
 bash "$SUBMIT" --status "$O2" > /dev/null; check "shot 2: --status exit 1" [ $? = 1 ]
 rerun=$(sed -n 's/^rerun: //p' "$O2/REPORT")

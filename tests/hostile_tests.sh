@@ -28,13 +28,18 @@ expect() {
     elif [ "$rc" != "$code" ]; then why="exit $rc, expected $code: $(head -c 400 "$T/stderr")"
     elif [ -n "$pattern" ] && ! grep -qiE -- "$pattern" "$T/stderr" "$T/stdout"; then
         why="message lacks /$pattern/: $(head -c 400 "$T/stderr")"
-    elif [ -n "$out" ] && ls -d "$out" "$out".tmp.* >/dev/null 2>&1; then why="left $(ls -d "$out" "$out".tmp.* 2>/dev/null | tr '\n' ' ')"
+    elif [ -n "$out" ] && ls -d "$out" "$out".tmp.* >/dev/null 2>&1; then
+        why="left $(ls -d "$out" "$out".tmp.* 2>/dev/null | tr '\n' ' ')"
     fi
     if [ -z "$why" ]; then ok; else bad "$(basename "$1") ${*:2} -> $why"; fi
 }
 same() { cmp -s "$1" "$2" && ok || bad "$3: $1 changed"; }
 no_temporaries() {
-    if find "$1" -name '*.tmp.*' 2>/dev/null | grep -q .; then bad "temporaries left in $1: $(find "$1" -name '*.tmp.*' | head -3)"; else ok; fi
+    if find "$1" -name '*.tmp.*' 2>/dev/null | grep -q .; then
+        bad "temporaries left in $1: $(find "$1" -name '*.tmp.*' | head -3)"
+    else
+        ok
+    fi
 }
 is_char() { [ -c "$1" ] && ok || bad "$2: the device node $1 was replaced ($(ls -l "$1" 2>&1))"; }
 
@@ -51,7 +56,8 @@ printf '%s\n%s\n' "$V" "$F" > cage.obj
 awk 'BEGIN { for (i = 0; i < 20; i++) for (j = 0; j < 20; j++) for (k = 0; k < 20; k++) printf "v %g %g %g\n", -0.9 + i * 0.09, -0.9 + j * 0.09, -0.9 + k * 0.09;
              for (i = 1; i + 2 <= 8000; i += 3) printf "f %d %d %d\n", i, i + 1, i + 2 }' > grid.obj
 printf '0 0 0 0\n7 1.5 1.5 1.5\n' > handles.txt
-"$CLI" bind model.obj cage.obj -o m.cgb -q --backend reference 2>/dev/null || { echo "cannot bind" >&2; echo "0 passed, 1 failed"; exit 1; }
+"$CLI" bind model.obj cage.obj -o m.cgb -q --backend reference 2>/dev/null ||
+    { echo "cannot bind" >&2; echo "0 passed, 1 failed"; exit 1; }
 "$CLI" bind grid.obj cage.obj -o grid.cgb -q --backend reference 2>/dev/null
 cp cage.obj cage.orig; cp model.obj model.orig
 G='"groups": [{"vertices": [0, 1]}, {"vertices": [6, 7], "keys": [{"frame": 1, "translate": [0, 0, 0]}, {"frame": 4, "translate": [0.5, 0.2, 1]}]}]'
@@ -66,7 +72,8 @@ if mknod nul c 1 3 2>/dev/null; then
     expect 0 "" "" -- "$CLI" apply m.cgb deformed.obj -o nul -q --backend reference;       is_char nul apply
     expect 0 "" "" -- "$CLI" cage cage.obj handles.txt -o nul -q;                          is_char nul cage
     ln -s nul nul_link
-    expect 0 "" "" -- "$CLI" render model.obj -o nul_link -q;                              is_char nul "render via a link"
+    expect 0 "" "" -- "$CLI" render model.obj -o nul_link -q
+    is_char nul "render via a link"
     [ -L nul_link ] && ok || bad "the link to the device was replaced"
     scene s_nul.json '"pc2": "nul"'
     expect 0 "" "" -- "$CLI" animate s_nul.json -q --backend reference;                    is_char nul "animate pc2"
@@ -87,7 +94,8 @@ mkfifo fifo
 cat fifo > fifo.got & rpid=$!
 expect 0 "" "" -- timeout 60 "$CLI" render model.obj -o fifo -q
 wait $rpid
-[ -p fifo ] && [ "$(head -c 4 fifo.got | od -An -c | tr -d ' ')" = "211PNG" ] && ok || bad "render into a FIFO: $(ls -l fifo fifo.got)"
+[ -p fifo ] && [ "$(head -c 4 fifo.got | od -An -c | tr -d ' ')" = "211PNG" ] && ok ||
+    bad "render into a FIFO: $(ls -l fifo fifo.got)"
 scene s_fifo.json '"pc2": "fifo"'
 expect 4 "fifo: it is a FIFO" "" -- timeout 20 "$CLI" animate s_fifo.json -q --backend reference
 expect 3 "fifo: not a regular file .a FIFO" "" -- timeout 20 "$CLI" pc2-info fifo
@@ -106,18 +114,22 @@ ln -s cage.obj soft.obj
 expect 2 "-o .soft.obj. and the cage" "" -- "$CLI" deform model.obj cage.obj deformed.obj -o soft.obj
 [ -L soft.obj ] && same cage.obj cage.orig "deform -o link-to-cage" || bad "the link was replaced"
 cp model.obj o/x.obj
-expect 2 "-o .o//x.obj. and --model .o/\./x.obj. are the same file" "" -- "$CLI" apply m.cgb deformed.obj --model o/./x.obj -o o//x.obj
+expect 2 "-o .o//x.obj. and --model .o/\./x.obj. are the same file" "" -- \
+    "$CLI" apply m.cgb deformed.obj --model o/./x.obj -o o//x.obj
 same o/x.obj model.orig "apply -o = --model"
-expect 2 "--autocage-output .*the same file" "" -- "$CLI" deform model.obj --autocage 20 deformed.obj -o o/a.obj --autocage-output ./o/a.obj
+expect 2 "--autocage-output .*the same file" "" -- \
+    "$CLI" deform model.obj --autocage 20 deformed.obj -o o/a.obj --autocage-output ./o/a.obj
 [ -e o/a.obj ] && bad "deform wrote o/a.obj" || ok
 expect 2 "-o .\./model.obj. and the first input .model.obj." "" -- "$CLI" render model.obj -o ./model.obj
 same model.obj model.orig "render -o = input"
 expect 2 "the same file" "" -- "$CLI" autocage model.obj -o ./model.obj
-expect 2 "the handle file .handles.txt.*same file|same file.*handles.txt" "" -- "$CLI" cage cage.obj handles.txt -o ./handles.txt
+expect 2 "the handle file .handles.txt.*same file|same file.*handles.txt" "" -- \
+    "$CLI" cage cage.obj handles.txt -o ./handles.txt
 # a symbolic link output is written through: the link stays, its target is replaced
 cp model.obj target.obj; ln -s target.obj out_link.obj
 expect 0 "" "" -- "$CLI" apply m.cgb deformed.obj -o out_link.obj -q --backend reference
-[ -L out_link.obj ] && ! cmp -s target.obj model.orig && ok || bad "the link output was not written through: $(ls -l out_link.obj)"
+[ -L out_link.obj ] && ! cmp -s target.obj model.orig && ok ||
+    bad "the link output was not written through: $(ls -l out_link.obj)"
 ln -s no-such-dir/x.obj dangling.obj
 expect 4 "dangling.obj: it is a symbolic link to a missing file" "" -- "$CLI" apply m.cgb deformed.obj -o dangling.obj
 [ -L dangling.obj ] && [ ! -e no-such-dir ] && ok || bad "the dangling link was followed or replaced"
@@ -136,7 +148,8 @@ for spec in 'o/./m.pc2|"pc2": "o/./m.pc2", "cage_pc2": "o//m.pc2"' \
 done
 scene s_self.json '"pc2": "s_self.json"'
 cp s_self.json s_self.orig
-expect 3 "outputs.pc2 .s_self.json. and the scene file .s_self.json. are the same file" "" -- "$CLI" animate s_self.json -q
+expect 3 "outputs.pc2 .s_self.json. and the scene file .s_self.json. are the same file" "" -- \
+    "$CLI" animate s_self.json -q
 same s_self.json s_self.orig "animate onto its scene file"
 scene s_cage.json '"obj": "cage{frame:1}.obj"'
 sed -i 's/"cage": "cage.obj"/"cage": "cage1.obj"/' s_cage.json; cp cage.obj cage1.obj
@@ -145,15 +158,18 @@ same cage1.obj cage.orig "animate onto its cage"
 "$CLI" animate "$(scene s_ok.json '"pc2": "ok/m.pc2"'; echo s_ok.json)" -q --backend reference
 cp ok/m.pc2 ok/keep.pc2
 cp cage.obj cage_r.obj; sed 's/"cage": "cage.obj"/"cage": "cage_r.obj"/' s_ok.json > s_r.json
-expect 2 "render: -o .\./cage_r.obj. and the scene's cage .*are the same file" "" -- "$CLI" render s_r.json -o ./cage_r.obj
+expect 2 "render: -o .\./cage_r.obj. and the scene's cage .*are the same file" "" -- \
+    "$CLI" render s_r.json -o ./cage_r.obj
 same cage_r.obj cage.orig "render a scene onto its cage"
 expect 2 "the merged cache .*ok/\./m.pc2.* and a part .*are the same file" "" -- "$CLI" pc2-merge ok/./m.pc2 ok/m.pc2
 same ok/m.pc2 ok/keep.pc2 "pc2-merge onto a part"
 
 # ---------------------------------------------------------------- file-size limit (SIGXFSZ is not ignored here)
 fsize() { local k=$1; shift; (ulimit -f "$k"; exec "$@"); }
-expect 4 "fs1.cgb failed: File too large" out/fs1.cgb -- fsize 16 "$CLI" bind grid.obj cage.obj -o out/fs1.cgb --backend reference -q
-expect 4 "fs2.obj: File too large" out/fs2.obj -- fsize 16 "$CLI" apply grid.cgb deformed.obj -o out/fs2.obj --backend reference -q
+expect 4 "fs1.cgb failed: File too large" out/fs1.cgb -- \
+    fsize 16 "$CLI" bind grid.obj cage.obj -o out/fs1.cgb --backend reference -q
+expect 4 "fs2.obj: File too large" out/fs2.obj -- \
+    fsize 16 "$CLI" apply grid.cgb deformed.obj -o out/fs2.obj --backend reference -q
 cat > long.json <<'EOF'
 {"frames": 60, "cage": "cage.obj", "models": [{"path": "grid.obj", "name": "m"}],
  "groups": [{"vertices": [0, 1]}, {"vertices": [6, 7], "keys": [{"frame": 1, "translate": [0, 0, 0]}, {"frame": 60, "translate": [0.5, 0.2, 1]}]}],
@@ -167,7 +183,8 @@ if [ -z "$ASAN" ] && "$CLI" devices 2>/dev/null | grep -q "Portable Computing La
     mkdir -p pocl_cold pocl_warm
     # bind always builds a kernel (apply may evaluate on the host)
     expect 4 "file-size limit .ulimit -f 16 KiB.*--backend reference" out/fs3.cgb -- \
-        env POCL_CACHE_DIR="$T/pocl_cold" bash -c "ulimit -f 16; exec \"$CLI\" bind model.obj cage.obj -o out/fs3.cgb -q"
+        env POCL_CACHE_DIR="$T/pocl_cold" bash -c \
+            "ulimit -f 16; exec \"$CLI\" bind model.obj cage.obj -o out/fs3.cgb -q"
     POCL_CACHE_DIR="$T/pocl_warm" "$CLI" animate long.json -o warm -q >/dev/null 2>&1
     expect 4 "File too large" fsb/m.pc2 -- env POCL_CACHE_DIR="$T/pocl_warm" bash -c \
         "ulimit -f 3072; exec \"$CLI\" animate long.json -o fsb -q"
@@ -186,7 +203,8 @@ expect 0 "warning: PoCL's kernel cache folder cannot be written .*afile/sub.*tem
 # ---------------------------------------------------------------- address-space limit, repeated (a hang or an abort is intermittent)
 if [ -z "$ASAN" ]; then
     for i in 1 2 3 4 5; do
-        expect 4 "address.space" out/as.obj -- timeout 60 bash -c "ulimit -v 300000; exec \"$CLI\" apply m.cgb deformed.obj -o out/as.obj -q"
+        expect 4 "address.space" out/as.obj -- \
+            timeout 60 bash -c "ulimit -v 300000; exec \"$CLI\" apply m.cgb deformed.obj -o out/as.obj -q"
         expect 0 "" "" -- timeout 60 bash -c "ulimit -v 200000; exec \"$CLI\" deform model.obj cage.obj deformed.obj -o out/as_ref.obj -q --backend reference"
     done
 else

@@ -52,7 +52,8 @@ done
 SOVERSION=${VERSION%%.*}
 [ "$SOVERSION" = 0 ] && SOVERSION=$(echo "$VERSION" | cut -d. -f1,2)
 for l in libcagedeform.so libcagedeform.so.$SOVERSION; do
-    [ "$(readlink "$P/lib/$l")" = "libcagedeform.so.$VERSION" ] && ok || bad "lib/$l is not a link to libcagedeform.so.$VERSION"
+    [ "$(readlink "$P/lib/$l")" = "libcagedeform.so.$VERSION" ] && ok ||
+        bad "lib/$l is not a link to libcagedeform.so.$VERSION"
 done
 soname=$(readelf -d "$P/lib/libcagedeform.so.$VERSION" 2>/dev/null | sed -n 's/.*(SONAME).*\[\(.*\)\].*/\1/p')
 [ "$soname" = "libcagedeform.so.$SOVERSION" ] && ok || bad "soname is '$soname', expected libcagedeform.so.$SOVERSION"
@@ -91,7 +92,8 @@ done
 
 # --- pkg-config
 export PKG_CONFIG_PATH="$P/lib/pkgconfig"
-[ "$(pkg-config --modversion cagedeform)" = "$VERSION" ] && ok || bad "pkg-config --modversion: $(pkg-config --modversion cagedeform 2>&1)"
+[ "$(pkg-config --modversion cagedeform)" = "$VERSION" ] && ok ||
+    bad "pkg-config --modversion: $(pkg-config --modversion cagedeform 2>&1)"
 # only the project's include folder (not cJSON's, libpng's or OpenCL's)
 cflags=$(pkg-config --cflags cagedeform)
 [ "$(echo $cflags)" = "-I$P/include" ] && ok || bad "--cflags is '$cflags', expected only -I$P/include"
@@ -111,9 +113,11 @@ unset LD_LIBRARY_PATH
 cd "$T" || exit 2
 check "build examples/embed.c (shared)" cc -std=c99 -Wall -Wextra -Werror -pedantic $SAN "$EX" -o embed_shared \
     $(pkg-config --cflags --libs cagedeform)
-readelf -d embed_shared 2>/dev/null | grep -q 'NEEDED.*libcagedeform\.so\.' && ok || bad "embed_shared does not use the shared library"
+readelf -d embed_shared 2>/dev/null | grep -q 'NEEDED.*libcagedeform\.so\.' && ok ||
+    bad "embed_shared does not use the shared library"
 check "build examples/embed.c (static)" cc -std=c99 -Wall -Wextra -Werror -pedantic $SAN "$EX" -o embed_static \
-    $(pkg-config --cflags cagedeform) $(pkg-config --static --libs cagedeform | sed 's/-lcagedeform\b/-l:libcagedeform.a/')
+    $(pkg-config --cflags cagedeform) \
+        $(pkg-config --static --libs cagedeform | sed 's/-lcagedeform\b/-l:libcagedeform.a/')
 readelf -d embed_static 2>/dev/null | grep -q 'libcagedeform' && bad "embed_static needs libcagedeform.so" || ok
 
 # expected: the rest points at frame 0; the top face rises 0.5 per frame
@@ -137,12 +141,14 @@ have_opencl=0
 "$P/bin/cagedeform" devices 2>/dev/null | grep -q '^0: ' && have_opencl=1
 for kind in shared static; do
     for backend in reference opencl; do
-        [ "$backend" = opencl ] && [ "$have_opencl" = 0 ] && { skipped "no OpenCL device for embed_$kind opencl"; continue; }
+        [ "$backend" = opencl ] && [ "$have_opencl" = 0 ] &&
+            { skipped "no OpenCL device for embed_$kind opencl"; continue; }
         # POCL_KERNEL_CACHE=0: PoCL compiles the kernels afresh, so what the
         # compiler may print (warnings) would show up here
         if POCL_KERNEL_CACHE=0 ./embed_$kind $backend >"out_${kind}_$backend" 2>"err_${kind}_$backend"; then ok; else
             bad "embed_$kind $backend exited $?: $(head -c 600 "err_${kind}_$backend")"; continue; fi
-        [ -s "err_${kind}_$backend" ] && bad "embed_$kind $backend wrote to stderr: $(head -c 600 "err_${kind}_$backend")" || ok
+        [ -s "err_${kind}_$backend" ] &&
+            bad "embed_$kind $backend wrote to stderr: $(head -c 600 "err_${kind}_$backend")" || ok
         check "embed_$kind $backend output" check_output "out_${kind}_$backend"
     done
 done
@@ -157,7 +163,8 @@ check "g++ -Wall -Wextra -Werror tests/cxx_header_check.cpp" g++ -Wall -Wextra -
     "$ROOT/tests/cxx_header_check.cpp" -o cxx_check $(pkg-config --cflags --libs cagedeform) -Wl,-rpath,"$P/lib"
 check "C++ program using the header runs" ./cxx_check
 printf '#include <cagedeform.h>\n' >h.cpp
-check "header in C++98 -pedantic" g++ -std=c++98 -Wall -Wextra -Werror -pedantic -fsyntax-only $(pkg-config --cflags cagedeform) h.cpp
+check "header in C++98 -pedantic" g++ -std=c++98 -Wall -Wextra -Werror -pedantic -fsyntax-only \
+    $(pkg-config --cflags cagedeform) h.cpp
 printf '#include <cagedeform.h>\nint main(void) { return cd_version() == 0; }\n' >h.c
 check "header in C99 -pedantic, first include" cc -std=c99 -Wall -Wextra -Werror -pedantic -Wstrict-prototypes \
     -fsyntax-only $(pkg-config --cflags cagedeform) h.c
@@ -178,14 +185,17 @@ undocumented=""
 for w in $words; do grep -qF -- "$w" <<<"$man_text" || undocumented="$undocumented $w"; done
 [ -z "$undocumented" ] && ok || bad "in --help but not in the man page:$undocumented"
 if command -v groff >/dev/null; then
-    check "man page renders without warnings" bash -c "groff -man -ww -z '$P/share/man/man1/cagedeform.1' 2>&1 | (! grep .)"
+    check "man page renders without warnings" bash -c \
+        "groff -man -ww -z '$P/share/man/man1/cagedeform.1' 2>&1 | (! grep .)"
 fi
 
 # --- DESTDIR staging, then uninstall
 cd "$ROOT" || exit 2
 S=$T/stage
-check "make install DESTDIR=$S PREFIX=/opt/cagedeform" make "${MAKE_ARGS[@]}" install DESTDIR="$S" PREFIX=/opt/cagedeform
-grep -qx 'prefix=/opt/cagedeform' "$S/opt/cagedeform/lib/pkgconfig/cagedeform.pc" && ok || bad "staged .pc has $(grep prefix= "$S/opt/cagedeform/lib/pkgconfig/cagedeform.pc")"
+check "make install DESTDIR=$S PREFIX=/opt/cagedeform" make "${MAKE_ARGS[@]}" install DESTDIR="$S" \
+    PREFIX=/opt/cagedeform
+grep -qx 'prefix=/opt/cagedeform' "$S/opt/cagedeform/lib/pkgconfig/cagedeform.pc" && ok ||
+    bad "staged .pc has $(grep prefix= "$S/opt/cagedeform/lib/pkgconfig/cagedeform.pc")"
 ls "$S" 2>/dev/null | grep -qvx opt && bad "DESTDIR install wrote outside PREFIX: $(ls "$S")" || ok
 cd "$T" || exit 2
 check "build the example against the DESTDIR copy (PKG_CONFIG_SYSROOT_DIR)" env PKG_CONFIG_SYSROOT_DIR="$S" \

@@ -58,7 +58,7 @@ pass=$((pass + ${p:-0})); skip=$((skip + ${s:-0})); fail=$((fail + ${f:-0}))
 grep -E '^SKIPPED' "$T/pytest" | sed 's/^/  /' >&2
 if [ "$rc" != 0 ] && [ "${f:-0}" = 0 ]; then bad "pytest exited $rc: $(tail -c 1500 "$T/pytest")"; fi
 [ "${f:-0}" != 0 ] && echo "$(grep -vE '^(SKIPPED|\.)' "$T/pytest" | tail -c 4000)" >&2
-if "${RUN[@]}" "$VENV/bin/python" "$ROOT/examples/python/deform.py" "$T/example" >"$T/ex" 2>&1 && grep -q '^frame 3: ' "$T/ex" \
-        && [ -s "$T/example/frame_3.obj" ]; then pass=$((pass+1)); else
+if "${RUN[@]}" "$VENV/bin/python" "$ROOT/examples/python/deform.py" "$T/example" >"$T/ex" 2>&1 \
+        && grep -q '^frame 3: ' "$T/ex" && [ -s "$T/example/frame_3.obj" ]; then pass=$((pass+1)); else
     bad "examples/python/deform.py: $(tail -c 1500 "$T/ex")"; fi
 done_

@@ -146,7 +146,8 @@ for m in tube box; do
 done
 
 # render streams too
-run 0 "render: streamed evaluation \(--streaming" -- "$CLI" render "$T/s/arap.json" --frame 6 -o "$T/p.png" --streaming --size 64x48
+run 0 "render: streamed evaluation \(--streaming" -- \
+    "$CLI" render "$T/s/arap.json" --frame 6 -o "$T/p.png" --streaming --size 64x48
 [ -s "$T/p.png" ] && ok || bad "render --streaming wrote nothing"
 
 # handle-space bindings: bind --handles + apply --handles equals deform --handles (within 1e-5 of the cage
