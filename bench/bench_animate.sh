@@ -38,7 +38,8 @@ awk 'BEGIN {
         a = 4 * i + j + 1; b = 4 * i + (j + 1) % 4 + 1; c = a + 4; d = b + 4
         printf "f %d %d %d\nf %d %d %d\n", a, b, d, a, d, c }
     l = 1; r = 21
-    printf "f %d %d %d\nf %d %d %d\nf %d %d %d\nf %d %d %d\n", l, l + 2, l + 1, l, l + 3, l + 2, r, r + 1, r + 2, r, r + 2, r + 3
+    printf "f %d %d %d\nf %d %d %d\nf %d %d %d\nf %d %d %d\n", l, l + 2, l + 1, l, l + 3, l + 2,
+        r, r + 1, r + 2, r, r + 2, r + 3
 }' > "$W/cage44.obj"
 "$CLI" check "$W/cage44.obj" "$W/demo/model.obj" || exit 1
 
@@ -46,8 +47,10 @@ scene() { # FRAMES OUTPUTS
     cat <<EOF
 {"fps": 24, "frames": $1, "cage": "cage44.obj", "models": [{"path": "demo/model.obj", "name": "tube"}],
  "groups": [
-   {"vertices": [0, 1, 2, 3], "keys": [{"frame": 1, "translate": [0, 0, 0]}, {"frame": $1, "translate": [0, -0.3, 0.2]}]},
-   {"vertices": [12, 13, 14, 15], "interpolation": "smooth", "keys": [{"frame": 1, "scale": 1}, {"frame": $1, "scale": [1, 1.3, 1.3]}]},
+   {"vertices": [0, 1, 2, 3], "keys": [{"frame": 1, "translate": [0, 0, 0]},
+     {"frame": $1, "translate": [0, -0.3, 0.2]}]},
+   {"vertices": [12, 13, 14, 15], "interpolation": "smooth", "keys": [{"frame": 1, "scale": 1},
+     {"frame": $1, "scale": [1, 1.3, 1.3]}]},
    {"vertices": [20, 21, 22, 23], "interpolation": "smooth", "keys": [{"frame": 1, "translate": [0, 0, 0]},
      {"frame": $1, "translate": [-0.5, 1.2, 0], "rotate": {"axis": [0, 0, 1], "angle": 60}}]}],
  "outputs": {$2}}
@@ -58,14 +61,16 @@ scene "$OF" '"obj": "out/{model}_{frame:04}.obj"' > "$W/obj.json"
 N=$(grep -c '^v ' "$W/demo/model.obj")
 BYTES=$((N * 12))
 echo "device: $("$CLI" devices | head -n 1)"
-echo "model $N vertices, $(grep -c '^f ' "$W/demo/model.obj") triangles; cage 24 vertices, 44 triangles; 12 handles; outputs in $DIR"
+echo "model $N vertices, $(grep -c '^f ' "$W/demo/model.obj") triangles;" \
+     "cage 24 vertices, 44 triangles; 12 handles; outputs in $DIR"
 
 run_raw() {
     rm -f "$W/raw.bin"; sync; sleep 1
     local a b; a=$(now)
     dd if=/dev/zero of="$W/raw.bin" bs=$BYTES count="$PF" conv=fsync status=none || exit 1
     b=$(now); rm -f "$W/raw.bin"
-    echo "raw write: $PF x $BYTES bytes + fsync: $(awk -v a="$a" -v b="$b" 'BEGIN {printf "%.3f", b - a}') s = $(fps "$PF" "$a" "$b") frames/s"
+    echo "raw write: $PF x $BYTES bytes + fsync:" \
+         "$(awk -v a="$a" -v b="$b" 'BEGIN {printf "%.3f", b - a}') s = $(fps "$PF" "$a" "$b") frames/s"
     RAW="$RAW $(fps "$PF" "$a" "$b")"
 }
 run_anim() { # SCENE FRAMES LABEL EXTRA...
@@ -75,7 +80,8 @@ run_anim() { # SCENE FRAMES LABEL EXTRA...
     "$CLI" animate "$W/$sc" "$@" 2>"$W/err" || { cat "$W/err"; exit 1; }
     b=$(now)
     local loop; loop=$(grep -o '[0-9.]* frames/s' "$W/err" | tail -n 1)
-    echo "$label: $n frames, whole command $(awk -v a="$a" -v b="$b" 'BEGIN {printf "%.3f", b - a}') s = $(fps "$n" "$a" "$b") frames/s; frame loop $loop; $(grep -o 'evaluation [a-z]*' "$W/err" | tail -n 1)"
+    echo "$label: $n frames, whole command $(awk -v a="$a" -v b="$b" 'BEGIN {printf "%.3f", b - a}') s =" \
+         "$(fps "$n" "$a" "$b") frames/s; frame loop $loop; $(grep -o 'evaluation [a-z]*' "$W/err" | tail -n 1)"
     LAST="$(fps "$n" "$a" "$b")"
 }
 RAW=""; PC2=""; DIRECT=""; OBJ=""
@@ -87,5 +93,6 @@ for rep in 1 2; do
 done
 mean() { echo "$1" | awk '{s = 0; for (i = 1; i <= NF; i++) s += $i; printf "%.1f", s / NF}'; }
 r=$(mean "$RAW"); p=$(mean "$PC2"); q=$(mean "$DIRECT"); o=$(mean "$OBJ")
-echo "summary ($DIR): raw write $r frames/s; PC2 $p frames/s whole command (ratio $(awk -v a="$p" -v b="$r" 'BEGIN {printf "%.2f", a / b}'));" \
+echo "summary ($DIR): raw write $r frames/s;" \
+     "PC2 $p frames/s whole command (ratio $(awk -v a="$p" -v b="$r" 'BEGIN {printf "%.2f", a / b}'));" \
      "PC2 direct $q frames/s; OBJ $o frames/s"

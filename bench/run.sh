@@ -115,7 +115,8 @@ COMMIT=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
 [ "$COMMIT" != unknown ] && ! git diff --quiet HEAD -- src kernels include bench 2>/dev/null &&
     COMMIT="$COMMIT+uncommitted changes"
 cat >"$RAW/run.json" <<EOF
-{"mode": "$MODE", "date": "$(date -u '+%Y-%m-%d %H:%M UTC')", "commit": "$COMMIT", "data": "real models from ${DATA:-nowhere: generated stand-ins}",
+{"mode": "$MODE", "date": "$(date -u '+%Y-%m-%d %H:%M UTC')", "commit": "$COMMIT",
+ "data": "real models from ${DATA:-nowhere: generated stand-ins}",
  "nproc": $NPROC, "threads": "$THREADS", "load_start": "$LOAD_START", "load_end": "$(load)", "seconds": $SECS,
  "steps": [$STEPS], "wrong_steps": $WRONG, "failed_steps": $FAILED, "wrong_results": 0}
 EOF

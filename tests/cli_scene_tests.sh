@@ -74,7 +74,8 @@ cat > "$T/s/scene.json" <<'EOF'
      {"frame": 1, "translate": [0, 0, 0]},
      {"frame": 10, "translate": [0, 0.8, 0.2], "rotate": {"axis": [0, 0, 1], "angle": 40}},
      {"frame": 20, "translate": [-0.3, 1.5, 0], "rotate": {"axis": [0, 0, 1], "angle": 80}, "scale": 1.2}]},
-   {"name": "middle", "vertices": [16, 17, 18, 19], "keys": [{"frame": 1, "scale": 1}, {"frame": 20, "scale": [1, 1.4, 1.4]}]}],
+   {"name": "middle", "vertices": [16, 17, 18, 19], "keys": [{"frame": 1, "scale": 1},
+     {"frame": 20, "scale": [1, 1.4, 1.4]}]}],
  "outputs": {"pc2": "out/{model}.pc2", "obj": "out/{model}_{frame:03}.obj",
              "cage_obj": "out/cage_{frame}.obj", "cage_pc2": "out/cage.pc2"}}
 EOF
@@ -179,7 +180,9 @@ cmp -s "$T/a.txt" "$T/b.txt" && ok || bad "a group without keys moved"
 
 # a bind file gives the same bytes as binding at run time; a bind file alone is enough
 expect 0 "" "" -- "$CLI" bind "$T/s/tube.obj" "$D/cage.obj" -o "$T/s/tube.cgb" -q
-sed 's|{"path": "tube.obj"}, {"path": "box.obj"}|{"path": "tube.obj", "bind": "tube.cgb"}, {"bind": "tube.cgb", "name": "box"}|' "$S" > "$T/s/bound.json"
+models='{"path": "tube.obj"}, {"path": "box.obj"}'
+bound_models='{"path": "tube.obj", "bind": "tube.cgb"}, {"bind": "tube.cgb", "name": "box"}'
+sed "s|$models|$bound_models|" "$S" > "$T/s/bound.json"
 expect 0 "" "" -- "$CLI" animate "$T/s/bound.json" -o "$T/bound" -q
 cmp -s "$T/bound/out/tube.pc2" "$P" && ok || bad "bind file output differs"
 cmp -s "$T/bound/out/box.pc2" "$P" && ok || bad "bind-file-only model differs"
@@ -255,7 +258,8 @@ expect 4 "cannot open" "$T/x.pc2" -- "$CLI" pc2-merge "$T/x.pc2" "$T/none.pc2"
 expect 2 "expected: cagedeform pc2-merge" "" -- "$CLI" pc2-merge "$T/x.pc2"
 
 # a failure midway: the finished frames stay, the message names the frame
-sed 's|"obj": "out/{model}_{frame:03}.obj"|"obj": "seq/{frame}/{model}.obj"|; s|"cage_obj": "out/cage_{frame}.obj", ||' "$S" > "$T/s/mid.json"
+sed -e 's|"obj": "out/{model}_{frame:03}.obj"|"obj": "seq/{frame}/{model}.obj"|' \
+    -e 's|"cage_obj": "out/cage_{frame}.obj", ||' "$S" > "$T/s/mid.json"
 mkdir -p "$T/mid/seq" && echo blocker > "$T/mid/seq/0005"
 expect 4 "frame 5 failed: .*seq/0005/tube.obj" "" -- "$CLI" animate "$T/s/mid.json" -o "$T/mid" --threads 1
 check "frames before the failure kept" [ -s "$T/mid/seq/0004/tube.obj" ] && [ -s "$T/mid/seq/0004/box.obj" ]

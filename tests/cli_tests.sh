@@ -45,7 +45,8 @@ cmp -s "$T/a.obj" "$T/c.obj" && ok || bad "apply --model output differs"
 expect 0 "" "" -- "$CLI" deform "$D/model.obj" "$D/cage.obj" "$D/cage_bulge.obj" -o "$T/r.obj" --backend reference \
     --precision double -q
 expect 0 "" "" -- "$CLI" apply "$T/m.cgb" "$D/cage_bulge.obj" -o "$T/o.obj" -q
-diff_max=$(paste -d' ' <(grep '^v ' "$T/r.obj") <(grep '^v ' "$T/o.obj") | awk '{for(i=2;i<=4;i++){d=$i-$(i+4); if(d<0)d=-d; if(d>m)m=d}} END {print m+0}')
+diff_max=$(paste -d' ' <(grep '^v ' "$T/r.obj") <(grep '^v ' "$T/o.obj") |
+    awk '{for(i=2;i<=4;i++){d=$i-$(i+4); if(d<0)d=-d; if(d>m)m=d}} END {print m+0}')
 awk -v d="$diff_max" 'BEGIN {exit !(d < 1e-4)}' && ok || bad "reference vs OpenCL differ by $diff_max"
 
 # bad inputs: exit code, message, nothing written
@@ -55,8 +56,10 @@ expect 3 "not closed" "$T/x.cgb" -- "$CLI" bind "$D/model.obj" "$T/open.obj" -o 
 expect 3 "open.obj" "$T/x.cgb" -- "$CLI" bind "$D/model.obj" "$T/open.obj" -o "$T/x.cgb"
 # a cage whose triangles have vertices of their own is closed only once they are welded: the command line
 # (not the library) suggests --weld, and --weld makes it valid
-awk '/^v / {v[++n] = $0} /^f / {for (k = 2; k <= 4; k++) {split($k, c, "/"); print v[c[1]]}; f = f sprintf("f %d %d %d\n", m + 1, m + 2, m + 3); m += 3} END {printf "%s", f}' \
-    "$D/cage.obj" > "$T/unwelded.obj"
+awk '/^v / {v[++n] = $0}
+     /^f / {for (k = 2; k <= 4; k++) {split($k, c, "/"); print v[c[1]]}
+            f = f sprintf("f %d %d %d\n", m + 1, m + 2, m + 3); m += 3}
+     END {printf "%s", f}' "$D/cage.obj" > "$T/unwelded.obj"
 expect 3 "not closed.*weld them first: --weld" "" -- "$CLI" check "$T/unwelded.obj"
 expect 3 "not closed.*weld them first: --weld" "$T/x.cgb" -- "$CLI" bind "$D/model.obj" "$T/unwelded.obj" -o "$T/x.cgb"
 expect 0 "valid cage" "" -- "$CLI" check "$T/unwelded.obj" --weld
@@ -78,7 +81,9 @@ if [ -w /dev/full ] && [ -c /dev/full ]; then
 fi
 
 # cage solve from handles, and its refusals (line numbers, nothing written)
-printf '# fix the left ring, lift the right one\n0 -2.12 -0.62 -0.62\n1 -2.12 0.62 -0.62\n2 -2.12 0.62 0.62\n3 -2.12 -0.62 0.62\n32 2.12 0.38 -0.62\n33 2.12 1.62 -0.62\n34 2.12 1.62 0.62\n35 2.12 0.38 0.62\n' > "$T/h.txt"
+{ printf '# fix the left ring, lift the right one\n'
+  printf '0 -2.12 -0.62 -0.62\n1 -2.12 0.62 -0.62\n2 -2.12 0.62 0.62\n3 -2.12 -0.62 0.62\n'
+  printf '32 2.12 0.38 -0.62\n33 2.12 1.62 -0.62\n34 2.12 1.62 0.62\n35 2.12 0.38 0.62\n'; } > "$T/h.txt"
 expect 0 "" "" -- "$CLI" cage "$D/cage.obj" "$T/h.txt" -o "$T/dc.obj" -q
 v34=$(grep '^v ' "$T/dc.obj" | sed -n 35p)
 [ "$(echo "$v34" | awk '{print ($3 > 1.3 && $3 < 1.9) ? "ok" : "no"}')" = ok ] && ok ||
@@ -110,7 +115,9 @@ printf '0 0 0 0\n' > "$T/auto_h.txt"
 expect 0 "" "" -- "$CLI" deform "$D/model.obj" --autocage 60 --autocage-output "$T/auto2.obj" \
     --handles "$T/auto_h.txt" -o "$T/ad.obj" -q
 cmp -s "$T/auto.obj" "$T/auto2.obj" && ok || bad "autocage is not deterministic (deform --autocage made another cage)"
-printf '{"frames": 3, "models": ["%s"], "groups": [{"vertices": [0, 1], "keys": [{"frame": 1, "translate": [0, 0, 0]}, {"frame": 3, "translate": [0, 0.2, 0]}]}], "outputs": {"pc2": "%s"}}\n' "$D/model.obj" "$T/auto.pc2" > "$T/auto_scene.json"
+printf '{"frames": 3, "models": ["%s"], "groups": [{"vertices": [0, 1], "keys": [%s]}], "outputs": {"pc2": "%s"}}\n' \
+    "$D/model.obj" '{"frame": 1, "translate": [0, 0, 0]}, {"frame": 3, "translate": [0, 0.2, 0]}' "$T/auto.pc2" \
+    > "$T/auto_scene.json"
 expect 3 'needs "cage"' "$T/auto.pc2" -- "$CLI" animate "$T/auto_scene.json"
 expect 0 "" "" -- "$CLI" animate "$T/auto_scene.json" --autocage 60 -q
 [ "$(stat -c %s "$T/auto.pc2" 2>/dev/null)" = $((32 + 3 * 12 * $(grep -c '^v ' "$D/model.obj"))) ] && ok ||

@@ -112,7 +112,8 @@ done
 [ -z "$missing_man" ] && ok || bad "in --help but not in the man page:$missing_man"
 # options the pages name that --help does not know (pkg-config's and make's own are not the CLI's)
 unknown=""
-for o in $( { grep -oE -- '--[a-z][a-z0-9-]*' <<<"$cli_md"; grep -oE -- '--[a-z][a-z0-9-]*' <<<"$man_text"; } | sort -u); do
+for o in $( { grep -oE -- '--[a-z][a-z0-9-]*' <<<"$cli_md"; grep -oE -- '--[a-z][a-z0-9-]*' <<<"$man_text"; } |
+        sort -u); do
     case "$o" in --static|--libs|--cflags|--help|--version) continue ;; esac
     grep -qxF -- "$o" <<<"$options" || unknown="$unknown $o"
 done

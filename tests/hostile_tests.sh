@@ -53,14 +53,16 @@ F=$(printf 'f %s\n' "1 3 2" "1 4 3" "5 6 7" "5 7 8" "1 2 6" "1 6 5" "4 8 7" "4 7
 printf '%s\n%s\n' "$V" "$F" > cage.obj
 { echo "$V" | awk '{print $1, $2*0.5, $3*0.5, $4*0.5}'; echo "$F"; } > model.obj
 { echo "$V" | awk '{print $1, $2*1.2, $3*1.1, $4}'; echo "$F"; } > deformed.obj
-awk 'BEGIN { for (i = 0; i < 20; i++) for (j = 0; j < 20; j++) for (k = 0; k < 20; k++) printf "v %g %g %g\n", -0.9 + i * 0.09, -0.9 + j * 0.09, -0.9 + k * 0.09;
+awk 'BEGIN { for (i = 0; i < 20; i++) for (j = 0; j < 20; j++) for (k = 0; k < 20; k++)
+                 printf "v %g %g %g\n", -0.9 + i * 0.09, -0.9 + j * 0.09, -0.9 + k * 0.09;
              for (i = 1; i + 2 <= 8000; i += 3) printf "f %d %d %d\n", i, i + 1, i + 2 }' > grid.obj
 printf '0 0 0 0\n7 1.5 1.5 1.5\n' > handles.txt
 "$CLI" bind model.obj cage.obj -o m.cgb -q --backend reference 2>/dev/null ||
     { echo "cannot bind" >&2; echo "0 passed, 1 failed"; exit 1; }
 "$CLI" bind grid.obj cage.obj -o grid.cgb -q --backend reference 2>/dev/null
 cp cage.obj cage.orig; cp model.obj model.orig
-G='"groups": [{"vertices": [0, 1]}, {"vertices": [6, 7], "keys": [{"frame": 1, "translate": [0, 0, 0]}, {"frame": 4, "translate": [0.5, 0.2, 1]}]}]'
+G='"groups": [{"vertices": [0, 1]}, {"vertices": [6, 7], "keys": [{"frame": 1, "translate": [0, 0, 0]}, '
+G+='{"frame": 4, "translate": [0.5, 0.2, 1]}]}]'
 HEAD='"frames": 4, "cage": "cage.obj", "models": [{"path": "model.obj", "name": "m"}]'
 scene() { printf '{%s, %s, "outputs": {%s}}' "$HEAD" "$G" "$2" > "$1"; }
 
@@ -172,7 +174,9 @@ expect 4 "fs2.obj: File too large" out/fs2.obj -- \
     fsize 16 "$CLI" apply grid.cgb deformed.obj -o out/fs2.obj --backend reference -q
 cat > long.json <<'EOF'
 {"frames": 60, "cage": "cage.obj", "models": [{"path": "grid.obj", "name": "m"}],
- "groups": [{"vertices": [0, 1]}, {"vertices": [6, 7], "keys": [{"frame": 1, "translate": [0, 0, 0]}, {"frame": 60, "translate": [0.5, 0.2, 1]}]}],
+ "groups": [{"vertices": [0, 1]},
+            {"vertices": [6, 7], "keys": [{"frame": 1, "translate": [0, 0, 0]},
+                                          {"frame": 60, "translate": [0.5, 0.2, 1]}]}],
  "outputs": {"pc2": "fsa/m.pc2"}}
 EOF
 expect 4 "File too large" fsa/m.pc2 -- fsize 1024 "$CLI" animate long.json -q --backend reference
@@ -200,12 +204,14 @@ expect 0 "warning: PoCL's kernel cache folder cannot be written .*afile/sub.*tem
 [ -s out/pc.obj ] && ok || bad "no output with an unwritable PoCL cache"
 [ "$(ls -d /tmp/cagedeform-pocl-* 2>/dev/null | wc -l)" = "$before" ] && ok || bad "the temporary PoCL cache was left"
 
-# ---------------------------------------------------------------- address-space limit, repeated (a hang or an abort is intermittent)
+# ---------------------------------------------------------------- address-space limit, repeated
+# (a hang or an abort is intermittent)
 if [ -z "$ASAN" ]; then
     for i in 1 2 3 4 5; do
         expect 4 "address.space" out/as.obj -- \
             timeout 60 bash -c "ulimit -v 300000; exec \"$CLI\" apply m.cgb deformed.obj -o out/as.obj -q"
-        expect 0 "" "" -- timeout 60 bash -c "ulimit -v 200000; exec \"$CLI\" deform model.obj cage.obj deformed.obj -o out/as_ref.obj -q --backend reference"
+        ref="deform model.obj cage.obj deformed.obj -o out/as_ref.obj -q --backend reference"
+        expect 0 "" "" -- timeout 60 bash -c "ulimit -v 200000; exec \"$CLI\" $ref"
     done
 else
     skipped "address-space limits: not under AddressSanitizer (it maps terabytes of shadow memory)"
@@ -222,32 +228,44 @@ expect 3 "wrap.pc2: bad counts in the header: 1073741824 points x 1431655766 sam
 expect 3 "wrap.pc2: bad counts" mw.pc2 -- "$CLI" pc2-merge mw.pc2 wrap.pc2
 pc2 neg.pc2 -5 1 1 2 0 2>/dev/null; expect 3 "neg.pc2: bad counts" "" -- "$CLI" pc2-info neg.pc2
 pc2 a.pc2 2 1000000 1 10; pc2 gap.pc2 2 1000011 1 5; pc2 over.pc2 2 1000009 1 5; pc2 next.pc2 2 1000010 1 5
-expect 3 "a.pc2 ends at frame 1000009, gap.pc2 starts at frame 1000011: frames are missing in between .1000010 to 1000010" mg.pc2 -- \
+msg="a.pc2 ends at frame 1000009, gap.pc2 starts at frame 1000011"
+expect 3 "$msg: frames are missing in between .1000010 to 1000010" mg.pc2 -- \
     "$CLI" pc2-merge mg.pc2 a.pc2 gap.pc2
 expect 3 "over.pc2 starts at frame 1000009, but a.pc2 covers frames 1000000 to 1000009: the parts overlap" mo.pc2 -- \
     "$CLI" pc2-merge mo.pc2 over.pc2 a.pc2
 expect 0 "" "" -- "$CLI" pc2-merge mn.pc2 next.pc2 a.pc2 -q
-"$CLI" pc2-info mn.pc2 | grep -q "15 samples, start frame 1000000, .*frames 1000000 to 1000014" && ok || bad "merge near 1e6: $("$CLI" pc2-info mn.pc2)"
+"$CLI" pc2-info mn.pc2 | grep -q "15 samples, start frame 1000000, .*frames 1000000 to 1000014" && ok ||
+    bad "merge near 1e6: $("$CLI" pc2-info mn.pc2)"
 pc2 c.pc2 2 16777210 1 7; pc2 d.pc2 2 16777218 1 2
-expect 3 "next part would have to start at frame 16777217, which PC2's 32-bit float start frame cannot hold .* 2\^24 = 16777216" md.pc2 -- \
+msg="next part would have to start at frame 16777217, which PC2's 32-bit float start frame cannot hold"
+expect 3 "$msg .* 2\^24 = 16777216" md.pc2 -- \
     "$CLI" pc2-merge md.pc2 c.pc2 d.pc2
-printf '{"start": 16777217, "frames": 3, "cage": "cage.obj", "models": [{"path": "model.obj", "name": "m"}], %s, "outputs": {"pc2": "big/m.pc2"}}' "$G" | sed 's/"frame": 1,/"frame": 16777217,/; s/"frame": 4,/"frame": 16777219,/' > s_start.json
+printf '{"start": 16777217, "frames": 3, "cage": "cage.obj", "models": [%s], %s, %s}' \
+    '{"path": "model.obj", "name": "m"}' "$G" '"outputs": {"pc2": "big/m.pc2"}' |
+    sed 's/"frame": 1,/"frame": 16777217,/; s/"frame": 4,/"frame": 16777219,/' > s_start.json
 if "$CLI" animate s_start.json -q --backend reference >/dev/null 2>"$T/stderr" || grep -q "start" "$T/stderr"; then
-    expect 3 "frame 16777217 cannot start a point cache: .*2\^24 = 16777216" big -- "$CLI" animate s_start.json -q --backend reference
+    expect 3 "frame 16777217 cannot start a point cache: .*2\^24 = 16777216" big -- \
+        "$CLI" animate s_start.json -q --backend reference
 else
     skipped "a scene starting at frame 16777217: $(head -c 200 "$T/stderr")"
 fi
 # bind file counts: bounded before any product is formed
-cp m.cgb huge.cgb; printf '\xff\xff\xff\x3f\x00\x00\x00\x00\x00\x00\x00\x01' | dd of=huge.cgb bs=1 seek=16 conv=notrunc status=none
+cp m.cgb huge.cgb; printf '\xff\xff\xff\x3f\x00\x00\x00\x00\x00\x00\x00\x01' |
+    dd of=huge.cgb bs=1 seek=16 conv=notrunc status=none
 expect 3 "huge.cgb: implausible counts" out/h.obj -- "$CLI" apply huge.cgb deformed.obj -o out/h.obj
 
 # ---------------------------------------------------------------- results that overflow float
 { echo "$V" | awk '{print $1, $2*1e300, $3*1e300, $4*1e300}'; echo "$F"; } > huge.obj
-expect 3 "vertex 1 of the deformed model is not finite .*overflows float" out/inf.obj -- "$CLI" apply m.cgb huge.obj -o out/inf.obj
-expect 3 "vertex 1 of the deformed model is not finite" out/inf2.obj -- "$CLI" deform model.obj cage.obj huge.obj -o out/inf2.obj
-printf '{%s, "groups": [{"vertices": [0, 1]}, {"vertices": [6, 7], "keys": [{"frame": 1, "translate": [0, 0, 0]}, {"frame": 4, "translate": [1e39, 1e39, 1e39]}]}], "outputs": {"pc2": "inf/m.pc2", "obj": "inf/m_{frame}.obj"}}' "$HEAD" > s_over.json
+expect 3 "vertex 1 of the deformed model is not finite .*overflows float" out/inf.obj -- \
+    "$CLI" apply m.cgb huge.obj -o out/inf.obj
+expect 3 "vertex 1 of the deformed model is not finite" out/inf2.obj -- \
+    "$CLI" deform model.obj cage.obj huge.obj -o out/inf2.obj
+printf '{%s, "groups": [{"vertices": [0, 1]}, {"vertices": [6, 7], "keys": [%s]}], %s}' "$HEAD" \
+    '{"frame": 1, "translate": [0, 0, 0]}, {"frame": 4, "translate": [1e39, 1e39, 1e39]}' \
+    '"outputs": {"pc2": "inf/m.pc2", "obj": "inf/m_{frame}.obj"}' > s_over.json
 for e in direct affine; do
-    expect 3 "frame [0-9]+ failed: vertex [0-9]+ of model m is not finite .coordinate [0-9] overflows float" inf/m.pc2 -- \
+    msg="frame [0-9]+ failed: vertex [0-9]+ of model m is not finite .coordinate [0-9] overflows float"
+    expect 3 "$msg" inf/m.pc2 -- \
         "$CLI" animate s_over.json -q --evaluation $e --backend reference
     grep -rl "inf" inf 2>/dev/null | grep -q . && bad "an output holds inf" || ok
 done
@@ -255,7 +273,9 @@ done
 # ---------------------------------------------------------------- signals
 cat > hup.json <<'EOF'
 {"frames": 400, "cage": "cage.obj", "models": [{"path": "grid.obj", "name": "m"}],
- "groups": [{"vertices": [0, 1]}, {"vertices": [6, 7], "keys": [{"frame": 1, "translate": [0, 0, 0]}, {"frame": 400, "translate": [0.5, 0.2, 1]}]}],
+ "groups": [{"vertices": [0, 1]},
+            {"vertices": [6, 7], "keys": [{"frame": 1, "translate": [0, 0, 0]},
+                                          {"frame": 400, "translate": [0.5, 0.2, 1]}]}],
  "outputs": {"obj": "frames/m_{frame:04}.obj", "pc2": "m.pc2"}}
 EOF
 "$CLI" animate hup.json -o hup -q --backend reference >"$T/stdout" 2>"$T/stderr" &
@@ -269,7 +289,8 @@ elif [ "$arc" = 6 ] && grep -q "interrupted after" "$T/stderr"; then ok
 else bad "SIGHUP: exit $arc: $(head -c 300 "$T/stderr")"; fi
 no_temporaries hup
 done_to=$(sed -n 's/.*frames 1 to \([0-9]*\) are complete.*/\1/p' "$T/stderr")
-[ -z "$done_to" ] || "$CLI" pc2-info hup/m.pc2 2>&1 | grep -q "$done_to samples" && ok || bad "after SIGHUP the cache does not hold the $done_to frames"
+[ -z "$done_to" ] || "$CLI" pc2-info hup/m.pc2 2>&1 | grep -q "$done_to samples" && ok ||
+    bad "after SIGHUP the cache does not hold the $done_to frames"
 # the output folder removed while animate runs: a true message, nothing claimed that is not there
 "$CLI" animate hup.json -o gone -q --backend reference >"$T/stdout" 2>"$T/stderr" &
 apid=$!
@@ -283,7 +304,8 @@ else
     if grep -oE -- "--frames [0-9]+:[0-9]+" "$T/stderr" | awk -F'[ :]' '$2 > $3 {b=1} END {exit !b}'; then
         bad "removed output folder: an impossible rerun range: $(grep -- --frames "$T/stderr")"
     else ok; fi
-    grep -qE "rerun with --frames 1:400|continue with --frames [0-9]+:400|no frame was completed" "$T/stderr" && ok || bad "removed output folder: no rerun advice: $(head -c 400 "$T/stderr")"
+    grep -qE "rerun with --frames 1:400|continue with --frames [0-9]+:400|no frame was completed" "$T/stderr" && ok ||
+        bad "removed output folder: no rerun advice: $(head -c 400 "$T/stderr")"
     [ -e gone ] && [ -n "$(find gone -name '*.tmp.*')" ] && bad "temporaries left in gone" || ok
 fi
 
@@ -310,11 +332,15 @@ for h in h_bom h_cr h_noeol; do
 done
 printf '0 0 0 0\r\r9 1 1 1\r' > h_crline.txt
 expect 3 "h_crline.txt:3: handle index 9 is out of range" "" -- "$CLI" cage cage.obj h_crline.txt -o out/hcr.obj
-awk 'BEGIN { srand(7); for (i = 0; i < 60; i++) printf "v %.6f %.6f %.6f\n", rand() - 0.5, rand() - 0.5, 2 * (rand() - 0.5) }' > cloud.obj
-expect 0 "cloud_cage.obj: [0-9]+ triangles" "" -- "$CLI" autocage cloud.obj -o cloud_cage.obj --resolution 24 --triangles 60 -q
+awk 'BEGIN { srand(7); for (i = 0; i < 60; i++)
+                 printf "v %.6f %.6f %.6f\n", rand() - 0.5, rand() - 0.5, 2 * (rand() - 0.5) }' > cloud.obj
+expect 0 "cloud_cage.obj: [0-9]+ triangles" "" -- \
+    "$CLI" autocage cloud.obj -o cloud_cage.obj --resolution 24 --triangles 60 -q
 expect 0 "valid cage" "" -- "$CLI" check cloud_cage.obj
-expect 2 "--triangles needs a triangle count from 12 to 10000000, not '100000000'" "" -- "$CLI" autocage cloud.obj -o x.obj --triangles 100000000
-expect 2 "--triangles needs a triangle count from 12 to 10000000" "" -- "$CLI" autocage cloud.obj -o x.obj --triangles 11
+expect 2 "--triangles needs a triangle count from 12 to 10000000, not '100000000'" "" -- \
+    "$CLI" autocage cloud.obj -o x.obj --triangles 100000000
+expect 2 "--triangles needs a triangle count from 12 to 10000000" "" -- \
+    "$CLI" autocage cloud.obj -o x.obj --triangles 11
 
 # ---------------------------------------------------------------- nothing destroyed
 same cage.obj cage.orig "the cage"

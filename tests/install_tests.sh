@@ -17,7 +17,8 @@ skipped() { skip=$((skip+1)); echo "  skipped: $*" >&2; }
 check() { local what=$1; shift; if "$@" >"$T/log" 2>&1; then ok; else bad "$what: $(tail -c 1500 "$T/log")"; fi; }
 
 echo "install tests"
-VERSION=$(sed -n 's/^#define CAGEDEFORM_VERSION_\(MAJOR\|MINOR\|PATCH\) \([0-9]*\).*/\2/p' include/cagedeform.h | paste -sd.)
+VERSION=$(sed -n 's/^#define CAGEDEFORM_VERSION_\(MAJOR\|MINOR\|PATCH\) \([0-9]*\).*/\2/p' include/cagedeform.h |
+    paste -sd.)
 MAKE_ARGS=(-s --no-print-directory BUILD="$BUILD")
 
 # A sanitizer build needs the same flags to link an executable against it.
@@ -154,7 +155,9 @@ for kind in shared static; do
 done
 cmp -s out_shared_reference out_static_reference && ok || bad "shared and static example outputs differ"
 if [ -f out_shared_opencl ]; then
-    diff_max=$(paste -d' ' out_shared_reference out_shared_opencl | awk '$1 == "frame" {for (i = 5; i <= 7; i++) {d = $i - $(i + 7); if (d < 0) d = -d; if (d > m) m = d}} END {print m + 0}')
+    diff_max=$(paste -d' ' out_shared_reference out_shared_opencl |
+        awk '$1 == "frame" {for (i = 5; i <= 7; i++) {d = $i - $(i + 7); if (d < 0) d = -d; if (d > m) m = d}}
+             END {print m + 0}')
     awk -v d="$diff_max" 'BEGIN {exit !(d < 1e-4)}' && ok || bad "example: reference and OpenCL differ by $diff_max"
 fi
 
@@ -215,8 +218,9 @@ elif ! command -v valgrind >/dev/null; then
     skipped "valgrind is not installed (apt-get install valgrind)"
 else
     for kind in shared static; do
-        if valgrind -q --leak-check=full --show-leak-kinds=definite,indirect,possible --errors-for-leak-kinds=definite,indirect,possible \
-            --error-exitcode=1 ./embed_$kind reference >"vg_out_$kind" 2>"vg_$kind"; then ok; else
+        if valgrind -q --leak-check=full --show-leak-kinds=definite,indirect,possible \
+            --errors-for-leak-kinds=definite,indirect,possible --error-exitcode=1 \
+            ./embed_$kind reference >"vg_out_$kind" 2>"vg_$kind"; then ok; else
             bad "valgrind embed_$kind reference: $(head -c 2000 "vg_$kind")"; fi
         cmp -s "vg_out_$kind" out_shared_reference && ok || bad "embed_$kind output differs under valgrind"
     done

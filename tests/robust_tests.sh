@@ -23,7 +23,8 @@ pass=0; fail=0; skip=0
 ok()   { pass=$((pass+1)); }
 bad()  { fail=$((fail+1)); echo "  FAIL robust: $*" >&2; }
 skipped() { skip=$((skip+1)); echo "  skipped: $*" >&2; }
-SANITIZER='ERROR: AddressSanitizer|ERROR: LeakSanitizer|runtime error:|UndefinedBehaviorSanitizer|AddressSanitizer:DEADLYSIGNAL'
+SANITIZER='ERROR: AddressSanitizer|ERROR: LeakSanitizer|runtime error:|UndefinedBehaviorSanitizer'
+SANITIZER+='|AddressSanitizer:DEADLYSIGNAL'
 
 # check CODE PATTERN OUT -- command...: runs the command (stdout/stderr kept
 # in $T/stdout, $T/stderr) and sets WHY to "" if it behaved, else to why not.
@@ -92,7 +93,9 @@ printf '0 0 0 0\n7 1.5 1.5 1.5\n' > handles.txt
 # pseudo-random bytes, the same every run (an LCG)
 garbage() {
     local n=$1 x=12345 s="" i
-    for ((i = 0; i < n; i++)); do x=$(( (x * 1103515245 + 12345) & 0x7fffffff )); s="$s\\$(printf '%03o' $(( (x >> 16) & 255 )))"; done
+    for ((i = 0; i < n; i++)); do
+        x=$(( (x * 1103515245 + 12345) & 0x7fffffff )); s="$s\\$(printf '%03o' $(( (x >> 16) & 255 )))"
+    done
     printf "$s"
 }
 # FNV-1a 64 over the payload words (docs/formats.md "Bind file"), written at offset 48
@@ -291,7 +294,8 @@ expect 0 "" "" -- "$CLI" apply m.cgb deformed.obj --model model.obj -o out/good_
 
 # ---------------------------------------------------------------- scene files (animate)
 if "$CLI" --help 2>&1 | grep -q animate; then
-    G='"groups": [{"vertices": [0, 1]}, {"vertices": [6, 7], "keys": [{"frame": 1, "translate": [0, 0, 0]}, {"frame": 4, "translate": [0.5, 0.2, 1]}]}]'
+    G='"groups": [{"vertices": [0, 1]}, {"vertices": [6, 7], "keys": [{"frame": 1, "translate": [0, 0, 0]}, '
+    G+='{"frame": 4, "translate": [0.5, 0.2, 1]}]}]'
     O='"outputs": {"obj": "f_{frame}.obj", "pc2": "m.pc2"}'
     HEAD='"frames": 4, "cage": "cage.obj", "models": ["model.obj"]'
     s_case() { # NAME JSON PATTERN [CODE]
@@ -325,11 +329,14 @@ if "$CLI" --help 2>&1 | grep -q animate; then
         "groups\[1\].vertices\[0\]: cage vertex 1 is already in groups\[0\]"
     s_case s_allhandles "{$HEAD, \"groups\": [{\"vertices\": [0, 1, 2, 3, 4, 5, 6, 7]}], $O}" \
         "groups: every cage vertex is a handle"
-    s_case s_order "{$HEAD, \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": 3, \"translate\": [0, 0, 0]}, {\"frame\": 2, \"translate\": [0, 0, 0]}]}], $O}" \
+    K='[{"frame": 3, "translate": [0, 0, 0]}, {"frame": 2, "translate": [0, 0, 0]}]'
+    s_case s_order "{$HEAD, \"groups\": [{\"vertices\": [0], \"keys\": $K}], $O}" \
         "groups\[0\].keys\[1\].frame: 2 is not after the previous key's frame 3"
     s_case s_vec "{$HEAD, \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": 1, \"translate\": [0, 0]}]}], $O}" \
         "groups\[0\].keys\[0\].translate: expected an array of 3 numbers"
-    s_case s_axis "{$HEAD, \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": 1, \"rotate\": {\"axis\": [0, 0, 0], \"angle\": 5}}]}], $O}" "groups\[0\].keys\[0\].rotate.axis: the axis has no direction"
+    K='[{"frame": 1, "rotate": {"axis": [0, 0, 0], "angle": 5}}]'
+    s_case s_axis "{$HEAD, \"groups\": [{\"vertices\": [0], \"keys\": $K}], $O}" \
+        "groups\[0\].keys\[0\].rotate.axis: the axis has no direction"
     s_case s_pattern "{$HEAD, $G, \"outputs\": {\"obj\": \"f.obj\"}}" "outputs.obj: \"f.obj\" needs \{frame\}"
     s_case s_placeholder "{$HEAD, $G, \"outputs\": {\"obj\": \"f{frme}.obj\"}}" "outputs.obj: unknown placeholder"
     s_case s_samename "{\"frames\": 4, \"cage\": \"cage.obj\", \"models\": [\"model.obj\", \"model.obj\"], $G, $O}" \
@@ -347,7 +354,8 @@ if "$CLI" --help 2>&1 | grep -q animate; then
     s_case s_otherbind "{\"frames\": 4, \"cage\": \"d_swap.obj\", \"models\": [{\"bind\": \"m.cgb\"}], $G, $O}" \
         "d_swap.obj|m.cgb|match|topology"
     # finite but huge keys: the targets overflow (the message names the frame and the handle, not the file)
-    printf '%s' "{$HEAD, \"groups\": [{\"vertices\": [0, 1]}, {\"vertices\": [6, 7], \"keys\": [{\"frame\": 1, \"translate\": [1e308, 0, 0], \"scale\": 1e308}, {\"frame\": 4, \"translate\": [-1e308, 1e308, 1]}]}], $O}" > s_inf.json
+    K='[{"frame": 1, "translate": [1e308, 0, 0], "scale": 1e308}, {"frame": 4, "translate": [-1e308, 1e308, 1]}]'
+    printf '%s' "{$HEAD, \"groups\": [{\"vertices\": [0, 1]}, {\"vertices\": [6, 7], \"keys\": $K}], $O}" > s_inf.json
     expect 3 "frame 1 failed: .*vertex 6.* not finite" out/s_inf -- "$CLI" animate s_inf.json -o out/s_inf -q
     expect 4 "cannot open no-such.json" out/s_none -- "$CLI" animate no-such.json -o out/s_none
 else
@@ -402,7 +410,8 @@ if mknod full c 1 7 2>/dev/null && (echo x > full) 2>&1 | grep -q "No space left
 else
     skipped "a full device: cannot make a device node here (mknod c 1 7)"
 fi
-awk 'BEGIN { for (i = 0; i < 20; i++) for (j = 0; j < 20; j++) for (k = 0; k < 20; k++) printf "v %g %g %g\n", -0.9 + i * 0.09, -0.9 + j * 0.09, -0.9 + k * 0.09;
+awk 'BEGIN { for (i = 0; i < 20; i++) for (j = 0; j < 20; j++) for (k = 0; k < 20; k++)
+                 printf "v %g %g %g\n", -0.9 + i * 0.09, -0.9 + j * 0.09, -0.9 + k * 0.09;
              for (i = 1; i + 2 <= 8000; i += 3) printf "f %d %d %d\n", i, i + 1, i + 2 }' > grid.obj
 "$CLI" bind grid.obj cage.obj -o grid.cgb -q --backend reference 2>/dev/null
 fsize() { (trap '' XFSZ; ulimit -f 16; exec "$@"); }   # 16 KiB (bash counts 1024-byte blocks)
@@ -442,7 +451,8 @@ if "$CLI" --help 2>&1 | grep -q animate; then
     cat > long.json <<'EOF'
 {"frames": 400, "cage": "cage.obj", "models": [{"path": "grid.obj", "name": "m"}],
  "groups": [{"vertices": [0, 1]},
-            {"vertices": [6, 7], "keys": [{"frame": 1, "translate": [0, 0, 0]}, {"frame": 400, "translate": [0.5, 0.2, 1]}]}],
+            {"vertices": [6, 7], "keys": [{"frame": 1, "translate": [0, 0, 0]},
+                                          {"frame": 400, "translate": [0.5, 0.2, 1]}]}],
  "outputs": {"obj": "frames/m_{frame:04}.obj", "pc2": "m.pc2"}}
 EOF
     "$CLI" animate long.json -o anim -q --backend reference >"$T/stdout" 2>"$T/stderr" &

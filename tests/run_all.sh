@@ -30,7 +30,8 @@ bash tests/timings_tests.sh "$BUILD" 2>&1 | tee -a "$out"
 timings_rc=${PIPESTATUS[0]}
 p=$(grep -E '^[0-9]+ passed, [0-9]+ failed' "$out" | awk '{s+=$1} END {print s+0}')
 f=$(grep -E '^[0-9]+ passed, [0-9]+ failed' "$out" | awk '{s+=$3} END {print s+0}')
-k=$(grep -E '^[0-9]+ passed, [0-9]+ failed' "$out" | sed -n 's/.*, \([0-9]*\) skipped.*/\1/p' | awk '{s+=$1} END {print s+0}')
+k=$(grep -E '^[0-9]+ passed, [0-9]+ failed' "$out" | sed -n 's/.*, \([0-9]*\) skipped.*/\1/p' |
+    awk '{s+=$1} END {print s+0}')
 rm -f "$out"
 if [ "$unit_rc" != 0 ] && [ "$f" = 0 ]; then f=1; fi   # a crash counts as a failure
 if [ "$cli_rc" != 0 ] && [ "$f" = 0 ]; then f=1; fi
