@@ -1,9 +1,10 @@
 #!/bin/bash
 # The house rules that a reader relies on (CONTRIBUTING.md): no function of
 # the library or the command line over 120 lines, no source line over 120
-# columns, and, where the formatter the tree is kept with is installed
-# (clang-format 14, `make format-deps`), every C/C++ file as `make format`
-# leaves it.  Each check names the file and line at fault.
+# columns (C, C++, OpenCL, the shell scripts and the Makefile), and, where
+# the formatter the tree is kept with is installed (clang-format 14,
+# `make format-deps`), every C/C++ file as `make format` leaves it.  Each
+# check names the file and line at fault.
 # Ends with "N passed, N failed, N skipped".
 cd "$(dirname "$0")/.." || exit 2
 pass=0; fail=0; skip=0
@@ -29,6 +30,17 @@ $long_functions"
 long_lines=$(echo "$sources" | xargs awk 'length > 120 { print FILENAME ":" FNR ": " length " columns" }')
 [ -z "$long_lines" ] && ok || bad "lines over 120 columns:
 $long_lines"
+
+# the same column limit for the shell: every script with a .sh suffix or a shell shebang on its first line
+# (.ci/run, the sbatch scripts), and the Makefile
+scripts=$(git ls-files -z 2>/dev/null | xargs -0 awk 'FNR == 1 { if (FILENAME ~ /(^|\/)Makefile$|\.sh$/ || /^#!.*sh/)
+    print FILENAME; nextfile }')
+[ -n "$scripts" ] || scripts=$(find . -path './build*' -prune -o -type f \( -name '*.sh' -o -name '*.sbatch' \
+    -o -name Makefile -o -path ./.ci/run \) -print 2>/dev/null)
+echo "$scripts" | grep -qx 'tests/style_tests.sh' && ok || bad "the shell scripts were not found (tests/style_tests.sh)"
+long_script_lines=$(echo "$scripts" | xargs awk 'length > 120 { print FILENAME ":" FNR ": " length " columns" }')
+[ -z "$long_script_lines" ] && ok || bad "shell lines over 120 columns:
+$long_script_lines"
 
 # the formatter: only the version the tree is formatted with (others format differently)
 version=$(clang-format --version 2>/dev/null | sed -n 's/.*clang-format version \([0-9]*\)\..*/\1/p')
