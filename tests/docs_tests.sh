@@ -84,7 +84,8 @@ JSON
         "$T/hl/README.md" && grep -qF '2026-01-02 03:04 UTC' "$T/hl/README.md" && ok ||
         bad "bench_headline did not write the fixture's figures"
     outside() { sed '/^<!-- bench_headline: begin -->$/,/^<!-- bench_headline: end -->$/d' "$1"; }
-    cmp -s <(outside README.md) <(outside "$T/hl/README.md") && ok || bad "bench_headline changed README outside its markers"
+    cmp -s <(outside README.md) <(outside "$T/hl/README.md") && ok ||
+        bad "bench_headline changed README outside its markers"
     sed -i '/bench_headline: end/d' "$T/hl/README.md"
     "$BUILD/bench_headline" "$T/hl" "$T/hl/README.md" >/dev/null 2>&1
     [ $? = 2 ] && ok || bad "bench_headline accepted a README without its end marker"
