@@ -47,8 +47,11 @@ static void host_pairs_add(const cd_host_bind_job *job, host_pairs *list, int64_
 #define HAVE_X86_VARIANTS 1
 
 /* ---- AVX2 + FMA: 8 lanes, __m256 masks */
+#ifndef __clang__ /* clang takes the functions' target attributes alone */
 #pragma GCC push_options
 #pragma GCC target("avx2,fma")
+#pragma GCC optimize("O3")
+#endif
 #define VF __m256
 #define VM __m256
 #define LANES 8
@@ -84,12 +87,17 @@ static void host_pairs_add(const cd_host_bind_job *job, host_pairs *list, int64_
 #define FLIP(m, v) _mm256_xor_ps(v, _mm256_and_ps(m, _mm256_set1_ps(-0.0f)))
 #include "host/bind_body.h"
 #include "host/bind_undef.h"
+#ifndef __clang__
 #pragma GCC pop_options
+#endif
 
 /* ---- AVX-512F: 16 lanes (one tile), __mmask16 masks.  Not run on the
  * development machine (no AVX-512): compiled and selectable. */
+#ifndef __clang__
 #pragma GCC push_options
 #pragma GCC target("avx512f")
+#pragma GCC optimize("O3")
+#endif
 #define VF __m512
 #define VM __mmask16
 #define LANES 16
@@ -127,7 +135,9 @@ static void host_pairs_add(const cd_host_bind_job *job, host_pairs *list, int64_
         _mm512_mask_xor_epi32(_mm512_castps_si512(v), m, _mm512_castps_si512(v), _mm512_set1_epi32(INT32_MIN)))
 #include "host/bind_body.h"
 #include "host/bind_undef.h"
+#ifndef __clang__
 #pragma GCC pop_options
+#endif
 #endif
 
 cd_host_isa cd_host_bind_isa(void)
