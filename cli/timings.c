@@ -77,7 +77,7 @@ static void table(const cli_options *o, const cli_timings *t, sums s)
         cli_note(o, "    %-13s %8.3f  input checks, copies of points and cage, cage geometry\n", "prepare", b->prepare);
         cli_note(o, "    %-13s %8.3f  mean value coordinates of all pairs (%s)\n", "kernel", b->kernel,
                  o->ctx.backend == CD_BACKEND_REFERENCE ? "reference backend, double precision"
-                                                        : "OpenCL backend; single precision on a CPU device: host kernel");
+                                                        : "OpenCL; single precision on a CPU device: host kernel");
         cli_note(o, "    %-13s %8.3f  careful host path: %lld pairs (%.2f%%) in double/quad precision\n", "careful",
                  b->careful, (long long)b->careful_pairs,
                  b->pairs ? 100.0 * (double)b->careful_pairs / (double)b->pairs : 0.0);
