@@ -60,18 +60,22 @@ static cd_status emit_payload(cd_context *ctx, const cd_binding *b, cd_bind_sink
     if (b->model_triangle_count)
         cd_bind_put(s, b->model_triangles, sizeof(int32_t) * 3 * (size_t)b->model_triangle_count);
     const int32_t m = b->cage_vertex_count;
-    const int dbl = b->precision == CD_PRECISION_DOUBLE;
-    const size_t ws = dbl ? 8 : 4;
-    unsigned char *row = cd_malloc_array((size_t)m, ws);
-    if (!row) return cd_fail_alloc(ctx, "a row of weights", (size_t)m, ws);
-    for (int64_t i = 0; i < b->point_count && !s->failed; i++) {
-        for (int32_t v = 0; v < m; v++) {
-            size_t k = cd_weight_index(i, v, m);
-            memcpy(row + (size_t)v * ws, (const char *)b->weights + k * ws, ws);
-        }
-        cd_bind_put(s, row, (size_t)m * ws);
+    const size_t ws = b->precision == CD_PRECISION_DOUBLE ? 8 : 4;
+    /* the weights are tiled (16 points per cage vertex contiguous): a whole
+     * tile is turned into its 16 rows at once, reading it in order */
+    unsigned char *rows = cd_malloc_array((size_t)m * CD_TILE, ws);
+    if (!rows) return cd_fail_alloc(ctx, "a tile of weight rows", (size_t)m * CD_TILE, ws);
+    for (int64_t t = 0; t < b->tile_count && !s->failed; t++) {
+        const int64_t first = t * CD_TILE;
+        const int lanes = b->point_count - first < CD_TILE ? (int)(b->point_count - first) : CD_TILE;
+        const unsigned char *tile = (const unsigned char *)b->weights + (size_t)t * (size_t)m * CD_TILE * ws;
+        for (int32_t v = 0; v < m; v++)
+            for (int l = 0; l < lanes; l++)
+                memcpy(rows + ((size_t)l * (size_t)m + (size_t)v) * ws, tile + ((size_t)v * CD_TILE + (size_t)l) * ws,
+                       ws);
+        cd_bind_put(s, rows, (size_t)lanes * (size_t)m * ws);
     }
-    free(row);
+    free(rows);
     uint64_t written = (uint64_t)m * 24 + (uint64_t)b->cage_triangle_count * 12 + (uint64_t)b->point_count * 24 +
                        (uint64_t)b->model_triangle_count * 12 + (uint64_t)b->point_count * (uint64_t)m * ws;
     static const unsigned char zeros[8] = {0};
