@@ -61,11 +61,15 @@ typedef float v8f __attribute__((vector_size(32), aligned(32)));
     }
 
 #if defined(__x86_64__) && defined(__GNUC__)
+#ifndef __clang__ /* clang takes the target attributes alone */
 #pragma GCC push_options
 #pragma GCC optimize("O3", "fp-contract=fast")
+#endif
 MICRO_KERNEL(micro_avx2, __attribute__((target("avx2,fma"))))
 ASSEMBLE(assemble_avx2, __attribute__((target("avx2,fma"))))
+#ifndef __clang__
 #pragma GCC pop_options
+#endif
 #define HAVE_AVX2_VARIANT 1
 #endif
 MICRO_KERNEL(micro_generic, )
