@@ -89,9 +89,12 @@ const int32_t kMaxCount = INT32_MAX - 1; // vertices, texcoords, normals, triang
 // --------------------------------------------------------------------------
 // Small helpers
 
-inline const char *errno_text_pick(int r, const char *buf) { return r == 0 ? buf : "unknown error"; }
-inline const char *errno_text_pick(const char *r, const char *) { return r; }
-// strerror_r, whichever variant the C library declares (thread-safe).
+// strerror_r, whichever variant the C library declares (thread-safe): one of the two picks is unused.
+__attribute__((unused)) inline const char *errno_text_pick(int r, const char *buf)
+{
+    return r == 0 ? buf : "unknown error";
+}
+__attribute__((unused)) inline const char *errno_text_pick(const char *r, const char *) { return r; }
 const char *errno_text(int e, char *buf, size_t size)
 {
     buf[0] = 0;
