@@ -1,5 +1,6 @@
 /* Shared parts of the benchmark binaries (declared in bench/bench_common.h). */
 #include "bench_common.h"
+#include <cjson/cJSON.h>
 
 /* ------------------------------------------------------------------ */
 int bench_cmp_double(const void *a, const void *b)
@@ -536,4 +537,63 @@ void bench_device(cd_context *ocl, char *dev, size_t size)
 {
     snprintf(dev, size, "?");
     if (cd_device_name(ocl, dev, size, NULL) != CD_OK) bench_die(ocl, "OpenCL device");
+}
+
+/* ------------------------------------------------------------------ */
+/* Reading results                                                      */
+
+cJSON *bench_json_read(const char *path)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) return NULL;
+    fseek(f, 0, SEEK_END);
+    long n = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    char *buf = malloc((size_t)n + 1);
+    if (!buf || fread(buf, 1, (size_t)n, f) != (size_t)n) {
+        fclose(f);
+        free(buf);
+        return NULL;
+    }
+    fclose(f);
+    buf[n] = 0;
+    cJSON *j = cJSON_ParseWithLength(buf, (size_t)n);
+    free(buf);
+    if (!j) fprintf(stderr, "%s is not valid JSON\n", path);
+    return j;
+}
+
+double bench_json_num(const cJSON *o, const char *path)
+{
+    char key[128];
+    const char *p = path;
+    while (o && *p) {
+        size_t k = strcspn(p, ".");
+        snprintf(key, sizeof key, "%.*s", (int)k, p);
+        o = cJSON_GetObjectItemCaseSensitive(o, key);
+        p += k + (p[k] == '.');
+    }
+    return o && cJSON_IsNumber(o) ? o->valuedouble : NAN;
+}
+
+const char *bench_json_text(const cJSON *o, const char *key)
+{
+    const cJSON *s = cJSON_GetObjectItemCaseSensitive(o, key);
+    return cJSON_IsString(s) ? s->valuestring : "";
+}
+
+const char *bench_grouped(double v)
+{
+    static char ring[8][32];
+    static int at;
+    char *out = ring[at++ % 8], tmp[32];
+    if (isnan(v)) return "-";
+    snprintf(tmp, sizeof tmp, "%.0f", v);
+    int len = (int)strlen(tmp), o = 0, lead = len % 3;
+    for (int i = 0; i < len; i++) {
+        if (i && (i - lead) % 3 == 0 && tmp[i - 1] != '-') out[o++] = ',';
+        out[o++] = tmp[i];
+    }
+    out[o] = 0;
+    return out;
 }

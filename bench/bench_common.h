@@ -224,4 +224,22 @@ void bench_json_str(FILE *js, const char *key, const char *value);
 
 void bench_device(cd_context *ocl, char *dev, size_t size);
 
+/* ------------------------------------------------------------------ */
+/* Reading results (bench_report, bench_headline)                      */
+
+/* Yoo, "Shape Deformation of Triangular Net" (2007), as the project was told
+ * (the paper's Table 1 itself was not available). */
+#define PAPER_SOLVE_S 12.5 /* per frame, 11,264-triangle cage */
+#define PAPER_DEFORM_S 2.0 /* per frame, ~200k-triangle model in a 44-triangle cage */
+
+struct cJSON;
+/* The JSON file at path (cJSON_Delete it), or NULL with a message on stderr. */
+struct cJSON *bench_json_read(const char *path);
+/* The number at a dotted path ("bind.mpairs_s.median"); NAN if absent. */
+double bench_json_num(const struct cJSON *o, const char *path);
+/* The string member key, "" if absent. */
+const char *bench_json_text(const struct cJSON *o, const char *key);
+/* 437645 -> "437,645"; "-" for NAN.  One of eight rotating buffers. */
+const char *bench_grouped(double v);
+
 #endif

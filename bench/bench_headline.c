@@ -9,6 +9,7 @@
  *   (atomically: a temporary file renamed over it).  A figure the run lacks
  *   is left out of the table, never invented.  Exit status 2 on a missing
  *   marker or an unreadable file. */
+#include "bench_common.h"
 #include <cjson/cJSON.h>
 #include <math.h>
 #include <stdarg.h>
@@ -18,9 +19,6 @@
 
 #define BEGIN_MARK "<!-- bench_headline: begin -->"
 #define END_MARK "<!-- bench_headline: end -->"
-/* The paper's Table 1 figures as the project was given them (bench_report.c keeps the same). */
-#define PAPER_SOLVE_S 12.5
-#define PAPER_DEFORM_S 2.0
 
 static char *read_text(const char *path)
 {
@@ -40,39 +38,10 @@ static char *read_text(const char *path)
     return s;
 }
 
-static cJSON *read_json(const char *dir, const char *name)
-{
-    char path[2048];
-    snprintf(path, sizeof path, "%s/%s", dir, name);
-    char *text = read_text(path);
-    cJSON *j = text ? cJSON_Parse(text) : NULL;
-    free(text);
-    return j;
-}
-
-/* The number at a dotted path ("bind.mpairs_s.median"), NAN if absent. */
-static double num(const cJSON *o, const char *path)
-{
-    char key[128];
-    while (o && *path) {
-        size_t n = strcspn(path, ".");
-        snprintf(key, sizeof key, "%.*s", (int)n, path);
-        o = cJSON_GetObjectItemCaseSensitive(o, key);
-        path += n + (path[n] == '.');
-    }
-    return cJSON_IsNumber(o) ? o->valuedouble : NAN;
-}
-
-static const char *str(const cJSON *o, const char *key)
-{
-    const cJSON *v = cJSON_GetObjectItemCaseSensitive(o, key);
-    return cJSON_IsString(v) ? v->valuestring : "?";
-}
-
 static const cJSON *find_case(const cJSON *cases, const char *name)
 {
     const cJSON *c;
-    cJSON_ArrayForEach(c, cases) if (!strcmp(str(c, "case"), name)) return c;
+    cJSON_ArrayForEach(c, cases) if (!strcmp(bench_json_text(c, "case"), name)) return c;
     return NULL;
 }
 
@@ -102,22 +71,6 @@ static void put(buffer *b, const char *fmt, ...)
     b->len += (size_t)n;
 }
 
-/* 437645 -> "437,645" (the README's style); one of four rotating buffers. */
-static const char *grouped(double v)
-{
-    static char bufs[4][32];
-    static int next;
-    char *out = bufs[next++ % 4], digits[32];
-    snprintf(digits, sizeof digits, "%.0f", v);
-    size_t n = strlen(digits), o = 0;
-    for (size_t i = 0; i < n; i++) {
-        if (i && (n - i) % 3 == 0 && digits[i - 1] != '-') out[o++] = ',';
-        out[o++] = digits[i];
-    }
-    out[o] = 0;
-    return out;
-}
-
 static const char *percent(double fraction, char *buf, size_t n)
 {
     if (isnan(fraction)) snprintf(buf, n, "n/a");
@@ -131,14 +84,14 @@ static void bind_rows(buffer *b, const cJSON *cases)
     static const char *names[] = {"dragon-44", "dragon-11264", "igea-11264"};
     for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
         const cJSON *c = find_case(cases, names[i]);
-        double mp = num(c, "bind.mpairs_s.median"), ref = num(c, "bind.reference_mpairs_s");
+        double mp = bench_json_num(c, "bind.mpairs_s.median"), ref = bench_json_num(c, "bind.reference_mpairs_s");
         if (!c || isnan(mp)) continue;
         char p[32];
         put(b,
             "| bind, %s (%s points) | %.0f M pairs/s = %s of the FMA peak | scalar double reference: %.3g M "
             "pairs/s | %.0fx |\n",
-            str(c, "label"), grouped(num(c, "points")), mp, percent(num(c, "bind.fraction_of_fma_peak"), p, sizeof p),
-            ref, mp / ref);
+            bench_json_text(c, "label"), bench_grouped(bench_json_num(c, "points")), mp,
+            percent(bench_json_num(c, "bind.fraction_of_fma_peak"), p, sizeof p), ref, mp / ref);
     }
 }
 
@@ -148,14 +101,14 @@ static void frame_rows(buffer *b, const cJSON *cases)
     static const char *names[] = {"dragon-44", "dragon-11264"};
     for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
         const cJSON *c = find_case(cases, names[i]);
-        double ms = num(c, "interpolate.ms.median"), ref = num(c, "interpolate.reference_ms");
+        double ms = bench_json_num(c, "interpolate.ms.median"), ref = bench_json_num(c, "interpolate.reference_ms");
         if (!c || isnan(ms)) continue;
         char p[32];
         put(b,
             "| one frame, %s (%.0f MB of weights) | %.3g ms = %s of the read bandwidth | scalar double reference: "
             "%.3g ms | %.1fx |\n",
-            str(c, "label"), num(c, "interpolate.weights_mb"), ms,
-            percent(num(c, "interpolate.fraction_of_read_bandwidth"), p, sizeof p), ref, ref / ms);
+            bench_json_text(c, "label"), bench_json_num(c, "interpolate.weights_mb"), ms,
+            percent(bench_json_num(c, "interpolate.fraction_of_read_bandwidth"), p, sizeof p), ref, ref / ms);
     }
 }
 
@@ -165,15 +118,15 @@ static void peer_rows(buffer *b, const cJSON *peers)
     const cJSON *all = cJSON_GetArrayItem(peers, cJSON_GetArraySize(peers) - 1), *c;
     cJSON_ArrayForEach(c, cJSON_GetObjectItemCaseSensitive(all, "cases"))
     {
-        double ours = num(c, "ours_gflops"), sgemm = num(c, "sgemm_gflops");
+        double ours = bench_json_num(c, "ours_gflops"), sgemm = bench_json_num(c, "sgemm_gflops");
         if (isnan(ours) || isnan(sgemm)) continue;
         put(b,
             "| %.0f frames batched, %s x %s weights (%s) | %.1f GFLOP/s | OpenBLAS `sgemm`: %.1f GFLOP/s | "
             "%.2fx |\n",
-            num(c, "frames"), grouped(num(c, "points")), grouped(num(c, "cage_vertices")), str(c, "label"), ours, sgemm,
-            ours / sgemm);
+            bench_json_num(c, "frames"), bench_grouped(bench_json_num(c, "points")),
+            bench_grouped(bench_json_num(c, "cage_vertices")), bench_json_text(c, "label"), ours, sgemm, ours / sgemm);
     }
-    double us = num(all, "per_call.evaluate_us");
+    double us = bench_json_num(all, "per_call.evaluate_us");
     if (!isnan(us)) put(b, "| one `cd_evaluate` call, tiny binding (its fixed cost) | %.2g us | | |\n", us);
 }
 
@@ -181,19 +134,20 @@ static void peer_rows(buffer *b, const cJSON *peers)
 static void paper_rows(buffer *b, const cJSON *cases)
 {
     const cJSON *c = find_case(cases, "dragon-11264");
-    double solve = num(c, "solver.solve_ms.median"), factor = num(c, "solver.factor_ms.median");
+    double solve = bench_json_num(c, "solver.solve_ms.median"), factor = bench_json_num(c, "solver.factor_ms.median");
     if (c && !isnan(solve))
         put(b,
             "| cage solve per frame, %s-triangle cage | %.3g ms (factored once: %.3g ms) | the paper, Pentium IV "
             "3 GHz: %.3g s | %.0fx |\n",
-            grouped(num(c, "cage_triangles")), solve, factor, PAPER_SOLVE_S, PAPER_SOLVE_S * 1e3 / solve);
+            bench_grouped(bench_json_num(c, "cage_triangles")), solve, factor, PAPER_SOLVE_S,
+            PAPER_SOLVE_S * 1e3 / solve);
     c = find_case(cases, "dragon200k-44");
-    double frame = num(c, "end_to_end.frame_ms.median");
+    double frame = bench_json_num(c, "end_to_end.frame_ms.median");
     if (c && !isnan(frame))
         put(b,
             "| deform a %.0fk-triangle model in a 44-triangle cage, per frame (solve + interpolation) | %.3g ms | "
             "the paper: %.3g s | %.0fx |\n",
-            num(c, "model_triangles") / 1e3, frame, PAPER_DEFORM_S, PAPER_DEFORM_S * 1e3 / frame);
+            bench_json_num(c, "model_triangles") / 1e3, frame, PAPER_DEFORM_S, PAPER_DEFORM_S * 1e3 / frame);
 }
 
 /* Beyond memory (bench_scale.sh full): the whole dragon in the 11,264-triangle cage. */
@@ -202,15 +156,15 @@ static void scale_rows(buffer *b, const cJSON *scale)
     const cJSON *r;
     cJSON_ArrayForEach(r, cJSON_GetObjectItemCaseSensitive(scale, "runs"))
     {
-        const char *name = str(r, "name");
-        double s = num(r, "seconds"), mb = num(r, "peak_mb");
-        if (isnan(mb) || strncmp(name, "dragon-", 7) || num(r, "rc") != 0) continue;
+        const char *name = bench_json_text(r, "name");
+        double s = bench_json_num(r, "seconds"), mb = bench_json_num(r, "peak_mb");
+        if (isnan(mb) || strncmp(name, "dragon-", 7) || bench_json_num(r, "rc") != 0) continue;
         put(b,
             "| whole dragon (437,645 vertices), 11,264-triangle cage: %s | %.0f s, peak %.0f MB | its dense weights: "
             "9.9 GB | |\n",
             name + 7, s, mb);
     }
-    double q = num(scale, "handle_frames_over_raw_write_rate");
+    double q = bench_json_num(scale, "handle_frames_over_raw_write_rate");
     if (q > 0)
         put(b,
             "| 240 frames of the dragon's handle-space binding to PC2 | %.2f of the rate of merely writing the "
@@ -282,16 +236,17 @@ static void intro(buffer *b, const cJSON *results)
     const cJSON *run = cJSON_GetObjectItemCaseSensitive(results, "run");
     const cJSON *limits = cJSON_GetObjectItemCaseSensitive(results, "limits");
     const cJSON *lmax = cJSON_GetArrayItem(limits, cJSON_GetArraySize(limits) - 1);
-    const int full = !strcmp(str(run, "mode"), "full");
+    const int full = !strcmp(bench_json_text(run, "mode"), "full");
     char text[2048], pl[64];
     snprintf(text, sizeof text,
              "From the last %s benchmark run (`make %s`, **%s, %s, %s cores, %s, %s**; load average at the start %s), "
              "written here by `bench/bench_headline`: medians of repeated runs, every peer in the same run on the same "
              "data, fractions of the limits measured in the same run (FMA peak %.0f GFLOP/s, read bandwidth %.1f "
              "GB/s). Full tables, limits and method: [docs/benchmarks.md](docs/benchmarks.md).",
-             full ? "full" : "quick", full ? "bench-full" : "bench", str(run, "date"), str(lmax, "cpu"),
-             grouped(num(lmax, "cores")), str(lmax, "isa"), platform_name(str(lmax, "opencl_platform"), pl, sizeof pl),
-             str(run, "load_start"), num(lmax, "fma_gflops"), num(lmax, "read_gbs"));
+             full ? "full" : "quick", full ? "bench-full" : "bench", bench_json_text(run, "date"),
+             bench_json_text(lmax, "cpu"), bench_grouped(bench_json_num(lmax, "cores")), bench_json_text(lmax, "isa"),
+             platform_name(bench_json_text(lmax, "opencl_platform"), pl, sizeof pl), bench_json_text(run, "load_start"),
+             bench_json_num(lmax, "fma_gflops"), bench_json_num(lmax, "read_gbs"));
     put_wrapped(b, text);
 }
 
@@ -301,7 +256,11 @@ int main(int argc, char **argv)
         fprintf(stderr, "usage: bench_headline DIR README.md\n");
         return 2;
     }
-    cJSON *results = read_json(argv[1], "results.json"), *scale = read_json(argv[1], "scale.json");
+    char path[2048];
+    snprintf(path, sizeof path, "%s/results.json", argv[1]);
+    cJSON *results = bench_json_read(path);
+    snprintf(path, sizeof path, "%s/scale.json", argv[1]);
+    cJSON *scale = bench_json_read(path);
     char *readme = read_text(argv[2]);
     if (!results || !readme) {
         fprintf(stderr, "bench_headline: cannot read %s/results.json or %s\n", argv[1], argv[2]);

@@ -5,6 +5,7 @@
  * usage: bench_report DIR [PAGE INTRO]: with PAGE (bench/run.sh full passes docs/benchmarks.md) also writes
  * the benchmark page: INTRO (the method, bench/benchmarks_intro.md), then the tables of DIR/results.md and the
  * plots; the page is replaced whole (temporary file + rename), never edited by hand. */
+#include "bench_common.h"
 #include <cjson/cJSON.h>
 #include <dirent.h>
 #include <math.h>
@@ -12,52 +13,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-
-/* Yoo, "Shape Deformation of Triangular Net" (2007), as the project was told
- * (the paper's Table 1 itself was not available). */
-#define PAPER_SOLVE_S 12.5 /* per frame, 11,264-triangle cage */
-#define PAPER_DEFORM_S 2.0 /* per frame, ~200k-triangle model in a 44-triangle cage */
-
-static cJSON *read_json(const char *path)
-{
-    FILE *f = fopen(path, "rb");
-    if (!f) return NULL;
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    char *buf = malloc((size_t)n + 1);
-    if (!buf || fread(buf, 1, (size_t)n, f) != (size_t)n) {
-        fclose(f);
-        free(buf);
-        return NULL;
-    }
-    fclose(f);
-    buf[n] = 0;
-    cJSON *j = cJSON_ParseWithLength(buf, (size_t)n);
-    free(buf);
-    if (!j) fprintf(stderr, "bench_report: %s is not valid JSON\n", path);
-    return j;
-}
-
-/* Number at a dotted path ("bind.mpairs_s.median"); NAN if absent. */
-static double num(const cJSON *o, const char *path)
-{
-    char key[128];
-    const char *p = path;
-    while (o && *p) {
-        size_t k = strcspn(p, ".");
-        snprintf(key, sizeof key, "%.*s", (int)k, p);
-        o = cJSON_GetObjectItemCaseSensitive(o, key);
-        p += k + (p[k] == '.');
-    }
-    return o && cJSON_IsNumber(o) ? o->valuedouble : NAN;
-}
-
-static const char *str(const cJSON *o, const char *key)
-{
-    const cJSON *s = cJSON_GetObjectItemCaseSensitive(o, key);
-    return cJSON_IsString(s) ? s->valuestring : "";
-}
 
 /* A fraction of a limit as "NN%"; a bench defect when the figure was above
  * its limit (the producers write null then), "-" when absent. */
@@ -103,21 +58,6 @@ static int count_defects(cJSON *o)
 }
 
 /* Integer with thousands separators. */
-static const char *grouped(double v)
-{
-    static char ring[8][32];
-    static int at;
-    char *out = ring[at++ % 8], tmp[32];
-    if (isnan(v)) return "-";
-    snprintf(tmp, sizeof tmp, "%.0f", v);
-    int len = (int)strlen(tmp), o = 0, lead = len % 3;
-    for (int i = 0; i < len; i++) {
-        if (i && (i - lead) % 3 == 0 && tmp[i - 1] != '-') out[o++] = ',';
-        out[o++] = tmp[i];
-    }
-    out[o] = 0;
-    return out;
-}
 
 /* Number with about 3 significant digits. */
 static const char *sig(double v)
@@ -127,7 +67,7 @@ static const char *sig(double v)
     char *out = ring[at++ % 16];
     double a = fabs(v);
     if (isnan(v)) snprintf(out, 32, "-");
-    else if (a >= 1000) snprintf(out, 32, "%s", grouped(v));
+    else if (a >= 1000) snprintf(out, 32, "%s", bench_grouped(v));
     else if (a >= 100) snprintf(out, 32, "%.0f", v);
     else if (a >= 10) snprintf(out, 32, "%.1f", v);
     else if (a >= 1) snprintf(out, 32, "%.2f", v);
@@ -158,7 +98,7 @@ static void out(const char *fmt, ...)
 
 static int by_threads(const void *a, const void *b)
 {
-    double x = num(*(cJSON *const *)a, "threads"), y = num(*(cJSON *const *)b, "threads");
+    double x = bench_json_num(*(cJSON *const *)a, "threads"), y = bench_json_num(*(cJSON *const *)b, "threads");
     return (x > y) - (x < y);
 }
 
@@ -237,12 +177,12 @@ int main(int argc, char **argv)
     int wrong = 0, bad_files = 0;
     for (int i = 0; i < count; i++) {
         snprintf(path, sizeof path, "%s/raw/%s", dir, names[i].name);
-        cJSON *j = read_json(path);
+        cJSON *j = bench_json_read(path);
         if (!j) {
             bad_files++;
             continue;
         }
-        double w = num(j, "wrong_results");
+        double w = bench_json_num(j, "wrong_results");
         if (!isnan(w)) wrong += (int)w;
         const char *n = names[i].name;
         if (!strncmp(n, "run", 3)) run = j;
@@ -308,20 +248,22 @@ int main(int argc, char **argv)
         perror(path);
         return 2;
     }
-    const char *mode = run ? str(run, "mode") : "?";
-    out("## Benchmark results (%s run, %s)\n\n", mode, run ? str(run, "date") : "?");
+    const char *mode = run ? bench_json_text(run, "mode") : "?";
+    out("## Benchmark results (%s run, %s)\n\n", mode, run ? bench_json_text(run, "date") : "?");
     if (defects)
         out("**BENCH DEFECTS: %d figure%s above %s measured limit** (a limit probe or a FLOP/byte count is wrong: the "
             "fractions concerned are left out; see BENCH DEFECT in the logs).\n\n",
             defects, defects == 1 ? "" : "s", defects == 1 ? "its" : "their");
     if (lmax) {
-        out("Machine: %s, %s cores, %.1f GB; %s.  \n", str(lmax, "cpu"), grouped(num(lmax, "cores")),
-            num(lmax, "memory_gb"), str(lmax, "os"));
-        out("OpenCL: %s; device %s.  \n", str(lmax, "opencl_platform"), str(lmax, "opencl_device"));
-        out("Limit probes: %s, all %s threads, best of several trials.  \n", str(lmax, "isa"),
-            grouped(num(lmax, "threads")));
-        out("Built with %s (-O3 -march=native)%s%s; %s.\n\n", str(lmax, "compiler"), run ? ", commit " : "",
-            run ? str(run, "commit") : "", run ? str(run, "data") : "");
+        out("Machine: %s, %s cores, %.1f GB; %s.  \n", bench_json_text(lmax, "cpu"),
+            bench_grouped(bench_json_num(lmax, "cores")), bench_json_num(lmax, "memory_gb"),
+            bench_json_text(lmax, "os"));
+        out("OpenCL: %s; device %s.  \n", bench_json_text(lmax, "opencl_platform"),
+            bench_json_text(lmax, "opencl_device"));
+        out("Limit probes: %s, all %s threads, best of several trials.  \n", bench_json_text(lmax, "isa"),
+            bench_grouped(bench_json_num(lmax, "threads")));
+        out("Built with %s (-O3 -march=native)%s%s; %s.\n\n", bench_json_text(lmax, "compiler"), run ? ", commit " : "",
+            run ? bench_json_text(run, "commit") : "", run ? bench_json_text(run, "data") : "");
     }
     if (run)
         out("Load average (1, 5, 15 min) at the start %s, at the end %s: on a shared machine, compare the fractions of "
@@ -329,7 +271,7 @@ int main(int argc, char **argv)
             "measured around each kernel (the best of a measurement just before, one just after, in a child process, "
             "and the one at "
             "the start of the run) rather than the absolute figures.\n\n",
-            str(run, "load_start"), str(run, "load_end"));
+            bench_json_text(run, "load_start"), bench_json_text(run, "load_end"));
     out("Medians of repeated runs, (min-max) in brackets.  Limits measured in the same run, with the kernels' thread "
         "count: "
         "read bandwidth of a STREAM-like sum (the limit: the best of the buffers of 1 GB and more, beyond every "
@@ -345,37 +287,39 @@ int main(int argc, char **argv)
         {
             char one[64];
             snprintf(one, sizeof one, "%s%s MB: %s", curve[0] ? ", " : "",
-                     grouped(cJSON_GetArrayItem(p, 0)->valuedouble), sig(cJSON_GetArrayItem(p, 1)->valuedouble));
+                     bench_grouped(cJSON_GetArrayItem(p, 0)->valuedouble), sig(cJSON_GetArrayItem(p, 1)->valuedouble));
             strncat(curve, one, sizeof curve - strlen(curve) - 1);
         }
-        out("| %s | %s | %s | %s |\n", grouped(num(l, "threads")), curve, sig(num(l, "read_gbs")),
-            sig(num(l, "fma_gflops")));
+        out("| %s | %s | %s | %s |\n", bench_grouped(bench_json_num(l, "threads")), curve,
+            sig(bench_json_num(l, "read_gbs")), sig(bench_json_num(l, "fma_gflops")));
     }
     if (limits_end)
-        out("| %s (end of run) | | %s | %s |\n", grouped(num(limits_end, "threads")), sig(num(limits_end, "read_gbs")),
-            sig(num(limits_end, "fma_gflops")));
+        out("| %s (end of run) | | %s | %s |\n", bench_grouped(bench_json_num(limits_end, "threads")),
+            sig(bench_json_num(limits_end, "read_gbs")), sig(bench_json_num(limits_end, "fma_gflops")));
     out("\n");
 
     /* cases */
     int nc = cJSON_GetArraySize(cases);
     if (nc) {
         cJSON *c0 = cJSON_GetArrayItem(cases, 0);
-        out("### Cases (%s threads)\n\n", grouped(num(c0, "threads")));
+        out("### Cases (%s threads)\n\n", bench_grouped(bench_json_num(c0, "threads")));
         out("| case | points used / model vertices | cage triangles (vertices) | bind M pairs/s | bind, of the FMA "
             "peak (measured around it) | scalar reference "
             "M pairs/s (speed-up) | factorisation ms | solve ms/frame | peak memory MB "
             "|\n|---|---|---|---|---|---|---|---|---|\n");
         for (int i = 0; i < nc; i++) {
             cJSON *c = cJSON_GetArrayItem(cases, i);
-            out("| %s%s | %s / %s | %s (%s) | %s (%s-%s) | %s | %s (%sx) | %s | %s | %s |\n", str(c, "case"),
-                cJSON_IsTrue(cJSON_GetObjectItem(c, "real_data")) ? "" : " (generated)", grouped(num(c, "points")),
-                grouped(num(c, "model_vertices")), grouped(num(c, "cage_triangles")), grouped(num(c, "cage_vertices")),
-                sig(num(c, "bind.mpairs_s.median")), sig(num(c, "bind.mpairs_s.min")), sig(num(c, "bind.mpairs_s.max")),
-                pct(c, "bind.fraction_of_fma_peak"), sig(num(c, "bind.reference_mpairs_s")),
-                sig(num(c, "bind.speedup_vs_reference")), sig(num(c, "solver.factor_ms.median")),
-                sig(num(c, "solver.solve_ms.median")), grouped(num(c, "peak_mb")));
+            out("| %s%s | %s / %s | %s (%s) | %s (%s-%s) | %s | %s (%sx) | %s | %s | %s |\n",
+                bench_json_text(c, "case"), cJSON_IsTrue(cJSON_GetObjectItem(c, "real_data")) ? "" : " (generated)",
+                bench_grouped(bench_json_num(c, "points")), bench_grouped(bench_json_num(c, "model_vertices")),
+                bench_grouped(bench_json_num(c, "cage_triangles")), bench_grouped(bench_json_num(c, "cage_vertices")),
+                sig(bench_json_num(c, "bind.mpairs_s.median")), sig(bench_json_num(c, "bind.mpairs_s.min")),
+                sig(bench_json_num(c, "bind.mpairs_s.max")), pct(c, "bind.fraction_of_fma_peak"),
+                sig(bench_json_num(c, "bind.reference_mpairs_s")), sig(bench_json_num(c, "bind.speedup_vs_reference")),
+                sig(bench_json_num(c, "solver.factor_ms.median")), sig(bench_json_num(c, "solver.solve_ms.median")),
+                bench_grouped(bench_json_num(c, "peak_mb")));
         }
-        const char *bind_path = str(cJSON_GetObjectItemCaseSensitive(c0, "bind"), "path");
+        const char *bind_path = bench_json_text(cJSON_GetObjectItemCaseSensitive(c0, "bind"), "path");
         out("\nBind path: %s. Bind FLOP rate: %.0f FLOP per pair counted from kernels/mvc.cl (an FMA counts 2; the "
             "OpenCL kernel has 7 divisions and 3 square roots per pair, the host kernel one division and\n"
             "reciprocal square roots and reciprocals refined by a Newton step), the same count for either path.\n",
@@ -384,23 +328,25 @@ int main(int argc, char **argv)
             "measured around it) | scalar reference ms "
             "(speed-up) | batched, %s frames: GFLOP/s (of the FMA peak measured around it) | end to end frames/s "
             "(batched) |\n|---|---|---|---|---|---|---|---|\n",
-            grouped(num(c0, "batch.frames")));
+            bench_grouped(bench_json_num(c0, "batch.frames")));
         for (int i = 0; i < nc; i++) {
             cJSON *c = cJSON_GetArrayItem(cases, i);
-            out("| %s | %s | %s (%s-%s) | %s | %s (%s of %s) | %s (%sx) | %s (%s) | %s (%s) |\n", str(c, "case"),
-                grouped(num(c, "interpolate.weights_mb")), sig(num(c, "interpolate.ms.median")),
-                sig(num(c, "interpolate.ms.min")), sig(num(c, "interpolate.ms.max")),
-                sig(num(c, "interpolate.gweights_s")), sig(num(c, "interpolate.gbs.median")),
-                pct(c, "interpolate.fraction_of_read_bandwidth"), sig(num(c, "interpolate.read_limit_gbs")),
-                sig(num(c, "interpolate.reference_ms")), sig(num(c, "interpolate.speedup_vs_reference")),
-                sig(num(c, "batch.gflops")), pct(c, "batch.fraction_of_fma_peak"), sig(num(c, "end_to_end.fps")),
-                sig(num(c, "end_to_end.batched_fps")));
+            out("| %s | %s | %s (%s-%s) | %s | %s (%s of %s) | %s (%sx) | %s (%s) | %s (%s) |\n",
+                bench_json_text(c, "case"), bench_grouped(bench_json_num(c, "interpolate.weights_mb")),
+                sig(bench_json_num(c, "interpolate.ms.median")), sig(bench_json_num(c, "interpolate.ms.min")),
+                sig(bench_json_num(c, "interpolate.ms.max")), sig(bench_json_num(c, "interpolate.gweights_s")),
+                sig(bench_json_num(c, "interpolate.gbs.median")), pct(c, "interpolate.fraction_of_read_bandwidth"),
+                sig(bench_json_num(c, "interpolate.read_limit_gbs")),
+                sig(bench_json_num(c, "interpolate.reference_ms")),
+                sig(bench_json_num(c, "interpolate.speedup_vs_reference")), sig(bench_json_num(c, "batch.gflops")),
+                pct(c, "batch.fraction_of_fma_peak"), sig(bench_json_num(c, "end_to_end.fps")),
+                sig(bench_json_num(c, "end_to_end.batched_fps")));
         }
         out("\n");
         for (int i = 0; i < nc; i++) {
             cJSON *c = cJSON_GetArrayItem(cases, i);
-            out("- %s: %s; cage %s%s%s.\n", str(c, "case"), str(c, "model"), str(c, "cage"),
-                str(c, "note")[0] ? "; " : "", str(c, "note"));
+            out("- %s: %s; cage %s%s%s.\n", bench_json_text(c, "case"), bench_json_text(c, "model"),
+                bench_json_text(c, "cage"), bench_json_text(c, "note")[0] ? "; " : "", bench_json_text(c, "note"));
         }
         out("\n");
     }
@@ -414,41 +360,43 @@ int main(int argc, char **argv)
             "(points x cage vertices, row-major float) and D the displacements of %s frames; ours (cd_evaluate_batch, "
             "the whole "
             "API call) also adds the rest points.  1 frame: cd_evaluate_f against sgemm with 3 columns.\n\n",
-            grouped(num(pmax, "threads")), str(pmax, "blas"), grouped(num(pmax, "frames")));
+            bench_grouped(bench_json_num(pmax, "threads")), bench_json_text(pmax, "blas"),
+            bench_grouped(bench_json_num(pmax, "frames")));
         cJSON *pc0 = cJSON_GetArrayItem(cJSON_GetObjectItemCaseSensitive(pmax, "cases"), 0);
-        if (pc0) out("Our batched path: %s.\n\n", str(pc0, "batch_path"));
+        if (pc0) out("Our batched path: %s.\n\n", bench_json_text(pc0, "batch_path"));
         out("| matrices | ours GFLOP/s (of the FMA peak measured around them) | sgemm GFLOP/s | ours / sgemm speed | 1 "
             "frame: ours ms | sgemm ms | ours / sgemm speed |\n"
             "|---|---|---|---|---|---|---|\n");
         cJSON *pc, *list = cJSON_GetObjectItemCaseSensitive(pmax, "cases");
         cJSON_ArrayForEach(pc, list)
         {
-            double r = num(pc, "speed_vs_sgemm");
-            out("| %s: %s x %s | %s (%s of peak) | %s (%s) | %.2f (%s) | %s | %s | %.2f |\n", str(pc, "case"),
-                grouped(num(pc, "points")), grouped(num(pc, "cage_vertices")), sig(num(pc, "ours_gflops")),
-                pct(pc, "ours_fraction_of_fma_peak"), sig(num(pc, "sgemm_gflops")),
+            double r = bench_json_num(pc, "speed_vs_sgemm");
+            out("| %s: %s x %s | %s (%s of peak) | %s (%s) | %.2f (%s) | %s | %s | %.2f |\n",
+                bench_json_text(pc, "case"), bench_grouped(bench_json_num(pc, "points")),
+                bench_grouped(bench_json_num(pc, "cage_vertices")), sig(bench_json_num(pc, "ours_gflops")),
+                pct(pc, "ours_fraction_of_fma_peak"), sig(bench_json_num(pc, "sgemm_gflops")),
                 pct(pc, "sgemm_fraction_of_fma_peak"), r,
                 r >= 1         ? "ahead"
                 : r >= 1 / 1.2 ? "within 20%"
                                : "behind by more than 20%",
-                sig(num(pc, "single_ours_ms.median")), sig(num(pc, "single_sgemm_ms.median")),
-                num(pc, "single_speed_vs_sgemm"));
+                sig(bench_json_num(pc, "single_ours_ms.median")), sig(bench_json_num(pc, "single_sgemm_ms.median")),
+                bench_json_num(pc, "single_speed_vs_sgemm"));
         }
         out("\nPer call (%s threads): one cd_evaluate on a 4-point binding (44-triangle cage) %s us, cd_evaluate_f %s "
             "us; on "
             "4,096 points (98k weights: threads on a CPU device, a kernel launch on others) %s us; a second "
             "context's first call %s ms (programs are built once per process).\n\n",
-            grouped(num(pmax, "threads")), sig(num(pmax, "per_call.evaluate_us")),
-            sig(num(pmax, "per_call.evaluate_f_us")), sig(num(pmax, "per_call.device_path_us")),
-            sig(num(pmax, "per_call.new_context_ms")));
+            bench_grouped(bench_json_num(pmax, "threads")), sig(bench_json_num(pmax, "per_call.evaluate_us")),
+            sig(bench_json_num(pmax, "per_call.evaluate_f_us")), sig(bench_json_num(pmax, "per_call.device_path_us")),
+            sig(bench_json_num(pmax, "per_call.new_context_ms")));
     }
 
     /* the paper */
     cJSON *c11k = NULL, *c200k = NULL, *cdragon = NULL, *cigea = NULL, *cbody = NULL, *c;
     cJSON_ArrayForEach(c, cases)
     {
-        const char *n = str(c, "case");
-        if (!c11k && num(c, "cage_triangles") == 11264) c11k = c;
+        const char *n = bench_json_text(c, "case");
+        if (!c11k && bench_json_num(c, "cage_triangles") == 11264) c11k = c;
         if (!strcmp(n, "dragon200k-44")) c200k = c;
         if (!strcmp(n, "dragon-44")) cdragon = c;
         if (!strcmp(n, "igea-44")) cigea = c;
@@ -460,19 +408,20 @@ int main(int argc, char **argv)
     out("| | paper | this run |\n|---|---|---|\n");
     if (c11k)
         out("| cage solve per frame, 11,264-triangle cage | %.1f s | %s ms (%s; factorisation once: %s ms) |\n",
-            PAPER_SOLVE_S, sig(num(c11k, "solver.solve_ms.median")), str(c11k, "case"),
-            sig(num(c11k, "solver.factor_ms.median")));
+            PAPER_SOLVE_S, sig(bench_json_num(c11k, "solver.solve_ms.median")), bench_json_text(c11k, "case"),
+            sig(bench_json_num(c11k, "solver.factor_ms.median")));
     if (c200k)
         out("| model deformation per frame, ~200k-triangle model, 44-triangle cage | %.0f s | %s ms interpolation, %s "
             "ms solve + "
             "interpolation (%s: %s vertices, %s triangles) |\n",
-            PAPER_DEFORM_S, sig(num(c200k, "interpolate.ms.median")), sig(num(c200k, "end_to_end.frame_ms.median")),
-            str(c200k, "case"), grouped(num(c200k, "points")), grouped(num(c200k, "model_triangles")));
+            PAPER_DEFORM_S, sig(bench_json_num(c200k, "interpolate.ms.median")),
+            sig(bench_json_num(c200k, "end_to_end.frame_ms.median")), bench_json_text(c200k, "case"),
+            bench_grouped(bench_json_num(c200k, "points")), bench_grouped(bench_json_num(c200k, "model_triangles")));
     out("| cage design | by hand: dragon 600 s, body 1,120 s, Igea 1,730 s | generated enclosing prism: %s ms "
         "(dragon), %s ms (Igea); "
         "body: published cage read in %s ms (not designed cages: not comparable in quality) |\n\n",
-        cdragon ? sig(num(cdragon, "cage_ms")) : "-", cigea ? sig(num(cigea, "cage_ms")) : "-",
-        cbody ? sig(num(cbody, "cage_ms")) : "-");
+        cdragon ? sig(bench_json_num(cdragon, "cage_ms")) : "-", cigea ? sig(bench_json_num(cigea, "cage_ms")) : "-",
+        cbody ? sig(bench_json_num(cbody, "cage_ms")) : "-");
 
     /* threads */
     int nt = cJSON_GetArraySize(threads);
@@ -485,24 +434,27 @@ int main(int argc, char **argv)
         out("| threads | read limit GB/s | FMA peak GFLOP/s | bind M pairs/s (%s triangles; of FMA peak) | "
             "interpolation GB/s (%s MB of weights; of the "
             "read bandwidth) | batched GFLOP/s (of FMA peak) | sgemm GFLOP/s |\n|---|---|---|---|---|---|---|\n",
-            grouped(num(t1, "bind.cage_triangles")), grouped(num(t1, "interpolate.weights_mb")));
+            bench_grouped(bench_json_num(t1, "bind.cage_triangles")),
+            bench_grouped(bench_json_num(t1, "interpolate.weights_mb")));
         if (dat)
             fprintf(dat, "# threads read_gbs fma_gflops bind_mpairs interp_gbs batch_gflops sgemm_gflops (then each / "
                          "its 1-thread value)\n");
         double base[6] = {0};
         for (int i = 0; i < nt; i++) {
             cJSON *t = cJSON_GetArrayItem(threads, i), *l = NULL, *p = NULL, *x;
-            cJSON_ArrayForEach(x, limits) if (num(x, "threads") == num(t, "threads")) l = x;
-            cJSON_ArrayForEach(x, peers) if (num(x, "threads") == num(t, "threads")) p = x;
-            double sg = p ? num(cJSON_GetArrayItem(cJSON_GetObjectItem(p, "cases"), 0), "sgemm_gflops") : NAN;
-            double v[6] = {l ? num(l, "read_gbs") : NAN, l ? num(l, "fma_gflops") : NAN, num(t, "bind.mpairs_s"),
-                           num(t, "interpolate.gbs"),    num(t, "batch.gflops"),         sg};
+            cJSON_ArrayForEach(x, limits) if (bench_json_num(x, "threads") == bench_json_num(t, "threads")) l = x;
+            cJSON_ArrayForEach(x, peers) if (bench_json_num(x, "threads") == bench_json_num(t, "threads")) p = x;
+            double sg = p ? bench_json_num(cJSON_GetArrayItem(cJSON_GetObjectItem(p, "cases"), 0), "sgemm_gflops")
+                          : NAN;
+            double v[6] = {l ? bench_json_num(l, "read_gbs") : NAN, l ? bench_json_num(l, "fma_gflops") : NAN,
+                           bench_json_num(t, "bind.mpairs_s"),      bench_json_num(t, "interpolate.gbs"),
+                           bench_json_num(t, "batch.gflops"),       sg};
             if (i == 0) memcpy(base, v, sizeof v);
-            out("| %s | %s | %s | %s (%s) | %s (%s) | %s (%s) | %s |\n", grouped(num(t, "threads")), sig(v[0]),
-                sig(v[1]), sig(v[2]), pct(t, "bind_fraction_of_fma_peak"), sig(v[3]),
+            out("| %s | %s | %s | %s (%s) | %s (%s) | %s (%s) | %s |\n", bench_grouped(bench_json_num(t, "threads")),
+                sig(v[0]), sig(v[1]), sig(v[2]), pct(t, "bind_fraction_of_fma_peak"), sig(v[3]),
                 pct(t, "fraction_of_read_bandwidth"), sig(v[4]), pct(t, "fraction_of_fma_peak"), sig(v[5]));
             if (dat) {
-                fprintf(dat, "%g", num(t, "threads"));
+                fprintf(dat, "%g", bench_json_num(t, "threads"));
                 for (int k = 0; k < 6; k++) fprintf(dat, " %g", v[k]);
                 for (int k = 0; k < 6; k++) fprintf(dat, " %g", v[k] / base[k]);
                 fprintf(dat, "\n");
@@ -517,7 +469,7 @@ int main(int argc, char **argv)
         const char *sweeps[2] = {"vertex_sweep", "cage_sweep"};
         const char *files[2] = {"size_points.dat", "size_cages.dat"};
         out("### Scaling with size (%s threads, generated points in the prism cage)\n\n",
-            grouped(num(size, "threads")));
+            bench_grouped(bench_json_num(size, "threads")));
         for (int s = 0; s < 2; s++) {
             cJSON *arr = cJSON_GetObjectItemCaseSensitive(size, sweeps[s]), *p;
             snprintf(path, sizeof path, "%s/%s", dir, files[s]);
@@ -530,16 +482,21 @@ int main(int argc, char **argv)
                 "GB/s (of the read bandwidth for that size) |\n|---|---|---|---|---|---|---|---|---|\n");
             cJSON_ArrayForEach(p, arr)
             {
-                out("| %s | %s (%s) | %s | %s | %s | %s | %s | %s | %s (%s of %s) |\n", grouped(num(p, "points")),
-                    grouped(num(p, "cage_triangles")), grouped(num(p, "cage_vertices")), sig(num(p, "bind_s.median")),
-                    sig(num(p, "mpairs_s")), sig(num(p, "ns_per_pair")), sig(num(p, "interp_ms.median")),
-                    sig(num(p, "gweights_s")), sig(num(p, "ns_per_weight")), sig(num(p, "gbs")),
-                    pct(p, "fraction_of_read_bandwidth"), sig(num(p, "read_now_gbs")));
+                out("| %s | %s (%s) | %s | %s | %s | %s | %s | %s | %s (%s of %s) |\n",
+                    bench_grouped(bench_json_num(p, "points")), bench_grouped(bench_json_num(p, "cage_triangles")),
+                    bench_grouped(bench_json_num(p, "cage_vertices")), sig(bench_json_num(p, "bind_s.median")),
+                    sig(bench_json_num(p, "mpairs_s")), sig(bench_json_num(p, "ns_per_pair")),
+                    sig(bench_json_num(p, "interp_ms.median")), sig(bench_json_num(p, "gweights_s")),
+                    sig(bench_json_num(p, "ns_per_weight")), sig(bench_json_num(p, "gbs")),
+                    pct(p, "fraction_of_read_bandwidth"), sig(bench_json_num(p, "read_now_gbs")));
                 if (dat)
-                    fprintf(dat, "%g %g %g %g %g %g %g %g %g %g\n", num(p, "points"), num(p, "cage_triangles"),
-                            num(p, "cage_vertices"), num(p, "bind_s.median"), num(p, "interp_ms.median") / 1e3,
-                            num(p, "mpairs_s"), num(p, "gweights_s"), num(p, "points") * num(p, "cage_triangles"),
-                            num(p, "points") * num(p, "cage_vertices"), num(p, "fraction_of_read_bandwidth"));
+                    fprintf(dat, "%g %g %g %g %g %g %g %g %g %g\n", bench_json_num(p, "points"),
+                            bench_json_num(p, "cage_triangles"), bench_json_num(p, "cage_vertices"),
+                            bench_json_num(p, "bind_s.median"), bench_json_num(p, "interp_ms.median") / 1e3,
+                            bench_json_num(p, "mpairs_s"), bench_json_num(p, "gweights_s"),
+                            bench_json_num(p, "points") * bench_json_num(p, "cage_triangles"),
+                            bench_json_num(p, "points") * bench_json_num(p, "cage_vertices"),
+                            bench_json_num(p, "fraction_of_read_bandwidth"));
             }
             if (dat) fclose(dat);
             out("\n");
@@ -547,13 +504,14 @@ int main(int argc, char **argv)
         out("Growth (log-log slopes over all but the smallest size; 1 = linear): bind ~ points^%.2f x triangles^%.2f, "
             "interpolation ~ "
             "points^%.2f x cage vertices^%.2f.\n\n",
-            num(size, "growth.bind_vs_points"), num(size, "growth.bind_vs_triangles"),
-            num(size, "growth.interp_vs_points"), num(size, "growth.interp_vs_cage_vertices"));
+            bench_json_num(size, "growth.bind_vs_points"), bench_json_num(size, "growth.bind_vs_triangles"),
+            bench_json_num(size, "growth.interp_vs_points"), bench_json_num(size, "growth.interp_vs_cage_vertices"));
         out("Over the model sizes, time = fixed cost per call (what the smallest size leaves after the unit cost) + "
             "cost per unit of work (from the largest size): bind %s ms + %s ns per pair; "
             "interpolation %s ms + %s ns per weight.\n\n",
-            sig(num(size, "growth.bind_fixed_ms")), sig(num(size, "growth.bind_ns_per_pair")),
-            sig(num(size, "growth.interp_fixed_ms")), sig(num(size, "growth.interp_ns_per_weight")));
+            sig(bench_json_num(size, "growth.bind_fixed_ms")), sig(bench_json_num(size, "growth.bind_ns_per_pair")),
+            sig(bench_json_num(size, "growth.interp_fixed_ms")),
+            sig(bench_json_num(size, "growth.interp_ns_per_weight")));
     }
     if (wrong || bad_files)
         out("**%d wrong result(s), %d unreadable result file(s): see the log.**\n", wrong, bad_files);
