@@ -75,7 +75,7 @@ static cd_context *opencl_context(int host_kernels)
     return ctx;
 }
 
-static void test_host_kernels_match_opencl(void)
+static void host_kernels_match_case(int n)
 {
     cd_context *host = opencl_context(1), *device = opencl_context(0);
     if (!host || !device) {
@@ -87,7 +87,7 @@ static void test_host_kernels_match_opencl(void)
     test_mesh m = geom_icosphere(2);
     cd_cage *cage;
     CHECK(cd_cage_create(host, m.v, m.nv, m.t, m.nt, &cage, NULL) == CD_OK);
-    int n = 4100, frames = 9;
+    int frames = 9;
     unsigned s = 21;
     double *p = malloc(sizeof(double) * 3 * (size_t)n);
     for (int i = 0; i < 3 * n; i++) p[i] = geom_random(&s, -0.5, 0.5);
@@ -131,6 +131,12 @@ static void test_host_kernels_match_opencl(void)
     geom_free(&m);
 }
 
+/* 4,100 points: threaded, two tiles at a time, an odd tile and a partial
+ * one; 60,000 points (39 MB of weights): beyond a 32 MB last-level cache,
+ * so the single frame takes the streaming stores. */
+static void test_host_kernels_match_opencl(void) { host_kernels_match_case(4100); }
+static void test_host_kernels_match_opencl_large(void) { host_kernels_match_case(60000); }
+
 static void test_batch_opencl_single(void) { batch_case(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE); }
 static void test_batch_opencl_double(void) { batch_case(CD_BACKEND_OPENCL, CD_PRECISION_DOUBLE); }
 static void test_batch_reference(void) { batch_case(CD_BACKEND_REFERENCE, CD_PRECISION_DOUBLE); }
@@ -141,4 +147,5 @@ void register_batch_tests(void)
     test_register("batch/opencl_double", test_batch_opencl_double);
     test_register("batch/reference", test_batch_reference);
     test_register("batch/host_kernels_match_opencl", test_host_kernels_match_opencl);
+    test_register("batch/host_kernels_match_opencl_large", test_host_kernels_match_opencl_large);
 }

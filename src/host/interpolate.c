@@ -1,21 +1,65 @@
 /* Single-frame interpolation on the host for CPU devices: V = rest + W d per
- * tile, streaming the tiled weights once (16 floats per cage vertex: two
- * ymm loads, three broadcasts, six FMAs), tiles shared out over the
- * threads.  The same arithmetic, in the same order, as the OpenCL kernel
- * mvc_interpolate (fused multiply-adds in float, the rest points added in
- * double), so the results are the same. */
+ * tile, streaming the tiled weights once, tiles shared out over the threads.
+ * The same arithmetic, in the same order, as the OpenCL kernel
+ * mvc_interpolate (fused multiply-adds in float over the cage vertices in
+ * order, the rest points added in double), so the results are the same.
+ *
+ * What makes it fast (bench_core, same-process A/B): two tiles at once (two
+ * weight streams and twelve independent FMA chains per thread: one tile's
+ * six chains of 4-cycle FMAs do not keep enough loads in flight), the
+ * epilogue vectorised (the xyz interleave in float, then one convert-and-add
+ * pass in double), and streaming stores for outputs that do not stay in the
+ * caches anyway (no read for ownership: a third less traffic for the output). */
 #include "host/host.h"
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <emmintrin.h> /* SSE2: part of every x86-64 */
+#define HAVE_STREAM_STORES 1
+#endif
 
-#define TILES_PER_JOB 64
+/* a job: at least this many tiles and about JOB_BYTES of weights (long
+ * runs for the prefetchers, jobs enough to share out) */
+#define MIN_TILES_PER_JOB 16
+#define JOB_BYTES ((size_t)1 << 20)
 /* below this many weight bytes one thread does it (a thread start costs
  * more than the streaming) */
 #define PARALLEL_BYTES ((size_t)1 << 20)
+/* at most this much is taken for the last-level cache: the C library may
+ * report the whole package's (256 MB for a 2-core virtual machine on a
+ * 32 MB part) */
+#define MAX_LLC_BYTES ((long)32 << 20)
 
 typedef float v8f __attribute__((vector_size(32), aligned(32)));
 
-/* d[0..2] = W_tile d for the 16 points of one tile: dx[16] dy[16] dz[16]. */
+/* o = W_tile d and o2 = W_tile2 d for the 16 points of two tiles (dx[16]
+ * dy[16] dz[16] each), the two tiles' FMAs interleaved. */
+#define PAIR_KERNEL(name, attr)                                                                                  \
+    attr static void name(const float *restrict w, const float *restrict w2, const float *restrict d, int32_t m, \
+                          float *restrict o, float *restrict o2)                                                 \
+    {                                                                                                            \
+        v8f x0 = {0}, x1 = {0}, y0 = {0}, y1 = {0}, z0 = {0}, z1 = {0};                                          \
+        v8f X0 = {0}, X1 = {0}, Y0 = {0}, Y1 = {0}, Z0 = {0}, Z1 = {0};                                          \
+        for (int32_t v = 0; v < m; v++) {                                                                        \
+            v8f a0, a1, b0, b1;                                                                                  \
+            memcpy(&a0, w + 16 * (size_t)v, 32);                                                                 \
+            memcpy(&a1, w + 16 * (size_t)v + 8, 32);                                                             \
+            memcpy(&b0, w2 + 16 * (size_t)v, 32);                                                                \
+            memcpy(&b1, w2 + 16 * (size_t)v + 8, 32);                                                            \
+            const float *dv = d + 3 * (size_t)v;                                                                 \
+            x0 += a0 * dv[0], x1 += a1 * dv[0], X0 += b0 * dv[0], X1 += b1 * dv[0];                              \
+            y0 += a0 * dv[1], y1 += a1 * dv[1], Y0 += b0 * dv[1], Y1 += b1 * dv[1];                              \
+            z0 += a0 * dv[2], z1 += a1 * dv[2], Z0 += b0 * dv[2], Z1 += b1 * dv[2];                              \
+        }                                                                                                        \
+        memcpy(o, &x0, 32), memcpy(o + 8, &x1, 32), memcpy(o + 16, &y0, 32);                                     \
+        memcpy(o + 24, &y1, 32), memcpy(o + 32, &z0, 32), memcpy(o + 40, &z1, 32);                               \
+        memcpy(o2, &X0, 32), memcpy(o2 + 8, &X1, 32), memcpy(o2 + 16, &Y0, 32);                                  \
+        memcpy(o2 + 24, &Y1, 32), memcpy(o2 + 32, &Z0, 32), memcpy(o2 + 40, &Z1, 32);                            \
+    }
+
+/* o = W_tile d for the 16 points of one tile. */
 #define TILE_KERNEL(name, attr)                                                                           \
     attr static void name(const float *restrict w, const float *restrict d, int32_t m, float *restrict o) \
     {                                                                                                     \
@@ -33,54 +77,149 @@ typedef float v8f __attribute__((vector_size(32), aligned(32)));
         memcpy(o + 24, &y1, 32), memcpy(o + 32, &z0, 32), memcpy(o + 40, &z1, 32);                        \
     }
 
+/* v[3 l + k] = r[3 l + k] + (double)o[k][l] for a whole tile; fixed bounds
+ * so the compiler vectorises the interleave and the widening. */
+#define ADD_REST(name, attr)                                                                     \
+    attr static void name(const float *restrict o, const double *restrict r, double *restrict v) \
+    {                                                                                            \
+        float f[3 * CD_TILE];                                                                    \
+        for (int l = 0; l < CD_TILE; l++) {                                                      \
+            f[3 * l] = o[l];                                                                     \
+            f[3 * l + 1] = o[CD_TILE + l];                                                       \
+            f[3 * l + 2] = o[2 * CD_TILE + l];                                                   \
+        }                                                                                        \
+        for (int i = 0; i < 3 * CD_TILE; i++) v[i] = r[i] + (double)f[i];                        \
+    }
+
 #if defined(__x86_64__) && defined(__GNUC__)
 #ifndef __clang__ /* clang takes the target attributes alone */
 #pragma GCC push_options
 #pragma GCC optimize("O3", "fp-contract=fast")
 #endif
+PAIR_KERNEL(pair_avx2, __attribute__((target("avx2,fma"))))
 TILE_KERNEL(tile_avx2, __attribute__((target("avx2,fma"))))
+ADD_REST(add_rest_avx2, __attribute__((target("avx2,fma"))))
 #ifndef __clang__
 #pragma GCC pop_options
 #endif
 #define HAVE_AVX2_VARIANT 1
 #endif
+PAIR_KERNEL(pair_generic, )
 TILE_KERNEL(tile_generic, )
+ADD_REST(add_rest_generic, )
 
+typedef void (*pair_fn)(const float *, const float *, const float *, int32_t, float *, float *);
 typedef void (*tile_fn)(const float *, const float *, int32_t, float *);
+typedef void (*add_rest_fn)(const float *, const double *, double *);
 
 typedef struct {
     const cd_binding *b;
     const float *d;
     double *out_d;
     float *out_f;
-    tile_fn kernel;
+    pair_fn pair;
+    tile_fn tile;
+    int64_t tiles_per_job, jobs, next_job;
+    add_rest_fn add_rest;
+    int stream; /* streaming stores (the output is 16-byte aligned and larger than the caches) */
 } interp_job;
 
-static void interp_chunk(void *arg, int index, int thread)
+/* A whole tile's 48 values into out (double or float), streaming or not. */
+static void store_tile(const interp_job *j, const double *v, size_t at)
 {
-    const interp_job *j = arg;
-    const cd_binding *b = j->b;
-    const int32_t m = b->cage_vertex_count;
-    const int64_t n = b->point_count;
-    float o[3 * CD_TILE];
-    (void)thread;
-    for (int64_t t = (int64_t)index * TILES_PER_JOB; t < b->tile_count && t < ((int64_t)index + 1) * TILES_PER_JOB;
-         t++) {
-        j->kernel((const float *)b->weights + (size_t)t * (size_t)m * CD_TILE, j->d, m, o);
-        const int64_t first = t * CD_TILE;
-        const int lanes = n - first < CD_TILE ? (int)(n - first) : CD_TILE;
-        const double *r = b->rest_points + 3 * (size_t)first;
-        if (j->out_d) {
-            double *out = j->out_d + 3 * (size_t)first;
-            for (int l = 0; l < lanes; l++)
-                for (int k = 0; k < 3; k++) out[3 * l + k] = r[3 * l + k] + (double)o[k * CD_TILE + l];
-        } else {
-            float *out = j->out_f + 3 * (size_t)first;
-            for (int l = 0; l < lanes; l++)
-                for (int k = 0; k < 3; k++) out[3 * l + k] = (float)(r[3 * l + k] + (double)o[k * CD_TILE + l]);
+#ifdef HAVE_STREAM_STORES
+    if (j->stream && j->out_d) {
+        for (int i = 0; i < 3 * CD_TILE; i += 2) _mm_stream_pd(j->out_d + at + i, _mm_loadu_pd(v + i));
+        return;
+    }
+    if (j->stream) {
+        for (int i = 0; i < 3 * CD_TILE; i += 4)
+            _mm_stream_ps(j->out_f + at + i,
+                          _mm_movelh_ps(_mm_cvtpd_ps(_mm_loadu_pd(v + i)), _mm_cvtpd_ps(_mm_loadu_pd(v + i + 2))));
+        return;
+    }
+#endif
+    if (j->out_d) memcpy(j->out_d + at, v, sizeof(double) * 3 * CD_TILE);
+    else
+        for (int i = 0; i < 3 * CD_TILE; i++) j->out_f[at + i] = (float)v[i];
+}
+
+/* Tile t's displacements o (dx[16] dy[16] dz[16]) plus the rest points into the output. */
+static void finish_tile(const interp_job *j, int64_t t, const float *o)
+{
+    const int64_t n = j->b->point_count, first = t * CD_TILE;
+    const double *r = j->b->rest_points + 3 * (size_t)first;
+    if (n - first >= CD_TILE) {
+        double v[3 * CD_TILE];
+        j->add_rest(o, r, v);
+        store_tile(j, v, 3 * (size_t)first);
+        return;
+    }
+    const int lanes = (int)(n - first); /* the last tile: rest points end with the model */
+    for (int l = 0; l < lanes; l++)
+        for (int k = 0; k < 3; k++) {
+            const double v = r[3 * l + k] + (double)o[k * CD_TILE + l];
+            if (j->out_d) j->out_d[3 * (size_t)first + 3 * (size_t)l + (size_t)k] = v;
+            else j->out_f[3 * (size_t)first + 3 * (size_t)l + (size_t)k] = (float)v;
         }
+}
+
+/* Tiles first .. end-1: tile first+i together with first+half+i (two
+ * weight streams far enough apart for the prefetchers to follow both), an
+ * odd last tile alone. */
+static void interp_tiles(const interp_job *j, int64_t first, int64_t end)
+{
+    const int32_t m = j->b->cage_vertex_count;
+    const size_t tile_floats = (size_t)m * CD_TILE;
+    const float *w = j->b->weights;
+    const int64_t half = (end - first) / 2;
+    float o[3 * CD_TILE], o2[3 * CD_TILE];
+    for (int64_t t = first; t < first + half; t++) {
+        j->pair(w + (size_t)t * tile_floats, w + (size_t)(t + half) * tile_floats, j->d, m, o, o2);
+        finish_tile(j, t, o);
+        finish_tile(j, t + half, o2);
+    }
+    for (int64_t t = first + 2 * half; t < end; t++) {
+        j->tile(w + (size_t)t * tile_floats, j->d, m, o);
+        finish_tile(j, t, o);
     }
 }
+
+/* One thread: takes the next job until none is left (so the threads finish
+ * together even where another process takes a core for a while). */
+static void interp_worker(void *arg, int index, int thread)
+{
+    interp_job *j = arg;
+    (void)index;
+    (void)thread;
+    for (;;) {
+        const int64_t job = __atomic_fetch_add(&j->next_job, 1, __ATOMIC_RELAXED);
+        if (job >= j->jobs) break;
+        const int64_t first = job * j->tiles_per_job;
+        interp_tiles(j, first,
+                     first + j->tiles_per_job < j->b->tile_count ? first + j->tiles_per_job : j->b->tile_count);
+    }
+#ifdef HAVE_STREAM_STORES
+    if (j->stream) _mm_sfence(); /* the streaming stores visible before the thread is joined */
+#endif
+}
+
+#ifdef HAVE_STREAM_STORES
+/* Streaming stores pay where everything the frame moves overflows the
+ * last-level cache: the output would be evicted before anyone reads it
+ * (dragon-44, 63 MB moved: 1.15-1.19x with them, with two tiles at once). */
+static int use_stream_stores(const cd_binding *b, const void *out, size_t out_bytes)
+{
+    long llc = -1;
+#ifdef _SC_LEVEL3_CACHE_SIZE
+    llc = sysconf(_SC_LEVEL3_CACHE_SIZE);
+#endif
+    if (llc <= 0 || llc > MAX_LLC_BYTES) llc = MAX_LLC_BYTES;
+    const double moved = (double)b->tile_count * b->cage_vertex_count * CD_TILE * sizeof(float) +
+                         (double)b->point_count * 3 * sizeof(double) + (double)out_bytes;
+    return ((uintptr_t)out & 15) == 0 && moved > (double)llc;
+}
+#endif
 
 int cd_host_interpolate(const cd_binding *b, const double *deformed, double *out_d, float *out_f)
 {
@@ -88,16 +227,23 @@ int cd_host_interpolate(const cd_binding *b, const double *deformed, double *out
     float *d = malloc(sizeof(float) * 3 * (size_t)(m > 0 ? m : 1));
     if (!d) return -1;
     for (int32_t i = 0; i < 3 * m; i++) d[i] = (float)(deformed[i] - b->rest_cage[i]);
-    interp_job j = {b, d, out_d, out_f, tile_generic};
+    interp_job j = {b, d, out_d, out_f, pair_generic, tile_generic, 0, 0, 0, add_rest_generic, 0};
+#ifdef HAVE_STREAM_STORES
+    const size_t out_bytes = 3 * (size_t)b->point_count * (out_d ? sizeof(double) : sizeof(float));
+    j.stream = use_stream_stores(b, out_d ? (const void *)out_d : (const void *)out_f, out_bytes);
+#endif
 #ifdef HAVE_AVX2_VARIANT
     __builtin_cpu_init();
-    if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) j.kernel = tile_avx2;
+    if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))
+        j.pair = pair_avx2, j.tile = tile_avx2, j.add_rest = add_rest_avx2;
 #endif
-    const int jobs = (int)((b->tile_count + TILES_PER_JOB - 1) / TILES_PER_JOB);
-    const size_t bytes = (size_t)b->tile_count * (size_t)m * CD_TILE * sizeof(float);
-    if (bytes < PARALLEL_BYTES)
-        for (int i = 0; i < jobs; i++) interp_chunk(&j, i, 0);
-    else cd_host_parallel(jobs, interp_chunk, &j);
+    const size_t tile_bytes = (size_t)m * CD_TILE * sizeof(float), bytes = (size_t)b->tile_count * tile_bytes;
+    j.tiles_per_job = (int64_t)(JOB_BYTES / (tile_bytes ? tile_bytes : 1));
+    if (j.tiles_per_job < MIN_TILES_PER_JOB) j.tiles_per_job = MIN_TILES_PER_JOB;
+    j.jobs = (b->tile_count + j.tiles_per_job - 1) / j.tiles_per_job;
+    const int threads = cd_host_threads();
+    if (bytes < PARALLEL_BYTES || threads < 2 || j.jobs < 2) interp_worker(&j, 0, 0);
+    else cd_host_parallel(threads < j.jobs ? threads : (int)j.jobs, interp_worker, &j);
     free(d);
     return 0;
 }
