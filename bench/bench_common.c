@@ -23,6 +23,11 @@ double bench_peak_mb(void)
     return (double)u.ru_maxrss / 1024.0;
 }
 
+double bench_frame_bytes(int64_t points, int32_t cage_vertices)
+{
+    return (double)cd_binding_bytes(points, cage_vertices, CD_PRECISION_SINGLE) + 6.0 * sizeof(double) * (double)points;
+}
+
 void *bench_alloc(size_t bytes)
 {
     void *p = malloc(bytes ? bytes : 1);

@@ -66,6 +66,12 @@ int bench_threads(void);
  * CPU can reach. */
 #define BENCH_BIND_FLOP_PER_PAIR 187.0
 
+/* Bytes one cd_evaluate frame of a single-precision binding moves: every
+ * weight, the rest points read (3 doubles a point) and the output written
+ * (3 doubles a point).  Interpolation GB/s and their fractions of the read
+ * bandwidth count all of it, measured for a buffer of that size. */
+double bench_frame_bytes(int64_t points, int32_t cage_vertices);
+
 /* ------------------------------------------------------------------ */
 /* Checks: a wrong result is counted, printed and written to the JSON;  */
 /* the binary then exits 1.  Times never fail anything.                 */

@@ -32,13 +32,23 @@ static void note_bind_path(void *user, cd_log_level level, const char *message)
     if (!strncmp(message, "bind: host kernel ", 18)) snprintf(bind_path, sizeof bind_path, "%s", message + 6);
 }
 
-/* Working sets above this are read from DRAM: twice the last-level cache
- * (64 MB when the C library does not say). */
+/* Working sets above this are read from DRAM: twice the last-level cache,
+ * as the kernel reports it for this CPU (sysfs; the C library may give the
+ * whole package's: 256 MB on a 2-core virtual machine with 32 MB), else the
+ * C library's, else 64 MB. */
 static double bench_dram_bytes(void)
 {
     long l3 = -1;
+    FILE *f = fopen("/sys/devices/system/cpu/cpu0/cache/index3/size", "r");
+    if (f) {
+        char unit = 0;
+        if (fscanf(f, "%ld%c", &l3, &unit) < 1) l3 = -1;
+        else if (unit == 'K') l3 *= 1024;
+        else if (unit == 'M') l3 *= 1048576;
+        fclose(f);
+    }
 #ifdef _SC_LEVEL3_CACHE_SIZE
-    l3 = sysconf(_SC_LEVEL3_CACHE_SIZE);
+    if (l3 <= 0) l3 = sysconf(_SC_LEVEL3_CACHE_SIZE);
 #endif
     return l3 > 0 ? 2.0 * (double)l3 : 64.0 * 1048576;
 }
@@ -48,6 +58,100 @@ static double max_abs_diff_d(const double *a, const double *b, size_t n)
     double e = 0;
     for (size_t i = 0; i < n; i++) e = fmax(e, fabs(a[i] - b[i]));
     return e;
+}
+
+/* The single-frame interpolation's figures.  A frame moves every byte of
+ * the weights, reads the rest points (3 doubles a point) and writes the
+ * output (3 doubles a point with cd_evaluate): the GB/s and the fraction
+ * of the read bandwidth count all of it (the weights alone: weights_gbs),
+ * against the read bandwidth of a buffer of that size. */
+typedef struct {
+    bstats interp;
+    double weights_mb, rest_mb, output_mb, moved_mb, gbs, read_limit, read_curve, tref, e_interp, e_sample;
+} interp_result;
+
+static interp_result measure_interpolation(const bench_case *c, int reps, bench_limits_t lim, cd_context *ocl,
+                                           cd_context *ref, const cd_binding *b, const cd_binding *bref,
+                                           const double *dc, const int64_t *idx, int64_t nref, int threads, double *out,
+                                           double *out_ref)
+{
+    interp_result r;
+    const int64_t n = c->n;
+    double t[128];
+    r.weights_mb = (double)cd_binding_bytes(n, cd_binding_cage_vertex_count(b), CD_PRECISION_SINGLE) / 1e6;
+    r.rest_mb = 3.0 * sizeof(double) * (double)n / 1e6;
+    r.output_mb = 3.0 * sizeof(double) * (double)n / 1e6;
+    r.moved_mb = bench_frame_bytes(n, cd_binding_cage_vertex_count(b)) / 1e6; /* the three above */
+    /* the read bandwidth for a buffer of this size, measured just before (the machine may be shared) */
+    const double read_now = bench_limit_now('r', threads, 1e6 * r.moved_mb);
+    for (int k = 0; k < reps; k++) {
+        double t0 = bench_now();
+        if (cd_evaluate(ocl, b, dc, CAGE_LEN(b), out, 3 * (size_t)n) != CD_OK) bench_die(ocl, "cd_evaluate");
+        t[k] = bench_now() - t0;
+    }
+    r.interp = bench_stats(t, reps);
+    const double read_after = bench_limit_now('r', threads, 1e6 * r.moved_mb);
+    double t0 = bench_now();
+    if (cd_evaluate(ref, b, dc, CAGE_LEN(b), out_ref, 3 * (size_t)n) != CD_OK)
+        bench_die(ref, "cd_evaluate (reference)");
+    r.tref = bench_now() - t0;
+    r.e_interp = max_abs_diff_d(out, out_ref, 3 * (size_t)n);
+    bench_check(r.e_interp <= 1e-5 * c->scale, c->def->name,
+                "interpolation: largest difference to the reference (same weights)", r.e_interp, 1e-5 * c->scale);
+    /* end to end on the sample: double reference bind + reference evaluation */
+    double *sref = bench_alloc(sizeof(double) * 3 * (size_t)nref);
+    r.e_sample = 0;
+    if (cd_evaluate(ref, bref, dc, CAGE_LEN(bref), sref, 3 * (size_t)nref) != CD_OK)
+        bench_die(ref, "cd_evaluate (reference sample)");
+    for (int64_t i = 0; i < nref; i++)
+        for (int j = 0; j < 3; j++) r.e_sample = fmax(r.e_sample, fabs(sref[3 * i + j] - out[3 * idx[i] + j]));
+    free(sref);
+    bench_check(r.e_sample <= 1e-4 * c->scale, c->def->name,
+                "bind + interpolation: largest difference to the double reference on the sample", r.e_sample,
+                1e-4 * c->scale);
+    r.gbs = r.moved_mb / 1e3 / r.interp.median;
+    r.read_curve = lim.ok ? bench_read_limit_at(&lim, r.moved_mb) : 0;
+    r.read_limit = fmax(fmax(read_now, read_after), r.read_curve); /* the best seen: others only lower it */
+    const int dram = 1e6 * r.moved_mb > bench_dram_bytes();
+    printf("   interpolation (%s cage): %.3f ms (%.3f-%.3f), %.2f G weights/s, %.1f GB/s moved (%.0f MB of weights + "
+           "%.0f MB of rest points + %.0f MB of output = %.0f MB a frame; the weights alone %.1f GB/s)",
+           c->deformed ? "published deformed" : "solved", 1e3 * r.interp.median, 1e3 * r.interp.min, 1e3 * r.interp.max,
+           (double)n * cd_binding_cage_vertex_count(b) / r.interp.median / 1e9, r.gbs, r.weights_mb, r.rest_mb,
+           r.output_mb, r.moved_mb, r.weights_mb / 1e3 / r.interp.median);
+    printf(" = %s of the read bandwidth for this size measured around it or at the start of the run, the better (%.1f "
+           "GB/s; at the start %.1f GB/s; %s of %.1f GB/s from DRAM)",
+           bench_pct(r.gbs, r.read_limit), r.read_limit, r.read_curve,
+           dram ? bench_pct(r.gbs, lim.read_gbs) : "in cache: not limited by", lim.read_gbs);
+    printf("; reference %.1f ms (%.1fx); max error %.2g (sample vs double bind %.2g)\n", 1e3 * r.tref,
+           r.tref / r.interp.median, r.e_interp, r.e_sample);
+    return r;
+}
+
+/* The "interpolate" object of the case's JSON: gbs and the fractions count
+ * every byte a frame moves (moved_mb); weights_gbs the weights alone. */
+static void json_interpolation(FILE *js, const interp_result *r, int64_t n, int32_t m, bench_limits_t lim,
+                               int published)
+{
+    const double med = r->interp.median;
+    fprintf(js, " \"interpolate\": {");
+    bench_json_stats(js, "ms", r->interp, 1e3);
+    fprintf(js,
+            ", \"gweights_s\": %.4f, \"gbs\": {\"median\": %.3f, \"min\": %.3f, \"max\": %.3f}, \"weights_mb\": %.1f, "
+            "\"rest_mb\": %.1f, \"output_mb\": %.1f, \"moved_mb\": %.1f, \"weights_gbs\": %.3f, "
+            "\"read_limit_gbs\": %.3f, \"read_limit_run_gbs\": %.3f, "
+            "\"reference_ms\": %.3f, \"speedup_vs_reference\": %.2f, \"max_error\": %.3g, \"sample_error\": %.3g, "
+            "\"deformed_cage\": \"%s\", ",
+            (double)n * m / med / 1e9, r->gbs, r->moved_mb / 1e3 / r->interp.max, r->moved_mb / 1e3 / r->interp.min,
+            r->weights_mb, r->rest_mb, r->output_mb, r->moved_mb, r->weights_mb / 1e3 / med, r->read_limit,
+            r->read_curve, 1e3 * r->tref, r->tref / med, r->e_interp, r->e_sample, published ? "published" : "solved");
+    bench_json_fraction(js, "fraction_of_read_bandwidth", r->gbs, r->read_limit);
+    /* the DRAM bandwidth limits only what does not fit in the caches (a few
+     * MB read from the last-level cache go faster) */
+    if (1e6 * r->moved_mb > bench_dram_bytes()) {
+        fprintf(js, ", ");
+        bench_json_fraction(js, "fraction_of_dram_bandwidth", r->gbs, lim.read_gbs);
+    }
+    fprintf(js, "},\n");
 }
 
 static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FILE *js, cd_context *ocl,
@@ -170,46 +274,8 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     /* ---- interpolation, one frame */
     const double *dc = c.deformed ? c.deformed : cages;
     double *out = bench_alloc(sizeof(double) * 3 * (size_t)n), *out_ref = bench_alloc(sizeof(double) * 3 * (size_t)n);
-    const double wbytes = (double)cd_binding_bytes(n, m, CD_PRECISION_SINGLE);
-    /* the read bandwidth for a buffer of this size, measured just before (the machine may be shared) */
-    const double read_now = bench_limit_now('r', threads, wbytes);
-    for (int r = 0; r < R.interp; r++) {
-        t0 = bench_now();
-        if (cd_evaluate(ocl, b, dc, CAGE_LEN(b), out, 3 * (size_t)n) != CD_OK) bench_die(ocl, "cd_evaluate");
-        t[r] = bench_now() - t0;
-    }
-    bstats interp = bench_stats(t, R.interp);
-    const double read_after = bench_limit_now('r', threads, wbytes);
-    t0 = bench_now();
-    if (cd_evaluate(ref, b, dc, CAGE_LEN(b), out_ref, 3 * (size_t)n) != CD_OK)
-        bench_die(ref, "cd_evaluate (reference)");
-    double tref_eval = bench_now() - t0;
-    double e_interp = max_abs_diff_d(out, out_ref, 3 * (size_t)n);
-    bench_check(e_interp <= 1e-5 * c.scale, def->name,
-                "interpolation: largest difference to the reference (same weights)", e_interp, 1e-5 * c.scale);
-    /* end to end on the sample: double reference bind + reference evaluation */
-    double *sref = bench_alloc(sizeof(double) * 3 * (size_t)nref), e_sample = 0;
-    if (cd_evaluate(ref, bref, dc, CAGE_LEN(bref), sref, 3 * (size_t)nref) != CD_OK)
-        bench_die(ref, "cd_evaluate (reference sample)");
-    for (int64_t i = 0; i < nref; i++)
-        for (int j = 0; j < 3; j++) e_sample = fmax(e_sample, fabs(sref[3 * i + j] - out[3 * idx[i] + j]));
-    bench_check(e_sample <= 1e-4 * c.scale, def->name,
-                "bind + interpolation: largest difference to the double reference on the sample", e_sample,
-                1e-4 * c.scale);
-    const double wmb = wbytes / 1e6;
-    const double gbs = wmb / 1e3 / interp.median;
-    const double read_curve = lim.ok ? bench_read_limit_at(&lim, wmb) : 0;
-    const double read_limit = fmax(fmax(read_now, read_after), read_curve); /* the best seen: others only lower it */
-    printf("   interpolation (%s cage): %.3f ms (%.3f-%.3f), %.2f G weights/s, %.1f GB/s (%.0f MB of weights)",
-           c.deformed ? "published deformed" : "solved", 1e3 * interp.median, 1e3 * interp.min, 1e3 * interp.max,
-           (double)n * m / interp.median / 1e9, gbs, wmb);
-    printf(" = %s of the read bandwidth for this size measured around it or at the start of the run, the better (%.1f "
-           "GB/s; at the start %.1f GB/s; "
-           "%s of %.1f GB/s from DRAM)",
-           bench_pct(gbs, read_limit), read_limit, read_curve,
-           wbytes > bench_dram_bytes() ? bench_pct(gbs, lim.read_gbs) : "in cache: not limited by", lim.read_gbs);
-    printf("; reference %.1f ms (%.1fx); max error %.2g (sample vs double bind %.2g)\n", 1e3 * tref_eval,
-           tref_eval / interp.median, e_interp, e_sample);
+    interp_result ir = measure_interpolation(&c, R.interp, lim, ocl, ref, b, bref, dc, idx, nref, threads, out,
+                                             out_ref);
 
     /* ---- batched interpolation */
     float *outb = bench_alloc(sizeof(float) * 3 * (size_t)n * FRAMES);
@@ -305,25 +371,8 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         bench_json_stats(js, "refactor_ms", refactor, 1e3);
         fprintf(js, ", ");
         bench_json_stats(js, "solve_ms", solve, 1e3);
-        fprintf(js, "},\n \"interpolate\": {");
-        bench_json_stats(js, "ms", interp, 1e3);
-        fprintf(
-            js,
-            ", \"gweights_s\": %.4f, \"gbs\": {\"median\": %.3f, \"min\": %.3f, \"max\": %.3f}, \"weights_mb\": %.1f, "
-            "\"read_limit_gbs\": %.3f, \"read_limit_run_gbs\": %.3f, "
-            "\"reference_ms\": %.3f, \"speedup_vs_reference\": %.2f, \"max_error\": %.3g, \"sample_error\": %.3g, "
-            "\"deformed_cage\": \"%s\", ",
-            (double)n * m / interp.median / 1e9, gbs, wmb / 1e3 / interp.max, wmb / 1e3 / interp.min, wmb, read_limit,
-            read_curve, 1e3 * tref_eval, tref_eval / interp.median, e_interp, e_sample,
-            c.deformed ? "published" : "solved");
-        bench_json_fraction(js, "fraction_of_read_bandwidth", gbs, read_limit);
-        /* the DRAM bandwidth limits only weights beyond the caches (a few MB
-         * read from the last-level cache go faster) */
-        if (wbytes > bench_dram_bytes()) {
-            fprintf(js, ", ");
-            bench_json_fraction(js, "fraction_of_dram_bandwidth", gbs, lim.read_gbs);
-        }
         fprintf(js, "},\n");
+        json_interpolation(js, &ir, n, m, lim, c.deformed != NULL);
         fprintf(js, " \"batch\": {\"frames\": %d, ", FRAMES);
         bench_json_stats(js, "ms_per_frame", batch, 1e3 / FRAMES);
         fprintf(js, ", \"gflops\": %.3f, \"fma_limit_gflops\": %.2f, \"max_error\": %.3g, ", gflops, fma_limit,
@@ -340,7 +389,6 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
                 lim.read_gbs, lim.fma_gflops, peak, bench_defects, wrong);
     }
     free(outb);
-    free(sref);
     free(out);
     free(out_ref);
     free(cages);

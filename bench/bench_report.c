@@ -324,19 +324,22 @@ int main(int argc, char **argv)
             "OpenCL kernel has 7 divisions and 3 square roots per pair, the host kernel one division and\n"
             "reciprocal square roots and reciprocals refined by a Newton step), the same count for either path.\n",
             bind_path, 187.0 /* BENCH_BIND_FLOP_PER_PAIR, bench_common.h */);
-        out("\n| case | weights MB | interpolation ms | G weights/s | GB/s (of the read bandwidth for that size, "
-            "measured around it) | scalar reference ms "
+        out("\nInterpolation GB/s count every byte a frame moves: the weights, the rest points read (3 doubles a "
+            "point) "
+            "and the output written (3 doubles a point); the read bandwidth is measured for a buffer of that size.\n");
+        out("\n| case | weights MB (MB moved a frame) | interpolation ms | G weights/s | GB/s moved (of the read "
+            "bandwidth for that size, measured around it) | scalar reference ms "
             "(speed-up) | batched, %s frames: GFLOP/s (of the FMA peak measured around it) | end to end frames/s "
             "(batched) |\n|---|---|---|---|---|---|---|---|\n",
             bench_grouped(bench_json_num(c0, "batch.frames")));
         for (int i = 0; i < nc; i++) {
             cJSON *c = cJSON_GetArrayItem(cases, i);
-            out("| %s | %s | %s (%s-%s) | %s | %s (%s of %s) | %s (%sx) | %s (%s) | %s (%s) |\n",
+            out("| %s | %s (%s) | %s (%s-%s) | %s | %s (%s of %s) | %s (%sx) | %s (%s) | %s (%s) |\n",
                 bench_json_text(c, "case"), bench_grouped(bench_json_num(c, "interpolate.weights_mb")),
-                sig(bench_json_num(c, "interpolate.ms.median")), sig(bench_json_num(c, "interpolate.ms.min")),
-                sig(bench_json_num(c, "interpolate.ms.max")), sig(bench_json_num(c, "interpolate.gweights_s")),
-                sig(bench_json_num(c, "interpolate.gbs.median")), pct(c, "interpolate.fraction_of_read_bandwidth"),
-                sig(bench_json_num(c, "interpolate.read_limit_gbs")),
+                sig(bench_json_num(c, "interpolate.moved_mb")), sig(bench_json_num(c, "interpolate.ms.median")),
+                sig(bench_json_num(c, "interpolate.ms.min")), sig(bench_json_num(c, "interpolate.ms.max")),
+                sig(bench_json_num(c, "interpolate.gweights_s")), sig(bench_json_num(c, "interpolate.gbs.median")),
+                pct(c, "interpolate.fraction_of_read_bandwidth"), sig(bench_json_num(c, "interpolate.read_limit_gbs")),
                 sig(bench_json_num(c, "interpolate.reference_ms")),
                 sig(bench_json_num(c, "interpolate.speedup_vs_reference")), sig(bench_json_num(c, "batch.gflops")),
                 pct(c, "batch.fraction_of_fma_peak"), sig(bench_json_num(c, "end_to_end.fps")),
@@ -432,7 +435,7 @@ int main(int argc, char **argv)
         out("### Scaling with cores (one process per thread count, POCL_MAX_PTHREAD_COUNT)\n\n");
         out("Fractions are of the limits measured around each kernel, with the same thread count.\n\n");
         out("| threads | read limit GB/s | FMA peak GFLOP/s | bind M pairs/s (%s triangles; of FMA peak) | "
-            "interpolation GB/s (%s MB of weights; of the "
+            "interpolation GB/s moved (%s MB of weights; of the "
             "read bandwidth) | batched GFLOP/s (of FMA peak) | sgemm GFLOP/s |\n|---|---|---|---|---|---|---|\n",
             bench_grouped(bench_json_num(t1, "bind.cage_triangles")),
             bench_grouped(bench_json_num(t1, "interpolate.weights_mb")));
@@ -479,7 +482,7 @@ int main(int argc, char **argv)
                              "fraction_of_read_bw\n");
             out("| points | cage triangles (vertices) | bind s | M pairs/s | ns per pair | interpolation ms | G "
                 "weights/s | ns per weight | "
-                "GB/s (of the read bandwidth for that size) |\n|---|---|---|---|---|---|---|---|---|\n");
+                "GB/s moved (of the read bandwidth for that size) |\n|---|---|---|---|---|---|---|---|---|\n");
             cJSON_ArrayForEach(p, arr)
             {
                 out("| %s | %s (%s) | %s | %s | %s | %s | %s | %s | %s (%s of %s) |\n",

@@ -21,7 +21,7 @@ typedef struct {
     int32_t m, t;
     bstats bind, interp;
     double dw, e_interp;
-    double read_now; /* read bandwidth for a buffer of the weights' size, measured around it the interpolation */
+    double read_now; /* read bandwidth for a buffer of the frame's size (bench_frame_bytes), measured around it */
 } point_result;
 
 /* limits of the run (bench_limits JSON), when given: the read bandwidth curve */
@@ -65,19 +65,16 @@ static point_result measure(cd_context *ocl, cd_context *ref, const char *spec, 
         unsigned seed = 5;
         for (int32_t i = 0; i < 3 * cm.nv; i++) moved[i] = cm.v[i] * 1.1 + geom_random(&seed, -0.05, 0.05);
         double *o = bench_alloc(sizeof(double) * 3 * (size_t)n), *o2 = bench_alloc(sizeof(double) * 3 * (size_t)n);
-        r.read_now = bench_limit_now('r', bench_threads(), (double)cd_binding_bytes(n, cm.nv, CD_PRECISION_SINGLE));
+        r.read_now = bench_limit_now('r', bench_threads(), bench_frame_bytes(n, cm.nv));
         for (int q = 0; q < interp_reps; q++) {
             double t0 = bench_now();
             if (cd_evaluate(ocl, b, moved, CAGE_LEN(b), o, 3 * (size_t)n) != CD_OK) bench_die(ocl, "cd_evaluate");
             t[q] = bench_now() - t0;
         }
         r.interp = bench_stats(t, interp_reps);
-        r.read_now = fmax(
-            r.read_now, bench_limit_now('r', bench_threads(), (double)cd_binding_bytes(n, cm.nv, CD_PRECISION_SINGLE)));
+        r.read_now = fmax(r.read_now, bench_limit_now('r', bench_threads(), bench_frame_bytes(n, cm.nv)));
         if (size_limits.ok) /* the best seen: other tenants only lower it */
-            r.read_now = fmax(
-                r.read_now,
-                bench_read_limit_at(&size_limits, (double)cd_binding_bytes(n, cm.nv, CD_PRECISION_SINGLE) / 1e6));
+            r.read_now = fmax(r.read_now, bench_read_limit_at(&size_limits, bench_frame_bytes(n, cm.nv) / 1e6));
         if (cd_evaluate(ref, b, moved, CAGE_LEN(b), o2, 3 * (size_t)n) != CD_OK)
             bench_die(ref, "cd_evaluate (reference)");
         for (size_t i = 0; i < 3 * (size_t)n; i++) r.e_interp = fmax(r.e_interp, fabs(o[i] - o2[i]));
@@ -100,7 +97,8 @@ static point_result measure(cd_context *ocl, cd_context *ref, const char *spec, 
 static void json_point(FILE *js, const point_result *r)
 {
     double pairs = (double)r->n * r->t, w = (double)r->n * r->m,
-           mb = (double)cd_binding_bytes(r->n, r->m, CD_PRECISION_SINGLE) / 1e6;
+           mb = (double)cd_binding_bytes(r->n, r->m, CD_PRECISION_SINGLE) / 1e6,
+           moved = bench_frame_bytes(r->n, r->m) / 1e6;
     fprintf(js, "{\"points\": %lld, \"cage_vertices\": %d, \"cage_triangles\": %d, ", (long long)r->n, r->m, r->t);
     bench_json_stats(js, "bind_s", r->bind, 1);
     fprintf(js, ", \"mpairs_s\": %.3f, \"ns_per_pair\": %.4f", pairs / r->bind.median / 1e6,
@@ -110,9 +108,10 @@ static void json_point(FILE *js, const point_result *r)
         bench_json_stats(js, "interp_ms", r->interp, 1e3);
         fprintf(js,
                 ", \"gweights_s\": %.4f, \"ns_per_weight\": %.5f, \"gbs\": %.3f, \"weights_mb\": %.1f, "
-                "\"read_now_gbs\": %.3f, ",
-                w / r->interp.median / 1e9, 1e9 * r->interp.median / w, mb / 1e3 / r->interp.median, mb, r->read_now);
-        bench_json_fraction(js, "fraction_of_read_bandwidth", mb / 1e3 / r->interp.median, r->read_now);
+                "\"moved_mb\": %.1f, \"weights_gbs\": %.3f, \"read_now_gbs\": %.3f, ",
+                w / r->interp.median / 1e9, 1e9 * r->interp.median / w, moved / 1e3 / r->interp.median, mb, moved,
+                mb / 1e3 / r->interp.median, r->read_now);
+        bench_json_fraction(js, "fraction_of_read_bandwidth", moved / 1e3 / r->interp.median, r->read_now);
     }
     fprintf(js, ", \"max_weight_diff\": %.3g, \"max_interp_error\": %.3g}", r->dw, r->e_interp);
 }
@@ -123,7 +122,7 @@ static void print_point(const point_result *r)
     printf("%9lld %7d %7d %10.4f %9.1f %9.3f", (long long)r->n, r->t, r->m, r->bind.median,
            pairs / r->bind.median / 1e6, 1e9 * r->bind.median / pairs);
     if (r->interp.n) {
-        double gbs = (double)cd_binding_bytes(r->n, r->m, CD_PRECISION_SINGLE) / 1e9 / r->interp.median;
+        double gbs = bench_frame_bytes(r->n, r->m) / 1e9 / r->interp.median; /* every byte the frame moves */
         printf(" %9.3f %9.3f %8.4f %7.1f %6s", 1e3 * r->interp.median, w / r->interp.median / 1e9,
                1e9 * r->interp.median / w, gbs, bench_pct(gbs, r->read_now));
     }
@@ -267,9 +266,13 @@ static int run_threads(int full, const char *json, const char *limits, cd_contex
     double *pi = bench_points_in("prism0", ni, 12u);
     point_result in = measure(ocl, ref, "prism1", pi, ni, 1, full ? 15 : 7, NULL);
     free(pi);
-    double mb = (double)cd_binding_bytes(ni, in.m, CD_PRECISION_SINGLE) / 1e6, gbs = mb / 1e3 / in.interp.median;
-    printf("interpolation, %d cage vertices, %lld points (%.0f MB of weights): %.2f ms (%.2f-%.2f), %.1f GB/s", in.m,
-           (long long)ni, mb, 1e3 * in.interp.median, 1e3 * in.interp.min, 1e3 * in.interp.max, gbs);
+    double mb = (double)cd_binding_bytes(ni, in.m, CD_PRECISION_SINGLE) / 1e6,
+           moved = bench_frame_bytes(ni, in.m) / 1e6;
+    double gbs = moved / 1e3 / in.interp.median;
+    printf(
+        "interpolation, %d cage vertices, %lld points (%.0f MB of weights, %.0f MB moved a frame with the rest points "
+        "and the output): %.2f ms (%.2f-%.2f), %.1f GB/s moved",
+        in.m, (long long)ni, mb, moved, 1e3 * in.interp.median, 1e3 * in.interp.min, 1e3 * in.interp.max, gbs);
     printf(" = %s of the read bandwidth for this size measured around it (%.1f GB/s)", bench_pct(gbs, in.read_now),
            in.read_now);
     if (lim.ok)

@@ -1,6 +1,7 @@
 /* Machine limits measured in the same run as the kernels: memory read
- * bandwidth (a multi-accumulator sum over a buffer, all threads) and the
- * single-precision FMA peak (a register-resident FMA loop, all threads).
+ * bandwidth (a multi-accumulator sum over a buffer, four streams per
+ * thread, all threads) and the single-precision FMA peak (a
+ * register-resident FMA loop, all threads).
  *
  * Both loops are chosen at run time from the ISA (__builtin_cpu_supports):
  * AVX-512 (zmm, 32 registers: 24 independent accumulators), AVX2 + FMA (ymm,
@@ -59,18 +60,24 @@ BENCH_FMA_LOOP(bench_fma_avx512, "avx512f,fma", bench_f16, 16, 24)
 BENCH_FMA_LOOP(bench_fma_avx2, "avx2,fma", bench_f8, 8, 12)
 BENCH_FMA_LOOP(bench_fma_sse2, "sse2", bench_f4, 4, 12)
 
-/* Sum over n floats (n a multiple of 8 vectors), 8 independent accumulators:
- * bound by the loads, not by the add latency. */
+/* Sum over n floats (n a multiple of 8 vectors), 8 independent accumulators,
+ * the share read as four streams at once (its quarters): bound by the
+ * loads, not by the add latency, and by as many lines in flight as the
+ * prefetchers keep for several streams.  One stream per thread reads 15-25%
+ * less here (2-core EPYC) than two or four, and less than the single-frame
+ * interpolation (two weight streams, the rest points and the output), so a
+ * one-stream probe is not the machine's limit. */
 #define BENCH_READ_LOOP(name, isa, vec)                                                     \
     BENCH_TARGET(isa) static float name(const float *data, size_t n, int reps)              \
     {                                                                                       \
         const vec *p = (const vec *)(const void *)data;                                     \
-        const size_t count = n / (sizeof(vec) / sizeof(float));                             \
+        const size_t quarter = n / (sizeof(vec) / sizeof(float)) / 8 * 2;                   \
+        const vec *p0 = p, *p1 = p + quarter, *p2 = p + 2 * quarter, *p3 = p + 3 * quarter; \
         vec a0 = {0}, a1 = {0}, a2 = {0}, a3 = {0}, a4 = {0}, a5 = {0}, a6 = {0}, a7 = {0}; \
         for (int r = 0; r < reps; r++)                                                      \
-            for (size_t i = 0; i + 8 <= count; i += 8) {                                    \
-                a0 += p[i], a1 += p[i + 1], a2 += p[i + 2], a3 += p[i + 3];                 \
-                a4 += p[i + 4], a5 += p[i + 5], a6 += p[i + 6], a7 += p[i + 7];             \
+            for (size_t i = 0; i + 2 <= quarter; i += 2) {                                  \
+                a0 += p0[i], a1 += p0[i + 1], a2 += p1[i], a3 += p1[i + 1];                 \
+                a4 += p2[i], a5 += p2[i + 1], a6 += p3[i], a7 += p3[i + 1];                 \
             }                                                                               \
         vec s = ((a0 + a1) + (a2 + a3)) + ((a4 + a5) + (a6 + a7));                          \
         float r = 0;                                                                        \
