@@ -14,7 +14,6 @@
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
-#include <unistd.h>
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <emmintrin.h> /* SSE2: part of every x86-64 */
 #define HAVE_STREAM_STORES 1
@@ -27,10 +26,12 @@
 /* below this many weight bytes one thread does it (a thread start costs
  * more than the streaming) */
 #define PARALLEL_BYTES ((size_t)1 << 20)
-/* at most this much is taken for the last-level cache: the C library may
- * report the whole package's (256 MB for a 2-core virtual machine on a
- * 32 MB part) */
-#define MAX_LLC_BYTES ((long)32 << 20)
+/* Streaming stores from this many bytes moved a frame (weights, rest
+ * points, output): beyond a 32 MB last-level cache the output is evicted
+ * before anyone reads it.  A constant: asking the C library for the cache
+ * size reads sysfs (8 us a call), and may report the whole package's
+ * (256 MB for this 2-core virtual machine on a 32 MB part). */
+#define STREAM_BYTES (32.0 * 1048576)
 
 typedef float v8f __attribute__((vector_size(32), aligned(32)));
 
@@ -206,18 +207,13 @@ static void interp_worker(void *arg, int index, int thread)
 
 #ifdef HAVE_STREAM_STORES
 /* Streaming stores pay where everything the frame moves overflows the
- * last-level cache: the output would be evicted before anyone reads it
- * (dragon-44, 63 MB moved: 1.15-1.19x with them, with two tiles at once). */
+ * last-level cache (dragon-44, 63 MB moved: 1.15-1.19x with them, with two
+ * tiles at once); they need 16-byte alignment. */
 static int use_stream_stores(const cd_binding *b, const void *out, size_t out_bytes)
 {
-    long llc = -1;
-#ifdef _SC_LEVEL3_CACHE_SIZE
-    llc = sysconf(_SC_LEVEL3_CACHE_SIZE);
-#endif
-    if (llc <= 0 || llc > MAX_LLC_BYTES) llc = MAX_LLC_BYTES;
     const double moved = (double)b->tile_count * b->cage_vertex_count * CD_TILE * sizeof(float) +
                          (double)b->point_count * 3 * sizeof(double) + (double)out_bytes;
-    return ((uintptr_t)out & 15) == 0 && moved > (double)llc;
+    return ((uintptr_t)out & 15) == 0 && moved > STREAM_BYTES;
 }
 #endif
 
@@ -241,8 +237,9 @@ int cd_host_interpolate(const cd_binding *b, const double *deformed, double *out
     j.tiles_per_job = (int64_t)(JOB_BYTES / (tile_bytes ? tile_bytes : 1));
     if (j.tiles_per_job < MIN_TILES_PER_JOB) j.tiles_per_job = MIN_TILES_PER_JOB;
     j.jobs = (b->tile_count + j.tiles_per_job - 1) / j.tiles_per_job;
-    const int threads = cd_host_threads();
-    if (bytes < PARALLEL_BYTES || threads < 2 || j.jobs < 2) interp_worker(&j, 0, 0);
+    /* the thread count reads sysfs (microseconds): only asked for work worth the threads */
+    const int threads = bytes < PARALLEL_BYTES || j.jobs < 2 ? 1 : cd_host_threads();
+    if (threads < 2) interp_worker(&j, 0, 0);
     else cd_host_parallel(threads < j.jobs ? threads : (int)j.jobs, interp_worker, &j);
     free(d);
     return 0;
