@@ -8,6 +8,7 @@
  * stays in L2 while it is accumulated and, if none of its pairs is hard,
  * normalised right away (the row is still in cache). */
 #include "host/host.h"
+#include "host/bind_plan.h"
 #include <stdlib.h>
 #include <string.h>
 

@@ -43,11 +43,15 @@ typedef struct {
 /* Coordinates (relative to the cage centre) up to which the host kernel's
  * reciprocals stay in range; larger cages take the OpenCL kernel. */
 #define CD_HOST_BIND_MAX_COORDINATE 1e9
+/* The cage as the host kernel reads it (bind_plan.h): built once per bind. */
+typedef struct cd_host_bind_plan cd_host_bind_plan;
+/* NULL if memory ran out.  tris: cd_cl_pack_triangles's float records. */
+cd_host_bind_plan *cd_host_bind_plan_create(const float *tris, const int32_t *tri_vertices, int32_t triangle_count);
+void cd_host_bind_plan_destroy(cd_host_bind_plan *plan);
 typedef struct {
+    const cd_host_bind_plan *plan;
     const float *points;         /* cd_cl_pack_points: tiles of x[16] y[16] z[16] */
-    const float *tris;           /* cd_cl_pack_triangles: CD_TRI_STRIDE floats each */
-    const int32_t *tri_vertices; /* 3 per triangle */
-    int32_t triangle_count, vertex_count;
+    int32_t vertex_count;
     int64_t point_count;      /* hard pairs of padding lanes are not listed */
     float *weights;           /* the binding's tiled weights */
     int32_t *flags;           /* set to 1: the point's list ran out of memory, recompute it whole */

@@ -259,17 +259,20 @@ done:
  * thread between chunks), collecting the hard pairs. */
 static cd_status run_host_chunks(bind_job *j)
 {
-    cd_host_bind_job hj = {
-        j->pts,        j->tris,  j->tri_vertices, j->g->triangle_count, j->g->vertex_count, j->b->point_count,
-        j->b->weights, j->flags, j->final_flags,  j->tile_done};
-    for (int64_t first = 0; first < j->tiles; first += j->chunk) {
+    cd_host_bind_plan *plan = cd_host_bind_plan_create(j->tris, j->tri_vertices, j->g->triangle_count);
+    if (!plan) return cd_fail_alloc(j->ctx, "the host bind's plan of the cage", (size_t)j->g->triangle_count, 64);
+    cd_host_bind_job hj = {plan,     j->pts,         j->g->vertex_count, j->b->point_count, j->b->weights,
+                           j->flags, j->final_flags, j->tile_done};
+    cd_status status = CD_OK;
+    for (int64_t first = 0; first < j->tiles && status == CD_OK; first += j->chunk) {
         const int64_t count = first + j->chunk <= j->tiles ? j->chunk : j->tiles - first;
         if (cd_host_bind_tiles(&hj, j->host_isa, first, count, &j->all_hard, &j->all_count, &j->all_cap))
-            return cd_fail_alloc(j->ctx, "the careful pairs", j->all_count + 1, sizeof *j->all_hard);
-        if (cd_report_progress(j->ctx, "bind", (double)(first + count) / (double)j->tiles))
-            return cd_fail(j->ctx, CD_ERR_CANCELLED, "bind cancelled");
+            status = cd_fail_alloc(j->ctx, "the careful pairs", j->all_count + 1, sizeof *j->all_hard);
+        else if (cd_report_progress(j->ctx, "bind", (double)(first + count) / (double)j->tiles))
+            status = cd_fail(j->ctx, CD_ERR_CANCELLED, "bind cancelled");
     }
-    return CD_OK;
+    cd_host_bind_plan_destroy(plan);
+    return status;
 }
 
 /* mvc_normalize on the host for the tiles the host kernel left (those with
@@ -298,7 +301,8 @@ static cd_status normalize_on_host(bind_job *j)
  * keep the reciprocals in range. */
 static cd_host_isa host_kernel_isa(const bind_job *j)
 {
-    if (j->dbl || !j->cl->host_kernels || j->tiles > INT32_MAX) return CD_HOST_ISA_NONE;
+    if (j->dbl || !j->cl->host_kernels || j->tiles > INT32_MAX || j->g->vertex_count > INT32_MAX / CD_TILE)
+        return CD_HOST_ISA_NONE;
     const cd_host_isa isa = cd_host_bind_isa();
     const float *p = j->pts, *t = j->tris;
     for (size_t i = 0; isa != CD_HOST_ISA_NONE && i < (size_t)j->tiles * 3 * CD_TILE; i++)
