@@ -5,10 +5,13 @@
  * configurations the kernel hands to the careful path (a face's plane, an
  * edge's line); partition of unity and linear precision; the same pairs
  * taken to the careful path; CAGEDEFORM_HOST_KERNELS=0 and =none give the
- * OpenCL kernel (the library's log says which ran). */
+ * OpenCL kernel (the library's log says which ran).  The kernel's plan of
+ * a cage (edges shared within chunks of triangles) is checked on its own:
+ * every triangle's edges found in its chunk with the right direction. */
 #include "test.h"
 #include "cagedeform.h"
 #include "geometry.h"
+#include "host/bind_plan.h"
 #include "host/host.h"
 
 #include <math.h>
@@ -240,9 +243,119 @@ static void test_host_bind_none(void)
     geom_free(&c);
 }
 
+/* The same cage with its triangles in a scrambled order: neighbours no
+ * longer come one after another, so the plan shares few edges and a chunk
+ * holds triangles whose edges run every which way. */
+static test_mesh scrambled(test_mesh c)
+{
+    unsigned s = 11;
+    for (int t = c.nt - 1; t > 0; t--) {
+        const int u = (int)geom_random(&s, 0, t + 0.999);
+        for (int k = 0; k < 3; k++) {
+            const int x = c.t[3 * t + k];
+            c.t[3 * t + k] = c.t[3 * u + k], c.t[3 * u + k] = x;
+        }
+        const int r = (int)geom_random(&s, 0, 2.999); /* rotate the corners: the same orientation */
+        for (int i = 0; i < r; i++) {
+            const int x = c.t[3 * t];
+            c.t[3 * t] = c.t[3 * t + 1], c.t[3 * t + 1] = c.t[3 * t + 2], c.t[3 * t + 2] = x;
+        }
+    }
+    return c;
+}
+static void test_host_bind_scrambled(void) { check_cage(scrambled(geom_icosphere(3)), "icosphere(3) scrambled"); }
+
+/* Plan records of triangles with corners v (nt triangles; vertex i at
+ * (i, i^2, 1)): each chunk's edges distinct and within the slots, each
+ * triangle's edge k found in its chunk, running from corner k to k+1 (or
+ * back, with the sign set and the edge vector negated), its corner rows and
+ * first corner right.  Returns the number of edge records. */
+static int same_edge(const float *e, const float *f, int back)
+{
+    return !memcmp(e, f + (back ? 3 : 0), 3 * sizeof(float)) && !memcmp(e + 3, f + (back ? 0 : 3), 3 * sizeof(float));
+}
+
+static int64_t check_plan(const int32_t *v, int32_t nt)
+{
+    float *tris = calloc((size_t)nt * CD_TRI_STRIDE, sizeof(float));
+    for (int32_t t = 0; t < nt; t++) {
+        float *T = tris + (size_t)t * CD_TRI_STRIDE;
+        for (int k = 0; k < 3; k++) {
+            const float i = (float)v[3 * t + k];
+            T[3 * k] = i, T[3 * k + 1] = i * i, T[3 * k + 2] = 1.0f;
+        }
+        for (int k = 0; k < 3; k++)
+            for (int j = 0; j < 3; j++) T[9 + 3 * k + j] = T[3 * ((k + 1) % 3) + j] - T[3 * k + j];
+    }
+    cd_host_bind_plan *plan = cd_host_bind_plan_create(tris, v, nt);
+    CHECK(plan != NULL);
+    if (!plan) {
+        free(tris);
+        return -1;
+    }
+    CHECK(plan->chunk_tri[0] == 0 && plan->chunk_tri[plan->chunk_count] == nt);
+    for (int32_t c = 0; c < plan->chunk_count; c++) {
+        const int32_t e0 = plan->chunk_edge[c], e1 = plan->chunk_edge[c + 1];
+        CHECK(e1 - e0 >= 1 && e1 - e0 <= CD_BIND_SLOTS);
+        for (int32_t e = e0; e < e1; e++)
+            for (int32_t f = e0; f < e; f++) {
+                const float *E = plan->edges + (size_t)e * CD_EDGE_STRIDE,
+                            *F = plan->edges + (size_t)f * CD_EDGE_STRIDE;
+                CHECK(!same_edge(E, F, 0) && !same_edge(E, F, 1));
+            }
+        for (int32_t t = plan->chunk_tri[c]; t < plan->chunk_tri[c + 1]; t++) {
+            const cd_host_tri *r = &plan->tris[t];
+            const float *T = tris + (size_t)t * CD_TRI_STRIDE;
+            CHECK(!memcmp(r->p0, T, 3 * sizeof(float)));
+            for (int k = 0; k < 3; k++) {
+                CHECK(r->row[k] == v[3 * t + k] * CD_TILE);
+                const int32_t slot = r->slot[k] / (CD_BIND_SLOT_ROWS * CD_TILE);
+                CHECK(r->slot[k] % (CD_BIND_SLOT_ROWS * CD_TILE) == 0 && slot >= 0 && slot < e1 - e0);
+                const float *E = plan->edges + (size_t)(e0 + slot) * CD_EDGE_STRIDE;
+                const int back = signbit(r->sign[k]) != 0;
+                float run[6];
+                memcpy(run, T + 3 * k, 3 * sizeof(float));
+                memcpy(run + 3, T + 3 * ((k + 1) % 3), 3 * sizeof(float));
+                CHECK(r->sign[k] == 0.0f && same_edge(run, E, back));
+                for (int j = 0; j < 3; j++) CHECK(E[6 + j] == (back ? -T[9 + 3 * k + j] : T[9 + 3 * k + j]));
+            }
+        }
+    }
+    const int64_t records = plan->edge_records;
+    cd_host_bind_plan_destroy(plan);
+    free(tris);
+    return records;
+}
+
+static void test_host_bind_plan(void)
+{
+    /* an icosphere in its own order shares most edges (1.5 per triangle at best) */
+    test_mesh c = geom_icosphere(4);
+    const int64_t shared = check_plan(c.t, c.nt);
+    fprintf(stderr, "    [host bind plan] icosphere(4), %d triangles: %.2f edge records per triangle\n", c.nt,
+            (double)shared / c.nt);
+    CHECK(shared >= 3 * (int64_t)c.nt / 2 && shared < 2 * (int64_t)c.nt);
+    c = scrambled(c);
+    const int64_t mixed = check_plan(c.t, c.nt);
+    CHECK(mixed >= shared && mixed <= 3 * (int64_t)c.nt);
+    geom_free(&c);
+    /* degenerate and repeated triangles: a corner twice, an edge used by
+     * three triangles, both directions of an edge in one chunk */
+    const int32_t odd[] = {0, 1, 1, 0, 1, 2, 1, 0, 3, 0, 1, 4, 2, 2, 2, 5, 6, 7, 7, 6, 5};
+    CHECK(check_plan(odd, 7) >= 7);
+    /* a fan around one vertex over many chunks */
+    enum { FAN = 2000 };
+    int32_t *fan = malloc(sizeof(int32_t) * 3 * FAN);
+    for (int32_t t = 0; t < FAN; t++) fan[3 * t] = 0, fan[3 * t + 1] = t + 1, fan[3 * t + 2] = (t + 1) % FAN + 1;
+    CHECK(check_plan(fan, FAN) < 3 * FAN);
+    free(fan);
+}
+
 void register_host_bind_tests(void)
 {
     test_register("host_bind/icosphere_matches_opencl_and_double", test_host_bind_icosphere);
     test_register("host_bind/cube_matches_opencl_and_double", test_host_bind_cube);
     test_register("host_bind/isa_none_runs_opencl", test_host_bind_none);
+    test_register("host_bind/scrambled_cage_matches_opencl", test_host_bind_scrambled);
+    test_register("host_bind/plan_shares_edges_within_chunks", test_host_bind_plan);
 }

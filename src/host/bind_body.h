@@ -203,7 +203,7 @@ ATTR static inline void NAME(triangle)(const cd_host_bind_job *job, host_pairs *
     const VF p0x = B(R->p0), p0y = B(R->p0 + 1), p0z = B(R->p0 + 2);
     const VF nx = B(R->normal), ny = B(R->normal + 1), nz = B(R->normal + 2), near2 = B(&R->near2);
     const VF g0 = B(R->sign), g1 = B(R->sign + 1), g2 = B(R->sign + 2);
-#define ROW(S, r) LOAD(S + (r) * CD_TILE + h)
+#define ROW(S, r) LOAD(S + (r)*CD_TILE + h)
 #pragma GCC unroll 2
     for (int h = 0; h < CD_TILE; h += LANES) {
         const float *p = pt + h;

@@ -50,7 +50,7 @@ cd_host_bind_plan *cd_host_bind_plan_create(const float *tris, const int32_t *tr
 void cd_host_bind_plan_destroy(cd_host_bind_plan *plan);
 typedef struct {
     const cd_host_bind_plan *plan;
-    const float *points;         /* cd_cl_pack_points: tiles of x[16] y[16] z[16] */
+    const float *points; /* cd_cl_pack_points: tiles of x[16] y[16] z[16] */
     int32_t vertex_count;
     int64_t point_count;      /* hard pairs of padding lanes are not listed */
     float *weights;           /* the binding's tiled weights */

@@ -261,8 +261,8 @@ static cd_status run_host_chunks(bind_job *j)
 {
     cd_host_bind_plan *plan = cd_host_bind_plan_create(j->tris, j->tri_vertices, j->g->triangle_count);
     if (!plan) return cd_fail_alloc(j->ctx, "the host bind's plan of the cage", (size_t)j->g->triangle_count, 64);
-    cd_host_bind_job hj = {plan,     j->pts,         j->g->vertex_count, j->b->point_count, j->b->weights,
-                           j->flags, j->final_flags, j->tile_done};
+    cd_host_bind_job hj = {plan,          j->pts,   j->g->vertex_count, j->b->point_count,
+                           j->b->weights, j->flags, j->final_flags,     j->tile_done};
     cd_status status = CD_OK;
     for (int64_t first = 0; first < j->tiles && status == CD_OK; first += j->chunk) {
         const int64_t count = first + j->chunk <= j->tiles ? j->chunk : j->tiles - first;
