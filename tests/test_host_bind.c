@@ -266,10 +266,11 @@ static test_mesh scrambled(test_mesh c)
 static void test_host_bind_scrambled(void) { check_cage(scrambled(geom_icosphere(3)), "icosphere(3) scrambled"); }
 
 /* Plan records of triangles with corners v (nt triangles; vertex i at
- * (i, i^2, 1)): each chunk's edges distinct and within the slots, each
- * triangle's edge k found in its chunk, running from corner k to k+1 (or
- * back, with the sign set and the edge vector negated), its corner rows and
- * first corner right.  Returns the number of edge records. */
+ * (i, i^2, 1)): each chunk's records in distinct slots, each triangle's
+ * edge k in the slot it names when its chunk's triangles run (the last
+ * record written there), from corner k to k+1 (or back, with the sign set
+ * and the edge vector negated), its corner rows and first corner right.
+ * Returns the number of edge records. */
 static int same_edge(const float *e, const float *f, int back)
 {
     return !memcmp(e, f + (back ? 3 : 0), 3 * sizeof(float)) && !memcmp(e + 3, f + (back ? 0 : 3), 3 * sizeof(float));
@@ -294,15 +295,18 @@ static int64_t check_plan(const int32_t *v, int32_t nt)
         return -1;
     }
     CHECK(plan->chunk_tri[0] == 0 && plan->chunk_tri[plan->chunk_count] == nt);
+    int32_t holder[CD_BIND_SLOTS]; /* the record each slot holds while a chunk's triangles read it */
+    for (int i = 0; i < CD_BIND_SLOTS; i++) holder[i] = -1;
     for (int32_t c = 0; c < plan->chunk_count; c++) {
         const int32_t e0 = plan->chunk_edge[c], e1 = plan->chunk_edge[c + 1];
-        CHECK(e1 - e0 >= 1 && e1 - e0 <= CD_BIND_SLOTS);
-        for (int32_t e = e0; e < e1; e++)
-            for (int32_t f = e0; f < e; f++) {
-                const float *E = plan->edges + (size_t)e * CD_EDGE_STRIDE,
-                            *F = plan->edges + (size_t)f * CD_EDGE_STRIDE;
-                CHECK(!same_edge(E, F, 0) && !same_edge(E, F, 1));
-            }
+        CHECK(e1 - e0 >= 0 && e1 - e0 <= CD_BIND_SLOTS);
+        for (int32_t e = e0; e < e1; e++) {
+            const int32_t slot = plan->record_slot[e];
+            CHECK(slot >= 0 && slot < CD_BIND_SLOTS);
+            if (slot < 0 || slot >= CD_BIND_SLOTS) continue;
+            CHECK(holder[slot] < e0); /* one record per slot and chunk */
+            holder[slot] = e;
+        }
         for (int32_t t = plan->chunk_tri[c]; t < plan->chunk_tri[c + 1]; t++) {
             const cd_host_tri *r = &plan->tris[t];
             const float *T = tris + (size_t)t * CD_TRI_STRIDE;
@@ -310,8 +314,12 @@ static int64_t check_plan(const int32_t *v, int32_t nt)
             for (int k = 0; k < 3; k++) {
                 CHECK(r->row[k] == v[3 * t + k] * CD_TILE);
                 const int32_t slot = r->slot[k] / (CD_BIND_SLOT_ROWS * CD_TILE);
-                CHECK(r->slot[k] % (CD_BIND_SLOT_ROWS * CD_TILE) == 0 && slot >= 0 && slot < e1 - e0);
-                const float *E = plan->edges + (size_t)(e0 + slot) * CD_EDGE_STRIDE;
+                CHECK(r->slot[k] % (CD_BIND_SLOT_ROWS * CD_TILE) == 0 && slot >= 0 && slot < CD_BIND_SLOTS);
+                if (slot < 0 || slot >= CD_BIND_SLOTS || holder[slot] < 0) {
+                    CHECK(0);
+                    continue;
+                }
+                const float *E = plan->edges + (size_t)holder[slot] * CD_EDGE_STRIDE;
                 const int back = signbit(r->sign[k]) != 0;
                 float run[6];
                 memcpy(run, T + 3 * k, 3 * sizeof(float));
@@ -329,7 +337,8 @@ static int64_t check_plan(const int32_t *v, int32_t nt)
 
 static void test_host_bind_plan(void)
 {
-    /* an icosphere in its own order shares most edges (1.5 per triangle at best) */
+    /* an icosphere in its own order shares most edges (1.5 records per
+     * triangle when every edge is computed once) */
     test_mesh c = geom_icosphere(4);
     const int64_t shared = check_plan(c.t, c.nt);
     fprintf(stderr, "    [host bind plan] icosphere(4), %d triangles: %.2f edge records per triangle\n", c.nt,

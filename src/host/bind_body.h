@@ -145,18 +145,19 @@ ATTR static inline void NAME(edge_redo)(float (*restrict X)[CD_TILE], float (*re
 
 /* Pass 1 over the chunk's edge records e0 .. e1-1 for the tile's points pt,
  * EDGE_GROUP edges at a time, step by step. */
-ATTR static void NAME(edge_pass)(const float *restrict edges, int32_t e0, int32_t e1, const float *restrict pt,
+ATTR static void NAME(edge_pass)(const cd_host_bind_plan *plan, int32_t e0, int32_t e1, const float *restrict pt,
                                  float (*restrict slots)[CD_TILE])
 {
+    const float *restrict edges = plan->edges;
     float X[EDGE_GROUP * X_ROWS][CD_TILE] __attribute__((aligned(64)));
     for (int32_t g = e0; g < e1; g += EDGE_GROUP) {
         const int n = e1 - g < EDGE_GROUP ? (int)(e1 - g) : EDGE_GROUP;
-        float(*S)[CD_TILE] = slots + SLOT_ROWS * (g - e0);
+        float(*S[EDGE_GROUP])[CD_TILE];
+        for (int i = 0; i < n; i++) S[i] = slots + SLOT_ROWS * plan->record_slot[g + i];
         unsigned tiny = 0;
         for (int i = 0; i < n; i++) {
             MCA_BEGIN("geometry");
-            tiny |= NAME(edge_geometry)(edges + (size_t)(g + i) * CD_EDGE_STRIDE, pt, S + SLOT_ROWS * i,
-                                        X + X_ROWS * i);
+            tiny |= NAME(edge_geometry)(edges + (size_t)(g + i) * CD_EDGE_STRIDE, pt, S[i], X + X_ROWS * i);
             MCA_END("geometry");
         }
         for (int i = 0; i < n; i++) {
@@ -174,14 +175,14 @@ ATTR static void NAME(edge_pass)(const float *restrict edges, int32_t e0, int32_
         for (int i = 0; i < n; i++) {
             MCA_BEGIN("finish");
 #pragma GCC unroll 2
-            for (int h = 0; h < CD_TILE; h += LANES) NAME(edge_finish)(X + X_ROWS * i, S + SLOT_ROWS * i, h);
+            for (int h = 0; h < CD_TILE; h += LANES) NAME(edge_finish)(X + X_ROWS * i, S[i], h);
             MCA_END("finish");
         }
         if (__builtin_expect(tiny != 0, 0))
             for (int i = 0; i < n; i++)
                 for (int h = 0; h < CD_TILE; h += LANES) {
                     const VF s2 = LOAD(X[X_ROWS * i + X_S2] + h);
-                    if (BITS(LT(s2, C(1.17549435e-38f)))) NAME(edge_redo)(X + X_ROWS * i, S + SLOT_ROWS * i, h);
+                    if (BITS(LT(s2, C(1.17549435e-38f)))) NAME(edge_redo)(X + X_ROWS * i, S[i], h);
                 }
     }
 }
@@ -248,7 +249,7 @@ ATTR static void NAME(bind_tile)(const cd_host_bind_job *job, int64_t tile, host
     float slots[CD_BIND_SLOTS * CD_BIND_SLOT_ROWS][CD_TILE] __attribute__((aligned(64)));
     for (int32_t c = 0; c < plan->chunk_count; c++) {
         const int32_t e0 = plan->chunk_edge[c], e1 = plan->chunk_edge[c + 1];
-        NAME(edge_pass)(plan->edges, e0, e1, pt, slots);
+        NAME(edge_pass)(plan, e0, e1, pt, slots);
         for (int32_t t = plan->chunk_tri[c]; t < plan->chunk_tri[c + 1]; t++) {
             MCA_BEGIN("tri");
             NAME(triangle)(job, list, tile, t, pt, &slots[0][0], w);
