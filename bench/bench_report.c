@@ -322,7 +322,10 @@ int main(int argc, char **argv)
         const char *bind_path = bench_json_text(cJSON_GetObjectItemCaseSensitive(c0, "bind"), "path");
         out("\nBind path: %s. Bind FLOP rate: %.0f FLOP per pair counted from kernels/mvc.cl (an FMA counts 2; the "
             "OpenCL kernel has 7 divisions and 3 square roots per pair, the host kernel one division and\n"
-            "reciprocal square roots and reciprocals refined by a Newton step), the same count for either path.\n",
+            "reciprocal square roots and reciprocals refined by a Newton step), the same count for either path: the "
+            "formula's work per\npair, not what runs. The host kernel computes each edge's angle once for the two "
+            "triangles that share it (1.5-1.9\nedge records per triangle instead of 3), so it executes about 140-165 "
+            "FLOP per pair.\n",
             bind_path, 187.0 /* BENCH_BIND_FLOP_PER_PAIR, bench_common.h */);
         out("\nInterpolation GB/s count every byte a frame moves: the weights, the rest points read (3 doubles a "
             "point) "

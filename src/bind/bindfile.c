@@ -52,6 +52,21 @@ static header header_of(const cd_binding *b)
     return h;
 }
 
+/* A tile's weights (m cage vertices x 16 points) as its points' rows
+ * (lanes x m); one function per element type, so that each element is one
+ * load and one store (a copy of a run-time size per element cost a call). */
+static void untile_float(const float *restrict tile, int32_t m, int lanes, float *restrict rows)
+{
+    for (int32_t v = 0; v < m; v++)
+        for (int l = 0; l < lanes; l++) rows[(size_t)l * (size_t)m + (size_t)v] = tile[(size_t)v * CD_TILE + (size_t)l];
+}
+
+static void untile_double(const double *restrict tile, int32_t m, int lanes, double *restrict rows)
+{
+    for (int32_t v = 0; v < m; v++)
+        for (int l = 0; l < lanes; l++) rows[(size_t)l * (size_t)m + (size_t)v] = tile[(size_t)v * CD_TILE + (size_t)l];
+}
+
 static cd_status emit_payload(cd_context *ctx, const cd_binding *b, cd_bind_sink *s)
 {
     cd_bind_put(s, b->rest_cage, sizeof(double) * 3 * (size_t)b->cage_vertex_count);
@@ -68,11 +83,9 @@ static cd_status emit_payload(cd_context *ctx, const cd_binding *b, cd_bind_sink
     for (int64_t t = 0; t < b->tile_count && !s->failed; t++) {
         const int64_t first = t * CD_TILE;
         const int lanes = b->point_count - first < CD_TILE ? (int)(b->point_count - first) : CD_TILE;
-        const unsigned char *tile = (const unsigned char *)b->weights + (size_t)t * (size_t)m * CD_TILE * ws;
-        for (int32_t v = 0; v < m; v++)
-            for (int l = 0; l < lanes; l++)
-                memcpy(rows + ((size_t)l * (size_t)m + (size_t)v) * ws, tile + ((size_t)v * CD_TILE + (size_t)l) * ws,
-                       ws);
+        const size_t tile = (size_t)t * (size_t)m * CD_TILE;
+        if (ws == 4) untile_float((const float *)b->weights + tile, m, lanes, (float *)rows);
+        else untile_double((const double *)b->weights + tile, m, lanes, (double *)rows);
         cd_bind_put(s, rows, (size_t)lanes * (size_t)m * ws);
     }
     free(rows);
