@@ -257,3 +257,28 @@ ATTR static void NAME(bind_tile)(const cd_host_bind_job *job, int64_t tile, host
         }
     }
 }
+
+/* mvc_normalize for a tile none of whose pairs is hard, while its row is in
+ * cache: the sums lane by lane in vertex order (the kernel's order, so the
+ * same bits), the flags and scales from them (normalize_lanes). */
+ATTR static void NAME(normalize_clean)(float *restrict w, int32_t m, int32_t *restrict flags_out)
+{
+    static const int32_t none[CD_TILE];
+    float sum[CD_TILE] __attribute__((aligned(64))), asum[CD_TILE] __attribute__((aligned(64)));
+    float scale[CD_TILE] __attribute__((aligned(64)));
+    for (int h = 0; h < CD_TILE; h += LANES) {
+        VF s = C(0.0f), a = C(0.0f);
+        for (int32_t v = 0; v < m; v++) {
+            const VF x = LOAD(w + (size_t)v * CD_TILE + h);
+            s = ADD(s, x);
+            a = ADD(a, ABS(x));
+        }
+        STORE(sum + h, s);
+        STORE(asum + h, a);
+    }
+    normalize_lanes(sum, asum, none, flags_out, scale);
+    for (int h = 0; h < CD_TILE; h += LANES) {
+        const VF k = LOAD(scale + h);
+        for (int32_t v = 0; v < m; v++) STORE(w + (size_t)v * CD_TILE + h, MUL(LOAD(w + (size_t)v * CD_TILE + h), k));
+    }
+}

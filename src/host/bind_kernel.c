@@ -43,6 +43,28 @@ static void host_pairs_add(const cd_host_bind_job *job, host_pairs *list, int64_
     }
 }
 
+/* mvc_normalize's flags and scales of a tile's lanes from their sums and
+ * absolute sums: flag 2 points left alone (scale 1), flag 4 where the sum
+ * cancels, else the side flag (0 inside, 8 outside, 16 not sure).  Inlined
+ * into each ISA's code (a call from AVX-512 code into SSE code without a
+ * vzeroupper cost a merge per instruction: 5% of a bind). */
+static inline __attribute__((always_inline)) void normalize_lanes(const float *sum, const float *asum,
+                                                                  const int32_t *flags_in, int32_t *flags_out,
+                                                                  float *scale)
+{
+    for (int l = 0; l < CD_TILE; l++) {
+        const float as = sum[l] < 0 ? -sum[l] : sum[l];
+        const int lost = asum[l] > 16.0f * as;
+        const int sure = 8.0f * as >= asum[l] && asum[l] > 0;
+        scale[l] = 1.0f / sum[l];
+        if (flags_in[l] == 2) {
+            scale[l] = 1;
+            flags_out[l] = 2;
+        } else if (lost) flags_out[l] = 4;
+        else flags_out[l] = sure ? (sum[l] > 0 ? 8 : 0) : 16;
+    }
+}
+
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
 #define HAVE_X86_VARIANTS 1
@@ -169,9 +191,8 @@ const char *cd_host_isa_name(cd_host_isa isa)
 }
 
 /* mvc_normalize for one tile, the same float arithmetic in the same order:
- * sums and absolute sums over the row, flag 2 points left alone, flag 4
- * where the sum cancels, else the side flag (0 inside, 8 outside, 16 not
- * sure); flags_in and flags_out may be the same array. */
+ * sums and absolute sums over the row, then normalize_lanes; flags_in and
+ * flags_out may be the same array. */
 void cd_host_normalize_tile(float *w, int32_t m, const int32_t *flags_in, int32_t *flags_out)
 {
     float sum[CD_TILE] = {0}, asum[CD_TILE] = {0}, scale[CD_TILE];
@@ -181,17 +202,7 @@ void cd_host_normalize_tile(float *w, int32_t m, const int32_t *flags_in, int32_
             sum[l] += x;
             asum[l] += x < 0 ? -x : x;
         }
-    for (int l = 0; l < CD_TILE; l++) {
-        const float as = sum[l] < 0 ? -sum[l] : sum[l];
-        const int lost = asum[l] > 16.0f * as;
-        const int sure = 8.0f * as >= asum[l] && asum[l] > 0;
-        scale[l] = 1.0f / sum[l];
-        if (flags_in[l] == 2) {
-            scale[l] = 1;
-            flags_out[l] = 2;
-        } else if (lost) flags_out[l] = 4;
-        else flags_out[l] = sure ? (sum[l] > 0 ? 8 : 0) : 16;
-    }
+    normalize_lanes(sum, asum, flags_in, flags_out, scale);
     for (int32_t v = 0; v < m; v++)
         for (int l = 0; l < CD_TILE; l++) w[(size_t)v * CD_TILE + (size_t)l] *= scale[l];
 }
@@ -215,9 +226,14 @@ static void bind_tile(bind_run *r, int64_t tile, host_pairs *list)
     for (int l = 0; l < CD_TILE && !any; l++) any = job->flags[tile * CD_TILE + l] != 0;
     if (any) return;
     /* no hard pair: normalised now, while the row is in cache */
-    static const int32_t none[CD_TILE];
     float *w = job->weights + (size_t)tile * (size_t)job->vertex_count * CD_TILE;
+#ifdef HAVE_X86_VARIANTS
+    if (r->isa == CD_HOST_ISA_AVX512) normalize_clean_avx512(w, job->vertex_count, job->final_flags + tile * CD_TILE);
+    else normalize_clean_avx2(w, job->vertex_count, job->final_flags + tile * CD_TILE);
+#else
+    static const int32_t none[CD_TILE];
     cd_host_normalize_tile(w, job->vertex_count, none, job->final_flags + tile * CD_TILE);
+#endif
     job->tile_done[tile] = 1;
 }
 
