@@ -48,4 +48,5 @@ void register_stream_tests(void);
 void register_handles_tests(void);
 void register_timings_tests(void);
 void register_outside_tests(void);
+void register_direct_write_tests(void);
 #endif

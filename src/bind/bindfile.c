@@ -17,6 +17,7 @@
 #include "core/atomic_file.h"
 #include "bind/binding.h"
 #include "bind/bindfile_io.h"
+#include "core/direct_write.h"
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -110,8 +111,8 @@ cd_status cd_binding_serialize(cd_context *ctx, const cd_binding *b, void *buffe
     if (size < need)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_serialize: buffer holds %zu bytes, %llu needed", size,
                        (unsigned long long)need);
-    cd_bind_sink s = {NULL, (unsigned char *)buffer + CD_HEADER_BYTES, size - CD_HEADER_BYTES, 0, FNV_OFFSET, {0}, 0,
-                      0};
+    cd_bind_sink s = {NULL, (unsigned char *)buffer + CD_HEADER_BYTES, size - CD_HEADER_BYTES, 0, FNV_OFFSET, {0}, 0, 0,
+                      NULL};
     cd_status st = emit_payload(ctx, b, &s);
     if (st != CD_OK) return st;
     if (s.failed) return cd_fail(ctx, CD_ERR_INTERNAL, "cd_binding_serialize: payload size mismatch");
@@ -119,6 +120,17 @@ cd_status cd_binding_serialize(cd_context *ctx, const cd_binding *b, void *buffe
     h.checksum = s.hash;
     cd_bind_encode_header(buffer, &h);
     return CD_OK;
+}
+
+/* From this size a bind file's payload goes around the page cache (core/direct_write.h). */
+#define DIRECT_BYTES ((uint64_t)64 << 20)
+
+/* The header (written last, so a reader never sees a valid header on a
+ * partial file) over the placeholder at offset 0. */
+static int write_header(cd_atomic_file *af, int direct, const unsigned char *hdr)
+{
+    if (direct) return pwrite(fileno(af->file), hdr, CD_HEADER_BYTES, 0) == CD_HEADER_BYTES;
+    return fseek(af->file, 0, SEEK_SET) == 0 && fwrite(hdr, 1, CD_HEADER_BYTES, af->file) == CD_HEADER_BYTES;
 }
 
 cd_status cd_binding_save(cd_context *ctx, const cd_binding *b, const char *path)
@@ -129,20 +141,28 @@ cd_status cd_binding_save(cd_context *ctx, const cd_binding *b, const char *path
     if (st != CD_OK) return st;
     setvbuf(af.file, NULL, _IOFBF, 1 << 20);
     unsigned char hdr[CD_HEADER_BYTES] = {0};
-    cd_bind_sink s = {af.file, NULL, 0, 0, FNV_OFFSET, {0}, 0, 0};
-    if (fwrite(hdr, 1, sizeof hdr, af.file) != sizeof hdr) s.failed = 1;
+    cd_bind_sink s = {af.file, NULL, 0, 0, FNV_OFFSET, {0}, 0, 0, NULL};
+    /* a large file into a temporary (never a device or a pipe) */
+    if (af.temp_path && cd_binding_serialized_size(b) >= DIRECT_BYTES) s.direct = cd_direct_open(fileno(af.file));
+    if (s.direct) cd_direct_put(s.direct, hdr, sizeof hdr);
+    else if (fwrite(hdr, 1, sizeof hdr, af.file) != sizeof hdr) s.failed = 1;
     if (!s.failed) st = emit_payload(ctx, b, &s);
+    int err = s.failed ? errno : 0;
+    const int direct = s.direct != NULL;
+    if (direct) {
+        const int derr = cd_direct_close(s.direct, NULL);
+        s.direct = NULL;
+        if (derr && !s.failed) s.failed = 1, err = derr;
+    }
     if (st != CD_OK) {
         cd_atomic_abort(&af);
         return st;
     }
-    int err = s.failed ? errno : 0;
     if (!s.failed) {
         header h = header_of(b);
         h.checksum = s.hash;
         cd_bind_encode_header(hdr, &h);
-        /* the header goes last, so a reader never sees a valid header on a partial file */
-        if (fseek(af.file, 0, SEEK_SET) != 0 || fwrite(hdr, 1, sizeof hdr, af.file) != sizeof hdr) {
+        if (!write_header(&af, direct, hdr)) {
             s.failed = 1;
             err = errno;
         }
@@ -284,7 +304,7 @@ cd_status cd_binding_load(cd_context *ctx, const char *path, cd_binding **out)
     if (fseek(f, CD_HEADER_BYTES, SEEK_SET) != 0 && total >= CD_HEADER_BYTES)
         st = cd_fail(ctx, CD_ERR_IO, "cannot read %s", path);
     else {
-        cd_bind_source src = {f, NULL, 0, 0, {NULL, NULL, 0, 0, FNV_OFFSET, {0}, 0, 0}};
+        cd_bind_source src = {f, NULL, 0, 0, {NULL, NULL, 0, 0, FNV_OFFSET, {0}, 0, 0, NULL}};
         st = load_common(ctx, path, hdr, total, &src, out);
     }
     fclose(f);
@@ -298,6 +318,6 @@ cd_status cd_binding_deserialize(cd_context *ctx, const void *buffer, size_t siz
     if (!buffer) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_deserialize: buffer is NULL");
     unsigned char hdr[CD_HEADER_BYTES] = {0};
     memcpy(hdr, buffer, size < CD_HEADER_BYTES ? size : CD_HEADER_BYTES);
-    cd_bind_source src = {NULL, buffer, size, CD_HEADER_BYTES, {NULL, NULL, 0, 0, FNV_OFFSET, {0}, 0, 0}};
+    cd_bind_source src = {NULL, buffer, size, CD_HEADER_BYTES, {NULL, NULL, 0, 0, FNV_OFFSET, {0}, 0, 0, NULL}};
     return load_common(ctx, "bind buffer", hdr, size, &src, out);
 }

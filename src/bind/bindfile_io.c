@@ -1,5 +1,6 @@
 /* Checksummed byte streams of bind files. */
 #include "bind/bindfile_io.h"
+#include "core/direct_write.h"
 #include <string.h>
 
 void cd_bind_hash(cd_bind_sink *s, const unsigned char *p, size_t len)
@@ -33,7 +34,8 @@ void cd_bind_put(cd_bind_sink *s, const void *data, size_t len)
 {
     if (s->failed || len == 0) return;
     cd_bind_hash(s, data, len);
-    if (s->file) {
+    if (s->direct) cd_direct_put(s->direct, data, len);
+    else if (s->file) {
         if (fwrite(data, 1, len, s->file) != len) s->failed = 1;
     } else {
         if (s->pos + len > s->mem_size) {

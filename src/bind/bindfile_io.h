@@ -1,5 +1,5 @@
 /* Checksummed byte streams of bind files (bindfile.c, handle_file.c): a sink
- * writes to a FILE or a buffer, a source reads from either; both hash what
+ * writes to a FILE, a direct writer or a buffer, a source reads from either; both hash what
  * passes with FNV-1a (64-bit) over 64-bit words. */
 #ifndef CD_BINDFILE_IO_H
 #define CD_BINDFILE_IO_H
@@ -19,6 +19,7 @@ typedef struct cd_bind_sink {
     unsigned char pending[8];
     int npending;
     int failed;
+    struct cd_direct_writer *direct; /* instead of file: large files (core/direct_write.h) */
 } cd_bind_sink;
 
 typedef struct cd_bind_source {

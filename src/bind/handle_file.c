@@ -66,7 +66,7 @@ cd_status cd_handle_binding_save(cd_context *ctx, const cd_handle_binding *hb, c
     if (st != CD_OK) return st;
     setvbuf(af.file, NULL, _IOFBF, 1 << 20);
     unsigned char hdr[CD_HEADER_BYTES] = {0};
-    cd_bind_sink s = {af.file, NULL, 0, 0, FNV_OFFSET, {0}, 0, 0};
+    cd_bind_sink s = {af.file, NULL, 0, 0, FNV_OFFSET, {0}, 0, 0, NULL};
     if (fwrite(hdr, 1, sizeof hdr, af.file) != sizeof hdr) s.failed = 1;
     if (!s.failed) emit_payload(hb, &s);
     int err = s.failed ? errno : 0;
@@ -209,7 +209,7 @@ static cd_status read_file(cd_context *ctx, const char *path, FILE *f, cd_handle
         hb->model_triangles = cd_malloc_array((size_t)h.f * 3, sizeof(int32_t));
         if (!hb->model_triangles) st = cd_fail_alloc(ctx, "the model triangles", (size_t)h.f * 3, sizeof(int32_t));
     }
-    cd_bind_source src = {f, NULL, 0, 0, {NULL, NULL, 0, 0, FNV_OFFSET, {0}, 0, 0}};
+    cd_bind_source src = {f, NULL, 0, 0, {NULL, NULL, 0, 0, FNV_OFFSET, {0}, 0, 0, NULL}};
     if (st == CD_OK) st = read_payload(ctx, path, &h, &src, hb);
     if (st == CD_OK) st = check_contents(ctx, path, hb);
     if (st != CD_OK) {
