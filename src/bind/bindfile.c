@@ -17,7 +17,6 @@
 #include "core/atomic_file.h"
 #include "bind/binding.h"
 #include "bind/bindfile_io.h"
-#include "core/direct_write.h"
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -122,52 +121,13 @@ cd_status cd_binding_serialize(cd_context *ctx, const cd_binding *b, void *buffe
     return CD_OK;
 }
 
-/* From this size a bind file's payload goes around the page cache (core/direct_write.h). */
-#define DIRECT_BYTES ((uint64_t)64 << 20)
-
-/* The header (written last, so a reader never sees a valid header on a
- * partial file) over the placeholder at offset 0. */
-static int write_header(cd_atomic_file *af, int direct, const unsigned char *hdr)
-{
-    if (direct) return pwrite(fileno(af->file), hdr, CD_HEADER_BYTES, 0) == CD_HEADER_BYTES;
-    return fseek(af->file, 0, SEEK_SET) == 0 && fwrite(hdr, 1, CD_HEADER_BYTES, af->file) == CD_HEADER_BYTES;
-}
+static cd_status emit_binding(cd_context *ctx, const void *b, cd_bind_sink *s) { return emit_payload(ctx, b, s); }
 
 cd_status cd_binding_save(cd_context *ctx, const cd_binding *b, const char *path)
 {
     if (!b || !path) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_save: NULL argument");
-    cd_atomic_file af;
-    cd_status st = cd_atomic_open(ctx, path, &af);
-    if (st != CD_OK) return st;
-    setvbuf(af.file, NULL, _IOFBF, 1 << 20);
-    unsigned char hdr[CD_HEADER_BYTES] = {0};
-    cd_bind_sink s = {af.file, NULL, 0, 0, FNV_OFFSET, {0}, 0, 0, NULL};
-    /* a large file into a temporary (never a device or a pipe) */
-    if (af.temp_path && cd_binding_serialized_size(b) >= DIRECT_BYTES) s.direct = cd_direct_open(fileno(af.file));
-    if (s.direct) cd_direct_put(s.direct, hdr, sizeof hdr);
-    else if (fwrite(hdr, 1, sizeof hdr, af.file) != sizeof hdr) s.failed = 1;
-    if (!s.failed) st = emit_payload(ctx, b, &s);
-    int err = s.failed ? errno : 0;
-    const int direct = s.direct != NULL;
-    if (direct) {
-        const int derr = cd_direct_close(s.direct, NULL);
-        s.direct = NULL;
-        if (derr && !s.failed) s.failed = 1, err = derr;
-    }
-    if (st != CD_OK) {
-        cd_atomic_abort(&af);
-        return st;
-    }
-    if (!s.failed) {
-        header h = header_of(b);
-        h.checksum = s.hash;
-        cd_bind_encode_header(hdr, &h);
-        if (!write_header(&af, direct, hdr)) {
-            s.failed = 1;
-            err = errno;
-        }
-    }
-    return cd_atomic_commit(ctx, &af, s.failed, err);
+    const header h = header_of(b);
+    return cd_bind_save_file(ctx, path, &h, emit_binding, b);
 }
 
 /* The header of a weight bind file: version, counts, size. */

@@ -1,7 +1,10 @@
 /* Checksummed byte streams of bind files. */
 #include "bind/bindfile_io.h"
+#include "core/atomic_file.h"
 #include "core/direct_write.h"
+#include <errno.h>
 #include <string.h>
+#include <unistd.h>
 
 void cd_bind_hash(cd_bind_sink *s, const unsigned char *p, size_t len)
 {
@@ -121,4 +124,51 @@ cd_status cd_bind_check_size(cd_context *ctx, const char *name, const cd_bind_he
         return cd_fail(ctx, CD_ERR_INPUT, "%s has %llu bytes of trailing data", name,
                        (unsigned long long)(total - CD_HEADER_BYTES - h->payload));
     return CD_OK;
+}
+
+/* From this size a bind file's payload goes around the page cache. */
+#define DIRECT_BYTES ((uint64_t)64 << 20)
+
+/* The header over the placeholder at offset 0: 1 on success. */
+static int write_header(cd_atomic_file *af, int direct, const unsigned char *hdr)
+{
+    if (direct) return pwrite(fileno(af->file), hdr, CD_HEADER_BYTES, 0) == CD_HEADER_BYTES;
+    return fseek(af->file, 0, SEEK_SET) == 0 && fwrite(hdr, 1, CD_HEADER_BYTES, af->file) == CD_HEADER_BYTES;
+}
+
+cd_status cd_bind_save_file(cd_context *ctx, const char *path, const cd_bind_header *h, cd_bind_emit_fn emit,
+                            const void *obj)
+{
+    cd_atomic_file af;
+    cd_status st = cd_atomic_open(ctx, path, &af);
+    if (st != CD_OK) return st;
+    setvbuf(af.file, NULL, _IOFBF, 1 << 20);
+    unsigned char hdr[CD_HEADER_BYTES] = {0};
+    cd_bind_sink s = {af.file, NULL, 0, 0, FNV_OFFSET, {0}, 0, 0, NULL};
+    /* a large file into a temporary (never a device or a pipe) */
+    if (af.temp_path && CD_HEADER_BYTES + h->payload >= DIRECT_BYTES) s.direct = cd_direct_open(fileno(af.file));
+    const int direct = s.direct != NULL;
+    if (direct) cd_direct_put(s.direct, hdr, sizeof hdr);
+    else if (fwrite(hdr, 1, sizeof hdr, af.file) != sizeof hdr) s.failed = 1;
+    if (!s.failed) st = emit(ctx, obj, &s);
+    int err = s.failed ? errno : 0;
+    if (direct) {
+        const int derr = cd_direct_close(s.direct, NULL);
+        s.direct = NULL;
+        if (derr && !s.failed) s.failed = 1, err = derr;
+    }
+    if (st != CD_OK) {
+        cd_atomic_abort(&af);
+        return st;
+    }
+    if (!s.failed) {
+        cd_bind_header done = *h;
+        done.checksum = s.hash;
+        cd_bind_encode_header(hdr, &done);
+        if (!write_header(&af, direct, hdr)) {
+            s.failed = 1;
+            err = errno;
+        }
+    }
+    return cd_atomic_commit(ctx, &af, s.failed, err);
 }

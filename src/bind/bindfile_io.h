@@ -48,6 +48,15 @@ cd_status cd_bind_decode_header(cd_context *ctx, const char *name, const unsigne
 cd_status cd_bind_check_size(cd_context *ctx, const char *name, const cd_bind_header *h, uint64_t expect,
                              uint64_t total);
 
+/* Writes a bind file atomically: a placeholder header, the payload from
+ * emit(ctx, obj, sink), then the header (h with the payload's checksum) over
+ * the placeholder, so a reader never sees a valid header on a partial file.
+ * Files of 64 MB and more go around the page cache (core/direct_write.h).
+ * Returns emit's error or CD_ERR_IO naming path. */
+typedef cd_status (*cd_bind_emit_fn)(cd_context *ctx, const void *obj, cd_bind_sink *s);
+cd_status cd_bind_save_file(cd_context *ctx, const char *path, const cd_bind_header *h, cd_bind_emit_fn emit,
+                            const void *obj);
+
 void cd_bind_hash(cd_bind_sink *s, const unsigned char *p, size_t len);
 void cd_bind_put(cd_bind_sink *s, const void *data, size_t len);
 /* 1 on success, 0 at the end of the data or on a read error. */

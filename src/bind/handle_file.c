@@ -40,8 +40,10 @@ static cd_bind_header header_of(const cd_handle_binding *hb)
     return h;
 }
 
-static void emit_payload(const cd_handle_binding *hb, cd_bind_sink *s)
+static cd_status emit_payload(cd_context *ctx, const void *obj, cd_bind_sink *s)
 {
+    const cd_handle_binding *hb = obj;
+    (void)ctx;
     cd_bind_put(s, hb->rest_cage, sizeof(double) * 3 * (size_t)hb->cage_vertex_count);
     cd_bind_put(s, hb->cage_triangles, sizeof(int32_t) * 3 * (size_t)hb->cage_triangle_count);
     cd_bind_put(s, hb->rest_points, sizeof(double) * 3 * (size_t)hb->point_count);
@@ -56,31 +58,14 @@ static void emit_payload(const cd_handle_binding *hb, cd_bind_sink *s)
     cd_bind_header h = header_of(hb);
     static const unsigned char zeros[8] = {0};
     cd_bind_put(s, zeros, (size_t)(h.payload - unpadded_bytes(&h, hb->field_count)));
+    return CD_OK;
 }
 
 cd_status cd_handle_binding_save(cd_context *ctx, const cd_handle_binding *hb, const char *path)
 {
     if (!hb || !path) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_handle_binding_save: NULL argument");
-    cd_atomic_file af;
-    cd_status st = cd_atomic_open(ctx, path, &af);
-    if (st != CD_OK) return st;
-    setvbuf(af.file, NULL, _IOFBF, 1 << 20);
-    unsigned char hdr[CD_HEADER_BYTES] = {0};
-    cd_bind_sink s = {af.file, NULL, 0, 0, FNV_OFFSET, {0}, 0, 0, NULL};
-    if (fwrite(hdr, 1, sizeof hdr, af.file) != sizeof hdr) s.failed = 1;
-    if (!s.failed) emit_payload(hb, &s);
-    int err = s.failed ? errno : 0;
-    if (!s.failed) {
-        cd_bind_header h = header_of(hb);
-        h.checksum = s.hash;
-        cd_bind_encode_header(hdr, &h);
-        /* the header goes last, so a reader never sees a valid header on a partial file */
-        if (fseek(af.file, 0, SEEK_SET) != 0 || fwrite(hdr, 1, sizeof hdr, af.file) != sizeof hdr) {
-            s.failed = 1;
-            err = errno;
-        }
-    }
-    return cd_atomic_commit(ctx, &af, s.failed, err);
+    const cd_bind_header h = header_of(hb);
+    return cd_bind_save_file(ctx, path, &h, emit_payload, hb);
 }
 
 static cd_status check_header(cd_context *ctx, const char *name, const cd_bind_header *h, uint64_t total)
