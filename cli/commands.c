@@ -117,6 +117,40 @@ int cmd_cage(int argc, char **argv)
     return finish(ctx, code);
 }
 
+/* bind's weights, bound and written tile by tile (cd_bind_save_streamed):
+ * the file of a dense bind and save, never the weight matrix in memory. */
+static int bind_to_file(cd_context *ctx, cli_options *o, const cd_cage *cage, const cd_mesh *model,
+                        const char *model_path, cli_timings *tm)
+{
+    const int64_t n = cd_mesh_vertex_count(model);
+    cli_note(o, "binding %lld vertices to %lld cage vertices (%lld triangles): %.1f MiB of weights, written as bound\n",
+             (long long)n, (long long)cd_cage_vertex_count(cage), (long long)cd_cage_triangle_count(cage),
+             cd_binding_bytes(n, cd_cage_vertex_count(cage), o->ctx.precision) / 1048576.0);
+    cd_bind_save_report rep = {.struct_size = sizeof rep};
+    struct sigaction old[3];
+    cli_catch_interrupts(o, old);
+    cd_status st = cd_bind_save_streamed(ctx, cage, cd_mesh_vertices(model), n, cd_mesh_triangles(model),
+                                         cd_mesh_triangle_count(model), o->output, &rep);
+    cli_release_interrupts(old);
+    o->interrupted = NULL;
+    if (st != CD_OK) return cli_report(ctx, st, st == CD_ERR_CANCELLED ? "interrupted, nothing written" : "bind");
+    tm->bind = rep.timings;
+    tm->has_bind = 1;
+    tm->points = n;
+    tm->outside = rep.outside_seconds;
+    tm->outside_count = rep.outside_count;
+    tm->outside_winding = rep.winding_points;
+    tm->write = rep.write_seconds;
+    if (rep.outside_count > 0)
+        fprintf(stderr,
+                "%s: warning: %lld of %lld vertices of %s lie outside the cage; their coordinates are "
+                "still defined (they follow the cage more loosely)\n",
+                cli_program, (long long)rep.outside_count, (long long)n, model_path);
+    cli_note(o, "wrote %s (%.1f MiB)\n", o->output, rep.file_bytes / 1048576.0);
+    cli_timings_report(o, tm);
+    return EXIT_OK;
+}
+
 int cmd_bind(int argc, char **argv)
 {
     cli_options o;
@@ -137,7 +171,6 @@ int cmd_bind(int argc, char **argv)
     cd_mesh *model = NULL;
     cli_mesh cm = {0};
     cd_cage *cage = NULL;
-    cd_binding *b = NULL;
     int code;
     cd_status st = cd_mesh_load_obj(ctx, argv[0], &model);
     if (st != CD_OK) {
@@ -160,25 +193,8 @@ int cmd_bind(int argc, char **argv)
         code = cli_bind_handles(ctx, &o, cage, model, argv[0]);
         goto out;
     }
-    st = cli_bind_model_timed(ctx, &o, cage, model, argv[0], &b, &tm);
-    if (st != CD_OK) {
-        code = cli_report(ctx, st, "bind");
-        goto out;
-    }
-    mark = cli_now();
-    cli_hold_signals();
-    st = cd_binding_save(ctx, b, o.output);
-    cli_release_signals();
-    if (st != CD_OK) {
-        code = cli_report(ctx, st, NULL);
-        goto out;
-    }
-    tm.write = cli_lap(&mark);
-    cli_note(&o, "wrote %s (%.1f MiB)\n", o.output, cd_binding_serialized_size(b) / 1048576.0);
-    cli_timings_report(&o, &tm);
-    code = EXIT_OK;
+    code = bind_to_file(ctx, &o, cage, model, argv[0], &tm);
 out:
-    cd_binding_destroy(b);
     cd_cage_destroy(cage);
     cli_mesh_free(&cm);
     cd_mesh_destroy(model);

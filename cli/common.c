@@ -77,16 +77,45 @@ void cli_hold_signals(void)
 
 void cli_release_signals(void) { sigprocmask(SIG_SETMASK, &held_previous, NULL); }
 
+static volatile sig_atomic_t interrupt_caught;
+static void on_interrupt(int sig)
+{
+    (void)sig;
+    interrupt_caught = 1;
+}
+
+static const int caught_signals[3] = {SIGINT, SIGTERM, SIGHUP};
+
+void cli_catch_interrupts(cli_options *o, struct sigaction *old)
+{
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_interrupt;
+    sa.sa_flags = SA_RESTART | SA_RESETHAND; /* a second signal: the default action */
+    sigemptyset(&sa.sa_mask);
+    interrupt_caught = 0;
+    o->interrupted = &interrupt_caught;
+    for (int i = 0; i < 3; i++) sigaction(caught_signals[i], &sa, &old[i]);
+}
+
+void cli_release_interrupts(const struct sigaction *old)
+{
+    for (int i = 0; i < 3; i++) sigaction(caught_signals[i], &old[i], NULL);
+}
+
 typedef struct {
     double start, last;
     int shown;
 } progress_state;
 static progress_state progress;
 
-/* Shown on a terminal only, and only once the work has taken a second. */
+/* Shown on a terminal only, and only once the work has taken a second;
+ * returns 1 (cancel) once an interrupt was caught. */
 static int show_progress(void *user, const char *what, double fraction)
 {
-    (void)user;
+    const cli_options *o = user;
+    if (o->interrupted && *o->interrupted) return 1;
+    if (o->quiet || !isatty(2)) return 0;
     double t = cli_now();
     if (fraction <= 0 || progress.start == 0) {
         progress.start = t;
@@ -280,7 +309,8 @@ cd_status cli_context(cli_options *o, cd_context **ctx)
 {
     o->ctx.log = show_log;
     o->ctx.log_user = o;
-    if (!o->quiet && isatty(2)) o->ctx.progress = show_progress;
+    o->ctx.progress = show_progress;
+    o->ctx.progress_user = o;
     char err[512];
     cd_status st = cd_context_create(&o->ctx, ctx, err, sizeof err);
     if (st != CD_OK) fprintf(stderr, "%s: %s\n", cli_program, err);

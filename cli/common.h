@@ -2,6 +2,7 @@
 #ifndef CD_CLI_COMMON_H
 #define CD_CLI_COMMON_H
 #include "cagedeform.h"
+#include <signal.h>
 #include <stdio.h>
 
 /* The command line's one pi (it uses only the public API, so not the library's CD_PI). */
@@ -35,6 +36,9 @@ typedef struct cli_options {
     int weld;
     int list_devices;
     int streaming; /* --streaming: never the dense weight matrix */
+    /* set by a signal handler: the library's next progress report cancels
+     * its work (the command then removes its temporary and exits 6) */
+    volatile sig_atomic_t *interrupted;
 } cli_options;
 
 extern const char *cli_program;
@@ -50,6 +54,12 @@ double cli_now(void);
  * signal takes effect when cli_release_signals restores the mask. */
 void cli_hold_signals(void);
 void cli_release_signals(void);
+/* For work too long to hold signals over: SIGINT/SIGTERM/SIGHUP set
+ * o->interrupted, so that the library's next progress report cancels it
+ * (its output's temporary is removed); a second signal ends the process at
+ * once.  cli_release_interrupts restores the handlers (old: 3 entries). */
+void cli_catch_interrupts(cli_options *o, struct sigaction *old);
+void cli_release_interrupts(const struct sigaction *old);
 
 /* Parses common options out of argv (in place); positional arguments are
  * compacted to the front.  Returns -1 on a usage error (already printed). */

@@ -727,6 +727,42 @@ cd_status cd_binding_outside(cd_context *ctx, const cd_binding *binding, int64_t
                              int64_t *winding_points, unsigned char *outside, size_t outside_capacity);
 
 /* ------------------------------------------------------------------ */
+/* Bind files without the weight matrix.                                */
+
+/* What cd_bind_save_streamed did (struct_size as for every report struct). */
+typedef struct cd_bind_save_report {
+    size_t struct_size;         /* set by the caller: sizeof(cd_bind_save_report) */
+    int64_t tile_points;        /* points bound at a time (cd_stream_tile_points) */
+    int64_t outside_count;      /* points outside the cage, as cd_binding_outside counts them */
+    int64_t winding_points;     /* points that needed a winding number for that */
+    int64_t near_surface_count; /* as cd_binding_near_surface_count */
+    uint64_t file_bytes;        /* the size of the file (cd_binding_serialized_size) */
+    double write_seconds;       /* of the call: rows into the file, the file finished */
+    double outside_seconds;     /* of the call: the outside test (cd_binding_outside) of each tile */
+    cd_bind_timings timings;    /* the tiles' binds added up as one bind's steps; total: the whole call,
+                                   bind: all of it but device, kernels, writing and the outside test */
+} cd_bind_save_report;
+
+/* Binds points (point_count x 3) to cage and writes the bind file at path
+ * without ever holding the weight matrix: the points are bound tile by tile
+ * into one reused tile (as cd_evaluate_streamed binds them: the same
+ * weights as cd_bind) and each tile's rows go to the file while the next
+ * one is bound; files of 64 MB and more bypass the page cache where the
+ * file system allows it.  The file is byte for byte the one cd_bind,
+ * cd_binding_set_triangles (model_triangles: model_triangle_count x 3
+ * point indices, NULL with count 0 for none) and cd_binding_save write, and
+ * appears whole or not at all.  Memory: one tile of weights (at most 96 MiB
+ * and an eighth of cd_memory_limit), however large the file.  Progress is
+ * reported as "bind".  report may be NULL.  Errors: CD_ERR_ARGUMENT (NULL
+ * ctx, cage, points or path; point_count out of range; model_triangles NULL
+ * with a count; report->struct_size out of range), CD_ERR_INPUT (a
+ * non-finite point, a model triangle index out of range), CD_ERR_MEMORY,
+ * CD_ERR_DEVICE, CD_ERR_CANCELLED, CD_ERR_IO (the file cannot be written). */
+cd_status cd_bind_save_streamed(cd_context *ctx, const cd_cage *cage, const double *points, int64_t point_count,
+                                const int32_t *model_triangles, int64_t model_triangle_count, const char *path,
+                                cd_bind_save_report *report);
+
+/* ------------------------------------------------------------------ */
 /* Version 0.2 API ends here.                                           */
 
 #ifdef __cplusplus

@@ -36,20 +36,17 @@ static uint64_t payload_bytes(int64_t n, int32_t m, int32_t t, int64_t f, uint32
     return (b + 7) & ~(uint64_t)7;
 }
 
-static header header_of(const cd_binding *b)
+cd_bind_header cd_binding_file_header(int64_t n, int32_t m, int32_t t, int64_t f, int double_precision)
 {
-    header h = {CD_BIND_VERSION,
-                b->precision == CD_PRECISION_DOUBLE,
-                b->point_count,
-                b->model_triangle_count,
-                b->cage_vertex_count,
-                b->cage_triangle_count,
-                0,
-                0,
-                0,
-                0};
+    header h = {CD_BIND_VERSION, double_precision != 0, n, f, m, t, 0, 0, 0, 0};
     h.payload = payload_bytes(h.n, h.m, h.t, h.f, h.word12);
     return h;
+}
+
+static header header_of(const cd_binding *b)
+{
+    return cd_binding_file_header(b->point_count, b->cage_vertex_count, b->cage_triangle_count, b->model_triangle_count,
+                                  b->precision == CD_PRECISION_DOUBLE);
 }
 
 /* A tile's weights (m cage vertices x 16 points) as its points' rows
@@ -67,13 +64,17 @@ static void untile_double(const double *restrict tile, int32_t m, int lanes, dou
         for (int l = 0; l < lanes; l++) rows[(size_t)l * (size_t)m + (size_t)v] = tile[(size_t)v * CD_TILE + (size_t)l];
 }
 
-static cd_status emit_payload(cd_context *ctx, const cd_binding *b, cd_bind_sink *s)
+void cd_binding_emit_head(cd_bind_sink *s, const double *rest_cage, int32_t m, const int32_t *cage_triangles, int32_t t,
+                          const double *rest_points, int64_t n, const int32_t *model_triangles, int64_t f)
 {
-    cd_bind_put(s, b->rest_cage, sizeof(double) * 3 * (size_t)b->cage_vertex_count);
-    cd_bind_put(s, b->cage_triangles, sizeof(int32_t) * 3 * (size_t)b->cage_triangle_count);
-    cd_bind_put(s, b->rest_points, sizeof(double) * 3 * (size_t)b->point_count);
-    if (b->model_triangle_count)
-        cd_bind_put(s, b->model_triangles, sizeof(int32_t) * 3 * (size_t)b->model_triangle_count);
+    cd_bind_put(s, rest_cage, sizeof(double) * 3 * (size_t)m);
+    cd_bind_put(s, cage_triangles, sizeof(int32_t) * 3 * (size_t)t);
+    cd_bind_put(s, rest_points, sizeof(double) * 3 * (size_t)n);
+    if (f) cd_bind_put(s, model_triangles, sizeof(int32_t) * 3 * (size_t)f);
+}
+
+cd_status cd_binding_emit_weights(cd_context *ctx, const cd_binding *b, cd_bind_sink *s)
+{
     const int32_t m = b->cage_vertex_count;
     const size_t ws = b->precision == CD_PRECISION_DOUBLE ? 8 : 4;
     /* the weights are tiled (16 points per cage vertex contiguous): a whole
@@ -89,11 +90,25 @@ static cd_status emit_payload(cd_context *ctx, const cd_binding *b, cd_bind_sink
         cd_bind_put(s, rows, (size_t)lanes * (size_t)m * ws);
     }
     free(rows);
-    uint64_t written = (uint64_t)m * 24 + (uint64_t)b->cage_triangle_count * 12 + (uint64_t)b->point_count * 24 +
-                       (uint64_t)b->model_triangle_count * 12 + (uint64_t)b->point_count * (uint64_t)m * ws;
-    static const unsigned char zeros[8] = {0};
-    cd_bind_put(s, zeros, (size_t)((8 - written % 8) % 8));
     return CD_OK;
+}
+
+void cd_binding_emit_padding(cd_bind_sink *s, const cd_bind_header *h)
+{
+    const uint64_t written = (uint64_t)h->m * 24 + (uint64_t)h->t * 12 + (uint64_t)h->n * 24 + (uint64_t)h->f * 12 +
+                             (uint64_t)h->n * (uint64_t)h->m * (h->word12 ? 8 : 4);
+    static const unsigned char zeros[8] = {0};
+    cd_bind_put(s, zeros, (size_t)(h->payload - written));
+}
+
+static cd_status emit_payload(cd_context *ctx, const cd_binding *b, cd_bind_sink *s)
+{
+    cd_binding_emit_head(s, b->rest_cage, b->cage_vertex_count, b->cage_triangles, b->cage_triangle_count,
+                         b->rest_points, b->point_count, b->model_triangles, b->model_triangle_count);
+    cd_status st = cd_binding_emit_weights(ctx, b, s);
+    const header h = header_of(b);
+    if (st == CD_OK) cd_binding_emit_padding(s, &h);
+    return st;
 }
 
 uint64_t cd_binding_serialized_size(const cd_binding *b)

@@ -57,6 +57,16 @@ typedef cd_status (*cd_bind_emit_fn)(cd_context *ctx, const void *obj, cd_bind_s
 cd_status cd_bind_save_file(cd_context *ctx, const char *path, const cd_bind_header *h, cd_bind_emit_fn emit,
                             const void *obj);
 
+/* The pieces of a weight bind file (bindfile.c), for files written whole
+ * or tile by tile (bindfile_stream.c): the header of its counts, then the
+ * payload as head (cage, points, model triangles), the weight rows of one
+ * binding after another, padding. */
+cd_bind_header cd_binding_file_header(int64_t n, int32_t m, int32_t t, int64_t f, int double_precision);
+void cd_binding_emit_head(cd_bind_sink *s, const double *rest_cage, int32_t m, const int32_t *cage_triangles, int32_t t,
+                          const double *rest_points, int64_t n, const int32_t *model_triangles, int64_t f);
+cd_status cd_binding_emit_weights(cd_context *ctx, const cd_binding *b, cd_bind_sink *s);
+void cd_binding_emit_padding(cd_bind_sink *s, const cd_bind_header *h);
+
 void cd_bind_hash(cd_bind_sink *s, const unsigned char *p, size_t len);
 void cd_bind_put(cd_bind_sink *s, const void *data, size_t len);
 /* 1 on success, 0 at the end of the data or on a read error. */

@@ -59,6 +59,30 @@ cd_status cd_binding_check_memory(cd_context *ctx, int64_t point_count, int32_t 
                                   cd_precision precision);
 
 /* Backends (mvc_reference.c / cl_mvc.c). */
+/* Streamed work tile by tile (stream.c): binds points [first, first + count)
+ * into the reused tile binding tb (allocated for at least count points),
+ * the same weights as a dense bind of all points. */
+cd_status cd_stream_bind_tile(cd_context *ctx, const cd_cage_geometry *g, const double *points, int64_t first,
+                              int64_t count, cd_binding *tb);
+/* cd_binding_outside's parts (outside.c), for callers that ask per tile
+ * (bindfile_stream.c): whether the cage's winding number is 0 or 1
+ * everywhere (one connected surface without self-intersections: then the
+ * bind's side flags decide most points), worked out once; the count for b
+ * with the cage's geometry g (outside: NULL or point_count flags). */
+int cd_cage_winding_zero_or_one(const cd_binding *b, const cd_cage_geometry *g);
+cd_status cd_outside_of(cd_context *ctx, const cd_binding *b, const cd_cage_geometry *g, int zero_or_one,
+                        int64_t *outside_count, int64_t *winding_count, unsigned char *outside);
+/* The per-tile binds' progress folded into the whole call as `what` over
+ * [base, base + span], their notes dropped (warnings kept): enter before a
+ * tile's bind, leave after it. */
+typedef struct cd_tile_callbacks {
+    cd_context *ctx;
+    cd_context_options saved;
+    const char *what;
+    double base, span;
+} cd_tile_callbacks;
+void cd_tile_callbacks_enter(cd_tile_callbacks *cb, cd_context *ctx);
+void cd_tile_callbacks_leave(cd_tile_callbacks *cb);
 cd_status cd_bind_reference(cd_context *ctx, const cd_cage_geometry *g, cd_binding *b);
 cd_status cd_bind_opencl(cd_context *ctx, const cd_cage_geometry *g, cd_binding *b);
 /* Sets up the device and, on the context's first bind in b's precision,

@@ -48,7 +48,7 @@ static int connected(const cd_binding *b)
 /* Winding number 0 or 1 everywhere: one connected surface (outward: the
  * bound cage is oriented) that does not touch itself.  The self-intersection
  * test is conservative: triangles closer than the near distance count. */
-static int winding_zero_or_one(const cd_binding *b, const cd_cage_geometry *g)
+int cd_cage_winding_zero_or_one(const cd_binding *b, const cd_cage_geometry *g)
 {
     if (!connected(b)) return 0;
     return ac_self_intersections(b->rest_cage, b->cage_vertex_count, b->cage_triangles, b->cage_triangle_count,
@@ -78,6 +78,39 @@ static cd_status winding_of(cd_context *ctx, const cd_cage_geometry *g, const cd
     return st;
 }
 
+cd_status cd_outside_of(cd_context *ctx, const cd_binding *b, const cd_cage_geometry *g, int zero_or_one,
+                        int64_t *outside_count, int64_t *winding_count, unsigned char *outside)
+{
+    const int64_t n = b->point_count;
+    const int sides_known = b->side && zero_or_one;
+    int64_t *list = cd_malloc_array((size_t)n, sizeof *list), count = 0, found = 0;
+    double *w = cd_malloc_array((size_t)n, sizeof *w);
+    cd_status st = CD_OK;
+    if (!list || !w) {
+        st = cd_fail(ctx, CD_ERR_MEMORY, "out of memory for the outside test");
+        goto done;
+    }
+    for (int64_t p = 0; p < n; p++)
+        if (!sides_known || b->side[p] == CD_SIDE_UNKNOWN) list[count++] = p;
+    st = winding_of(ctx, g, b, list, count, w);
+    if (st != CD_OK) goto done;
+    for (int64_t p = 0, next = 0; p < n; p++) {
+        int below_half; /* winding number below 0.5 */
+        if (next < count && list[next] == p) below_half = w[next++] < 0.5;
+        else below_half = b->side[p] == CD_SIDE_OUTSIDE;
+        /* points on the surface (winding 1/2 on a face, less at edges and corners) are not outside */
+        int out = below_half && !near_surface(g, b->rest_points + 3 * p);
+        found += out;
+        if (outside) outside[p] = (unsigned char)out;
+    }
+    *outside_count = found;
+    if (winding_count) *winding_count = count;
+done:
+    free(list);
+    free(w);
+    return st;
+}
+
 cd_status cd_binding_outside(cd_context *ctx, const cd_binding *b, int64_t *outside_count, int64_t *winding_count,
                              unsigned char *outside, size_t outside_capacity)
 {
@@ -90,32 +123,8 @@ cd_status cd_binding_outside(cd_context *ctx, const cd_binding *b, int64_t *outs
     cd_status st = cd_geometry_build(ctx, b->rest_cage, b->cage_vertex_count, b->cage_triangles, b->cage_triangle_count,
                                      &g);
     if (st != CD_OK) return st;
-    const int64_t n = b->point_count;
-    const int sides_known = b->side && winding_zero_or_one(b, &g);
-    int64_t *list = cd_malloc_array((size_t)n, sizeof *list), count = 0, found = 0;
-    double *w = cd_malloc_array((size_t)n, sizeof *w);
-    if (!list || !w) {
-        st = cd_fail(ctx, CD_ERR_MEMORY, "out of memory for the outside test");
-        goto done;
-    }
-    for (int64_t p = 0; p < n; p++)
-        if (!sides_known || b->side[p] == CD_SIDE_UNKNOWN) list[count++] = p;
-    st = winding_of(ctx, &g, b, list, count, w);
-    if (st != CD_OK) goto done;
-    for (int64_t p = 0, next = 0; p < n; p++) {
-        int below_half; /* winding number below 0.5 */
-        if (next < count && list[next] == p) below_half = w[next++] < 0.5;
-        else below_half = b->side[p] == CD_SIDE_OUTSIDE;
-        /* points on the surface (winding 1/2 on a face, less at edges and corners) are not outside */
-        int out = below_half && !near_surface(&g, b->rest_points + 3 * p);
-        found += out;
-        if (outside) outside[p] = (unsigned char)out;
-    }
-    *outside_count = found;
-    if (winding_count) *winding_count = count;
-done:
+    st = cd_outside_of(ctx, b, &g, b->side && cd_cage_winding_zero_or_one(b, &g), outside_count, winding_count,
+                       outside);
     cd_geometry_free(&g);
-    free(list);
-    free(w);
     return st;
 }

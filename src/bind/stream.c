@@ -24,29 +24,22 @@ typedef struct stream_plan {
     uint64_t tile_bytes; /* weights of one tile */
 } stream_plan;
 
-/* Progress and log of the per-tile binds, folded into the whole call. */
-typedef struct stream_callbacks {
-    cd_context *ctx;
-    cd_context_options saved;
-    double base, span;
-} stream_callbacks;
-
 static int tile_progress(void *user, const char *what, double fraction)
 {
-    stream_callbacks *cb = user;
+    cd_tile_callbacks *cb = user;
     (void)what;
     if (!cb->saved.progress) return 0;
-    return cb->saved.progress(cb->saved.progress_user, "streamed evaluation", cb->base + cb->span * fraction);
+    return cb->saved.progress(cb->saved.progress_user, cb->what, cb->base + cb->span * fraction);
 }
 
 static void tile_log(void *user, cd_log_level level, const char *message)
 {
-    stream_callbacks *cb = user;
+    cd_tile_callbacks *cb = user;
     /* per-tile notes (careful pairs of one tile) would repeat for every tile */
     if (level == CD_LOG_WARNING && cb->saved.log) cb->saved.log(cb->saved.log_user, level, message);
 }
 
-static void callbacks_enter(stream_callbacks *cb, cd_context *ctx)
+void cd_tile_callbacks_enter(cd_tile_callbacks *cb, cd_context *ctx)
 {
     cb->ctx = ctx;
     cb->saved = ctx->options;
@@ -56,7 +49,7 @@ static void callbacks_enter(stream_callbacks *cb, cd_context *ctx)
     ctx->options.log_user = cb;
 }
 
-static void callbacks_leave(stream_callbacks *cb)
+void cd_tile_callbacks_leave(cd_tile_callbacks *cb)
 {
     cb->ctx->options.progress = cb->saved.progress;
     cb->ctx->options.progress_user = cb->saved.progress_user;
@@ -121,9 +114,8 @@ static cd_status check_arguments(cd_context *ctx, const cd_cage *cage, const dou
     return CD_OK;
 }
 
-/* Binds points [first, first + count) into the reused tile binding. */
-static cd_status bind_tile(cd_context *ctx, const cd_cage_geometry *g, const double *points, int64_t first,
-                           int64_t count, cd_binding *tb)
+cd_status cd_stream_bind_tile(cd_context *ctx, const cd_cage_geometry *g, const double *points, int64_t first,
+                              int64_t count, cd_binding *tb)
 {
     tb->point_count = count;
     tb->tile_count = (count + CD_TILE - 1) / CD_TILE;
@@ -172,15 +164,15 @@ typedef struct stream_run {
 } stream_run;
 
 /* One tile: bind, then every chunk of frames to the sink. */
-static cd_status run_tile(stream_run *r, int64_t first, stream_callbacks *cb)
+static cd_status run_tile(stream_run *r, int64_t first, cd_tile_callbacks *cb)
 {
     int64_t count = r->n - first < r->plan.tile_points ? r->n - first : r->plan.tile_points;
     double tiles = (double)((r->n + r->plan.tile_points - 1) / r->plan.tile_points);
     cb->base = (double)(first / r->plan.tile_points) / tiles;
     cb->span = 0.9 / tiles; /* the bind; the products take the rest */
-    callbacks_enter(cb, r->ctx);
-    cd_status st = bind_tile(r->ctx, r->g, r->points, first, count, r->tile);
-    callbacks_leave(cb);
+    cd_tile_callbacks_enter(cb, r->ctx);
+    cd_status st = cd_stream_bind_tile(r->ctx, r->g, r->points, first, count, r->tile);
+    cd_tile_callbacks_leave(cb);
     if (st != CD_OK) return st;
     r->near_surface += r->tile->near_surface_count;
     for (int32_t f0 = 0; f0 < r->frames; f0 += r->plan.frame_chunk) {
@@ -237,8 +229,9 @@ cd_status cd_evaluate_streamed(cd_context *ctx, const cd_cage *cage, const doubl
     r.user = user;
     r.plan = make_plan(ctx, point_count, (int32_t)cage->vertex_count, (int32_t)frame_count, r.double_output);
     st = alloc_run_buffers(&r, cage);
-    stream_callbacks cb;
+    cd_tile_callbacks cb;
     memset(&cb, 0, sizeof cb);
+    cb.what = "streamed evaluation";
     for (int64_t first = 0; st == CD_OK && first < point_count; first += r.plan.tile_points)
         st = run_tile(&r, first, &cb);
     if (st == CD_OK) {
