@@ -31,12 +31,13 @@ from ._core import (ArgumentError, Binding, Cage, Context, Error, InputError, Me
 from ._core import IOError_ as IOError  # noqa: A001 (an OSError)
 from ._core import MemoryError_ as MemoryError  # noqa: A001 (a MemoryError)
 from ._handles import HandleBinding, bind_file_kind, load_bind_file
-from ._stream import StreamBlock, evaluate_streamed, memory_limit, stream_tile_points
+from ._stream import StreamBlock, bind_to_file, evaluate_streamed, memory_limit, stream_tile_points
 from . import _core, _lib
 
 __version__ = _lib.cd_version().decode()
 __all__ = ["ArgumentError", "Binding", "Cage", "Context", "Error", "HandleBinding", "InputError", "IOError",
-           "MemoryError", "Mesh", "Solver", "StreamBlock", "autocage", "autocage_measure", "bind_file_kind", "deform",
+           "MemoryError", "Mesh", "Solver", "StreamBlock", "autocage", "autocage_measure", "bind_file_kind", "bind_to_file",
+           "deform",
            "evaluate_streamed", "list_devices", "load_bind_file", "load_obj", "memory_limit", "stream_tile_points",
            "vertex_normals", "write_obj", "__version__"]
 

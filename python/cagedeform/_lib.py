@@ -181,4 +181,21 @@ cd_handle_binding_pose_f = _fn("cd_handle_binding_pose_f", ST, P, P, c_int32_p, 
 cd_handle_binding_save = _fn("cd_handle_binding_save", ST, P, P, c_char_p)
 cd_handle_binding_load = _fn("cd_handle_binding_load", ST, P, c_char_p, POINTER(P))
 cd_bind_file_kind = _fn("cd_bind_file_kind", ST, P, c_char_p, POINTER(c_int))
+
+
+class BindTimings(Structure):
+    _fields_ = [("struct_size", c_size_t), ("total", c_double), ("device", c_double), ("kernels", c_double),
+                ("kernel_cache", c_int), ("bind", c_double), ("prepare", c_double), ("kernel", c_double),
+                ("careful", c_double), ("normalize", c_double), ("pairs", c_int64), ("careful_pairs", c_int64),
+                ("recomputed_points", c_int64)]
+
+
+class BindSaveReport(Structure):
+    _fields_ = [("struct_size", c_size_t), ("tile_points", c_int64), ("outside_count", c_int64),
+                ("winding_points", c_int64), ("near_surface_count", c_int64), ("file_bytes", c_uint64),
+                ("write_seconds", c_double), ("outside_seconds", c_double), ("timings", BindTimings)]
+
+
+cd_bind_save_streamed = _fn("cd_bind_save_streamed", ST, P, P, c_double_p, c_int64, c_int32_p, c_int64, c_char_p,
+                            POINTER(BindSaveReport))
 BIND_KINDS = {1: "weights", 2: "handles"}

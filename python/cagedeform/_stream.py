@@ -1,14 +1,14 @@
 """Streamed evaluation (cd_evaluate_streamed): deformed positions tile by
-tile, without the points x cage vertices weight matrix; memory_limit and
-stream_tile_points."""
+tile, without the points x cage vertices weight matrix; memory_limit,
+stream_tile_points and bind files written tile by tile (bind_to_file)."""
 import collections
-from ctypes import c_double
+from ctypes import byref, c_double, c_int32, sizeof
 
 import numpy as np
 
 from . import _arrays as A
 from . import _lib as L
-from ._core import Cage, _ctx
+from ._core import Cage, _ctx, _path
 
 StreamBlock = collections.namedtuple("StreamBlock", "first_point point_count first_frame frame_count positions")
 StreamBlock.__doc__ = """One block of streamed positions: points [first_point, first_point +
@@ -105,3 +105,26 @@ def evaluate_streamed(cage, points, cages, sink=None, dtype=None, out=None, cont
         raise state["error"]
     ctx._check(st)
     return result
+
+
+def bind_to_file(cage, points, path, triangles=None, context=None):
+    """Binds points (n x 3) to cage and writes the bind file at path tile by
+    tile (cd_bind_save_streamed): the file Binding(cage, points) with those
+    model triangles (m x 3 point indices, or None) and save(path) would write,
+    without ever holding the weight matrix.  Returns a dict: tile_points,
+    outside_count, winding_points, near_surface_count, file_bytes,
+    write_seconds, outside_seconds, bind_seconds, careful_pairs, seconds."""
+    ctx = _ctx(context)
+    if not isinstance(cage, Cage):
+        raise ValueError("cage: expected a cagedeform.Cage, got %s" % type(cage).__name__)
+    p = A.points("points", points, dtypes=(np.float64,))
+    t = A.triangles("triangles", triangles, allow_none=True)
+    rep = L.BindSaveReport()
+    rep.struct_size = sizeof(rep)
+    ctx._check(L.cd_bind_save_streamed(ctx._h, cage._h, A.ptr(p, c_double), len(p), A.ptr(t, c_int32), len(t),
+                                       _path(path), byref(rep)))
+    return {"tile_points": rep.tile_points, "outside_count": rep.outside_count,
+            "winding_points": rep.winding_points, "near_surface_count": rep.near_surface_count,
+            "file_bytes": rep.file_bytes, "write_seconds": rep.write_seconds,
+            "outside_seconds": rep.outside_seconds, "bind_seconds": rep.timings.bind,
+            "careful_pairs": rep.timings.careful_pairs, "seconds": rep.timings.total}

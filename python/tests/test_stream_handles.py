@@ -298,3 +298,30 @@ def test_save_load_round_trip_and_kinds(tmp_path):
     (tmp_path / "bad.cgb").write_bytes(bytes(data))
     with pytest.raises(cd.InputError, match="corrupted"):
         cd.HandleBinding.load(tmp_path / "bad.cgb")
+
+
+@pytest.mark.parametrize("backend", ["opencl", "reference"])
+def test_bind_to_file_writes_the_dense_bind_file(backend, tmp_path):
+    ctx = small_limit(backend)
+    cage = cd.Cage(box(), BOX_TRIANGLES)
+    pts = np.concatenate([inner_points(3001, seed=4), [[3.0, 0.1, 0.2]]])  # one point outside
+    tris = np.array([[0, 1, 2], [2, 3, 3001]], dtype=np.int32)
+    dense_ctx = cd.Context(backend=backend)
+    b = cd.Binding(cage, pts, dense_ctx)
+    b.triangles = tris
+    b.save(tmp_path / "d.cgb", dense_ctx)
+    rep = cd.bind_to_file(cage, pts, tmp_path / "s.cgb", triangles=tris, context=ctx)
+    assert (tmp_path / "s.cgb").read_bytes() == (tmp_path / "d.cgb").read_bytes()
+    assert rep["file_bytes"] == (tmp_path / "s.cgb").stat().st_size
+    assert 0 < rep["tile_points"] < len(pts)
+    assert rep["outside_count"] == 1
+    assert np.array_equal(cd.Binding.load(tmp_path / "s.cgb").triangles, tris)
+
+
+def test_bind_to_file_checks_its_arguments(tmp_path):
+    cage = cd.Cage(box(), BOX_TRIANGLES)
+    with pytest.raises(ValueError):
+        cd.bind_to_file(cage, np.zeros((4, 3)), tmp_path / "x.cgb", triangles=np.zeros((2, 2)))
+    with pytest.raises(cd.InputError):
+        cd.bind_to_file(cage, inner_points(10, seed=1), tmp_path / "x.cgb", triangles=[[0, 1, 10]])
+    assert not (tmp_path / "x.cgb").exists()

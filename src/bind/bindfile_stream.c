@@ -32,8 +32,8 @@ static cd_status check_arguments(cd_context *ctx, const cd_cage *cage, const dou
     if (!ctx || !cage || !points || !path)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind_save_streamed: NULL context, cage, points or path");
     if (n < 1 || n > (int64_t)INT32_MAX - CD_TILE)
-        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind_save_streamed: point count %" PRId64 " out of range (1 .. %d)",
-                       n, INT32_MAX - CD_TILE);
+        return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind_save_streamed: point count %" PRId64 " out of range (1 .. %d)", n,
+                       INT32_MAX - CD_TILE);
     if (tri_count < 0 || (tri_count > 0 && !tris) || tri_count > CD_MAX_COUNT)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind_save_streamed: bad model triangles (%" PRId64 ")", tri_count);
     if (report && cd_struct_size_check(ctx, NULL, 0, "cd_bind_save_streamed: report", report,
@@ -119,8 +119,7 @@ cd_status cd_bind_save_streamed(cd_context *ctx, const cd_cage *cage, const doub
                                 cd_bind_save_report *report)
 {
     const double started = cd_now();
-    cd_status st =
-        check_arguments(ctx, cage, points, point_count, model_triangles, model_triangle_count, path, report);
+    cd_status st = check_arguments(ctx, cage, points, point_count, model_triangles, model_triangle_count, path, report);
     if (st != CD_OK) return st;
     cd_bind_save_report full;
     memset(&full, 0, sizeof full);
@@ -128,9 +127,9 @@ cd_status cd_bind_save_streamed(cd_context *ctx, const cd_cage *cage, const doub
     full.timings.struct_size = sizeof full.timings;
     full.timings.pairs = point_count * cage->triangle_count;
     full.tile_points = cd_stream_tile_points(ctx, point_count, cage->vertex_count);
-    const cd_bind_header h =
-        cd_binding_file_header(point_count, (int32_t)cage->vertex_count, (int32_t)cage->triangle_count,
-                               model_triangle_count, ctx->options.precision == CD_PRECISION_DOUBLE);
+    const cd_bind_header h = cd_binding_file_header(point_count, (int32_t)cage->vertex_count,
+                                                    (int32_t)cage->triangle_count, model_triangle_count,
+                                                    ctx->options.precision == CD_PRECISION_DOUBLE);
     full.file_bytes = CD_HEADER_BYTES + h.payload;
     cd_cage_geometry g;
     st = cd_geometry_build(ctx, cage->vertices, cage->vertex_count, cage->triangles, cage->triangle_count, &g);
@@ -153,9 +152,9 @@ cd_status cd_bind_save_streamed(cd_context *ctx, const cd_cage *cage, const doub
                "%" PRId64 " of %" PRId64 " points lie within 1e-6 of the cage's diagonal of its surface: their "
                "weights change steeply with position (on the surface they are the surface interpolation)",
                full.near_surface_count, point_count);
-    cd_log(ctx, CD_LOG_INFO, "bind: %" PRId64 " points in tiles of %" PRId64 ", %" PRId64 " of %" PRId64
-           " pairs took the careful path", point_count, full.tile_points, full.timings.careful_pairs,
-           full.timings.pairs);
+    cd_log(ctx, CD_LOG_INFO,
+           "bind: %" PRId64 " points in tiles of %" PRId64 ", %" PRId64 " of %" PRId64 " pairs took the careful path",
+           point_count, full.tile_points, full.timings.careful_pairs, full.timings.pairs);
     full.timings.total = cd_now() - started;
     /* as a dense bind's: bind = prepare + kernel + careful + normalize, the rest of the call apart */
     const double tiles = full.timings.bind;
