@@ -745,14 +745,14 @@ typedef struct cd_bind_save_report {
 
 /* Binds points (point_count x 3) to cage and writes the bind file at path
  * without ever holding the weight matrix: the points are bound tile by tile
- * into one reused tile (as cd_evaluate_streamed binds them: the same
- * weights as cd_bind) and each tile's rows go to the file while the next
- * one is bound; files of 64 MB and more bypass the page cache where the
+ * into two reused tiles (as cd_evaluate_streamed binds them: the same
+ * weights as cd_bind) and a second thread writes each tile's rows to the
+ * file while the next one is bound; files of 64 MB and more bypass the page cache where the
  * file system allows it.  The file is byte for byte the one cd_bind,
  * cd_binding_set_triangles (model_triangles: model_triangle_count x 3
  * point indices, NULL with count 0 for none) and cd_binding_save write, and
- * appears whole or not at all.  Memory: one tile of weights (at most 96 MiB
- * and an eighth of cd_memory_limit), however large the file.  Progress is
+ * appears whole or not at all.  Memory: two tiles of weights (each at most
+ * 96 MiB and an eighth of cd_memory_limit), however large the file.  Progress is
  * reported as "bind".  report may be NULL.  Errors: CD_ERR_ARGUMENT (NULL
  * ctx, cage, points or path; point_count out of range; model_triangles NULL
  * with a count; report->struct_size out of range), CD_ERR_INPUT (a

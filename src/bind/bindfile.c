@@ -73,22 +73,28 @@ void cd_binding_emit_head(cd_bind_sink *s, const double *rest_cage, int32_t m, c
     if (f) cd_bind_put(s, model_triangles, sizeof(int32_t) * 3 * (size_t)f);
 }
 
-cd_status cd_binding_emit_weights(cd_context *ctx, const cd_binding *b, cd_bind_sink *s)
+void cd_binding_emit_rows(const cd_binding *b, cd_bind_sink *s, void *rows)
 {
     const int32_t m = b->cage_vertex_count;
     const size_t ws = b->precision == CD_PRECISION_DOUBLE ? 8 : 4;
     /* the weights are tiled (16 points per cage vertex contiguous): a whole
      * tile is turned into its 16 rows at once, reading it in order */
-    unsigned char *rows = cd_malloc_array((size_t)m * CD_TILE, ws);
-    if (!rows) return cd_fail_alloc(ctx, "a tile of weight rows", (size_t)m * CD_TILE, ws);
     for (int64_t t = 0; t < b->tile_count && !s->failed; t++) {
         const int64_t first = t * CD_TILE;
         const int lanes = b->point_count - first < CD_TILE ? (int)(b->point_count - first) : CD_TILE;
         const size_t tile = (size_t)t * (size_t)m * CD_TILE;
-        if (ws == 4) untile_float((const float *)b->weights + tile, m, lanes, (float *)rows);
-        else untile_double((const double *)b->weights + tile, m, lanes, (double *)rows);
+        if (ws == 4) untile_float((const float *)b->weights + tile, m, lanes, rows);
+        else untile_double((const double *)b->weights + tile, m, lanes, rows);
         cd_bind_put(s, rows, (size_t)lanes * (size_t)m * ws);
     }
+}
+
+cd_status cd_binding_emit_weights(cd_context *ctx, const cd_binding *b, cd_bind_sink *s)
+{
+    const size_t ws = b->precision == CD_PRECISION_DOUBLE ? 8 : 4;
+    void *rows = cd_malloc_array((size_t)b->cage_vertex_count * CD_TILE, ws);
+    if (!rows) return cd_fail_alloc(ctx, "a tile of weight rows", (size_t)b->cage_vertex_count * CD_TILE, ws);
+    cd_binding_emit_rows(b, s, rows);
     free(rows);
     return CD_OK;
 }

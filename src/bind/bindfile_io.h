@@ -65,6 +65,9 @@ cd_bind_header cd_binding_file_header(int64_t n, int32_t m, int32_t t, int64_t f
 void cd_binding_emit_head(cd_bind_sink *s, const double *rest_cage, int32_t m, const int32_t *cage_triangles, int32_t t,
                           const double *rest_points, int64_t n, const int32_t *model_triangles, int64_t f);
 cd_status cd_binding_emit_weights(cd_context *ctx, const cd_binding *b, cd_bind_sink *s);
+/* The same with the caller's buffer of CD_TILE rows (cage vertices x CD_TILE
+ * weights); no context: a thread of its own may call it. */
+void cd_binding_emit_rows(const cd_binding *b, cd_bind_sink *s, void *rows);
 void cd_binding_emit_padding(cd_bind_sink *s, const cd_bind_header *h);
 
 void cd_bind_hash(cd_bind_sink *s, const unsigned char *p, size_t len);

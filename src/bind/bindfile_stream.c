@@ -1,12 +1,13 @@
 /* Bind files written tile by tile (cd_bind_save_streamed): the payload's
  * head (cage, points, model triangles), then for each tile of points a bind
- * into one reused tile binding and its weight rows into the file, then the
- * padding; the header last.  The same bytes as a dense bind and save,
- * without the weight matrix: no gigabytes to fault in (about 1.3 GB/s per
- * thread on a virtual machine) and the file written while the next tile is
- * bound. */
+ * into one of two reused tile bindings and its weight rows into the file
+ * (by the row emitter's thread, while the next tile is bound into the other),
+ * then the padding; the header last.  The same bytes as a dense bind and
+ * save, without the weight matrix: no gigabytes to fault in (about 1.3 GB/s
+ * per thread on a virtual machine) and the file's work beside the bind. */
 #include "bind/binding.h"
 #include "bind/bindfile_io.h"
+#include "bind/row_emitter.h"
 #include <inttypes.h>
 #include <math.h>
 #include <stdlib.h>
@@ -20,7 +21,7 @@ typedef struct {
     const int32_t *model_triangles;
     int64_t model_triangle_count;
     const cd_bind_header *header;
-    cd_binding *tile;
+    cd_binding *tile[2];         /* tile[1]: NULL where one tile holds all points */
     int zero_or_one;             /* cd_cage_winding_zero_or_one, asked once */
     cd_bind_save_report *report; /* the full-size report being filled */
 } save_run;
@@ -50,9 +51,9 @@ static cd_status check_arguments(cd_context *ctx, const cd_cage *cage, const dou
 }
 
 /* The tile's bind into the report: its steps, counts and side of the cage. */
-static cd_status add_tile_report(cd_context *ctx, const save_run *r, double seconds, cd_bind_save_report *rep)
+static cd_status add_tile_report(cd_context *ctx, const save_run *r, const cd_binding *tile, double seconds,
+                                 cd_bind_save_report *rep)
 {
-    const cd_binding *tile = r->tile;
     cd_bind_timings *t = &rep->timings;
     const cd_bind_timings *k = &tile->timings; /* the backend's own steps (binding.c adds up a dense bind's) */
     t->kernel += k->kernel;
@@ -70,35 +71,45 @@ static cd_status add_tile_report(cd_context *ctx, const save_run *r, double seco
     return st;
 }
 
-/* One tile: bind (its progress folded into the call's), report, rows out. */
-static cd_status save_tile(cd_context *ctx, save_run *r, int64_t first, cd_bind_sink *s)
+/* One tile's bind into tile (its progress folded into the call's) and report. */
+static cd_status bind_one(cd_context *ctx, save_run *r, int64_t first, cd_binding *tile)
 {
     const int64_t count = r->n - first < r->report->tile_points ? r->n - first : r->report->tile_points;
     cd_tile_callbacks cb = {NULL, {0}, "bind", (double)first / (double)r->n, (double)count / (double)r->n};
     const double started = cd_now();
-    memset(&r->tile->timings, 0, sizeof r->tile->timings); /* the backend adds some counts up */
+    memset(&tile->timings, 0, sizeof tile->timings); /* the backend adds some counts up */
     cd_tile_callbacks_enter(&cb, ctx);
-    cd_status st = cd_stream_bind_tile(ctx, r->g, r->points, first, count, r->tile);
+    cd_status st = cd_stream_bind_tile(ctx, r->g, r->points, first, count, tile);
     cd_tile_callbacks_leave(&cb);
     const double seconds = cd_now() - started;
     r->report->timings.bind += seconds; /* the tiles' binds (the caller takes them out of the writing) */
-    if (st == CD_OK) st = add_tile_report(ctx, r, seconds, r->report);
-    if (st == CD_OK) st = cd_binding_emit_weights(ctx, r->tile, s);
+    if (st == CD_OK) st = add_tile_report(ctx, r, tile, seconds, r->report);
     if (st == CD_OK && cd_report_progress(ctx, "bind", (double)(first + count) / (double)r->n))
         st = cd_fail(ctx, CD_ERR_CANCELLED, "bind cancelled at point %" PRId64, first + count);
     return st;
 }
 
-/* The payload (cd_bind_save_file's emit): head, tiles, padding. */
+/* The payload (cd_bind_save_file's emit): head, tiles, padding.  Tiles
+ * alternate between the two tile bindings, the emitter writing one while
+ * the other is bound (on the calling thread where it could not start). */
 static cd_status emit_streamed(cd_context *ctx, const void *obj, cd_bind_sink *s)
 {
     save_run *r = (save_run *)obj;
     const cd_cage *c = r->cage;
     cd_binding_emit_head(s, c->vertices, (int32_t)c->vertex_count, c->triangles, (int32_t)c->triangle_count, r->points,
                          r->n, r->model_triangles, r->model_triangle_count);
+    cd_row_emitter *e = r->tile[1] ? cd_row_emitter_start(s, (int32_t)c->vertex_count,
+                                                          r->tile[0]->precision == CD_PRECISION_DOUBLE)
+                                   : NULL;
     cd_status st = CD_OK;
-    for (int64_t first = 0; st == CD_OK && !s->failed && first < r->n; first += r->report->tile_points)
-        st = save_tile(ctx, r, first, s);
+    int failed = s->failed;
+    for (int64_t first = 0, k = 0; st == CD_OK && !failed && first < r->n; first += r->report->tile_points, k++) {
+        cd_binding *tile = r->tile[e ? k & 1 : 0];
+        st = bind_one(ctx, r, first, tile);
+        if (st == CD_OK && e) failed = cd_row_emitter_post(e, tile);
+        else if (st == CD_OK) st = cd_binding_emit_weights(ctx, tile, s), failed = s->failed;
+    }
+    if (e) cd_row_emitter_stop(e);
     if (st == CD_OK) cd_binding_emit_padding(s, r->header);
     return st;
 }
@@ -134,17 +145,19 @@ cd_status cd_bind_save_streamed(cd_context *ctx, const cd_cage *cage, const doub
     cd_cage_geometry g;
     st = cd_geometry_build(ctx, cage->vertices, cage->vertex_count, cage->triangles, cage->triangle_count, &g);
     if (st != CD_OK) return st;
-    save_run r = {cage, &g, points, point_count, model_triangles, model_triangle_count, &h, NULL, 0, &full};
-    st = make_tile(ctx, cage, full.tile_points, &r.tile);
-    if (st == CD_OK) r.zero_or_one = cd_cage_winding_zero_or_one(r.tile, &g);
+    save_run r = {cage, &g, points, point_count, model_triangles, model_triangle_count, &h, {NULL, NULL}, 0, &full};
+    st = make_tile(ctx, cage, full.tile_points, &r.tile[0]);
+    if (st == CD_OK && point_count > full.tile_points) st = make_tile(ctx, cage, full.tile_points, &r.tile[1]);
+    if (st == CD_OK) r.zero_or_one = cd_cage_winding_zero_or_one(r.tile[0], &g);
     /* the device and its kernels first (timed apart, as cd_bind does) */
     if (st == CD_OK && ctx->options.backend == CD_BACKEND_OPENCL)
-        st = cd_bind_opencl_prepare(ctx, &g, r.tile, &full.timings);
+        st = cd_bind_opencl_prepare(ctx, &g, r.tile[0], &full.timings);
     const double file_started = cd_now();
     if (st == CD_OK) st = cd_bind_save_file(ctx, path, &h, emit_streamed, &r);
     /* writing: all of the file's time but the tiles' binds and outside tests */
     full.write_seconds = cd_now() - file_started - full.timings.bind - full.outside_seconds;
-    cd_binding_destroy(r.tile);
+    cd_binding_destroy(r.tile[0]);
+    cd_binding_destroy(r.tile[1]);
     cd_geometry_free(&g);
     if (st != CD_OK) return st;
     if (full.near_surface_count > 0)
