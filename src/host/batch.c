@@ -11,7 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 #if defined(__x86_64__) && defined(__GNUC__)
-#include <xmmintrin.h> /* SSE: part of every x86-64 */
+#include <immintrin.h> /* SSE is part of every x86-64; AVX-512 only in functions that ask for it */
 #define HAVE_STREAM_STORES 1
 #endif
 
@@ -160,52 +160,302 @@ static void batch_worker(void *arg, int index, int thread)
 #endif
 }
 
-static int use_avx2(void)
-{
+/* ---- AVX-512F: C for two tiles x 12 columns (4 frames) in 24 zmm
+ * accumulators, each step 2 loads of the tiles' weights and 12 broadcasts
+ * of D per 24 FMAs.  The blocks are finished in registers (rest added, xyz
+ * interleaved) into a small staging area, then copied to the output in
+ * whole 64-byte lines with streaming stores: partial lines of streaming
+ * stores (a tile's 192 bytes at any offset) cost more than the GEMM. */
 #ifdef HAVE_AVX2_VARIANT
+#define HAVE_AVX512_VARIANT 1
+#define ZCOLS 12               /* columns of C per micro-kernel: 4 frames x xyz */
+#define ZKBLOCK 512            /* cage vertices per K block: D's slice (24 KB) stays in L1 */
+#define ZTILES_PER_JOB 4       /* tiles per job with several K blocks: their K slices (128 KB) stay in L2 */
+#define ZTILES_ONE_BLOCK 16    /* with one K block (no sums kept between blocks): 3 KB runs of output per frame */
+#define ZACC (ZCOLS * CD_TILE) /* floats of a tile's 16 x 12 block of C */
+#ifndef __clang__
+#pragma GCC push_options
+#pragma GCC optimize("O3")
+#endif
+#define ZATTR __attribute__((target("avx512f")))
+
+typedef struct {
+    const float *a[2]; /* the tiles' weights from the K block's first vertex */
+    const float *bp;   /* D's panel from that vertex: [vertex][ZCOLS] */
+    float *c[2];       /* the tiles' blocks of C between K blocks */
+    const float *rest; /* last K block: the tiles' rest points [tile][48], else NULL */
+    float *stage;      /* last K block: [frame of the panel][stride], tile t at + 48 t */
+    size_t stride;
+    int32_t k, frames; /* vertices of the K block; frames of the panel (1 .. 4) */
+    int load;          /* not the first K block: c holds the sum so far */
+} zblock;
+
+/* x[16], y[16], z[16] of 16 points into 48 floats xyz xyz ..: lane i of
+ * output o is point p = (16 o + i) / 3, coordinate (16 o + i) % 3: x[p] or
+ * y[p] (index 16 + p) from one two-source permute, z[p] where the
+ * coordinate is 2 (the mask). */
+static const int32_t zixy[3][16] = {{0, 16, 0, 1, 17, 1, 2, 18, 2, 3, 19, 3, 4, 20, 4, 5},
+                                    {21, 5, 6, 22, 6, 7, 23, 7, 8, 24, 8, 9, 25, 9, 10, 26},
+                                    {10, 11, 27, 11, 12, 28, 12, 13, 29, 13, 14, 30, 14, 15, 31, 15}};
+static const int32_t ziz[3][16] = {{0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3, 4, 4, 4, 5},
+                                   {5, 5, 6, 6, 6, 7, 7, 7, 8, 8, 8, 9, 9, 9, 10, 10},
+                                   {10, 11, 11, 11, 12, 12, 12, 13, 13, 13, 14, 14, 14, 15, 15, 15}};
+static const unsigned short zmask[3] = {0x4924, 0x2492, 0x9249};
+
+ZATTR static inline void zinterleave(__m512 x, __m512 y, __m512 z, const float *rest, float *out)
+{
+    for (int o = 0; o < 3; o++) {
+        const __m512 t = _mm512_permutex2var_ps(x, _mm512_loadu_si512(zixy[o]), y);
+        const __m512 v = _mm512_mask_permutexvar_ps(t, zmask[o], _mm512_loadu_si512(ziz[o]), z);
+        _mm512_storeu_ps(out + 16 * o, _mm512_add_ps(v, _mm512_loadu_ps(rest + 16 * o)));
+    }
+}
+
+/* The accumulators are named variables, not arrays: GCC keeps an array of
+ * vectors on the stack around the loop (cleared with rep stos each call). */
+#define ZJ(X) X(0) X(1) X(2) X(3) X(4) X(5) X(6) X(7) X(8) X(9) X(10) X(11)
+#define ZDECL(j) __m512 c0_##j = _mm512_setzero_ps(), c1_##j = _mm512_setzero_ps();
+#define ZLOAD(j)                                     \
+    c0_##j = _mm512_loadu_ps(z->c[0] + CD_TILE * j); \
+    if (tiles == 2) c1_##j = _mm512_loadu_ps(z->c[1] + CD_TILE * j);
+#define ZFMA(j)                                                  \
+    {                                                            \
+        const __m512 d = _mm512_set1_ps(b[j]);                   \
+        c0_##j = _mm512_fmadd_ps(x0, d, c0_##j);                 \
+        if (tiles == 2) c1_##j = _mm512_fmadd_ps(x1, d, c1_##j); \
+    }
+#define ZSTORE(j)                                    \
+    _mm512_storeu_ps(z->c[0] + CD_TILE * j, c0_##j); \
+    if (tiles == 2) _mm512_storeu_ps(z->c[1] + CD_TILE * j, c1_##j);
+#define ZFINISH(f, x, y, w)                                                                          \
+    if (f < z->frames) {                                                                             \
+        float *s = z->stage + z->stride * (size_t)f;                                                 \
+        zinterleave(c0_##x, c0_##y, c0_##w, z->rest, s);                                             \
+        if (tiles == 2) zinterleave(c1_##x, c1_##y, c1_##w, z->rest + 3 * CD_TILE, s + 3 * CD_TILE); \
+    }
+
+ZATTR static inline void zmicro(const zblock *z, const int tiles)
+{
+    ZJ(ZDECL)
+    if (z->load) { ZJ(ZLOAD) }
+    const float *a0 = z->a[0], *a1 = z->a[1], *bp = z->bp;
+    for (int32_t v = 0; v < z->k; v++) {
+        const __m512 x0 = _mm512_loadu_ps(a0 + CD_TILE * (size_t)v);
+        const __m512 x1 = tiles == 2 ? _mm512_loadu_ps(a1 + CD_TILE * (size_t)v) : x0;
+        const float *b = bp + ZCOLS * (size_t)v;
+        ZJ(ZFMA)
+    }
+    if (!z->rest) {
+        ZJ(ZSTORE)
+        return;
+    }
+    ZFINISH(0, 0, 1, 2)
+    ZFINISH(1, 3, 4, 5)
+    ZFINISH(2, 6, 7, 8)
+    ZFINISH(3, 9, 10, 11)
+}
+
+/* Not inlined: inside the job loop GCC spills an accumulator. */
+ZATTR __attribute__((noinline)) static void zmicro2(const zblock *z) { zmicro(z, 2); }
+ZATTR __attribute__((noinline)) static void zmicro1(const zblock *z) { zmicro(z, 1); }
+
+/* count floats of src into dst: the 64-byte lines dst covers whole by
+ * streaming stores, the partial ones at the ends (shared with the
+ * neighbouring jobs' runs) by plain masked stores. */
+ZATTR static void zstore_run(float *dst, const float *src, size_t count)
+{
+    size_t head = (((uintptr_t)0 - (uintptr_t)dst) & 63) / sizeof(float), i = 0;
+    if (head > count) head = count;
+    if (head) {
+        const __mmask16 mk = (__mmask16)((1u << head) - 1);
+        _mm512_mask_storeu_ps(dst, mk, _mm512_maskz_loadu_ps(mk, src));
+    }
+    for (i = head; i + CD_TILE <= count; i += CD_TILE) _mm512_stream_ps(dst + i, _mm512_loadu_ps(src + i));
+    if (i < count) {
+        const __mmask16 mk = (__mmask16)((1u << (count - i)) - 1);
+        _mm512_mask_storeu_ps(dst + i, mk, _mm512_maskz_loadu_ps(mk, src + i));
+    }
+}
+typedef struct {
+    const cd_binding *b;
+    int32_t frames, panels; /* panels of ZCOLS columns */
+    int32_t kblock;         /* cage vertices per K block: m in equal blocks of at most ZKBLOCK */
+    const float *packed;    /* [panel][vertex][ZCOLS] */
+    float *out;
+    int tiles_per_job;
+} zjob;
+
+/* Floats of a thread's scratch: the job's blocks of C (where there are
+ * several K blocks), the staging area of a panel's 4 frames and the rest
+ * points. */
+static size_t zscratch_floats(const zjob *j)
+{
+    const size_t acc = j->kblock < j->b->cage_vertex_count ? (size_t)j->panels * ZACC : 0;
+    return (size_t)j->tiles_per_job * (acc + 4 * 3 * CD_TILE + 3 * CD_TILE);
+}
+
+/* Tiles first .. first+count-1 (count <= tiles_per_job): K blocks outer,
+ * then D's panels (the panel's K slice stays in L1 for the tiles), then
+ * pairs of tiles; the last K block finishes each panel's frames. */
+ZATTR static void zjob_tiles(const zjob *j, int64_t first, int count, float *scratch)
+{
+    const cd_binding *b = j->b;
+    const int32_t m = b->cage_vertex_count;
+    const int64_t n = b->point_count, p0 = first * CD_TILE;
+    const int64_t points = n - p0 < (int64_t)count * CD_TILE ? n - p0 : (int64_t)count * CD_TILE;
+    const size_t stride = (size_t)count * 3 * CD_TILE;
+    float *acc = scratch, *stage = acc + (j->kblock < m ? (size_t)count * (size_t)j->panels * ZACC : 0);
+    float *rest = stage + 4 * stride;
+    memset(rest, 0, sizeof(float) * stride);
+    for (int64_t i = 0; i < 3 * points; i++) rest[i] = (float)b->rest_points[3 * (size_t)p0 + (size_t)i];
+    const float *w = (const float *)b->weights + (size_t)first * (size_t)m * CD_TILE;
+    for (int32_t k0 = 0;; k0 += j->kblock) {
+        const int32_t kn = m - k0 < j->kblock ? m - k0 : j->kblock;
+        const int last = k0 + kn >= m;
+        for (int32_t p = 0; p < j->panels; p++) {
+            zblock z = {{NULL, NULL}, j->packed + ((size_t)p * (size_t)m + (size_t)k0) * ZCOLS,
+                        {NULL, NULL}, NULL,
+                        NULL,         stride,
+                        kn,           j->frames - 4 * p < 4 ? j->frames - 4 * p : 4,
+                        k0 > 0};
+            for (int t = 0; t < count; t += 2) {
+                for (int u = 0; u < 2 && t + u < count; u++) {
+                    z.a[u] = w + ((size_t)(t + u) * (size_t)m + (size_t)k0) * CD_TILE;
+                    z.c[u] = acc + ((size_t)(t + u) * (size_t)j->panels + (size_t)p) * ZACC;
+                }
+                z.rest = last ? rest + (size_t)t * 3 * CD_TILE : NULL;
+                z.stage = stage + (size_t)t * 3 * CD_TILE;
+                if (t + 1 < count) zmicro2(&z);
+                else zmicro1(&z);
+            }
+            if (!last) continue;
+            for (int f = 0; f < z.frames; f++)
+                zstore_run(j->out + ((size_t)(4 * p + f) * (size_t)n + (size_t)p0) * 3, stage + (size_t)f * stride,
+                           3 * (size_t)points);
+        }
+        if (last) break;
+    }
+}
+
+typedef struct {
+    const zjob *job;
+    float *scratch[64];
+    int64_t tiles, next_job;
+} zctx;
+
+ZATTR static void zworker(void *arg, int index, int thread)
+{
+    zctx *x = arg;
+    (void)index;
+    for (;;) {
+        const int per = x->job->tiles_per_job;
+        const int64_t first = per * __atomic_fetch_add(&x->next_job, 1, __ATOMIC_RELAXED);
+        if (first >= x->tiles) break;
+        const int64_t left = x->tiles - first;
+        zjob_tiles(x->job, first, left < per ? (int)left : per, x->scratch[thread]);
+    }
+    _mm_sfence(); /* the streaming stores visible before the thread is joined */
+}
+#ifndef __clang__
+#pragma GCC pop_options
+#endif
+#endif
+
+typedef enum { ISA_GENERIC, ISA_AVX2, ISA_AVX512 } batch_isa;
+
+/* The variant this CPU runs: AVX-512F, else AVX2 + FMA, else the baseline
+ * ISA; CAGEDEFORM_HOST_BATCH_ISA=avx512|avx2|generic forces one (the
+ * baseline where the CPU lacks it): tests and benchmarks. */
+static batch_isa batch_isa_choice(void)
+{
+#ifdef HAVE_AVX512_VARIANT
     __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    const int avx512 = __builtin_cpu_supports("avx512f");
+    const int avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    const char *force = getenv("CAGEDEFORM_HOST_BATCH_ISA");
+    if (force && *force) {
+        if (!strcmp(force, "avx512")) return avx512 ? ISA_AVX512 : ISA_GENERIC;
+        if (!strcmp(force, "avx2")) return avx2 ? ISA_AVX2 : ISA_GENERIC;
+        return ISA_GENERIC;
+    }
+    return avx512 ? ISA_AVX512 : avx2 ? ISA_AVX2 : ISA_GENERIC;
 #else
-    return 0;
+    return ISA_GENERIC;
 #endif
 }
 
 const char *cd_host_batch_path(void)
 {
-    return use_avx2() ? "host GEMM over the tiled weights (AVX2+FMA micro-kernel)"
-                      : "host GEMM over the tiled weights (baseline-ISA micro-kernel)";
+    switch (batch_isa_choice()) {
+    case ISA_AVX512: return "host GEMM over the tiled weights (AVX-512F micro-kernel, 2 tiles x 12 columns)";
+    case ISA_AVX2: return "host GEMM over the tiled weights (AVX2+FMA micro-kernel)";
+    default: return "host GEMM over the tiled weights (baseline-ISA micro-kernel)";
+    }
+}
+
+/* D = the frames' cage displacements as float, packed in panels of cols
+ * columns: packed[panel][vertex][cols], column 3 f + k of frame f. */
+static void pack_displacements(const cd_binding *b, int32_t frames, const double *cages, int cols, float *packed)
+{
+    const int32_t m = b->cage_vertex_count;
+    for (int32_t f = 0; f < frames; f++)
+        for (int32_t v = 0; v < m; v++)
+            for (int k = 0; k < 3; k++) {
+                const int32_t col = 3 * f + k;
+                packed[((size_t)(col / cols) * (size_t)m + (size_t)v) * (size_t)cols + (size_t)(col % cols)] =
+                    (float)(cages[((size_t)f * (size_t)m + (size_t)v) * 3 + (size_t)k] - b->rest_cage[3 * v + k]);
+            }
+}
+
+/* m in equal K blocks of at most max vertices. */
+static int32_t kblock_of(int32_t m, int32_t max)
+{
+    const int32_t blocks = (m + max - 1) / max;
+    return blocks ? (m + blocks - 1) / blocks : 1;
 }
 
 int cd_host_batch(const cd_binding *b, int32_t frames, const double *cages, float *out)
 {
-    const int32_t m = b->cage_vertex_count, panels = (3 * frames + COLS - 1) / COLS;
-    float *packed = calloc((size_t)panels * (size_t)m * COLS, sizeof(float));
-    batch_ctx x;
-    memset(&x, 0, sizeof x);
+    const batch_isa isa = batch_isa_choice();
+    const int cols = isa == ISA_AVX512 ? 12 : COLS;
+    const int32_t m = b->cage_vertex_count, panels = (3 * frames + cols - 1) / cols;
+    float *packed = calloc((size_t)panels * (size_t)m * (size_t)cols, sizeof(float));
     const int threads = cd_host_threads();
-    int ok = packed != NULL;
-    for (int t = 0; t < threads && ok; t++)
-        ok = (x.scratch[t] = malloc(sizeof(float) * (size_t)panels * COLS * CD_TILE)) != NULL;
-    if (ok) {
-        for (int32_t f = 0; f < frames; f++)
-            for (int32_t v = 0; v < m; v++)
-                for (int k = 0; k < 3; k++) {
-                    const int32_t col = 3 * f + k;
-                    packed[((size_t)(col / COLS) * (size_t)m + (size_t)v) * COLS + (size_t)(col % COLS)] =
-                        (float)(cages[((size_t)f * (size_t)m + (size_t)v) * 3 + (size_t)k] - b->rest_cage[3 * v + k]);
-                }
-        const int32_t kblocks = (m + KBLOCK - 1) / KBLOCK;
-        batch_job job = {b,      frames, panels,        kblocks ? (m + kblocks - 1) / kblocks : 1,
-                         packed, out,    micro_generic, assemble_generic};
-#ifdef HAVE_AVX2_VARIANT
-        if (use_avx2()) job.micro = micro_avx2, job.assemble = assemble_avx2;
+    float *scratch[64] = {NULL};
+    size_t scratch_floats = (size_t)panels * COLS * CD_TILE;
+#ifdef HAVE_AVX512_VARIANT
+    const int32_t zkblock = kblock_of(m, ZKBLOCK);
+    zjob job512 = {b, frames, panels, zkblock, packed, out, zkblock < m ? ZTILES_PER_JOB : ZTILES_ONE_BLOCK};
+    if (isa == ISA_AVX512) scratch_floats = zscratch_floats(&job512);
 #endif
+    int ok = packed != NULL;
+    for (int t = 0; t < threads && ok; t++) ok = (scratch[t] = malloc(sizeof(float) * scratch_floats)) != NULL;
+    if (ok) pack_displacements(b, frames, cages, cols, packed);
+#ifdef HAVE_AVX512_VARIANT
+    if (ok && isa == ISA_AVX512) {
+        zctx x;
+        memset(&x, 0, sizeof x);
+        x.job = &job512;
+        x.tiles = b->tile_count;
+        memcpy(x.scratch, scratch, sizeof scratch);
+        const int64_t jobs = (b->tile_count + job512.tiles_per_job - 1) / job512.tiles_per_job;
+        cd_host_parallel(jobs < threads ? (int)jobs : threads, zworker, &x);
+    } else
+#endif
+        if (ok) {
+        batch_job job = {b, frames, panels, kblock_of(m, KBLOCK), packed, out, micro_generic, assemble_generic};
+#ifdef HAVE_AVX2_VARIANT
+        if (isa == ISA_AVX2) job.micro = micro_avx2, job.assemble = assemble_avx2;
+#endif
+        batch_ctx x;
+        memset(&x, 0, sizeof x);
         x.job = &job;
         x.tiles = b->tile_count;
+        memcpy(x.scratch, scratch, sizeof scratch);
         const int64_t jobs = (b->tile_count + TILES_PER_JOB - 1) / TILES_PER_JOB;
         cd_host_parallel(jobs < threads ? (int)jobs : threads, batch_worker, &x);
     }
-    for (int t = 0; t < threads; t++) free(x.scratch[t]);
+    for (int t = 0; t < threads; t++) free(scratch[t]);
     free(packed);
     return ok ? 0 : -1;
 }
