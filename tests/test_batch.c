@@ -75,7 +75,7 @@ static cd_context *opencl_context(int host_kernels)
     return ctx;
 }
 
-static void host_kernels_match_case(int n)
+static void host_kernels_match_case(int n, int cage_level)
 {
     cd_context *host = opencl_context(1), *device = opencl_context(0);
     if (!host || !device) {
@@ -84,7 +84,7 @@ static void host_kernels_match_case(int n)
         cd_context_destroy(device);
         return;
     }
-    test_mesh m = geom_icosphere(2);
+    test_mesh m = geom_icosphere(cage_level);
     cd_cage *cage;
     CHECK(cd_cage_create(host, m.v, m.nv, m.t, m.nt, &cage, NULL) == CD_OK);
     int frames = 9;
@@ -134,8 +134,22 @@ static void host_kernels_match_case(int n)
 /* 4,100 points: threaded, two tiles at a time, an odd tile and a partial
  * one; 60,000 points (39 MB of weights): beyond a 32 MB last-level cache,
  * so the single frame takes the streaming stores. */
-static void test_host_kernels_match_opencl(void) { host_kernels_match_case(4100); }
-static void test_host_kernels_match_opencl_large(void) { host_kernels_match_case(60000); }
+static void test_host_kernels_match_opencl(void) { host_kernels_match_case(4100, 2); }
+static void test_host_kernels_match_opencl_large(void) { host_kernels_match_case(60000, 2); }
+
+/* Every variant of the host batch (CAGEDEFORM_HOST_BATCH_ISA; one the CPU
+ * lacks runs the baseline code) against the OpenCL kernel, on a 2,562-vertex
+ * cage: several K blocks, 63 tiles (a job with an odd tile), a partial tile,
+ * 9 frames (a part-filled panel). */
+static void test_host_batch_variants(void)
+{
+    static const char *const isas[] = {"avx512", "avx2", "generic"};
+    for (int v = 0; v < 3; v++) {
+        setenv("CAGEDEFORM_HOST_BATCH_ISA", isas[v], 1);
+        host_kernels_match_case(1000, 4);
+        unsetenv("CAGEDEFORM_HOST_BATCH_ISA");
+    }
+}
 
 static void test_batch_opencl_single(void) { batch_case(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE); }
 static void test_batch_opencl_double(void) { batch_case(CD_BACKEND_OPENCL, CD_PRECISION_DOUBLE); }
@@ -148,4 +162,5 @@ void register_batch_tests(void)
     test_register("batch/reference", test_batch_reference);
     test_register("batch/host_kernels_match_opencl", test_host_kernels_match_opencl);
     test_register("batch/host_kernels_match_opencl_large", test_host_kernels_match_opencl_large);
+    test_register("batch/host_batch_variants", test_host_batch_variants);
 }
