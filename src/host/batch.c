@@ -188,6 +188,7 @@ typedef struct {
     size_t stride;
     int32_t k, frames; /* vertices of the K block; frames of the panel (1 .. 4) */
     int load;          /* not the first K block: c holds the sum so far */
+    const char *pf;    /* or NULL: the next tiles' weights, fetched into L1 meanwhile (k x 128 bytes) */
 } zblock;
 
 /* x[16], y[16], z[16] of 16 points into 48 floats xyz xyz ..: lane i of
@@ -239,12 +240,21 @@ ZATTR static inline void zmicro(const zblock *z, const int tiles)
     ZJ(ZDECL)
     if (z->load) { ZJ(ZLOAD) }
     const float *a0 = z->a[0], *a1 = z->a[1], *bp = z->bp;
-    for (int32_t v = 0; v < z->k; v++) {
-        const __m512 x0 = _mm512_loadu_ps(a0 + CD_TILE * (size_t)v);
-        const __m512 x1 = tiles == 2 ? _mm512_loadu_ps(a1 + CD_TILE * (size_t)v) : x0;
-        const float *b = bp + ZCOLS * (size_t)v;
-        ZJ(ZFMA)
+#define ZSTEP                                                                      \
+    const __m512 x0 = _mm512_loadu_ps(a0 + CD_TILE * (size_t)v);                   \
+    const __m512 x1 = tiles == 2 ? _mm512_loadu_ps(a1 + CD_TILE * (size_t)v) : x0; \
+    const float *b = bp + ZCOLS * (size_t)v;                                       \
+    ZJ(ZFMA)
+    if (z->pf) {
+        for (int32_t v = 0; v < z->k; v++) {
+            _mm_prefetch(z->pf + 128 * (size_t)v, _MM_HINT_T0);
+            _mm_prefetch(z->pf + 128 * (size_t)v + 64, _MM_HINT_T0);
+            ZSTEP
+        }
+    } else {
+        for (int32_t v = 0; v < z->k; v++) { ZSTEP }
     }
+#undef ZSTEP
     if (!z->rest) {
         ZJ(ZSTORE)
         return;
@@ -286,52 +296,75 @@ typedef struct {
 } zjob;
 
 /* Floats of a thread's scratch: the job's blocks of C (where there are
- * several K blocks), the staging area of a panel's 4 frames and the rest
+ * several K blocks), two staging areas of a panel's 4 frames and the rest
  * points. */
 static size_t zscratch_floats(const zjob *j)
 {
     const size_t acc = j->kblock < j->b->cage_vertex_count ? (size_t)j->panels * ZACC : 0;
-    return (size_t)j->tiles_per_job * (acc + 4 * 3 * CD_TILE + 3 * CD_TILE);
+    return (size_t)j->tiles_per_job * (acc + 8 * 3 * CD_TILE + 3 * CD_TILE);
+}
+
+/* The output of a job's tiles: frames f0 .. f1-1 of panel p, from the
+ * panel's staging area. */
+typedef struct {
+    const zjob *j;
+    int64_t p0, points; /* the job's first point, its point count */
+    size_t stride;      /* floats of a frame in the staging area */
+} zout;
+
+ZATTR static void zflush(const zout *o, const float *stage, int32_t p, int f0, int f1)
+{
+    const size_t n = (size_t)o->j->b->point_count;
+    for (int f = f0; f < f1; f++)
+        zstore_run(o->j->out + ((size_t)(4 * p + f) * n + (size_t)o->p0) * 3, stage + (size_t)f * o->stride,
+                   3 * (size_t)o->points);
 }
 
 /* Tiles first .. first+count-1 (count <= tiles_per_job): K blocks outer,
  * then D's panels (the panel's K slice stays in L1 for the tiles), then
- * pairs of tiles; the last K block finishes each panel's frames. */
+ * pairs of tiles.  The last K block finishes each panel's frames into one
+ * of two staging areas and, between the pairs of the next panel, streams
+ * the other one out: streaming stores in bursts fill the store buffer and
+ * stall the FMAs, spread out they run alongside. */
 ZATTR static void zjob_tiles(const zjob *j, int64_t first, int count, float *scratch)
 {
     const cd_binding *b = j->b;
     const int32_t m = b->cage_vertex_count;
     const int64_t n = b->point_count, p0 = first * CD_TILE;
-    const int64_t points = n - p0 < (int64_t)count * CD_TILE ? n - p0 : (int64_t)count * CD_TILE;
-    const size_t stride = (size_t)count * 3 * CD_TILE;
+    const zout o = {j, p0, n - p0 < (int64_t)count * CD_TILE ? n - p0 : (int64_t)count * CD_TILE,
+                    (size_t)count * 3 * CD_TILE};
     float *acc = scratch, *stage = acc + (j->kblock < m ? (size_t)count * (size_t)j->panels * ZACC : 0);
-    float *rest = stage + 4 * stride;
-    memset(rest, 0, sizeof(float) * stride);
-    for (int64_t i = 0; i < 3 * points; i++) rest[i] = (float)b->rest_points[3 * (size_t)p0 + (size_t)i];
+    float *rest = stage + 8 * o.stride;
+    memset(rest, 0, sizeof(float) * o.stride);
+    for (int64_t i = 0; i < 3 * o.points; i++) rest[i] = (float)b->rest_points[3 * (size_t)p0 + (size_t)i];
     const float *w = (const float *)b->weights + (size_t)first * (size_t)m * CD_TILE;
+    const int pairs = (count + 1) / 2;
     for (int32_t k0 = 0;; k0 += j->kblock) {
         const int32_t kn = m - k0 < j->kblock ? m - k0 : j->kblock;
         const int last = k0 + kn >= m;
         for (int32_t p = 0; p < j->panels; p++) {
-            zblock z = {{NULL, NULL}, j->packed + ((size_t)p * (size_t)m + (size_t)k0) * ZCOLS,
-                        {NULL, NULL}, NULL,
-                        NULL,         stride,
-                        kn,           j->frames - 4 * p < 4 ? j->frames - 4 * p : 4,
-                        k0 > 0};
-            for (int t = 0; t < count; t += 2) {
+            zblock z;
+            memset(&z, 0, sizeof z);
+            z.bp = j->packed + ((size_t)p * (size_t)m + (size_t)k0) * ZCOLS;
+            z.stride = o.stride;
+            z.k = kn;
+            z.frames = j->frames - 4 * p < 4 ? j->frames - 4 * p : 4;
+            z.load = k0 > 0;
+            float *st = stage + (size_t)(p & 1) * 4 * o.stride, *prev = stage + (size_t)(~p & 1) * 4 * o.stride;
+            for (int t = 0, q = 0; t < count; t += 2, q++) {
                 for (int u = 0; u < 2 && t + u < count; u++) {
                     z.a[u] = w + ((size_t)(t + u) * (size_t)m + (size_t)k0) * CD_TILE;
                     z.c[u] = acc + ((size_t)(t + u) * (size_t)j->panels + (size_t)p) * ZACC;
                 }
                 z.rest = last ? rest + (size_t)t * 3 * CD_TILE : NULL;
-                z.stage = stage + (size_t)t * 3 * CD_TILE;
+                /* one K block: the first panel takes each pair of tiles from memory, so it fetches the next */
+                z.pf = p == 0 && kn == m && t + 2 < count ? (const char *)(z.a[0] + 2 * (size_t)m * CD_TILE) : NULL;
+                z.stage = st + (size_t)t * 3 * CD_TILE;
                 if (t + 1 < count) zmicro2(&z);
                 else zmicro1(&z);
+                if (last && p > 0) zflush(&o, prev, p - 1, 4 * q / pairs, 4 * (q + 1) / pairs); /* a full panel */
             }
-            if (!last) continue;
-            for (int f = 0; f < z.frames; f++)
-                zstore_run(j->out + ((size_t)(4 * p + f) * (size_t)n + (size_t)p0) * 3, stage + (size_t)f * stride,
-                           3 * (size_t)points);
+            if (last && p == j->panels - 1) zflush(&o, st, p, 0, z.frames);
         }
         if (last) break;
     }
