@@ -1,11 +1,14 @@
 /* Batched interpolation on the host for CPU devices: C = W D per tile of 16
  * points, with W's tile (16 points x m vertices, 16 floats per vertex) used
  * in place as the packed A panel of a GEMM and D (m x 3 frames) packed once
- * per call into panels of 6 columns.  The micro-kernel keeps a 16 x 6 block
- * of C in 12 vector registers (AVX2: 2 x 6 ymm, plus 2 loads and a
- * broadcast = 15 of 16 registers), K blocked so the tile's slice stays in
- * L1 and D's panels in L2.  Chosen at run time: AVX2 + FMA, else the same
- * code for the baseline ISA. */
+ * per call into panels of columns.  Chosen at run time:
+ * - AVX-512F (section "AVX-512F" below): a zmm is a tile's 16 points, 2
+ *   tiles x 12 columns of C in 24 registers (on AVX-512 CPUs the AVX2 code
+ *   ran at 0.6-0.7x OpenBLAS's AVX-512 sgemm).
+ * - AVX2 + FMA, else the same code for the baseline ISA: a 16 x 6 block of
+ *   C in 12 vector registers (AVX2: 2 x 6 ymm, plus 2 loads and a broadcast
+ *   = 15 of 16 registers), K blocked so the tile's slice stays in L1 and
+ *   D's panels in L2. */
 #include "host/host.h"
 #include <stdint.h>
 #include <stdlib.h>
@@ -274,6 +277,10 @@ ZATTR __attribute__((noinline)) static void zmicro1(const zblock *z) { zmicro(z,
  * neighbouring jobs' runs) by plain masked stores. */
 ZATTR static void zstore_run(float *dst, const float *src, size_t count)
 {
+    if ((uintptr_t)dst & 3) { /* off a float's alignment (a caller's cast): its lines never start on a float */
+        memcpy(dst, src, count * sizeof(float));
+        return;
+    }
     size_t head = (((uintptr_t)0 - (uintptr_t)dst) & 63) / sizeof(float), i = 0;
     if (head > count) head = count;
     if (head) {
