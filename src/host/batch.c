@@ -167,8 +167,9 @@ static void batch_worker(void *arg, int index, int thread)
  * accumulators, each step 2 loads of the tiles' weights and 12 broadcasts
  * of D per 24 FMAs.  The blocks are finished in registers (rest added, xyz
  * interleaved) into a small staging area, then copied to the output in
- * whole 64-byte lines with streaming stores: partial lines of streaming
- * stores (a tile's 192 bytes at any offset) cost more than the GEMM. */
+ * whole 64-byte lines with streaming stores (a tile's 192 bytes of a frame
+ * start anywhere in a line: written a tile at a time, as the AVX2 code
+ * does, memcpy and partial lines were 42% of dragon-44's profile). */
 #ifdef HAVE_AVX2_VARIANT
 #define HAVE_AVX512_VARIANT 1
 #define ZCOLS 12               /* columns of C per micro-kernel: 4 frames x xyz */
@@ -466,6 +467,9 @@ int cd_host_batch(const cd_binding *b, int32_t frames, const double *cages, floa
 #ifdef HAVE_AVX512_VARIANT
     const int32_t zkblock = kblock_of(m, ZKBLOCK);
     zjob job512 = {b, frames, panels, zkblock, packed, out, zkblock < m ? ZTILES_PER_JOB : ZTILES_ONE_BLOCK};
+    /* at least 8 jobs a thread where the tiles allow: the threads finish together */
+    while (job512.tiles_per_job > ZTILES_PER_JOB && b->tile_count < (int64_t)job512.tiles_per_job * 8 * threads)
+        job512.tiles_per_job /= 2;
     if (isa == ISA_AVX512) scratch_floats = zscratch_floats(&job512);
 #endif
     int ok = packed != NULL;
