@@ -8,7 +8,8 @@
  * usage: bench_peers quick|full [JSON] [--limits FILE] [--first]
  *   --first: only the first (11,264-triangle cage) case: the per-thread-
  *   count runs.  OpenBLAS uses as many threads as PoCL (POCL_MAX_PTHREAD_COUNT,
- *   else every core). */
+ *   else every core); run it with OPENBLAS_THREAD_TIMEOUT=4 (bench/run.sh
+ *   does), or OpenBLAS's idle workers spin through our timed runs. */
 #include "bench_common.h"
 #include <cblas.h>
 

@@ -101,7 +101,11 @@ for k in $THREADS; do
         "$RAW/threads-$k.json" --limits "$lim"
     first=--first
     [ "$k" = "$NPROC" ] && first=""
-    step "peers-$k" env POCL_MAX_PTHREAD_COUNT="$k" OPENBLAS_NUM_THREADS="$k" "$BUILD/bench_peers" "$MODE" \
+    # OPENBLAS_THREAD_TIMEOUT=4: OpenBLAS's workers sleep as soon as an sgemm
+    # ends (by default they spin ~0.1 s on sched_yield, taking a core from the
+    # run of ours timed next); sgemm's own speed is the same
+    step "peers-$k" env POCL_MAX_PTHREAD_COUNT="$k" OPENBLAS_NUM_THREADS="$k" OPENBLAS_THREAD_TIMEOUT=4 \
+        "$BUILD/bench_peers" "$MODE" \
         "$RAW/peers-$k.json" --limits "$lim" $first
 done
 step size "$BUILD/bench_scaling" size "$MODE" "$RAW/size.json" --limits "$LIMITS"
