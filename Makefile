@@ -92,10 +92,12 @@ $(BUILD)/test_runner: $(TEST_OBJ) $(CLI_LIB_OBJ) $(BUILD)/libcagedeform-internal
 # tests/programs: programs built against the public static library only (run under valgrind by tests/api_tests.sh)
 $(BUILD)/short_cage: tests/programs/short_cage.c $(BUILD)/libcagedeform.a
 	$(CC) $(CPPFLAGS) $(CFLAGS) $(LDFLAGS) -o $@ $< $(BUILD)/libcagedeform.a $(LIBS)
-# benchmarks: native code for the machine-limit loops (bench/limits.h)
+# benchmarks: native code for the machine-limit loops (bench/limits.h) and the
+# gcc-vectorised C peer (bench/autovec_mvc.h: a sqrtf that may set errno is not vectorised)
 $(BUILD)/bench_%: bench/bench_%.c $(BUILD)/libcagedeform-internal.a $(wildcard bench/*.h) bench/bench_common.c \
     tests/geometry.c
-	$(CC) $(CPPFLAGS) $(CFLAGS) -O3 -march=native -ffp-contract=fast -o $@ $< bench/bench_common.c tests/geometry.c \
+	$(CC) $(CPPFLAGS) $(CFLAGS) -O3 -march=native -ffp-contract=fast -fno-math-errno -o $@ $< bench/bench_common.c \
+	    tests/geometry.c \
 	    $(BUILD)/libcagedeform-internal.a $(LIBS)
 # only bench_peers (the sgemm comparison) links OpenBLAS
 $(BUILD)/bench_peers: private LIBS += -lopenblas

@@ -14,6 +14,7 @@
  * Real models are read from $CD_BENCH_DATA or ../shared/data when present
  * (CD_BENCH_DATA=none forces the generated stand-ins). */
 #include "bench_common.h"
+#include "autovec_mvc.h"
 
 #define FRAMES 64 /* frames of the batched interpolation and of the solve timing */
 
@@ -154,6 +155,49 @@ static void json_interpolation(FILE *js, const interp_result *r, int64_t n, int3
     fprintf(js, "},\n");
 }
 
+/* The gcc-vectorised C peer (autovec_mvc.h) on the first points of the case
+ * (about `pairs` pairs), its weight buffer fresh each run as cd_bind's is,
+ * on the run's threads: M pairs/s (median), and its largest difference to
+ * our weights (normalised) on a sample of those points. */
+typedef struct {
+    double mpairs_s, max_diff;
+    int64_t points;
+} autovec_result;
+
+static autovec_result measure_autovec(const bench_case *c, const cd_binding *b, int threads, int reps, double pairs)
+{
+    autovec_result r = {0, 0, 0};
+    const int32_t m = c->cage.nv, T = c->cage.nt;
+    int64_t n = (int64_t)(pairs / T) / 16 * 16;
+    if (n < 16) n = 16;
+    if (n > c->n) n = c->n;
+    float *xyz = bench_alloc(sizeof(float) * 3 * (size_t)n);
+    for (int64_t i = 0; i < n; i++)
+        for (int k = 0; k < 3; k++) xyz[(size_t)k * (size_t)n + (size_t)i] = (float)c->points[3 * i + k];
+    double t[32], *row = bench_alloc(sizeof(double) * (size_t)m);
+    float *w = NULL;
+    for (int k = 0; k < reps && k < 32; k++) {
+        free(w);
+        double t0 = bench_now();
+        w = bench_alloc(sizeof(float) * (size_t)m * (size_t)n);
+        autovec_bind(xyz, xyz + n, xyz + 2 * n, n, c->cage.v, c->cage.t, T, m, threads, w);
+        t[k] = bench_now() - t0;
+    }
+    for (int64_t i = 0; i < n; i += n / 257 + 1) {
+        double sum = 0;
+        for (int32_t v = 0; v < m; v++) sum += w[(size_t)v * (size_t)n + (size_t)i];
+        if (cd_binding_weights(NULL, b, i, row, (size_t)m) != CD_OK) break;
+        for (int32_t v = 0; v < m; v++)
+            r.max_diff = fmax(r.max_diff, fabs(w[(size_t)v * (size_t)n + (size_t)i] / sum - row[v]));
+    }
+    r.points = n;
+    r.mpairs_s = (double)n * T / bench_stats(t, reps < 32 ? reps : 32).median / 1e6;
+    free(w);
+    free(xyz);
+    free(row);
+    return r;
+}
+
 static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FILE *js, cd_context *ocl,
                      cd_context *ref, const char *device, int threads)
 {
@@ -213,6 +257,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     int64_t outside = 0;
     cd_cage_winding(ref, cage, sp, nref, NULL, &outside);
     double ref_mps = (double)nref * T / tref / 1e6;
+    const autovec_result av = measure_autovec(&c, b, threads, R.bind, full ? 1e8 : 3e7);
     const double fma_bind_limit = fmax(fmax(fma_bind, fma_bind_after), lim.fma_gflops);
     const double bind_gflops = pairs / bind.median * BENCH_BIND_FLOP_PER_PAIR / 1e9;
     printf("   bind: %.1f M pairs/s (%.1f-%.1f), %.3f s, %.0f GFLOP/s = %s of the FMA peak (measured around it or at "
@@ -222,6 +267,9 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
            bench_pct(bind_gflops, fma_bind_limit), ref_mps, (long long)nref, pairs / bind.median / 1e6 / ref_mps, dw,
            (long long)outside, (long long)nref);
     printf("   bind path: %s; FMA peak measured around it %.0f GFLOP/s\n", bind_path, fma_bind_limit);
+    printf("   gcc-vectorised C (float, no careful path; %lld points): %.1f M pairs/s, ours %.2fx; max |dw| to ours "
+           "%.2g\n",
+           (long long)av.points, av.mpairs_s, pairs / bind.median / 1e6 / av.mpairs_s, av.max_diff);
 
     /* ---- cage solver: factorisation (analysis + numeric), refactorisation, per-frame solve */
     int h = m / 3 < 12 ? m / 3 : 12;
@@ -363,6 +411,10 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
                 pairs / bind.median / 1e6 / ref_mps, dw, bind_gflops);
         bench_json_fraction(js, "fraction_of_fma_peak", bind_gflops, fma_bind_limit);
         fprintf(js, ", \"fma_peak_gflops\": %.3f, ", fma_bind_limit);
+        fprintf(js,
+                "\"autovec_mpairs_s\": %.2f, \"speedup_vs_autovec\": %.3f, \"autovec_points\": %lld, "
+                "\"autovec_max_weight_diff\": %.3g, ",
+                av.mpairs_s, pairs / bind.median / 1e6 / av.mpairs_s, (long long)av.points, av.max_diff);
         bench_json_str(js, "path", bind_path);
         fprintf(js, "},\n");
         fprintf(js, " \"solver\": {");

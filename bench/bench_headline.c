@@ -78,20 +78,28 @@ static const char *percent(double fraction, char *buf, size_t n)
     return buf;
 }
 
-/* Bind rows: pairs/s against the scalar reference, and the share of the FMA peak. */
+/* Bind rows: pairs/s against gcc-vectorised C (and the scalar reference), and the share of the FMA peak. */
 static void bind_rows(buffer *b, const cJSON *cases)
 {
     static const char *names[] = {"dragon-44", "dragon-11264", "igea-11264"};
     for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
         const cJSON *c = find_case(cases, names[i]);
         double mp = bench_json_num(c, "bind.mpairs_s.median"), ref = bench_json_num(c, "bind.reference_mpairs_s");
+        double av = bench_json_num(c, "bind.autovec_mpairs_s");
         if (!c || isnan(mp)) continue;
         char p[32];
-        put(b,
-            "| bind, %s (%s points) | %.0f M pairs/s = %s of the FMA peak | scalar double reference: %.3g M "
-            "pairs/s | %.0fx |\n",
-            bench_json_text(c, "label"), bench_grouped(bench_json_num(c, "points")), mp,
-            percent(bench_json_num(c, "bind.fraction_of_fma_peak"), p, sizeof p), ref, mp / ref);
+        percent(bench_json_num(c, "bind.fraction_of_fma_peak"), p, sizeof p);
+        if (isnan(av)) /* results of a run before the peer was measured */
+            put(b,
+                "| bind, %s (%s points) | %.0f M pairs/s = %s of the FMA peak | scalar double reference: %.3g M "
+                "pairs/s | %.0fx |\n",
+                bench_json_text(c, "label"), bench_grouped(bench_json_num(c, "points")), mp, p, ref, mp / ref);
+        else
+            put(b,
+                "| bind, %s (%s points) | %.0f M pairs/s = %s of the FMA peak | gcc-vectorised C: %.3g M pairs/s "
+                "(scalar double reference: %.3g) | %.2fx (%.0fx) |\n",
+                bench_json_text(c, "label"), bench_grouped(bench_json_num(c, "points")), mp, p, av, ref, mp / av,
+                mp / ref);
     }
 }
 

@@ -304,17 +304,18 @@ int main(int argc, char **argv)
         cJSON *c0 = cJSON_GetArrayItem(cases, 0);
         out("### Cases (%s threads)\n\n", bench_grouped(bench_json_num(c0, "threads")));
         out("| case | points used / model vertices | cage triangles (vertices) | bind M pairs/s | bind, of the FMA "
-            "peak (measured around it) | scalar reference "
+            "peak (measured around it) | gcc-vectorised C M pairs/s (ours / it) | scalar reference "
             "M pairs/s (speed-up) | factorisation ms | solve ms/frame | peak memory MB "
-            "|\n|---|---|---|---|---|---|---|---|---|\n");
+            "|\n|---|---|---|---|---|---|---|---|---|---|\n");
         for (int i = 0; i < nc; i++) {
             cJSON *c = cJSON_GetArrayItem(cases, i);
-            out("| %s%s | %s / %s | %s (%s) | %s (%s-%s) | %s | %s (%sx) | %s | %s | %s |\n",
+            out("| %s%s | %s / %s | %s (%s) | %s (%s-%s) | %s | %s (%sx) | %s (%sx) | %s | %s | %s |\n",
                 bench_json_text(c, "case"), cJSON_IsTrue(cJSON_GetObjectItem(c, "real_data")) ? "" : " (generated)",
                 bench_grouped(bench_json_num(c, "points")), bench_grouped(bench_json_num(c, "model_vertices")),
                 bench_grouped(bench_json_num(c, "cage_triangles")), bench_grouped(bench_json_num(c, "cage_vertices")),
                 sig(bench_json_num(c, "bind.mpairs_s.median")), sig(bench_json_num(c, "bind.mpairs_s.min")),
                 sig(bench_json_num(c, "bind.mpairs_s.max")), pct(c, "bind.fraction_of_fma_peak"),
+                sig(bench_json_num(c, "bind.autovec_mpairs_s")), sig(bench_json_num(c, "bind.speedup_vs_autovec")),
                 sig(bench_json_num(c, "bind.reference_mpairs_s")), sig(bench_json_num(c, "bind.speedup_vs_reference")),
                 sig(bench_json_num(c, "solver.factor_ms.median")), sig(bench_json_num(c, "solver.solve_ms.median")),
                 bench_grouped(bench_json_num(c, "peak_mb")));
@@ -325,7 +326,11 @@ int main(int argc, char **argv)
             "reciprocal square roots and reciprocals refined by a Newton step), the same count for either path: the "
             "formula's work per\npair, not what runs. The host kernel computes each edge's angle once for the two "
             "triangles that share it (1.5-1.9\nedge records per triangle instead of 3), so it executes about 140-165 "
-            "FLOP per pair.\n",
+            "FLOP per pair.\n"
+            "The gcc-vectorised C peer (bench/autovec_mvc.h): the same mean-vector formula in float as a user would "
+            "write it for the\nvectoriser (triangles outer, points inner, the kernel's atan2 polynomial inline; "
+            "-O3 -march=native -fno-math-errno), on the\nrun's threads, its weight buffer fresh each run; no careful "
+            "path and no normalisation, so it is wrong near the cage.\n",
             bind_path, 187.0 /* BENCH_BIND_FLOP_PER_PAIR, bench_common.h */);
         out("\nInterpolation GB/s count every byte a frame moves: the weights, the rest points read (3 doubles a "
             "point) "

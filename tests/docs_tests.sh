@@ -75,12 +75,15 @@ if [ -x "$BUILD/bench_headline" ]; then
  "limits": [{"cpu": "Test CPU", "cores": 2, "isa": "AVX2", "opencl_platform": "x, PoCL 9.8+debian", "fma_gflops": 300,
              "read_gbs": 30}],
  "cases": [{"case": "dragon-44", "label": "Dragon", "points": 437645,
-            "bind": {"mpairs_s": {"median": 500}, "reference_mpairs_s": 5, "fraction_of_fma_peak": 0.5}}],
+            "bind": {"mpairs_s": {"median": 500}, "reference_mpairs_s": 5, "autovec_mpairs_s": 250,
+                     "fraction_of_fma_peak": 0.5}}],
  "peers": []}
 JSON
     cp README.md "$T/hl/README.md"
     "$BUILD/bench_headline" "$T/hl" "$T/hl/README.md" >/dev/null 2>&1 && ok || bad "bench_headline failed on a fixture"
-    grep -qF '| bind, Dragon (437,645 points) | 500 M pairs/s = 50% of the FMA peak | scalar double reference: 5 M' \
+    row='| bind, Dragon (437,645 points) | 500 M pairs/s = 50% of the FMA peak | gcc-vectorised C: 250 M pairs/s '
+    row+='(scalar double reference: 5) | 2.00x (100x) |'
+    grep -qF "$row" \
         "$T/hl/README.md" && grep -qF '2026-01-02 03:04 UTC' "$T/hl/README.md" && ok ||
         bad "bench_headline did not write the fixture's figures"
     outside() { sed '/^<!-- bench_headline: begin -->$/,/^<!-- bench_headline: end -->$/d' "$1"; }
