@@ -35,7 +35,8 @@ static inline float autovec_angle(float s, float d)
     const float ad = fabsf(d), lo = ad < s ? ad : s, hi = ad < s ? s : ad;
     const int reduce = lo > hi * 0.41421356237f;
     const float t = (reduce ? lo - hi : lo) / (reduce ? lo + hi : hi), z = t * t;
-    float r = (((8.05374449538e-2f * z - 1.38776856032e-1f) * z + 1.99777106478e-1f) * z - 3.33329491539e-1f) * z * t + t;
+    float r = (((8.05374449538e-2f * z - 1.38776856032e-1f) * z + 1.99777106478e-1f) * z - 3.33329491539e-1f) * z * t +
+              t;
     r = reduce ? r + 0.78539816339744831f : r;
     r = s > ad ? 1.5707963267948966f - r : r;
     return d < 0 ? 3.1415926535897931f - r : r;
@@ -96,8 +97,8 @@ static void *autovec_thread(void *arg)
 
 /* Unnormalised weights w (cage vertices x n, zeroed here) of n points
  * (x, y, z) in the cage (vertices v, triangles tv) on `threads` threads. */
-static void autovec_bind(const float *x, const float *y, const float *z, int64_t n, const double *v,
-                         const int32_t *tv, int32_t tri_count, int32_t vertex_count, int threads, float *w)
+static void autovec_bind(const float *x, const float *y, const float *z, int64_t n, const double *v, const int32_t *tv,
+                         int32_t tri_count, int32_t vertex_count, int threads, float *w)
 {
     autovec_tri *tris = malloc(sizeof *tris * (size_t)tri_count);
     if (!tris) return;

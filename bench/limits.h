@@ -120,9 +120,11 @@ typedef struct {
     bench_isa isa;
     long iters;
     const float *data;
-    size_t n;
-    int reps;
+    size_t n; /* floats of a chunk (read) */
+    int reps; /* passes over the buffer (read) */
     float result;
+    size_t chunks; /* chunks of the buffer (read) */
+    size_t *next;  /* the next chunk no thread has taken (read: shared) */
 } bench_job;
 
 static void *bench_fma_thread(void *arg)
@@ -134,12 +136,22 @@ static void *bench_fma_thread(void *arg)
     return NULL;
 }
 
+/* Chunks taken one at a time from the shared counter until every pass is
+ * read: a thread on a slower (shared) core takes fewer, as the kernels'
+ * threads do, so the probe measures what the cores read together. */
 static void *bench_read_thread(void *arg)
 {
     bench_job *j = arg;
-    j->result = j->isa == BENCH_ISA_AVX512 ? bench_read_avx512(j->data, j->n, j->reps)
-                : j->isa == BENCH_ISA_AVX2 ? bench_read_avx2(j->data, j->n, j->reps)
-                                           : bench_read_sse2(j->data, j->n, j->reps);
+    float sum = 0;
+    for (;;) {
+        const size_t c = __atomic_fetch_add(j->next, 1, __ATOMIC_RELAXED);
+        if (c >= j->chunks * (size_t)j->reps) break;
+        const float *p = j->data + (c % j->chunks) * j->n;
+        sum += j->isa == BENCH_ISA_AVX512 ? bench_read_avx512(p, j->n, 1)
+               : j->isa == BENCH_ISA_AVX2 ? bench_read_avx2(p, j->n, 1)
+                                          : bench_read_sse2(p, j->n, 1);
+    }
+    j->result = sum;
     return NULL;
 }
 
@@ -169,7 +181,7 @@ static double bench_fma_gflops(int threads, int trials, double *median)
     if (threads > 64) threads = 64;
     long iters = isa == BENCH_ISA_AVX512 ? 2500000 : isa == BENCH_ISA_AVX2 ? 5000000 : 10000000;
     for (int r = 0; r < trials; r++) {
-        for (int t = 0; t < threads; t++) jobs[t] = (bench_job){isa, iters, NULL, 0, 0, 0};
+        for (int t = 0; t < threads; t++) jobs[t] = (bench_job){isa, iters, NULL, 0, 0, 0, 0, NULL};
         double s = bench_run_threads(threads, bench_fma_thread, jobs);
         g[r] = (double)threads * (double)iters * bench_fma_flop_per_iter(isa) / s / 1e9;
         if (g[r] > best) best = g[r];
@@ -187,17 +199,23 @@ static double bench_fma_gflops(int threads, int trials, double *median)
 }
 
 /* Read bandwidth in GB/s with `threads` threads over `bytes` (faulted in
- * first): each thread sums its own share; the passes per trial grow for
- * small buffers so a trial reads ~2 GB.  Best of `trials`; *median (may be
- * NULL) the median.  0 when the buffer cannot be allocated. */
+ * first): the threads take 4 MB chunks (fewer for small buffers: at least
+ * four a thread) from a shared counter; the passes per trial grow for small
+ * buffers so a trial reads ~2 GB.  Best of `trials`; *median (may be NULL)
+ * the median.  0 when the buffer cannot be allocated.  (Fixed halves per
+ * thread measured twice the slower core: 27.8 GB/s on a virtual machine
+ * where the interpolation, taking jobs dynamically, read 31.3.) */
 static double bench_read_gbs_isa(int threads, size_t bytes, int trials, double *median)
 {
     bench_isa isa = bench_detect_isa();
     if (threads > 64) threads = 64;
-    const size_t block = 8 * 64 / sizeof(float); /* 8 zmm-sized vectors */
-    size_t per = bytes / sizeof(float) / (size_t)threads / block * block;
+    const size_t block = 8 * 64 / sizeof(float);    /* 8 zmm-sized vectors */
+    size_t per = ((size_t)4 << 20) / sizeof(float); /* floats of a chunk */
+    if (per * 4 * (size_t)threads > bytes / sizeof(float)) per = bytes / sizeof(float) / 4 / (size_t)threads;
+    per = per / block * block;
     if (per == 0) return 0;
-    size_t total = per * (size_t)threads * sizeof(float);
+    const size_t chunks = bytes / sizeof(float) / per;
+    size_t total = per * chunks * sizeof(float);
     float *data;
     if (posix_memalign((void **)&data, 2 << 20, total) != 0) return 0;
 #ifdef MADV_HUGEPAGE
@@ -210,7 +228,8 @@ static double bench_read_gbs_isa(int threads, size_t bytes, int trials, double *
     double g[32], best = 0;
     if (trials > 32) trials = 32;
     for (int r = 0; r < trials; r++) {
-        for (int t = 0; t < threads; t++) jobs[t] = (bench_job){isa, 0, data + per * (size_t)t, per, reps, 0};
+        size_t next = 0;
+        for (int t = 0; t < threads; t++) jobs[t] = (bench_job){isa, 0, data, per, reps, 0, chunks, &next};
         double s = bench_run_threads(threads, bench_read_thread, jobs);
         g[r] = (double)reps * (double)total / s / 1e9;
         if (g[r] > best) best = g[r];
