@@ -129,6 +129,21 @@ void cd_binding_destroy(cd_binding *b)
     free(b);
 }
 
+/* The points into the binding, one pass that also checks them (no branch
+ * per value: vectorised): 0 if some coordinate is not finite. */
+static int copy_points(double *restrict out, const double *restrict pd, const float *restrict pf, int64_t n)
+{
+    uint64_t bad = 0; /* the exponent bits of an inf or NaN are all ones */
+    for (int64_t i = 0; i < 3 * n; i++) {
+        const double v = pd ? pd[i] : (double)pf[i];
+        uint64_t bits;
+        memcpy(&bits, &v, sizeof bits);
+        bad |= (~bits & 0x7ff0000000000000ull) == 0;
+        out[i] = v;
+    }
+    return bad == 0;
+}
+
 static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double *pd, const float *pf, int64_t n,
                              cd_binding **out)
 {
@@ -140,15 +155,16 @@ static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double 
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind: point count %" PRId64 " out of range (1 .. %d)", n,
                        INT32_MAX - CD_TILE);
     const double started = cd_now();
-    for (int64_t i = 0; i < 3 * n; i++) {
-        double v = pd ? pd[i] : (double)pf[i];
-        if (!isfinite(v))
-            return cd_fail(ctx, CD_ERR_INPUT, "point %" PRId64 " has a non-finite coordinate (%g)", i / 3, v);
-    }
     cd_binding *b;
     cd_status st = cd_binding_alloc(ctx, n, cage->vertex_count, cage->triangle_count, ctx->options.precision, &b);
     if (st != CD_OK) return st;
-    for (int64_t i = 0; i < 3 * n; i++) b->rest_points[i] = pd ? pd[i] : (double)pf[i];
+    if (!copy_points(b->rest_points, pd, pf, n)) { /* the first bad one named */
+        int64_t i = 0;
+        while (isfinite(b->rest_points[i])) i++;
+        cd_binding_destroy(b);
+        return cd_fail(ctx, CD_ERR_INPUT, "point %" PRId64 " has a non-finite coordinate (%g)", i / 3,
+                       pd ? pd[i] : (double)pf[i]);
+    }
     memcpy(b->rest_cage, cage->vertices, sizeof(double) * 3 * (size_t)cage->vertex_count);
     memcpy(b->cage_triangles, cage->triangles, sizeof(int32_t) * 3 * (size_t)cage->triangle_count);
     cd_bind_timings t = {.struct_size = sizeof t, .pairs = n * cage->triangle_count};

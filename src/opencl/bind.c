@@ -304,9 +304,18 @@ static cd_host_isa host_kernel_isa(const bind_job *j)
     if (j->dbl || !j->cl->host_kernels || j->tiles > INT32_MAX || j->g->vertex_count > INT32_MAX / CD_TILE)
         return CD_HOST_ISA_NONE;
     const cd_host_isa isa = cd_host_bind_isa();
+    if (isa == CD_HOST_ISA_NONE) return isa;
     const float *p = j->pts, *t = j->tris;
-    for (size_t i = 0; isa != CD_HOST_ISA_NONE && i < (size_t)j->tiles * 3 * CD_TILE; i++)
-        if (!(fabsf(p[i]) <= CD_HOST_BIND_MAX_COORDINATE)) return CD_HOST_ISA_NONE;
+    /* the largest |coordinate| without a branch per value (vectorised; the
+     * points are finite doubles, so a float out of range is inf, never NaN) */
+    float largest[8] = {0}; /* 8 chains: a 48-value tile is 6 rounds */
+    for (size_t i = 0; i < (size_t)j->tiles * 3 * CD_TILE; i += 8)
+        for (int k = 0; k < 8; k++) {
+            const float a = fabsf(p[i + (size_t)k]);
+            largest[k] = a > largest[k] ? a : largest[k];
+        }
+    for (int k = 0; k < 8; k++)
+        if (!(largest[k] <= CD_HOST_BIND_MAX_COORDINATE)) return CD_HOST_ISA_NONE;
     for (size_t i = 0; isa != CD_HOST_ISA_NONE && i < (size_t)j->g->triangle_count * CD_TRI_STRIDE; i++)
         if (i % CD_TRI_STRIDE < 9 && !(fabsf(t[i]) <= CD_HOST_BIND_MAX_COORDINATE)) return CD_HOST_ISA_NONE;
     return isa;
