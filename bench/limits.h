@@ -1,6 +1,6 @@
 /* Machine limits measured in the same run as the kernels: memory read
- * bandwidth (a multi-accumulator sum over a buffer, four streams per
- * thread, all threads) and the single-precision FMA peak (a
+ * bandwidth (a multi-accumulator sum over a buffer, 1, 2 or 4 streams per
+ * thread, whichever is fastest, all threads) and the single-precision FMA peak (a
  * register-resident FMA loop, all threads).
  *
  * Both loops are chosen at run time from the ISA (__builtin_cpu_supports):
@@ -61,32 +61,37 @@ BENCH_FMA_LOOP(bench_fma_avx2, "avx2,fma", bench_f8, 8, 12)
 BENCH_FMA_LOOP(bench_fma_sse2, "sse2", bench_f4, 4, 12)
 
 /* Sum over n floats (n a multiple of 8 vectors), 8 independent accumulators,
- * the share read as four streams at once (its quarters): bound by the
- * loads, not by the add latency, and by as many lines in flight as the
- * prefetchers keep for several streams.  One stream per thread reads 15-25%
- * less here (2-core EPYC) than two or four, and less than the single-frame
- * interpolation (two weight streams, the rest points and the output), so a
- * one-stream probe is not the machine's limit. */
-#define BENCH_READ_LOOP(name, isa, vec)                                                     \
-    BENCH_TARGET(isa) static float name(const float *data, size_t n, int reps)              \
-    {                                                                                       \
-        const vec *p = (const vec *)(const void *)data;                                     \
-        const size_t quarter = n / (sizeof(vec) / sizeof(float)) / 8 * 2;                   \
-        const vec *p0 = p, *p1 = p + quarter, *p2 = p + 2 * quarter, *p3 = p + 3 * quarter; \
-        vec a0 = {0}, a1 = {0}, a2 = {0}, a3 = {0}, a4 = {0}, a5 = {0}, a6 = {0}, a7 = {0}; \
-        for (int r = 0; r < reps; r++)                                                      \
-            for (size_t i = 0; i + 2 <= quarter; i += 2) {                                  \
-                a0 += p0[i], a1 += p0[i + 1], a2 += p1[i], a3 += p1[i + 1];                 \
-                a4 += p2[i], a5 += p2[i + 1], a6 += p3[i], a7 += p3[i + 1];                 \
-            }                                                                               \
-        vec s = ((a0 + a1) + (a2 + a3)) + ((a4 + a5) + (a6 + a7));                          \
-        float r = 0;                                                                        \
-        for (size_t k = 0; k < sizeof(vec) / sizeof(float); k++) r += s[k];                 \
-        return r;                                                                           \
+ * the share read as `streams` streams at once (its parts): bound by the
+ * loads, not by the add latency.  How many streams a core reads fastest
+ * depends on its prefetchers: one stream reads 15-25% less than two or four
+ * on a 2-core EPYC, and 5-10% more than four on a Rocket Lake Xeon, so the
+ * probe runs 1, 2 and 4 and keeps the best. */
+#define BENCH_READ_LOOP(name, isa, vec, streams)                                   \
+    BENCH_TARGET(isa) static float name(const float *data, size_t n, int reps)     \
+    {                                                                              \
+        enum { S = streams, STEP = 8 / streams };                                  \
+        const vec *p = (const vec *)(const void *)data;                            \
+        const size_t part = n / (sizeof(vec) / sizeof(float)) / 8 * 8 / S;         \
+        vec a[8] = {{0}};                                                          \
+        for (int r = 0; r < reps; r++)                                             \
+            for (size_t i = 0; i + STEP <= part; i += STEP) {                      \
+                _Pragma("GCC unroll 8") for (int k = 0; k < 8; k++)                \
+                    a[k] += p[(size_t)(k / STEP) * part + i + (size_t)(k % STEP)]; \
+            }                                                                      \
+        vec s = ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7])); \
+        float r = 0;                                                               \
+        for (size_t k = 0; k < sizeof(vec) / sizeof(float); k++) r += s[k];        \
+        return r;                                                                  \
     }
-BENCH_READ_LOOP(bench_read_avx512, "avx512f", bench_f16)
-BENCH_READ_LOOP(bench_read_avx2, "avx2", bench_f8)
-BENCH_READ_LOOP(bench_read_sse2, "sse2", bench_f4)
+BENCH_READ_LOOP(bench_read_avx512_1, "avx512f", bench_f16, 1)
+BENCH_READ_LOOP(bench_read_avx512_2, "avx512f", bench_f16, 2)
+BENCH_READ_LOOP(bench_read_avx512_4, "avx512f", bench_f16, 4)
+BENCH_READ_LOOP(bench_read_avx2_1, "avx2", bench_f8, 1)
+BENCH_READ_LOOP(bench_read_avx2_2, "avx2", bench_f8, 2)
+BENCH_READ_LOOP(bench_read_avx2_4, "avx2", bench_f8, 4)
+BENCH_READ_LOOP(bench_read_sse2_1, "sse2", bench_f4, 1)
+BENCH_READ_LOOP(bench_read_sse2_2, "sse2", bench_f4, 2)
+BENCH_READ_LOOP(bench_read_sse2_4, "sse2", bench_f4, 4)
 
 typedef enum { BENCH_ISA_SSE2, BENCH_ISA_AVX2, BENCH_ISA_AVX512 } bench_isa;
 
@@ -125,6 +130,7 @@ typedef struct {
     float result;
     size_t chunks; /* chunks of the buffer (read) */
     size_t *next;  /* the next chunk no thread has taken (read: shared) */
+    int streams;   /* 0, 1, 2: 1, 2 or 4 streams a chunk (read) */
 } bench_job;
 
 static void *bench_fma_thread(void *arg)
@@ -146,10 +152,11 @@ static void *bench_read_thread(void *arg)
     for (;;) {
         const size_t c = __atomic_fetch_add(j->next, 1, __ATOMIC_RELAXED);
         if (c >= j->chunks * (size_t)j->reps) break;
-        const float *p = j->data + (c % j->chunks) * j->n;
-        sum += j->isa == BENCH_ISA_AVX512 ? bench_read_avx512(p, j->n, 1)
-               : j->isa == BENCH_ISA_AVX2 ? bench_read_avx2(p, j->n, 1)
-                                          : bench_read_sse2(p, j->n, 1);
+        static float (*const loops[3][3])(const float *, size_t,
+                                          int) = {{bench_read_sse2_1, bench_read_sse2_2, bench_read_sse2_4},
+                                                  {bench_read_avx2_1, bench_read_avx2_2, bench_read_avx2_4},
+                                                  {bench_read_avx512_1, bench_read_avx512_2, bench_read_avx512_4}};
+        sum += loops[j->isa][j->streams](j->data + (c % j->chunks) * j->n, j->n, 1);
     }
     j->result = sum;
     return NULL;
@@ -181,7 +188,7 @@ static double bench_fma_gflops(int threads, int trials, double *median)
     if (threads > 64) threads = 64;
     long iters = isa == BENCH_ISA_AVX512 ? 2500000 : isa == BENCH_ISA_AVX2 ? 5000000 : 10000000;
     for (int r = 0; r < trials; r++) {
-        for (int t = 0; t < threads; t++) jobs[t] = (bench_job){isa, iters, NULL, 0, 0, 0, 0, NULL};
+        for (int t = 0; t < threads; t++) jobs[t] = (bench_job){isa, iters, NULL, 0, 0, 0, 0, NULL, 0};
         double s = bench_run_threads(threads, bench_fma_thread, jobs);
         g[r] = (double)threads * (double)iters * bench_fma_flop_per_iter(isa) / s / 1e9;
         if (g[r] > best) best = g[r];
@@ -227,11 +234,14 @@ static double bench_read_gbs_isa(int threads, size_t bytes, int trials, double *
     bench_job jobs[64];
     double g[32], best = 0;
     if (trials > 32) trials = 32;
-    for (int r = 0; r < trials; r++) {
-        size_t next = 0;
-        for (int t = 0; t < threads; t++) jobs[t] = (bench_job){isa, 0, data, per, reps, 0, chunks, &next};
-        double s = bench_run_threads(threads, bench_read_thread, jobs);
-        g[r] = (double)reps * (double)total / s / 1e9;
+    for (int r = 0; r < trials; r++) { /* each trial: 1, 2 and 4 streams, the best */
+        g[r] = 0;
+        for (int streams = 0; streams < 3; streams++) {
+            size_t next = 0;
+            for (int t = 0; t < threads; t++) jobs[t] = (bench_job){isa, 0, data, per, reps, 0, chunks, &next, streams};
+            const double s = bench_run_threads(threads, bench_read_thread, jobs);
+            if (reps * (double)total / s / 1e9 > g[r]) g[r] = reps * (double)total / s / 1e9;
+        }
         if (g[r] > best) best = g[r];
     }
     free(data);
