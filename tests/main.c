@@ -48,6 +48,16 @@ const char *test_shared_data(void)
     return NULL;
 }
 
+long test_file_size(const char *path)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) return -1;
+    fseek(f, 0, SEEK_END);
+    long n = ftell(f);
+    fclose(f);
+    return n;
+}
+
 const char *test_tmpdir(void)
 {
     if (!tmpdir[0]) {

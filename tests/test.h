@@ -19,6 +19,8 @@ void test_skip(const char *why);
 const char *test_shared_data(void);
 /* A fresh temporary directory for this run (created on first call). */
 const char *test_tmpdir(void);
+/* The size of a file in bytes, -1 if it cannot be opened. */
+long test_file_size(const char *path);
 
 #define CHECK(cond) test_check(!!(cond), __FILE__, __LINE__, #cond)
 #define CHECK_NEAR(a, b, tol)                                                                         \

@@ -32,16 +32,6 @@ static char *tmp_path(const char *name)
     return p;
 }
 
-static long file_size(const char *path)
-{
-    FILE *f = fopen(path, "rb");
-    if (!f) return -1;
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fclose(f);
-    return n;
-}
-
 static void test_bindfile_round_trip(void)
 {
     test_mesh m = geom_icosphere(1);
@@ -55,7 +45,7 @@ static void test_bindfile_round_trip(void)
     CHECK(cd_binding_set_triangles(ctx, b, tris, 2) == CD_OK);
     const char *path = tmp_path("a.cgb");
     CHECK(cd_binding_save(ctx, b, path) == CD_OK);
-    CHECK(file_size(path) == (long)cd_binding_serialized_size(b));
+    CHECK(test_file_size(path) == (long)cd_binding_serialized_size(b));
     CHECK(cd_binding_load(ctx, path, &c) == CD_OK);
     size_t size = (size_t)cd_binding_serialized_size(b);
     unsigned char *buf = malloc(size), *buf2 = malloc(size);

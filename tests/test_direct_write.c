@@ -32,16 +32,6 @@ static int file_holds(const char *path, long offset, const unsigned char *want, 
     return ok;
 }
 
-static long file_size(const char *path)
-{
-    FILE *f = fopen(path, "rb");
-    if (!f) return -1;
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fclose(f);
-    return n;
-}
-
 /* A pattern in pieces of awkward sizes (1 byte, a block and one, more than a buffer). */
 static size_t put_pattern(cd_direct_writer *w, unsigned char *data, size_t total)
 {
@@ -94,7 +84,7 @@ static void test_same_bytes(void)
         CHECK(write(fd, "end", 3) == 3);
         CHECK((fcntl(fd, F_GETFL) & O_DIRECT) == 0);
         close(fd);
-        CHECK(file_size(path) == (long)n + 3);
+        CHECK(test_file_size(path) == (long)n + 3);
         CHECK(file_holds(path, 0, data, n));
         CHECK(file_holds(path, (long)n, (const unsigned char *)"end", 3));
     }
@@ -117,7 +107,7 @@ static void test_plain_path(void)
     CHECK(cd_direct_close(w, &bypassed) == 0);
     CHECK(bypassed == 0);
     close(fd);
-    CHECK(file_size(path) == (long)total + 1);
+    CHECK(test_file_size(path) == (long)total + 1);
     CHECK(file_holds(path, 1, data, total));
     free(data);
 }
@@ -166,7 +156,7 @@ static void test_large_bind_file(void)
         CHECK(cd_binding_serialize(ctx, b, mem, size) == CD_OK);
         const char *path = tmp_file("large.cgb");
         CHECK(cd_binding_save(ctx, b, path) == CD_OK);
-        CHECK(file_size(path) == (long)size);
+        CHECK(test_file_size(path) == (long)size);
         CHECK(file_holds(path, 0, mem, size));
         cd_binding *back = NULL;
         CHECK(cd_binding_load(ctx, path, &back) == CD_OK);
