@@ -568,7 +568,7 @@ cJSON *bench_json_read(const char *path)
     return j;
 }
 
-double bench_json_num(const cJSON *o, const char *path)
+const cJSON *bench_json_at(const cJSON *o, const char *path)
 {
     char key[128];
     const char *p = path;
@@ -578,6 +578,12 @@ double bench_json_num(const cJSON *o, const char *path)
         o = cJSON_GetObjectItemCaseSensitive(o, key);
         p += k + (p[k] == '.');
     }
+    return o;
+}
+
+double bench_json_num(const cJSON *o, const char *path)
+{
+    o = bench_json_at(o, path);
     return o && cJSON_IsNumber(o) ? o->valuedouble : NAN;
 }
 

@@ -241,7 +241,9 @@ void bench_device(cd_context *ocl, char *dev, size_t size);
 struct cJSON;
 /* The JSON file at path (cJSON_Delete it), or NULL with a message on stderr. */
 struct cJSON *bench_json_read(const char *path);
-/* The number at a dotted path ("bind.mpairs_s.median"); NAN if absent. */
+/* The node at a dotted path ("bind.mpairs_s.median"), NULL if absent. */
+const struct cJSON *bench_json_at(const struct cJSON *o, const char *path);
+/* The number at a dotted path; NAN if absent. */
 double bench_json_num(const struct cJSON *o, const char *path);
 /* The string member key, "" if absent. */
 const char *bench_json_text(const struct cJSON *o, const char *key);

@@ -20,14 +20,8 @@ static const char *pct(const cJSON *o, const char *path)
 {
     static char ring[16][48];
     static int at;
-    char *out = ring[at++ % 16], key[128];
-    const char *p = path;
-    while (o && *p) {
-        size_t k = strcspn(p, ".");
-        snprintf(key, sizeof key, "%.*s", (int)k, p);
-        o = cJSON_GetObjectItemCaseSensitive(o, key);
-        p += k + (p[k] == '.');
-    }
+    char *out = ring[at++ % 16];
+    o = bench_json_at(o, path);
     if (o && cJSON_IsNull(o)) snprintf(out, 48, "BENCH DEFECT: above its limit");
     else if (o && cJSON_IsNumber(o) && o->valuedouble > 1)
         snprintf(out, 48, "BENCH DEFECT: %.0f%% of its limit", 100 * o->valuedouble);
