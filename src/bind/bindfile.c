@@ -14,7 +14,6 @@
  *          model triangles f*3 i32, weights n*m (row-major, point by point),
  *          zero padding to a multiple of 8 bytes.
  * All little-endian. */
-#include "core/atomic_file.h"
 #include "bind/binding.h"
 #include "bind/bindfile_io.h"
 #include <errno.h>
@@ -22,7 +21,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <unistd.h>
 
 #define CD_BIND_VERSION 1u
 

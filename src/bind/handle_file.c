@@ -9,7 +9,6 @@
  * Little-endian, checksummed as version 1. */
 #include "bind/bindfile_io.h"
 #include "bind/handle_binding.h"
-#include "core/atomic_file.h"
 #include <errno.h>
 #include <math.h>
 #include <stdlib.h>
