@@ -266,14 +266,16 @@ static test_mesh scrambled(test_mesh c)
 static void test_host_bind_scrambled(void) { check_cage(scrambled(geom_icosphere(3)), "icosphere(3) scrambled"); }
 
 /* Plan records of triangles with corners v (nt triangles; vertex i at
- * (i, i^2, 1)): each chunk's records in distinct slots, each triangle's
- * edge k in the slot it names when its chunk's triangles run (the last
- * record written there), from corner k to k+1 (or back, with the sign set
- * and the edge vector negated), its corner rows and first corner right.
- * Returns the number of edge records. */
-static int same_edge(const float *e, const float *f, int back)
+ * (i, i^2, 1)): each chunk's vertex and edge records in distinct slots of
+ * their kind, each triangle's corner k and edge k in the slots it names
+ * when its chunk's triangles run (the last record written there), the edge
+ * from corner k to k+1 (or back, with the sign set and the edge vector
+ * negated), its corner rows right.  Returns the number of edge records. */
+static int slot_of(int32_t offset, int first, int count)
 {
-    return !memcmp(e, f + (back ? 3 : 0), 3 * sizeof(float)) && !memcmp(e + 3, f + (back ? 0 : 3), 3 * sizeof(float));
+    const int slot = offset / (CD_BIND_SLOT_ROWS * CD_TILE);
+    CHECK(offset % (CD_BIND_SLOT_ROWS * CD_TILE) == 0 && slot >= first && slot < first + count);
+    return slot >= first && slot < first + count ? slot : -1;
 }
 
 static int64_t check_plan(const int32_t *v, int32_t nt)
@@ -298,34 +300,46 @@ static int64_t check_plan(const int32_t *v, int32_t nt)
     int32_t holder[CD_BIND_SLOTS]; /* the record each slot holds while a chunk's triangles read it */
     for (int i = 0; i < CD_BIND_SLOTS; i++) holder[i] = -1;
     for (int32_t c = 0; c < plan->chunk_count; c++) {
+        const int32_t v0 = plan->chunk_vertex[c], v1 = plan->chunk_vertex[c + 1];
         const int32_t e0 = plan->chunk_edge[c], e1 = plan->chunk_edge[c + 1];
-        CHECK(e1 - e0 >= 0 && e1 - e0 <= CD_BIND_SLOTS);
+        CHECK(v1 - v0 >= 0 && v1 - v0 <= CD_BIND_VERTEX_SLOTS && e1 - e0 >= 0 && e1 - e0 <= CD_BIND_EDGE_SLOTS);
+        for (int32_t i = v0; i < v1; i++) {
+            const int slot = slot_of(plan->vertices[i].slot, 0, CD_BIND_VERTEX_SLOTS);
+            if (slot < 0) continue;
+            CHECK(holder[slot] < v0); /* one record per slot and chunk */
+            holder[slot] = i;
+        }
         for (int32_t e = e0; e < e1; e++) {
-            const int32_t slot = plan->record_slot[e];
-            CHECK(slot >= 0 && slot < CD_BIND_SLOTS);
-            if (slot < 0 || slot >= CD_BIND_SLOTS) continue;
-            CHECK(holder[slot] < e0); /* one record per slot and chunk */
+            const cd_host_edge *E = &plan->edges[e];
+            const int slot = slot_of(E->slot, CD_BIND_VERTEX_SLOTS, CD_BIND_EDGE_SLOTS);
+            const int a = slot_of(E->a, 0, CD_BIND_VERTEX_SLOTS), b = slot_of(E->b, 0, CD_BIND_VERTEX_SLOTS);
+            if (slot < 0 || a < 0 || b < 0) continue;
+            CHECK(holder[slot] < e0 && holder[a] >= v0 && holder[b] >= v0);
             holder[slot] = e;
         }
         for (int32_t t = plan->chunk_tri[c]; t < plan->chunk_tri[c + 1]; t++) {
             const cd_host_tri *r = &plan->tris[t];
             const float *T = tris + (size_t)t * CD_TRI_STRIDE;
-            CHECK(!memcmp(r->p0, T, 3 * sizeof(float)));
+            int corner[3];
             for (int k = 0; k < 3; k++) {
                 CHECK(r->row[k] == v[3 * t + k] * CD_TILE);
-                const int32_t slot = r->slot[k] / (CD_BIND_SLOT_ROWS * CD_TILE);
-                CHECK(r->slot[k] % (CD_BIND_SLOT_ROWS * CD_TILE) == 0 && slot >= 0 && slot < CD_BIND_SLOTS);
-                if (slot < 0 || slot >= CD_BIND_SLOTS || holder[slot] < 0) {
+                corner[k] = slot_of(r->vslot[k], 0, CD_BIND_VERTEX_SLOTS);
+                CHECK(corner[k] >= 0 && holder[corner[k]] >= v0);
+                if (corner[k] >= 0 && holder[corner[k]] >= v0)
+                    CHECK(!memcmp(plan->vertices[holder[corner[k]]].p, T + 3 * k, 3 * sizeof(float)));
+            }
+            for (int k = 0; k < 3; k++) {
+                const int slot = slot_of(r->slot[k], CD_BIND_VERTEX_SLOTS, CD_BIND_EDGE_SLOTS);
+                if (slot < 0 || holder[slot] < e0) {
                     CHECK(0);
                     continue;
                 }
-                const float *E = plan->edges + (size_t)holder[slot] * CD_EDGE_STRIDE;
+                const cd_host_edge *E = &plan->edges[holder[slot]];
                 const int back = signbit(r->sign[k]) != 0;
-                float run[6];
-                memcpy(run, T + 3 * k, 3 * sizeof(float));
-                memcpy(run + 3, T + 3 * ((k + 1) % 3), 3 * sizeof(float));
-                CHECK(r->sign[k] == 0.0f && same_edge(run, E, back));
-                for (int j = 0; j < 3; j++) CHECK(E[6 + j] == (back ? -T[9 + 3 * k + j] : T[9 + 3 * k + j]));
+                const int32_t from = back ? r->vslot[(k + 1) % 3] : r->vslot[k];
+                const int32_t to = back ? r->vslot[k] : r->vslot[(k + 1) % 3];
+                CHECK(r->sign[k] == 0.0f && E->a == from && E->b == to);
+                for (int j = 0; j < 3; j++) CHECK(E->e[j] == (back ? -T[9 + 3 * k + j] : T[9 + 3 * k + j]));
             }
         }
     }

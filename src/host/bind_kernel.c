@@ -104,10 +104,8 @@ static inline __attribute__((always_inline)) void normalize_lanes(const float *s
 #define MOR _mm256_or_ps
 #define BLEND(m, f, t) _mm256_blendv_ps(f, t, m)
 #define BITS(m) ((unsigned)_mm256_movemask_ps(m))
-#define MASKV(m, v) _mm256_and_ps(m, v)
-#define AND _mm256_and_ps
 #define XOR _mm256_xor_ps
-#define FLIP(m, v) _mm256_xor_ps(v, _mm256_and_ps(m, _mm256_set1_ps(-0.0f)))
+#define ANDNOT_MASK(a, b) _mm256_andnot_ps(a, b)
 #include "host/bind_body.h"
 #include "host/bind_undef.h"
 #ifndef __clang__
@@ -150,12 +148,8 @@ static inline __attribute__((always_inline)) void normalize_lanes(const float *s
 #define MOR(a, b) ((__mmask16)((a) | (b)))
 #define BLEND(m, f, t) _mm512_mask_blend_ps(m, f, t)
 #define BITS(m) ((unsigned)(m))
-#define MASKV(m, v) _mm512_maskz_mov_ps(m, v)
-#define AND(a, b) _mm512_castsi512_ps(_mm512_and_epi32(_mm512_castps_si512(a), _mm512_castps_si512(b)))
 #define XOR(a, b) _mm512_castsi512_ps(_mm512_xor_epi32(_mm512_castps_si512(a), _mm512_castps_si512(b)))
-#define FLIP(m, v)       \
-    _mm512_castsi512_ps( \
-        _mm512_mask_xor_epi32(_mm512_castps_si512(v), m, _mm512_castps_si512(v), _mm512_set1_epi32(INT32_MIN)))
+#define ANDNOT_MASK(a, b) ((__mmask16)(~(a) & (b)))
 #include "host/bind_body.h"
 #include "host/bind_undef.h"
 #ifndef __clang__

@@ -1,39 +1,56 @@
 /* The host bind kernel's plan of a cage (bind_plan.c): the triangles in
- * chunks, each chunk with the edge records its first pass computes into
- * slots that its triangles (and later chunks' triangles) read, so that each
+ * chunks, each chunk with the vertex and edge records its first passes
+ * compute into slots that its triangles read, so that a vertex's a = p - x
+ * and |a|^2 are computed once for all its edges and triangles, and each
  * edge's angle (the costly part of a pair: a reciprocal square root, a
- * reciprocal and an arctangent) is computed once and used by both
- * triangles that share it, instead of once per triangle. */
+ * reciprocal and an arctangent) once for both triangles that share it. */
 #ifndef CD_HOST_BIND_PLAN_H
 #define CD_HOST_BIND_PLAN_H
 #include <stdint.h>
 
-/* Edge slots: a tile's edge results (5 rows of 16 floats each, 320 bytes;
- * 80 KB in all) stay in L2 between the passes. */
-#define CD_BIND_SLOTS 256
-#define CD_BIND_SLOT_ROWS 5
+/* Slots: a tile's results, CD_TILE floats a row.  Vertex slots hold a =
+ * p - x (3 rows) and |a|^2; edge slots c = a x e (3 rows) and theta / |c|.
+ * Both kinds (96 KB for a tile) stay in L2 between the passes. */
+#define CD_BIND_VERTEX_SLOTS 128
+#define CD_BIND_EDGE_SLOTS 256
+#define CD_BIND_SLOTS (CD_BIND_VERTEX_SLOTS + CD_BIND_EDGE_SLOTS)
+#define CD_BIND_SLOT_ROWS 4
 
-/* An edge record, as packed for the chunk's first triangle that runs it
- * (floats relative to the cage centre): p_a (3), p_b (3), e = p_b - p_a (3). */
-#define CD_EDGE_STRIDE 9
+/* A vertex record: its position (relative to the cage centre) and slot,
+ * as offsets in floats from the first slot's first row. */
+typedef struct {
+    float p[3];
+    int32_t slot;
+} cd_host_vertex;
+
+/* An edge record, from vertex a to vertex b of the chunk's first triangle
+ * that runs it: e = p_b - p_a and the slots of a, b and of the edge. */
+typedef struct {
+    float e[3];
+    int32_t a, b, slot;
+} cd_host_edge;
 
 /* A triangle as the weights pass reads it: one 64-byte record. */
 typedef struct {
-    float p0[3];     /* its first corner */
-    float normal[3]; /* N = e_0 x e_1, unnormalised */
-    float near2;     /* tau^2 |N|^2 of the elevation test */
-    float sign[3];   /* -0.0f where edge k runs against its record's direction */
-    int32_t slot[3]; /* edge k's slot, in floats from the first (slot x rows x CD_TILE) */
-    int32_t row[3];  /* corner k's weight row in floats from the tile's first (vertex x CD_TILE) */
+    float normal[3];  /* N = e_0 x e_1, unnormalised */
+    float near2;      /* tau^2 |N|^2 of the elevation test */
+    float sign[3];    /* -0.0f where edge k runs against its record's direction */
+    int32_t slot[3];  /* edge k's slot */
+    int32_t vslot[3]; /* corner k's vertex slot */
+    int32_t row[3];   /* corner k's weight row in floats from the tile's first (vertex x CD_TILE) */
 } cd_host_tri;
 
 struct cd_host_bind_plan {
     int32_t chunk_count;
-    int32_t *chunk_tri;   /* chunk c: triangles chunk_tri[c] .. chunk_tri[c + 1] - 1 */
-    int32_t *chunk_edge;  /* chunk c: edge records chunk_edge[c] .. chunk_edge[c + 1] - 1 */
-    float *edges;         /* CD_EDGE_STRIDE floats per edge record */
-    int32_t *record_slot; /* per edge record: the slot its first pass writes */
-    cd_host_tri *tris;    /* one per triangle, in the cage's order */
-    int64_t edge_records;
+    int32_t *chunk_tri;    /* chunk c: triangles chunk_tri[c] .. chunk_tri[c + 1] - 1 */
+    int32_t *chunk_vertex; /* chunk c: vertex records chunk_vertex[c] .. chunk_vertex[c + 1] - 1 */
+    int32_t *chunk_edge;   /* chunk c: edge records chunk_edge[c] .. chunk_edge[c + 1] - 1 */
+    cd_host_vertex *vertices;
+    cd_host_edge *edges;
+    cd_host_tri *tris; /* one per triangle, in the cage's order */
+    int64_t vertex_records, edge_records;
 };
+
+/* Slot s's first row, in floats from the first slot's. */
+#define CD_BIND_SLOT_OFFSET(s) ((s)*CD_BIND_SLOT_ROWS * CD_TILE)
 #endif

@@ -28,7 +28,5 @@
 #undef MOR
 #undef BLEND
 #undef BITS
-#undef MASKV
-#undef FLIP
-#undef AND
+#undef ANDNOT_MASK
 #undef XOR
