@@ -28,6 +28,15 @@ double bench_frame_bytes(int64_t points, int32_t cage_vertices)
     return (double)cd_binding_bytes(points, cage_vertices, CD_PRECISION_SINGLE) + 6.0 * sizeof(double) * (double)points;
 }
 
+void bench_warm_frames(cd_context *ctx, const cd_binding *b, const double *cage, double *out)
+{
+    const size_t cage_len = 3 * (size_t)cd_binding_cage_vertex_count(b);
+    const size_t out_len = 3 * (size_t)cd_binding_point_count(b);
+    const double t0 = bench_now();
+    for (int k = 0; k < 10 && bench_now() - t0 < 0.05; k++)
+        if (cd_evaluate(ctx, b, cage, cage_len, out, out_len) != CD_OK) bench_die(ctx, "cd_evaluate (warm-up)");
+}
+
 void *bench_alloc(size_t bytes)
 {
     void *p = malloc(bytes ? bytes : 1);

@@ -50,6 +50,12 @@ void *bench_alloc(size_t bytes);
 
 cd_context *bench_context(cd_backend backend, cd_precision precision);
 
+/* Untimed frames before a per-frame timing (up to 10, or 50 ms): the
+ * steady state of an animation.  The first frames of a fresh binding and
+ * output run slower (here the first 8 frames of a 42 MB binding took 1.2-6x
+ * the later ones: output pages faulted in, caches warmed). */
+void bench_warm_frames(cd_context *ctx, const cd_binding *b, const double *cage, double *out);
+
 void bench_die(cd_context *ctx, const char *what);
 
 /* Threads the OpenCL device and the limits use: POCL_MAX_PTHREAD_COUNT when

@@ -12,7 +12,9 @@
  *                                                  case, so peak memory is per case)
  *        bench_core --list quick|full              the case names of a mode
  * Real models are read from $CD_BENCH_DATA or ../shared/data when present
- * (CD_BENCH_DATA=none forces the generated stand-ins). */
+ * (CD_BENCH_DATA=none forces the generated stand-ins).  run.sh runs it with
+ * OPENBLAS_NUM_THREADS=1, as the command line runs CHOLMOD's BLAS (its idle
+ * workers would spin on the interpolation's cores after each solve). */
 #include "bench_common.h"
 #include "autovec_mvc.h"
 
@@ -84,6 +86,7 @@ static interp_result measure_interpolation(const bench_case *c, int reps, bench_
     r.output_mb = 3.0 * sizeof(double) * (double)n / 1e6;
     r.moved_mb = bench_frame_bytes(n, cd_binding_cage_vertex_count(b)) / 1e6; /* the three above */
     /* the read bandwidth for a buffer of this size, measured just before (the machine may be shared) */
+    bench_warm_frames(ocl, b, dc, out);
     const double read_now = bench_limit_now('r', threads, 1e6 * r.moved_mb);
     for (int k = 0; k < reps; k++) {
         double t0 = bench_now();

@@ -89,8 +89,11 @@ CASES=$("$BUILD/bench_core" --list "$MODE")
 i=0
 for c in $CASES; do
     i=$((i + 1))
-    step "case-$c" "$BUILD/bench_core" "$MODE" --case "$c" --json "$RAW/case-$(printf %02d $i)-$c.json" \
-        --limits "$LIMITS"
+    # OpenBLAS single-threaded, as the command line runs it: its idle workers
+    # spin after CHOLMOD's solves on the cores the next interpolation needs
+    # (docs/embedding.md; a 63 MB frame took 2.8 ms after them, 1.3 ms without)
+    step "case-$c" env OPENBLAS_NUM_THREADS=1 "$BUILD/bench_core" "$MODE" --case "$c" \
+        --json "$RAW/case-$(printf %02d $i)-$c.json" --limits "$LIMITS"
 done
 step solver "$BUILD/bench_solver" $([ "$MODE" = quick ] && echo quick)
 cp "$LOG/solver.log" "$OUT/solver.txt" 2>/dev/null
