@@ -91,7 +91,7 @@ for c in $CASES; do
     i=$((i + 1))
     # OpenBLAS single-threaded, as the command line runs it: its idle workers
     # spin after CHOLMOD's solves on the cores the next interpolation needs
-    # (docs/embedding.md; a 63 MB frame took 2.8 ms after them, 1.3 ms without)
+    # (docs/embedding.md: solve + frame 20-26 ms with one thread, 26-40 with two)
     step "case-$c" env OPENBLAS_NUM_THREADS=1 "$BUILD/bench_core" "$MODE" --case "$c" \
         --json "$RAW/case-$(printf %02d $i)-$c.json" --limits "$LIMITS"
 done
