@@ -12,12 +12,14 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* Per-thread list of hard pairs (point, triangle). */
+/* Per-thread list of hard pairs (point, triangle), a cache line of its own
+ * (tile_hard is written every tile: neighbours' lists on one line made the
+ * threads take it from each other). */
 typedef struct {
     cd_hard_pair *pairs;
     size_t count, cap;
     int64_t tile_hard; /* pairs of the tile being bound (real points only) */
-} host_pairs;
+} __attribute__((aligned(64))) host_pairs;
 
 /* Appends the hard lanes (bits) of the points from `first` on against
  * triangle t; out of memory: the point is flagged for a whole recomputation,
@@ -204,7 +206,8 @@ void cd_host_normalize_tile(float *w, int32_t m, const int32_t *flags_in, int32_
 typedef struct {
     const cd_host_bind_job *job;
     cd_host_isa isa;
-    int64_t first, count, next; /* next: the first tile no thread has taken yet */
+    int64_t first, count, grab;                /* grab: tiles a thread takes at a time */
+    int64_t next __attribute__((aligned(64))); /* the first tile no thread has taken yet */
     host_pairs lists[64];
 } bind_run;
 
@@ -231,7 +234,7 @@ static void bind_tile(bind_run *r, int64_t tile, host_pairs *list)
     job->tile_done[tile] = 1;
 }
 
-/* One thread: tiles taken one at a time from a shared counter, so a thread
+/* One thread: runs of tiles taken from a shared counter, so a thread
  * slowed by other work on its core takes fewer (the machine is shared);
  * each thread's tiles come in increasing order, so every point's hard
  * pairs stay in triangle order. */
@@ -240,21 +243,26 @@ static void bind_worker(void *arg, int index, int thread)
     bind_run *r = arg;
     (void)index;
     for (;;) {
-        const int64_t i = __atomic_fetch_add(&r->next, 1, __ATOMIC_RELAXED);
+        const int64_t i = __atomic_fetch_add(&r->next, r->grab, __ATOMIC_RELAXED);
         if (i >= r->count) break;
-        bind_tile(r, r->first + i, &r->lists[thread]);
+        for (int64_t k = i; k < i + r->grab && k < r->count; k++) bind_tile(r, r->first + k, &r->lists[thread]);
     }
 }
 
 int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t first, int64_t count, cd_hard_pair **pairs,
                        size_t *pair_count, size_t *pair_cap)
 {
-    bind_run *r = calloc(1, sizeof *r);
-    if (!r) return -1;
+    bind_run *r = NULL;
+    if (posix_memalign((void **)&r, 64, sizeof *r) != 0) return -1; /* its lines are the threads' own */
+    memset(r, 0, sizeof *r);
     r->job = job;
     r->isa = isa;
     r->first = first;
     r->count = count;
+    /* about 4096 triangle-tiles a take: one atomic on a shared line per few
+     * microseconds of work, even for small cages */
+    const int64_t tris = job->plan->chunk_tri[job->plan->chunk_count];
+    r->grab = tris >= 4096 ? 1 : tris > 256 ? 4096 / tris : 16;
     const int threads = cd_host_threads();
     cd_host_parallel(count < threads ? (int)count : threads, bind_worker, r);
     int failed = 0;
