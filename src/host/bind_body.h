@@ -291,12 +291,12 @@ ATTR static void NAME(bind_tile)(const cd_host_bind_job *job, int64_t tile, host
     }
 }
 
-/* mvc_normalize for a tile none of whose pairs is hard, while its row is in
- * cache: the sums lane by lane in vertex order (the kernel's order, so the
- * same bits), the flags and scales from them (normalize_lanes). */
-ATTR static void NAME(normalize_clean)(float *restrict w, int32_t m, int32_t *restrict flags_out)
+/* mvc_normalize for a tile's row while it is in cache: the sums lane by
+ * lane in vertex order (the kernel's order, so the same bits), the flags
+ * and scales from them (normalize_lanes); flags_in 2 is left alone.
+ * flags_in and flags_out may be the same array. */
+ATTR static void NAME(normalize_row)(float *restrict w, int32_t m, const int32_t *flags_in, int32_t *flags_out)
 {
-    static const int32_t none[CD_TILE];
     float sum[CD_TILE] __attribute__((aligned(64))), asum[CD_TILE] __attribute__((aligned(64)));
     float scale[CD_TILE] __attribute__((aligned(64)));
     for (int h = 0; h < CD_TILE; h += LANES) {
@@ -309,7 +309,7 @@ ATTR static void NAME(normalize_clean)(float *restrict w, int32_t m, int32_t *re
         STORE(sum + h, s);
         STORE(asum + h, a);
     }
-    normalize_lanes(sum, asum, none, flags_out, scale);
+    normalize_lanes(sum, asum, flags_in, flags_out, scale);
     for (int h = 0; h < CD_TILE; h += LANES) {
         const VF k = LOAD(scale + h);
         for (int32_t v = 0; v < m; v++) STORE(w + (size_t)v * CD_TILE + h, MUL(LOAD(w + (size_t)v * CD_TILE + h), k));

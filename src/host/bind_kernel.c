@@ -188,9 +188,22 @@ const char *cd_host_isa_name(cd_host_isa isa)
 
 /* mvc_normalize for one tile, the same float arithmetic in the same order:
  * sums and absolute sums over the row, then normalize_lanes; flags_in and
- * flags_out may be the same array. */
-void cd_host_normalize_tile(float *w, int32_t m, const int32_t *flags_in, int32_t *flags_out)
+ * flags_out may be the same array.  Vectorised where the host kernel runs
+ * (tiles with hard pairs are normalised after the careful path). */
+void cd_host_normalize_tile(cd_host_isa isa, float *w, int32_t m, const int32_t *flags_in, int32_t *flags_out)
 {
+#ifdef HAVE_X86_VARIANTS
+    if (isa == CD_HOST_ISA_AVX512) {
+        normalize_row_avx512(w, m, flags_in, flags_out);
+        return;
+    }
+    if (isa == CD_HOST_ISA_AVX2) {
+        normalize_row_avx2(w, m, flags_in, flags_out);
+        return;
+    }
+#else
+    (void)isa;
+#endif
     float sum[CD_TILE] = {0}, asum[CD_TILE] = {0}, scale[CD_TILE];
     for (int32_t v = 0; v < m; v++)
         for (int l = 0; l < CD_TILE; l++) {
@@ -223,14 +236,9 @@ static void bind_tile(bind_run *r, int64_t tile, host_pairs *list)
     for (int l = 0; l < CD_TILE && !any; l++) any = job->flags[tile * CD_TILE + l] != 0;
     if (any) return;
     /* no hard pair: normalised now, while the row is in cache */
-    float *w = job->weights + (size_t)tile * (size_t)job->vertex_count * CD_TILE;
-#ifdef HAVE_X86_VARIANTS
-    if (r->isa == CD_HOST_ISA_AVX512) normalize_clean_avx512(w, job->vertex_count, job->final_flags + tile * CD_TILE);
-    else normalize_clean_avx2(w, job->vertex_count, job->final_flags + tile * CD_TILE);
-#else
     static const int32_t none[CD_TILE];
-    cd_host_normalize_tile(w, job->vertex_count, none, job->final_flags + tile * CD_TILE);
-#endif
+    float *w = job->weights + (size_t)tile * (size_t)job->vertex_count * CD_TILE;
+    cd_host_normalize_tile(r->isa, w, job->vertex_count, none, job->final_flags + tile * CD_TILE);
     job->tile_done[tile] = 1;
 }
 

@@ -287,7 +287,7 @@ static void normalize_tile_job(void *arg, int index, int thread)
         return;
     }
     float *w = (float *)j->b->weights + (size_t)tile * (size_t)j->g->vertex_count * CD_TILE;
-    cd_host_normalize_tile(w, j->g->vertex_count, j->flags + tile * CD_TILE, j->flags + tile * CD_TILE);
+    cd_host_normalize_tile(j->host_isa, w, j->g->vertex_count, j->flags + tile * CD_TILE, j->flags + tile * CD_TILE);
 }
 
 static cd_status normalize_on_host(bind_job *j)
