@@ -33,7 +33,7 @@ void bench_warm_frames(cd_context *ctx, const cd_binding *b, const double *cage,
     const size_t cage_len = 3 * (size_t)cd_binding_cage_vertex_count(b);
     const size_t out_len = 3 * (size_t)cd_binding_point_count(b);
     const double t0 = bench_now();
-    for (int k = 0; k < 10 && bench_now() - t0 < 0.05; k++)
+    for (int k = 0; k < 100 && bench_now() - t0 < 0.15; k++)
         if (cd_evaluate(ctx, b, cage, cage_len, out, out_len) != CD_OK) bench_die(ctx, "cd_evaluate (warm-up)");
 }
 

@@ -50,10 +50,12 @@ void *bench_alloc(size_t bytes);
 
 cd_context *bench_context(cd_backend backend, cd_precision precision);
 
-/* Untimed frames before a per-frame timing (up to 10, or 50 ms): the
- * steady state of an animation.  The first frames of a fresh binding and
- * output run slower (here the first 8 frames of a 42 MB binding took 1.2-6x
- * the later ones: output pages faulted in, caches warmed). */
+/* Untimed frames before a per-frame timing (up to 100, or 150 ms; at least
+ * one): the steady state of an animation, as the read probe's best trial
+ * is its steady state.  Frames that follow other work run slower: here a
+ * 63 MB frame after the read probe took 3.5-5 ms at first and 1.3-1.5 ms
+ * from about the 8th on (2 threads; the 20th on one thread), as the caches
+ * come to hold more of it. */
 void bench_warm_frames(cd_context *ctx, const cd_binding *b, const double *cage, double *out);
 
 void bench_die(cd_context *ctx, const char *what);

@@ -86,8 +86,8 @@ static interp_result measure_interpolation(const bench_case *c, int reps, bench_
     r.output_mb = 3.0 * sizeof(double) * (double)n / 1e6;
     r.moved_mb = bench_frame_bytes(n, cd_binding_cage_vertex_count(b)) / 1e6; /* the three above */
     /* the read bandwidth for a buffer of this size, measured just before (the machine may be shared) */
-    bench_warm_frames(ocl, b, dc, out);
     const double read_now = bench_limit_now('r', threads, 1e6 * r.moved_mb);
+    bench_warm_frames(ocl, b, dc, out); /* after the probe, which evicts the frame's data */
     for (int k = 0; k < reps; k++) {
         double t0 = bench_now();
         if (cd_evaluate(ocl, b, dc, CAGE_LEN(b), out, 3 * (size_t)n) != CD_OK) bench_die(ocl, "cd_evaluate");

@@ -65,8 +65,8 @@ static point_result measure(cd_context *ocl, cd_context *ref, const char *spec, 
         unsigned seed = 5;
         for (int32_t i = 0; i < 3 * cm.nv; i++) moved[i] = cm.v[i] * 1.1 + geom_random(&seed, -0.05, 0.05);
         double *o = bench_alloc(sizeof(double) * 3 * (size_t)n), *o2 = bench_alloc(sizeof(double) * 3 * (size_t)n);
-        bench_warm_frames(ocl, b, moved, o);
         r.read_now = bench_limit_now('r', bench_threads(), bench_frame_bytes(n, cm.nv));
+        bench_warm_frames(ocl, b, moved, o); /* after the probe, which evicts the frame's data */
         for (int q = 0; q < interp_reps; q++) {
             double t0 = bench_now();
             if (cd_evaluate(ocl, b, moved, CAGE_LEN(b), o, 3 * (size_t)n) != CD_OK) bench_die(ocl, "cd_evaluate");
