@@ -19,6 +19,8 @@ typedef struct {
     cd_hard_pair *pairs;
     size_t count, cap;
     int64_t tile_hard; /* pairs of the tile being bound (real points only) */
+    int64_t careful_pairs;
+    double careful_seconds;
 } __attribute__((aligned(64))) host_pairs;
 
 /* Appends the hard lanes (bits) of the points from `first` on against
@@ -227,6 +229,7 @@ typedef struct {
 static void bind_tile(bind_run *r, int64_t tile, host_pairs *list)
 {
     const cd_host_bind_job *job = r->job;
+    const size_t first_pair = list->count;
     list->tile_hard = 0;
 #ifdef HAVE_X86_VARIANTS
     if (r->isa == CD_HOST_ISA_AVX512) bind_tile_avx512(job, tile, list);
@@ -234,12 +237,22 @@ static void bind_tile(bind_run *r, int64_t tile, host_pairs *list)
 #endif
     int any = list->tile_hard > 0;
     for (int l = 0; l < CD_TILE && !any; l++) any = job->flags[tile * CD_TILE + l] != 0;
-    if (any) return;
-    /* no hard pair: normalised now, while the row is in cache */
-    static const int32_t none[CD_TILE];
     float *w = job->weights + (size_t)tile * (size_t)job->vertex_count * CD_TILE;
-    cd_host_normalize_tile(r->isa, w, job->vertex_count, none, job->final_flags + tile * CD_TILE);
+    int32_t *final_flags = job->final_flags + tile * CD_TILE;
+    if (!any) { /* no hard pair: normalised now, while the row is in cache */
+        static const int32_t none[CD_TILE];
+        cd_host_normalize_tile(r->isa, w, job->vertex_count, none, final_flags);
+        job->tile_done[tile] = 1;
+        return;
+    }
+    if (!job->careful) return; /* the caller's */
+    const double started = cd_now();
+    job->careful(job->careful_arg, tile, list->pairs + first_pair, list->count - first_pair);
+    list->careful_pairs += (int64_t)(list->count - first_pair);
+    list->count = first_pair; /* done with: the list holds one tile's at a time */
+    cd_host_normalize_tile(r->isa, w, job->vertex_count, job->flags + tile * CD_TILE, final_flags);
     job->tile_done[tile] = 1;
+    list->careful_seconds += cd_now() - started;
 }
 
 /* One thread: runs of tiles taken from a shared counter, so a thread
@@ -258,7 +271,7 @@ static void bind_worker(void *arg, int index, int thread)
 }
 
 int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t first, int64_t count, cd_hard_pair **pairs,
-                       size_t *pair_count, size_t *pair_cap)
+                       size_t *pair_count, size_t *pair_cap, cd_host_bind_stats *stats)
 {
     bind_run *r = NULL;
     if (posix_memalign((void **)&r, 64, sizeof *r) != 0) return -1; /* its lines are the threads' own */
@@ -271,11 +284,13 @@ int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t fir
      * microseconds of work, even for small cages */
     const int64_t tris = job->plan->chunk_tri[job->plan->chunk_count];
     r->grab = tris >= 4096 ? 1 : tris > 256 ? 4096 / tris : 16;
-    const int threads = cd_host_threads();
-    cd_host_parallel(count < threads ? (int)count : threads, bind_worker, r);
+    const int threads = cd_host_threads(), used = count < threads ? (int)count : threads;
+    cd_host_parallel(used, bind_worker, r);
     int failed = 0;
     for (int t = 0; t < 64; t++) {
         host_pairs *l = &r->lists[t];
+        stats->careful_pairs += l->careful_pairs;
+        stats->careful_seconds += l->careful_seconds / (used > 0 ? used : 1);
         if (l->count && !failed) {
             if (*pair_count + l->count > *pair_cap) {
                 size_t cap = (*pair_cap + l->count) * 2;

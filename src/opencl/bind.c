@@ -38,6 +38,9 @@ typedef struct {
     cd_host_isa host_isa;     /* not NONE: the host kernels run (no device objects) */
     int32_t *final_flags;     /* host: flags of the tiles the host kernel normalised */
     unsigned char *tile_done; /* host: 1 for those tiles */
+    int careful_by_tile;      /* host: the careful path ran tile by tile (careful_tile) */
+    int64_t careful_pairs;    /* host: the pairs it took (the list holds none) */
+    double careful_seconds;   /* host: its time, summed over the threads and divided by their count */
     cl_kernel kbind, knorm;
     cl_mem mpts, mtris, mverts, mw, mcount, mhard, mflags;
 } bind_job;
@@ -172,9 +175,42 @@ done:
     return status;
 }
 
+/* The careful path for one hard pair (point, triangle): the near-surface
+ * mark, the pair in double/quad added to the weights, or the point flagged
+ * for a whole recomputation (on the cage). */
+static void careful_pair(bind_job *j, const hard_pair *h)
+{
+    const cd_cage_geometry *g = j->g;
+    cd_binding *b = j->b;
+    const int32_t p = h->point;
+    /* hard pairs include every pair closer than the elevation threshold,
+     * so checking them finds every point near the surface */
+    if (!j->near_mark[p] && cd_pair_near(g, h->tri, b->rest_points + 3 * (size_t)p)) j->near_mark[p] = 1;
+    if (j->flags[p]) return;
+    double w[3];
+    if (cd_mvc_pair(g, h->tri, b->rest_points + 3 * (size_t)p, w) == CD_PAIR_ON_SURFACE) {
+        j->flags[p] = 1;
+        return;
+    }
+    for (int k = 0; k < 3; k++) add_weight(b, p, g->tris[h->tri].v[k], w[k]);
+}
+
+/* A point flagged by the bind (on the cage, or its list overflowed)
+ * recomputed whole into its row (row: scratch of the cage's vertex count,
+ * NULL if it could not be had: flag 3, reported by the caller). */
+static void careful_point(bind_job *j, int64_t p, double *row)
+{
+    int near = 0;
+    if (row) {
+        cd_mvc_point(j->g, j->b->rest_points + 3 * p, row, &near);
+        set_row(j->b, p, row);
+    }
+    j->flags[p] = row ? 2 : 3;
+    j->near_mark[p] |= (char)near;
+}
+
 /* The careful path for the points of one slice (points p with
- * p % slices == slice): hard pairs in double/quad, points on the cage (or
- * whose list overflowed) recomputed whole.  Slices touch disjoint rows. */
+ * p % slices == slice), after the OpenCL kernel. */
 typedef struct {
     bind_job *j;
     int slices;
@@ -184,43 +220,41 @@ static void careful_slice(void *arg, int slice, int thread)
 {
     const careful_arg *a = arg;
     bind_job *j = a->j;
-    const cd_cage_geometry *g = j->g;
-    cd_binding *b = j->b;
     (void)thread;
     for (size_t i = 0; i < j->all_count; i++) {
         const int32_t p = j->all_hard[i].point;
-        if (p >= b->point_count || p % a->slices != slice) continue;
-        /* hard pairs include every pair closer than the elevation threshold,
-         * so checking them finds every point near the surface */
-        if (!j->near_mark[p] && cd_pair_near(g, j->all_hard[i].tri, b->rest_points + 3 * (size_t)p))
-            j->near_mark[p] = 1;
-        if (j->flags[p]) continue;
-        double w[3];
-        if (cd_mvc_pair(g, j->all_hard[i].tri, b->rest_points + 3 * (size_t)p, w) == CD_PAIR_ON_SURFACE) {
-            j->flags[p] = 1;
-            continue;
-        }
-        for (int k = 0; k < 3; k++) add_weight(b, p, g->tris[j->all_hard[i].tri].v[k], w[k]);
+        if (p < j->b->point_count && p % a->slices == slice) careful_pair(j, &j->all_hard[i]);
     }
-    double *row = cd_malloc_array((size_t)b->cage_vertex_count, sizeof *row);
-    for (int64_t p = slice; p < b->point_count; p += a->slices)
+    double *row = cd_malloc_array((size_t)j->b->cage_vertex_count, sizeof(double));
+    for (int64_t p = slice; p < j->b->point_count; p += a->slices)
+        if (j->flags[p]) careful_point(j, p, row);
+    free(row);
+}
+
+/* The careful path for one tile's hard pairs, called by the host kernel's
+ * thread that bound the tile, while its row is in cache (before it
+ * normalises it); the tile's points are this thread's alone. */
+static void careful_tile(void *arg, int64_t tile, const cd_hard_pair *pairs, size_t count)
+{
+    bind_job *j = arg;
+    for (size_t i = 0; i < count; i++) careful_pair(j, &pairs[i]);
+    const int64_t end = (tile + 1) * CD_TILE < j->b->point_count ? (tile + 1) * CD_TILE : j->b->point_count;
+    double *row = NULL;
+    int wanted = 0;
+    for (int64_t p = tile * CD_TILE; p < end; p++)
         if (j->flags[p]) {
-            int near = 0;
-            if (row) {
-                cd_mvc_point(g, b->rest_points + 3 * p, row, &near);
-                set_row(b, p, row);
-            }
-            j->flags[p] = row ? 2 : 3; /* 3: out of memory, reported by the caller */
-            j->near_mark[p] |= (char)near;
+            if (!wanted) row = cd_malloc_array((size_t)j->b->cage_vertex_count, sizeof(double)), wanted = 1;
+            careful_point(j, p, row);
         }
     free(row);
 }
 
-/* The careful path on every core over the host's weights and flags. */
+/* The careful path on every core over the host's weights and flags (the
+ * host kernel ran it tile by tile already: only the counts). */
 static cd_status careful_on_host(bind_job *j)
 {
-    int any = j->all_count > 0;
-    for (int64_t p = 0; p < j->b->point_count && !any; p++) any = j->flags[p] != 0;
+    int any = !j->careful_by_tile && j->all_count > 0;
+    for (int64_t p = 0; p < j->b->point_count && !any && !j->careful_by_tile; p++) any = j->flags[p] != 0;
     if (any) {
         careful_arg a = {j, cd_host_threads()};
         cd_host_parallel(a.slices, careful_slice, &a);
@@ -261,16 +295,20 @@ static cd_status run_host_chunks(bind_job *j)
 {
     cd_host_bind_plan *plan = cd_host_bind_plan_create(j->tris, j->tri_vertices, j->g->triangle_count);
     if (!plan) return cd_fail_alloc(j->ctx, "the host bind's plan of the cage", (size_t)j->g->triangle_count, 64);
-    cd_host_bind_job hj = {plan,          j->pts,   j->g->vertex_count, j->b->point_count,
-                           j->b->weights, j->flags, j->final_flags,     j->tile_done};
+    cd_host_bind_job hj = {plan,     j->pts,         j->g->vertex_count, j->b->point_count, j->b->weights,
+                           j->flags, j->final_flags, j->tile_done,       careful_tile,      j};
+    cd_host_bind_stats stats = {0, 0};
+    j->careful_by_tile = 1;
     cd_status status = CD_OK;
     for (int64_t first = 0; first < j->tiles && status == CD_OK; first += j->chunk) {
         const int64_t count = first + j->chunk <= j->tiles ? j->chunk : j->tiles - first;
-        if (cd_host_bind_tiles(&hj, j->host_isa, first, count, &j->all_hard, &j->all_count, &j->all_cap))
+        if (cd_host_bind_tiles(&hj, j->host_isa, first, count, &j->all_hard, &j->all_count, &j->all_cap, &stats))
             status = cd_fail_alloc(j->ctx, "the careful pairs", j->all_count + 1, sizeof *j->all_hard);
         else if (cd_report_progress(j->ctx, "bind", (double)(first + count) / (double)j->tiles))
             status = cd_fail(j->ctx, CD_ERR_CANCELLED, "bind cancelled");
     }
+    j->careful_pairs = stats.careful_pairs;
+    j->careful_seconds = stats.careful_seconds;
     cd_host_bind_plan_destroy(plan);
     return status;
 }
@@ -370,8 +408,8 @@ static cd_status finish_weights(bind_job *j)
             if (j->dbl) ((double *)b->weights)[k] = 0;
             else ((float *)b->weights)[k] = 0;
         }
-    cd_log(j->ctx, CD_LOG_INFO, "bind: %zu of %lld pairs took the careful path", j->all_count,
-           (long long)b->point_count * j->g->triangle_count);
+    cd_log(j->ctx, CD_LOG_INFO, "bind: %lld of %lld pairs took the careful path",
+           (long long)j->all_count + (long long)j->careful_pairs, (long long)b->point_count * j->g->triangle_count);
     return CD_OK;
 }
 
@@ -435,9 +473,9 @@ cd_status cd_bind_opencl(cd_context *ctx, const cd_cage_geometry *g, cd_binding 
     const double careful_done = cd_now();
     if (status == CD_OK && (status = host ? normalize_on_host(&j) : normalize_weights(&j)) == CD_OK)
         status = finish_weights(&j);
-    b->timings.kernel = kernel_done - started;
-    b->timings.careful = careful_done - kernel_done;
-    b->timings.careful_pairs = (int64_t)j.all_count;
+    b->timings.kernel = kernel_done - started - j.careful_seconds;
+    b->timings.careful = careful_done - kernel_done + j.careful_seconds;
+    b->timings.careful_pairs = (int64_t)j.all_count + j.careful_pairs;
     for (int64_t p = 0; status == CD_OK && p < b->point_count; p++)
         b->timings.recomputed_points += j.flags[p] == 2 || j.flags[p] == 4; /* on the cage; far outside */
     /* the side of the cage each point is on, where the weights' sum tells it (outside.c) */
