@@ -209,8 +209,10 @@ static void careful_point(bind_job *j, int64_t p, double *row)
     j->near_mark[p] |= (char)near;
 }
 
-/* The careful path for the points of one slice (points p with
- * p % slices == slice), after the OpenCL kernel. */
+/* The careful path for the points of one slice (the tiles t with t %
+ * slices == slice: a tile's weights share cache lines, so a slice of points
+ * by parity had both threads writing the same lines), after the OpenCL
+ * kernel. */
 typedef struct {
     bind_job *j;
     int slices;
@@ -223,11 +225,11 @@ static void careful_slice(void *arg, int slice, int thread)
     (void)thread;
     for (size_t i = 0; i < j->all_count; i++) {
         const int32_t p = j->all_hard[i].point;
-        if (p < j->b->point_count && p % a->slices == slice) careful_pair(j, &j->all_hard[i]);
+        if (p < j->b->point_count && p / CD_TILE % a->slices == slice) careful_pair(j, &j->all_hard[i]);
     }
     double *row = cd_malloc_array((size_t)j->b->cage_vertex_count, sizeof(double));
-    for (int64_t p = slice; p < j->b->point_count; p += a->slices)
-        if (j->flags[p]) careful_point(j, p, row);
+    for (int64_t p = 0; p < j->b->point_count; p++)
+        if (p / CD_TILE % a->slices == slice && j->flags[p]) careful_point(j, p, row);
     free(row);
 }
 
