@@ -50,6 +50,21 @@ void cd_bind_put(cd_bind_sink *s, const void *data, size_t len)
     }
 }
 
+void *cd_bind_reserve(cd_bind_sink *s, size_t len)
+{
+    if (s->failed) return NULL;
+    if (s->direct) return cd_direct_reserve(s->direct, len);
+    if (!s->file && s->mem && s->pos + len <= s->mem_size) return s->mem + s->pos;
+    return NULL;
+}
+
+void cd_bind_commit(cd_bind_sink *s, const void *reserved, size_t len)
+{
+    cd_bind_hash(s, reserved, len);
+    if (s->direct) cd_direct_commit(s->direct, len);
+    else s->pos += len;
+}
+
 int cd_bind_get(cd_bind_source *src, void *out, size_t len)
 {
     if (src->file) {

@@ -72,6 +72,11 @@ void cd_binding_emit_padding(cd_bind_sink *s, const cd_bind_header *h);
 
 void cd_bind_hash(cd_bind_sink *s, const unsigned char *p, size_t len);
 void cd_bind_put(cd_bind_sink *s, const void *data, size_t len);
+/* Where the next len bytes may be written in place (the direct writer's or
+ * the memory sink's buffer), then appended by cd_bind_commit (hashed there,
+ * never copied); NULL if not (then cd_bind_put them). */
+void *cd_bind_reserve(cd_bind_sink *s, size_t len);
+void cd_bind_commit(cd_bind_sink *s, const void *reserved, size_t len);
 /* 1 on success, 0 at the end of the data or on a read error. */
 int cd_bind_get(cd_bind_source *src, void *out, size_t len);
 /* The checksum of everything read so far (a partial last word padded with zeros). */

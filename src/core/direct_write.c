@@ -142,6 +142,17 @@ void cd_direct_put(cd_direct_writer *w, const void *data, size_t len)
     }
 }
 
+void *cd_direct_reserve(cd_direct_writer *w, size_t len)
+{
+    return BUFFER_BYTES - w->fill >= len ? w->buf[w->cur] + w->fill : NULL;
+}
+
+void cd_direct_commit(cd_direct_writer *w, size_t len)
+{
+    w->fill += len;
+    if (w->fill == BUFFER_BYTES) hand_over(w);
+}
+
 int cd_direct_close(cd_direct_writer *w, int *bypassed)
 {
     int err = wait_idle(w);

@@ -16,6 +16,11 @@ typedef struct cd_direct_writer cd_direct_writer;
 cd_direct_writer *cd_direct_open(int fd);
 /* Appends len bytes (copied; the caller's buffer may be reused at once). */
 void cd_direct_put(cd_direct_writer *w, const void *data, size_t len);
+/* Room for len more bytes in the buffer being filled, to be written there
+ * and then appended by cd_direct_commit (no copy); NULL where less room is
+ * left (use cd_direct_put). */
+void *cd_direct_reserve(cd_direct_writer *w, size_t len);
+void cd_direct_commit(cd_direct_writer *w, size_t len);
 /* Writes what is left, ends the thread, restores the descriptor's flags and
  * frees the writer.  Returns 0, or the errno of the first failed write
  * (a write error also makes later puts no-ops).  *bypassed (may be NULL):
