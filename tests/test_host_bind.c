@@ -58,8 +58,9 @@ static cd_context *make_context(cd_backend backend, cd_precision precision, cons
 enum { KIND_INSIDE, KIND_NEAR, KIND_ON, KIND_FAR, KIND_PLANE, KIND_COUNT };
 static const char *kind_names[KIND_COUNT] = {"inside", "near surface", "on surface", "far", "face plane / edge line"};
 
-/* Points of every kind around the cage (unit-scale icosphere or cube). */
-static int make_points(const test_mesh *c, double **out, int **kind)
+/* Points of every kind around the cage (an icosphere or cube of radius
+ * about size). */
+static int make_points(const test_mesh *c, double size, double **out, int **kind)
 {
     const int per = 1200, n = 5 * per;
     double *p = malloc(sizeof(double) * 3 * (size_t)n);
@@ -80,7 +81,7 @@ static int make_points(const test_mesh *c, double **out, int **kind)
         const double nl = sqrt(nrm[0] * nrm[0] + nrm[1] * nrm[1] + nrm[2] * nrm[2]);
         double off = 0, scale = 1;
         if (kd == KIND_INSIDE) scale = geom_random(&s, 0.05, 0.9);
-        else if (kd == KIND_NEAR) off = (i % 2 ? 1 : -1) * pow(10, -geom_random(&s, 3, 9));
+        else if (kd == KIND_NEAR) off = (i % 2 ? 1 : -1) * pow(10, -geom_random(&s, 3, 9)) * size;
         else if (kd == KIND_FAR) scale = geom_random(&s, 2, 6);
         for (int j = 0; j < 3; j++) p[3 * i + j] = q[j] * scale + off * nrm[j] / nl;
         if (kd == KIND_ON && i % 3 == 0)
@@ -99,10 +100,10 @@ static int make_points(const test_mesh *c, double **out, int **kind)
 }
 
 /* Largest |w - w_ref| per kind of point, and the weights' partition of unity
- * and linear precision (|sum w - 1|, |sum w v - x| / diagonal) at the
- * points inside. */
-static void compare(const cd_binding *b, const cd_binding *ref, const test_mesh *c, const double *p, const int *kind,
-                    int n, double err[KIND_COUNT], double *unity, double *linear)
+ * and linear precision (|sum w - 1|, |sum w v - x| / diagonal, the
+ * diagonal about 2 scale) at the points inside. */
+static void compare(const cd_binding *b, const cd_binding *ref, const test_mesh *c, double scale, const double *p,
+                    const int *kind, int n, double err[KIND_COUNT], double *unity, double *linear)
 {
     double *w = malloc(sizeof(double) * (size_t)c->nv), *wr = malloc(sizeof(double) * (size_t)c->nv);
     memset(err, 0, sizeof(double) * KIND_COUNT);
@@ -118,7 +119,7 @@ static void compare(const cd_binding *b, const cd_binding *ref, const test_mesh 
         }
         if (kind[i] == KIND_INSIDE) {
             *unity = fmax(*unity, fabs(sum - 1));
-            for (int j = 0; j < 3; j++) *linear = fmax(*linear, fabs(x[j] - p[3 * i + j]) / 2);
+            for (int j = 0; j < 3; j++) *linear = fmax(*linear, fabs(x[j] - p[3 * i + j]) / (2 * scale));
         }
     }
     free(w);
@@ -134,13 +135,16 @@ static int64_t careful_pairs(cd_context *ctx, const cd_binding *b)
     return t.careful_pairs;
 }
 
-/* One cage: every variant against the OpenCL kernel and the reference. */
-static void check_cage(test_mesh c, const char *name)
+/* One cage, scaled by scale about the origin: every variant against the
+ * OpenCL kernel and the reference.  Returns the host variants that ran. */
+static int check_cage(test_mesh c, const char *name, double scale)
 {
+    for (int i = 0; i < 3 * c.nv; i++) c.v[i] *= scale;
     bind_log hlog = {0}, olog = {0};
     cd_context *ref = make_context(CD_BACKEND_REFERENCE, CD_PRECISION_DOUBLE, NULL, NULL);
     cd_context *host = make_context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE, NULL, &hlog);
     cd_context *ocl = make_context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE, "0", &olog);
+    int variants = 0;
     if (!host || !ocl) {
         test_skip("no OpenCL device");
         goto out;
@@ -149,16 +153,15 @@ static void check_cage(test_mesh c, const char *name)
     CHECK(cd_cage_create(ref, c.v, c.nv, c.t, c.nt, &cage, NULL) == CD_OK);
     double *p;
     int *kind;
-    const int n = make_points(&c, &p, &kind);
+    const int n = make_points(&c, scale, &p, &kind);
     cd_binding *bref = NULL, *bocl = NULL;
     CHECK(cd_bind(ref, cage, p, n, &bref) == CD_OK);
     CHECK(cd_bind(ocl, cage, p, n, &bocl) == CD_OK);
     CHECK(olog.host_runs == 0); /* CAGEDEFORM_HOST_KERNELS=0: the OpenCL kernel */
     double eo[KIND_COUNT], uo, lo;
-    compare(bocl, bref, &c, p, kind, n, eo, &uo, &lo);
+    compare(bocl, bref, &c, scale, p, kind, n, eo, &uo, &lo);
     const char *isas[2] = {"avx2", "avx512"};
     const cd_host_isa ids[2] = {CD_HOST_ISA_AVX2, CD_HOST_ISA_AVX512};
-    int variants = 0;
     for (int v = 0; v < 2; v++) {
         setenv("CAGEDEFORM_HOST_BIND_ISA", isas[v], 1);
         const int supported = cd_host_bind_isa() == ids[v];
@@ -178,7 +181,7 @@ static void check_cage(test_mesh c, const char *name)
         }
         variants++;
         double e[KIND_COUNT], unity, linear;
-        compare(b, bref, &c, p, kind, n, e, &unity, &linear);
+        compare(b, bref, &c, scale, p, kind, n, e, &unity, &linear);
         fprintf(stderr, "    [host bind %s] %s (%d points): |w - w_double| host / opencl:", hlog.isa, name, n);
         for (int k = 0; k < KIND_COUNT; k++) fprintf(stderr, " %s %.2g / %.2g;", kind_names[k], e[k], eo[k]);
         fprintf(stderr, " |sum w - 1| %.2g; |sum w v - x|/diag %.2g; careful pairs %lld / %lld\n", unity, linear,
@@ -207,13 +210,30 @@ out:
     cd_context_destroy(host);
     cd_context_destroy(ocl);
     geom_free(&c);
+    return variants;
 }
 
-static void test_host_bind_icosphere(void) { check_cage(geom_icosphere(2), "icosphere(2)"); }
+static void test_host_bind_icosphere(void) { check_cage(geom_icosphere(2), "icosphere(2)", 1); }
+
+/* Huge and tiny cages: the kernels work in coordinates scaled to the cage
+ * (cd_cage_geometry.kernel_scale), so float squares such as det^2 ~ size^6
+ * neither overflow (they did from sizes of ~1e7 on: the elevation test
+ * failed and far weights were off by 0.03-0.13) nor underflow; every
+ * variant runs and agrees as at unit scale. */
+static void test_host_bind_cage_scale(void)
+{
+    const int unit = check_cage(geom_icosphere(1), "icosphere(1)", 1);
+    const double scales[3] = {1.5e8, 3e15, 2e-12};
+    const char *names[3] = {"icosphere(1) x 1.5e8", "icosphere(1) x 3e15", "icosphere(1) x 2e-12"};
+    for (int i = 0; i < 3; i++) {
+        const int ran = check_cage(geom_icosphere(1), names[i], scales[i]);
+        if (unit > 0) CHECK(ran == unit);
+    }
+}
 static void test_host_bind_cube(void)
 {
     test_mesh cube = geom_cube();
-    check_cage(geom_subdivide(cube, 2), "cube/4");
+    check_cage(geom_subdivide(cube, 2), "cube/4", 1);
     geom_free(&cube);
 }
 
@@ -263,7 +283,7 @@ static test_mesh scrambled(test_mesh c)
     }
     return c;
 }
-static void test_host_bind_scrambled(void) { check_cage(scrambled(geom_icosphere(3)), "icosphere(3) scrambled"); }
+static void test_host_bind_scrambled(void) { check_cage(scrambled(geom_icosphere(3)), "icosphere(3) scrambled", 1); }
 
 /* Plan records of triangles with corners v (nt triangles; vertex i at
  * (i, i^2, 1)): each chunk's vertex and edge records in distinct slots of
@@ -378,6 +398,7 @@ void register_host_bind_tests(void)
 {
     test_register("host_bind/icosphere_matches_opencl_and_double", test_host_bind_icosphere);
     test_register("host_bind/cube_matches_opencl_and_double", test_host_bind_cube);
+    test_register("host_bind/huge_and_tiny_cages_match_opencl", test_host_bind_cage_scale);
     test_register("host_bind/isa_none_runs_opencl", test_host_bind_none);
     test_register("host_bind/scrambled_cage_matches_opencl", test_host_bind_scrambled);
     test_register("host_bind/plan_shares_edges_within_chunks", test_host_bind_plan);

@@ -21,6 +21,7 @@
 #endif
 #include <errno.h>
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -103,7 +104,11 @@ void cd_binding_emit_rows(const cd_binding *b, cd_bind_sink *s, void *rows)
         const int64_t first = t * CD_TILE;
         const int lanes = b->point_count - first < CD_TILE ? (int)(b->point_count - first) : CD_TILE;
         const size_t tile = (size_t)t * (size_t)m * CD_TILE, bytes = (size_t)lanes * (size_t)m * ws;
-        void *in_place = cd_bind_reserve(s, bytes); /* the writer's buffer, when it has room: no copy */
+        /* the writer's buffer, when it has room and the rows land aligned
+         * for their type there (the head before them may be 4 mod 8 bytes
+         * long; a caller's serialisation buffer may have any alignment) */
+        void *in_place = cd_bind_reserve(s, bytes);
+        if ((uintptr_t)in_place % ws) in_place = NULL;
         void *out = in_place ? in_place : rows;
         if (ws == 4) untile_float((const float *)b->weights + tile, m, lanes, out);
         else untile_double((const double *)b->weights + tile, m, lanes, out);

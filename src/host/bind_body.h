@@ -3,7 +3,7 @@
  *   VF, VM (float vector, lane mask), LANES, NAME(x) (the variant's names),
  *   B(p) (broadcast *p), C(k) (constant), LOAD, STORE, ADD, SUB, MUL,
  *   FMADD(a,b,c) = a*b+c, FMSUB(a,b,c) = a*b-c, FNMADD(a,b,c) = c-a*b, MIN, MAX, ABS,
- *   DIV, SQRT, RSQRT, RCP (approximations of at least 11 bits), LT, GT, EQ, NLT_INF (not
+ *   DIV, SQRT, RSQRT (an approximation of at least 11 bits), LT, GT, EQ, NLT_INF (not
  *   below +inf: NaN or inf), MOR, BLEND(m, f, t) (t where m), BITS(m) (lane l -> bit l),
  *   XOR (bitwise), ANDNOT_MASK(a, b) (lanes of b not in a).
  * It is kernels/mvc.cl's mvc_bind, pair for pair: the same formula (mean
@@ -35,7 +35,7 @@ ATTR static inline VF NAME(angle_exact)(VF s, VF d)
 }
 
 /* Slot rows (CD_TILE lanes each): a vertex's a = p - x (3) and |a|^2; an
- * edge's c = a x e (3) and theta / |c|; and the rows and masks of an edge
+ * edge's c = a x e (3) and theta / |c|; and the rows of an edge
  * while its angle is worked out (a group of EDGE_GROUP edges at a time). */
 #ifndef CD_BIND_BODY_ONCE /* the ISA-independent part, once per file */
 #define CD_BIND_BODY_ONCE
@@ -107,8 +107,10 @@ ATTR static inline unsigned NAME(edge_geometry)(const cd_host_edge *E, float *re
 }
 
 /* Step 2 of theta / |c| for theta = atan2(|c|, d), reduced to atan(lo /
- * hi) with lo = min(|c|, |d|), hi = max(|c|, |d|) <= 1e18 (the dispatch
- * keeps coordinates below 1e9): y = 1/hi by rsqrt of hi^2 >= FLT_MIN and a
+ * hi) with lo = min(|c|, |d|), hi = max(|c|, |d|): d^2 and |c|^2 stay below
+ * 2e38 < FLT_MAX while coordinates stay below the dispatch's 1e9
+ * (CD_HOST_BIND_MAX_COORDINATE; these squares are what bound it); y = 1/hi
+ * by rsqrt of hi^2 >= FLT_MIN and a
  * Newton step, z = (lo / hi)^2 = lo^2 y^2.  Squares only: |c| itself is not
  * needed (one reciprocal square root an edge instead of a square root and a
  * division).  The steps are separate loops over a group of edges so that
@@ -276,18 +278,19 @@ ATTR static void NAME(triangle_pass)(const cd_host_bind_job *job, host_pairs *li
 /* One tile of CD_TILE points against every triangle, chunk by chunk: the
  * tile's weight row (vertex_count x CD_TILE floats) zeroed and accumulated,
  * hard pairs appended to the thread's list (per point in triangle order, as
- * the kernel lists them within a tile). */
-ATTR static void NAME(bind_tile)(const cd_host_bind_job *job, int64_t tile, host_pairs *list)
+ * the kernel lists them within a tile).  slots: the thread's
+ * CD_BIND_SLOTS x CD_BIND_SLOT_ROWS rows (96 KB, 64-byte aligned: on the
+ * heap, as the caller's thread may have a small stack). */
+ATTR static void NAME(bind_tile)(const cd_host_bind_job *job, int64_t tile, host_pairs *list, float *slots)
 {
     const cd_host_bind_plan *plan = job->plan;
     float *restrict w = job->weights + (size_t)tile * (size_t)job->vertex_count * CD_TILE;
     memset(w, 0, sizeof(float) * (size_t)job->vertex_count * CD_TILE);
     const float *pt = job->points + (size_t)tile * 3 * CD_TILE;
-    float slots[CD_BIND_SLOTS * CD_BIND_SLOT_ROWS][CD_TILE] __attribute__((aligned(64)));
     for (int32_t c = 0; c < plan->chunk_count; c++) {
-        NAME(vertex_pass)(plan, plan->chunk_vertex[c], plan->chunk_vertex[c + 1], pt, &slots[0][0]);
-        NAME(edge_pass)(plan, plan->chunk_edge[c], plan->chunk_edge[c + 1], &slots[0][0]);
-        NAME(triangle_pass)(job, list, tile, plan->chunk_tri[c], plan->chunk_tri[c + 1], &slots[0][0], w);
+        NAME(vertex_pass)(plan, plan->chunk_vertex[c], plan->chunk_vertex[c + 1], pt, slots);
+        NAME(edge_pass)(plan, plan->chunk_edge[c], plan->chunk_edge[c + 1], slots);
+        NAME(triangle_pass)(job, list, tile, plan->chunk_tri[c], plan->chunk_tri[c + 1], slots, w);
     }
 }
 

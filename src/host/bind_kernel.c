@@ -1,12 +1,12 @@
 /* The MVC bind on the host for CPU devices: kernels/mvc.cl's mvc_bind and
  * mvc_normalize hand-written with vector intrinsics (bind_body.h), all live
- * values in registers, reciprocal square roots and reciprocals with a
- * Newton step instead of PoCL's 7 divisions and 3 square roots per pair.
+ * values in registers, one reciprocal square root an edge and one division
+ * a triangle instead of PoCL's 7 divisions and 3 square roots per pair.
  * Variants chosen at run time: AVX-512F (16 lanes, one tile at a time) and
  * AVX2 + FMA (8 lanes, half a tile); without them the OpenCL kernel runs.
  * Tiles are shared out over cd_host_parallel's threads; a tile's weight row
- * stays in L2 while it is accumulated and, if none of its pairs is hard,
- * normalised right away (the row is still in cache). */
+ * stays in L2 while it is accumulated, its hard pairs take the careful path
+ * (job->careful) and it is normalised right away (the row still in cache). */
 #include "host/host.h"
 #include "host/bind_plan.h"
 #include <stdlib.h>
@@ -94,7 +94,6 @@ static inline __attribute__((always_inline)) void normalize_lanes(const float *s
 #define DIV _mm256_div_ps
 #define SQRT _mm256_sqrt_ps
 #define RSQRT _mm256_rsqrt_ps
-#define RCP _mm256_rcp_ps
 #define FMADD _mm256_fmadd_ps
 #define FMSUB _mm256_fmsub_ps
 #define FNMADD _mm256_fnmadd_ps
@@ -138,7 +137,6 @@ static inline __attribute__((always_inline)) void normalize_lanes(const float *s
 #define DIV _mm512_div_ps
 #define SQRT _mm512_sqrt_ps
 #define RSQRT _mm512_rsqrt14_ps
-#define RCP _mm512_rcp14_ps
 #define FMADD _mm512_fmadd_ps
 #define FMSUB _mm512_fmsub_ps
 #define FNMADD _mm512_fnmadd_ps
@@ -224,16 +222,19 @@ typedef struct {
     int64_t first, count, grab;                /* grab: tiles a thread takes at a time */
     int64_t next __attribute__((aligned(64))); /* the first tile no thread has taken yet */
     host_pairs lists[64];
+    float *slots[64]; /* each thread's slot rows (bind_body.h) */
 } bind_run;
 
-static void bind_tile(bind_run *r, int64_t tile, host_pairs *list)
+static void bind_tile(bind_run *r, int64_t tile, host_pairs *list, float *slots)
 {
     const cd_host_bind_job *job = r->job;
     const size_t first_pair = list->count;
     list->tile_hard = 0;
 #ifdef HAVE_X86_VARIANTS
-    if (r->isa == CD_HOST_ISA_AVX512) bind_tile_avx512(job, tile, list);
-    else bind_tile_avx2(job, tile, list);
+    if (r->isa == CD_HOST_ISA_AVX512) bind_tile_avx512(job, tile, list, slots);
+    else bind_tile_avx2(job, tile, list, slots);
+#else
+    (void)slots;
 #endif
     int any = list->tile_hard > 0;
     for (int l = 0; l < CD_TILE && !any; l++) any = job->flags[tile * CD_TILE + l] != 0;
@@ -248,11 +249,11 @@ static void bind_tile(bind_run *r, int64_t tile, host_pairs *list)
     if (!job->careful) return; /* the caller's */
     const double started = cd_now();
     job->careful(job->careful_arg, tile, list->pairs + first_pair, list->count - first_pair);
+    list->careful_seconds += cd_now() - started;
     list->careful_pairs += (int64_t)(list->count - first_pair);
     list->count = first_pair; /* done with: the list holds one tile's at a time */
     cd_host_normalize_tile(r->isa, w, job->vertex_count, job->flags + tile * CD_TILE, final_flags);
     job->tile_done[tile] = 1;
-    list->careful_seconds += cd_now() - started;
 }
 
 /* One thread: runs of tiles taken from a shared counter, so a thread
@@ -266,7 +267,8 @@ static void bind_worker(void *arg, int index, int thread)
     for (;;) {
         const int64_t i = __atomic_fetch_add(&r->next, r->grab, __ATOMIC_RELAXED);
         if (i >= r->count) break;
-        for (int64_t k = i; k < i + r->grab && k < r->count; k++) bind_tile(r, r->first + k, &r->lists[thread]);
+        for (int64_t k = i; k < i + r->grab && k < r->count; k++)
+            bind_tile(r, r->first + k, &r->lists[thread], r->slots[thread]);
     }
 }
 
@@ -280,15 +282,19 @@ int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t fir
     r->isa = isa;
     r->first = first;
     r->count = count;
-    /* about 4096 triangle-tiles a take: one atomic on a shared line per few
-     * microseconds of work, even for small cages */
+    /* about 4096 triangle-tiles a take (at most 16 tiles): one atomic on a
+     * shared line per few microseconds of work, even for small cages */
     const int64_t tris = job->plan->chunk_tri[job->plan->chunk_count];
     r->grab = tris >= 4096 ? 1 : tris > 256 ? 4096 / tris : 16;
     const int threads = cd_host_threads(), used = count < threads ? (int)count : threads;
-    cd_host_parallel(used, bind_worker, r);
     int failed = 0;
+    for (int t = 0; t < used && !failed; t++)
+        failed = posix_memalign((void **)&r->slots[t], 64,
+                                sizeof(float) * CD_BIND_SLOTS * CD_BIND_SLOT_ROWS * CD_TILE) != 0;
+    if (!failed) cd_host_parallel(used, bind_worker, r);
     for (int t = 0; t < 64; t++) {
         host_pairs *l = &r->lists[t];
+        free(r->slots[t]);
         stats->careful_pairs += l->careful_pairs;
         stats->careful_seconds += l->careful_seconds / (used > 0 ? used : 1);
         if (l->count && !failed) {

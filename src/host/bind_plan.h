@@ -2,8 +2,8 @@
  * chunks, each chunk with the vertex and edge records its first passes
  * compute into slots that its triangles read, so that a vertex's a = p - x
  * and |a|^2 are computed once for all its edges and triangles, and each
- * edge's angle (the costly part of a pair: a reciprocal square root, a
- * reciprocal and an arctangent) once for both triangles that share it. */
+ * edge's angle (the costly part of a pair: a reciprocal square root and an
+ * arctangent polynomial) once for both triangles that share it. */
 #ifndef CD_HOST_BIND_PLAN_H
 #define CD_HOST_BIND_PLAN_H
 #include <stdint.h>

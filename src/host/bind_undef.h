@@ -14,7 +14,6 @@
 #undef DIV
 #undef SQRT
 #undef RSQRT
-#undef RCP
 #undef FMADD
 #undef FMSUB
 #undef FNMADD

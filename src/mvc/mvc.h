@@ -17,9 +17,14 @@ typedef struct cd_tri_geom {
 typedef struct cd_cage_geometry {
     int32_t vertex_count, triangle_count;
     cd_tri_geom *tris;
-    double snap;      /* distance below which a point is on the surface */
-    double near;      /* distance below which a point is "extremely close" (warned about) */
-    double center[3]; /* bounding-box centre: float evaluators work relative to it */
+    double snap;         /* distance below which a point is on the surface */
+    double near;         /* distance below which a point is "extremely close" (warned about) */
+    double center[3];    /* bounding-box centre: float evaluators work relative to it */
+    double kernel_scale; /* 2^-k, the diagonal times it in [1, 2): the bind kernels' coordinates
+                            (relative to center) are scaled by it, exactly, so that their float
+                            squares (det^2 ~ size^6 in the elevation test) neither overflow nor
+                            underflow for any cage size; their unnormalised weights then come
+                            out divided by it (normalised ones are the same) */
 } cd_cage_geometry;
 
 cd_status cd_geometry_build(cd_context *ctx, const double *vertices, int32_t vertex_count, const int32_t *triangles,

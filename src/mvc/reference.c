@@ -70,6 +70,7 @@ cd_status cd_geometry_build(cd_context *ctx, const double *vertices, int32_t ver
     out->snap = CD_SNAP_RELATIVE * diag;
     out->near = CD_NEAR_RELATIVE * diag;
     for (int j = 0; j < 3; j++) out->center[j] = vertex_count > 0 ? 0.5 * (lo[j] + hi[j]) : 0;
+    out->kernel_scale = diag > 0 && isfinite(diag) ? ldexp(1.0, -ilogb(diag)) : 1.0;
     return CD_OK;
 }
 

@@ -68,7 +68,8 @@ static cd_status prepare_inputs(bind_job *j)
     const int32_t nt = j->g->triangle_count;
     j->tiles = j->b->tile_count;
     j->npad = j->tiles * CD_TILE;
-    j->pts = cd_cl_pack_points(j->b->rest_points, j->b->point_count, j->tiles, j->dbl, j->g->center);
+    j->pts = cd_cl_pack_points(j->b->rest_points, j->b->point_count, j->tiles, j->dbl, j->g->center,
+                               j->g->kernel_scale);
     j->tris = cd_cl_pack_triangles(j->g, j->dbl, j->dbl ? CD_HARD_ELEVATION_DOUBLE : CD_HARD_ELEVATION_FLOAT);
     j->flags = cd_calloc_array((size_t)j->npad, sizeof *j->flags);
     j->tri_vertices = cd_malloc_array((size_t)nt * 3, sizeof *j->tri_vertices);
@@ -192,7 +193,8 @@ static void careful_pair(bind_job *j, const hard_pair *h)
         j->flags[p] = 1;
         return;
     }
-    for (int k = 0; k < 3; k++) add_weight(b, p, g->tris[h->tri].v[k], w[k]);
+    /* the kernel's unnormalised weights are in its scaled units (1/length) */
+    for (int k = 0; k < 3; k++) add_weight(b, p, g->tris[h->tri].v[k], w[k] / g->kernel_scale);
 }
 
 /* A point flagged by the bind (on the cage, or its list overflowed)
@@ -292,7 +294,8 @@ done:
 }
 
 /* The host kernel chunk by chunk (progress and cancellation on the calling
- * thread between chunks), collecting the hard pairs. */
+ * thread between chunks), the careful path tile by tile inside it
+ * (careful_tile). */
 static cd_status run_host_chunks(bind_job *j)
 {
     cd_host_bind_plan *plan = cd_host_bind_plan_create(j->tris, j->tri_vertices, j->g->triangle_count);
@@ -305,7 +308,7 @@ static cd_status run_host_chunks(bind_job *j)
     for (int64_t first = 0; first < j->tiles && status == CD_OK; first += j->chunk) {
         const int64_t count = first + j->chunk <= j->tiles ? j->chunk : j->tiles - first;
         if (cd_host_bind_tiles(&hj, j->host_isa, first, count, &j->all_hard, &j->all_count, &j->all_cap, &stats))
-            status = cd_fail_alloc(j->ctx, "the careful pairs", j->all_count + 1, sizeof *j->all_hard);
+            status = cd_fail(j->ctx, CD_ERR_MEMORY, "out of memory for the host bind's working rows (96 KB a thread)");
         else if (cd_report_progress(j->ctx, "bind", (double)(first + count) / (double)j->tiles))
             status = cd_fail(j->ctx, CD_ERR_CANCELLED, "bind cancelled");
     }
@@ -315,8 +318,9 @@ static cd_status run_host_chunks(bind_job *j)
     return status;
 }
 
-/* mvc_normalize on the host for the tiles the host kernel left (those with
- * hard pairs), on every core; the others' flags from the kernel. */
+/* mvc_normalize on the host for the tiles the host kernel left (none since
+ * it runs the careful path itself: kept for a kernel that leaves some), on
+ * every core; the others' flags from the kernel. */
 static void normalize_tile_job(void *arg, int index, int thread)
 {
     bind_job *j = arg;

@@ -90,7 +90,7 @@ struct cd_cage_geometry;
 /* Work-group size for the per-tile kernels (NULL: the device chooses). */
 const size_t *cd_cl_group_size(const struct cd_cl_state *cl);
 /* Tiles of CD_TILE points, x[] y[] z[] relative to center; padding repeats the last point. */
-void *cd_cl_pack_points(const double *pts, int64_t n, int64_t tiles, int dbl, const double center[3]);
+void *cd_cl_pack_points(const double *pts, int64_t n, int64_t tiles, int dbl, const double center[3], double scale);
 void *cd_cl_pack_triangles(const struct cd_cage_geometry *g, int dbl, double tau);
 /* A cl_int result under the library's cleanup convention (CD_TRY,
  * internal.h): anything but CL_SUCCESS sets status to CD_ERR_DEVICE with a
