@@ -37,14 +37,17 @@ static cd_context *make_context(cd_backend backend, cd_precision precision, uint
 }
 
 /* Points inside and outside (winding numbers), on cage vertices (careful
- * path), a count that is not a multiple of 16; model triangles. */
+ * path), a count that is not a multiple of 16; an odd count of model
+ * triangles (the weight rows then start 4 mod 8 bytes into the file: double
+ * rows are not written in place there); a serialisation into a buffer at an
+ * odd address holds the same bytes. */
 static void same_bytes_case(cd_backend backend, cd_precision precision)
 {
     cd_context *ctx = make_context(backend, precision, 200000), *dense_ctx = make_context(backend, precision, 0);
     test_mesh m = geom_icosphere(2);
     cd_cage *cage = NULL;
     CHECK(cd_cage_create(ctx, m.v, m.nv, m.t, m.nt, &cage, NULL) == CD_OK);
-    const int n = 3001, f = 500;
+    const int n = 3001, f = 501;
     unsigned seed = 11;
     double *p = malloc(sizeof(double) * 3 * (size_t)n);
     for (int i = 0; i < 3 * n; i++) p[i] = geom_random(&seed, -1.2, 1.2);
@@ -65,6 +68,11 @@ static void same_bytes_case(cd_backend backend, cd_precision precision)
     long a_size = 0, b_size = 0;
     unsigned char *a = read_file(dense, &a_size), *s = read_file(streamed, &b_size);
     CHECK(a && s && a_size == b_size && a_size > 64 && !memcmp(a, s, (size_t)a_size));
+    unsigned char *odd = malloc((size_t)a_size + 1);
+    CHECK(odd && cd_binding_serialized_size(b) == (uint64_t)a_size);
+    CHECK(odd && cd_binding_serialize(ctx, b, odd + 1, (size_t)a_size) == CD_OK);
+    CHECK(odd && a && !memcmp(odd + 1, a, (size_t)a_size));
+    free(odd);
     CHECK(rep.file_bytes == (uint64_t)a_size && rep.tile_points > 0 && rep.tile_points < n);
     int64_t outside = -1, winding = -1;
     CHECK(cd_binding_outside(ctx, b, &outside, &winding, NULL, 0) == CD_OK);

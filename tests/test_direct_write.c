@@ -32,18 +32,25 @@ static int file_holds(const char *path, long offset, const unsigned char *want, 
     return ok;
 }
 
-/* A pattern in pieces of awkward sizes (1 byte, a block and one, more than a buffer). */
+/* A pattern in pieces of awkward sizes (1 byte, a block and one, more than
+ * a buffer), every other piece written in place (cd_direct_reserve and
+ * commit) where the buffer has room for it, else put: both paths and the
+ * fallback where a piece would straddle the buffer's end (8 MB). */
 static size_t put_pattern(cd_direct_writer *w, unsigned char *data, size_t total)
 {
-    static const size_t pieces[] = {1, 4097, 3, 8u << 20, 12345, (8u << 20) + 7};
+    static const size_t pieces[] = {1, 4097, 3, 8u << 20, 12345, (8u << 20) + 7, 5000000};
     unsigned seed = 7;
     for (size_t i = 0; i < total; i++) data[i] = (unsigned char)(geom_random(&seed, 0, 256));
-    size_t at = 0;
-    for (int k = 0; at < total; k = (k + 1) % 6) {
+    size_t at = 0, in_place = 0, refused = 0;
+    for (int k = 0; at < total; k = (k + 1) % 7) {
         size_t n = pieces[k] < total - at ? pieces[k] : total - at;
-        cd_direct_put(w, data + at, n);
+        void *room = k % 2 ? cd_direct_reserve(w, n) : NULL;
+        if (room) memcpy(room, data + at, n), cd_direct_commit(w, n), in_place++;
+        else cd_direct_put(w, data + at, n), refused += k % 2;
         at += n;
     }
+    CHECK(in_place > 0 && (total < ((size_t)8 << 20) || refused > 0));
+    CHECK(cd_direct_reserve(w, ((size_t)8 << 20) + 1) == NULL); /* more than a buffer never fits */
     return at;
 }
 

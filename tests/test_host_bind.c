@@ -324,6 +324,8 @@ static int64_t check_plan(const int32_t *v, int32_t nt)
         const int32_t e0 = plan->chunk_edge[c], e1 = plan->chunk_edge[c + 1];
         CHECK(v1 - v0 >= 0 && v1 - v0 <= CD_BIND_VERTEX_SLOTS && e1 - e0 >= 0 && e1 - e0 <= CD_BIND_EDGE_SLOTS);
         for (int32_t i = v0; i < v1; i++) {
+            for (int32_t k = v0; k < i; k++) /* one record per cage vertex (at (i, i^2, 1)) and chunk */
+                CHECK(memcmp(plan->vertices[k].p, plan->vertices[i].p, 3 * sizeof(float)) != 0);
             const int slot = slot_of(plan->vertices[i].slot, 0, CD_BIND_VERTEX_SLOTS);
             if (slot < 0) continue;
             CHECK(holder[slot] < v0); /* one record per slot and chunk */

@@ -40,8 +40,10 @@ const char *cd_host_isa_name(cd_host_isa isa);
 typedef struct {
     int32_t point, tri;
 } cd_hard_pair;
-/* Coordinates (relative to the cage centre) up to which the host kernel's
- * reciprocals stay in range; larger cages take the OpenCL kernel. */
+/* Coordinates (relative to the cage centre, times kernel_scale: the cage
+ * itself within about [-1, 1]) up to which the host kernel's squares (d^2,
+ * |c|^2 < 2e38) stay finite: points farther than ~1e9 cage sizes away take
+ * the OpenCL kernel. */
 #define CD_HOST_BIND_MAX_COORDINATE 1e9
 /* The cage as the host kernel reads it (bind_plan.h): built once per bind. */
 typedef struct cd_host_bind_plan cd_host_bind_plan;
