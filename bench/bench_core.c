@@ -358,7 +358,9 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
            bench_pct(gflops, fma_limit), fma_limit, lim.fma_gflops);
     printf("; max error %.2g\n", e_batch);
 
-    /* ---- end to end: solve the cage from the handles, deform the model */
+    /* ---- end to end: solve the cage from the handles, deform the model
+     * (after warm-up frames: the batch above evicted the frame's data) */
+    bench_warm_frames(ocl, b, cages, out);
     for (int f = 0; f < R.e2e; f++) {
         t0 = bench_now();
         bench_frame_targets(cv, handles, h, 100 + f, c.diag, targets);
