@@ -75,8 +75,9 @@ for how in flag env; do
         grep -qE "^ +$row +[0-9]+\.[0-9]{3}" "$T/table.err" || { bad "$how: table row '$row' missing"; continue; }
         ok
     done
+    # five values printed to the millisecond: their rounding alone is up to 2.5 ms
     awk '/^  bind /{b=$2} /^    (prepare|kernel|careful|normalize) /{s+=$2}
-         END {d = b - s; if (d < 0) d = -d; exit !(b > 0 && d <= 0.002)}' "$T/table.err" && ok ||
+         END {d = b - s; if (d < 0) d = -d; exit !(b > 0 && d <= 0.0026)}' "$T/table.err" && ok ||
         bad "$how: the bind's rows do not add up: $(grep -E '^ +(bind|prepare|kernel|careful|normalize) ' \
             "$T/table.err")"
 done
