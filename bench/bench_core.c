@@ -117,6 +117,7 @@ static interp_result measure_interpolation(const bench_case *c, int reps, bench_
     r.read_curve = lim.ok ? bench_read_limit_at(&lim, r.moved_mb) : 0;
     r.read_limit = fmax(fmax(read_now, read_after), r.read_curve); /* the best seen: others only lower it */
     const int dram = 1e6 * r.moved_mb > bench_dram_bytes();
+    const double dram_limit = dram ? fmax(lim.read_gbs, r.read_limit) : lim.read_gbs; /* as in json_interpolation */
     printf("   interpolation (%s cage): %.3f ms (%.3f-%.3f), %.2f G weights/s, %.1f GB/s moved (%.0f MB of weights + "
            "%.0f MB of rest points + %.0f MB of output = %.0f MB a frame; the weights alone %.1f GB/s)",
            c->deformed ? "published deformed" : "solved", 1e3 * r.interp.median, 1e3 * r.interp.min, 1e3 * r.interp.max,
@@ -125,7 +126,7 @@ static interp_result measure_interpolation(const bench_case *c, int reps, bench_
     printf(" = %s of the read bandwidth for this size measured around it or at the start of the run, the better (%.1f "
            "GB/s; at the start %.1f GB/s; %s of %.1f GB/s from DRAM)",
            bench_pct(r.gbs, r.read_limit), r.read_limit, r.read_curve,
-           dram ? bench_pct(r.gbs, lim.read_gbs) : "in cache: not limited by", lim.read_gbs);
+           dram ? bench_pct(r.gbs, dram_limit) : "in cache: not limited by", dram_limit);
     printf("; reference %.1f ms (%.1fx); max error %.2g (sample vs double bind %.2g)\n", 1e3 * r.tref,
            r.tref / r.interp.median, r.e_interp, r.e_sample);
     return r;
@@ -150,10 +151,13 @@ static void json_interpolation(FILE *js, const interp_result *r, int64_t n, int3
             r->read_curve, 1e3 * r->tref, r->tref / med, r->e_interp, r->e_sample, published ? "published" : "solved");
     bench_json_fraction(js, "fraction_of_read_bandwidth", r->gbs, r->read_limit);
     /* the DRAM bandwidth limits only what does not fit in the caches (a few
-     * MB read from the last-level cache go faster) */
+     * MB read from the last-level cache go faster); for such a frame the
+     * probes around it measured DRAM too: the best of them and the run's
+     * start (the bandwidth of this shared machine moves by a few % between
+     * the two, which had flagged a frame at 101% of the start's figure) */
     if (1e6 * r->moved_mb > bench_dram_bytes()) {
         fprintf(js, ", ");
-        bench_json_fraction(js, "fraction_of_dram_bandwidth", r->gbs, lim.read_gbs);
+        bench_json_fraction(js, "fraction_of_dram_bandwidth", r->gbs, fmax(lim.read_gbs, r->read_limit));
     }
     fprintf(js, "},\n");
 }
