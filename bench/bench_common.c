@@ -517,18 +517,20 @@ const char *bench_pct(double value, double limit)
     static int at;
     char *s = ring[at++ % 8];
     if (!(limit > 0) || !(value >= 0)) snprintf(s, 64, "?%%");
-    else if (value > limit) snprintf(s, 64, "ABOVE THE LIMIT (%.0f%%: bench defect)", 100 * value / limit);
+    else if (value > limit * (1 + BENCH_LIMIT_NOISE))
+        snprintf(s, 64, "ABOVE THE LIMIT (%.0f%%: bench defect)", 100 * value / limit);
+    else if (value > limit) snprintf(s, 64, "100%% (at the limit, within its noise)");
     else snprintf(s, 64, "%.0f%%", 100 * value / limit);
     return s;
 }
 
 void bench_json_fraction(FILE *js, const char *key, double value, double limit)
 {
-    if (limit > 0 && value > limit) {
+    if (limit > 0 && value > limit * (1 + BENCH_LIMIT_NOISE)) {
         printf("BENCH DEFECT: %s = %.3f: a figure above its measured limit\n", key, value / limit);
         bench_defects++;
         fprintf(js, "\"%s\": null", key);
-    } else fprintf(js, "\"%s\": %.4f", key, limit > 0 ? value / limit : 0);
+    } else fprintf(js, "\"%s\": %.4f", key, limit > 0 ? fmin(value / limit, 1.0) : 0);
 }
 
 void bench_json_stats(FILE *js, const char *key, bstats s, double scale)

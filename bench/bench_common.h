@@ -223,6 +223,11 @@ double bench_limit_now(char kind, int threads, double bytes);
 /* Figures above their limit: the limit was measured wrong (or the figure's
  * FLOP or byte count is), a defect of the benchmark, not a result. */
 extern int bench_defects; /* figures above their limit so far */
+/* A figure up to this much above its measured limit is at the limit
+ * (fraction 1): the limit probes' own spread between runs here (best
+ * against median of their trials: read bandwidth 3%, FMA peak 2%); more
+ * is a bench defect.  Seen: a DRAM-bound frame at 100.2% and 101.5%. */
+#define BENCH_LIMIT_NOISE 0.02
 
 /* "NN%" of the limit, or a defect notice when the figure is above it. */
 const char *bench_pct(double value, double limit);

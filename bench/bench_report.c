@@ -254,8 +254,9 @@ int main(int argc, char **argv)
             bench_json_text(lmax, "os"));
         out("OpenCL: %s; device %s.  \n", bench_json_text(lmax, "opencl_platform"),
             bench_json_text(lmax, "opencl_device"));
-        out("Limit probes: %s, all %s threads, best of several trials.  \n", bench_json_text(lmax, "isa"),
-            bench_grouped(bench_json_num(lmax, "threads")));
+        out("Limit probes: %s, all %s threads, best of several trials; a figure up to %.0f%% above its limit (the "
+            "probes' own spread between runs) counts as at it, 100%%; more is a bench defect.  \n",
+            bench_json_text(lmax, "isa"), 100 * BENCH_LIMIT_NOISE, bench_grouped(bench_json_num(lmax, "threads")));
         out("Built with %s (-O3 -march=native)%s%s; %s.\n\n", bench_json_text(lmax, "compiler"), run ? ", commit " : "",
             run ? bench_json_text(run, "commit") : "", run ? bench_json_text(run, "data") : "");
     }
