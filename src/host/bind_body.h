@@ -106,6 +106,13 @@ ATTR static inline unsigned NAME(edge_geometry)(const cd_host_edge *E, float *re
     return tiny;
 }
 
+/* 1/sqrt(x) for normal x: the approximation and one Newton step (~2 ulp). */
+ATTR static inline VF NAME(rsqrt_refined)(VF x)
+{
+    const VF y = RSQRT(x);
+    return MUL(MUL(C(0.5f), y), FNMADD(MUL(x, y), y, C(3.0f)));
+}
+
 /* Step 2 of theta / |c| for theta = atan2(|c|, d), reduced to atan(lo /
  * hi) with lo = min(|c|, |d|), hi = max(|c|, |d|): d^2 and |c|^2 stay below
  * 2e38 < FLT_MAX while coordinates stay below the dispatch's 1e9
@@ -119,8 +126,7 @@ ATTR static inline void NAME(edge_reduce)(float (*restrict X)[CD_TILE], int off)
 {
     const VF s2 = LOAD(X[X_S2] + off), d = LOAD(X[X_D] + off), d2 = MUL(d, d);
     const VF h2 = MAX(d2, s2), l2 = MIN(d2, s2);
-    VF y = RSQRT(h2);
-    y = MUL(MUL(C(0.5f), y), FNMADD(MUL(h2, y), y, C(3.0f)));
+    const VF y = NAME(rsqrt_refined)(h2);
     STORE(X[X_Y] + off, y);
     STORE(X[X_Z] + off, MUL(MUL(l2, y), y));
 }
@@ -143,9 +149,7 @@ ATTR static inline void NAME(edge_finish)(float (*restrict X)[CD_TILE], float *r
     VF q = BLEND(wide, py, MUL(theta_wide, y));
     const VM behind = ANDNOT_MASK(wide, LT(d, C(0.0f)));
     if (__builtin_expect(BITS(behind) != 0, 0)) {
-        VF r = RSQRT(s2);
-        r = MUL(MUL(C(0.5f), r), FNMADD(MUL(s2, r), r, C(3.0f)));
-        q = BLEND(behind, q, FMSUB(C(3.1415926535897931f), r, py));
+        q = BLEND(behind, q, FMSUB(C(3.1415926535897931f), NAME(rsqrt_refined)(s2), py));
     }
     STORE(S + SLOT_Q * CD_TILE + off, q);
 }

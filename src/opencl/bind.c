@@ -257,8 +257,11 @@ static void careful_tile(void *arg, int64_t tile, const cd_hard_pair *pairs, siz
  * host kernel ran it tile by tile already: only the counts). */
 static cd_status careful_on_host(bind_job *j)
 {
-    int any = !j->careful_by_tile && j->all_count > 0;
-    for (int64_t p = 0; p < j->b->point_count && !any && !j->careful_by_tile; p++) any = j->flags[p] != 0;
+    int any = 0;
+    if (!j->careful_by_tile) {
+        any = j->all_count > 0;
+        for (int64_t p = 0; p < j->b->point_count && !any; p++) any = j->flags[p] != 0;
+    }
     if (any) {
         careful_arg a = {j, cd_host_threads()};
         cd_host_parallel(a.slices, careful_slice, &a);
