@@ -243,17 +243,14 @@ static void bind_tile(bind_run *r, int64_t tile, host_pairs *list, float *slots)
     if (!any) { /* no hard pair: normalised now, while the row is in cache */
         static const int32_t none[CD_TILE];
         cd_host_normalize_tile(r->isa, w, job->vertex_count, none, final_flags);
-        job->tile_done[tile] = 1;
         return;
     }
-    if (!job->careful) return; /* the caller's */
     const double started = cd_now();
     job->careful(job->careful_arg, tile, list->pairs + first_pair, list->count - first_pair);
     list->careful_seconds += cd_now() - started;
     list->careful_pairs += (int64_t)(list->count - first_pair);
     list->count = first_pair; /* done with: the list holds one tile's at a time */
     cd_host_normalize_tile(r->isa, w, job->vertex_count, job->flags + tile * CD_TILE, final_flags);
-    job->tile_done[tile] = 1;
 }
 
 /* One thread: runs of tiles taken from a shared counter, so a thread
@@ -272,8 +269,8 @@ static void bind_worker(void *arg, int index, int thread)
     }
 }
 
-int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t first, int64_t count, cd_hard_pair **pairs,
-                       size_t *pair_count, size_t *pair_cap, cd_host_bind_stats *stats)
+int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t first, int64_t count,
+                       cd_host_bind_stats *stats)
 {
     bind_run *r = NULL;
     if (posix_memalign((void **)&r, 64, sizeof *r) != 0) return -1; /* its lines are the threads' own */
@@ -297,16 +294,6 @@ int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t fir
         free(r->slots[t]);
         stats->careful_pairs += l->careful_pairs;
         stats->careful_seconds += l->careful_seconds / (used > 0 ? used : 1);
-        if (l->count && !failed) {
-            if (*pair_count + l->count > *pair_cap) {
-                size_t cap = (*pair_cap + l->count) * 2;
-                cd_hard_pair *grown = realloc(*pairs, cap * sizeof *grown);
-                if (!grown) failed = 1;
-                else *pairs = grown, *pair_cap = cap;
-            }
-            if (!failed) memcpy(*pairs + *pair_count, l->pairs, l->count * sizeof *l->pairs);
-            if (!failed) *pair_count += l->count;
-        }
         free(l->pairs);
     }
     free(r);

@@ -54,31 +54,28 @@ typedef struct {
     const cd_host_bind_plan *plan;
     const float *points; /* cd_cl_pack_points: tiles of x[16] y[16] z[16] */
     int32_t vertex_count;
-    int64_t point_count;      /* hard pairs of padding lanes are not listed */
-    float *weights;           /* the binding's tiled weights */
-    int32_t *flags;           /* set to 1: the point's list ran out of memory, recompute it whole */
-    int32_t *final_flags;     /* mvc_normalize's flags of the tiles normalised in place */
-    unsigned char *tile_done; /* 1: the tile is normalised (final_flags hold its flags) */
+    int64_t point_count;  /* hard pairs of padding lanes are not listed */
+    float *weights;       /* the binding's tiled weights */
+    int32_t *flags;       /* set to 1: the point's list ran out of memory, recompute it whole */
+    int32_t *final_flags; /* mvc_normalize's flags of every tile, normalised in place */
     /* The careful path for a tile's hard pairs (per point in triangle order),
      * run by the thread that bound the tile while its row is in cache; the
-     * tile is then normalised with its flags.  NULL: the pairs are appended
-     * to the caller's list and the tile left to it. */
+     * tile is then normalised with its flags (flags_in of
+     * cd_host_normalize_tile: 2 leaves a point alone). */
     void (*careful)(void *arg, int64_t tile, const cd_hard_pair *pairs, size_t count);
     void *careful_arg;
 } cd_host_bind_job;
 
-/* What cd_host_bind_tiles adds up when the careful path runs tile by tile. */
+/* What cd_host_bind_tiles adds up of the careful path. */
 typedef struct {
     int64_t careful_pairs;
     double careful_seconds; /* summed over the threads and divided by their count */
 } cd_host_bind_stats;
 /* Binds tiles first .. first+count-1 on every thread (weight rows zeroed
- * and filled), the careful path tile by tile where job->careful is set
- * (counted into *stats), else appending the hard pairs to *pairs (grown as
- * needed; per point in triangle order).  Returns non-zero if memory ran
- * out. */
-int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t first, int64_t count, cd_hard_pair **pairs,
-                       size_t *pair_count, size_t *pair_cap, cd_host_bind_stats *stats);
+ * and filled), the careful path and the normalisation tile by tile
+ * (counted into *stats).  Returns non-zero if memory ran out. */
+int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t first, int64_t count,
+                       cd_host_bind_stats *stats);
 /* mvc_normalize on one tile's row (vectorised for isa), the same float arithmetic: flags_in 2 is
  * left alone, otherwise flags_out gets 4 (sum cancels) or the side flag. */
 void cd_host_normalize_tile(cd_host_isa isa, float *w, int32_t m, const int32_t *flags_in, int32_t *flags_out);

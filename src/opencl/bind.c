@@ -35,12 +35,11 @@ typedef struct {
     hard_pair *hard, *all_hard;
     size_t all_count, all_cap;
     char *near_mark;
-    cd_host_isa host_isa;     /* not NONE: the host kernels run (no device objects) */
-    int32_t *final_flags;     /* host: flags of the tiles the host kernel normalised */
-    unsigned char *tile_done; /* host: 1 for those tiles */
-    int careful_by_tile;      /* host: the careful path ran tile by tile (careful_tile) */
-    int64_t careful_pairs;    /* host: the pairs it took (the list holds none) */
-    double careful_seconds;   /* host: its time, summed over the threads and divided by their count */
+    cd_host_isa host_isa;   /* not NONE: the host kernels run (no device objects) */
+    int32_t *final_flags;   /* host: the flags of the host kernel's normalisation (flags keeps
+                                 the careful path's until careful_on_host has read them) */
+    int64_t careful_pairs;  /* host: the pairs it took (the list holds none) */
+    double careful_seconds; /* host: its time, summed over the threads and divided by their count */
     cl_kernel kbind, knorm;
     cl_mem mpts, mtris, mverts, mw, mcount, mhard, mflags;
 } bind_job;
@@ -258,7 +257,7 @@ static void careful_tile(void *arg, int64_t tile, const cd_hard_pair *pairs, siz
 static cd_status careful_on_host(bind_job *j)
 {
     int any = 0;
-    if (!j->careful_by_tile) {
+    if (j->host_isa == CD_HOST_ISA_NONE) {
         any = j->all_count > 0;
         for (int64_t p = 0; p < j->b->point_count && !any; p++) any = j->flags[p] != 0;
     }
@@ -303,14 +302,13 @@ static cd_status run_host_chunks(bind_job *j)
 {
     cd_host_bind_plan *plan = cd_host_bind_plan_create(j->tris, j->tri_vertices, j->g->triangle_count);
     if (!plan) return cd_fail_alloc(j->ctx, "the host bind's plan of the cage", (size_t)j->g->triangle_count, 64);
-    cd_host_bind_job hj = {plan,     j->pts,         j->g->vertex_count, j->b->point_count, j->b->weights,
-                           j->flags, j->final_flags, j->tile_done,       careful_tile,      j};
+    cd_host_bind_job hj = {
+        plan, j->pts, j->g->vertex_count, j->b->point_count, j->b->weights, j->flags, j->final_flags, careful_tile, j};
     cd_host_bind_stats stats = {0, 0};
-    j->careful_by_tile = 1;
     cd_status status = CD_OK;
     for (int64_t first = 0; first < j->tiles && status == CD_OK; first += j->chunk) {
         const int64_t count = first + j->chunk <= j->tiles ? j->chunk : j->tiles - first;
-        if (cd_host_bind_tiles(&hj, j->host_isa, first, count, &j->all_hard, &j->all_count, &j->all_cap, &stats))
+        if (cd_host_bind_tiles(&hj, j->host_isa, first, count, &stats))
             status = cd_fail(j->ctx, CD_ERR_MEMORY, "out of memory for the host bind's working rows (96 KB a thread)");
         else if (cd_report_progress(j->ctx, "bind", (double)(first + count) / (double)j->tiles))
             status = cd_fail(j->ctx, CD_ERR_CANCELLED, "bind cancelled");
@@ -321,25 +319,10 @@ static cd_status run_host_chunks(bind_job *j)
     return status;
 }
 
-/* mvc_normalize on the host for the tiles the host kernel left (none since
- * it runs the careful path itself: kept for a kernel that leaves some), on
- * every core; the others' flags from the kernel. */
-static void normalize_tile_job(void *arg, int index, int thread)
-{
-    bind_job *j = arg;
-    (void)thread;
-    const int64_t tile = index;
-    if (j->tile_done[tile]) {
-        memcpy(j->flags + tile * CD_TILE, j->final_flags + tile * CD_TILE, CD_TILE * sizeof *j->flags);
-        return;
-    }
-    float *w = (float *)j->b->weights + (size_t)tile * (size_t)j->g->vertex_count * CD_TILE;
-    cd_host_normalize_tile(j->host_isa, w, j->g->vertex_count, j->flags + tile * CD_TILE, j->flags + tile * CD_TILE);
-}
-
+/* The host kernel normalised every tile as it bound it: its flags. */
 static cd_status normalize_on_host(bind_job *j)
 {
-    cd_host_parallel((int)j->tiles, normalize_tile_job, j);
+    memcpy(j->flags, j->final_flags, (size_t)j->npad * sizeof *j->flags);
     return CD_OK;
 }
 
@@ -438,7 +421,6 @@ static void release_job(bind_job *j, cd_status status)
     free(j->all_hard);
     free(j->near_mark);
     free(j->final_flags);
-    free(j->tile_done);
 }
 
 /* The kernels: on the device, or the host kernels (host_kernel_isa). */
@@ -454,9 +436,7 @@ static cd_status run_kernels(bind_job *j, cl_program prog)
     cd_log(j->ctx, CD_LOG_INFO, "bind: host kernel (%s) on %d threads", cd_host_isa_name(j->host_isa),
            cd_host_threads());
     j->final_flags = cd_malloc_array((size_t)j->npad, sizeof *j->final_flags);
-    j->tile_done = cd_calloc_array((size_t)j->tiles, 1);
     if (!j->final_flags) return cd_fail_alloc(j->ctx, "the host bind's flags", (size_t)j->npad, sizeof *j->final_flags);
-    if (!j->tile_done) return cd_fail_alloc(j->ctx, "the host bind's tile marks", (size_t)j->tiles, 1);
     return run_host_chunks(j);
 }
 
