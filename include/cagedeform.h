@@ -104,7 +104,11 @@
  *    evaluate, save, serialize, check, queries) may run on the same object
  *    from several threads at once if each thread passes its own context.
  *    cd_version, cd_status_name and cd_list_devices (with a NULL context or
- *    the thread's own) may be called from any thread at any time.
+ *    the thread's own) may be called from any thread at any time.  A context
+ *    keeps worker threads (one fewer than the cores, all signals blocked)
+ *    from its first bind or evaluation that uses them until
+ *    cd_context_destroy; idle, they sleep.  In a child of fork() a context
+ *    made before it still works (on threads started per call).
  */
 #ifndef CAGEDEFORM_H
 #define CAGEDEFORM_H

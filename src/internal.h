@@ -17,8 +17,13 @@ struct cd_cl_state; /* OpenCL device, queue, programs (cl_runtime.c) */
 struct cd_context {
     cd_context_options options;
     char error[CD_ERROR_SIZE];
-    struct cd_cl_state *cl; /* NULL until first OpenCL use */
+    struct cd_cl_state *cl;    /* NULL until first OpenCL use */
+    struct cd_host_pool *pool; /* the host kernels' worker threads, from the first parallel call */
+    int pool_tried;
 };
+/* The context's worker pool (started on the first call; NULL on one core
+ * or where its threads could not be started: calls start their own). */
+struct cd_host_pool *cd_context_pool(cd_context *ctx);
 
 /* Records a message for ctx (may be NULL) and returns status. */
 cd_status cd_fail(cd_context *ctx, cd_status status, const char *fmt, ...) CD_PRINTF(3, 4);

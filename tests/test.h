@@ -52,4 +52,5 @@ void register_timings_tests(void);
 void register_outside_tests(void);
 void register_direct_write_tests(void);
 void register_bindfile_stream_tests(void);
+void register_pool_tests(void);
 #endif

@@ -133,12 +133,12 @@ static void pose_slice(void *arg, int index, int thread)
 /* A pose reads field_count floats and writes 3 values a point: memory bound,
  * so every core helps (the slices are disjoint; each point's sum is the same
  * whichever thread computes it). */
-static void pose_points(const cd_handle_binding *hb, const double *d, double *od, float *of)
+static void pose_points(cd_host_pool *pool, const cd_handle_binding *hb, const double *d, double *od, float *of)
 {
     pose_job job = {hb, d, od, of};
     int64_t slices = (hb->point_count + POSE_SLICE - 1) / POSE_SLICE;
     if (slices < 2 || slices > INT32_MAX) pose_range(hb, d, od, of, 0, hb->point_count);
-    else cd_host_parallel((int)slices, pose_slice, &job);
+    else cd_host_parallel(pool, (int)slices, pose_slice, &job);
 }
 
 static cd_status pose_common(cd_context *ctx, const cd_handle_binding *hb, const int32_t *handles,
@@ -160,7 +160,7 @@ static cd_status pose_common(cd_context *ctx, const cd_handle_binding *hb, const
     double *d = cd_malloc_array(3 * (size_t)hb->handle_count, sizeof(double));
     if (!d) return cd_fail_alloc(ctx, "the target offsets", 3 * (size_t)hb->handle_count, sizeof(double));
     cd_status st = target_offsets(ctx, hb, handles, targets, count, d);
-    if (st == CD_OK) pose_points(hb, d, od, of);
+    if (st == CD_OK) pose_points(cd_context_pool(ctx), hb, d, od, of);
     free(d);
     return st;
 }

@@ -1,5 +1,6 @@
 /* Context: options, last-error message, log and progress callbacks. */
 #include "internal.h"
+#include "host/host.h"
 #include <math.h>
 #include <stddef.h>
 #include <stdio.h>
@@ -85,7 +86,18 @@ void cd_context_destroy(cd_context *ctx)
 {
     if (!ctx) return;
     if (ctx->cl) cd_cl_release(ctx->cl);
+    cd_host_pool_destroy(ctx->pool);
     free(ctx);
+}
+
+cd_host_pool *cd_context_pool(cd_context *ctx)
+{
+    if (!ctx) return NULL;
+    if (!ctx->pool_tried) {
+        ctx->pool_tried = 1;
+        ctx->pool = cd_host_pool_create(cd_host_threads());
+    }
+    return ctx->pool;
 }
 
 const char *cd_last_error(const cd_context *ctx) { return ctx ? ctx->error : "no context"; }

@@ -455,7 +455,7 @@ static int32_t kblock_of(int32_t m, int32_t max)
     return blocks ? (m + blocks - 1) / blocks : 1;
 }
 
-int cd_host_batch(const cd_binding *b, int32_t frames, const double *cages, float *out)
+int cd_host_batch(cd_host_pool *pool, const cd_binding *b, int32_t frames, const double *cages, float *out)
 {
     const batch_isa isa = batch_isa_choice();
     const int cols = isa == ISA_AVX512 ? 12 : COLS;
@@ -483,7 +483,7 @@ int cd_host_batch(const cd_binding *b, int32_t frames, const double *cages, floa
         x.tiles = b->tile_count;
         memcpy(x.scratch, scratch, sizeof scratch);
         const int64_t jobs = (b->tile_count + job512.tiles_per_job - 1) / job512.tiles_per_job;
-        cd_host_parallel(jobs < threads ? (int)jobs : threads, zworker, &x);
+        cd_host_parallel(pool, jobs < threads ? (int)jobs : threads, zworker, &x);
     } else
 #endif
         if (ok) {
@@ -497,7 +497,7 @@ int cd_host_batch(const cd_binding *b, int32_t frames, const double *cages, floa
         x.tiles = b->tile_count;
         memcpy(x.scratch, scratch, sizeof scratch);
         const int64_t jobs = (b->tile_count + TILES_PER_JOB - 1) / TILES_PER_JOB;
-        cd_host_parallel(jobs < threads ? (int)jobs : threads, batch_worker, &x);
+        cd_host_parallel(pool, jobs < threads ? (int)jobs : threads, batch_worker, &x);
     }
     for (int t = 0; t < threads; t++) free(scratch[t]);
     free(packed);

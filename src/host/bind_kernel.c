@@ -288,7 +288,7 @@ int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t fir
     for (int t = 0; t < used && !failed; t++)
         failed = posix_memalign((void **)&r->slots[t], 64,
                                 sizeof(float) * CD_BIND_SLOTS * CD_BIND_SLOT_ROWS * CD_TILE) != 0;
-    if (!failed) cd_host_parallel(used, bind_worker, r);
+    if (!failed) cd_host_parallel(job->pool, used, bind_worker, r);
     for (int t = 0; t < 64; t++) {
         host_pairs *l = &r->lists[t];
         free(r->slots[t]);

@@ -4,6 +4,7 @@
 #ifndef CD_HOST_H
 #define CD_HOST_H
 #include "bind/binding.h"
+#include "host/pool.h"
 #include "opencl/runtime.h"
 
 /* Threads the host kernels use: POCL_MAX_PTHREAD_COUNT when set (the same
@@ -13,20 +14,22 @@ int cd_host_threads(void);
 
 /* Runs fn(arg, index, thread) for index = 0 .. count-1 on up to
  * cd_host_threads() threads (the caller's included; thread = 0 .. threads-1,
- * one index at a time per thread): index i on thread i % threads.  Indices
- * of a thread that could not be started run on the calling thread. */
-void cd_host_parallel(int count, void (*fn)(void *arg, int index, int thread), void *arg);
+ * one index at a time per thread): index i on thread i % threads.  On the
+ * pool's workers where it can take the call (pool may be NULL), else on
+ * threads started for the call; indices of a thread that could not be
+ * started run on the calling thread. */
+void cd_host_parallel(cd_host_pool *pool, int count, void (*fn)(void *arg, int index, int thread), void *arg);
 
 /* Batched interpolation of a single-precision binding, out [frame][point][xyz]
  * = rest + W (P*_f - P), as the OpenCL batch kernel: a register-blocked
  * matrix product over the tiled weights, which are already in the packed
  * layout a GEMM wants (16 points x one cage vertex contiguous).  Returns
  * non-zero if memory ran out. */
-int cd_host_batch(const cd_binding *b, int32_t frames, const double *cages, float *out);
+int cd_host_batch(cd_host_pool *pool, const cd_binding *b, int32_t frames, const double *cages, float *out);
 /* One frame of a single-precision binding into out_d or out_f (the other
  * NULL): the same results as the OpenCL kernel mvc_interpolate plus the
  * rest points in double.  Returns non-zero if memory ran out. */
-int cd_host_interpolate(const cd_binding *b, const double *deformed, double *out_d, float *out_f);
+int cd_host_interpolate(cd_host_pool *pool, const cd_binding *b, const double *deformed, double *out_d, float *out_f);
 /* Which variant cd_host_batch runs on this CPU, and on how many threads. */
 const char *cd_host_batch_path(void);
 /* The MVC bind on the host (bind_kernel.c): kernels/mvc.cl's mvc_bind for
@@ -64,6 +67,7 @@ typedef struct {
      * cd_host_normalize_tile: 2 leaves a point alone). */
     void (*careful)(void *arg, int64_t tile, const cd_hard_pair *pairs, size_t count);
     void *careful_arg;
+    cd_host_pool *pool; /* the context's workers (may be NULL) */
 } cd_host_bind_job;
 
 /* What cd_host_bind_tiles adds up of the careful path. */

@@ -1,4 +1,5 @@
-/* Thread count and a minimal parallel-for for the host kernels. */
+/* Thread count and the parallel-for of the host kernels (on a context's
+ * pool, pool.c, or on threads of its own). */
 #include "host/host.h"
 #include <pthread.h>
 #include <stdlib.h>
@@ -26,11 +27,12 @@ static void *run_job(void *p)
     return NULL;
 }
 
-void cd_host_parallel(int count, void (*fn)(void *arg, int index, int thread), void *arg)
+void cd_host_parallel(cd_host_pool *pool, int count, void (*fn)(void *arg, int index, int thread), void *arg)
 {
     int threads = cd_host_threads();
     if (threads > count) threads = count;
     if (threads < 1) threads = 1;
+    if (threads > 1 && cd_host_pool_run(pool, threads, count, fn, arg) == 0) return;
     pthread_t tid[64];
     parallel_job jobs[64];
     int started = 0;

@@ -263,7 +263,7 @@ static cd_status careful_on_host(bind_job *j)
     }
     if (any) {
         careful_arg a = {j, cd_host_threads()};
-        cd_host_parallel(a.slices, careful_slice, &a);
+        cd_host_parallel(cd_context_pool(j->ctx), a.slices, careful_slice, &a);
     }
     cd_status status = CD_OK;
     for (int64_t p = 0; p < j->b->point_count; p++) {
@@ -303,7 +303,8 @@ static cd_status run_host_chunks(bind_job *j)
     cd_host_bind_plan *plan = cd_host_bind_plan_create(j->tris, j->tri_vertices, j->g->triangle_count);
     if (!plan) return cd_fail_alloc(j->ctx, "the host bind's plan of the cage", (size_t)j->g->triangle_count, 64);
     cd_host_bind_job hj = {
-        plan, j->pts, j->g->vertex_count, j->b->point_count, j->b->weights, j->flags, j->final_flags, careful_tile, j};
+        plan,         j->pts, j->g->vertex_count,     j->b->point_count, j->b->weights, j->flags, j->final_flags,
+        careful_tile, j,      cd_context_pool(j->ctx)};
     cd_host_bind_stats stats = {0, 0};
     cd_status status = CD_OK;
     for (int64_t first = 0; first < j->tiles && status == CD_OK; first += j->chunk) {

@@ -157,7 +157,7 @@ cd_status cd_evaluate_opencl(cd_context *ctx, const cd_binding *b, const double 
     /* a CPU device on host memory: the host streams the weights itself, at
      * the read bandwidth and without a kernel launch (src/host/interpolate.c) */
     if (cl->host_kernels && !dbl) {
-        if (cd_host_interpolate(b, deformed, out_d, out_f) != 0)
+        if (cd_host_interpolate(cd_context_pool(ctx), b, deformed, out_d, out_f) != 0)
             return cd_fail_alloc(ctx, "the displacements", 3 * (size_t)b->cage_vertex_count, sizeof(float));
         return CD_OK;
     }
@@ -258,7 +258,7 @@ cd_status cd_evaluate_batch_opencl(cd_context *ctx, const cd_binding *b, int32_t
      * GEMM over the tiled weights (src/host/batch.c) beats PoCL's kernel
      * 2-3x and OpenBLAS sgemm on a row-major copy (bench_peers). */
     if (!dbl && cl->host_kernels) {
-        if (cd_host_batch(b, frames, cages, out) != 0)
+        if (cd_host_batch(cd_context_pool(ctx), b, frames, cages, out) != 0)
             return cd_fail(ctx, CD_ERR_MEMORY, "out of memory allocating the packed displacements of %d frames",
                            frames);
         cd_log(ctx, CD_LOG_INFO, "batched interpolation: %s", cd_host_batch_path());
