@@ -17,9 +17,9 @@
 
 typedef struct {
     int threads;
-    int runs[MAX_COUNT];   /* times each index ran */
-    int wrong_thread;      /* indices that ran on another thread than index % threads */
-    cd_host_pool *nested;  /* if set, each index also runs a nested parallel-for on it */
+    int runs[MAX_COUNT];  /* times each index ran */
+    int wrong_thread;     /* indices that ran on another thread than index % threads */
+    cd_host_pool *nested; /* if set, each index also runs a nested parallel-for on it */
     int nested_runs[MAX_COUNT];
 } count_job;
 
@@ -52,7 +52,7 @@ static int pool_runs_each_once(cd_host_pool *pool, int threads, int count)
 
 static void test_every_index_once(void)
 {
-    CHECK(cd_host_pool_create(1) == NULL); /* one thread: no workers to keep */
+    CHECK(cd_host_pool_create(1) == NULL);       /* one thread: no workers to keep */
     cd_host_pool *pool = cd_host_pool_create(3); /* more threads than cores is allowed */
     CHECK(pool != NULL);
     int ok = 1;

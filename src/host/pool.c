@@ -31,10 +31,10 @@
 struct cd_host_pool {
     pthread_mutex_t mutex;
     pthread_cond_t wake, done;
-    pid_t owner;           /* the process that started the workers */
-    int worker_count;      /* threads started (the caller is thread 0) */
+    pid_t owner;      /* the process that started the workers */
+    int worker_count; /* threads started (the caller is thread 0) */
     pthread_t tid[MAX_THREADS];
-    int busy;              /* a call is running */
+    int busy; /* a call is running */
     /* the call, published under the mutex with the generation */
     uint64_t generation; /* read without the mutex by spinning workers: atomics */
     int quit, threads, count, pending;
