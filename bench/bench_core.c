@@ -17,6 +17,7 @@
  * workers would spin on the interpolation's cores after each solve). */
 #include "bench_common.h"
 #include "autovec_mvc.h"
+#include <sys/resource.h>
 
 #define FRAMES 64 /* frames of the batched interpolation and of the solve timing */
 
@@ -162,6 +163,35 @@ static void json_interpolation(FILE *js, const interp_result *r, int64_t n, int3
     fprintf(js, "},\n");
 }
 
+/* The binds' CPU time split (getrusage, summed over the reps): system
+ * time is the kernel faulting in and zeroing the fresh weights (cd_bind
+ * must hand out fresh memory; on a virtual machine that backs guest memory
+ * lazily this is a large part), user time the bind itself.  The share of
+ * the wall time the kernel's part explains, and the GFLOP/s of the rest. */
+typedef struct {
+    double user, system;
+} cpu_seconds;
+
+static cpu_seconds cpu_now(void)
+{
+    struct rusage u;
+    getrusage(RUSAGE_SELF, &u);
+    return (cpu_seconds){(double)u.ru_utime.tv_sec + 1e-6 * (double)u.ru_utime.tv_usec,
+                         (double)u.ru_stime.tv_sec + 1e-6 * (double)u.ru_stime.tv_usec};
+}
+
+typedef struct {
+    double system_share, rest_gflops;
+} bind_split;
+
+static bind_split split_bind(cpu_seconds before, cpu_seconds after, double median, double pairs)
+{
+    const double user = after.user - before.user, system = after.system - before.system;
+    bind_split f = {user + system > 0 ? system / (user + system) : 0, 0};
+    if (f.system_share < 1) f.rest_gflops = pairs * BENCH_BIND_FLOP_PER_PAIR / (median * (1 - f.system_share)) / 1e9;
+    return f;
+}
+
 /* The gcc-vectorised C peer (autovec_mvc.h) on the first points of the case
  * (about `pairs` pairs), its weight buffer fresh each run as cd_bind's is,
  * on the run's threads: M pairs/s (median), and its largest difference to
@@ -237,12 +267,17 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     double t[128];
     cd_binding *b = NULL;
     int bind_reps = R.bind;
+    cpu_seconds cpu_before_bind = {0, 0}, cpu_after_bind = {0, 0}; /* summed over the binds alone */
     for (int r = 0; r < bind_reps; r++) {
         cd_binding_destroy(b);
         b = NULL;
+        const cpu_seconds cpu0 = cpu_now();
         double t0 = bench_now();
         if (cd_bind(ocl, cage, c.points, n, &b) != CD_OK) bench_die(ocl, "cd_bind");
         t[r] = bench_now() - t0;
+        const cpu_seconds cpu1 = cpu_now();
+        cpu_before_bind.user += cpu0.user, cpu_before_bind.system += cpu0.system;
+        cpu_after_bind.user += cpu1.user, cpu_after_bind.system += cpu1.system;
         if (r == 0 && t[0] > 4 && bind_reps > 3) bind_reps = 3; /* long binds: 3 are enough for a median */
     }
     bstats bind = bench_stats(t, bind_reps);
@@ -274,6 +309,12 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
            bench_pct(bind_gflops, fma_bind_limit), ref_mps, (long long)nref, pairs / bind.median / 1e6 / ref_mps, dw,
            (long long)outside, (long long)nref);
     printf("   bind path: %s; FMA peak measured around it %.0f GFLOP/s\n", bind_path, fma_bind_limit);
+    const bind_split ft = split_bind(cpu_before_bind, cpu_after_bind, bind.median, pairs);
+    printf("   the binds' CPU time: %.0f%% system time (page faults: the kernel zeroing fresh memory, mostly the %.0f "
+           "MB of weights); the "
+           "rest %.0f GFLOP/s = %s of the FMA peak\n",
+           100 * ft.system_share, (double)cd_binding_bytes(n, m, CD_PRECISION_SINGLE) / 1e6, ft.rest_gflops,
+           bench_pct(ft.rest_gflops, fma_bind_limit));
     printf("   gcc-vectorised C (float, no careful path; %lld points): %.1f M pairs/s, ours %.2fx; max |dw| to ours "
            "%.2g\n",
            (long long)av.points, av.mpairs_s, pairs / bind.median / 1e6 / av.mpairs_s, av.max_diff);
@@ -420,6 +461,9 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
                 pairs / bind.median / 1e6 / ref_mps, dw, bind_gflops);
         bench_json_fraction(js, "fraction_of_fma_peak", bind_gflops, fma_bind_limit);
         fprintf(js, ", \"fma_peak_gflops\": %.3f, ", fma_bind_limit);
+        fprintf(js, "\"system_time_share\": %.3f, ", ft.system_share);
+        bench_json_fraction(js, "fraction_of_fma_peak_user_time", ft.rest_gflops, fma_bind_limit);
+        fprintf(js, ", ");
         fprintf(js,
                 "\"autovec_mpairs_s\": %.2f, \"speedup_vs_autovec\": %.3f, \"autovec_points\": %lld, "
                 "\"autovec_max_weight_diff\": %.3g, ",

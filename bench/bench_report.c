@@ -299,17 +299,20 @@ int main(int argc, char **argv)
         cJSON *c0 = cJSON_GetArrayItem(cases, 0);
         out("### Cases (%s threads)\n\n", bench_grouped(bench_json_num(c0, "threads")));
         out("| case | points used / model vertices | cage triangles (vertices) | bind M pairs/s | bind, of the FMA "
-            "peak (measured around it) | gcc-vectorised C M pairs/s (ours / it) | scalar reference "
+            "peak (measured around it) | the bind's system time (page faults of its fresh weights), share of its CPU "
+            "time; the user "
+            "time, of the FMA peak | gcc-vectorised C M pairs/s (ours / it) | scalar reference "
             "M pairs/s (speed-up) | factorisation ms | solve ms/frame | peak memory MB "
-            "|\n|---|---|---|---|---|---|---|---|---|---|\n");
+            "|\n|---|---|---|---|---|---|---|---|---|---|---|\n");
         for (int i = 0; i < nc; i++) {
             cJSON *c = cJSON_GetArrayItem(cases, i);
-            out("| %s%s | %s / %s | %s (%s) | %s (%s-%s) | %s | %s (%sx) | %s (%sx) | %s | %s | %s |\n",
+            out("| %s%s | %s / %s | %s (%s) | %s (%s-%s) | %s | %s; %s | %s (%sx) | %s (%sx) | %s | %s | %s |\n",
                 bench_json_text(c, "case"), cJSON_IsTrue(cJSON_GetObjectItem(c, "real_data")) ? "" : " (generated)",
                 bench_grouped(bench_json_num(c, "points")), bench_grouped(bench_json_num(c, "model_vertices")),
                 bench_grouped(bench_json_num(c, "cage_triangles")), bench_grouped(bench_json_num(c, "cage_vertices")),
                 sig(bench_json_num(c, "bind.mpairs_s.median")), sig(bench_json_num(c, "bind.mpairs_s.min")),
                 sig(bench_json_num(c, "bind.mpairs_s.max")), pct(c, "bind.fraction_of_fma_peak"),
+                pct(c, "bind.system_time_share"), pct(c, "bind.fraction_of_fma_peak_user_time"),
                 sig(bench_json_num(c, "bind.autovec_mpairs_s")), sig(bench_json_num(c, "bind.speedup_vs_autovec")),
                 sig(bench_json_num(c, "bind.reference_mpairs_s")), sig(bench_json_num(c, "bind.speedup_vs_reference")),
                 sig(bench_json_num(c, "solver.factor_ms.median")), sig(bench_json_num(c, "solver.solve_ms.median")),

@@ -8,7 +8,8 @@
 #include "opencl/runtime.h"
 
 /* Threads the host kernels use: POCL_MAX_PTHREAD_COUNT when set (the same
- * count as the OpenCL CPU device), else every online core; 1 .. 64.  The
+ * count as the OpenCL CPU device), else the cores the process may run on
+ * (its CPU affinity); 1 .. 64.  The
  * one place a thread count is decided for host work. */
 int cd_host_threads(void);
 
