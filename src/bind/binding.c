@@ -1,7 +1,7 @@
 /* Binding object: allocation, memory checks, dispatch to the backends,
  * queries and deformed-cage checks. */
-#define _DEFAULT_SOURCE 1 /* madvise */
 #include "bind/binding.h"
+#include "host/host.h"
 #include <inttypes.h>
 #include <pthread.h>
 #include <stddef.h>
@@ -9,7 +9,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/mman.h>
 
 static size_t weight_size(cd_precision p) { return p == CD_PRECISION_DOUBLE ? sizeof(double) : sizeof(float); }
 
@@ -57,26 +56,6 @@ cd_status cd_binding_check_memory(cd_context *ctx, int64_t point_count, int32_t 
     return CD_OK;
 }
 
-/* The weight matrix: 128-byte aligned (OpenCL zero-copy); from 4 MB up,
- * 2 MB aligned and backed by transparent huge pages where the kernel offers
- * them (madvise mode): first touch costs a fault per 2 MB instead of per
- * 4 KB (~1.3 GB/s per thread on a virtual machine otherwise), and the
- * interpolation's streaming read misses the TLB less. */
-static void *alloc_weights(size_t bytes)
-{
-    void *w = NULL;
-    const size_t huge = (size_t)2 << 20;
-    if (bytes >= 2 * huge) {
-        size_t rounded = (bytes + huge - 1) / huge * huge;
-        if (posix_memalign(&w, huge, rounded) != 0) return NULL;
-#ifdef MADV_HUGEPAGE
-        madvise(w, rounded, MADV_HUGEPAGE);
-#endif
-        return w;
-    }
-    return posix_memalign(&w, 128, bytes ? bytes : 128) == 0 ? w : NULL;
-}
-
 /* Process-wide serial numbers of bindings: a context's cache of device
  * buffers (opencl/evaluate.c) is keyed by it, never by an address that a
  * later binding may reuse. */
@@ -105,7 +84,7 @@ cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_ve
     b->precision = precision;
     b->serial = next_serial();
     size_t bytes = (size_t)cd_binding_bytes(point_count, cage_vertex_count, precision);
-    b->weights = alloc_weights(bytes);
+    b->weights = cd_malloc_large(bytes, 1);
     b->rest_points = cd_malloc_array((size_t)point_count * 3, sizeof(double));
     b->rest_cage = cd_malloc_array((size_t)cage_vertex_count * 3, sizeof(double));
     b->cage_triangles = cd_malloc_array((size_t)cage_triangle_count * 3, sizeof(int32_t));
@@ -130,18 +109,46 @@ void cd_binding_destroy(cd_binding *b)
 }
 
 /* The points into the binding, one pass that also checks them (no branch
- * per value: vectorised): 0 if some coordinate is not finite. */
-static int copy_points(double *restrict out, const double *restrict pd, const float *restrict pf, int64_t n)
+ * per value: vectorised), in slices on the context's threads (the copy
+ * faults its fresh pages in: 8% of a 44-triangle bind on one thread).  0
+ * if some coordinate is not finite. */
+#define COPY_SLICE_VALUES ((int64_t)1 << 16)
+
+typedef struct {
+    double *out;
+    const double *pd;
+    const float *pf;
+    int64_t values;
+    int bad; /* set by a slice with a non-finite value */
+} copy_job;
+
+static void copy_slice(void *arg, int slice, int thread)
 {
+    copy_job *c = arg;
+    (void)thread;
+    const int64_t first = (int64_t)slice * COPY_SLICE_VALUES;
+    const int64_t end = first + COPY_SLICE_VALUES < c->values ? first + COPY_SLICE_VALUES : c->values;
+    double *restrict out = c->out;
+    const double *restrict pd = c->pd;
+    const float *restrict pf = c->pf;
     uint64_t bad = 0; /* the exponent bits of an inf or NaN are all ones */
-    for (int64_t i = 0; i < 3 * n; i++) {
+    for (int64_t i = first; i < end; i++) {
         const double v = pd ? pd[i] : (double)pf[i];
         uint64_t bits;
         memcpy(&bits, &v, sizeof bits);
         bad |= (~bits & 0x7ff0000000000000ull) == 0;
         out[i] = v;
     }
-    return bad == 0;
+    if (bad) __atomic_store_n(&c->bad, 1, __ATOMIC_RELAXED);
+}
+
+static int copy_points(cd_context *ctx, double *out, const double *pd, const float *pf, int64_t n)
+{
+    copy_job c = {out, pd, pf, 3 * n, 0};
+    const int64_t slices = (c.values + COPY_SLICE_VALUES - 1) / COPY_SLICE_VALUES; /* n < 2^31: an int */
+    if (slices < 2) copy_slice(&c, 0, 0);
+    else cd_host_parallel(cd_context_pool(ctx), (int)slices, copy_slice, &c);
+    return !c.bad;
 }
 
 static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double *pd, const float *pf, int64_t n,
@@ -158,7 +165,7 @@ static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double 
     cd_binding *b;
     cd_status st = cd_binding_alloc(ctx, n, cage->vertex_count, cage->triangle_count, ctx->options.precision, &b);
     if (st != CD_OK) return st;
-    if (!copy_points(b->rest_points, pd, pf, n)) { /* the first bad one named */
+    if (!copy_points(ctx, b->rest_points, pd, pf, n)) { /* the first bad one named */
         int64_t i = 0;
         while (isfinite(b->rest_points[i])) i++;
         cd_binding_destroy(b);

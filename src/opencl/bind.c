@@ -35,11 +35,15 @@ typedef struct {
     hard_pair *hard, *all_hard;
     size_t all_count, all_cap;
     char *near_mark;
-    cd_host_isa host_isa;   /* not NONE: the host kernels run (no device objects) */
-    int32_t *final_flags;   /* host: the flags of the host kernel's normalisation (flags keeps
+    int64_t near_count;        /* points marked in near_mark (atomic: the careful path runs on every thread) */
+    int careful_out_of_memory; /* a point could not be recomputed (flag 3) */
+    int64_t far_outside_count; /* points flagged 4: recomputed in double by finish_weights */
+    double largest_coordinate; /* of the packed points (cd_cl_pack_points) */
+    cd_host_isa host_isa;      /* not NONE: the host kernels run (no device objects) */
+    int32_t *final_flags;      /* host: the flags of the host kernel's normalisation (flags keeps
                                  the careful path's until careful_on_host has read them) */
-    int64_t careful_pairs;  /* host: the pairs it took (the list holds none) */
-    double careful_seconds; /* host: its time, summed over the threads and divided by their count */
+    int64_t careful_pairs;     /* host: the pairs it took (the list holds none) */
+    double careful_seconds;    /* host: its time, summed over the threads and divided by their count */
     cl_kernel kbind, knorm;
     cl_mem mpts, mtris, mverts, mw, mcount, mhard, mflags;
 } bind_job;
@@ -67,8 +71,8 @@ static cd_status prepare_inputs(bind_job *j)
     const int32_t nt = j->g->triangle_count;
     j->tiles = j->b->tile_count;
     j->npad = j->tiles * CD_TILE;
-    j->pts = cd_cl_pack_points(j->b->rest_points, j->b->point_count, j->tiles, j->dbl, j->g->center,
-                               j->g->kernel_scale);
+    j->pts = cd_cl_pack_points(cd_context_pool(j->ctx), j->b->rest_points, j->b->point_count, j->tiles, j->dbl,
+                               j->g->center, j->g->kernel_scale, &j->largest_coordinate);
     j->tris = cd_cl_pack_triangles(j->g, j->dbl, j->dbl ? CD_HARD_ELEVATION_DOUBLE : CD_HARD_ELEVATION_FLOAT);
     j->flags = cd_calloc_array((size_t)j->npad, sizeof *j->flags);
     j->tri_vertices = cd_malloc_array((size_t)nt * 3, sizeof *j->tri_vertices);
@@ -175,6 +179,15 @@ done:
     return status;
 }
 
+/* Marks point p as near the surface, counted once (the point's tile is
+ * the calling thread's alone; the count is shared). */
+static void mark_near(bind_job *j, int64_t p)
+{
+    if (j->near_mark[p]) return;
+    j->near_mark[p] = 1;
+    __atomic_add_fetch(&j->near_count, 1, __ATOMIC_RELAXED);
+}
+
 /* The careful path for one hard pair (point, triangle): the near-surface
  * mark, the pair in double/quad added to the weights, or the point flagged
  * for a whole recomputation (on the cage). */
@@ -185,7 +198,7 @@ static void careful_pair(bind_job *j, const hard_pair *h)
     const int32_t p = h->point;
     /* hard pairs include every pair closer than the elevation threshold,
      * so checking them finds every point near the surface */
-    if (!j->near_mark[p] && cd_pair_near(g, h->tri, b->rest_points + 3 * (size_t)p)) j->near_mark[p] = 1;
+    if (!j->near_mark[p] && cd_pair_near(g, h->tri, b->rest_points + 3 * (size_t)p)) mark_near(j, p);
     if (j->flags[p]) return;
     double w[3];
     if (cd_mvc_pair(g, h->tri, b->rest_points + 3 * (size_t)p, w) == CD_PAIR_ON_SURFACE) {
@@ -207,7 +220,8 @@ static void careful_point(bind_job *j, int64_t p, double *row)
         set_row(j->b, p, row);
     }
     j->flags[p] = row ? 2 : 3;
-    j->near_mark[p] |= (char)near;
+    if (!row) __atomic_store_n(&j->careful_out_of_memory, 1, __ATOMIC_RELAXED);
+    if (near) mark_near(j, p);
 }
 
 /* The careful path for the points of one slice (the tiles t with t %
@@ -265,13 +279,11 @@ static cd_status careful_on_host(bind_job *j)
         careful_arg a = {j, cd_host_threads()};
         cd_host_parallel(cd_context_pool(j->ctx), a.slices, careful_slice, &a);
     }
-    cd_status status = CD_OK;
-    for (int64_t p = 0; p < j->b->point_count; p++) {
-        j->b->near_surface_count += j->near_mark[p];
-        if (j->flags[p] == 3 && status == CD_OK)
-            status = cd_fail(j->ctx, CD_ERR_MEMORY, "out of memory on the careful path");
-    }
-    return status;
+    /* counted as they were marked: a pass over the marks and flags had
+     * taken 1 ms of a 40 ms bind (the marks are calloc'd pages never
+     * written: each read faults) */
+    j->b->near_surface_count += j->near_count;
+    return j->careful_out_of_memory ? cd_fail(j->ctx, CD_ERR_MEMORY, "out of memory on the careful path") : CD_OK;
 }
 
 /* Reads the flags and maps the weights, runs the careful path on every core,
@@ -323,7 +335,9 @@ static cd_status run_host_chunks(bind_job *j)
 /* The host kernel normalised every tile as it bound it: its flags. */
 static cd_status normalize_on_host(bind_job *j)
 {
-    memcpy(j->flags, j->final_flags, (size_t)j->npad * sizeof *j->flags);
+    int32_t *careful_flags = j->flags; /* read by careful_on_host: done with */
+    j->flags = j->final_flags;
+    j->final_flags = careful_flags;
     return CD_OK;
 }
 
@@ -336,17 +350,8 @@ static cd_host_isa host_kernel_isa(const bind_job *j)
         return CD_HOST_ISA_NONE;
     const cd_host_isa isa = cd_host_bind_isa();
     if (isa == CD_HOST_ISA_NONE) return isa;
-    const float *p = j->pts, *t = j->tris;
-    /* the largest |coordinate| without a branch per value (vectorised; the
-     * points are finite doubles, so a float out of range is inf, never NaN) */
-    float largest[8] = {0}; /* 8 chains: a 48-value tile is 6 rounds */
-    for (size_t i = 0; i < (size_t)j->tiles * 3 * CD_TILE; i += 8)
-        for (int k = 0; k < 8; k++) {
-            const float a = fabsf(p[i + (size_t)k]);
-            largest[k] = a > largest[k] ? a : largest[k];
-        }
-    for (int k = 0; k < 8; k++)
-        if (!(largest[k] <= CD_HOST_BIND_MAX_COORDINATE)) return CD_HOST_ISA_NONE;
+    const float *t = j->tris;
+    if (!(j->largest_coordinate <= CD_HOST_BIND_MAX_COORDINATE)) return CD_HOST_ISA_NONE; /* found by the packing */
     for (size_t i = 0; isa != CD_HOST_ISA_NONE && i < (size_t)j->g->triangle_count * CD_TRI_STRIDE; i++)
         if (i % CD_TRI_STRIDE < 9 && !(fabsf(t[i]) <= CD_HOST_BIND_MAX_COORDINATE)) return CD_HOST_ISA_NONE;
     return isa;
@@ -386,7 +391,7 @@ static cd_status finish_weights(bind_job *j)
     int64_t recomputed = 0;
     double *row = cd_malloc_array((size_t)m, sizeof *row);
     if (!row) return cd_fail_alloc(j->ctx, "a row of weights", (size_t)m, sizeof *row);
-    for (int64_t p = 0; p < b->point_count; p++)
+    for (int64_t p = 0; j->far_outside_count && p < b->point_count; p++)
         if (j->flags[p] == 4) {
             cd_mvc_point(j->g, b->rest_points + 3 * p, row, NULL);
             set_row(b, p, row);
@@ -404,6 +409,41 @@ static cd_status finish_weights(bind_job *j)
     cd_log(j->ctx, CD_LOG_INFO, "bind: %lld of %lld pairs took the careful path",
            (long long)j->all_count + (long long)j->careful_pairs, (long long)b->point_count * j->g->triangle_count);
     return CD_OK;
+}
+
+/* From the final flags, in slices on the context's threads: each point's
+ * side of the cage where the weights' sum tells it (outside.c; where the
+ * array could not be had, the winding number decides), the points
+ * recomputed whole (2: on the cage, 4: far outside) and those still to be
+ * (4, finish_weights).  The side array is fresh memory: its page faults,
+ * on one thread with the counts, had taken 0.6-0.8 ms of a 35 ms bind. */
+#define SUMMARY_SLICE ((int64_t)1 << 16)
+
+static void summarize_slice(void *arg, int slice, int thread)
+{
+    bind_job *j = arg;
+    (void)thread;
+    const int64_t first = (int64_t)slice * SUMMARY_SLICE, n = j->b->point_count;
+    const int64_t end = first + SUMMARY_SLICE < n ? first + SUMMARY_SLICE : n;
+    const int32_t *flags = j->flags;
+    unsigned char *side = j->b->side;
+    int64_t recomputed = 0, far = 0;
+    for (int64_t p = first; p < end; p++) {
+        recomputed += flags[p] == 2 || flags[p] == 4;
+        far += flags[p] == 4;
+    }
+    for (int64_t p = first; side && p < end; p++)
+        side[p] = flags[p] == 0 ? CD_SIDE_INSIDE : flags[p] == CD_FLAG_SIDE_OUTSIDE ? CD_SIDE_OUTSIDE : CD_SIDE_UNKNOWN;
+    if (recomputed) __atomic_add_fetch(&j->b->timings.recomputed_points, recomputed, __ATOMIC_RELAXED);
+    if (far) __atomic_add_fetch(&j->far_outside_count, far, __ATOMIC_RELAXED);
+}
+
+static void summarize_points(bind_job *j)
+{
+    j->b->side = cd_malloc_array((size_t)j->b->point_count, 1);
+    const int64_t slices = (j->b->point_count + SUMMARY_SLICE - 1) / SUMMARY_SLICE; /* n < 2^31: an int */
+    if (slices < 2) summarize_slice(j, 0, 0);
+    else cd_host_parallel(cd_context_pool(j->ctx), (int)slices, summarize_slice, j);
 }
 
 static void release_job(bind_job *j, cd_status status)
@@ -461,19 +501,13 @@ cd_status cd_bind_opencl(cd_context *ctx, const cd_cage_geometry *g, cd_binding 
     const double kernel_done = cd_now();
     if (status == CD_OK) status = host ? careful_on_host(&j) : careful_path(&j);
     const double careful_done = cd_now();
-    if (status == CD_OK && (status = host ? normalize_on_host(&j) : normalize_weights(&j)) == CD_OK)
+    if (status == CD_OK && (status = host ? normalize_on_host(&j) : normalize_weights(&j)) == CD_OK) {
+        summarize_points(&j);
         status = finish_weights(&j);
+    }
     b->timings.kernel = kernel_done - started - j.careful_seconds;
     b->timings.careful = careful_done - kernel_done + j.careful_seconds;
     b->timings.careful_pairs = (int64_t)j.all_count + j.careful_pairs;
-    for (int64_t p = 0; status == CD_OK && p < b->point_count; p++)
-        b->timings.recomputed_points += j.flags[p] == 2 || j.flags[p] == 4; /* on the cage; far outside */
-    /* the side of the cage each point is on, where the weights' sum tells it (outside.c) */
-    b->side = status == CD_OK ? cd_malloc_array((size_t)b->point_count, 1) : NULL;
-    for (int64_t p = 0; b->side && p < b->point_count; p++)
-        b->side[p] = j.flags[p] == 0                      ? CD_SIDE_INSIDE
-                     : j.flags[p] == CD_FLAG_SIDE_OUTSIDE ? CD_SIDE_OUTSIDE
-                                                          : CD_SIDE_UNKNOWN;
     release_job(&j, status);
     return status;
 }

@@ -276,7 +276,7 @@ cd_status cd_evaluate_batch_opencl(cd_context *ctx, const cd_binding *b, int32_t
     const int64_t n = b->point_count;
     const int32_t groups = (frames + CD_BATCH - 1) / CD_BATCH;
     static const double origin[3] = {0, 0, 0};
-    void *rest = cd_cl_pack_points(b->rest_points, n, b->tile_count, dbl, origin, 1.0);
+    void *rest = cd_cl_pack_points(cd_context_pool(ctx), b->rest_points, n, b->tile_count, dbl, origin, 1.0, NULL);
     void *disp = batch_displacements(b, frames, cages, dbl);
     void *dout = dbl ? cd_malloc_array((size_t)frames * (size_t)n * 3, rs) : NULL;
     if (!rest || !disp || (dbl && !dout)) {

@@ -89,8 +89,12 @@ cd_status cd_cl_fail(cd_context *ctx, const char *what, cl_int code);
 struct cd_cage_geometry;
 /* Work-group size for the per-tile kernels (NULL: the device chooses). */
 const size_t *cd_cl_group_size(const struct cd_cl_state *cl);
-/* Tiles of CD_TILE points, x[] y[] z[] relative to center; padding repeats the last point. */
-void *cd_cl_pack_points(const double *pts, int64_t n, int64_t tiles, int dbl, const double center[3], double scale);
+/* Tiles of CD_TILE points, x[] y[] z[] relative to center, times scale;
+ * padding repeats the last point; on the pool's threads (pool may be NULL).
+ * *largest (largest may be NULL) receives the largest |packed coordinate|. */
+struct cd_host_pool;
+void *cd_cl_pack_points(struct cd_host_pool *pool, const double *pts, int64_t n, int64_t tiles, int dbl,
+                        const double center[3], double scale, double *largest);
 void *cd_cl_pack_triangles(const struct cd_cage_geometry *g, int dbl, double tau);
 /* A cl_int result under the library's cleanup convention (CD_TRY,
  * internal.h): anything but CL_SUCCESS sets status to CD_ERR_DEVICE with a

@@ -2,6 +2,7 @@
  * bind and the winding number. */
 #include "bind/binding.h"
 #include "opencl/runtime.h"
+#include "host/host.h"
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -18,23 +19,58 @@ const size_t *cd_cl_group_size(const struct cd_cl_state *cl)
 
 /* Tiles of 16 points, x[16] y[16] z[16], relative to center (so that float
  * results do not depend on where the cage sits) and times scale (a power
- * of two: exact); padding repeats the last point. */
-void *cd_cl_pack_points(const double *pts, int64_t n, int64_t tiles, int dbl, const double center[3], double scale)
+ * of two: exact); padding repeats the last point.  Slices of tiles on the
+ * pool's threads: the copy writes fresh memory, and its page faults and
+ * conversions had been 8% of a 44-triangle bind on one thread. */
+#define PACK_SLICE_TILES 2048
+
+typedef struct {
+    const double *pts;
+    int64_t n, tiles, slice_tiles;
+    int dbl;
+    const double *center;
+    double scale;
+    void *buf;
+    double largest[64]; /* per thread: the largest |packed coordinate| */
+} pack_job;
+
+static void pack_slice(void *arg, int slice, int thread)
+{
+    pack_job *p = arg;
+    const int64_t first = (int64_t)slice * p->slice_tiles;
+    const int64_t end = first + p->slice_tiles < p->tiles ? first + p->slice_tiles : p->tiles;
+    double largest = p->largest[thread];
+    for (int64_t t = first; t < end; t++)
+        for (int j = 0; j < 3; j++)
+            for (int l = 0; l < CD_TILE; l++) {
+                int64_t i = t * CD_TILE + l;
+                if (i >= p->n) i = p->n - 1;
+                const size_t k = (size_t)t * 3 * CD_TILE + (size_t)j * CD_TILE + (size_t)l;
+                const double v = (p->pts[3 * i + j] - p->center[j]) * p->scale;
+                if (p->dbl) ((double *)p->buf)[k] = v;
+                else ((float *)p->buf)[k] = (float)v;
+                largest = fabs(v) > largest ? fabs(v) : largest;
+            }
+    p->largest[thread] = largest;
+}
+
+void *cd_cl_pack_points(cd_host_pool *pool, const double *pts, int64_t n, int64_t tiles, int dbl,
+                        const double center[3], double scale, double *largest)
 {
     size_t count = (size_t)tiles * 3 * CD_TILE;
-    void *buf = cd_malloc_array(count, dbl ? sizeof(double) : sizeof(float));
-    if (!buf) return NULL;
-    for (int64_t t = 0; t < tiles; t++)
-        for (int l = 0; l < CD_TILE; l++) {
-            int64_t i = t * CD_TILE + l;
-            if (i >= n) i = n - 1;
-            for (int j = 0; j < 3; j++) {
-                size_t k = (size_t)t * 3 * CD_TILE + (size_t)j * CD_TILE + (size_t)l;
-                if (dbl) ((double *)buf)[k] = (pts[3 * i + j] - center[j]) * scale;
-                else ((float *)buf)[k] = (float)((pts[3 * i + j] - center[j]) * scale);
-            }
-        }
-    return buf;
+    pack_job p = {pts, n,      tiles, PACK_SLICE_TILES,
+                  dbl, center, scale, cd_malloc_large(count, dbl ? sizeof(double) : sizeof(float)),
+                  {0}};
+    if (!p.buf) return NULL;
+    if (tiles / p.slice_tiles > 65536) p.slice_tiles = tiles / 65536 + 1; /* an int count of slices */
+    const int slices = (int)((tiles + p.slice_tiles - 1) / p.slice_tiles);
+    if (slices < 2) pack_slice(&p, 0, 0);
+    else cd_host_parallel(pool, slices, pack_slice, &p);
+    if (largest) {
+        *largest = 0;
+        for (int t = 0; t < 64; t++) *largest = p.largest[t] > *largest ? p.largest[t] : *largest;
+    }
+    return p.buf;
 }
 
 /* The triangles' records (corners relative to the centre, edges, normal,

@@ -16,7 +16,7 @@ cd_status cd_winding_opencl(cd_context *ctx, const cd_cage_geometry *g, const do
     cl_kernel k = NULL;
     cl_mem mpts = NULL, mtris = NULL, mout = NULL;
     int64_t tiles = (n + CD_TILE - 1) / CD_TILE;
-    float *pts = cd_cl_pack_points(points, n, tiles, 0, g->center, g->kernel_scale);
+    float *pts = cd_cl_pack_points(cd_context_pool(ctx), points, n, tiles, 0, g->center, g->kernel_scale, NULL);
     float *tris = cd_cl_pack_triangles(g, 0, 0);
     float *out = cd_malloc_array((size_t)tiles * CD_TILE, sizeof(float));
     if (!pts || !tris || !out) {
