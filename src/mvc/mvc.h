@@ -39,6 +39,19 @@ enum { CD_PAIR_REGULAR = 0, CD_PAIR_ON_SURFACE = 1 };
  * CD_PAIR_ON_SURFACE and w holds the surface interpolation weights instead.
  * Near-coplanar pairs are recomputed in quadruple precision. */
 int cd_mvc_pair(const cd_cage_geometry *g, int32_t t, const double x[3], double w[3]);
+/* cd_mvc_pair for the careful path (careful_pair.c): 1 and w as
+ * cd_mvc_pair's double formula where the pair is regular (clear of the
+ * surface and of the triangle's plane, not far), with an arctangent of its
+ * own; 0 (w untouched) where the pair needs cd_mvc_pair. */
+int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3], double w[3]);
+/* atan2(s, d) for s >= 0 in double (Cephes' atan; careful_pair.c). */
+double cd_mvc_angle(double s, double d);
+/* Below this sine of the elevation of x over a triangle's plane the double
+ * formula loses more than ~1e-12 (its error grows as eps / elevation). */
+#define CD_QUAD_ELEVATION 1e-4
+/* Seen from afar a triangle's edge terms cancel (error ~ eps (d / edge)^2):
+ * beyond this distance-to-edge ratio, squared, the pair is done in quad. */
+#define CD_QUAD_FAR2 (64.0 * 64.0)
 
 /* 1 if x is within g->near of triangle t. */
 int cd_pair_near(const cd_cage_geometry *g, int32_t t, const double x[3]);

@@ -24,12 +24,6 @@
 #define MVC_NAME mvc_triangle_quad
 #include "mvc/formula.h"
 
-/* Below this sine of the elevation of x over a triangle's plane the double
- * formula loses more than ~1e-12 (its error grows as eps / elevation). */
-#define CD_QUAD_ELEVATION 1e-4
-/* Seen from afar a triangle's edge terms cancel (error ~ eps (d / edge)^2):
- * beyond this distance-to-edge ratio, squared, the pair is done in quad. */
-#define CD_QUAD_FAR2 (64.0 * 64.0)
 /* Surface snap distance relative to the cage's bounding-box diagonal. */
 #define CD_SNAP_RELATIVE 1e-13
 /* Points closer than this (relative to the diagonal) are warned about: their

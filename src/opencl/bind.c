@@ -201,7 +201,8 @@ static void careful_pair(bind_job *j, const hard_pair *h)
     if (!j->near_mark[p] && cd_pair_near(g, h->tri, b->rest_points + 3 * (size_t)p)) mark_near(j, p);
     if (j->flags[p]) return;
     double w[3];
-    if (cd_mvc_pair(g, h->tri, b->rest_points + 3 * (size_t)p, w) == CD_PAIR_ON_SURFACE) {
+    const double *x = b->rest_points + 3 * (size_t)p;
+    if (!cd_mvc_pair_regular(g, h->tri, x, w) && cd_mvc_pair(g, h->tri, x, w) == CD_PAIR_ON_SURFACE) {
         j->flags[p] = 1;
         return;
     }

@@ -1,0 +1,128 @@
+/* The careful path's own double pair (src/mvc/careful_pair.c): its
+ * arctangent against libm's atan2 over every octant and the edge cases, and
+ * the weights it gives (with cd_mvc_pair where it declines, as the careful
+ * path uses it) against the independent quad evaluation, as good as
+ * cd_mvc_pair's alone; the pairs it must leave to cd_mvc_pair (in the
+ * plane, on the surface, far away) it declines. */
+#include "test.h"
+#include "geometry.h"
+#include "mvc/mvc.h"
+#include "mvc_independent.h"
+#include <float.h>
+#include <math.h>
+#include <stdlib.h>
+
+#define PI 3.14159265358979323846
+
+/* |got - want| in units of want's last place (want > 0). */
+static double ulps(double got, double want) { return fabs(got - want) / (nextafter(want, INFINITY) - want); }
+
+static void test_angle_matches_atan2(void)
+{
+    unsigned seed = 11;
+    double worst = 0;
+    for (int i = 0; i < 200000; i++) {
+        /* magnitudes over 40 decades, both signs of d, every octant */
+        const double s = pow(10, geom_random(&seed, -20, 20)), m = pow(10, geom_random(&seed, -20, 20));
+        const double d = i % 2 ? m : -m;
+        const double want = atan2(s, d);
+        worst = fmax(worst, ulps(cd_mvc_angle(s, d), want));
+    }
+    for (int i = 0; i < 20000; i++) { /* around the reduction's switch (t = 0.66) and the diagonal */
+        const double t = geom_random(&seed, 0.6, 1.0);
+        worst = fmax(worst, ulps(cd_mvc_angle(t, 1), atan2(t, 1)));
+        worst = fmax(worst, ulps(cd_mvc_angle(1, t), atan2(1, t)));
+        worst = fmax(worst, ulps(cd_mvc_angle(1, -t), atan2(1, -t)));
+    }
+    fprintf(stderr, "    cd_mvc_angle: worst %.2f ulp from atan2\n", worst);
+    CHECK(worst <= 4);
+    CHECK(cd_mvc_angle(0, 1) == 0);
+    CHECK(fabs(cd_mvc_angle(0, -1) - PI) <= DBL_EPSILON * PI);
+    CHECK(fabs(cd_mvc_angle(1, 0) - PI / 2) <= DBL_EPSILON);
+    CHECK(fabs(cd_mvc_angle(1, 1) - PI / 4) <= DBL_EPSILON);
+    CHECK(fabs(cd_mvc_angle(DBL_MIN, 1) - DBL_MIN) <= DBL_MIN * DBL_EPSILON);
+}
+
+/* Point x's normalised weights from every triangle's pair, by cd_mvc_pair
+ * alone (careful = 0) or by cd_mvc_pair_regular with cd_mvc_pair where it
+ * declines (as the careful path does); counts the regular pairs. */
+static void point_weights(const cd_cage_geometry *g, const double x[3], int careful, double *row, int *regular)
+{
+    for (int32_t v = 0; v < g->vertex_count; v++) row[v] = 0;
+    for (int32_t t = 0; t < g->triangle_count; t++) {
+        double w[3];
+        if (careful && cd_mvc_pair_regular(g, t, x, w)) ++*regular;
+        else cd_mvc_pair(g, t, x, w);
+        for (int k = 0; k < 3; k++) row[g->tris[t].v[k]] += w[k];
+    }
+    double sum = 0;
+    for (int32_t v = 0; v < g->vertex_count; v++) sum += row[v];
+    for (int32_t v = 0; v < g->vertex_count; v++) row[v] /= sum;
+}
+
+/* Points inside, outside and near the surface of an icosphere cage: the
+ * careful pairs' weights against the independent quad evaluation are as
+ * good as cd_mvc_pair's (libm's atan2): at the double formula's noise floor
+ * both, so per point they differ by rounding, not in accuracy. */
+static void test_weights_as_good_as_libm(void)
+{
+    test_mesh cage = geom_icosphere(1);
+    cd_cage_geometry g;
+    CHECK(cd_geometry_build(NULL, cage.v, cage.nv, cage.t, cage.nt, &g) == CD_OK);
+    double *mine = malloc(sizeof(double) * (size_t)cage.nv), *libm = malloc(sizeof(double) * (size_t)cage.nv);
+    double *quad = malloc(sizeof(double) * (size_t)cage.nv);
+    unsigned seed = 3;
+    int regular = 0, points = 0;
+    double worst_mine = 0, worst_libm = 0, worst_excess = 0;
+    for (int i = 0; i < 600; i++) {
+        const double r = i % 3 == 0 ? geom_random(&seed, 0, 0.9) : i % 3 == 1 ? geom_random(&seed, 0.93, 1.02)
+                                                                                : geom_random(&seed, 1.1, 4);
+        double x[3] = {geom_random(&seed, -1, 1), geom_random(&seed, -1, 1), geom_random(&seed, -1, 1)};
+        const double len = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
+        for (int k = 0; k < 3; k++) x[k] *= r / len;
+        if (mvcq_weights(cage.v, cage.nv, cage.t, cage.nt, x, 0, quad, NULL, NULL, NULL) != MVCQ_REGULAR) continue;
+        points++;
+        point_weights(&g, x, 1, mine, &regular);
+        point_weights(&g, x, 0, libm, &regular);
+        double e_mine = 0, e_libm = 0;
+        for (int32_t v = 0; v < cage.nv; v++) {
+            e_mine = fmax(e_mine, fabs(mine[v] - quad[v]));
+            e_libm = fmax(e_libm, fabs(libm[v] - quad[v]));
+        }
+        worst_mine = fmax(worst_mine, e_mine);
+        worst_libm = fmax(worst_libm, e_libm);
+        worst_excess = fmax(worst_excess, e_mine - 4 * e_libm);
+    }
+    /* the pairs it declines, w left alone: in a triangle's plane beside it,
+     * very far away, on a corner */
+    const cd_tri_geom *tg = &g.tris[0];
+    double in_plane[3], far[3], w[3] = {7, 7, 7};
+    for (int k = 0; k < 3; k++) {
+        in_plane[k] = tg->p[0][k] + 2.0 * tg->edge[0][k] - 1.0 * tg->edge[2][k];
+        far[k] = 1e6 * (tg->p[0][k] + tg->normal[k]);
+    }
+    CHECK(!cd_mvc_pair_regular(&g, 0, in_plane, w) && w[0] == 7);
+    CHECK(!cd_mvc_pair_regular(&g, 0, far, w));
+    CHECK(!cd_mvc_pair_regular(&g, 0, tg->p[1], w));
+    fprintf(stderr,
+            "    %d points, %d regular pairs: largest weight error to quad %.2g (libm's atan2: %.2g); worst excess "
+            "over 4x libm's %.2g\n",
+            points, regular, worst_mine, worst_libm, worst_excess);
+    CHECK(points > 500 && regular > 10000);
+    /* per point within 4x libm's error or the double formula's own 1e-12
+     * (the reference's tolerance in tests/test_mvc.c); over all points as
+     * good, within rounding */
+    CHECK(worst_excess <= 1e-12);
+    CHECK(worst_mine <= 1.25 * worst_libm + 1e-15);
+    free(mine);
+    free(libm);
+    free(quad);
+    cd_geometry_free(&g);
+    geom_free(&cage);
+}
+
+void register_careful_pair_tests(void)
+{
+    test_register("careful_pair/angle_matches_atan2", test_angle_matches_atan2);
+    test_register("careful_pair/weights_as_good_as_libm", test_weights_as_good_as_libm);
+}
