@@ -75,8 +75,9 @@ static void test_weights_as_good_as_libm(void)
     int regular = 0, points = 0;
     double worst_mine = 0, worst_libm = 0, worst_excess = 0;
     for (int i = 0; i < 600; i++) {
-        const double r = i % 3 == 0 ? geom_random(&seed, 0, 0.9) : i % 3 == 1 ? geom_random(&seed, 0.93, 1.02)
-                                                                                : geom_random(&seed, 1.1, 4);
+        const double r = i % 3 == 0   ? geom_random(&seed, 0, 0.9)
+                         : i % 3 == 1 ? geom_random(&seed, 0.93, 1.02)
+                                      : geom_random(&seed, 1.1, 4);
         double x[3] = {geom_random(&seed, -1, 1), geom_random(&seed, -1, 1), geom_random(&seed, -1, 1)};
         const double len = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
         for (int k = 0; k < 3; k++) x[k] *= r / len;

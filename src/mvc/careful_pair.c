@@ -16,7 +16,6 @@
 #include "mvc/mvc.h"
 #include <math.h>
 
-
 #define PIO2 1.57079632679489661923
 #define PIO4 0.78539816339744830962
 #define MOREBITS 6.123233995736765886130e-17 /* pi/2 - PIO2 */
@@ -28,14 +27,13 @@ static inline double angle(double s, double d)
     const double t = small / big; /* [0, 1] */
     const int reduce = t > 0.66;
     const double x = reduce ? (t - 1) / (t + 1) : t, z = x * x;
-    const double p = (((-8.750608600031904122785e-1 * z - 1.615753718733365076637e1) * z - 7.500855792314704667340e1) * z -
-                      1.228866684490136173410e2) *
-                         z -
-                     6.485021904942025371773e1;
-    const double q = ((((z + 2.485846490142306297962e1) * z + 1.650270098316988542046e2) * z + 4.328810604912902668951e2) * z +
-                      4.853903996359136964868e2) *
-                         z +
-                     1.945506571482613964425e2;
+    /* atan(x) = x + x z P(z) / Q(z), Q monic, for x in [-0.21, 0.66] */
+    static const double P[5] = {-8.750608600031904122785e-1, -1.615753718733365076637e1, -7.500855792314704667340e1,
+                                -1.228866684490136173410e2, -6.485021904942025371773e1};
+    static const double Q[5] = {2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668951e2,
+                                4.853903996359136964868e2, 1.945506571482613964425e2};
+    const double p = (((P[0] * z + P[1]) * z + P[2]) * z + P[3]) * z + P[4];
+    const double q = ((((z + Q[0]) * z + Q[1]) * z + Q[2]) * z + Q[3]) * z + Q[4];
     double a = x + x * (z * p / q);
     a = reduce ? (a + 0.5 * MOREBITS) + PIO4 : a; /* atan(t) in [0, pi/4] */
     a = s > ad ? (PIO2 - a) + MOREBITS : a;       /* atan(s / |d|) in [0, pi/2] */
@@ -54,8 +52,7 @@ int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3],
     const double det = a[0][0] * tg->normal[0] + a[0][1] * tg->normal[1] + a[0][2] * tg->normal[2];
     const double height = fabs(det) / tg->normal_length;
     double dmin = INFINITY;
-    for (int k = 0; k < 3; k++)
-        dmin = fmin(dmin, sqrt(a[k][0] * a[k][0] + a[k][1] * a[k][1] + a[k][2] * a[k][2]));
+    for (int k = 0; k < 3; k++) dmin = fmin(dmin, sqrt(a[k][0] * a[k][0] + a[k][1] * a[k][1] + a[k][2] * a[k][2]));
     if (!(height > g->snap && height >= CD_QUAD_ELEVATION * dmin && dmin * dmin <= CD_QUAD_FAR2 * tg->max_edge2))
         return 0;
     /* formula.h in double */
