@@ -11,6 +11,7 @@
 #include <float.h>
 #include <math.h>
 #include <stdlib.h>
+#include <string.h>
 
 #define PI 3.14159265358979323846
 
@@ -122,8 +123,54 @@ static void test_weights_as_good_as_libm(void)
     geom_free(&cage);
 }
 
+/* The vectorised batch gives the scalar cd_mvc_pair_regular's decisions
+ * and bits, on every variant this CPU has, for batches of every length and
+ * pairs of every kind (inside, near the surface, in a plane, far away). */
+static void test_batch_same_bits(void)
+{
+    test_mesh cage = geom_icosphere(1);
+    cd_cage_geometry g;
+    CHECK(cd_geometry_build(NULL, cage.v, cage.nv, cage.t, cage.nt, &g) == CD_OK);
+    unsigned seed = 9;
+    int mismatches = 0, regular = 0, irregular = 0;
+    for (int isa = 0; isa <= cd_mvc_pair_batch_isa(); isa++)
+        for (int b = 0; b < 3000; b++) {
+            const int count = 1 + b % CD_PAIR_BATCH;
+            int32_t tri[CD_PAIR_BATCH];
+            double x[3 * CD_PAIR_BATCH], w[3 * CD_PAIR_BATCH];
+            int reg[CD_PAIR_BATCH];
+            for (int l = 0; l < count; l++) {
+                tri[l] = (int32_t)(geom_random(&seed, 0, 1) * cage.nt) % cage.nt;
+                const cd_tri_geom *tg = &g.tris[tri[l]];
+                const int kind = (b + l) % 4;
+                for (int k = 0; k < 3; k++) {
+                    const double u = geom_random(&seed, -0.5, 1.5), v = geom_random(&seed, -0.5, 1.5);
+                    const double in_plane = tg->p[0][k] + u * tg->edge[0][k] - v * tg->edge[2][k];
+                    x[3 * l + k] = kind == 0   ? geom_random(&seed, -0.9, 0.9)
+                                   : kind == 1 ? in_plane + 1e-6 * tg->normal[k] * geom_random(&seed, -1, 1)
+                                   : kind == 2 ? in_plane
+                                               : 200 * geom_random(&seed, -1, 1);
+                }
+            }
+            cd_mvc_pair_batch_on(isa, &g, count, tri, x, w, reg);
+            for (int l = 0; l < count; l++) {
+                double want[3];
+                const int want_regular = cd_mvc_pair_regular(&g, tri[l], x + 3 * l, want);
+                regular += want_regular, irregular += !want_regular;
+                if (reg[l] != want_regular || (want_regular && memcmp(w + 3 * l, want, sizeof want) != 0)) mismatches++;
+            }
+        }
+    fprintf(stderr, "    variants 0..%d: %d regular and %d irregular pairs, %d mismatches\n", cd_mvc_pair_batch_isa(),
+            regular, irregular, mismatches);
+    CHECK(mismatches == 0);
+    CHECK(regular > 1000 && irregular > 1000);
+    cd_geometry_free(&g);
+    geom_free(&cage);
+}
+
 void register_careful_pair_tests(void)
 {
     test_register("careful_pair/angle_matches_atan2", test_angle_matches_atan2);
     test_register("careful_pair/weights_as_good_as_libm", test_weights_as_good_as_libm);
+    test_register("careful_pair/batch_same_bits", test_batch_same_bits);
 }

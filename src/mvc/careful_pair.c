@@ -15,29 +15,31 @@
  * formula's own error where the careful path keeps it (1e-12). */
 #include "mvc/mvc.h"
 #include <math.h>
+#include <stdint.h>
 
-#define PIO2 1.57079632679489661923
-#define PIO4 0.78539816339744830962
-#define MOREBITS 6.123233995736765886130e-17 /* pi/2 - PIO2 */
+#define CD_ATAN_PIO2 1.57079632679489661923
+#define CD_ATAN_PIO4 0.78539816339744830962
+#define CD_ATAN_MOREBITS 6.123233995736765886130e-17 /* pi/2 - CD_ATAN_PIO2 */
+/* atan(x) = x + x z P(z) / Q(z), Q monic, for x in [-0.21, 0.66] */
+static const double CD_ATAN_P[5] = {-8.750608600031904122785e-1, -1.615753718733365076637e1, -7.500855792314704667340e1,
+                                    -1.228866684490136173410e2, -6.485021904942025371773e1};
+static const double CD_ATAN_Q[5] = {2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668951e2,
+                                    4.853903996359136964868e2, 1.945506571482613964425e2};
 
 /* atan2(s, d) for s >= 0 (both finite, not both 0). */
 static inline double angle(double s, double d)
 {
     const double ad = fabs(d), big = s > ad ? s : ad, small = s > ad ? ad : s;
-    const double t = small / big; /* [0, 1] */
-    const int reduce = t > 0.66;
-    const double x = reduce ? (t - 1) / (t + 1) : t, z = x * x;
-    /* atan(x) = x + x z P(z) / Q(z), Q monic, for x in [-0.21, 0.66] */
-    static const double P[5] = {-8.750608600031904122785e-1, -1.615753718733365076637e1, -7.500855792314704667340e1,
-                                -1.228866684490136173410e2, -6.485021904942025371773e1};
-    static const double Q[5] = {2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668951e2,
-                                4.853903996359136964868e2, 1.945506571482613964425e2};
+    /* x = t or (t - 1) / (t + 1) for t = small / big, as one division */
+    const int reduce = small > 0.66 * big;
+    const double x = (reduce ? small - big : small) / (reduce ? small + big : big), z = x * x;
+    const double *P = CD_ATAN_P, *Q = CD_ATAN_Q;
     const double p = (((P[0] * z + P[1]) * z + P[2]) * z + P[3]) * z + P[4];
     const double q = ((((z + Q[0]) * z + Q[1]) * z + Q[2]) * z + Q[3]) * z + Q[4];
     double a = x + x * (z * p / q);
-    a = reduce ? (a + 0.5 * MOREBITS) + PIO4 : a; /* atan(t) in [0, pi/4] */
-    a = s > ad ? (PIO2 - a) + MOREBITS : a;       /* atan(s / |d|) in [0, pi/2] */
-    return d < 0 ? (2 * PIO2 - a) + 2 * MOREBITS : a;
+    a = reduce ? (a + 0.5 * CD_ATAN_MOREBITS) + CD_ATAN_PIO4 : a; /* atan(t) in [0, pi/4] */
+    a = s > ad ? (CD_ATAN_PIO2 - a) + CD_ATAN_MOREBITS : a;       /* atan(s / |d|) in [0, pi/2] */
+    return d < 0 ? (2 * CD_ATAN_PIO2 - a) + 2 * CD_ATAN_MOREBITS : a;
 }
 
 double cd_mvc_angle(double s, double d) { return angle(s, d); }
@@ -63,7 +65,8 @@ int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3],
         c[k][2] = ak[0] * ek[1] - ak[1] * ek[0];
         const double s = sqrt(c[k][0] * c[k][0] + c[k][1] * c[k][1] + c[k][2] * c[k][2]);
         const double dot = ak[0] * an[0] + ak[1] * an[1] + ak[2] * an[2];
-        gk[k] = s > 0 ? angle(s, dot) / s : (dot > 0 ? 1 / dot : 0);
+        /* theta / s, or 1 / dot on the extension of an edge: one division */
+        gk[k] = (s > 0 ? angle(s, dot) : dot > 0 ? 1 : 0) / (s > 0 ? s : dot > 0 ? dot : 1);
     }
     double m[3];
     for (int j = 0; j < 3; j++) m[j] = -0.5 * (gk[0] * c[0][j] + gk[1] * c[1][j] + gk[2] * c[2][j]);
@@ -72,4 +75,136 @@ int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3],
         w[i] = (m[0] * ci[0] + m[1] * ci[1] + m[2] * ci[2]) / det;
     }
     return 1;
+}
+
+/* ---- CD_PAIR_BATCH pairs at once (careful_lanes.h per instruction set) */
+
+/* The batch's inputs lane by lane (structure of arrays), gathered from the
+ * cage geometry: the arithmetic then runs on whole vectors. */
+typedef struct {
+    double p[3][3][CD_PAIR_BATCH], e[3][3][CD_PAIR_BATCH], n[3][CD_PAIR_BATCH], nlen[CD_PAIR_BATCH],
+        max_edge2[CD_PAIR_BATCH], x[3][CD_PAIR_BATCH];
+} pair_lanes;
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define HAVE_LANES 1
+
+#define LANES 8
+#define ATTR __attribute__((target("avx512f")))
+#define NAME(f) f##_avx512
+#define VD __m512d
+#define MASK __mmask8
+#define LD _mm512_loadu_pd
+#define ST _mm512_storeu_pd
+#define SET1 _mm512_set1_pd
+#define ADD _mm512_add_pd
+#define SUB _mm512_sub_pd
+#define MUL _mm512_mul_pd
+#define DIV _mm512_div_pd
+#define SQRT _mm512_sqrt_pd
+#define MIN _mm512_min_pd
+#define ABS(v) _mm512_castsi512_pd(_mm512_and_epi64(_mm512_castpd_si512(v), _mm512_set1_epi64(INT64_MAX)))
+#define GT(a, b) _mm512_cmp_pd_mask(a, b, _CMP_GT_OQ)
+#define GE(a, b) _mm512_cmp_pd_mask(a, b, _CMP_GE_OQ)
+#define LE(a, b) _mm512_cmp_pd_mask(a, b, _CMP_LE_OQ)
+#define LT(a, b) _mm512_cmp_pd_mask(a, b, _CMP_LT_OQ)
+#define MAND(a, b) ((__mmask8)((a) & (b)))
+#define BLEND(m, yes, no) _mm512_mask_blend_pd(m, no, yes)
+#define MASKBITS(m) ((unsigned)(m))
+#include "mvc/careful_lanes.h"
+#undef LANES
+#undef ATTR
+#undef NAME
+#undef VD
+#undef MASK
+#undef LD
+#undef ST
+#undef SET1
+#undef ADD
+#undef SUB
+#undef MUL
+#undef DIV
+#undef SQRT
+#undef MIN
+#undef ABS
+#undef GT
+#undef GE
+#undef LE
+#undef LT
+#undef MAND
+#undef BLEND
+#undef MASKBITS
+
+#define LANES 4
+#define ATTR __attribute__((target("avx2")))
+#define NAME(f) f##_avx2
+#define VD __m256d
+#define MASK __m256d
+#define LD _mm256_loadu_pd
+#define ST _mm256_storeu_pd
+#define SET1 _mm256_set1_pd
+#define ADD _mm256_add_pd
+#define SUB _mm256_sub_pd
+#define MUL _mm256_mul_pd
+#define DIV _mm256_div_pd
+#define SQRT _mm256_sqrt_pd
+#define MIN _mm256_min_pd
+#define ABS(v) _mm256_andnot_pd(_mm256_set1_pd(-0.0), v)
+#define GT(a, b) _mm256_cmp_pd(a, b, _CMP_GT_OQ)
+#define GE(a, b) _mm256_cmp_pd(a, b, _CMP_GE_OQ)
+#define LE(a, b) _mm256_cmp_pd(a, b, _CMP_LE_OQ)
+#define LT(a, b) _mm256_cmp_pd(a, b, _CMP_LT_OQ)
+#define MAND _mm256_and_pd
+#define BLEND(m, yes, no) _mm256_blendv_pd(no, yes, m)
+#define MASKBITS(m) ((unsigned)_mm256_movemask_pd(m))
+#include "mvc/careful_lanes.h"
+#endif
+
+int cd_mvc_pair_batch_isa(void)
+{
+#ifdef HAVE_LANES
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx512f") ? 2 : __builtin_cpu_supports("avx2") ? 1 : 0;
+#else
+    return 0;
+#endif
+}
+
+void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const int32_t *tri, const double *x, double *w,
+                          int *regular)
+{
+#ifdef HAVE_LANES
+    const int avx512 = isa == 2, avx2 = isa == 1;
+    if (avx512 || avx2) {
+        pair_lanes in;
+        for (int l = 0; l < CD_PAIR_BATCH; l++) { /* unused lanes repeat the first pair */
+            const int from = l < count ? l : 0;
+            const cd_tri_geom *tg = &g->tris[tri[from]];
+            for (int k = 0; k < 3; k++)
+                for (int j = 0; j < 3; j++) in.p[k][j][l] = tg->p[k][j], in.e[k][j][l] = tg->edge[k][j];
+            for (int j = 0; j < 3; j++) in.n[j][l] = tg->normal[j], in.x[j][l] = x[3 * from + j];
+            in.nlen[l] = tg->normal_length;
+            in.max_edge2[l] = tg->max_edge2;
+        }
+        double out[3][CD_PAIR_BATCH];
+        int lanes_regular[CD_PAIR_BATCH];
+        if (avx512) pairs_avx512(&in, 0, g->snap, out, lanes_regular);
+        else
+            for (int first = 0; first < CD_PAIR_BATCH; first += 4) pairs_avx2(&in, first, g->snap, out, lanes_regular);
+        for (int l = 0; l < count; l++) {
+            regular[l] = lanes_regular[l];
+            for (int i = 0; i < 3; i++) w[3 * l + i] = out[i][l];
+        }
+        return;
+    }
+#endif
+    (void)isa;
+    for (int l = 0; l < count; l++) regular[l] = cd_mvc_pair_regular(g, tri[l], x + 3 * l, w + 3 * l);
+}
+
+void cd_mvc_pair_batch(const cd_cage_geometry *g, int count, const int32_t *tri, const double *x, double *w,
+                       int *regular)
+{
+    cd_mvc_pair_batch_on(cd_mvc_pair_batch_isa(), g, count, tri, x, w, regular);
 }

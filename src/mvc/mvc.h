@@ -44,6 +44,17 @@ int cd_mvc_pair(const cd_cage_geometry *g, int32_t t, const double x[3], double 
  * surface and of the triangle's plane, not far), with an arctangent of its
  * own; 0 (w untouched) where the pair needs cd_mvc_pair. */
 int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3], double w[3]);
+/* cd_mvc_pair_regular on count <= CD_PAIR_BATCH pairs (tri[l], point
+ * x + 3 l) at once, vectorised where the CPU has AVX2 or AVX-512F (the
+ * same bits): regular[l] its result, w[3 l ..] its weights where set. */
+#define CD_PAIR_BATCH 8
+void cd_mvc_pair_batch(const cd_cage_geometry *g, int count, const int32_t *tri, const double *x, double *w,
+                       int *regular);
+/* The variant cd_mvc_pair_batch runs here (2 AVX-512F, 1 AVX2, 0 scalar),
+ * and the batch on a given one (up to this CPU's; tests). */
+int cd_mvc_pair_batch_isa(void);
+void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const int32_t *tri, const double *x, double *w,
+                          int *regular);
 /* atan2(s, d) for s >= 0 in double (Cephes' atan; careful_pair.c). */
 double cd_mvc_angle(double s, double d);
 /* Below this sine of the elevation of x over a triangle's plane the double

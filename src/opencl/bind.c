@@ -191,7 +191,7 @@ static void mark_near(bind_job *j, int64_t p)
 /* The careful path for one hard pair (point, triangle): the near-surface
  * mark, the pair in double/quad added to the weights, or the point flagged
  * for a whole recomputation (on the cage). */
-static void careful_pair(bind_job *j, const hard_pair *h)
+static void careful_pair(bind_job *j, const hard_pair *h, const double *regular_w)
 {
     const cd_cage_geometry *g = j->g;
     cd_binding *b = j->b;
@@ -202,7 +202,8 @@ static void careful_pair(bind_job *j, const hard_pair *h)
     if (j->flags[p]) return;
     double w[3];
     const double *x = b->rest_points + 3 * (size_t)p;
-    if (!cd_mvc_pair_regular(g, h->tri, x, w) && cd_mvc_pair(g, h->tri, x, w) == CD_PAIR_ON_SURFACE) {
+    if (regular_w) memcpy(w, regular_w, sizeof w); /* cd_mvc_pair_batch's */
+    else if (!cd_mvc_pair_regular(g, h->tri, x, w) && cd_mvc_pair(g, h->tri, x, w) == CD_PAIR_ON_SURFACE) {
         j->flags[p] = 1;
         return;
     }
@@ -241,7 +242,7 @@ static void careful_slice(void *arg, int slice, int thread)
     (void)thread;
     for (size_t i = 0; i < j->all_count; i++) {
         const int32_t p = j->all_hard[i].point;
-        if (p < j->b->point_count && p / CD_TILE % a->slices == slice) careful_pair(j, &j->all_hard[i]);
+        if (p < j->b->point_count && p / CD_TILE % a->slices == slice) careful_pair(j, &j->all_hard[i], NULL);
     }
     double *row = cd_malloc_array((size_t)j->b->cage_vertex_count, sizeof(double));
     for (int64_t p = 0; p < j->b->point_count; p++)
@@ -255,7 +256,20 @@ static void careful_slice(void *arg, int slice, int thread)
 static void careful_tile(void *arg, int64_t tile, const cd_hard_pair *pairs, size_t count)
 {
     bind_job *j = arg;
-    for (size_t i = 0; i < count; i++) careful_pair(j, &pairs[i]);
+    /* the regular pairs' weights CD_PAIR_BATCH at a time (vectorised), then
+     * every pair in order as careful_pair takes it (the same sums) */
+    for (size_t first = 0; first < count; first += CD_PAIR_BATCH) {
+        const int n = count - first < CD_PAIR_BATCH ? (int)(count - first) : CD_PAIR_BATCH;
+        int32_t tri[CD_PAIR_BATCH];
+        int regular[CD_PAIR_BATCH];
+        double x[3 * CD_PAIR_BATCH], w[3 * CD_PAIR_BATCH];
+        for (int l = 0; l < n; l++) {
+            tri[l] = pairs[first + (size_t)l].tri;
+            memcpy(x + 3 * l, j->b->rest_points + 3 * (size_t)pairs[first + (size_t)l].point, 3 * sizeof(double));
+        }
+        cd_mvc_pair_batch(j->g, n, tri, x, w, regular);
+        for (int l = 0; l < n; l++) careful_pair(j, &pairs[first + (size_t)l], regular[l] ? w + 3 * l : NULL);
+    }
     const int64_t end = (tile + 1) * CD_TILE < j->b->point_count ? (tile + 1) * CD_TILE : j->b->point_count;
     double *row = NULL;
     int wanted = 0;
