@@ -105,10 +105,12 @@
  *    from several threads at once if each thread passes its own context.
  *    cd_version, cd_status_name and cd_list_devices (with a NULL context or
  *    the thread's own) may be called from any thread at any time.  A context
- *    keeps worker threads (one fewer than the cores, all signals blocked)
- *    from its first bind or evaluation that uses them until
+ *    keeps worker threads (one fewer than the cores; asynchronous signals
+ *    blocked) from its first bind or evaluation that uses them until
  *    cd_context_destroy; idle, they sleep.  In a child of fork() a context
- *    made before it still works (on threads started per call).
+ *    made before it runs the host kernels (single precision on a CPU
+ *    device) on threads started per call; OpenCL work in such a child is not
+ *    supported (the OpenCL runtime's threads are not there either).
  */
 #ifndef CAGEDEFORM_H
 #define CAGEDEFORM_H

@@ -36,7 +36,7 @@ static void test_angle_matches_atan2(void)
         worst = fmax(worst, ulps(cd_mvc_angle(1, -t), atan2(1, -t)));
     }
     fprintf(stderr, "    cd_mvc_angle: worst %.2f ulp from atan2\n", worst);
-    CHECK(worst <= 4);
+    CHECK(worst <= 2);
     CHECK(cd_mvc_angle(0, 1) == 0);
     CHECK(fabs(cd_mvc_angle(0, -1) - PI) <= DBL_EPSILON * PI);
     CHECK(fabs(cd_mvc_angle(1, 0) - PI / 2) <= DBL_EPSILON);

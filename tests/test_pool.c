@@ -128,12 +128,26 @@ static void test_pool_after_fork(void)
     cd_host_pool_destroy(pool);
 }
 
-/* A context that bound (so started its workers) before a fork() binds and
- * evaluates in the child, with the parent's results. */
+/* Notes whether the bind ran the host kernel (its log line). */
+static void note_host_kernel(void *user, cd_log_level level, const char *message)
+{
+    (void)level;
+    if (!strncmp(message, "bind: host kernel", 17)) *(int *)user = 1;
+}
+
+/* A context that bound on the host kernels (so started its workers) before
+ * a fork() binds and evaluates in the child, with the parent's results.
+ * (OpenCL work in such a child is not supported: where the bind ran on an
+ * OpenCL kernel the test stops before the fork.) */
 static void test_context_after_fork(void)
 {
     cd_context *ctx = NULL;
-    CHECK(cd_context_create(NULL, &ctx, NULL, 0) == CD_OK);
+    int host_kernel = 0;
+    cd_context_options options;
+    cd_context_options_init(&options);
+    options.log = note_host_kernel;
+    options.log_user = &host_kernel;
+    CHECK(cd_context_create(&options, &ctx, NULL, 0) == CD_OK);
     test_mesh cage = geom_icosphere(1);
     const int n = 12000; /* 2 MB of weights: the frame runs on every thread */
     double *points = malloc(sizeof(double) * 3 * n), *deformed = malloc(sizeof(double) * 3 * (size_t)cage.nv);
@@ -147,6 +161,8 @@ static void test_context_after_fork(void)
     if (st == CD_OK) st = cd_bind(ctx, c, points, n, &b);
     if (st == CD_ERR_DEVICE) {
         test_skip("no OpenCL device");
+    } else if (st == CD_OK && !host_kernel) {
+        test_skip("the bind ran on an OpenCL kernel: OpenCL after fork() is not supported");
     } else {
         CHECK(st == CD_OK);
         CHECK(cd_evaluate(ctx, b, deformed, CAGE_LEN(b), want, 3 * (size_t)n) == CD_OK);

@@ -90,6 +90,8 @@ void cd_context_destroy(cd_context *ctx)
     free(ctx);
 }
 
+/* Not thread safe, as nothing on one context is (two threads misusing a
+ * context could both start a pool). */
 cd_host_pool *cd_context_pool(cd_context *ctx)
 {
     if (!ctx) return NULL;

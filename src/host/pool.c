@@ -16,7 +16,11 @@
  * The pool runs one call at a time (a context is used by one thread at a
  * time); a call that finds it busy (misuse, or a kernel calling back into
  * cd_host_parallel), a pool from before a fork() (its threads are not in the
- * child) or more threads than it has fall back to threads of their own. */
+ * child: told by the process id, one system call; a child that is PID 1 of
+ * a new PID namespace under a parent that was PID 1 would not be told) or
+ * more threads than it has fall back to threads of their own.  Every
+ * worker takes part in every call's hand-shake, those beyond its thread
+ * count with nothing to do: so none can read a later call's fields. */
 #include "host/pool.h"
 #include <pthread.h>
 #include <signal.h>
@@ -144,9 +148,14 @@ cd_host_pool *cd_host_pool_create(int threads)
     if (pthread_cond_init(&p->wake, NULL) != 0) goto no_wake;
     if (pthread_cond_init(&p->done, NULL) != 0) goto no_done;
     p->owner = getpid();
-    /* the workers take no signals: the embedding program's handlers run on its own threads */
+    /* the workers take no asynchronous signals: the embedding program's
+     * handlers run on its own threads.  The synchronous ones stay open, so
+     * that a fault in a worker reaches the program's handler (a crash
+     * reporter) instead of killing the process unseen. */
     sigset_t all, old;
     sigfillset(&all);
+    const int synchronous[] = {SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGTRAP, SIGSYS};
+    for (size_t i = 0; i < sizeof synchronous / sizeof *synchronous; i++) sigdelset(&all, synchronous[i]);
     pthread_sigmask(SIG_SETMASK, &all, &old);
     for (int t = 1; t < threads; t++) {
         worker_start *start = malloc(sizeof *start);

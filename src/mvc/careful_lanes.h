@@ -1,4 +1,4 @@
-/* cd_mvc_pair_regular on LANES pairs at once, included by careful_batch.c
+/* cd_mvc_pair_regular on LANES pairs at once, included by careful_pair.c
  * once per instruction set with VD (a vector of LANES doubles), MASK and
  * the operations below defined, and NAME and ATTR.  The same operations in
  * the same order as careful_pair.c's scalar code (IEEE: the same bits),
@@ -8,7 +8,9 @@ ATTR static VD NAME(angle)(VD s, VD d)
 {
     const VD ad = ABS(d);
     const MASK s_big = GT(s, ad);
-    const VD big = BLEND(s_big, s, ad), small = BLEND(s_big, ad, s);
+    const VD small = BLEND(s_big, ad, s);
+    VD big = BLEND(s_big, s, ad);
+    big = BLEND(GT(big, SET1(0)), big, SET1(1)); /* s = d = 0 (a discarded lane): no 0 / 0 */
     const MASK reduce = GT(small, MUL(SET1(0.66), big));
     const VD x = DIV(BLEND(reduce, SUB(small, big), small), BLEND(reduce, ADD(small, big), big)), z = MUL(x, x);
     VD p = ADD(MUL(SET1(CD_ATAN_P[0]), z), SET1(CD_ATAN_P[1]));
@@ -37,6 +39,7 @@ ATTR static void NAME(pairs)(const pair_lanes *in, int first, double snap, doubl
                          LE(MUL(dmin, dmin), MUL(SET1(CD_QUAD_FAR2), IN(max_edge2))));
     const unsigned bits = MASKBITS(ok);
     for (int l = 0; l < LANES; l++) regular[first + l] = (bits >> l) & 1;
+    const VD divisor = BLEND(ok, det, SET1(1)); /* det = 0 only where the scalar code stops */
     for (int k = 0; k < 3; k++) {
         const int k1 = k == 2 ? 0 : k + 1;
         c[k][0] = SUB(MUL(a[k][1], IN(e[k][2])), MUL(a[k][2], IN(e[k][1])));
@@ -53,7 +56,7 @@ ATTR static void NAME(pairs)(const pair_lanes *in, int first, double snap, doubl
         m[j] = MUL(SET1(-0.5), ADD(ADD(MUL(g[0], c[0][j]), MUL(g[1], c[1][j])), MUL(g[2], c[2][j])));
     for (int i = 0; i < 3; i++) {
         const int i1 = i == 2 ? 0 : i + 1;
-        ST(&w[i][first], DIV(ADD(ADD(MUL(m[0], c[i1][0]), MUL(m[1], c[i1][1])), MUL(m[2], c[i1][2])), det));
+        ST(&w[i][first], DIV(ADD(ADD(MUL(m[0], c[i1][0]), MUL(m[1], c[i1][1])), MUL(m[2], c[i1][2])), divisor));
     }
 #undef IN
 }

@@ -17,6 +17,15 @@
 #include <math.h>
 #include <stdint.h>
 
+/* No contraction into fused multiply-adds, whatever the build's flags
+ * (-std=gnu99 lets GCC fuse, clang fuses by default): the scalar and the
+ * vector code must round alike (careful_pair/batch_same_bits). */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#endif
+
 #define CD_ATAN_PIO2 1.57079632679489661923
 #define CD_ATAN_PIO4 0.78539816339744830962
 #define CD_ATAN_MOREBITS 6.123233995736765886130e-17 /* pi/2 - CD_ATAN_PIO2 */
@@ -174,6 +183,7 @@ int cd_mvc_pair_batch_isa(void)
 void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const int32_t *tri, const double *x, double *w,
                           int *regular)
 {
+    if (count < 1) return;
 #ifdef HAVE_LANES
     const int avx512 = isa == 2, avx2 = isa == 1;
     if (avx512 || avx2) {

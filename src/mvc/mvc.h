@@ -44,9 +44,12 @@ int cd_mvc_pair(const cd_cage_geometry *g, int32_t t, const double x[3], double 
  * surface and of the triangle's plane, not far), with an arctangent of its
  * own; 0 (w untouched) where the pair needs cd_mvc_pair. */
 int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3], double w[3]);
-/* cd_mvc_pair_regular on count <= CD_PAIR_BATCH pairs (tri[l], point
+/* cd_mvc_pair_regular on 1 <= count <= CD_PAIR_BATCH pairs (tri[l], point
  * x + 3 l) at once, vectorised where the CPU has AVX2 or AVX-512F (the
- * same bits): regular[l] its result, w[3 l ..] its weights where set. */
+ * same bits): regular[l] its result, w[3 l ..] its weights where set.
+ * Every lane is computed whole, with safe divisors where the scalar code
+ * would have stopped (no division by zero; lanes it discards may still
+ * raise the inexact or overflow flag). */
 #define CD_PAIR_BATCH 8
 void cd_mvc_pair_batch(const cd_cage_geometry *g, int count, const int32_t *tri, const double *x, double *w,
                        int *regular);
