@@ -211,6 +211,22 @@ static void careful_pair(bind_job *j, const hard_pair *h, const double *regular_
     for (int k = 0; k < 3; k++) add_weight(b, p, g->tris[h->tri].v[k], w[k] / g->kernel_scale);
 }
 
+/* n <= CD_PAIR_BATCH hard pairs: the regular ones' weights at once
+ * (cd_mvc_pair_batch, vectorised), then every pair in order as careful_pair
+ * takes it (the same sums as one at a time). */
+static void careful_pairs(bind_job *j, const hard_pair *pairs, int n)
+{
+    int32_t tri[CD_PAIR_BATCH] = {0}; /* all set below; zeroed for the compiler, which cannot tell */
+    int regular[CD_PAIR_BATCH];
+    double x[3 * CD_PAIR_BATCH] = {0}, w[3 * CD_PAIR_BATCH];
+    for (int l = 0; l < n; l++) {
+        tri[l] = pairs[l].tri;
+        memcpy(x + 3 * l, j->b->rest_points + 3 * (size_t)pairs[l].point, 3 * sizeof(double));
+    }
+    cd_mvc_pair_batch(j->g, n, tri, x, w, regular);
+    for (int l = 0; l < n; l++) careful_pair(j, &pairs[l], regular[l] ? w + 3 * l : NULL);
+}
+
 /* A point flagged by the bind (on the cage, or its list overflowed)
  * recomputed whole into its row (row: scratch of the cage's vertex count,
  * NULL if it could not be had: flag 3, reported by the caller). */
@@ -240,10 +256,15 @@ static void careful_slice(void *arg, int slice, int thread)
     const careful_arg *a = arg;
     bind_job *j = a->j;
     (void)thread;
+    hard_pair batch[CD_PAIR_BATCH];
+    int n = 0;
     for (size_t i = 0; i < j->all_count; i++) {
         const int32_t p = j->all_hard[i].point;
-        if (p < j->b->point_count && p / CD_TILE % a->slices == slice) careful_pair(j, &j->all_hard[i], NULL);
+        if (p >= j->b->point_count || p / CD_TILE % a->slices != slice) continue;
+        batch[n++] = j->all_hard[i];
+        if (n == CD_PAIR_BATCH) careful_pairs(j, batch, n), n = 0;
     }
+    if (n) careful_pairs(j, batch, n);
     double *row = cd_malloc_array((size_t)j->b->cage_vertex_count, sizeof(double));
     for (int64_t p = 0; p < j->b->point_count; p++)
         if (p / CD_TILE % a->slices == slice && j->flags[p]) careful_point(j, p, row);
@@ -256,20 +277,8 @@ static void careful_slice(void *arg, int slice, int thread)
 static void careful_tile(void *arg, int64_t tile, const cd_hard_pair *pairs, size_t count)
 {
     bind_job *j = arg;
-    /* the regular pairs' weights CD_PAIR_BATCH at a time (vectorised), then
-     * every pair in order as careful_pair takes it (the same sums) */
-    for (size_t first = 0; first < count; first += CD_PAIR_BATCH) {
-        const int n = count - first < CD_PAIR_BATCH ? (int)(count - first) : CD_PAIR_BATCH;
-        int32_t tri[CD_PAIR_BATCH];
-        int regular[CD_PAIR_BATCH];
-        double x[3 * CD_PAIR_BATCH], w[3 * CD_PAIR_BATCH];
-        for (int l = 0; l < n; l++) {
-            tri[l] = pairs[first + (size_t)l].tri;
-            memcpy(x + 3 * l, j->b->rest_points + 3 * (size_t)pairs[first + (size_t)l].point, 3 * sizeof(double));
-        }
-        cd_mvc_pair_batch(j->g, n, tri, x, w, regular);
-        for (int l = 0; l < n; l++) careful_pair(j, &pairs[first + (size_t)l], regular[l] ? w + 3 * l : NULL);
-    }
+    for (size_t first = 0; first < count; first += CD_PAIR_BATCH)
+        careful_pairs(j, pairs + first, count - first < CD_PAIR_BATCH ? (int)(count - first) : CD_PAIR_BATCH);
     const int64_t end = (tile + 1) * CD_TILE < j->b->point_count ? (tile + 1) * CD_TILE : j->b->point_count;
     double *row = NULL;
     int wanted = 0;
