@@ -146,8 +146,7 @@ static int copy_points(cd_context *ctx, double *out, const double *pd, const flo
 {
     copy_job c = {out, pd, pf, 3 * n, 0};
     const int64_t slices = (c.values + COPY_SLICE_VALUES - 1) / COPY_SLICE_VALUES; /* n < 2^31: an int */
-    if (slices < 2) copy_slice(&c, 0, 0);
-    else cd_host_parallel(cd_context_pool(ctx), (int)slices, copy_slice, &c);
+    cd_host_parallel(cd_context_pool(ctx), (int)slices, copy_slice, &c);           /* one slice: no thread */
     return !c.bad;
 }
 

@@ -189,8 +189,9 @@ static void mark_near(bind_job *j, int64_t p)
 }
 
 /* The careful path for one hard pair (point, triangle): the near-surface
- * mark, the pair in double/quad added to the weights, or the point flagged
- * for a whole recomputation (on the cage). */
+ * mark, the pair added to the weights (regular_w: cd_mvc_pair_batch's
+ * weights of a regular pair, else NULL: cd_mvc_pair in double/quad), or the
+ * point flagged for a whole recomputation (on the cage). */
 static void careful_pair(bind_job *j, const hard_pair *h, const double *regular_w)
 {
     const cd_cage_geometry *g = j->g;
@@ -202,8 +203,8 @@ static void careful_pair(bind_job *j, const hard_pair *h, const double *regular_
     if (j->flags[p]) return;
     double w[3];
     const double *x = b->rest_points + 3 * (size_t)p;
-    if (regular_w) memcpy(w, regular_w, sizeof w); /* cd_mvc_pair_batch's */
-    else if (!cd_mvc_pair_regular(g, h->tri, x, w) && cd_mvc_pair(g, h->tri, x, w) == CD_PAIR_ON_SURFACE) {
+    if (regular_w) memcpy(w, regular_w, sizeof w);
+    else if (cd_mvc_pair(g, h->tri, x, w) == CD_PAIR_ON_SURFACE) {
         j->flags[p] = 1;
         return;
     }
@@ -466,8 +467,7 @@ static void summarize_points(bind_job *j)
 {
     j->b->side = cd_malloc_array((size_t)j->b->point_count, 1);
     const int64_t slices = (j->b->point_count + SUMMARY_SLICE - 1) / SUMMARY_SLICE; /* n < 2^31: an int */
-    if (slices < 2) summarize_slice(j, 0, 0);
-    else cd_host_parallel(cd_context_pool(j->ctx), (int)slices, summarize_slice, j);
+    cd_host_parallel(cd_context_pool(j->ctx), (int)slices, summarize_slice, j);     /* one slice: no thread */
 }
 
 static void release_job(bind_job *j, cd_status status)

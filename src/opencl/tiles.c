@@ -63,9 +63,7 @@ void *cd_cl_pack_points(cd_host_pool *pool, const double *pts, int64_t n, int64_
                   {0}};
     if (!p.buf) return NULL;
     if (tiles / p.slice_tiles > 65536) p.slice_tiles = tiles / 65536 + 1; /* an int count of slices */
-    const int slices = (int)((tiles + p.slice_tiles - 1) / p.slice_tiles);
-    if (slices < 2) pack_slice(&p, 0, 0);
-    else cd_host_parallel(pool, slices, pack_slice, &p);
+    cd_host_parallel(pool, (int)((tiles + p.slice_tiles - 1) / p.slice_tiles), pack_slice, &p); /* one: no thread */
     if (largest) {
         *largest = 0;
         for (int t = 0; t < 64; t++) *largest = p.largest[t] > *largest ? p.largest[t] : *largest;
