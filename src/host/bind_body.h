@@ -299,13 +299,14 @@ ATTR static void NAME(bind_tile)(const cd_host_bind_job *job, int64_t tile, host
 }
 
 /* mvc_normalize for a tile's row while it is in cache: the sums lane by
- * lane in vertex order (the kernel's order, so the same bits), the flags
- * and scales from them (normalize_lanes); flags_in 2 is left alone.
+ * lane in vertex order (the kernel's order, so the same bits), the flags'
+ * tests and the scales 1 / sum on whole vectors (normalize_flags takes the
+ * tests' bits); flags_in 2 is left alone, flags_in NULL is all 0.
  * flags_in and flags_out may be the same array. */
 ATTR static void NAME(normalize_row)(float *restrict w, int32_t m, const int32_t *flags_in, int32_t *flags_out)
 {
-    float sum[CD_TILE] __attribute__((aligned(64))), asum[CD_TILE] __attribute__((aligned(64)));
     float scale[CD_TILE] __attribute__((aligned(64)));
+    unsigned lost = 0, sure = 0, positive = 0;
     for (int h = 0; h < CD_TILE; h += LANES) {
         VF s = C(0.0f), a = C(0.0f);
         for (int32_t v = 0; v < m; v++) {
@@ -313,10 +314,13 @@ ATTR static void NAME(normalize_row)(float *restrict w, int32_t m, const int32_t
             s = ADD(s, x);
             a = ADD(a, ABS(x));
         }
-        STORE(sum + h, s);
-        STORE(asum + h, a);
+        const VF as = ABS(s), as8 = MUL(C(8.0f), as);
+        lost |= BITS(GT(a, MUL(C(16.0f), as))) << h;
+        sure |= (BITS(MOR(GT(as8, a), EQ(as8, a))) & BITS(GT(a, C(0.0f)))) << h;
+        positive |= BITS(GT(s, C(0.0f))) << h;
+        STORE(scale + h, DIV(C(1.0f), s));
     }
-    normalize_lanes(sum, asum, flags_in, flags_out, scale);
+    normalize_flags(lost, sure, positive, flags_in, flags_out, scale);
     for (int h = 0; h < CD_TILE; h += LANES) {
         const VF k = LOAD(scale + h);
         for (int32_t v = 0; v < m; v++) STORE(w + (size_t)v * CD_TILE + h, MUL(LOAD(w + (size_t)v * CD_TILE + h), k));

@@ -47,25 +47,22 @@ static void host_pairs_add(const cd_host_bind_job *job, host_pairs *list, int64_
     }
 }
 
-/* mvc_normalize's flags and scales of a tile's lanes from their sums and
- * absolute sums: flag 2 points left alone (scale 1), flag 4 where the sum
- * cancels, else the side flag (0 inside, 8 outside, 16 not sure).  Inlined
- * into each ISA's code (a call from AVX-512 code into SSE code without a
- * vzeroupper cost a merge per instruction: 5% of a bind). */
-static inline __attribute__((always_inline)) void normalize_lanes(const float *sum, const float *asum,
+/* mvc_normalize's flags of a tile's lanes from its tests (bit l for lane
+ * l): flag 2 points left alone (scale 1), flag 4 where the sum cancels
+ * (lost: sum |w| > 16 |sum w|), else the side flag (0 inside, 8 outside: sure,
+ * 8 |sum w| >= sum |w| > 0, and positive, sum w > 0; 16 not sure).  flags_in
+ * NULL: all 0.  Inlined into each ISA's code (a call from AVX-512 code into
+ * SSE code without a vzeroupper cost a merge per instruction: 5% of a bind). */
+static inline __attribute__((always_inline)) void normalize_flags(unsigned lost, unsigned sure, unsigned positive,
                                                                   const int32_t *flags_in, int32_t *flags_out,
                                                                   float *scale)
 {
     for (int l = 0; l < CD_TILE; l++) {
-        const float as = sum[l] < 0 ? -sum[l] : sum[l];
-        const int lost = asum[l] > 16.0f * as;
-        const int sure = 8.0f * as >= asum[l] && asum[l] > 0;
-        scale[l] = 1.0f / sum[l];
-        if (flags_in[l] == 2) {
+        const unsigned bit = 1u << l;
+        if (flags_in && flags_in[l] == 2) {
             scale[l] = 1;
             flags_out[l] = 2;
-        } else if (lost) flags_out[l] = 4;
-        else flags_out[l] = sure ? (sum[l] > 0 ? 8 : 0) : 16;
+        } else flags_out[l] = lost & bit ? 4 : !(sure & bit) ? 16 : positive & bit ? 8 : 0;
     }
 }
 
@@ -187,7 +184,7 @@ const char *cd_host_isa_name(cd_host_isa isa)
 }
 
 /* mvc_normalize for one tile, the same float arithmetic in the same order:
- * sums and absolute sums over the row, then normalize_lanes; flags_in and
+ * sums and absolute sums over the row, then normalize_flags; flags_in and
  * flags_out may be the same array.  Vectorised where the host kernel runs
  * (tiles with hard pairs are normalised after the careful path). */
 void cd_host_normalize_tile(cd_host_isa isa, float *w, int32_t m, const int32_t *flags_in, int32_t *flags_out)
@@ -211,7 +208,15 @@ void cd_host_normalize_tile(cd_host_isa isa, float *w, int32_t m, const int32_t 
             sum[l] += x;
             asum[l] += x < 0 ? -x : x;
         }
-    normalize_lanes(sum, asum, flags_in, flags_out, scale);
+    unsigned lost = 0, sure = 0, positive = 0;
+    for (int l = 0; l < CD_TILE; l++) {
+        const float as = sum[l] < 0 ? -sum[l] : sum[l];
+        lost |= (unsigned)(asum[l] > 16.0f * as) << l;
+        sure |= (unsigned)(8.0f * as >= asum[l] && asum[l] > 0) << l;
+        positive |= (unsigned)(sum[l] > 0) << l;
+        scale[l] = 1.0f / sum[l];
+    }
+    normalize_flags(lost, sure, positive, flags_in, flags_out, scale);
     for (int32_t v = 0; v < m; v++)
         for (int l = 0; l < CD_TILE; l++) w[(size_t)v * CD_TILE + (size_t)l] *= scale[l];
 }
@@ -241,8 +246,7 @@ static void bind_tile(bind_run *r, int64_t tile, host_pairs *list, float *slots)
     float *w = job->weights + (size_t)tile * (size_t)job->vertex_count * CD_TILE;
     int32_t *final_flags = job->final_flags + tile * CD_TILE;
     if (!any) { /* no hard pair: normalised now, while the row is in cache */
-        static const int32_t none[CD_TILE];
-        cd_host_normalize_tile(r->isa, w, job->vertex_count, none, final_flags);
+        cd_host_normalize_tile(r->isa, w, job->vertex_count, NULL, final_flags);
         return;
     }
     const double started = cd_now();
