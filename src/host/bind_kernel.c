@@ -23,25 +23,34 @@ typedef struct {
     double careful_seconds;
 } __attribute__((aligned(64))) host_pairs;
 
+/* Makes room for one more pair; 0 if out of memory.  Out of line: the
+ * vector code that calls host_pairs_add keeps its registers where it does
+ * not grow. */
+static __attribute__((noinline, cold)) int host_pairs_grow(host_pairs *list)
+{
+    const size_t cap = list->cap ? 2 * list->cap : 4096;
+    cd_hard_pair *grown = realloc(list->pairs, cap * sizeof *grown);
+    if (!grown) return 0;
+    list->pairs = grown;
+    list->cap = cap;
+    return 1;
+}
+
 /* Appends the hard lanes (bits) of the points from `first` on against
  * triangle t; out of memory: the point is flagged for a whole recomputation,
- * as the kernel does when its list is full. */
-static void host_pairs_add(const cd_host_bind_job *job, host_pairs *list, int64_t first, unsigned bits, int32_t t)
+ * as the kernel does when its list is full.  Inlined into each ISA's code:
+ * called there, it had cost a spill and reload of every live vector
+ * register per call (5% of a tight cage's bind). */
+static inline __attribute__((always_inline)) void host_pairs_add(const cd_host_bind_job *job, host_pairs *list,
+                                                                 int64_t first, unsigned bits, int32_t t)
 {
-    for (int l = 0; bits; l++, bits >>= 1) {
-        if (!(bits & 1u)) continue;
-        const int64_t point = first + l;
-        if (point >= job->point_count) continue; /* padding lanes: zeroed by the caller */
+    for (; bits; bits &= bits - 1) {
+        const int64_t point = first + __builtin_ctz(bits);
+        if (point >= job->point_count) break; /* padding lanes (the last ones): zeroed by the caller */
         list->tile_hard++;
-        if (list->count == list->cap) {
-            size_t cap = list->cap ? 2 * list->cap : 4096;
-            cd_hard_pair *grown = realloc(list->pairs, cap * sizeof *grown);
-            if (!grown) {
-                job->flags[point] = 1;
-                continue;
-            }
-            list->pairs = grown;
-            list->cap = cap;
+        if (list->count == list->cap && !host_pairs_grow(list)) {
+            job->flags[point] = 1;
+            continue;
         }
         list->pairs[list->count++] = (cd_hard_pair){(int32_t)point, t};
     }

@@ -32,9 +32,10 @@ ATTR static void NAME(pairs)(const pair_lanes *in, int first, double snap, doubl
         for (int j = 0; j < 3; j++) a[k][j] = SUB(IN(p[k][j]), IN(x[j]));
     const VD det = ADD(ADD(MUL(a[0][0], IN(n[0])), MUL(a[0][1], IN(n[1]))), MUL(a[0][2], IN(n[2])));
     const VD height = DIV(ABS(det), IN(nlen));
-    VD dmin = SET1(INFINITY);
+    VD dmin2 = SET1(INFINITY);
     for (int k = 0; k < 3; k++)
-        dmin = MIN(dmin, SQRT(ADD(ADD(MUL(a[k][0], a[k][0]), MUL(a[k][1], a[k][1])), MUL(a[k][2], a[k][2]))));
+        dmin2 = MIN(dmin2, ADD(ADD(MUL(a[k][0], a[k][0]), MUL(a[k][1], a[k][1])), MUL(a[k][2], a[k][2])));
+    const VD dmin = SQRT(dmin2);
     const MASK ok = MAND(MAND(GT(height, SET1(snap)), GE(height, MUL(SET1(CD_QUAD_ELEVATION), dmin))),
                          LE(MUL(dmin, dmin), MUL(SET1(CD_QUAD_FAR2), IN(max_edge2))));
     const unsigned bits = MASKBITS(ok);
@@ -42,9 +43,11 @@ ATTR static void NAME(pairs)(const pair_lanes *in, int first, double snap, doubl
     const VD divisor = BLEND(ok, det, SET1(1)); /* det = 0 only where the scalar code stops */
     for (int k = 0; k < 3; k++) {
         const int k1 = k == 2 ? 0 : k + 1;
-        c[k][0] = SUB(MUL(a[k][1], IN(e[k][2])), MUL(a[k][2], IN(e[k][1])));
-        c[k][1] = SUB(MUL(a[k][2], IN(e[k][0])), MUL(a[k][0], IN(e[k][2])));
-        c[k][2] = SUB(MUL(a[k][0], IN(e[k][1])), MUL(a[k][1], IN(e[k][0])));
+        VD e[3];
+        for (int j = 0; j < 3; j++) e[j] = SUB(IN(p[k1][j]), IN(p[k][j]));
+        c[k][0] = SUB(MUL(a[k][1], e[2]), MUL(a[k][2], e[1]));
+        c[k][1] = SUB(MUL(a[k][2], e[0]), MUL(a[k][0], e[2]));
+        c[k][2] = SUB(MUL(a[k][0], e[1]), MUL(a[k][1], e[0]));
         const VD s = SQRT(ADD(ADD(MUL(c[k][0], c[k][0]), MUL(c[k][1], c[k][1])), MUL(c[k][2], c[k][2])));
         const VD dot = ADD(ADD(MUL(a[k][0], a[k1][0]), MUL(a[k][1], a[k1][1])), MUL(a[k][2], a[k1][2]));
         const MASK s_pos = GT(s, SET1(0)), dot_pos = GT(dot, SET1(0));
@@ -52,11 +55,11 @@ ATTR static void NAME(pairs)(const pair_lanes *in, int first, double snap, doubl
                    BLEND(s_pos, s, BLEND(dot_pos, dot, SET1(1))));
     }
     VD m[3];
-    for (int j = 0; j < 3; j++)
-        m[j] = MUL(SET1(-0.5), ADD(ADD(MUL(g[0], c[0][j]), MUL(g[1], c[1][j])), MUL(g[2], c[2][j])));
+    for (int j = 0; j < 3; j++) m[j] = ADD(ADD(MUL(g[0], c[0][j]), MUL(g[1], c[1][j])), MUL(g[2], c[2][j]));
+    const VD factor = DIV(SET1(-0.5), divisor);
     for (int i = 0; i < 3; i++) {
         const int i1 = i == 2 ? 0 : i + 1;
-        ST(&w[i][first], DIV(ADD(ADD(MUL(m[0], c[i1][0]), MUL(m[1], c[i1][1])), MUL(m[2], c[i1][2])), divisor));
+        ST(&w[i][first], MUL(ADD(ADD(MUL(m[0], c[i1][0]), MUL(m[1], c[i1][1])), MUL(m[2], c[i1][2])), factor));
     }
 #undef IN
 }

@@ -62,8 +62,10 @@ int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3],
     /* cd_mvc_pair's decisions, the same expressions */
     const double det = a[0][0] * tg->normal[0] + a[0][1] * tg->normal[1] + a[0][2] * tg->normal[2];
     const double height = fabs(det) / tg->normal_length;
-    double dmin = INFINITY;
-    for (int k = 0; k < 3; k++) dmin = fmin(dmin, sqrt(a[k][0] * a[k][0] + a[k][1] * a[k][1] + a[k][2] * a[k][2]));
+    /* the nearest corner's distance, one square root (the same value: sqrt is monotonic and correctly rounded) */
+    double dmin2 = INFINITY;
+    for (int k = 0; k < 3; k++) dmin2 = fmin(dmin2, a[k][0] * a[k][0] + a[k][1] * a[k][1] + a[k][2] * a[k][2]);
+    const double dmin = sqrt(dmin2);
     if (!(height > g->snap && height >= CD_QUAD_ELEVATION * dmin && dmin * dmin <= CD_QUAD_FAR2 * tg->max_edge2))
         return 0;
     /* formula.h in double */
@@ -77,11 +79,13 @@ int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3],
         /* theta / s, or 1 / dot on the extension of an edge: one division */
         gk[k] = (s > 0 ? angle(s, dot) : dot > 0 ? 1 : 0) / (s > 0 ? s : dot > 0 ? dot : 1);
     }
+    /* m = -1/2 sum_k g_k c_k, w_i = m . c_{i+1} / det: the -1/2 and 1/det as one factor (one division) */
     double m[3];
-    for (int j = 0; j < 3; j++) m[j] = -0.5 * (gk[0] * c[0][j] + gk[1] * c[1][j] + gk[2] * c[2][j]);
+    for (int j = 0; j < 3; j++) m[j] = gk[0] * c[0][j] + gk[1] * c[1][j] + gk[2] * c[2][j];
+    const double factor = -0.5 / det;
     for (int i = 0; i < 3; i++) {
         const double *ci = c[i == 2 ? 0 : i + 1];
-        w[i] = (m[0] * ci[0] + m[1] * ci[1] + m[2] * ci[2]) / det;
+        w[i] = (m[0] * ci[0] + m[1] * ci[1] + m[2] * ci[2]) * factor;
     }
     return 1;
 }
@@ -91,9 +95,9 @@ int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3],
 /* The batch's inputs lane by lane (structure of arrays), gathered from the
  * cage geometry: the arithmetic then runs on whole vectors. */
 typedef struct {
-    double p[3][3][CD_PAIR_BATCH], e[3][3][CD_PAIR_BATCH], n[3][CD_PAIR_BATCH], nlen[CD_PAIR_BATCH],
-        max_edge2[CD_PAIR_BATCH], x[3][CD_PAIR_BATCH];
-} pair_lanes;
+    double p[3][3][CD_PAIR_BATCH], n[3][CD_PAIR_BATCH], nlen[CD_PAIR_BATCH], max_edge2[CD_PAIR_BATCH],
+        x[3][CD_PAIR_BATCH];
+} pair_lanes; /* the edges p[k+1] - p[k] are worked out in the lanes (cd_tri_geom.edge, the same bits) */
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
@@ -192,7 +196,7 @@ void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const i
             const int from = l < count ? l : 0;
             const cd_tri_geom *tg = &g->tris[tri[from]];
             for (int k = 0; k < 3; k++)
-                for (int j = 0; j < 3; j++) in.p[k][j][l] = tg->p[k][j], in.e[k][j][l] = tg->edge[k][j];
+                for (int j = 0; j < 3; j++) in.p[k][j][l] = tg->p[k][j];
             for (int j = 0; j < 3; j++) in.n[j][l] = tg->normal[j], in.x[j][l] = x[3 * from + j];
             in.nlen[l] = tg->normal_length;
             in.max_edge2[l] = tg->max_edge2;
