@@ -96,9 +96,9 @@ double cd_bbox(const double *xyz, int64_t n, double lo[3], double hi[3]);
 /* Checked allocation helpers: NULL on overflow or failure. */
 void *cd_malloc_array(size_t count, size_t size);
 void *cd_calloc_array(size_t count, size_t size);
-/* An array of count x size bytes written once, fresh (large_alloc.c):
- * 128-byte aligned (OpenCL zero-copy), on huge pages from 4 MB up.  Freed
- * with free(); NULL on overflow or failure. */
+/* An array of count x size bytes written once (large_alloc.c): 128-byte
+ * aligned (OpenCL zero-copy), its whole 2 MB pages on huge pages from 4 MB
+ * up.  Freed with free(); NULL on overflow or failure. */
 void *cd_malloc_large(size_t count, size_t size);
 
 /* Physical memory in bytes (0 if unknown). */
