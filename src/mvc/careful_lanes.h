@@ -4,62 +4,100 @@
  * the same order as careful_pair.c's scalar code (IEEE: the same bits),
  * selects for its branches. */
 
-ATTR static VD NAME(angle)(VD s, VD d)
+/* V (1 or 2) independent vectors at a time, statement by statement: each
+ * vector's chain of divisions and square roots is long (about 150 cycles),
+ * so the core overlaps two chains where it waited on one.  V is a
+ * constant where these are inlined (pairs_of). */
+#define EACH for (int v = 0; v < V; v++)
+
+ATTR static inline __attribute__((always_inline)) void NAME(angle)(int V, const VD *s, const VD *d, VD *out)
 {
-    const VD ad = ABS(d);
-    const MASK s_big = GT(s, ad);
-    const VD small = BLEND(s_big, ad, s);
-    VD big = BLEND(s_big, s, ad);
-    big = BLEND(GT(big, SET1(0)), big, SET1(1)); /* s = d = 0 (a discarded lane): no 0 / 0 */
-    const MASK reduce = GT(small, MUL(SET1(0.66), big));
-    const VD x = DIV(BLEND(reduce, SUB(small, big), small), BLEND(reduce, ADD(small, big), big)), z = MUL(x, x);
-    VD p = ADD(MUL(SET1(CD_ATAN_P[0]), z), SET1(CD_ATAN_P[1]));
-    for (int i = 2; i < 5; i++) p = ADD(MUL(p, z), SET1(CD_ATAN_P[i]));
-    VD q = ADD(z, SET1(CD_ATAN_Q[0]));
-    for (int i = 1; i < 5; i++) q = ADD(MUL(q, z), SET1(CD_ATAN_Q[i]));
-    VD a = ADD(x, MUL(x, DIV(MUL(z, p), q)));
-    a = BLEND(reduce, ADD(ADD(a, SET1(0.5 * CD_ATAN_MOREBITS)), SET1(CD_ATAN_PIO4)), a);
-    a = BLEND(s_big, ADD(SUB(SET1(CD_ATAN_PIO2), a), SET1(CD_ATAN_MOREBITS)), a);
-    return BLEND(LT(d, SET1(0)), ADD(SUB(SET1(2 * CD_ATAN_PIO2), a), SET1(2 * CD_ATAN_MOREBITS)), a);
+    VD ad[2], small[2], big[2], x[2], z[2], p[2], q[2], a[2];
+    MASK s_big[2], reduce[2];
+    EACH ad[v] = ABS(d[v]);
+    EACH s_big[v] = GT(s[v], ad[v]);
+    EACH small[v] = BLEND(s_big[v], ad[v], s[v]);
+    EACH big[v] = BLEND(s_big[v], s[v], ad[v]);
+    EACH big[v] = BLEND(GT(big[v], SET1(0)), big[v], SET1(1)); /* s = d = 0 (a discarded lane): no 0 / 0 */
+    EACH reduce[v] = GT(small[v], MUL(SET1(0.66), big[v]));
+    EACH x[v] = DIV(BLEND(reduce[v], SUB(small[v], big[v]), small[v]), BLEND(reduce[v], ADD(small[v], big[v]), big[v]));
+    EACH z[v] = MUL(x[v], x[v]);
+    EACH p[v] = ADD(MUL(SET1(CD_ATAN_P[0]), z[v]), SET1(CD_ATAN_P[1]));
+    EACH q[v] = ADD(z[v], SET1(CD_ATAN_Q[0]));
+    for (int i = 2; i < 5; i++) EACH p[v] = ADD(MUL(p[v], z[v]), SET1(CD_ATAN_P[i]));
+    for (int i = 1; i < 5; i++) EACH q[v] = ADD(MUL(q[v], z[v]), SET1(CD_ATAN_Q[i]));
+    EACH a[v] = ADD(x[v], MUL(x[v], DIV(MUL(z[v], p[v]), q[v])));
+    EACH a[v] = BLEND(reduce[v], ADD(ADD(a[v], SET1(0.5 * CD_ATAN_MOREBITS)), SET1(CD_ATAN_PIO4)), a[v]);
+    EACH a[v] = BLEND(s_big[v], ADD(SUB(SET1(CD_ATAN_PIO2), a[v]), SET1(CD_ATAN_MOREBITS)), a[v]);
+    EACH out[v] = BLEND(LT(d[v], SET1(0)), ADD(SUB(SET1(2 * CD_ATAN_PIO2), a[v]), SET1(2 * CD_ATAN_MOREBITS)), a[v]);
 }
 
-/* Lanes first .. first+LANES-1 of in: w[i][l] and regular[l]. */
-ATTR static void NAME(pairs)(const pair_lanes *in, int first, double snap, double w[3][CD_PAIR_BATCH], int *regular)
+/* Lanes first .. first+V*LANES-1 of in: w[i][l] and regular[l]. */
+ATTR static inline __attribute__((always_inline)) void NAME(pairs_of)(int V, const pair_lanes *in, int first,
+                                                                      double snap, double w[3][CD_PAIR_BATCH],
+                                                                      int *regular)
 {
-#define IN(field) LD(&in->field[first])
-    VD a[3][3], c[3][3], g[3];
+#define IN(field) LD(&in->field[first + v * LANES])
+    VD a[2][3][3], c[2][3][3], g[2][3], det[2], height[2], dmin2[2], dmin[2], divisor[2];
+    MASK ok[2];
     for (int k = 0; k < 3; k++)
-        for (int j = 0; j < 3; j++) a[k][j] = SUB(IN(p[k][j]), IN(x[j]));
-    const VD det = ADD(ADD(MUL(a[0][0], IN(n[0])), MUL(a[0][1], IN(n[1]))), MUL(a[0][2], IN(n[2])));
-    const VD height = DIV(ABS(det), IN(nlen));
-    VD dmin2 = SET1(INFINITY);
+        for (int j = 0; j < 3; j++) EACH a[v][k][j] = SUB(IN(p[k][j]), IN(x[j]));
+    EACH det[v] = ADD(ADD(MUL(a[v][0][0], IN(n[0])), MUL(a[v][0][1], IN(n[1]))), MUL(a[v][0][2], IN(n[2])));
+    EACH height[v] = DIV(ABS(det[v]), IN(nlen));
+    EACH dmin2[v] = SET1(INFINITY);
     for (int k = 0; k < 3; k++)
-        dmin2 = MIN(dmin2, ADD(ADD(MUL(a[k][0], a[k][0]), MUL(a[k][1], a[k][1])), MUL(a[k][2], a[k][2])));
-    const VD dmin = SQRT(dmin2);
-    const MASK ok = MAND(MAND(GT(height, SET1(snap)), GE(height, MUL(SET1(CD_QUAD_ELEVATION), dmin))),
-                         LE(MUL(dmin, dmin), MUL(SET1(CD_QUAD_FAR2), IN(max_edge2))));
-    const unsigned bits = MASKBITS(ok);
-    for (int l = 0; l < LANES; l++) regular[first + l] = (bits >> l) & 1;
-    const VD divisor = BLEND(ok, det, SET1(1)); /* det = 0 only where the scalar code stops */
+        EACH dmin2[v] = MIN(
+            dmin2[v], ADD(ADD(MUL(a[v][k][0], a[v][k][0]), MUL(a[v][k][1], a[v][k][1])), MUL(a[v][k][2], a[v][k][2])));
+    EACH dmin[v] = SQRT(dmin2[v]);
+    EACH ok[v] = MAND(MAND(GT(height[v], SET1(snap)), GE(height[v], MUL(SET1(CD_QUAD_ELEVATION), dmin[v]))),
+                      LE(MUL(dmin[v], dmin[v]), MUL(SET1(CD_QUAD_FAR2), IN(max_edge2))));
+    EACH
+    {
+        const unsigned bits = MASKBITS(ok[v]);
+        for (int l = 0; l < LANES; l++) regular[first + v * LANES + l] = (bits >> l) & 1;
+    }
+    EACH divisor[v] = BLEND(ok[v], det[v], SET1(1)); /* det = 0 only where the scalar code stops */
     for (int k = 0; k < 3; k++) {
         const int k1 = k == 2 ? 0 : k + 1;
-        VD e[3];
-        for (int j = 0; j < 3; j++) e[j] = SUB(IN(p[k1][j]), IN(p[k][j]));
-        c[k][0] = SUB(MUL(a[k][1], e[2]), MUL(a[k][2], e[1]));
-        c[k][1] = SUB(MUL(a[k][2], e[0]), MUL(a[k][0], e[2]));
-        c[k][2] = SUB(MUL(a[k][0], e[1]), MUL(a[k][1], e[0]));
-        const VD s = SQRT(ADD(ADD(MUL(c[k][0], c[k][0]), MUL(c[k][1], c[k][1])), MUL(c[k][2], c[k][2])));
-        const VD dot = ADD(ADD(MUL(a[k][0], a[k1][0]), MUL(a[k][1], a[k1][1])), MUL(a[k][2], a[k1][2]));
-        const MASK s_pos = GT(s, SET1(0)), dot_pos = GT(dot, SET1(0));
-        g[k] = DIV(BLEND(s_pos, NAME(angle)(s, dot), BLEND(dot_pos, SET1(1), SET1(0))),
-                   BLEND(s_pos, s, BLEND(dot_pos, dot, SET1(1))));
+        VD e[2][3], s[2], dot[2], theta[2];
+        for (int j = 0; j < 3; j++) EACH e[v][j] = SUB(IN(p[k1][j]), IN(p[k][j]));
+        EACH c[v][k][0] = SUB(MUL(a[v][k][1], e[v][2]), MUL(a[v][k][2], e[v][1]));
+        EACH c[v][k][1] = SUB(MUL(a[v][k][2], e[v][0]), MUL(a[v][k][0], e[v][2]));
+        EACH c[v][k][2] = SUB(MUL(a[v][k][0], e[v][1]), MUL(a[v][k][1], e[v][0]));
+        EACH s[v] = SQRT(
+            ADD(ADD(MUL(c[v][k][0], c[v][k][0]), MUL(c[v][k][1], c[v][k][1])), MUL(c[v][k][2], c[v][k][2])));
+        EACH dot[v] = ADD(ADD(MUL(a[v][k][0], a[v][k1][0]), MUL(a[v][k][1], a[v][k1][1])),
+                          MUL(a[v][k][2], a[v][k1][2]));
+        NAME(angle)(V, s, dot, theta);
+        EACH
+        {
+            const MASK s_pos = GT(s[v], SET1(0)), dot_pos = GT(dot[v], SET1(0));
+            g[v][k] = DIV(BLEND(s_pos, theta[v], BLEND(dot_pos, SET1(1), SET1(0))),
+                          BLEND(s_pos, s[v], BLEND(dot_pos, dot[v], SET1(1))));
+        }
     }
-    VD m[3];
-    for (int j = 0; j < 3; j++) m[j] = ADD(ADD(MUL(g[0], c[0][j]), MUL(g[1], c[1][j])), MUL(g[2], c[2][j]));
-    const VD factor = DIV(SET1(-0.5), divisor);
-    for (int i = 0; i < 3; i++) {
-        const int i1 = i == 2 ? 0 : i + 1;
-        ST(&w[i][first], MUL(ADD(ADD(MUL(m[0], c[i1][0]), MUL(m[1], c[i1][1])), MUL(m[2], c[i1][2])), factor));
+    EACH
+    {
+        VD m[3];
+        for (int j = 0; j < 3; j++)
+            m[j] = ADD(ADD(MUL(g[v][0], c[v][0][j]), MUL(g[v][1], c[v][1][j])), MUL(g[v][2], c[v][2][j]));
+        const VD factor = DIV(SET1(-0.5), divisor[v]);
+        for (int i = 0; i < 3; i++) {
+            const int i1 = i == 2 ? 0 : i + 1;
+            ST(&w[i][first + v * LANES],
+               MUL(ADD(ADD(MUL(m[0], c[v][i1][0]), MUL(m[1], c[v][i1][1])), MUL(m[2], c[v][i1][2])), factor));
+        }
     }
 #undef IN
+}
+#undef EACH
+
+ATTR static void NAME(pairs1)(const pair_lanes *in, int first, double snap, double w[3][CD_PAIR_BATCH], int *regular)
+{
+    NAME(pairs_of)(1, in, first, snap, w, regular);
+}
+
+ATTR static void NAME(pairs2)(const pair_lanes *in, int first, double snap, double w[3][CD_PAIR_BATCH], int *regular)
+{
+    NAME(pairs_of)(2, in, first, snap, w, regular);
 }

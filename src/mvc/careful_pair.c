@@ -191,8 +191,9 @@ void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const i
 #ifdef HAVE_LANES
     const int avx512 = isa == 2, avx2 = isa == 1;
     if (avx512 || avx2) {
+        const int lanes = avx512 ? 8 : 4, used = (count + lanes - 1) / lanes * lanes; /* whole vectors */
         pair_lanes in;
-        for (int l = 0; l < CD_PAIR_BATCH; l++) { /* unused lanes repeat the first pair */
+        for (int l = 0; l < used; l++) { /* lanes past count repeat the first pair */
             const int from = l < count ? l : 0;
             const cd_tri_geom *tg = &g->tris[tri[from]];
             for (int k = 0; k < 3; k++)
@@ -203,9 +204,12 @@ void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const i
         }
         double out[3][CD_PAIR_BATCH];
         int lanes_regular[CD_PAIR_BATCH];
-        if (avx512) pairs_avx512(&in, 0, g->snap, out, lanes_regular);
-        else
-            for (int first = 0; first < CD_PAIR_BATCH; first += 4) pairs_avx2(&in, first, g->snap, out, lanes_regular);
+        /* two vectors at a time where there are two */
+        for (int first = 0; first < used; first += 2 * lanes) {
+            const int two = used - first > lanes;
+            if (avx512) (two ? pairs2_avx512 : pairs1_avx512)(&in, first, g->snap, out, lanes_regular);
+            else (two ? pairs2_avx2 : pairs1_avx2)(&in, first, g->snap, out, lanes_regular);
+        }
         for (int l = 0; l < count; l++) {
             regular[l] = lanes_regular[l];
             for (int i = 0; i < 3; i++) w[3 * l + i] = out[i][l];

@@ -50,7 +50,7 @@ int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3],
  * Every lane is computed whole, with safe divisors where the scalar code
  * would have stopped (no division by zero; lanes it discards may still
  * raise the inexact or overflow flag). */
-#define CD_PAIR_BATCH 8
+#define CD_PAIR_BATCH 16
 void cd_mvc_pair_batch(const cd_cage_geometry *g, int count, const int32_t *tri, const double *x, double *w,
                        int *regular);
 /* The variant cd_mvc_pair_batch runs here (2 AVX-512F, 1 AVX2, 0 scalar),
