@@ -1,8 +1,9 @@
-/* cd_mvc_pair_regular on LANES pairs at once, included by careful_pair.c
- * once per instruction set with VD (a vector of LANES doubles), MASK and
- * the operations below defined, and NAME and ATTR.  The same operations in
- * the same order as careful_pair.c's scalar code (IEEE: the same bits),
- * selects for its branches. */
+/* cd_mvc_pair_regular on LANES pairs at once (pairs1) or on two vectors'
+ * worth (pairs2), included by careful_pair.c once per instruction set with
+ * VD (a vector of LANES doubles), MASK and the operations below defined,
+ * and NAME and ATTR.  The same operations in the same order as
+ * careful_pair.c's scalar code (IEEE: the same bits), selects for its
+ * branches. */
 
 /* V (1 or 2) independent vectors at a time, statement by statement: each
  * vector's chain of divisions and square roots is long (about 150 cycles),
