@@ -164,10 +164,12 @@ static void json_interpolation(FILE *js, const interp_result *r, int64_t n, int3
 }
 
 /* The binds' CPU time split (getrusage, summed over the reps): system
- * time is the kernel faulting in and zeroing the fresh weights (cd_bind
- * must hand out fresh memory; on a virtual machine that backs guest memory
- * lazily this is a large part), user time the bind itself.  The share of
- * the wall time the kernel's part explains, and the GFLOP/s of the rest. */
+ * time is the kernel faulting in and zeroing fresh pages (the first bind's
+ * weights, then whatever else the bind allocates; later binds write into
+ * the context's spare block, the weights of the binding destroyed before
+ * them; on a virtual machine that backs guest memory lazily fresh pages
+ * are a large part), user time the bind itself.  The share of the wall
+ * time the kernel's part explains, and the GFLOP/s of the rest. */
 typedef struct {
     double user, system;
 } cpu_seconds;
@@ -193,7 +195,8 @@ static bind_split split_bind(cpu_seconds before, cpu_seconds after, double media
 }
 
 /* The gcc-vectorised C peer (autovec_mvc.h) on the first points of the case
- * (about `pairs` pairs), its weight buffer fresh each run as cd_bind's is,
+ * (about `pairs` pairs), its weight buffer fresh for the first run and
+ * written again by the later ones, as cd_bind's (the context's spare block),
  * on the run's threads: M pairs/s (median), and its largest difference to
  * our weights (normalised) on a sample of those points. */
 typedef struct {
@@ -214,9 +217,8 @@ static autovec_result measure_autovec(const bench_case *c, const cd_binding *b, 
     double t[32], *row = bench_alloc(sizeof(double) * (size_t)m);
     float *w = NULL;
     for (int k = 0; k < reps && k < 32; k++) {
-        free(w);
         double t0 = bench_now();
-        w = bench_alloc(sizeof(float) * (size_t)m * (size_t)n);
+        if (!w) w = bench_alloc(sizeof(float) * (size_t)m * (size_t)n); /* fresh for the first run, as cd_bind's */
         autovec_bind(xyz, xyz + n, xyz + 2 * n, n, c->cage.v, c->cage.t, T, m, threads, w);
         t[k] = bench_now() - t0;
     }
@@ -310,11 +312,11 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
            (long long)outside, (long long)nref);
     printf("   bind path: %s; FMA peak measured around it %.0f GFLOP/s\n", bind_path, fma_bind_limit);
     const bind_split ft = split_bind(cpu_before_bind, cpu_after_bind, bind.median, pairs);
-    printf("   the binds' CPU time: %.0f%% system time (page faults: the kernel zeroing fresh memory, mostly the %.0f "
-           "MB of weights); the "
-           "rest %.0f GFLOP/s = %s of the FMA peak\n",
+    printf("   the binds' CPU time: %.0f%% system time (page faults: the kernel zeroing fresh memory, mostly the first "
+           "bind's %.0f MB of weights; the later binds reuse them); the "
+           "rest %.0f GFLOP/s = %s of the FMA peak; the first bind (fresh weights) %.1f M pairs/s\n",
            100 * ft.system_share, (double)cd_binding_bytes(n, m, CD_PRECISION_SINGLE) / 1e6, ft.rest_gflops,
-           bench_pct(ft.rest_gflops, fma_bind_limit));
+           bench_pct(ft.rest_gflops, fma_bind_limit), pairs / t[0] / 1e6);
     printf("   gcc-vectorised C (float, no careful path; %lld points): %.1f M pairs/s, ours %.2fx; max |dw| to ours "
            "%.2g\n",
            (long long)av.points, av.mpairs_s, pairs / bind.median / 1e6 / av.mpairs_s, av.max_diff);
@@ -461,7 +463,8 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
                 pairs / bind.median / 1e6 / ref_mps, dw, bind_gflops);
         bench_json_fraction(js, "fraction_of_fma_peak", bind_gflops, fma_bind_limit);
         fprintf(js, ", \"fma_peak_gflops\": %.3f, ", fma_bind_limit);
-        fprintf(js, "\"system_time_share\": %.3f, ", ft.system_share);
+        fprintf(js, "\"system_time_share\": %.3f, \"first_bind_mpairs_s\": %.2f, ", ft.system_share,
+                pairs / t[0] / 1e6);
         bench_json_fraction(js, "fraction_of_fma_peak_user_time", ft.rest_gflops, fma_bind_limit);
         fprintf(js, ", ");
         fprintf(js,

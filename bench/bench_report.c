@@ -299,24 +299,24 @@ int main(int argc, char **argv)
         cJSON *c0 = cJSON_GetArrayItem(cases, 0);
         out("### Cases (%s threads)\n\n", bench_grouped(bench_json_num(c0, "threads")));
         out("| case | points used / model vertices | cage triangles (vertices) | bind M pairs/s | bind, of the FMA "
-            "peak (measured around it) | the bind's system time (page faults of its fresh weights), share of its CPU "
-            "time; the user "
-            "time, of the FMA peak | gcc-vectorised C M pairs/s (ours / it) | scalar reference "
+            "peak (measured around it) | the binds' system time (page faults, mostly of the first one's fresh "
+            "weights), share of their CPU time; the user time, of the FMA peak | the first bind (fresh weights) M "
+            "pairs/s | gcc-vectorised C M pairs/s (ours / it) | scalar reference "
             "M pairs/s (speed-up) | factorisation ms | solve ms/frame | peak memory MB "
-            "|\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+            "|\n|---|---|---|---|---|---|---|---|---|---|---|---|\n");
         for (int i = 0; i < nc; i++) {
             cJSON *c = cJSON_GetArrayItem(cases, i);
-            out("| %s%s | %s / %s | %s (%s) | %s (%s-%s) | %s | %s; %s | %s (%sx) | %s (%sx) | %s | %s | %s |\n",
+            out("| %s%s | %s / %s | %s (%s) | %s (%s-%s) | %s | %s; %s | %s | %s (%sx) | %s (%sx) | %s | %s | %s |\n",
                 bench_json_text(c, "case"), cJSON_IsTrue(cJSON_GetObjectItem(c, "real_data")) ? "" : " (generated)",
                 bench_grouped(bench_json_num(c, "points")), bench_grouped(bench_json_num(c, "model_vertices")),
                 bench_grouped(bench_json_num(c, "cage_triangles")), bench_grouped(bench_json_num(c, "cage_vertices")),
                 sig(bench_json_num(c, "bind.mpairs_s.median")), sig(bench_json_num(c, "bind.mpairs_s.min")),
                 sig(bench_json_num(c, "bind.mpairs_s.max")), pct(c, "bind.fraction_of_fma_peak"),
                 pct(c, "bind.system_time_share"), pct(c, "bind.fraction_of_fma_peak_user_time"),
-                sig(bench_json_num(c, "bind.autovec_mpairs_s")), sig(bench_json_num(c, "bind.speedup_vs_autovec")),
-                sig(bench_json_num(c, "bind.reference_mpairs_s")), sig(bench_json_num(c, "bind.speedup_vs_reference")),
-                sig(bench_json_num(c, "solver.factor_ms.median")), sig(bench_json_num(c, "solver.solve_ms.median")),
-                bench_grouped(bench_json_num(c, "peak_mb")));
+                sig(bench_json_num(c, "bind.first_bind_mpairs_s")), sig(bench_json_num(c, "bind.autovec_mpairs_s")),
+                sig(bench_json_num(c, "bind.speedup_vs_autovec")), sig(bench_json_num(c, "bind.reference_mpairs_s")),
+                sig(bench_json_num(c, "bind.speedup_vs_reference")), sig(bench_json_num(c, "solver.factor_ms.median")),
+                sig(bench_json_num(c, "solver.solve_ms.median")), bench_grouped(bench_json_num(c, "peak_mb")));
         }
         const char *bind_path = bench_json_text(cJSON_GetObjectItemCaseSensitive(c0, "bind"), "path");
         out("\nBind path: %s. Bind FLOP rate: %.0f FLOP per pair counted from kernels/mvc.cl (an FMA counts 2; the "
@@ -327,8 +327,9 @@ int main(int argc, char **argv)
             "so it executes about 120-135 FLOP per pair.\n"
             "The gcc-vectorised C peer (bench/autovec_mvc.h): the same mean-vector formula in float as a user would "
             "write it for the\nvectoriser (triangles outer, points inner, the kernel's atan2 polynomial inline; "
-            "-O3 -march=native -fno-math-errno), on the\nrun's threads, its weight buffer fresh each run; no careful "
-            "path and no normalisation, so it is wrong near the cage.\n",
+            "-O3 -march=native -fno-math-errno), on the\nrun's threads, its weight buffer fresh for the first run and "
+            "written again by the later ones, as ours (a context keeps\nthe weights of a destroyed binding for its "
+            "next bind); no careful path and no normalisation, so it is wrong near the cage.\n",
             bind_path, 187.0 /* BENCH_BIND_FLOP_PER_PAIR, bench_common.h */);
         out("\nInterpolation GB/s count every byte a frame moves: the weights, the rest points read (3 doubles a "
             "point) "

@@ -83,7 +83,12 @@
  *    object does not refer to the context it was made with: it may be used
  *    with any context and outlive it.  Memory is malloc/free; running out is
  *    CD_ERR_MEMORY, never fatal, and the weights are checked against the
- *    memory limit before they are allocated.
+ *    memory limit before they are allocated.  A context keeps the weights'
+ *    memory (from 4 MiB) of the last binding it made that was destroyed
+ *    while it lived, for the next binding it makes of about that size (its
+ *    pages then need no faulting in again); the next one of another size
+ *    or cd_context_destroy frees it, and above 32 MiB the system may take
+ *    the pages back before, when short of memory (MADV_FREE).
  *  - Output.  The library never prints, never exits or aborts and never
  *    installs signal handlers (internal invariants are assert()ed unless
  *    built with -DNDEBUG: one that fails is a bug in cagedeform, never a

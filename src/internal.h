@@ -14,12 +14,14 @@
 
 struct cd_cl_state; /* OpenCL device, queue, programs (cl_runtime.c) */
 
+typedef struct cd_block_cache cd_block_cache; /* block_cache.c, below */
 struct cd_context {
     cd_context_options options;
     char error[CD_ERROR_SIZE];
     struct cd_cl_state *cl;    /* NULL until first OpenCL use */
     struct cd_host_pool *pool; /* the host kernels' worker threads, from the first parallel call */
     int pool_tried;
+    cd_block_cache *spare; /* the last destroyed binding's weights (NULL: none kept, out of memory) */
 };
 /* The context's worker pool (started on the first call; NULL on one core
  * or where its threads could not be started: calls start their own). */
@@ -100,6 +102,23 @@ void *cd_calloc_array(size_t count, size_t size);
  * aligned (OpenCL zero-copy), its whole 2 MB pages on huge pages from 4 MB
  * up.  Freed with free(); NULL on overflow or failure. */
 void *cd_malloc_large(size_t count, size_t size);
+
+/* A context's spare weight block (block_cache.c): the weights of the last
+ * binding destroyed (from CD_BLOCK_CACHE_MIN bytes up), kept for its next
+ * bind of about the same size, their pages marked for the system to take
+ * back when short of memory.  Reference counted (the context and each of
+ * its bindings hold one); thread safe. */
+#define CD_BLOCK_CACHE_MIN ((size_t)4 << 20)
+cd_block_cache *cd_block_cache_create(void); /* one reference; NULL if out of memory */
+cd_block_cache *cd_block_cache_ref(cd_block_cache *c);
+void cd_block_cache_unref(cd_block_cache *c); /* the last one frees the kept block */
+void cd_block_cache_close(cd_block_cache *c); /* the context is gone: frees the kept block and every later one */
+/* The kept block if it holds bytes and at most a quarter more (its size
+ * into *capacity), else NULL (an unfit block is freed). */
+void *cd_block_cache_take(cd_block_cache *c, size_t bytes, size_t *capacity);
+/* Keeps block (capacity bytes; the one kept before is freed), or frees it
+ * (small, c NULL or closed). */
+void cd_block_cache_give(cd_block_cache *c, void *block, size_t bytes);
 
 /* Physical memory in bytes (0 if unknown). */
 uint64_t cd_physical_memory(void);

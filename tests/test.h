@@ -55,4 +55,5 @@ void register_bindfile_stream_tests(void);
 void register_pool_tests(void);
 void register_careful_pair_tests(void);
 void register_large_alloc_tests(void);
+void register_block_cache_tests(void);
 #endif

@@ -84,7 +84,9 @@ cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_ve
     b->precision = precision;
     b->serial = next_serial();
     size_t bytes = (size_t)cd_binding_bytes(point_count, cage_vertex_count, precision);
-    b->weights = cd_malloc_large(bytes, 1);
+    b->weights = ctx ? cd_block_cache_take(ctx->spare, bytes, &b->weights_capacity) : NULL;
+    if (!b->weights) b->weights = cd_malloc_large(bytes, 1), b->weights_capacity = bytes;
+    b->spare = ctx ? cd_block_cache_ref(ctx->spare) : NULL;
     b->rest_points = cd_malloc_array((size_t)point_count * 3, sizeof(double));
     b->rest_cage = cd_malloc_array((size_t)cage_vertex_count * 3, sizeof(double));
     b->cage_triangles = cd_malloc_array((size_t)cage_triangle_count * 3, sizeof(int32_t));
@@ -99,7 +101,8 @@ cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_ve
 void cd_binding_destroy(cd_binding *b)
 {
     if (!b) return;
-    free(b->weights);
+    cd_block_cache_give(b->spare, b->weights, b->weights_capacity);
+    cd_block_cache_unref(b->spare);
     free(b->rest_points);
     free(b->rest_cage);
     free(b->cage_triangles);

@@ -13,6 +13,8 @@ struct cd_binding {
     int32_t cage_triangle_count;
     cd_precision precision;
     void *weights;            /* tile_count * cage_vertex_count * CD_TILE floats or doubles */
+    size_t weights_capacity;  /* its bytes (a reused block may be larger) */
+    cd_block_cache *spare;    /* where destroy gives the weights (its context's; NULL: free them) */
     double *rest_points;      /* point_count x 3 */
     double *rest_cage;        /* cage_vertex_count x 3 */
     int32_t *cage_triangles;  /* cage_triangle_count x 3 */

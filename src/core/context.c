@@ -78,6 +78,7 @@ cd_status cd_context_create(const cd_context_options *options, cd_context **out,
         free(ctx);
         return CD_ERR_ARGUMENT;
     }
+    ctx->spare = cd_block_cache_create(); /* none (out of memory): binds allocate afresh */
     *out = ctx;
     return CD_OK;
 }
@@ -87,6 +88,8 @@ void cd_context_destroy(cd_context *ctx)
     if (!ctx) return;
     if (ctx->cl) cd_cl_release(ctx->cl);
     cd_host_pool_destroy(ctx->pool);
+    cd_block_cache_close(ctx->spare);
+    cd_block_cache_unref(ctx->spare);
     free(ctx);
 }
 
