@@ -281,6 +281,14 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         cpu_before_bind.user += cpu0.user, cpu_before_bind.system += cpu0.system;
         cpu_after_bind.user += cpu1.user, cpu_after_bind.system += cpu1.system;
         if (r == 0 && t[0] > 4 && bind_reps > 3) bind_reps = 3; /* long binds: 3 are enough for a median */
+        /* short binds: more of them, up to a quarter second in all (at most
+         * 63), so that a moment of the shared machine's noise does not
+         * move the median */
+        if (r == bind_reps - 1 && full && bind_reps < 63 && t[r] < 0.05) {
+            double spent = 0;
+            for (int k = 0; k <= r; k++) spent += t[k];
+            if (spent < 0.25) bind_reps++;
+        }
     }
     bstats bind = bench_stats(t, bind_reps);
     const double fma_bind_after = bench_limit_now('f', threads, 0);

@@ -20,8 +20,21 @@ typedef struct {
     size_t count, cap;
     int64_t tile_hard; /* pairs of the tile being bound (real points only) */
     int64_t careful_pairs;
-    double careful_seconds;
+    uint64_t careful_ticks; /* cd_host_ticks */
 } __attribute__((aligned(64))) host_pairs;
+
+/* A cheap clock for the careful path's share of the bind, read twice for
+ * every tile with hard pairs: the time-stamp counter where there is one
+ * (clock_gettime through the vDSO had been 1.5% of a tight cage's bind),
+ * converted to seconds by the bind's own wall time; else nanoseconds. */
+static inline uint64_t host_ticks(void)
+{
+#if defined(__x86_64__) && defined(__GNUC__)
+    return __builtin_ia32_rdtsc();
+#else
+    return (uint64_t)(cd_now() * 1e9);
+#endif
+}
 
 /* Makes room for one more pair; 0 if out of memory.  Out of line: the
  * vector code that calls host_pairs_add keeps its registers where it does
@@ -258,9 +271,9 @@ static void bind_tile(bind_run *r, int64_t tile, host_pairs *list, float *slots)
         cd_host_normalize_tile(r->isa, w, job->vertex_count, NULL, final_flags);
         return;
     }
-    const double started = cd_now();
+    const uint64_t started = host_ticks();
     job->careful(job->careful_arg, tile, list->pairs + first_pair, list->count - first_pair);
-    list->careful_seconds += cd_now() - started;
+    list->careful_ticks += host_ticks() - started;
     list->careful_pairs += (int64_t)(list->count - first_pair);
     list->count = first_pair; /* done with: the list holds one tile's at a time */
     cd_host_normalize_tile(r->isa, w, job->vertex_count, job->flags + tile * CD_TILE, final_flags);
@@ -301,12 +314,16 @@ int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t fir
     for (int t = 0; t < used && !failed; t++)
         failed = posix_memalign((void **)&r->slots[t], 64,
                                 sizeof(float) * CD_BIND_SLOTS * CD_BIND_SLOT_ROWS * CD_TILE) != 0;
+    const double wall0 = cd_now();
+    const uint64_t ticks0 = host_ticks();
     if (!failed) cd_host_parallel(job->pool, used, bind_worker, r);
+    const uint64_t ticks = host_ticks() - ticks0;
+    const double seconds_per_tick = ticks > 0 ? (cd_now() - wall0) / (double)ticks : 0;
     for (int t = 0; t < 64; t++) {
         host_pairs *l = &r->lists[t];
         free(r->slots[t]);
         stats->careful_pairs += l->careful_pairs;
-        stats->careful_seconds += l->careful_seconds / (used > 0 ? used : 1);
+        stats->careful_seconds += (double)l->careful_ticks * seconds_per_tick / (used > 0 ? used : 1);
         free(l->pairs);
     }
     free(r);

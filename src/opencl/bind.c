@@ -37,6 +37,7 @@ typedef struct {
     char *near_mark;
     int64_t near_count;        /* points marked in near_mark (atomic: the careful path runs on every thread) */
     int careful_out_of_memory; /* a point could not be recomputed (flag 3) */
+    double unscale;            /* 1 / g->kernel_scale: careful weights into the kernel's units */
     int64_t far_outside_count; /* points flagged 4: recomputed in double by finish_weights */
     double largest_coordinate; /* of the packed points (cd_cl_pack_points) */
     cd_host_isa host_isa;      /* not NONE: the host kernels run (no device objects) */
@@ -208,8 +209,10 @@ static void careful_pair(bind_job *j, const hard_pair *h, const double *regular_
         j->flags[p] = 1;
         return;
     }
-    /* the kernel's unnormalised weights are in its scaled units (1/length) */
-    for (int k = 0; k < 3; k++) add_weight(b, p, g->tris[h->tri].v[k], w[k] / g->kernel_scale);
+    /* the kernel's unnormalised weights are in its scaled units (1/length):
+     * times 1 / kernel_scale, a power of two (or 0), the same bits as the
+     * division */
+    for (int k = 0; k < 3; k++) add_weight(b, p, g->tris[h->tri].v[k], w[k] * j->unscale);
 }
 
 /* n <= CD_PAIR_BATCH hard pairs: the regular ones' weights at once
@@ -512,6 +515,7 @@ cd_status cd_bind_opencl(cd_context *ctx, const cd_cage_geometry *g, cd_binding 
     j.ctx = ctx;
     j.g = g;
     j.b = b;
+    j.unscale = 1.0 / g->kernel_scale;
     j.dbl = b->precision == CD_PRECISION_DOUBLE;
     j.rs = j.dbl ? sizeof(double) : sizeof(float);
     j.wbytes = (size_t)cd_binding_bytes(b->point_count, g->vertex_count, b->precision);
