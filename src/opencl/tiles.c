@@ -34,25 +34,37 @@ typedef struct {
     double largest[64]; /* per thread: the largest |packed coordinate| */
 } pack_job;
 
+/* One tile's coordinates into its x[16] y[16] z[16] (T: float or double),
+ * each lane's largest |value| into big[] (16 short chains of max instead
+ * of one long one, which had made the packing 4% of a 44-triangle bind). */
+#define PACK_TILE(T)                                                                                       \
+    do {                                                                                                   \
+        T *restrict out = (T *)p->buf + (size_t)t * 3 * CD_TILE;                                           \
+        for (int l = 0; l < CD_TILE; l++) {                                                                \
+            const int64_t i = t * CD_TILE + l < p->n ? t * CD_TILE + l : p->n - 1; /* padding: the last */ \
+            for (int j = 0; j < 3; j++) {                                                                  \
+                const double v = (p->pts[3 * i + j] - p->center[j]) * p->scale;                            \
+                out[j * CD_TILE + l] = (T)v;                                                               \
+                big[l] = fabs(v) > big[l] ? fabs(v) : big[l];                                              \
+            }                                                                                              \
+        }                                                                                                  \
+    } while (0)
+
 static void pack_slice(void *arg, int slice, int thread)
 {
     pack_job *p = arg;
     const int64_t first = (int64_t)slice * p->slice_tiles;
     const int64_t end = first + p->slice_tiles < p->tiles ? first + p->slice_tiles : p->tiles;
+    double big[CD_TILE] = {0};
+    for (int64_t t = first; t < end; t++) {
+        if (p->dbl) PACK_TILE(double);
+        else PACK_TILE(float);
+    }
     double largest = p->largest[thread];
-    for (int64_t t = first; t < end; t++)
-        for (int j = 0; j < 3; j++)
-            for (int l = 0; l < CD_TILE; l++) {
-                int64_t i = t * CD_TILE + l;
-                if (i >= p->n) i = p->n - 1;
-                const size_t k = (size_t)t * 3 * CD_TILE + (size_t)j * CD_TILE + (size_t)l;
-                const double v = (p->pts[3 * i + j] - p->center[j]) * p->scale;
-                if (p->dbl) ((double *)p->buf)[k] = v;
-                else ((float *)p->buf)[k] = (float)v;
-                largest = fabs(v) > largest ? fabs(v) : largest;
-            }
+    for (int l = 0; l < CD_TILE; l++) largest = big[l] > largest ? big[l] : largest;
     p->largest[thread] = largest;
 }
+#undef PACK_TILE
 
 void *cd_cl_pack_points(cd_host_pool *pool, const double *pts, int64_t n, int64_t tiles, int dbl,
                         const double center[3], double scale, double *largest)
