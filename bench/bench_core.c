@@ -291,6 +291,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         }
     }
     bstats bind = bench_stats(t, bind_reps);
+    const double first_bind_s = t[0]; /* t[] is reused below */
     const double fma_bind_after = bench_limit_now('f', threads, 0);
     const double pairs = (double)n * T;
     int64_t nref = (int64_t)(R.ref_pairs / T);
@@ -324,7 +325,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
            "bind's %.0f MB of weights; the later binds reuse them); the "
            "rest %.0f GFLOP/s = %s of the FMA peak; the first bind (fresh weights) %.1f M pairs/s\n",
            100 * ft.system_share, (double)cd_binding_bytes(n, m, CD_PRECISION_SINGLE) / 1e6, ft.rest_gflops,
-           bench_pct(ft.rest_gflops, fma_bind_limit), pairs / t[0] / 1e6);
+           bench_pct(ft.rest_gflops, fma_bind_limit), pairs / first_bind_s / 1e6);
     printf("   gcc-vectorised C (float, no careful path; %lld points): %.1f M pairs/s, ours %.2fx; max |dw| to ours "
            "%.2g\n",
            (long long)av.points, av.mpairs_s, pairs / bind.median / 1e6 / av.mpairs_s, av.max_diff);
@@ -472,7 +473,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         bench_json_fraction(js, "fraction_of_fma_peak", bind_gflops, fma_bind_limit);
         fprintf(js, ", \"fma_peak_gflops\": %.3f, ", fma_bind_limit);
         fprintf(js, "\"system_time_share\": %.3f, \"first_bind_mpairs_s\": %.2f, ", ft.system_share,
-                pairs / t[0] / 1e6);
+                pairs / first_bind_s / 1e6);
         bench_json_fraction(js, "fraction_of_fma_peak_user_time", ft.rest_gflops, fma_bind_limit);
         fprintf(js, ", ");
         fprintf(js,

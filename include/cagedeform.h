@@ -80,15 +80,20 @@
  *    returned by queries (cd_cage_vertices, cd_binding_rest_points, ...)
  *    belong to the object and stay valid until it is destroyed (for
  *    cd_binding_triangles: until the next cd_binding_set_triangles).  An
- *    object does not refer to the context it was made with: it may be used
- *    with any context and outlive it.  Memory is malloc/free; running out is
- *    CD_ERR_MEMORY, never fatal, and the weights are checked against the
- *    memory limit before they are allocated.  A context keeps the weights'
- *    memory (from 4 MiB) of the last binding it made that was destroyed
- *    while it lived, for the next binding it makes of about that size (its
- *    pages then need no faulting in again); the next one of another size
- *    or cd_context_destroy frees it, and above 32 MiB the system may take
- *    the pages back before, when short of memory (MADV_FREE).
+ *    object may be used with any context and outlive the one it was made
+ *    with (a binding only hands its weights' memory back to that context
+ *    when it is destroyed, if the context still lives).  Memory is
+ *    malloc/free; running out is CD_ERR_MEMORY, never fatal, and the
+ *    weights are checked against the memory limit before they are
+ *    allocated.  A context keeps the weights' memory (from 4 MiB) of the
+ *    last binding it made that was destroyed while it lived (the internal
+ *    tiles of streamed calls included), for the next binding it makes of
+ *    about that size: its pages then need no faulting in again.  The next
+ *    binding of another size, cd_context_trim or cd_context_destroy frees
+ *    it.  Above 32 MiB its pages are marked MADV_FREE, so the system takes
+ *    them back when short of physical memory; the block still counts
+ *    against the address space (RLIMIT_AS) and a strict overcommit limit
+ *    until it is freed.
  *  - Output.  The library never prints, never exits or aborts and never
  *    installs signal handlers (internal invariants are assert()ed unless
  *    built with -DNDEBUG: one that fails is a bug in cagedeform, never a
@@ -210,6 +215,10 @@ cd_status cd_context_create(const cd_context_options *options, cd_context **out,
 /* Releases the context and its OpenCL objects.  Objects made with it stay
  * valid (they do not refer to it).  NULL is accepted. */
 void cd_context_destroy(cd_context *ctx);
+/* Frees the weights' memory the context keeps for its next binding (see
+ * Ownership above); its next bind then faults in fresh pages.  NULL is
+ * accepted.  Not at the same time as another call on the context. */
+void cd_context_trim(cd_context *ctx);
 
 /* Message of the last failed call on this context ("" if none; "no context"
  * for NULL).  Owned by the context: valid until the context is destroyed,

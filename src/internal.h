@@ -112,6 +112,7 @@ void *cd_malloc_large(size_t count, size_t size);
 cd_block_cache *cd_block_cache_create(void); /* one reference; NULL if out of memory */
 cd_block_cache *cd_block_cache_ref(cd_block_cache *c);
 void cd_block_cache_unref(cd_block_cache *c); /* the last one frees the kept block */
+void cd_block_cache_drop(cd_block_cache *c);  /* frees the kept block (cd_context_trim) */
 void cd_block_cache_close(cd_block_cache *c); /* the context is gone: frees the kept block and every later one */
 /* The kept block if it holds bytes and at most a quarter more (its size
  * into *capacity), else NULL (an unfit block is freed). */

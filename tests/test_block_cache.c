@@ -3,12 +3,15 @@
  * writes every byte of it (a block filled with garbage gives the same
  * weights, bit for bit, as fresh memory in another context); blocks too
  * small, too large or too far off in size are not kept or not taken; a
- * binding may outlive its context (the sanitizer build checks the frees). */
+ * binding may outlive its context and be destroyed on another thread while
+ * its context binds (the sanitizer build checks the frees); cd_context_trim
+ * frees the kept block. */
 #include "bind/binding.h"
 #include "cagedeform.h"
 #include "geometry.h"
 #include "internal.h"
 #include "test.h"
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -88,6 +91,85 @@ static void test_reused_and_rewritten(void)
     check_rewritten(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE, 30011, "OpenCL backend, single");
     check_rewritten(CD_BACKEND_OPENCL, CD_PRECISION_DOUBLE, 15013, "OpenCL backend, double");
     check_rewritten(CD_BACKEND_REFERENCE, CD_PRECISION_DOUBLE, 15013, "reference backend, double");
+    /* above 32 MiB, where the kept block's pages are marked MADV_FREE */
+    check_rewritten(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE, 200003, "OpenCL backend, single, 34 MB");
+}
+
+/* cd_context_trim frees the kept block; the next bind allocates anew. */
+static void test_trim(void)
+{
+    test_mesh c = geom_icosphere(1);
+    const int64_t n = 30011;
+    cd_context *ctx = context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
+    double *pts = points_inside(n, 11);
+    cd_cage *cage = NULL;
+    cd_binding *b = NULL;
+    CHECK(ctx && pts && cd_cage_create(NULL, c.v, c.nv, c.t, c.nt, &cage, NULL) == CD_OK);
+    if (ctx && pts && cage && cd_bind(ctx, cage, pts, n, &b) == CD_OK) {
+        const size_t bytes = b->weights_capacity;
+        cd_binding_destroy(b);
+        b = NULL;
+        cd_context_trim(ctx);
+        size_t cap = 0;
+        CHECK(cd_block_cache_take(ctx->spare, bytes, &cap) == NULL); /* nothing kept */
+        cd_context_trim(ctx);                                        /* twice: nothing to do */
+        CHECK(cd_bind(ctx, cage, pts, n, &b) == CD_OK);
+    }
+    cd_context_trim(NULL);
+    cd_binding_destroy(b);
+    cd_cage_destroy(cage);
+    cd_context_destroy(ctx);
+    free(pts);
+    geom_free(&c);
+}
+
+/* Bindings destroyed on another thread while their context binds the next
+ * ones (the conventions allow it: destroy is the binding's own call): every
+ * binding equals the first, byte for byte. */
+typedef struct {
+    cd_binding *doomed;
+} destroyer;
+
+static void *destroy_binding(void *arg)
+{
+    cd_binding_destroy(((destroyer *)arg)->doomed);
+    return NULL;
+}
+
+static void test_destroyed_on_another_thread(void)
+{
+    test_mesh c = geom_icosphere(1);
+    const int64_t n = 30011;
+    cd_context *ctx = context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
+    double *pts = points_inside(n, 12);
+    cd_cage *cage = NULL;
+    cd_binding *first = NULL, *prev = NULL;
+    CHECK(ctx && pts && cd_cage_create(NULL, c.v, c.nv, c.t, c.nt, &cage, NULL) == CD_OK);
+    if (!ctx || !pts || !cage || cd_bind(ctx, cage, pts, n, &first) != CD_OK) {
+        CHECK(!"set-up");
+        goto done;
+    }
+    const size_t bytes = (size_t)cd_binding_bytes(n, c.nv, CD_PRECISION_SINGLE);
+    int same = 1;
+    for (int round = 0; round < 12; round++) {
+        cd_binding *next = NULL;
+        destroyer d = {prev};
+        pthread_t t;
+        const int threaded = prev && pthread_create(&t, NULL, destroy_binding, &d) == 0;
+        if (prev && !threaded) cd_binding_destroy(prev);
+        CHECK(cd_bind(ctx, cage, pts, n, &next) == CD_OK);
+        if (threaded) pthread_join(t, NULL);
+        same &= next && memcmp(next->weights, first->weights, bytes) == 0;
+        prev = next;
+    }
+    CHECK(same);
+    cd_binding_destroy(prev);
+    cd_binding_destroy(first);
+done:
+    cd_cage_destroy(cage);
+    cd_context_destroy(ctx);
+    free(pts);
+    geom_free(&c);
 }
 
 static void test_size_rules(void)
@@ -171,4 +253,6 @@ void register_block_cache_tests(void)
     test_register("block_cache/reused_and_rewritten", test_reused_and_rewritten);
     test_register("block_cache/size_rules", test_size_rules);
     test_register("block_cache/bindings_and_contexts", test_bindings_and_contexts);
+    test_register("block_cache/trim", test_trim);
+    test_register("block_cache/destroyed_on_another_thread", test_destroyed_on_another_thread);
 }

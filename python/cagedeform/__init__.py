@@ -27,7 +27,7 @@ import os
 import numpy as np
 
 from ._core import (ArgumentError, Binding, Cage, Context, Error, InputError, Mesh, Solver, autocage,
-                    autocage_measure, list_devices, load_obj, vertex_normals, write_obj)
+                    autocage_measure, list_devices, load_obj, trim, vertex_normals, write_obj)
 from ._core import IOError_ as IOError  # noqa: A001 (an OSError)
 from ._core import MemoryError_ as MemoryError  # noqa: A001 (a MemoryError)
 from ._handles import HandleBinding, bind_file_kind, load_bind_file
@@ -39,7 +39,7 @@ __all__ = ["ArgumentError", "Binding", "Cage", "Context", "Error", "HandleBindin
            "MemoryError", "Mesh", "Solver", "StreamBlock", "autocage", "autocage_measure", "bind_file_kind", "bind_to_file",
            "deform",
            "evaluate_streamed", "list_devices", "load_bind_file", "load_obj", "memory_limit", "stream_tile_points",
-           "vertex_normals", "write_obj", "__version__"]
+           "trim", "vertex_normals", "write_obj", "__version__"]
 
 if tuple(int(x) for x in __version__.split(".")[:2]) != _lib.API_VERSION:
     raise ImportError("cagedeform: the bundled library is %s, this package needs %d.%d.x"

@@ -110,6 +110,11 @@ class Context:
         self._check(L.cd_device_name(self._h, buf, need.value, None))
         return buf.value.decode("utf-8", "replace")
 
+    def trim(self):
+        """Frees the weights' memory the context keeps for its next bind (the last binding destroyed)."""
+        if getattr(self, "_h", None):
+            L.cd_context_trim(self._h)
+
     def close(self):
         if getattr(self, "_busy", None):
             raise RuntimeError("cagedeform: this context is in use by %s: it cannot be closed inside the sink"
@@ -142,6 +147,11 @@ def _ctx(context):
         raise RuntimeError("cagedeform: this context is in use by %s, whose sink is running: make calls inside the "
                            "sink with another Context (context=cd.Context())" % context._busy)
     return context
+
+
+def trim(context=None):
+    """Frees the weights' memory a context keeps for its next bind (context=None: the calling thread's)."""
+    _ctx(context).trim()
 
 
 def list_devices():

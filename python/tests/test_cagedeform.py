@@ -224,3 +224,19 @@ def test_struct_layouts_match_the_header():
         cd.Solver(cage, [0], method="arap", arap_tolerance=-1)
     with pytest.raises(cd.ArgumentError, match="closing"):  # closing is the last autocage option
         cd.autocage(*grid_mesh(4), closing=5.0)
+
+
+def test_trim_frees_the_kept_weights_and_binding_goes_on():
+    """A context keeps a destroyed binding's weights for its next bind; trim frees them (and is harmless twice)."""
+    ctx = cd.Context()
+    cage = cd.Cage(box(), BOX_TRIANGLES, context=ctx)
+    points = inner_points(200000)  # 8 vertices x 4 bytes a point: 6.4 MB of weights, kept when destroyed
+    first = cage.bind(points, context=ctx).evaluate(twisted(box(), 0.4), context=ctx)
+    ctx.trim()
+    ctx.trim()
+    again = cage.bind(points, context=ctx)  # into the kept block of the one destroyed above, or fresh
+    del again
+    ctx.trim()
+    np.testing.assert_array_equal(cage.bind(points, context=ctx).evaluate(twisted(box(), 0.4), context=ctx), first)
+    cd.trim()
+    ctx.close()

@@ -73,18 +73,26 @@ cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_ve
                            cd_precision precision, cd_binding **out)
 {
     *out = NULL;
-    cd_status st = cd_binding_check_memory(ctx, point_count, cage_vertex_count, precision);
+    const size_t bytes = (size_t)cd_binding_bytes(point_count, cage_vertex_count, precision);
+    /* the context's kept block first: one that does not fit is freed
+     * before the check (which counts the memory available now); one that
+     * fits needs no new memory */
+    size_t kept_bytes = 0;
+    void *kept = ctx ? cd_block_cache_take(ctx->spare, bytes, &kept_bytes) : NULL;
+    cd_status st = kept ? CD_OK : cd_binding_check_memory(ctx, point_count, cage_vertex_count, precision);
     if (st != CD_OK) return st;
     cd_binding *b = calloc(1, sizeof *b);
-    if (!b) return cd_fail_alloc(ctx, "a binding", 1, sizeof *b);
+    if (!b) {
+        cd_block_cache_give(ctx ? ctx->spare : NULL, kept, kept_bytes);
+        return cd_fail_alloc(ctx, "a binding", 1, sizeof *b);
+    }
     b->point_count = point_count;
     b->tile_count = (point_count + CD_TILE - 1) / CD_TILE;
     b->cage_vertex_count = cage_vertex_count;
     b->cage_triangle_count = cage_triangle_count;
     b->precision = precision;
     b->serial = next_serial();
-    size_t bytes = (size_t)cd_binding_bytes(point_count, cage_vertex_count, precision);
-    b->weights = ctx ? cd_block_cache_take(ctx->spare, bytes, &b->weights_capacity) : NULL;
+    b->weights = kept, b->weights_capacity = kept_bytes;
     if (!b->weights) b->weights = cd_malloc_large(bytes, 1), b->weights_capacity = bytes;
     b->spare = ctx ? cd_block_cache_ref(ctx->spare) : NULL;
     b->rest_points = cd_malloc_array((size_t)point_count * 3, sizeof(double));

@@ -25,6 +25,7 @@
 #include <stdint.h>
 #include <stdlib.h>
 #include <sys/mman.h>
+#include <unistd.h>
 
 #define CD_GLIBC_MMAP_THRESHOLD_MAX ((size_t)32 << 20) /* its DEFAULT_MMAP_THRESHOLD_MAX on 64-bit */
 
@@ -65,11 +66,16 @@ void cd_block_cache_unref(cd_block_cache *c)
     free(c);
 }
 
+void cd_block_cache_drop(cd_block_cache *c)
+{
+    if (c) free_kept(__atomic_exchange_n(&c->kept, NULL, __ATOMIC_ACQ_REL));
+}
+
 void cd_block_cache_close(cd_block_cache *c)
 {
     if (!c) return;
     __atomic_store_n(&c->closed, 1, __ATOMIC_RELEASE);
-    free_kept(__atomic_exchange_n(&c->kept, NULL, __ATOMIC_ACQ_REL));
+    cd_block_cache_drop(c);
 }
 
 void *cd_block_cache_take(cd_block_cache *c, size_t bytes, size_t *capacity)
@@ -92,7 +98,9 @@ void *cd_block_cache_take(cd_block_cache *c, size_t bytes, size_t *capacity)
 static void mark_free(void *block, size_t bytes)
 {
 #ifdef MADV_FREE
-    const uintptr_t page = 4096, first = ((uintptr_t)block + page - 1) / page * page;
+    const long size = sysconf(_SC_PAGESIZE);
+    if (size <= 0) return;
+    const uintptr_t page = (uintptr_t)size, first = ((uintptr_t)block + page - 1) / page * page;
     const uintptr_t end = ((uintptr_t)block + bytes) / page * page;
     if (end > first) madvise((void *)first, end - first, MADV_FREE);
 #else

@@ -83,6 +83,11 @@ cd_status cd_context_create(const cd_context_options *options, cd_context **out,
     return CD_OK;
 }
 
+void cd_context_trim(cd_context *ctx)
+{
+    if (ctx) cd_block_cache_drop(ctx->spare);
+}
+
 void cd_context_destroy(cd_context *ctx)
 {
     if (!ctx) return;
