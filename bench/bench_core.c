@@ -290,8 +290,8 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
             if (spent < 0.25) bind_reps++;
         }
     }
+    const double first_bind_s = t[0]; /* before bench_stats sorts t[] (which later steps reuse) */
     bstats bind = bench_stats(t, bind_reps);
-    const double first_bind_s = t[0]; /* t[] is reused below */
     const double fma_bind_after = bench_limit_now('f', threads, 0);
     const double pairs = (double)n * T;
     int64_t nref = (int64_t)(R.ref_pairs / T);

@@ -86,8 +86,8 @@
  *    malloc/free; running out is CD_ERR_MEMORY, never fatal, and the
  *    weights are checked against the memory limit before they are
  *    allocated.  A context keeps the weights' memory (from 4 MiB) of the
- *    last binding it made that was destroyed while it lived (the internal
- *    tiles of streamed calls included), for the next binding it makes of
+ *    last binding it made that was destroyed while it lived (not the
+ *    internal tiles of streamed calls), for the next binding it makes of
  *    about that size: its pages then need no faulting in again.  The next
  *    binding of another size, cd_context_trim or cd_context_destroy frees
  *    it.  Above 32 MiB its pages are marked MADV_FREE, so the system takes

@@ -248,6 +248,41 @@ static void test_bindings_and_contexts(void)
     geom_free(&c);
 }
 
+static int count_blocks(void *user, const cd_stream_block *block)
+{
+    (void)block;
+    ++*(int *)user;
+    return 0;
+}
+
+/* A streamed call's internal tile is freed at its end, not kept (it would
+ * only raise the peak memory of what follows). */
+static void test_streamed_tiles_not_kept(void)
+{
+    test_mesh c = geom_icosphere(1);
+    const int64_t n = 30011;
+    cd_context *ctx = context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
+    double *pts = points_inside(n, 13);
+    cd_cage *cage = NULL;
+    CHECK(ctx && pts && cd_cage_create(NULL, c.v, c.nv, c.t, c.nt, &cage, NULL) == CD_OK);
+    if (ctx && pts && cage) {
+        const int64_t tile = cd_stream_tile_points(ctx, n, c.nv);
+        const size_t bytes = (size_t)cd_binding_bytes(tile, c.nv, CD_PRECISION_SINGLE);
+        CHECK(bytes >= CD_BLOCK_CACHE_MIN); /* a block the cache would keep */
+        int blocks = 0;
+        CHECK(cd_evaluate_streamed(ctx, cage, pts, n, 1, c.v, 3 * (size_t)c.nv, 0, count_blocks, &blocks) == CD_OK);
+        CHECK(blocks > 0);
+        size_t cap = 0;
+        void *kept = cd_block_cache_take(ctx->spare, bytes, &cap);
+        CHECK(kept == NULL);
+        free(kept);
+    }
+    cd_cage_destroy(cage);
+    cd_context_destroy(ctx);
+    free(pts);
+    geom_free(&c);
+}
+
 void register_block_cache_tests(void)
 {
     test_register("block_cache/reused_and_rewritten", test_reused_and_rewritten);
@@ -255,4 +290,5 @@ void register_block_cache_tests(void)
     test_register("block_cache/bindings_and_contexts", test_bindings_and_contexts);
     test_register("block_cache/trim", test_trim);
     test_register("block_cache/destroyed_on_another_thread", test_destroyed_on_another_thread);
+    test_register("block_cache/streamed_tiles_not_kept", test_streamed_tiles_not_kept);
 }

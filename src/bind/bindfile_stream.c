@@ -120,6 +120,7 @@ static cd_status make_tile(cd_context *ctx, const cd_cage *cage, int64_t tile_po
     cd_status st = cd_binding_alloc(ctx, tile_points, (int32_t)cage->vertex_count, (int32_t)cage->triangle_count,
                                     ctx->options.precision, tile);
     if (st != CD_OK) return st;
+    cd_binding_keep_no_weights(*tile);
     memcpy((*tile)->rest_cage, cage->vertices, sizeof(double) * 3 * (size_t)cage->vertex_count);
     memcpy((*tile)->cage_triangles, cage->triangles, sizeof(int32_t) * 3 * (size_t)cage->triangle_count);
     return CD_OK;

@@ -106,6 +106,13 @@ cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_ve
     return CD_OK;
 }
 
+void cd_binding_keep_no_weights(cd_binding *b)
+{
+    if (!b) return;
+    cd_block_cache_unref(b->spare);
+    b->spare = NULL;
+}
+
 void cd_binding_destroy(cd_binding *b)
 {
     if (!b) return;

@@ -51,6 +51,11 @@ static inline void cd_weight_store(cd_binding *b, size_t k, double w)
 /* Allocates an empty binding (weights uninitialised); copies cage and points. */
 cd_status cd_binding_alloc(cd_context *ctx, int64_t point_count, int32_t cage_vertex_count, int32_t cage_triangle_count,
                            cd_precision precision, cd_binding **out);
+/* The weights of b are freed when it is destroyed, not kept for its
+ * context's next binding: for the internal tiles of streamed calls, whose
+ * block (up to 96 MiB) would only have raised the peak memory of what
+ * follows (the whole dragon's streamed animate: 336 -> 424 MB). */
+void cd_binding_keep_no_weights(cd_binding *b);
 /* Checks that the weights fit in memory before allocating them. */
 /* Replaces *triangles (count x 3 indices below point_count, copied; NULL
  * when count is 0) for fn's set_triangles: CD_ERR_ARGUMENT, CD_ERR_INPUT

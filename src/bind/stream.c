@@ -196,6 +196,7 @@ static cd_status alloc_run_buffers(stream_run *r, const cd_cage *cage)
     cd_status st = cd_binding_alloc(r->ctx, r->plan.tile_points, cage->vertex_count, cage->triangle_count,
                                     r->ctx->options.precision, &r->tile);
     if (st != CD_OK) return st;
+    cd_binding_keep_no_weights(r->tile);
     memcpy(r->tile->rest_cage, cage->vertices, sizeof(double) * 3 * (size_t)cage->vertex_count);
     memcpy(r->tile->cage_triangles, cage->triangles, sizeof(int32_t) * 3 * (size_t)cage->triangle_count);
     size_t values = (size_t)r->plan.tile_points * 3 * (size_t)r->plan.frame_chunk;
