@@ -6,7 +6,7 @@
  * kernel (and, on the virtual machines this is developed on, the host) a
  * fault and a zeroing each.  glibc gives a freed block from 32 MB up back
  * to the system at once, so a program that binds again (an edited cage, a
- * stream of tiles, a benchmark) paid for its weights' pages on every bind:
+ * benchmark) paid for its weights' pages on every bind:
  * igea-11264's 378 MB of weights took 0.77 s a bind fresh and 0.29 s in
  * reused pages.  The kept block's pages are marked MADV_FREE: the system
  * takes them back if it runs short of memory (they then fault in again,
