@@ -42,6 +42,37 @@ static double *points_inside(int64_t n, unsigned seed)
     return p;
 }
 
+/* What the tests below share: the 42-vertex icosphere cage, 30,011 points
+ * inside it (5 MB of float weights, a block the cache keeps) and a
+ * single-precision OpenCL context.  fixture_open checks the set-up. */
+typedef struct {
+    test_mesh c;
+    int64_t n;
+    cd_context *ctx;
+    double *pts;
+    cd_cage *cage;
+} fixture;
+
+static int fixture_open(fixture *f, unsigned seed)
+{
+    f->c = geom_icosphere(1);
+    f->n = 30011;
+    f->ctx = context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
+    f->pts = points_inside(f->n, seed);
+    f->cage = NULL;
+    const int ok = f->ctx && f->pts && cd_cage_create(NULL, f->c.v, f->c.nv, f->c.t, f->c.nt, &f->cage, NULL) == CD_OK;
+    CHECK(ok);
+    return ok;
+}
+
+static void fixture_close(fixture *f)
+{
+    cd_cage_destroy(f->cage);
+    cd_context_destroy(f->ctx);
+    free(f->pts);
+    geom_free(&f->c);
+}
+
 /* One backend and precision: a bind into a garbage-filled kept block equals
  * a bind into fresh memory, byte for byte (padding included). */
 static void check_rewritten(cd_backend backend, cd_precision precision, int64_t n, const char *name)
@@ -98,29 +129,21 @@ static void test_reused_and_rewritten(void)
 /* cd_context_trim frees the kept block; the next bind allocates anew. */
 static void test_trim(void)
 {
-    test_mesh c = geom_icosphere(1);
-    const int64_t n = 30011;
-    cd_context *ctx = context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
-    double *pts = points_inside(n, 11);
-    cd_cage *cage = NULL;
+    fixture f;
     cd_binding *b = NULL;
-    CHECK(ctx && pts && cd_cage_create(NULL, c.v, c.nv, c.t, c.nt, &cage, NULL) == CD_OK);
-    if (ctx && pts && cage && cd_bind(ctx, cage, pts, n, &b) == CD_OK) {
+    if (fixture_open(&f, 11) && cd_bind(f.ctx, f.cage, f.pts, f.n, &b) == CD_OK) {
         const size_t bytes = b->weights_capacity;
         cd_binding_destroy(b);
         b = NULL;
-        cd_context_trim(ctx);
+        cd_context_trim(f.ctx);
         size_t cap = 0;
-        CHECK(cd_block_cache_take(ctx->spare, bytes, &cap) == NULL); /* nothing kept */
-        cd_context_trim(ctx);                                        /* twice: nothing to do */
-        CHECK(cd_bind(ctx, cage, pts, n, &b) == CD_OK);
+        CHECK(cd_block_cache_take(f.ctx->spare, bytes, &cap) == NULL); /* nothing kept */
+        cd_context_trim(f.ctx);                                        /* twice: nothing to do */
+        CHECK(cd_bind(f.ctx, f.cage, f.pts, f.n, &b) == CD_OK);
     }
     cd_context_trim(NULL);
     cd_binding_destroy(b);
-    cd_cage_destroy(cage);
-    cd_context_destroy(ctx);
-    free(pts);
-    geom_free(&c);
+    fixture_close(&f);
 }
 
 /* Bindings destroyed on another thread while their context binds the next
@@ -138,18 +161,14 @@ static void *destroy_binding(void *arg)
 
 static void test_destroyed_on_another_thread(void)
 {
-    test_mesh c = geom_icosphere(1);
-    const int64_t n = 30011;
-    cd_context *ctx = context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
-    double *pts = points_inside(n, 12);
-    cd_cage *cage = NULL;
+    fixture f;
     cd_binding *first = NULL, *prev = NULL;
-    CHECK(ctx && pts && cd_cage_create(NULL, c.v, c.nv, c.t, c.nt, &cage, NULL) == CD_OK);
-    if (!ctx || !pts || !cage || cd_bind(ctx, cage, pts, n, &first) != CD_OK) {
+    if (!fixture_open(&f, 12) || cd_bind(f.ctx, f.cage, f.pts, f.n, &first) != CD_OK) {
         CHECK(!"set-up");
-        goto done;
+        fixture_close(&f);
+        return;
     }
-    const size_t bytes = (size_t)cd_binding_bytes(n, c.nv, CD_PRECISION_SINGLE);
+    const size_t bytes = (size_t)cd_binding_bytes(f.n, f.c.nv, CD_PRECISION_SINGLE);
     int same = 1;
     for (int round = 0; round < 12; round++) {
         cd_binding *next = NULL;
@@ -157,7 +176,7 @@ static void test_destroyed_on_another_thread(void)
         pthread_t t;
         const int threaded = prev && pthread_create(&t, NULL, destroy_binding, &d) == 0;
         if (prev && !threaded) cd_binding_destroy(prev);
-        CHECK(cd_bind(ctx, cage, pts, n, &next) == CD_OK);
+        CHECK(cd_bind(f.ctx, f.cage, f.pts, f.n, &next) == CD_OK);
         if (threaded) pthread_join(t, NULL);
         same &= next && memcmp(next->weights, first->weights, bytes) == 0;
         prev = next;
@@ -165,11 +184,7 @@ static void test_destroyed_on_another_thread(void)
     CHECK(same);
     cd_binding_destroy(prev);
     cd_binding_destroy(first);
-done:
-    cd_cage_destroy(cage);
-    cd_context_destroy(ctx);
-    free(pts);
-    geom_free(&c);
+    fixture_close(&f);
 }
 
 static void test_size_rules(void)
@@ -212,28 +227,26 @@ static void test_size_rules(void)
  * kept by the first. */
 static void test_bindings_and_contexts(void)
 {
-    test_mesh c = geom_icosphere(1);
-    const int64_t n = 30011;
-    cd_context *a = context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE),
-               *b = context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
-    double *pts = points_inside(n, 9);
-    cd_cage *cage = NULL;
+    fixture f;
+    const int ready = fixture_open(&f, 9);
+    cd_context *b = context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
     cd_binding *x = NULL, *y = NULL, *z = NULL;
-    CHECK(a && b && pts && cd_cage_create(NULL, c.v, c.nv, c.t, c.nt, &cage, NULL) == CD_OK);
-    if (a && b && pts && cage) {
-        CHECK(cd_bind(a, cage, pts, n, &x) == CD_OK);
-        CHECK(cd_bind(a, cage, pts, n, &y) == CD_OK);
+    CHECK(b != NULL);
+    if (ready && b) {
+        const int64_t n = f.n;
+        CHECK(cd_bind(f.ctx, f.cage, f.pts, n, &x) == CD_OK);
+        CHECK(cd_bind(f.ctx, f.cage, f.pts, n, &y) == CD_OK);
         void *kept = x ? x->weights : NULL;
-        cd_binding_destroy(x); /* kept by a */
-        CHECK(cd_bind(b, cage, pts, n, &z) == CD_OK);
+        cd_binding_destroy(x); /* kept by f.ctx */
+        CHECK(cd_bind(b, f.cage, f.pts, n, &z) == CD_OK);
         CHECK(z && z->weights != kept);
-        cd_context_destroy(a); /* y outlives a: its weights are freed when it is destroyed */
-        a = NULL;
+        cd_context_destroy(f.ctx); /* y outlives its context: its weights are freed when it is destroyed */
+        f.ctx = NULL;
         double *from_y = malloc(sizeof(double) * 3 * (size_t)n), *from_z = malloc(sizeof(double) * 3 * (size_t)n);
         CHECK(from_y && from_z && y && z); /* y still works with another context */
         if (from_y && from_z && y && z) {
-            CHECK(cd_evaluate(b, y, c.v, 3 * (size_t)c.nv, from_y, 3 * (size_t)n) == CD_OK);
-            CHECK(cd_evaluate(b, z, c.v, 3 * (size_t)c.nv, from_z, 3 * (size_t)n) == CD_OK);
+            CHECK(cd_evaluate(b, y, f.c.v, 3 * (size_t)f.c.nv, from_y, 3 * (size_t)n) == CD_OK);
+            CHECK(cd_evaluate(b, z, f.c.v, 3 * (size_t)f.c.nv, from_z, 3 * (size_t)n) == CD_OK);
             CHECK(memcmp(from_y, from_z, sizeof(double) * 3 * (size_t)n) == 0);
         }
         free(from_y);
@@ -241,11 +254,8 @@ static void test_bindings_and_contexts(void)
         cd_binding_destroy(y);
         cd_binding_destroy(z);
     }
-    cd_cage_destroy(cage);
-    cd_context_destroy(a);
     cd_context_destroy(b);
-    free(pts);
-    geom_free(&c);
+    fixture_close(&f);
 }
 
 static int count_blocks(void *user, const cd_stream_block *block)
@@ -259,28 +269,21 @@ static int count_blocks(void *user, const cd_stream_block *block)
  * only raise the peak memory of what follows). */
 static void test_streamed_tiles_not_kept(void)
 {
-    test_mesh c = geom_icosphere(1);
-    const int64_t n = 30011;
-    cd_context *ctx = context(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE);
-    double *pts = points_inside(n, 13);
-    cd_cage *cage = NULL;
-    CHECK(ctx && pts && cd_cage_create(NULL, c.v, c.nv, c.t, c.nt, &cage, NULL) == CD_OK);
-    if (ctx && pts && cage) {
-        const int64_t tile = cd_stream_tile_points(ctx, n, c.nv);
-        const size_t bytes = (size_t)cd_binding_bytes(tile, c.nv, CD_PRECISION_SINGLE);
+    fixture f;
+    if (fixture_open(&f, 13)) {
+        const int64_t tile = cd_stream_tile_points(f.ctx, f.n, f.c.nv);
+        const size_t bytes = (size_t)cd_binding_bytes(tile, f.c.nv, CD_PRECISION_SINGLE);
         CHECK(bytes >= CD_BLOCK_CACHE_MIN); /* a block the cache would keep */
         int blocks = 0;
-        CHECK(cd_evaluate_streamed(ctx, cage, pts, n, 1, c.v, 3 * (size_t)c.nv, 0, count_blocks, &blocks) == CD_OK);
+        CHECK(cd_evaluate_streamed(f.ctx, f.cage, f.pts, f.n, 1, f.c.v, 3 * (size_t)f.c.nv, 0, count_blocks, &blocks) ==
+              CD_OK);
         CHECK(blocks > 0);
         size_t cap = 0;
-        void *kept = cd_block_cache_take(ctx->spare, bytes, &cap);
+        void *kept = cd_block_cache_take(f.ctx->spare, bytes, &cap);
         CHECK(kept == NULL);
         free(kept);
     }
-    cd_cage_destroy(cage);
-    cd_context_destroy(ctx);
-    free(pts);
-    geom_free(&c);
+    fixture_close(&f);
 }
 
 void register_block_cache_tests(void)
