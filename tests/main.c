@@ -93,6 +93,7 @@ int main(int argc, char **argv)
     register_bindfile_stream_tests();
     register_pool_tests();
     register_careful_pair_tests();
+    register_near_plane_tests();
     register_large_alloc_tests();
     register_block_cache_tests();
     int passed = 0, failed = 0, skipped = 0;

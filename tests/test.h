@@ -54,6 +54,7 @@ void register_direct_write_tests(void);
 void register_bindfile_stream_tests(void);
 void register_pool_tests(void);
 void register_careful_pair_tests(void);
+void register_near_plane_tests(void);
 void register_large_alloc_tests(void);
 void register_block_cache_tests(void);
 #endif

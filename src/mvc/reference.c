@@ -159,9 +159,11 @@ int cd_mvc_pair(const cd_cage_geometry *g, int32_t t, const double x[3], double 
         mvc_triangle_double(tg->p, tg->edge, tg->normal, x, w);
         return CD_PAIR_REGULAR;
     }
-    /* Near the triangle's plane (w -> 0 as 0/0) or far from it (the edge
-     * terms cancel): redo in quadruple precision, normal and edges
-     * recomputed from the corners. */
+    /* Near the triangle's plane (w -> 0 as 0/0): in double-double
+     * (near_plane.c).  Far from it (the edge terms cancel), or where
+     * double-double's range is not enough: redo in quadruple precision,
+     * normal and edges recomputed from the corners. */
+    if (dmin * dmin <= CD_QUAD_FAR2 * tg->max_edge2 && cd_mvc_pair_near_plane(tg, x, dmin, w)) return CD_PAIR_REGULAR;
     __float128 p[3][3], e[3][3], n[3], xq[3], wq[3];
     for (int k = 0; k < 3; k++)
         for (int j = 0; j < 3; j++) p[k][j] = tg->p[k][j];
