@@ -124,7 +124,7 @@ static void test_weights_as_good_as_libm(void)
 }
 
 /* The vectorised batch gives the scalar cd_mvc_pair_regular's decisions
- * and bits, on every variant this CPU has, for batches of every length and
+ * and bits, and cd_pair_near_plane's decision, on every variant this CPU has, for batches of every length and
  * pairs of every kind (inside, near the surface, in a plane, far away). */
 static void test_batch_same_bits(void)
 {
@@ -132,7 +132,7 @@ static void test_batch_same_bits(void)
     cd_cage_geometry g;
     CHECK(cd_geometry_build(NULL, cage.v, cage.nv, cage.t, cage.nt, &g) == CD_OK);
     unsigned seed = 9;
-    int mismatches = 0, regular = 0, irregular = 0;
+    int mismatches = 0, regular = 0, irregular = 0, near_plane = 0;
     for (int isa = 0; isa <= cd_mvc_pair_batch_isa(); isa++)
         for (int b = 0; b < 3000; b++) {
             const int count = 1 + b % CD_PAIR_BATCH;
@@ -143,11 +143,12 @@ static void test_batch_same_bits(void)
                 tri[l] = (int32_t)(geom_random(&seed, 0, 1) * cage.nt) % cage.nt;
                 const cd_tri_geom *tg = &g.tris[tri[l]];
                 const int kind = (b + l) % 4;
+                const double u = geom_random(&seed, -0.5, 1.5), v = geom_random(&seed, -0.5, 1.5);
+                const double off = geom_random(&seed, -1, 1);
                 for (int k = 0; k < 3; k++) {
-                    const double u = geom_random(&seed, -0.5, 1.5), v = geom_random(&seed, -0.5, 1.5);
                     const double in_plane = tg->p[0][k] + u * tg->edge[0][k] - v * tg->edge[2][k];
                     x[3 * l + k] = kind == 0   ? geom_random(&seed, -0.9, 0.9)
-                                   : kind == 1 ? in_plane + 1e-6 * tg->normal[k] * geom_random(&seed, -1, 1)
+                                   : kind == 1 ? in_plane + 1e-6 * tg->normal[k] * off
                                    : kind == 2 ? in_plane
                                                : 200 * geom_random(&seed, -1, 1);
                 }
@@ -156,14 +157,19 @@ static void test_batch_same_bits(void)
             for (int l = 0; l < count; l++) {
                 double want[3];
                 const int want_regular = cd_mvc_pair_regular(&g, tri[l], x + 3 * l, want);
-                regular += want_regular, irregular += !want_regular;
-                if (reg[l] != want_regular || (want_regular && memcmp(w + 3 * l, want, sizeof want) != 0)) mismatches++;
+                const int want_plane = cd_pair_near_plane(&g, tri[l], x + 3 * l);
+                regular += want_regular, irregular += !want_regular, near_plane += want_plane;
+                if (!(reg[l] & CD_PAIR_BATCH_REGULAR) != !want_regular ||
+                    !(reg[l] & CD_PAIR_BATCH_NEAR_PLANE) != !want_plane ||
+                    (!want_plane && cd_pair_near(&g, tri[l], x + 3 * l)) ||
+                    (want_regular && memcmp(w + 3 * l, want, sizeof want) != 0))
+                    mismatches++;
             }
         }
-    fprintf(stderr, "    variants 0..%d: %d regular and %d irregular pairs, %d mismatches\n", cd_mvc_pair_batch_isa(),
-            regular, irregular, mismatches);
+    fprintf(stderr, "    variants 0..%d: %d regular and %d irregular pairs (%d near a plane), %d mismatches\n",
+            cd_mvc_pair_batch_isa(), regular, irregular, near_plane, mismatches);
     CHECK(mismatches == 0);
-    CHECK(regular > 1000 && irregular > 1000);
+    CHECK(regular > 1000 && irregular > 1000 && near_plane > 1000 && near_plane < regular + irregular - 1000);
     cd_geometry_free(&g);
     geom_free(&cage);
 }

@@ -33,10 +33,11 @@ ATTR static inline __attribute__((always_inline)) void NAME(angle)(int V, const 
     EACH out[v] = BLEND(LT(d[v], SET1(0)), ADD(SUB(SET1(2 * CD_ATAN_PIO2), a[v]), SET1(2 * CD_ATAN_MOREBITS)), a[v]);
 }
 
-/* Lanes first .. first+V*LANES-1 of in: w[i][l] and regular[l]. */
+/* Lanes first .. first+V*LANES-1 of in: w[i][l] and regular[l] (the
+ * CD_PAIR_BATCH_ flags). */
 ATTR static inline __attribute__((always_inline)) void NAME(pairs_of)(int V, const pair_lanes *in, int first,
-                                                                      double snap, double w[3][CD_PAIR_BATCH],
-                                                                      int *regular)
+                                                                      double snap, double near,
+                                                                      double w[3][CD_PAIR_BATCH], int *regular)
 {
 #define IN(field) LD(&in->field[first + v * LANES])
     VD a[2][3][3], c[2][3][3], g[2][3], det[2], height[2], dmin2[2], dmin[2], divisor[2];
@@ -54,8 +55,11 @@ ATTR static inline __attribute__((always_inline)) void NAME(pairs_of)(int V, con
                       LE(MUL(dmin[v], dmin[v]), MUL(SET1(CD_QUAD_FAR2), IN(max_edge2))));
     EACH
     {
-        const unsigned bits = MASKBITS(ok[v]);
-        for (int l = 0; l < LANES; l++) regular[first + v * LANES + l] = (bits >> l) & 1;
+        /* cd_pair_near_plane's test, the same expression: lanes beyond it are not near */
+        const unsigned bits = MASKBITS(ok[v]), beyond = MASKBITS(GT(ABS(det[v]), MUL(SET1(near), IN(nlen))));
+        for (int l = 0; l < LANES; l++)
+            regular[first + v * LANES + l] = ((bits >> l) & 1 ? CD_PAIR_BATCH_REGULAR : 0) |
+                                             ((beyond >> l) & 1 ? 0 : CD_PAIR_BATCH_NEAR_PLANE);
     }
     EACH divisor[v] = BLEND(ok[v], det[v], SET1(1)); /* det = 0 only where the scalar code stops */
     for (int k = 0; k < 3; k++) {
@@ -93,12 +97,14 @@ ATTR static inline __attribute__((always_inline)) void NAME(pairs_of)(int V, con
 }
 #undef EACH
 
-ATTR static void NAME(pairs1)(const pair_lanes *in, int first, double snap, double w[3][CD_PAIR_BATCH], int *regular)
+ATTR static void NAME(pairs1)(const pair_lanes *in, int first, double snap, double near, double w[3][CD_PAIR_BATCH],
+                              int *regular)
 {
-    NAME(pairs_of)(1, in, first, snap, w, regular);
+    NAME(pairs_of)(1, in, first, snap, near, w, regular);
 }
 
-ATTR static void NAME(pairs2)(const pair_lanes *in, int first, double snap, double w[3][CD_PAIR_BATCH], int *regular)
+ATTR static void NAME(pairs2)(const pair_lanes *in, int first, double snap, double near, double w[3][CD_PAIR_BATCH],
+                              int *regular)
 {
-    NAME(pairs_of)(2, in, first, snap, w, regular);
+    NAME(pairs_of)(2, in, first, snap, near, w, regular);
 }

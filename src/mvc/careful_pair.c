@@ -207,8 +207,8 @@ void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const i
         /* two vectors at a time where there are two */
         for (int first = 0; first < used; first += 2 * lanes) {
             const int two = used - first > lanes;
-            if (avx512) (two ? pairs2_avx512 : pairs1_avx512)(&in, first, g->snap, out, lanes_regular);
-            else (two ? pairs2_avx2 : pairs1_avx2)(&in, first, g->snap, out, lanes_regular);
+            if (avx512) (two ? pairs2_avx512 : pairs1_avx512)(&in, first, g->snap, g->near, out, lanes_regular);
+            else (two ? pairs2_avx2 : pairs1_avx2)(&in, first, g->snap, g->near, out, lanes_regular);
         }
         for (int l = 0; l < count; l++) {
             regular[l] = lanes_regular[l];
@@ -218,7 +218,9 @@ void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const i
     }
 #endif
     (void)isa;
-    for (int l = 0; l < count; l++) regular[l] = cd_mvc_pair_regular(g, tri[l], x + 3 * l, w + 3 * l);
+    for (int l = 0; l < count; l++)
+        regular[l] = (cd_mvc_pair_regular(g, tri[l], x + 3 * l, w + 3 * l) ? CD_PAIR_BATCH_REGULAR : 0) |
+                     (cd_pair_near_plane(g, tri[l], x + 3 * l) ? CD_PAIR_BATCH_NEAR_PLANE : 0);
 }
 
 void cd_mvc_pair_batch(const cd_cage_geometry *g, int count, const int32_t *tri, const double *x, double *w,

@@ -51,11 +51,14 @@ int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3],
 int cd_mvc_pair_near_plane(const cd_tri_geom *tg, const double x[3], double dmin, double w[3]);
 /* cd_mvc_pair_regular on 1 <= count <= CD_PAIR_BATCH pairs (tri[l], point
  * x + 3 l) at once, vectorised where the CPU has AVX2 or AVX-512F (the
- * same bits): regular[l] its result, w[3 l ..] its weights where set.
+ * same bits): regular[l] CD_PAIR_BATCH_REGULAR for its result (w[3 l ..]
+ * its weights where set), and CD_PAIR_BATCH_NEAR_PLANE for
+ * cd_pair_near_plane's (where it is not set, cd_pair_near is 0).
  * Every lane is computed whole, with safe divisors where the scalar code
  * would have stopped (no division by zero; lanes it discards may still
  * raise the inexact or overflow flag). */
 #define CD_PAIR_BATCH 16
+enum { CD_PAIR_BATCH_REGULAR = 1, CD_PAIR_BATCH_NEAR_PLANE = 2 };
 void cd_mvc_pair_batch(const cd_cage_geometry *g, int count, const int32_t *tri, const double *x, double *w,
                        int *regular);
 /* The variant cd_mvc_pair_batch runs here (2 AVX-512F, 1 AVX2, 0 scalar),
@@ -74,6 +77,9 @@ double cd_mvc_angle(double s, double d);
 
 /* 1 if x is within g->near of triangle t. */
 int cd_pair_near(const cd_cage_geometry *g, int32_t t, const double x[3]);
+/* cd_pair_near's first test: 1 if x is within g->near of the triangle's
+ * plane (cd_pair_near is 0 where this is). */
+int cd_pair_near_plane(const cd_cage_geometry *g, int32_t t, const double x[3]);
 
 /* Normalised weights of x into row[vertex_count].  Returns 1 if x lies on
  * the cage surface; *near (may be NULL) is set to 1 if x is within g->near

@@ -187,13 +187,18 @@ int cd_mvc_pair(const cd_cage_geometry *g, int32_t t, const double x[3], double 
     return CD_PAIR_REGULAR;
 }
 
-int cd_pair_near(const cd_cage_geometry *g, int32_t t, const double x[3])
+int cd_pair_near_plane(const cd_cage_geometry *g, int32_t t, const double x[3])
 {
     const cd_tri_geom *tg = &g->tris[t];
-    double a0[3] = {tg->p[0][0] - x[0], tg->p[0][1] - x[1], tg->p[0][2] - x[2]};
-    if (fabs(dot3(a0, tg->normal)) > g->near * tg->normal_length) return 0;
+    const double a0[3] = {tg->p[0][0] - x[0], tg->p[0][1] - x[1], tg->p[0][2] - x[2]};
+    return !(fabs(dot3(a0, tg->normal)) > g->near * tg->normal_length);
+}
+
+int cd_pair_near(const cd_cage_geometry *g, int32_t t, const double x[3])
+{
+    if (!cd_pair_near_plane(g, t, x)) return 0;
     double bary[3];
-    return closest_on_triangle(tg, x, bary) <= g->near * g->near;
+    return closest_on_triangle(&g->tris[t], x, bary) <= g->near * g->near;
 }
 
 int cd_mvc_point(const cd_cage_geometry *g, const double x[3], double *row, int *near)

@@ -193,14 +193,15 @@ static void mark_near(bind_job *j, int64_t p)
  * mark, the pair added to the weights (regular_w: cd_mvc_pair_batch's
  * weights of a regular pair, else NULL: cd_mvc_pair in double/quad), or the
  * point flagged for a whole recomputation (on the cage). */
-static void careful_pair(bind_job *j, const hard_pair *h, const double *regular_w)
+static void careful_pair(bind_job *j, const hard_pair *h, const double *regular_w, int near_plane)
 {
     const cd_cage_geometry *g = j->g;
     cd_binding *b = j->b;
     const int32_t p = h->point;
     /* hard pairs include every pair closer than the elevation threshold,
-     * so checking them finds every point near the surface */
-    if (!j->near_mark[p] && cd_pair_near(g, h->tri, b->rest_points + 3 * (size_t)p)) mark_near(j, p);
+     * so checking them finds every point near the surface (near_plane:
+     * the batch's cd_pair_near_plane, which rules most out) */
+    if (near_plane && !j->near_mark[p] && cd_pair_near(g, h->tri, b->rest_points + 3 * (size_t)p)) mark_near(j, p);
     if (j->flags[p]) return;
     double w[3];
     const double *x = b->rest_points + 3 * (size_t)p;
@@ -228,7 +229,9 @@ static void careful_pairs(bind_job *j, const hard_pair *pairs, int n)
         memcpy(x + 3 * l, j->b->rest_points + 3 * (size_t)pairs[l].point, 3 * sizeof(double));
     }
     cd_mvc_pair_batch(j->g, n, tri, x, w, regular);
-    for (int l = 0; l < n; l++) careful_pair(j, &pairs[l], regular[l] ? w + 3 * l : NULL);
+    for (int l = 0; l < n; l++)
+        careful_pair(j, &pairs[l], regular[l] & CD_PAIR_BATCH_REGULAR ? w + 3 * l : NULL,
+                     regular[l] & CD_PAIR_BATCH_NEAR_PLANE);
 }
 
 /* A point flagged by the bind (on the cage, or its list overflowed)
