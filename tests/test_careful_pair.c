@@ -161,13 +161,37 @@ static void test_batch_same_bits(void)
                 regular += want_regular, irregular += !want_regular, near_plane += want_plane;
                 if (!(reg[l] & CD_PAIR_BATCH_REGULAR) != !want_regular ||
                     !(reg[l] & CD_PAIR_BATCH_NEAR_PLANE) != !want_plane ||
-                    (!want_plane && cd_pair_near(&g, tri[l], x + 3 * l)) ||
                     (want_regular && memcmp(w + 3 * l, want, sizeof want) != 0))
                     mismatches++;
             }
         }
-    fprintf(stderr, "    variants 0..%d: %d regular and %d irregular pairs (%d near a plane), %d mismatches\n",
-            cd_mvc_pair_batch_isa(), regular, irregular, near_plane, mismatches);
+    /* the plane test at its boundary: the near distance set to |det| / |N|
+     * and one ulp either side, and a NaN point */
+    int boundary = 0;
+    for (int isa = 0; isa <= cd_mvc_pair_batch_isa(); isa++)
+        for (int i = 0; i < 300; i++) {
+            const int32_t t = i % cage.nt;
+            const cd_tri_geom *tg = &g.tris[t];
+            double x[3], w[3];
+            for (int k = 0; k < 3; k++) x[k] = tg->p[0][k] + 0.3 * tg->edge[0][k] + 1e-7 * i * tg->normal[k];
+            if (i == 299) x[1] = NAN;
+            const double a0[3] = {tg->p[0][0] - x[0], tg->p[0][1] - x[1], tg->p[0][2] - x[2]};
+            const double det = fabs(a0[0] * tg->normal[0] + a0[1] * tg->normal[1] + a0[2] * tg->normal[2]);
+            const double saved = g.near, at = det / tg->normal_length;
+            const double nears[3] = {nextafter(at, 0), at, nextafter(at, INFINITY)};
+            for (int k = 0; k < 3; k++) {
+                int reg;
+                g.near = nears[k];
+                cd_mvc_pair_batch_on(isa, &g, 1, &t, x, w, &reg);
+                boundary += !(reg & CD_PAIR_BATCH_NEAR_PLANE) != !cd_pair_near_plane(&g, t, x);
+            }
+            g.near = saved;
+        }
+    mismatches += boundary;
+    fprintf(stderr,
+            "    variants 0..%d: %d regular and %d irregular pairs (%d near a plane), %d mismatches (%d at the near "
+            "test's boundary)\n",
+            cd_mvc_pair_batch_isa(), regular, irregular, near_plane, mismatches, boundary);
     CHECK(mismatches == 0);
     CHECK(regular > 1000 && irregular > 1000 && near_plane > 1000 && near_plane < regular + irregular - 1000);
     cd_geometry_free(&g);

@@ -1,13 +1,36 @@
 /* Double-double arithmetic: a value as the unevaluated sum hi + lo of two
  * doubles, |lo| <= ulp(hi) / 2, about 106 bits (Dekker 1971; the
  * algorithms of Hida, Li & Bailey's QD library, "accurate" addition).
- * Plain IEEE double operations only, no fused multiply-add (products are
- * split by Dekker's constant), so every machine gives the same bits: the
- * including file turns contraction off.  Valid while the values stay well
- * inside the double range (|x| < 2^995 for the split, and far from the
- * subnormals): the caller scales its inputs. */
+ * IEEE double operations each rounded on its own: exact products by a fused
+ * multiply-add where there is one, else split by Dekker's constant, and
+ * contraction into fused multiply-adds turned off for these functions (GCC:
+ * pushed and popped; clang: the rest of the including file, which must
+ * want it off too).  It also needs
+ * doubles evaluated as doubles and no reassociation: CD_DD_EXACT is 0 where
+ * that is not so (x87, -ffast-math), and the caller then must not use it.
+ * Valid while the values stay well inside the double range (|x| < 2^995
+ * for the split, and far from the subnormals): the caller scales its
+ * inputs. */
 #ifndef CD_DOUBLE_DOUBLE_H
 #define CD_DOUBLE_DOUBLE_H
+#include <float.h>
+
+/* doubles evaluated as doubles: 0, 1 (floats as doubles), or 16..64
+ * (only narrower types widened: -march with AVX512-FP16 gives 16); not 2
+ * (x87: long double) nor indeterminable (-1) */
+#if (FLT_EVAL_METHOD == 0 || FLT_EVAL_METHOD == 1 || (FLT_EVAL_METHOD >= 16 && FLT_EVAL_METHOD <= 64)) && \
+    !defined(__FAST_MATH__)
+#define CD_DD_EXACT 1
+#else
+#define CD_DD_EXACT 0
+#endif
+
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC push_options
+#pragma GCC optimize("fp-contract=off")
+#endif
 
 typedef struct {
     double hi, lo;
@@ -36,7 +59,17 @@ static inline cd_dd dd_two_diff(double a, double b)
     return (cd_dd){s, (a - (s - bb)) - (b + bb)};
 }
 
-/* a * b exactly (Dekker's product: each factor split into 26 + 27 bits) */
+/* a * b exactly: by a fused multiply-add where the machine has one (the
+ * same exact rest, and immune to contraction: clang's -ffp-contract=fast
+ * ignores the pragma above), else Dekker's product (each factor split
+ * into 26 + 27 bits) */
+#if defined(__FP_FAST_FMA)
+static inline cd_dd dd_two_prod(double a, double b)
+{
+    const double p = a * b;
+    return (cd_dd){p, __builtin_fma(a, b, -p)};
+}
+#else
 static inline cd_dd dd_two_prod(double a, double b)
 {
     const double split = 134217729.0; /* 2^27 + 1 */
@@ -45,6 +78,7 @@ static inline cd_dd dd_two_prod(double a, double b)
     const double p = a * b;
     return (cd_dd){p, ((a_hi * b_hi - p) + a_hi * b_lo + a_lo * b_hi) + a_lo * b_lo};
 }
+#endif
 
 static inline cd_dd dd_neg(cd_dd a) { return (cd_dd){-a.hi, -a.lo}; }
 
@@ -83,10 +117,11 @@ static inline cd_dd dd_div(cd_dd a, cd_dd b)
     return dd_quick_two_sum(q1, r.hi / b.hi);
 }
 
-/* sqrt(a) for a >= 0: the double root and one Newton step */
+/* sqrt(a) for a >= 0 (NaN below): the double root and one Newton step */
 static inline cd_dd dd_sqrt(cd_dd a)
 {
-    if (!(a.hi > 0)) return dd_from(0);
+    if (a.hi == 0) return dd_from(0);
+    if (!(a.hi > 0)) return dd_from(__builtin_nan(""));
     const double x = 1.0 / __builtin_sqrt(a.hi), ax = a.hi * x;
     const cd_dd rest = dd_sub(a, dd_two_prod(ax, ax));
     return dd_two_sum(ax, rest.hi * (x * 0.5));
@@ -104,5 +139,9 @@ static inline void dd_cross(const cd_dd a[3], const cd_dd b[3], cd_dd out[3])
     out[1] = dd_sub(dd_mul(a[2], b[0]), dd_mul(a[0], b[2]));
     out[2] = dd_sub(dd_mul(a[0], b[1]), dd_mul(a[1], b[0]));
 }
+
+#if !defined(__clang__) && defined(__GNUC__)
+#pragma GCC pop_options
+#endif
 
 #endif

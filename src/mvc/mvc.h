@@ -45,10 +45,9 @@ int cd_mvc_pair(const cd_cage_geometry *g, int32_t t, const double x[3], double 
  * own; 0 (w untouched) where the pair needs cd_mvc_pair. */
 int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3], double w[3]);
 /* cd_mvc_pair's pairs near the triangle's plane (below CD_QUAD_ELEVATION,
- * not far), dmin the distance to the nearest corner, in double-double
- * (near_plane.c): 1 and w, or 0 where the inputs would leave its range
- * (then quad). */
-int cd_mvc_pair_near_plane(const cd_tri_geom *tg, const double x[3], double dmin, double w[3]);
+ * not far) in double-double (near_plane.c): 1 and w, or 0 (w untouched)
+ * for the pairs it leaves to quad. */
+int cd_mvc_pair_near_plane(const cd_tri_geom *tg, const double x[3], double w[3]);
 /* cd_mvc_pair_regular on 1 <= count <= CD_PAIR_BATCH pairs (tri[l], point
  * x + 3 l) at once, vectorised where the CPU has AVX2 or AVX-512F (the
  * same bits): regular[l] CD_PAIR_BATCH_REGULAR for its result (w[3 l ..]

@@ -1,6 +1,14 @@
 /* Double-precision reference of the mean value coordinates, with exact
  * handling of points on the cage and a quadruple-precision path for the
  * pairs where the double formula cancels (point near a triangle's plane). */
+/* No contraction into fused multiply-adds, whatever the build's flags:
+ * cd_pair_near_plane must round as the careful batch's lanes do
+ * (careful_pair/batch_same_bits). */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#endif
 #include "mvc/mvc.h"
 #include <assert.h>
 #include <float.h>
@@ -163,7 +171,7 @@ int cd_mvc_pair(const cd_cage_geometry *g, int32_t t, const double x[3], double 
      * (near_plane.c).  Far from it (the edge terms cancel), or where
      * double-double's range is not enough: redo in quadruple precision,
      * normal and edges recomputed from the corners. */
-    if (dmin * dmin <= CD_QUAD_FAR2 * tg->max_edge2 && cd_mvc_pair_near_plane(tg, x, dmin, w)) return CD_PAIR_REGULAR;
+    if (dmin * dmin <= CD_QUAD_FAR2 * tg->max_edge2 && cd_mvc_pair_near_plane(tg, x, w)) return CD_PAIR_REGULAR;
     __float128 p[3][3], e[3][3], n[3], xq[3], wq[3];
     for (int k = 0; k < 3; k++)
         for (int j = 0; j < 3; j++) p[k][j] = tg->p[k][j];
