@@ -296,9 +296,15 @@ uint64_t cd_binding_bytes(int64_t point_count, int64_t cage_vertex_count, cd_pre
  * the rest cage; neither the points nor the cage are needed afterwards.
  * Checks memory first.  Errors: CD_ERR_ARGUMENT (NULL ctx, cage, points or
  * out; point_count < 1 or too large), CD_ERR_INPUT (a non-finite
- * coordinate), CD_ERR_MEMORY (the message names the bytes needed and the
- * limit), CD_ERR_DEVICE (OpenCL), CD_ERR_CANCELLED (progress callback).
- * Points outside the cage are bound too (their coordinates are defined). */
+ * coordinate; a point farther from the cage's centre than its weights can
+ * be stored: CD_FAR_POINT_LIMIT_SINGLE / _DOUBLE cage diagonals),
+ * CD_ERR_MEMORY (the message names the bytes needed and the limit),
+ * CD_ERR_DEVICE (OpenCL), CD_ERR_CANCELLED (progress callback).  Points
+ * outside the cage are bound too (their coordinates are defined; their
+ * weights grow with the distance and cancel to a sum of 1, which the
+ * stored weights keep to about 1e-3 up to the limit). */
+#define CD_FAR_POINT_LIMIT_SINGLE 1e5
+#define CD_FAR_POINT_LIMIT_DOUBLE 1e11
 cd_status cd_bind(cd_context *ctx, const cd_cage *cage, const double *points, int64_t point_count, cd_binding **out);
 cd_status cd_bind_f(cd_context *ctx, const cd_cage *cage, const float *points, int64_t point_count, cd_binding **out);
 void cd_binding_destroy(cd_binding *binding); /* NULL is accepted */
@@ -594,8 +600,9 @@ typedef int (*cd_stream_sink)(void *user, const cd_stream_block *block);
  * exactly once, tiles in order.  Errors: CD_ERR_ARGUMENT (NULL ctx, cage,
  * points, cages or sink; point_count < 1, frame_count < 1, cages_len too
  * short), CD_ERR_INPUT (a
- * non-finite point or cage coordinate), CD_ERR_MEMORY, CD_ERR_DEVICE,
- * CD_ERR_CANCELLED (progress callback), CD_ERR_IO (the sink stopped). */
+ * non-finite point or cage coordinate, a point beyond cd_bind's far limit),
+ * CD_ERR_MEMORY, CD_ERR_DEVICE, CD_ERR_CANCELLED (progress callback),
+ * CD_ERR_IO (the sink stopped). */
 cd_status cd_evaluate_streamed(cd_context *ctx, const cd_cage *cage, const double *points, int64_t point_count,
                                int64_t frame_count, const double *cages, size_t cages_len, int double_output,
                                cd_stream_sink sink, void *user);
@@ -776,8 +783,9 @@ typedef struct cd_bind_save_report {
  * reported as "bind".  report may be NULL.  Errors: CD_ERR_ARGUMENT (NULL
  * ctx, cage, points or path; point_count out of range; model_triangles NULL
  * with a count; report->struct_size out of range), CD_ERR_INPUT (a
- * non-finite point, a model triangle index out of range), CD_ERR_MEMORY,
- * CD_ERR_DEVICE, CD_ERR_CANCELLED, CD_ERR_IO (the file cannot be written). */
+ * non-finite point or one beyond cd_bind's far limit, a model triangle
+ * index out of range), CD_ERR_MEMORY, CD_ERR_DEVICE, CD_ERR_CANCELLED,
+ * CD_ERR_IO (the file cannot be written). */
 cd_status cd_bind_save_streamed(cd_context *ctx, const cd_cage *cage, const double *points, int64_t point_count,
                                 const int32_t *model_triangles, int64_t model_triangle_count, const char *path,
                                 cd_bind_save_report *report);

@@ -2,6 +2,8 @@
 #include "cagedeform.h"
 #include "geometry.h"
 #include "test.h"
+#include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -323,6 +325,98 @@ static void test_api_errors(void)
     geom_free(&m);
 }
 
+/* Sum of point i's weights. */
+static double weight_sum(cd_context *ctx, const cd_binding *b, int64_t i, int32_t m)
+{
+    double *w = malloc(sizeof(double) * (size_t)m), sum = 0;
+    CHECK(cd_binding_weights(ctx, b, i, w, (size_t)m) == CD_OK);
+    for (int32_t v = 0; v < m; v++) sum += w[v];
+    free(w);
+    return sum;
+}
+
+static int discard_tile(void *user, const cd_stream_block *block)
+{
+    (void)user, (void)block;
+    return 0;
+}
+
+/* Points far outside: up to the precision's limit (cage diagonals from the
+ * cage's centre) bound with weights that still add up to 1; beyond it, and
+ * at 1e200 (where the double formula overflows: NaN weights had been
+ * written), refused naming the point, by cd_bind, cd_bind_f and the
+ * streamed calls.  A small cage far from the origin does not trip it. */
+static void test_far_points(void)
+{
+    test_mesh cage = geom_icosphere(1); /* radius 1: diagonal 2 sqrt 3 */
+    const double diag = 2 * sqrt(3.0);
+    const cd_backend backends[3] = {CD_BACKEND_REFERENCE, CD_BACKEND_OPENCL, CD_BACKEND_OPENCL};
+    const cd_precision precisions[3] = {CD_PRECISION_DOUBLE, CD_PRECISION_SINGLE, CD_PRECISION_DOUBLE};
+    int ran = 0;
+    for (int k = 0; k < 3; k++) {
+        cd_context *ctx = make_context(backends[k], precisions[k]);
+        cd_cage *c = NULL;
+        if (!ctx || cd_cage_create(ctx, cage.v, cage.nv, cage.t, cage.nt, &c, NULL) != CD_OK) {
+            cd_context_destroy(ctx);
+            continue;
+        }
+        ran++;
+        const double limit = precisions[k] == CD_PRECISION_DOUBLE ? CD_FAR_POINT_LIMIT_DOUBLE
+                                                                  : CD_FAR_POINT_LIMIT_SINGLE;
+        const double tolerance = 2e-3; /* the header: about 1e-3 up to the limit */
+        /* inside, at 0.9 of the limit along x, then along a diagonal direction (max-norm 0.9 limit) */
+        double p[9] = {0.1, 0.2, 0.3, 0.9 * limit * diag, 0.1, 0.2, 0, 0, 0};
+        for (int j = 0; j < 3; j++) p[6 + j] = (j == 1 ? -0.9 : 0.9) * limit * diag;
+        cd_binding *b = NULL;
+        CHECK(cd_bind(ctx, c, p, 3, &b) == CD_OK);
+        if (b)
+            for (int i = 0; i < 3; i++) {
+                const double sum = weight_sum(ctx, b, i, cage.nv);
+                if (!(fabs(sum - 1) <= tolerance))
+                    fprintf(stderr, "    context %d point %d: weights add up to %.9g\n", k, i, sum);
+                CHECK(fabs(sum - 1) <= tolerance);
+            }
+        cd_binding_destroy(b);
+        /* beyond: the point named, nothing made */
+        const double beyond[3][3] = {{0.1, 0.2, 0.3}, {0.5, -1.01 * limit * diag, 0}, {1e200, 0, 0}};
+        for (int f = 1; f < 3; f++) {
+            double q[6] = {0.1, 0.2, 0.3};
+            memcpy(q + 3, beyond[f], sizeof beyond[f]);
+            float qf[6];
+            for (int j = 0; j < 6; j++) qf[j] = (float)q[j];
+            b = (cd_binding *)1;
+            CHECK(cd_bind(ctx, c, q, 2, &b) == CD_ERR_INPUT && b == NULL);
+            CHECK(strstr(cd_last_error(ctx), "point 1 ") && strstr(cd_last_error(ctx), "cage diagonals"));
+            if (f == 1) { /* float points: 1e200 does not fit a float */
+                b = (cd_binding *)1;
+                CHECK(cd_bind_f(ctx, c, qf, 2, &b) == CD_ERR_INPUT && b == NULL);
+            }
+            CHECK(cd_evaluate_streamed(ctx, c, q, 2, 1, cage.v, 3 * (size_t)cage.nv, 0, discard_tile, NULL) ==
+                  CD_ERR_INPUT);
+            CHECK(strstr(cd_last_error(ctx), "point 1 ") != NULL);
+            const char *path = tmp_path("far.cgb");
+            remove(path);
+            CHECK(cd_bind_save_streamed(ctx, c, q, 2, NULL, 0, path, NULL) == CD_ERR_INPUT);
+            FILE *left = fopen(path, "rb");
+            CHECK(left == NULL); /* nothing half-written */
+            if (left) fclose(left);
+        }
+        cd_cage_destroy(c);
+        /* the same cage 1e9 from the origin, points around it: bound */
+        double *far_cage = malloc(sizeof(double) * 3 * (size_t)cage.nv);
+        for (int i = 0; i < 3 * cage.nv; i++) far_cage[i] = cage.v[i] + (i % 3 == 0 ? 1e9 : 0);
+        CHECK(cd_cage_create(ctx, far_cage, cage.nv, cage.t, cage.nt, &c, NULL) == CD_OK);
+        const double near_it[6] = {1e9 + 0.1, 0.2, 0.3, 1e9 - 5, 3, 1};
+        CHECK(cd_bind(ctx, c, near_it, 2, &b) == CD_OK);
+        cd_binding_destroy(b);
+        cd_cage_destroy(c);
+        free(far_cage);
+        cd_context_destroy(ctx);
+    }
+    CHECK(ran >= 1);
+    geom_free(&cage);
+}
+
 void register_binding_tests(void)
 {
     test_register("binding/bindfile_round_trip", test_bindfile_round_trip);
@@ -332,4 +426,5 @@ void register_binding_tests(void)
     test_register("binding/check_cage", test_check_cage);
     test_register("binding/progress_and_cancel", test_progress_and_cancel);
     test_register("binding/api_errors", test_api_errors);
+    test_register("binding/far_points", test_far_points);
 }

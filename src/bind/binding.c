@@ -137,7 +137,8 @@ typedef struct {
     const double *pd;
     const float *pf;
     int64_t values;
-    int bad; /* set by a slice with a non-finite value */
+    int bad;           /* set by a slice with a non-finite value */
+    uint64_t max_bits; /* the largest |value|'s bits (non-negative doubles order as their bits) */
 } copy_job;
 
 static void copy_slice(void *arg, int slice, int thread)
@@ -149,22 +150,28 @@ static void copy_slice(void *arg, int slice, int thread)
     double *restrict out = c->out;
     const double *restrict pd = c->pd;
     const float *restrict pf = c->pf;
-    uint64_t bad = 0; /* the exponent bits of an inf or NaN are all ones */
+    uint64_t bad = 0, largest = 0; /* the exponent bits of an inf or NaN are all ones */
     for (int64_t i = first; i < end; i++) {
         const double v = pd ? pd[i] : (double)pf[i];
         uint64_t bits;
         memcpy(&bits, &v, sizeof bits);
         bad |= (~bits & 0x7ff0000000000000ull) == 0;
+        bits &= 0x7fffffffffffffffull; /* |v| */
+        largest = bits > largest ? bits : largest;
         out[i] = v;
     }
     if (bad) __atomic_store_n(&c->bad, 1, __ATOMIC_RELAXED);
+    uint64_t seen = __atomic_load_n(&c->max_bits, __ATOMIC_RELAXED);
+    while (largest > seen &&
+           !__atomic_compare_exchange_n(&c->max_bits, &seen, largest, 0, __ATOMIC_RELAXED, __ATOMIC_RELAXED)) {}
 }
 
-static int copy_points(cd_context *ctx, double *out, const double *pd, const float *pf, int64_t n)
+static int copy_points(cd_context *ctx, double *out, const double *pd, const float *pf, int64_t n, double *max_abs)
 {
-    copy_job c = {out, pd, pf, 3 * n, 0};
+    copy_job c = {out, pd, pf, 3 * n, 0, 0};
     const int64_t slices = (c.values + COPY_SLICE_VALUES - 1) / COPY_SLICE_VALUES; /* n < 2^31: an int */
     cd_host_parallel(cd_context_pool(ctx), (int)slices, copy_slice, &c);           /* one slice: no thread */
+    memcpy(max_abs, &c.max_bits, sizeof *max_abs);
     return !c.bad;
 }
 
@@ -182,12 +189,19 @@ static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double 
     cd_binding *b;
     cd_status st = cd_binding_alloc(ctx, n, cage->vertex_count, cage->triangle_count, ctx->options.precision, &b);
     if (st != CD_OK) return st;
-    if (!copy_points(ctx, b->rest_points, pd, pf, n)) { /* the first bad one named */
+    double max_abs;
+    if (!copy_points(ctx, b->rest_points, pd, pf, n, &max_abs)) { /* the first bad one named */
         int64_t i = 0;
         while (isfinite(b->rest_points[i])) i++;
         cd_binding_destroy(b);
         return cd_fail(ctx, CD_ERR_INPUT, "point %" PRId64 " has a non-finite coordinate (%g)", i / 3,
                        pd ? pd[i] : (double)pf[i]);
+    }
+    st = cd_check_far_points(ctx, cage->vertices, cage->vertex_count, ctx->options.precision, b->rest_points, NULL, n,
+                             max_abs);
+    if (st != CD_OK) {
+        cd_binding_destroy(b);
+        return st;
     }
     memcpy(b->rest_cage, cage->vertices, sizeof(double) * 3 * (size_t)cage->vertex_count);
     memcpy(b->cage_triangles, cage->triangles, sizeof(int32_t) * 3 * (size_t)cage->triangle_count);

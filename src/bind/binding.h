@@ -69,6 +69,14 @@ cd_status cd_binding_check_memory(cd_context *ctx, int64_t point_count, int32_t 
 /* Streamed work tile by tile (stream.c): binds points [first, first + count)
  * into the reused tile binding tb (allocated for at least count points),
  * the same weights as a dense bind of all points. */
+/* Points farther from the cage than their weights can be stored
+ * (far_points.c): CD_ERR_INPUT naming the first one beyond cd_far_limit
+ * (cage diagonals from the cage's centre, by the binding's precision).
+ * max_abs: the points' largest |coordinate| if known (no pass over them
+ * where no point can be that far), else negative. */
+double cd_far_limit(cd_precision precision);
+cd_status cd_check_far_points(cd_context *ctx, const double *cage_vertices, int32_t cage_vertex_count,
+                              cd_precision precision, const double *pd, const float *pf, int64_t n, double max_abs);
 cd_status cd_stream_bind_tile(cd_context *ctx, const cd_cage_geometry *g, const double *points, int64_t first,
                               int64_t count, cd_binding *tb);
 /* cd_binding_outside's parts (outside.c), for callers that ask per tile
