@@ -133,7 +133,11 @@ static int bind_to_file(cd_context *ctx, cli_options *o, const cd_cage *cage, co
                                          cd_mesh_triangle_count(model), o->output, &rep);
     cli_release_interrupts(old);
     o->interrupted = NULL;
-    if (st != CD_OK) return cli_report(ctx, st, st == CD_ERR_CANCELLED ? "interrupted, nothing written" : "bind");
+    if (st != CD_OK) {
+        char what[4200]; /* the model named: the library's messages count its points from 0 */
+        snprintf(what, sizeof what, "bind %.4096s", model_path);
+        return cli_report(ctx, st, st == CD_ERR_CANCELLED ? "interrupted, nothing written" : what);
+    }
     tm->bind = rep.timings;
     tm->has_bind = 1;
     tm->points = n;
@@ -507,7 +511,9 @@ int cmd_deform(int argc, char **argv)
     }
     st = cli_bind_model_timed(ctx, &o, cage, model, argv[0], &b, &tm);
     if (st != CD_OK) {
-        code = cli_report(ctx, st, "bind");
+        char what[4200];
+        snprintf(what, sizeof what, "bind %.4096s", argv[0]);
+        code = cli_report(ctx, st, what);
         goto out;
     }
     code = evaluate_and_write(ctx, &o, b, deformed, model, &tm);

@@ -259,10 +259,11 @@ expect 3 "huge.cgb: implausible counts" out/h.obj -- "$CLI" apply huge.cgb defor
 { echo "$V" | awk 'NR == 2 {print $1, $2*1e200, $3, $4; next} {print $1, $2*0.5, $3*0.5, $4*0.5}'; echo "$F"; } \
     > far.obj
 for be in opencl reference; do
-    expect 3 "point 1 .*cage diagonals from the cage" out/far.cgb -- \
+    expect 3 "bind far.obj: point 1 .*cage diagonals from the cage" out/far.cgb -- \
         "$CLI" bind far.obj cage.obj -o out/far.cgb -q --backend $be
 done
-expect 3 "point 1 .*cage diagonals from the cage" out/far.obj -- "$CLI" deform far.obj cage.obj cage.obj -o out/far.obj
+expect 3 "bind far.obj: point 1 .*cage diagonals from the cage" out/far.obj -- \
+    "$CLI" deform far.obj cage.obj cage.obj -o out/far.obj
 
 # ---------------------------------------------------------------- results that overflow float
 { echo "$V" | awk '{print $1, $2*1e300, $3*1e300, $4*1e300}'; echo "$F"; } > huge.obj
