@@ -40,15 +40,8 @@ static cd_status check_arguments(cd_context *ctx, const cd_cage *cage, const dou
     if (report && cd_struct_size_check(ctx, NULL, 0, "cd_bind_save_streamed: report", report,
                                        CD_STRUCT_MIN(cd_bind_save_report, timings), sizeof *report) != CD_OK)
         return CD_ERR_ARGUMENT;
-    double max_abs = 0;
-    for (int64_t i = 0; i < 3 * n; i++) {
-        if (!isfinite(points[i]))
-            return cd_fail(ctx, CD_ERR_INPUT, "point %" PRId64 " has a non-finite coordinate (%g)", i / 3, points[i]);
-        max_abs = fmax(max_abs, fabs(points[i]));
-    }
-    const cd_status far = cd_check_far_points(ctx, cage->vertices, cage->vertex_count, ctx->options.precision, points,
-                                              NULL, n, max_abs);
-    if (far != CD_OK) return far;
+    const cd_status points_ok = cd_check_points(ctx, cage, points, n);
+    if (points_ok != CD_OK) return points_ok;
     for (int64_t i = 0; i < 3 * tri_count; i++)
         if (tris[i] < 0 || tris[i] >= n)
             return cd_fail(ctx, CD_ERR_INPUT, "triangle %" PRId64 " refers to point %d, but there are %" PRId64, i / 3,

@@ -197,8 +197,7 @@ static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double 
         return cd_fail(ctx, CD_ERR_INPUT, "point %" PRId64 " has a non-finite coordinate (%g)", i / 3,
                        pd ? pd[i] : (double)pf[i]);
     }
-    st = cd_check_far_points(ctx, cage->vertices, cage->vertex_count, ctx->options.precision, b->rest_points, NULL, n,
-                             max_abs);
+    st = cd_check_far_points(ctx, cage, ctx->options.precision, b->rest_points, NULL, n, max_abs);
     if (st != CD_OK) {
         cd_binding_destroy(b);
         return st;

@@ -69,14 +69,17 @@ cd_status cd_binding_check_memory(cd_context *ctx, int64_t point_count, int32_t 
 /* Streamed work tile by tile (stream.c): binds points [first, first + count)
  * into the reused tile binding tb (allocated for at least count points),
  * the same weights as a dense bind of all points. */
-/* Points farther from the cage than their weights can be stored
- * (far_points.c): CD_ERR_INPUT naming the first one beyond cd_far_limit
- * (cage diagonals from the cage's centre, by the binding's precision).
- * max_abs: the points' largest |coordinate| if known (no pass over them
- * where no point can be that far), else negative. */
+/* Checks of the points to bind (point_checks.c).  cd_check_far_points:
+ * CD_ERR_INPUT naming the first point farther from the cage's centre than
+ * cd_far_limit cage diagonals (by the precision), where its weights can no
+ * longer be stored; max_abs: the points' largest |coordinate| if known (no
+ * pass over them where no point can be that far), else negative.
+ * cd_check_points: a non-finite coordinate or a point too far, in one pass
+ * (the streamed calls; cd_bind checks as it copies). */
 double cd_far_limit(cd_precision precision);
-cd_status cd_check_far_points(cd_context *ctx, const double *cage_vertices, int32_t cage_vertex_count,
-                              cd_precision precision, const double *pd, const float *pf, int64_t n, double max_abs);
+cd_status cd_check_far_points(cd_context *ctx, const cd_cage *cage, cd_precision precision, const double *pd,
+                              const float *pf, int64_t n, double max_abs);
+cd_status cd_check_points(cd_context *ctx, const cd_cage *cage, const double *points, int64_t n);
 cd_status cd_stream_bind_tile(cd_context *ctx, const cd_cage_geometry *g, const double *points, int64_t first,
                               int64_t count, cd_binding *tb);
 /* cd_binding_outside's parts (outside.c), for callers that ask per tile

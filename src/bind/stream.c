@@ -98,15 +98,8 @@ static cd_status check_arguments(cd_context *ctx, const cd_cage *cage, const dou
     if (frames < 1 || frames > INT32_MAX)
         return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_evaluate_streamed: frame count %" PRId64 " out of range (1 .. %d)",
                        frames, INT32_MAX);
-    double max_abs = 0;
-    for (int64_t i = 0; i < 3 * n; i++) {
-        if (!isfinite(points[i]))
-            return cd_fail(ctx, CD_ERR_INPUT, "point %" PRId64 " has a non-finite coordinate (%g)", i / 3, points[i]);
-        max_abs = fmax(max_abs, fabs(points[i]));
-    }
-    const cd_status far = cd_check_far_points(ctx, cage->vertices, cage->vertex_count, ctx->options.precision, points,
-                                              NULL, n, max_abs);
-    if (far != CD_OK) return far;
+    const cd_status points_ok = cd_check_points(ctx, cage, points, n);
+    if (points_ok != CD_OK) return points_ok;
     const size_t per_cage = 3 * (size_t)cage->vertex_count;
     if (cages_len / per_cage < (size_t)frames)
         return cd_fail(ctx, CD_ERR_ARGUMENT,

@@ -1,6 +1,7 @@
 /* Double-precision reference of the mean value coordinates, with exact
- * handling of points on the cage and a quadruple-precision path for the
- * pairs where the double formula cancels (point near a triangle's plane). */
+ * handling of points on the cage and more precision for the pairs where the
+ * double formula cancels (point near a triangle's plane: double-double,
+ * near_plane.c, or quadruple precision; far from a small triangle: quad). */
 /* No contraction into fused multiply-adds, whatever the build's flags:
  * cd_pair_near_plane must round as the careful batch's lanes do
  * (careful_pair/batch_same_bits). */

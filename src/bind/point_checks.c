@@ -1,4 +1,5 @@
-/* Points too far from the cage for their weights.
+/* Checks of the points to bind: finite coordinates, and none too far from
+ * the cage for its weights.
  *
  * Mean value weights grow linearly with the distance: a point D cage
  * diagonals away has weights of about D in size that cancel to a sum of 1.
@@ -18,11 +19,11 @@ double cd_far_limit(cd_precision precision)
     return precision == CD_PRECISION_DOUBLE ? CD_FAR_POINT_LIMIT_DOUBLE : CD_FAR_POINT_LIMIT_SINGLE;
 }
 
-cd_status cd_check_far_points(cd_context *ctx, const double *cage_vertices, int32_t cage_vertex_count,
-                              cd_precision precision, const double *pd, const float *pf, int64_t n, double max_abs)
+cd_status cd_check_far_points(cd_context *ctx, const cd_cage *cage, cd_precision precision, const double *pd,
+                              const float *pf, int64_t n, double max_abs)
 {
     double lo[3], hi[3], centre[3], centre_abs = 0;
-    const double diag = cd_bbox(cage_vertices, cage_vertex_count, lo, hi), limit = cd_far_limit(precision) * diag;
+    const double diag = cd_bbox(cage->vertices, cage->vertex_count, lo, hi), limit = cd_far_limit(precision) * diag;
     for (int j = 0; j < 3; j++) {
         centre[j] = 0.5 * (lo[j] + hi[j]);
         centre_abs = fmax(centre_abs, fabs(centre[j]));
@@ -49,4 +50,15 @@ cd_status cd_check_far_points(cd_context *ctx, const double *cage_vertices, int3
         }
     }
     return CD_OK;
+}
+
+cd_status cd_check_points(cd_context *ctx, const cd_cage *cage, const double *points, int64_t n)
+{
+    double max_abs = 0;
+    for (int64_t i = 0; i < 3 * n; i++) {
+        if (!isfinite(points[i]))
+            return cd_fail(ctx, CD_ERR_INPUT, "point %" PRId64 " has a non-finite coordinate (%g)", i / 3, points[i]);
+        max_abs = fmax(max_abs, fabs(points[i]));
+    }
+    return cd_check_far_points(ctx, cage, ctx->options.precision, points, NULL, n, max_abs);
 }
