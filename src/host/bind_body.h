@@ -258,9 +258,11 @@ ATTR static inline void NAME(triangle_weights)(const cd_host_bind_job *job, host
 
 /* Pass 3 over the chunk's triangles t0 .. t1-1, TRI_GROUP at a time, step
  * by step (as the edges: two short chains overlap where one long one
- * waited for its division). */
+ * waited for its division).  next: the next tile's weight row (NULL: none),
+ * whose lines (one a cage vertex) are asked for in exclusive state, `per`
+ * a triangle, while this tile computes (see bind_tile). */
 ATTR static void NAME(triangle_pass)(const cd_host_bind_job *job, host_pairs *list, int64_t tile, int32_t t0,
-                                     int32_t t1, const float *restrict slots, float *w)
+                                     int32_t t1, const float *restrict slots, float *w, float *next, int32_t per)
 {
     const cd_host_tri *tris = job->plan->tris;
     float inv[TRI_GROUP][CD_TILE] __attribute__((aligned(64)));
@@ -271,6 +273,10 @@ ATTR static void NAME(triangle_pass)(const cd_host_bind_job *job, host_pairs *li
             NAME(triangle_det)(tris + g + i, slots, inv[i]);
             MCA_END("det");
         }
+        if (next) /* lines (g .. g+n-1) x per of the next row, those that exist */
+            for (int64_t line = (int64_t)g * per, end = (int64_t)(g + n) * per; line < end && line < job->vertex_count;
+                 line++)
+                __builtin_prefetch(next + line * CD_TILE, 1, 3);
         for (int i = 0; i < n; i++) {
             MCA_BEGIN("weights");
             NAME(triangle_weights)(job, list, tile, g + i, tris + g + i, slots, inv[i], w);
@@ -284,17 +290,27 @@ ATTR static void NAME(triangle_pass)(const cd_host_bind_job *job, host_pairs *li
  * hard pairs appended to the thread's list (per point in triangle order, as
  * the kernel lists them within a tile).  slots: the thread's
  * CD_BIND_SLOTS x CD_BIND_SLOT_ROWS rows (96 KB, 64-byte aligned: on the
- * heap, as the caller's thread may have a small stack). */
-ATTR static void NAME(bind_tile)(const cd_host_bind_job *job, int64_t tile, host_pairs *list, float *slots)
+ * heap, as the caller's thread may have a small stack).  next_tile: the
+ * tile this thread binds next (-1: none), whose row the triangle pass
+ * fetches for writing meanwhile.  (Without it the zeroing of each row
+ * stalled on its lines' reads for ownership from memory, which the
+ * hardware prefetchers do not foresee: single-thread kernel 5-8% slower,
+ * igea-44 and horse-98.) */
+ATTR static void NAME(bind_tile)(const cd_host_bind_job *job, int64_t tile, host_pairs *list, float *slots,
+                                 int64_t next_tile)
 {
     const cd_host_bind_plan *plan = job->plan;
-    float *restrict w = job->weights + (size_t)tile * (size_t)job->vertex_count * CD_TILE;
-    memset(w, 0, sizeof(float) * (size_t)job->vertex_count * CD_TILE);
+    const size_t row = (size_t)job->vertex_count * CD_TILE;
+    float *restrict w = job->weights + (size_t)tile * row;
+    float *next = next_tile >= 0 ? job->weights + (size_t)next_tile * row : NULL;
+    const int32_t triangles = plan->chunk_tri[plan->chunk_count];
+    const int32_t per = (int32_t)(((int64_t)job->vertex_count + triangles - 1) / (triangles > 0 ? triangles : 1));
+    memset(w, 0, sizeof(float) * row);
     const float *pt = job->points + (size_t)tile * 3 * CD_TILE;
     for (int32_t c = 0; c < plan->chunk_count; c++) {
         NAME(vertex_pass)(plan, plan->chunk_vertex[c], plan->chunk_vertex[c + 1], pt, slots);
         NAME(edge_pass)(plan, plan->chunk_edge[c], plan->chunk_edge[c + 1], slots);
-        NAME(triangle_pass)(job, list, tile, plan->chunk_tri[c], plan->chunk_tri[c + 1], slots, w);
+        NAME(triangle_pass)(job, list, tile, plan->chunk_tri[c], plan->chunk_tri[c + 1], slots, w, next, per);
     }
 }
 

@@ -95,14 +95,14 @@ static inline __attribute__((always_inline)) void normalize_flags(unsigned lost,
 /* ---- AVX2 + FMA: 8 lanes, __m256 masks */
 #ifndef __clang__ /* clang takes the functions' target attributes alone */
 #pragma GCC push_options
-#pragma GCC target("avx2,fma")
+#pragma GCC target("avx2,fma,prfchw")
 #pragma GCC optimize("O3")
 #endif
 #define VF __m256
 #define VM __m256
 #define LANES 8
 #define NAME(x) x##_avx2
-#define ATTR __attribute__((target("avx2,fma")))
+#define ATTR __attribute__((target("avx2,fma,prfchw")))
 #define B(p) _mm256_broadcast_ss(p)
 #define C(k) _mm256_set1_ps(k)
 #define LOAD(p) _mm256_loadu_ps(p)
@@ -138,14 +138,14 @@ static inline __attribute__((always_inline)) void normalize_flags(unsigned lost,
  * development machine (no AVX-512): compiled and selectable. */
 #ifndef __clang__
 #pragma GCC push_options
-#pragma GCC target("avx512f")
+#pragma GCC target("avx512f,prfchw")
 #pragma GCC optimize("O3")
 #endif
 #define VF __m512
 #define VM __mmask16
 #define LANES 16
 #define NAME(x) x##_avx512
-#define ATTR __attribute__((target("avx512f")))
+#define ATTR __attribute__((target("avx512f,prfchw")))
 #define B(p) _mm512_set1_ps(*(p))
 #define C(k) _mm512_set1_ps(k)
 #define LOAD(p) _mm512_loadu_ps(p)
@@ -252,16 +252,16 @@ typedef struct {
     float *slots[64]; /* each thread's slot rows (bind_body.h) */
 } bind_run;
 
-static void bind_tile(bind_run *r, int64_t tile, host_pairs *list, float *slots)
+static void bind_tile(bind_run *r, int64_t tile, host_pairs *list, float *slots, int64_t next_tile)
 {
     const cd_host_bind_job *job = r->job;
     const size_t first_pair = list->count;
     list->tile_hard = 0;
 #ifdef HAVE_X86_VARIANTS
-    if (r->isa == CD_HOST_ISA_AVX512) bind_tile_avx512(job, tile, list, slots);
-    else bind_tile_avx2(job, tile, list, slots);
+    if (r->isa == CD_HOST_ISA_AVX512) bind_tile_avx512(job, tile, list, slots, next_tile);
+    else bind_tile_avx2(job, tile, list, slots, next_tile);
 #else
-    (void)slots;
+    (void)slots, (void)next_tile;
 #endif
     int any = list->tile_hard > 0;
     for (int l = 0; l < CD_TILE && !any; l++) any = job->flags[tile * CD_TILE + l] != 0;
@@ -282,16 +282,23 @@ static void bind_tile(bind_run *r, int64_t tile, host_pairs *list, float *slots)
 /* One thread: runs of tiles taken from a shared counter, so a thread
  * slowed by other work on its core takes fewer (the machine is shared);
  * each thread's tiles come in increasing order, so every point's hard
- * pairs stay in triangle order. */
+ * pairs stay in triangle order.  The next run is taken before the last
+ * tile of this one, so that every tile knows the tile that follows it
+ * (bind_tile fetches its row). */
 static void bind_worker(void *arg, int index, int thread)
 {
     bind_run *r = arg;
     (void)index;
-    for (;;) {
-        const int64_t i = __atomic_fetch_add(&r->next, r->grab, __ATOMIC_RELAXED);
-        if (i >= r->count) break;
-        for (int64_t k = i; k < i + r->grab && k < r->count; k++)
-            bind_tile(r, r->first + k, &r->lists[thread], r->slots[thread]);
+    int64_t run = __atomic_fetch_add(&r->next, r->grab, __ATOMIC_RELAXED);
+    while (run < r->count) {
+        const int64_t end = run + r->grab < r->count ? run + r->grab : r->count;
+        int64_t next_run = r->count;
+        for (int64_t k = run; k < end; k++) {
+            if (k + 1 == end) next_run = __atomic_fetch_add(&r->next, r->grab, __ATOMIC_RELAXED);
+            const int64_t next = k + 1 < end ? k + 1 : next_run;
+            bind_tile(r, r->first + k, &r->lists[thread], r->slots[thread], next < r->count ? r->first + next : -1);
+        }
+        run = next_run;
     }
 }
 
