@@ -2,6 +2,7 @@
  * queries and deformed-cage checks. */
 #include "bind/binding.h"
 #include "host/host.h"
+#include <float.h>
 #include <inttypes.h>
 #include <pthread.h>
 #include <stddef.h>
@@ -126,10 +127,9 @@ void cd_binding_destroy(cd_binding *b)
     free(b);
 }
 
-/* The points into the binding, one pass that also checks them (no branch
- * per value: vectorised), in slices on the context's threads (the copy
- * faults its fresh pages in: 8% of a 44-triangle bind on one thread).  0
- * if some coordinate is not finite. */
+/* The points into the binding, one pass that also checks them, in slices
+ * on the context's threads (the copy faults its fresh pages in: 8% of a
+ * 44-triangle bind on one thread).  0 if some coordinate is not finite. */
 #define COPY_SLICE_VALUES ((int64_t)1 << 16)
 
 typedef struct {
@@ -141,6 +141,36 @@ typedef struct {
     uint64_t max_bits; /* the largest |value|'s bits (non-negative doubles order as their bits) */
 } copy_job;
 
+/* out[i] = in[i] for i in first .. end-1 (T: double or float), the
+ * largest |value| into m0..m3, non-zero into b0..b3 where one is not
+ * finite.  Four independent chains and no branch per value, so that the
+ * library's -O2 keeps it at about a value a cycle (one chain of compares
+ * had taken 4 cycles a value: 6% of a 44-triangle bind). */
+#define COPY_ONE(v, m, b)                       \
+    do {                                        \
+        const double a_ = fabs(v);              \
+        m = a_ > m ? a_ : m;                    \
+        b |= !(a_ <= DBL_MAX); /* inf or NaN */ \
+    } while (0)
+#define COPY_VALUES(T)                                                               \
+    do {                                                                             \
+        const T *restrict in = (const T *)from;                                      \
+        int64_t i = first;                                                           \
+        for (; i + 4 <= end; i += 4) {                                               \
+            const double v0 = in[i], v1 = in[i + 1], v2 = in[i + 2], v3 = in[i + 3]; \
+            out[i] = v0, out[i + 1] = v1, out[i + 2] = v2, out[i + 3] = v3;          \
+            COPY_ONE(v0, m0, b0);                                                    \
+            COPY_ONE(v1, m1, b1);                                                    \
+            COPY_ONE(v2, m2, b2);                                                    \
+            COPY_ONE(v3, m3, b3);                                                    \
+        }                                                                            \
+        for (; i < end; i++) {                                                       \
+            const double v = in[i];                                                  \
+            out[i] = v;                                                              \
+            COPY_ONE(v, m0, b0);                                                     \
+        }                                                                            \
+    } while (0)
+
 static void copy_slice(void *arg, int slice, int thread)
 {
     copy_job *c = arg;
@@ -148,23 +178,21 @@ static void copy_slice(void *arg, int slice, int thread)
     const int64_t first = (int64_t)slice * COPY_SLICE_VALUES;
     const int64_t end = first + COPY_SLICE_VALUES < c->values ? first + COPY_SLICE_VALUES : c->values;
     double *restrict out = c->out;
-    const double *restrict pd = c->pd;
-    const float *restrict pf = c->pf;
-    uint64_t bad = 0, largest = 0; /* the exponent bits of an inf or NaN are all ones */
-    for (int64_t i = first; i < end; i++) {
-        const double v = pd ? pd[i] : (double)pf[i];
-        uint64_t bits;
-        memcpy(&bits, &v, sizeof bits);
-        bad |= (~bits & 0x7ff0000000000000ull) == 0;
-        bits &= 0x7fffffffffffffffull; /* |v| */
-        largest = bits > largest ? bits : largest;
-        out[i] = v;
-    }
-    if (bad) __atomic_store_n(&c->bad, 1, __ATOMIC_RELAXED);
+    const void *from = c->pd ? (const void *)c->pd : (const void *)c->pf;
+    double m0 = 0, m1 = 0, m2 = 0, m3 = 0;
+    int b0 = 0, b1 = 0, b2 = 0, b3 = 0;
+    if (c->pd) COPY_VALUES(double);
+    else COPY_VALUES(float);
+    m0 = m1 > m0 ? m1 : m0, m2 = m3 > m2 ? m3 : m2, m0 = m2 > m0 ? m2 : m0;
+    uint64_t largest;
+    memcpy(&largest, &m0, sizeof largest);
+    if (b0 | b1 | b2 | b3) __atomic_store_n(&c->bad, 1, __ATOMIC_RELAXED);
     uint64_t seen = __atomic_load_n(&c->max_bits, __ATOMIC_RELAXED);
     while (largest > seen &&
            !__atomic_compare_exchange_n(&c->max_bits, &seen, largest, 0, __ATOMIC_RELAXED, __ATOMIC_RELAXED)) {}
 }
+#undef COPY_ONE
+#undef COPY_VALUES
 
 static int copy_points(cd_context *ctx, double *out, const double *pd, const float *pf, int64_t n, double *max_abs)
 {
