@@ -118,7 +118,7 @@ int cd_mvc_pair_near_plane(const cd_tri_geom *tg, const double x[3], double w[3]
         for (int j = 0; j < 3; j++) ad[k][j] = dd_two_diff(tg->p[k][j] * scale, x[j] * scale);
     for (int k = 0; k < 3; k++)
         for (int j = 0; j < 3; j++) ed[k][j] = dd_two_diff(tg->p[k == 2 ? 0 : k + 1][j] * scale, tg->p[k][j] * scale);
-    for (int j = 0; j < 3; j++) from0[j] = dd_two_diff(tg->p[2][j] * scale, tg->p[0][j] * scale);
+    for (int j = 0; j < 3; j++) from0[j] = dd_neg(ed[2][j]); /* p2 - p0, exactly -(p0 - p2) */
     dd_cross(ed[0], from0, n);
     const cd_dd det = dd_dot3(ad[0], n);
 
