@@ -194,6 +194,22 @@ static bind_split split_bind(cpu_seconds before, cpu_seconds after, double media
     return f;
 }
 
+/* The timed binds' steps (cd_binding_timings), each the median over the
+ * binds: the MVC pass over all pairs (with the packing of the points and
+ * the per-tile normalisation where the host kernel runs), the careful path
+ * and the rest of the call (checks, copies, the points' sides). */
+typedef struct {
+    double kernel, careful, rest;
+    int64_t careful_pairs;
+} bind_steps;
+
+static bind_steps split_steps(double *kernel, double *careful, double *rest, int reps, int64_t careful_pairs)
+{
+    bind_steps s = {bench_stats(kernel, reps).median, bench_stats(careful, reps).median, bench_stats(rest, reps).median,
+                    careful_pairs};
+    return s;
+}
+
 /* The gcc-vectorised C peer (autovec_mvc.h) on the first points of the case
  * (about `pairs` pairs), its weight buffer fresh for the first run and
  * written again by the later ones, as cd_bind's (the context's spare block),
@@ -270,6 +286,8 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     cd_binding *b = NULL;
     int bind_reps = R.bind;
     cpu_seconds cpu_before_bind = {0, 0}, cpu_after_bind = {0, 0}; /* summed over the binds alone */
+    double step_kernel[128], step_careful[128], step_rest[128];    /* each bind's steps (cd_binding_timings) */
+    int64_t careful_pairs = 0;
     for (int r = 0; r < bind_reps; r++) {
         cd_binding_destroy(b);
         b = NULL;
@@ -278,6 +296,12 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         if (cd_bind(ocl, cage, c.points, n, &b) != CD_OK) bench_die(ocl, "cd_bind");
         t[r] = bench_now() - t0;
         const cpu_seconds cpu1 = cpu_now();
+        cd_bind_timings tm;
+        memset(&tm, 0, sizeof tm);
+        tm.struct_size = sizeof tm;
+        if (cd_binding_timings(ocl, b, &tm) != CD_OK) bench_die(ocl, "cd_binding_timings");
+        step_kernel[r] = tm.kernel, step_careful[r] = tm.careful, step_rest[r] = tm.total - tm.kernel - tm.careful;
+        careful_pairs = tm.careful_pairs;
         cpu_before_bind.user += cpu0.user, cpu_before_bind.system += cpu0.system;
         cpu_after_bind.user += cpu1.user, cpu_after_bind.system += cpu1.system;
         if (r == 0 && t[0] > 4 && bind_reps > 3) bind_reps = 3; /* long binds: 3 are enough for a median */
@@ -292,6 +316,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     }
     const double first_bind_s = t[0]; /* before bench_stats sorts t[] (which later steps reuse) */
     bstats bind = bench_stats(t, bind_reps);
+    const bind_steps steps = split_steps(step_kernel, step_careful, step_rest, bind_reps, careful_pairs);
     const double fma_bind_after = bench_limit_now('f', threads, 0);
     const double pairs = (double)n * T;
     int64_t nref = (int64_t)(R.ref_pairs / T);
@@ -326,6 +351,11 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
            "rest %.0f GFLOP/s = %s of the FMA peak; the first bind (fresh weights) %.1f M pairs/s\n",
            100 * ft.system_share, (double)cd_binding_bytes(n, m, CD_PRECISION_SINGLE) / 1e6, ft.rest_gflops,
            bench_pct(ft.rest_gflops, fma_bind_limit), pairs / first_bind_s / 1e6);
+    const double pass_gflops = steps.kernel > 0 ? pairs / steps.kernel * BENCH_BIND_FLOP_PER_PAIR / 1e9 : 0;
+    printf("   the bind's steps (medians): the MVC pass %.2f ms (%.0f GFLOP/s = %s of the FMA peak), the careful path "
+           "%.2f ms (%lld pairs, %.2f%%), the rest %.2f ms\n",
+           1e3 * steps.kernel, pass_gflops, bench_pct(pass_gflops, fma_bind_limit), 1e3 * steps.careful,
+           (long long)steps.careful_pairs, 100.0 * (double)steps.careful_pairs / pairs, 1e3 * steps.rest);
     printf("   gcc-vectorised C (float, no careful path; %lld points): %.1f M pairs/s, ours %.2fx; max |dw| to ours "
            "%.2g\n",
            (long long)av.points, av.mpairs_s, pairs / bind.median / 1e6 / av.mpairs_s, av.max_diff);
@@ -475,6 +505,10 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         fprintf(js, "\"system_time_share\": %.3f, \"first_bind_mpairs_s\": %.2f, ", ft.system_share,
                 pairs / first_bind_s / 1e6);
         bench_json_fraction(js, "fraction_of_fma_peak_user_time", ft.rest_gflops, fma_bind_limit);
+        fprintf(js,
+                ", \"steps_ms\": {\"mvc_pass\": %.4f, \"careful\": %.4f, \"rest\": %.4f}, \"careful_pairs\": %lld, ",
+                1e3 * steps.kernel, 1e3 * steps.careful, 1e3 * steps.rest, (long long)steps.careful_pairs);
+        bench_json_fraction(js, "mvc_pass_fraction_of_fma_peak", pass_gflops, fma_bind_limit);
         fprintf(js, ", ");
         fprintf(js,
                 "\"autovec_mpairs_s\": %.2f, \"speedup_vs_autovec\": %.3f, \"autovec_points\": %lld, "
