@@ -606,9 +606,9 @@ const char *bench_json_text(const cJSON *o, const char *key)
 
 const char *bench_grouped(double v)
 {
-    static char ring[8][32];
+    static char ring[32][32]; /* one table row's cells at a time */
     static int at;
-    char *out = ring[at++ % 8], tmp[32];
+    char *out = ring[at++ % 32], tmp[32];
     if (isnan(v)) return "-";
     snprintf(tmp, sizeof tmp, "%.0f", v);
     int len = (int)strlen(tmp), o = 0, lead = len % 3;

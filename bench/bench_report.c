@@ -299,8 +299,8 @@ int main(int argc, char **argv)
         cJSON *c0 = cJSON_GetArrayItem(cases, 0);
         out("### Cases (%s threads)\n\n", bench_grouped(bench_json_num(c0, "threads")));
         out("| case | points used / model vertices | cage triangles (vertices) | bind M pairs/s | bind, of the FMA "
-            "peak (measured around it) | the bind's steps, ms: MVC pass (of the FMA peak) / careful path (its pairs) / "
-            "the rest | the binds' system time (page faults, mostly of the first one's fresh "
+            "peak (measured around it) | the bind's steps, ms: MVC pass (of the FMA peak) / careful path (its share of "
+            "the pairs) / the rest | the binds' system time (page faults, mostly of the first one's fresh "
             "weights), share of their CPU time; the user time, of the FMA peak | the first bind (fresh weights) M "
             "pairs/s | gcc-vectorised C M pairs/s (ours / it) | scalar reference "
             "M pairs/s (speed-up) | factorisation ms | solve ms/frame | peak memory MB "

@@ -417,6 +417,48 @@ static void test_far_points(void)
     geom_free(&cage);
 }
 
+/* Every coordinate is checked as the points are copied into the binding
+ * (the copy runs four chains and a tail): a NaN, an infinity or a far value
+ * in any of 5 points' 15 values is refused naming its point, in double and
+ * in float; the same points without it bind. */
+static void test_every_value_checked(void)
+{
+    test_mesh cage = geom_icosphere(1);
+    cd_context *ctx = make_context(CD_BACKEND_REFERENCE, CD_PRECISION_SINGLE);
+    cd_cage *c = NULL;
+    CHECK(ctx && cd_cage_create(ctx, cage.v, cage.nv, cage.t, cage.nt, &c, NULL) == CD_OK);
+    if (!c) {
+        cd_context_destroy(ctx);
+        geom_free(&cage);
+        return;
+    }
+    enum { N = 5 };
+    const double bad[3] = {NAN, -INFINITY, -10 * CD_FAR_POINT_LIMIT_SINGLE * 2 * sqrt(3.0)};
+    double p[3 * N];
+    float pf[3 * N];
+    for (int i = 0; i < 3 * N; i++) p[i] = 0.05 * (i % 7) - 0.1, pf[i] = (float)p[i];
+    cd_binding *b = NULL;
+    CHECK(cd_bind(ctx, c, p, N, &b) == CD_OK);
+    cd_binding_destroy(b);
+    for (int i = 0; i < 3 * N; i++)
+        for (int k = 0; k < 3; k++) {
+            char point[32];
+            snprintf(point, sizeof point, "point %d ", i / 3);
+            const double keep = p[i];
+            p[i] = bad[k], pf[i] = (float)bad[k];
+            b = (cd_binding *)1;
+            CHECK(cd_bind(ctx, c, p, N, &b) == CD_ERR_INPUT && b == NULL);
+            CHECK(strstr(cd_last_error(ctx), point) != NULL);
+            b = (cd_binding *)1;
+            CHECK(cd_bind_f(ctx, c, pf, N, &b) == CD_ERR_INPUT && b == NULL);
+            CHECK(strstr(cd_last_error(ctx), point) != NULL);
+            p[i] = keep, pf[i] = (float)keep;
+        }
+    cd_cage_destroy(c);
+    cd_context_destroy(ctx);
+    geom_free(&cage);
+}
+
 void register_binding_tests(void)
 {
     test_register("binding/bindfile_round_trip", test_bindfile_round_trip);
@@ -427,4 +469,5 @@ void register_binding_tests(void)
     test_register("binding/progress_and_cancel", test_progress_and_cancel);
     test_register("binding/api_errors", test_api_errors);
     test_register("binding/far_points", test_far_points);
+    test_register("binding/every_value_checked", test_every_value_checked);
 }

@@ -2,7 +2,6 @@
  * queries and deformed-cage checks. */
 #include "bind/binding.h"
 #include "host/host.h"
-#include <float.h>
 #include <inttypes.h>
 #include <pthread.h>
 #include <stddef.h>
@@ -146,11 +145,13 @@ typedef struct {
  * finite.  Four independent chains and no branch per value, so that the
  * library's -O2 keeps it at about a value a cycle (one chain of compares
  * had taken 4 cycles a value: 6% of a 44-triangle bind). */
-#define COPY_ONE(v, m, b)                       \
-    do {                                        \
-        const double a_ = fabs(v);              \
-        m = a_ > m ? a_ : m;                    \
-        b |= !(a_ <= DBL_MAX); /* inf or NaN */ \
+#define COPY_ONE(v, m, b)                                                     \
+    do {                                                                      \
+        const double a_ = fabs(v);                                            \
+        uint64_t bits_;                                                       \
+        memcpy(&bits_, &a_, sizeof bits_);                                    \
+        m = a_ > m ? a_ : m;                                                  \
+        b |= (~bits_ & 0x7ff0000000000000ull) == 0; /* inf or NaN, by bits */ \
     } while (0)
 #define COPY_VALUES(T)                                                               \
     do {                                                                             \

@@ -259,10 +259,10 @@ ATTR static inline void NAME(triangle_weights)(const cd_host_bind_job *job, host
 /* Pass 3 over the chunk's triangles t0 .. t1-1, TRI_GROUP at a time, step
  * by step (as the edges: two short chains overlap where one long one
  * waited for its division).  next: the next tile's weight row (NULL: none),
- * whose lines (one a cage vertex) are asked for in exclusive state, `per`
- * a triangle, while this tile computes (see bind_tile). */
+ * whose lines (one a cage vertex) are asked for in exclusive state while
+ * this tile computes, spread over the cage's `triangles` (see bind_tile). */
 ATTR static void NAME(triangle_pass)(const cd_host_bind_job *job, host_pairs *list, int64_t tile, int32_t t0,
-                                     int32_t t1, const float *restrict slots, float *w, float *next, int32_t per)
+                                     int32_t t1, const float *restrict slots, float *w, float *next, int32_t triangles)
 {
     const cd_host_tri *tris = job->plan->tris;
     float inv[TRI_GROUP][CD_TILE] __attribute__((aligned(64)));
@@ -273,9 +273,10 @@ ATTR static void NAME(triangle_pass)(const cd_host_bind_job *job, host_pairs *li
             NAME(triangle_det)(tris + g + i, slots, inv[i]);
             MCA_END("det");
         }
-        if (next) /* lines (g .. g+n-1) x per of the next row, those that exist */
-            for (int64_t line = (int64_t)g * per, end = (int64_t)(g + n) * per; line < end && line < job->vertex_count;
-                 line++)
+        if (next) /* this group's share of the next row's lines, spread evenly over the tile's triangles */
+            for (int64_t line = (int64_t)g * job->vertex_count / triangles,
+                         end = (int64_t)(g + n) * job->vertex_count / triangles;
+                 line < end; line++)
                 __builtin_prefetch(next + line * CD_TILE, 1, 3);
         for (int i = 0; i < n; i++) {
             MCA_BEGIN("weights");
@@ -303,14 +304,13 @@ ATTR static void NAME(bind_tile)(const cd_host_bind_job *job, int64_t tile, host
     const size_t row = (size_t)job->vertex_count * CD_TILE;
     float *restrict w = job->weights + (size_t)tile * row;
     float *next = next_tile >= 0 ? job->weights + (size_t)next_tile * row : NULL;
-    const int32_t triangles = plan->chunk_tri[plan->chunk_count];
-    const int32_t per = (int32_t)(((int64_t)job->vertex_count + triangles - 1) / (triangles > 0 ? triangles : 1));
+    const int32_t triangles = plan->chunk_tri[plan->chunk_count]; /* >= 1: a cage */
     memset(w, 0, sizeof(float) * row);
     const float *pt = job->points + (size_t)tile * 3 * CD_TILE;
     for (int32_t c = 0; c < plan->chunk_count; c++) {
         NAME(vertex_pass)(plan, plan->chunk_vertex[c], plan->chunk_vertex[c + 1], pt, slots);
         NAME(edge_pass)(plan, plan->chunk_edge[c], plan->chunk_edge[c + 1], slots);
-        NAME(triangle_pass)(job, list, tile, plan->chunk_tri[c], plan->chunk_tri[c + 1], slots, w, next, per);
+        NAME(triangle_pass)(job, list, tile, plan->chunk_tri[c], plan->chunk_tri[c + 1], slots, w, next, triangles);
     }
 }
 

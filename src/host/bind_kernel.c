@@ -92,7 +92,8 @@ static inline __attribute__((always_inline)) void normalize_flags(unsigned lost,
 #include <immintrin.h>
 #define HAVE_X86_VARIANTS 1
 
-/* ---- AVX2 + FMA: 8 lanes, __m256 masks */
+/* ---- AVX2 + FMA: 8 lanes, __m256 masks.  (prfchw: bind_tile's PREFETCHW,
+ * which processors without it, the first AVX2 ones, execute as a NOP.) */
 #ifndef __clang__ /* clang takes the functions' target attributes alone */
 #pragma GCC push_options
 #pragma GCC target("avx2,fma,prfchw")
@@ -284,7 +285,8 @@ static void bind_tile(bind_run *r, int64_t tile, host_pairs *list, float *slots,
  * each thread's tiles come in increasing order, so every point's hard
  * pairs stay in triangle order.  The next run is taken before the last
  * tile of this one, so that every tile knows the tile that follows it
- * (bind_tile fetches its row). */
+ * (bind_tile fetches its row); a slowed thread may then hold one run more
+ * than it would have, at most one tile for the largest cages. */
 static void bind_worker(void *arg, int index, int thread)
 {
     bind_run *r = arg;
