@@ -117,6 +117,15 @@ int cmd_cage(int argc, char **argv)
     return finish(ctx, code);
 }
 
+/* A failed bind's report, naming the model (the library's messages count
+ * its points from 0). */
+static int report_bind(cd_context *ctx, cd_status st, const char *model_path)
+{
+    char what[4200];
+    snprintf(what, sizeof what, "bind %.4096s", model_path);
+    return cli_report(ctx, st, what);
+}
+
 /* bind's weights, bound and written tile by tile (cd_bind_save_streamed):
  * the file of a dense bind and save, never the weight matrix in memory. */
 static int bind_to_file(cd_context *ctx, cli_options *o, const cd_cage *cage, const cd_mesh *model,
@@ -133,11 +142,8 @@ static int bind_to_file(cd_context *ctx, cli_options *o, const cd_cage *cage, co
                                          cd_mesh_triangle_count(model), o->output, &rep);
     cli_release_interrupts(old);
     o->interrupted = NULL;
-    if (st != CD_OK) {
-        char what[4200]; /* the model named: the library's messages count its points from 0 */
-        snprintf(what, sizeof what, "bind %.4096s", model_path);
-        return cli_report(ctx, st, st == CD_ERR_CANCELLED ? "interrupted, nothing written" : what);
-    }
+    if (st == CD_ERR_CANCELLED) return cli_report(ctx, st, "interrupted, nothing written");
+    if (st != CD_OK) return report_bind(ctx, st, model_path);
     tm->bind = rep.timings;
     tm->has_bind = 1;
     tm->points = n;
@@ -511,9 +517,7 @@ int cmd_deform(int argc, char **argv)
     }
     st = cli_bind_model_timed(ctx, &o, cage, model, argv[0], &b, &tm);
     if (st != CD_OK) {
-        char what[4200];
-        snprintf(what, sizeof what, "bind %.4096s", argv[0]);
-        code = cli_report(ctx, st, what);
+        code = report_bind(ctx, st, argv[0]);
         goto out;
     }
     code = evaluate_and_write(ctx, &o, b, deformed, model, &tm);
