@@ -285,20 +285,24 @@ static test_mesh scrambled(test_mesh c)
 }
 static void test_host_bind_scrambled(void) { check_cage(scrambled(geom_icosphere(3)), "icosphere(3) scrambled", 1); }
 
-/* Plan records of triangles with corners v (nt triangles; vertex i at
- * (i, i^2, 1)): each chunk's vertex and edge records in distinct slots of
- * their kind, each triangle's corner k and edge k in the slots it names
- * when its chunk's triangles run (the last record written there), the edge
- * from corner k to k+1 (or back, with the sign set and the edge vector
- * negated), its corner rows right.  Returns the number of edge records. */
-static int slot_of(int32_t offset, int first, int count)
+/* Slot offset -> slot (below `slots`), or -1 (a failed check). */
+static int slot_of(int32_t offset, int32_t slots)
 {
     const int slot = offset / (CD_BIND_SLOT_ROWS * CD_TILE);
-    CHECK(offset % (CD_BIND_SLOT_ROWS * CD_TILE) == 0 && slot >= first && slot < first + count);
-    return slot >= first && slot < first + count ? slot : -1;
+    CHECK(offset % (CD_BIND_SLOT_ROWS * CD_TILE) == 0 && slot >= 0 && slot < slots);
+    return offset % (CD_BIND_SLOT_ROWS * CD_TILE) == 0 && slot >= 0 && slot < slots ? slot : -1;
 }
 
-static int64_t check_plan(const int32_t *v, int32_t nt)
+/* The plan of triangles with corners v (nt triangles; vertex i at (i, i^2,
+ * 1)) with `slots` slots (0: the default), replayed pass by pass as the
+ * kernel runs it: each chunk's vertex records, then its edge records, then
+ * its triangles.  Each record goes to a slot of the plan's, one record a
+ * slot and chunk; an edge record's corners are in their slots when it is
+ * computed, its vector theirs; when a chunk's triangles run, the slots
+ * each names hold its corners and its edges (from corner k to k+1, or back
+ * with the sign set), whatever chunk computed them; its corner rows are
+ * right.  Returns the number of edge records. */
+static int64_t check_plan(const int32_t *v, int32_t nt, int32_t slots)
 {
     float *tris = calloc((size_t)nt * CD_TRI_STRIDE, sizeof(float));
     for (int32_t t = 0; t < nt; t++) {
@@ -310,58 +314,57 @@ static int64_t check_plan(const int32_t *v, int32_t nt)
         for (int k = 0; k < 3; k++)
             for (int j = 0; j < 3; j++) T[9 + 3 * k + j] = T[3 * ((k + 1) % 3) + j] - T[3 * k + j];
     }
-    cd_host_bind_plan *plan = cd_host_bind_plan_create(tris, v, nt);
+    cd_host_bind_plan *plan = slots ? cd_host_bind_plan_create_with(tris, v, nt, slots)
+                                    : cd_host_bind_plan_create(tris, v, nt);
     CHECK(plan != NULL);
     if (!plan) {
         free(tris);
         return -1;
     }
+    CHECK(plan->slots >= 6 && plan->slots <= CD_BIND_SLOTS && (!slots || plan->slots == slots));
     CHECK(plan->chunk_tri[0] == 0 && plan->chunk_tri[plan->chunk_count] == nt);
-    int32_t holder[CD_BIND_SLOTS]; /* the record each slot holds while a chunk's triangles read it */
-    for (int i = 0; i < CD_BIND_SLOTS; i++) holder[i] = -1;
+    /* per slot: what it holds (a vertex's position, or an edge's two) and the chunk that wrote it */
+    float held[CD_BIND_SLOTS][6];
+    int kind[CD_BIND_SLOTS], written[CD_BIND_SLOTS]; /* kind 0: nothing, 1: a vertex, 2: an edge */
+    for (int i = 0; i < CD_BIND_SLOTS; i++) kind[i] = 0, written[i] = -1;
     for (int32_t c = 0; c < plan->chunk_count; c++) {
-        const int32_t v0 = plan->chunk_vertex[c], v1 = plan->chunk_vertex[c + 1];
-        const int32_t e0 = plan->chunk_edge[c], e1 = plan->chunk_edge[c + 1];
-        CHECK(v1 - v0 >= 0 && v1 - v0 <= CD_BIND_VERTEX_SLOTS && e1 - e0 >= 0 && e1 - e0 <= CD_BIND_EDGE_SLOTS);
-        for (int32_t i = v0; i < v1; i++) {
-            for (int32_t k = v0; k < i; k++) /* one record per cage vertex (at (i, i^2, 1)) and chunk */
-                CHECK(memcmp(plan->vertices[k].p, plan->vertices[i].p, 3 * sizeof(float)) != 0);
-            const int slot = slot_of(plan->vertices[i].slot, 0, CD_BIND_VERTEX_SLOTS);
+        CHECK(plan->chunk_tri[c + 1] > plan->chunk_tri[c]);
+        for (int32_t i = plan->chunk_vertex[c]; i < plan->chunk_vertex[c + 1]; i++) {
+            const int slot = slot_of(plan->vertices[i].slot, plan->slots);
             if (slot < 0) continue;
-            CHECK(holder[slot] < v0); /* one record per slot and chunk */
-            holder[slot] = i;
+            CHECK(written[slot] != c);
+            memcpy(held[slot], plan->vertices[i].p, 3 * sizeof(float));
+            kind[slot] = 1, written[slot] = c;
         }
-        for (int32_t e = e0; e < e1; e++) {
+        for (int32_t e = plan->chunk_edge[c]; e < plan->chunk_edge[c + 1]; e++) {
             const cd_host_edge *E = &plan->edges[e];
-            const int slot = slot_of(E->slot, CD_BIND_VERTEX_SLOTS, CD_BIND_EDGE_SLOTS);
-            const int a = slot_of(E->a, 0, CD_BIND_VERTEX_SLOTS), b = slot_of(E->b, 0, CD_BIND_VERTEX_SLOTS);
+            const int slot = slot_of(E->slot, plan->slots);
+            const int a = slot_of(E->a, plan->slots), b = slot_of(E->b, plan->slots);
             if (slot < 0 || a < 0 || b < 0) continue;
-            CHECK(holder[slot] < e0 && holder[a] >= v0 && holder[b] >= v0);
-            holder[slot] = e;
+            CHECK(written[slot] != c && kind[a] == 1 && kind[b] == 1);
+            for (int j = 0; j < 3; j++) CHECK(E->e[j] == held[b][j] - held[a][j]);
+            float ends[6];
+            memcpy(ends, held[a], 3 * sizeof(float));
+            memcpy(ends + 3, held[b], 3 * sizeof(float));
+            memcpy(held[slot], ends, sizeof ends);
+            kind[slot] = 2, written[slot] = c;
         }
         for (int32_t t = plan->chunk_tri[c]; t < plan->chunk_tri[c + 1]; t++) {
             const cd_host_tri *r = &plan->tris[t];
             const float *T = tris + (size_t)t * CD_TRI_STRIDE;
-            int corner[3];
             for (int k = 0; k < 3; k++) {
                 CHECK(r->row[k] == v[3 * t + k] * CD_TILE);
-                corner[k] = slot_of(r->vslot[k], 0, CD_BIND_VERTEX_SLOTS);
-                CHECK(corner[k] >= 0 && holder[corner[k]] >= v0);
-                if (corner[k] >= 0 && holder[corner[k]] >= v0)
-                    CHECK(!memcmp(plan->vertices[holder[corner[k]]].p, T + 3 * k, 3 * sizeof(float)));
+                const int corner = slot_of(r->vslot[k], plan->slots);
+                CHECK(corner >= 0 && kind[corner] == 1);
+                if (corner >= 0) CHECK(!memcmp(held[corner], T + 3 * k, 3 * sizeof(float)));
             }
             for (int k = 0; k < 3; k++) {
-                const int slot = slot_of(r->slot[k], CD_BIND_VERTEX_SLOTS, CD_BIND_EDGE_SLOTS);
-                if (slot < 0 || holder[slot] < e0) {
-                    CHECK(0);
-                    continue;
-                }
-                const cd_host_edge *E = &plan->edges[holder[slot]];
+                const int slot = slot_of(r->slot[k], plan->slots);
+                CHECK(slot >= 0 && kind[slot] == 2);
+                if (slot < 0) continue;
                 const int back = signbit(r->sign[k]) != 0;
-                const int32_t from = back ? r->vslot[(k + 1) % 3] : r->vslot[k];
-                const int32_t to = back ? r->vslot[k] : r->vslot[(k + 1) % 3];
-                CHECK(r->sign[k] == 0.0f && E->a == from && E->b == to);
-                for (int j = 0; j < 3; j++) CHECK(E->e[j] == (back ? -T[9 + 3 * k + j] : T[9 + 3 * k + j]));
+                const float *from = T + 3 * (back ? (k + 1) % 3 : k), *to = T + 3 * (back ? k : (k + 1) % 3);
+                CHECK(!memcmp(held[slot], from, 3 * sizeof(float)) && !memcmp(held[slot] + 3, to, 3 * sizeof(float)));
             }
         }
     }
@@ -376,23 +379,30 @@ static void test_host_bind_plan(void)
     /* an icosphere in its own order shares most edges (1.5 records per
      * triangle when every edge is computed once) */
     test_mesh c = geom_icosphere(4);
-    const int64_t shared = check_plan(c.t, c.nt);
-    fprintf(stderr, "    [host bind plan] icosphere(4), %d triangles: %.2f edge records per triangle\n", c.nt,
-            (double)shared / c.nt);
+    const int64_t shared = check_plan(c.t, c.nt, 0);
+    fprintf(stderr, "    [host bind plan] icosphere(4), %d triangles, %d slots: %.2f edge records per triangle\n", c.nt,
+            cd_host_bind_plan_slots(), (double)shared / c.nt);
     CHECK(shared >= 3 * (int64_t)c.nt / 2 && shared < 2 * (int64_t)c.nt);
+    /* more slots keep more records: never more edges computed */
+    CHECK(check_plan(c.t, c.nt, CD_BIND_SLOTS) <= shared);
+    /* the fewest slots (one triangle's records): every edge of every triangle */
+    CHECK(check_plan(c.t, c.nt, 6) <= 3 * (int64_t)c.nt);
     c = scrambled(c);
-    const int64_t mixed = check_plan(c.t, c.nt);
+    const int64_t mixed = check_plan(c.t, c.nt, 0);
     CHECK(mixed >= shared && mixed <= 3 * (int64_t)c.nt);
+    CHECK(check_plan(c.t, c.nt, 7) <= 3 * (int64_t)c.nt);
     geom_free(&c);
     /* degenerate and repeated triangles: a corner twice, an edge used by
      * three triangles, both directions of an edge in one chunk */
     const int32_t odd[] = {0, 1, 1, 0, 1, 2, 1, 0, 3, 0, 1, 4, 2, 2, 2, 5, 6, 7, 7, 6, 5};
-    CHECK(check_plan(odd, 7) >= 7);
-    /* a fan around one vertex over many chunks */
+    for (int32_t slots = 6; slots <= 12; slots++) CHECK(check_plan(odd, 7, slots) >= 7);
+    CHECK(check_plan(odd, 7, 0) >= 7);
+    /* a fan around one vertex: its record and each spoke's are computed once */
     enum { FAN = 2000 };
     int32_t *fan = malloc(sizeof(int32_t) * 3 * FAN);
     for (int32_t t = 0; t < FAN; t++) fan[3 * t] = 0, fan[3 * t + 1] = t + 1, fan[3 * t + 2] = (t + 1) % FAN + 1;
-    CHECK(check_plan(fan, FAN) < 3 * FAN);
+    CHECK(check_plan(fan, FAN, 0) <= 2 * FAN + 1);
+    CHECK(check_plan(fan, FAN, 6) <= 3 * FAN);
     free(fan);
 }
 

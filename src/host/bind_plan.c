@@ -1,35 +1,52 @@
 /* The host bind kernel's plan of a cage (bind_plan.h).  The triangles keep
  * the cage's order (so every weight is summed in the kernel's triangle
- * order) and are cut into chunks of consecutive triangles whose distinct
- * vertices and edges fit the slots; each chunk lists the vertex and edge
- * records its first passes compute, each into a slot, and its triangles
- * name the slots of their corners and edges.  Cages whose neighbouring
- * triangles come one after another (as subdivision, generators and most
- * files make them) share most of both: 1.72 edge records per triangle on a
- * subdivided cage instead of 3. */
+ * order) and are cut into chunks of consecutive triangles; each chunk lists
+ * the vertex and edge records its first passes compute, each into a slot,
+ * and its triangles name the slots of their corners and edges.
+ *
+ * A record stays in its slot for the chunks after its own until the slot
+ * is wanted for another: the plan knows every vertex's and edge's uses in
+ * advance, and gives up the record whose next use comes last (Belady's
+ * rule, the fewest recomputations for the slots there are).  So an edge is
+ * computed once where its two triangles come near each other in the order,
+ * and the slots can be few enough to stay in the L1 cache with the
+ * triangles' records and the weight row's lines
+ * (cd_host_bind_plan_slots).  A chunk ends where a triangle's records would
+ * not fit beside those the chunk's triangles read. */
 #include "host/bind_plan.h"
 #include "host/host.h"
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 /* The cage's distinct edges (unordered vertex pairs) by open addressing. */
 typedef struct {
     int32_t *a, *b; /* per table entry; a == -1: empty */
-    int32_t *slot;  /* per edge id (= entry): its slot in the open chunk, or -1 */
-    int32_t *from;  /* per edge id: the first vertex of its record in the slot */
     size_t mask;
 } edge_table;
 
-/* The open chunk: the edge ids and vertices in its slots, in slot order
- * (each chunk hands its slots out from the first, so its first passes
- * write them in order and its triangles read recent ones). */
+/* The planner's state.  Items: vertex v is item v, edge entry h item
+ * vertex_count + h.  Each item's uses (the triangles that read it, in
+ * order, each once) are rows of a compressed list; next[i] is where its
+ * next use is in that list. */
 typedef struct {
-    int32_t edge[CD_BIND_EDGE_SLOTS], edges;
-    int32_t vertex[CD_BIND_VERTEX_SLOTS], vertices;
-    int32_t *vertex_slot; /* per cage vertex: its slot in the open chunk, or -1 */
-} chunk_state;
+    int32_t vertex_count;
+    int32_t *use_start, *use, *next;
+    int32_t *tri_edge; /* per triangle: its edges' items, edge k from corner k to k + 1 */
+    int32_t *slot;     /* per item: the slot holding its record, or -1 */
+    int32_t *from;     /* per edge item: the corner its latest record starts at */
+    /* per slot: its item (-1: free), the last chunk whose triangles read
+     * it, and the triangle that reads it next */
+    int32_t holder[CD_BIND_SLOTS], read_by[CD_BIND_SLOTS], next_read[CD_BIND_SLOTS];
+    int32_t evictable[CD_BIND_SLOTS]; /* next_read, -1 where the open chunk reads it: what eviction scans */
+    int32_t free_slots[CD_BIND_SLOTS], free_count;
+    int32_t done_slots[CD_BIND_SLOTS], done_count; /* records read for the last time by the open chunk */
+    int32_t slots;                                 /* the budget */
+    int32_t chunk;                                 /* the open chunk */
+    int32_t pinned_count;                          /* slots whose records the open chunk's triangles read */
+} planner;
 
-static size_t edge_find(const edge_table *e, int32_t a, int32_t b)
+static size_t edge_find(edge_table *e, int32_t a, int32_t b)
 {
     if (a > b) {
         const int32_t x = a;
@@ -48,132 +65,237 @@ static int edge_table_init(edge_table *e, size_t nt)
     e->mask = size - 1;
     e->a = malloc(size * sizeof *e->a);
     e->b = malloc(size * sizeof *e->b);
-    e->slot = malloc(size * sizeof *e->slot);
-    e->from = calloc(size, sizeof *e->from);
-    if (!e->a || !e->b || !e->slot || !e->from) return -1;
+    if (!e->a || !e->b) return -1;
     memset(e->a, 0xff, size * sizeof *e->a);
-    memset(e->slot, 0xff, size * sizeof *e->slot);
     return 0;
 }
 
-static void edge_table_free(edge_table *e) { free(e->a), free(e->b), free(e->slot), free(e->from); }
-
-/* How many of triangle v[0..2]'s edges and corners have no slot in the
- * open chunk yet (a degenerate triangle may repeat one). */
-static void without_slot(edge_table *e, const chunk_state *s, const int32_t *v, int *edges, int *vertices)
+/* Triangle v's distinct items (corners, then its edges' items edge[];
+ * a degenerate triangle may repeat one) into item[]; returns how many,
+ * *corners of them corners. */
+static int triangle_items(const int32_t *v, const int32_t *edge, int32_t item[6], int *corners)
 {
-    size_t id[3];
-    *edges = *vertices = 0;
+    int n = 0;
     for (int k = 0; k < 3; k++) {
-        id[k] = edge_find(e, v[k], v[(k + 1) % 3]);
-        int seen = e->slot[id[k]] >= 0, corner_seen = s->vertex_slot[v[k]] >= 0;
-        for (int i = 0; i < k; i++) seen |= id[i] == id[k], corner_seen |= v[i] == v[k];
-        *edges += !seen;
-        *vertices += !corner_seen;
+        int seen = 0;
+        for (int i = 0; i < n; i++) seen |= item[i] == v[k];
+        if (!seen) item[n++] = v[k];
     }
+    *corners = n;
+    for (int k = 0; k < 3; k++) {
+        int seen = 0;
+        for (int i = *corners; i < n; i++) seen |= item[i] == edge[k];
+        if (!seen) item[n++] = edge[k];
+    }
+    return n;
 }
 
-/* Closes the open chunk before triangle first_tri: every slot is free
- * again.  (Keeping edges in their slots across chunks until their second
- * triangle computed 13% fewer edges on a subdivided cage, 1.50 instead of
- * 1.72 per triangle, but bound 3% slower: the triangles' reads then
- * scatter over all slots, out of L1.) */
-static void close_chunk(cd_host_bind_plan *p, edge_table *e, chunk_state *s, int32_t first_tri)
+/* Every triangle's edges' items, every item's uses in triangle order. */
+static int list_uses(planner *s, edge_table *e, const int32_t *tri_vertices, size_t nt, size_t items)
 {
-    for (int i = 0; i < s->edges; i++) e->slot[s->edge[i]] = -1;
-    for (int i = 0; i < s->vertices; i++) s->vertex_slot[s->vertex[i]] = -1;
-    s->edges = s->vertices = 0;
+    s->use_start = calloc(items + 1, sizeof *s->use_start);
+    s->use = malloc((6 * nt + 1) * sizeof *s->use);
+    s->tri_edge = malloc((3 * nt + 1) * sizeof *s->tri_edge);
+    if (!s->use_start || !s->use || !s->tri_edge) return -1;
+    for (size_t t = 0; t < nt; t++)
+        for (int k = 0; k < 3; k++)
+            s->tri_edge[3 * t + k] = s->vertex_count +
+                                     (int32_t)edge_find(e, tri_vertices[3 * t + k], tri_vertices[3 * t + (k + 1) % 3]);
+    int32_t item[6];
+    int corners;
+    for (size_t t = 0; t < nt; t++) {
+        const int n = triangle_items(tri_vertices + 3 * t, s->tri_edge + 3 * t, item, &corners);
+        for (int i = 0; i < n; i++) s->use_start[item[i] + 1]++;
+    }
+    for (size_t i = 0; i < items; i++) s->use_start[i + 1] += s->use_start[i];
+    memcpy(s->next, s->use_start, items * sizeof *s->next); /* the fill's cursor, then the next use */
+    for (size_t t = 0; t < nt; t++) {
+        const int n = triangle_items(tri_vertices + 3 * t, s->tri_edge + 3 * t, item, &corners);
+        for (int i = 0; i < n; i++) s->use[s->next[item[i]]++] = (int32_t)t;
+    }
+    memcpy(s->next, s->use_start, items * sizeof *s->next);
+    return 0;
+}
+
+/* The triangle that reads item i next (INT32_MAX: none). */
+static int32_t next_use(const planner *s, int32_t i)
+{
+    return s->next[i] < s->use_start[i + 1] ? s->use[s->next[i]] : INT32_MAX;
+}
+
+/* A slot for item i, pinned to the open chunk: a free one, else the one
+ * whose record is read again last among those the open chunk does not read. */
+static int32_t take_slot(planner *s, int32_t i)
+{
+    int32_t slot = -1;
+    if (s->free_count) slot = s->free_slots[--s->free_count];
+    else {
+        /* the largest key in four independent chains, then its slot */
+        int32_t latest[4] = {-1, -1, -1, -1}, k = 0;
+        for (; k + 4 <= s->slots; k += 4)
+            for (int j = 0; j < 4; j++) latest[j] = s->evictable[k + j] > latest[j] ? s->evictable[k + j] : latest[j];
+        for (; k < s->slots; k++) latest[0] = s->evictable[k] > latest[0] ? s->evictable[k] : latest[0];
+        for (int j = 1; j < 4; j++) latest[0] = latest[j] > latest[0] ? latest[j] : latest[0];
+        for (slot = 0; s->evictable[slot] != latest[0];) slot++;
+        s->slot[s->holder[slot]] = -1;
+    }
+    s->holder[slot] = i;
+    s->slot[i] = slot;
+    s->read_by[slot] = s->chunk;
+    s->evictable[slot] = -1;
+    s->pinned_count++;
+    return slot;
+}
+
+/* Closes the open chunk before triangle first_tri: the slots of records
+ * it read for the last time are free. */
+static void close_chunk(cd_host_bind_plan *p, planner *s, int32_t first_tri)
+{
+    while (s->done_count) {
+        const int32_t slot = s->done_slots[--s->done_count];
+        s->slot[s->holder[slot]] = -1;
+        s->holder[slot] = -1;
+        s->free_slots[s->free_count++] = slot;
+    }
+    for (int32_t k = 0; k < s->slots; k++) s->evictable[k] = s->next_read[k];
+    s->chunk++;
+    s->pinned_count = 0;
     p->chunk_tri[p->chunk_count] = first_tri;
     p->chunk_vertex[p->chunk_count] = (int32_t)p->vertex_records;
     p->chunk_edge[p->chunk_count++] = (int32_t)p->edge_records;
 }
 
-/* Vertex v's slot in the open chunk, with a record for it if it has none
- * (position P). */
-static int32_t vertex_slot(cd_host_bind_plan *p, chunk_state *s, int32_t v, const float *P)
+/* Pins the items of the triangle already in slots to the open chunk;
+ * returns how many of its items have none. */
+static int pin_resident(planner *s, const int32_t *item, int n)
 {
-    if (s->vertex_slot[v] < 0) {
-        const int32_t slot = s->vertices;
-        s->vertex[s->vertices++] = v;
-        s->vertex_slot[v] = slot;
-        cd_host_vertex *V = &p->vertices[p->vertex_records++];
-        memcpy(V->p, P, 3 * sizeof(float));
-        V->slot = CD_BIND_SLOT_OFFSET(slot);
+    int missing = 0;
+    for (int i = 0; i < n; i++) {
+        const int32_t slot = s->slot[item[i]];
+        if (slot < 0) missing++;
+        else if (s->read_by[slot] != s->chunk) s->read_by[slot] = s->chunk, s->evictable[slot] = -1, s->pinned_count++;
     }
-    return CD_BIND_SLOT_OFFSET(s->vertex_slot[v]);
+    return missing;
 }
 
-/* Adds triangle t (record T, corners v) to the open chunk: its corners'
- * and edges' slots and signs, a record for each one without a slot. */
-static void add_triangle(cd_host_bind_plan *p, edge_table *e, chunk_state *s, const float *T, const int32_t *v,
-                         int32_t t)
+/* Triangle t (record T, corners v) into the open chunk, or into a new one
+ * where its records do not fit beside the open chunk's: records for its
+ * corners and edges without one in a slot, its record's slots and signs. */
+static void add_triangle(cd_host_bind_plan *p, planner *s, const float *T, const int32_t *v, int32_t t)
 {
+    const int32_t *edge = s->tri_edge + 3 * (size_t)t;
+    int32_t item[6];
+    int corners;
+    const int n = triangle_items(v, edge, item, &corners);
+    if (t == 0 || pin_resident(s, item, n) > s->slots - s->pinned_count) {
+        close_chunk(p, s, t);
+        pin_resident(s, item, n);
+    }
     cd_host_tri *r = &p->tris[t];
     memcpy(r->normal, T + 18, 3 * sizeof(float));
     r->near2 = T[21];
-    for (int k = 0; k < 3; k++) r->vslot[k] = vertex_slot(p, s, v[k], T + 3 * k);
     for (int k = 0; k < 3; k++) {
-        const int32_t a = v[k], b = v[(k + 1) % 3];
-        const size_t id = edge_find(e, a, b);
-        if (e->slot[id] < 0) {
-            const int32_t slot = CD_BIND_VERTEX_SLOTS + s->edges;
-            s->edge[s->edges++] = (int32_t)id;
-            e->slot[id] = slot, e->from[id] = a;
+        if (s->slot[v[k]] < 0) {
+            cd_host_vertex *V = &p->vertices[p->vertex_records++];
+            memcpy(V->p, T + 3 * k, 3 * sizeof(float));
+            V->slot = CD_BIND_SLOT_OFFSET(take_slot(s, v[k]));
+        }
+        r->vslot[k] = CD_BIND_SLOT_OFFSET(s->slot[v[k]]);
+        r->row[k] = v[k] * CD_TILE;
+    }
+    for (int k = 0; k < 3; k++) {
+        const int32_t a = v[k], id = edge[k];
+        if (s->slot[id] < 0) {
             cd_host_edge *E = &p->edges[p->edge_records++];
             memcpy(E->e, T + 9 + 3 * k, 3 * sizeof(float));
             E->a = r->vslot[k], E->b = r->vslot[(k + 1) % 3];
-            E->slot = CD_BIND_SLOT_OFFSET(slot);
+            E->slot = CD_BIND_SLOT_OFFSET(take_slot(s, id));
+            s->from[id - s->vertex_count] = a;
         }
-        r->slot[k] = CD_BIND_SLOT_OFFSET(e->slot[id]);
-        r->sign[k] = e->from[id] == a ? 0.0f : -0.0f;
-        r->row[k] = v[k] * CD_TILE;
+        r->slot[k] = CD_BIND_SLOT_OFFSET(s->slot[id]);
+        r->sign[k] = s->from[id - s->vertex_count] == a ? 0.0f : -0.0f;
+    }
+    for (int i = 0; i < n; i++) { /* past t */
+        const int32_t slot = s->slot[item[i]];
+        s->next[item[i]]++;
+        s->next_read[slot] = next_use(s, item[i]);
+        if (s->next_read[slot] == INT32_MAX) s->done_slots[s->done_count++] = slot;
     }
 }
 
-cd_host_bind_plan *cd_host_bind_plan_create(const float *tris, const int32_t *tri_vertices, int32_t triangle_count)
+int32_t cd_host_bind_plan_slots(void)
+{
+    /* five sixths of the L1 data cache (48 KB: 160 slots; 32 KB: 104), the
+     * rest for the triangles' records, the weight row's lines and the edge
+     * pass's rows.  Single-thread kernel, ticks a pair, dragon-11264: 5.15-5.19
+     * with 128-160 slots, 5.34 with 192, 5.47 with 384 (96 KB: L2); the
+     * plan before this one (separate vertex and edge slots, every record
+     * freed at the end of its chunk, 96 KB) 5.8.  A core shared by two
+     * hardware threads halves what each has; not asked for here. */
+    long l1 = -1;
+#ifdef _SC_LEVEL1_DCACHE_SIZE
+    l1 = sysconf(_SC_LEVEL1_DCACHE_SIZE);
+#endif
+    if (l1 <= 0) l1 = 32 * 1024;
+    long slots = l1 * 5 / 6 / (CD_BIND_SLOT_ROWS * CD_TILE * (long)sizeof(float)) / 8 * 8;
+    return slots < 64 ? 64 : slots > CD_BIND_SLOTS ? CD_BIND_SLOTS : (int32_t)slots;
+}
+
+cd_host_bind_plan *cd_host_bind_plan_create_with(const float *tris, const int32_t *tri_vertices, int32_t triangle_count,
+                                                 int32_t slots)
 {
     const size_t nt = triangle_count > 0 ? (size_t)triangle_count : 0;
     int32_t nv = 0;
     for (size_t i = 0; i < 3 * nt; i++)
         if (tri_vertices[i] >= nv) nv = tri_vertices[i] + 1;
     cd_host_bind_plan *p = calloc(1, sizeof *p);
-    chunk_state *s = calloc(1, sizeof *s);
+    planner *s = calloc(1, sizeof *s);
     edge_table e;
     memset(&e, 0, sizeof e);
     if (!p || !s || edge_table_init(&e, nt)) goto fail;
-    s->vertex_slot = malloc(((size_t)nv + 1) * sizeof *s->vertex_slot);
+    const size_t items = (size_t)nv + e.mask + 1;
+    s->vertex_count = nv;
+    s->slots = slots < 6 ? 6 : slots > CD_BIND_SLOTS ? CD_BIND_SLOTS : slots; /* a triangle's six records fit */
+    s->next = malloc(items * sizeof *s->next);
+    s->slot = malloc(items * sizeof *s->slot);
+    s->from = malloc((e.mask + 1) * sizeof *s->from);
     p->chunk_tri = malloc((nt + 1) * sizeof *p->chunk_tri);
     p->chunk_vertex = malloc((nt + 1) * sizeof *p->chunk_vertex);
     p->chunk_edge = malloc((nt + 1) * sizeof *p->chunk_edge);
     p->vertices = malloc((3 * nt + 1) * sizeof *p->vertices);
     p->edges = malloc((3 * nt + 1) * sizeof *p->edges);
-    if (!s->vertex_slot || !p->chunk_tri || !p->chunk_vertex || !p->chunk_edge || !p->vertices || !p->edges) goto fail;
+    if (!s->next || !s->slot || !s->from || !p->chunk_tri || !p->chunk_vertex || !p->chunk_edge || !p->vertices ||
+        !p->edges || list_uses(s, &e, tri_vertices, nt, items))
+        goto fail;
     if (posix_memalign((void **)&p->tris, 64, (nt + 1) * sizeof *p->tris)) {
         p->tris = NULL;
         goto fail;
     }
-    memset(s->vertex_slot, 0xff, ((size_t)nv + 1) * sizeof *s->vertex_slot);
-    for (size_t t = 0; t < nt; t++) {
-        const int32_t *v = tri_vertices + 3 * t;
-        int edges, vertices;
-        without_slot(&e, s, v, &edges, &vertices);
-        if (t == 0 || s->edges + edges > CD_BIND_EDGE_SLOTS || s->vertices + vertices > CD_BIND_VERTEX_SLOTS)
-            close_chunk(p, &e, s, (int32_t)t);
-        add_triangle(p, &e, s, tris + t * CD_TRI_STRIDE, v, (int32_t)t);
+    memset(s->slot, 0xff, items * sizeof *s->slot);
+    for (int32_t k = 0; k < s->slots; k++) {
+        s->holder[k] = s->read_by[k] = s->next_read[k] = s->evictable[k] = -1;
+        s->free_slots[s->free_count++] = s->slots - 1 - k;
     }
+    s->chunk = -1;
+    for (size_t t = 0; t < nt; t++) add_triangle(p, s, tris + t * CD_TRI_STRIDE, tri_vertices + 3 * t, (int32_t)t);
     p->chunk_tri[p->chunk_count] = (int32_t)nt;
     p->chunk_vertex[p->chunk_count] = (int32_t)p->vertex_records;
     p->chunk_edge[p->chunk_count] = (int32_t)p->edge_records;
-    edge_table_free(&e);
-    free(s->vertex_slot);
+    p->slots = s->slots;
+    goto done;
+fail:
+    cd_host_bind_plan_destroy(p);
+    p = NULL;
+done:
+    free(e.a), free(e.b);
+    if (s) free(s->use_start), free(s->use), free(s->tri_edge), free(s->next), free(s->slot), free(s->from);
     free(s);
     return p;
-fail:
-    edge_table_free(&e);
-    if (s) free(s->vertex_slot);
-    free(s);
-    cd_host_bind_plan_destroy(p);
-    return NULL;
+}
+
+cd_host_bind_plan *cd_host_bind_plan_create(const float *tris, const int32_t *tri_vertices, int32_t triangle_count)
+{
+    return cd_host_bind_plan_create_with(tris, tri_vertices, triangle_count, cd_host_bind_plan_slots());
 }
 
 void cd_host_bind_plan_destroy(cd_host_bind_plan *p)

@@ -8,12 +8,11 @@
 #define CD_HOST_BIND_PLAN_H
 #include <stdint.h>
 
-/* Slots: a tile's results, CD_TILE floats a row.  Vertex slots hold a =
- * p - x (3 rows) and |a|^2; edge slots c = a x e (3 rows) and theta / |c|.
- * Both kinds (96 KB for a tile) stay in L2 between the passes. */
-#define CD_BIND_VERTEX_SLOTS 128
-#define CD_BIND_EDGE_SLOTS 256
-#define CD_BIND_SLOTS (CD_BIND_VERTEX_SLOTS + CD_BIND_EDGE_SLOTS)
+/* Slots: a tile's results, CD_TILE floats a row.  A vertex's slot holds a
+ * = p - x (3 rows) and |a|^2, an edge's c = a x e (3 rows) and theta /
+ * |c|; one pool of at most CD_BIND_SLOTS (96 KB for a tile), of which a
+ * plan uses cd_host_bind_plan_slots (a part of the L1 cache). */
+#define CD_BIND_SLOTS 384
 #define CD_BIND_SLOT_ROWS 4
 
 /* A vertex record: its position (relative to the cage centre) and slot,
@@ -49,6 +48,7 @@ struct cd_host_bind_plan {
     cd_host_edge *edges;
     cd_host_tri *tris; /* one per triangle, in the cage's order */
     int64_t vertex_records, edge_records;
+    int32_t slots; /* the slots its records use: 0 .. slots - 1 */
 };
 
 /* Slot s's first row, in floats from the first slot's. */

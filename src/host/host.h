@@ -53,6 +53,11 @@ typedef struct {
 typedef struct cd_host_bind_plan cd_host_bind_plan;
 /* NULL if memory ran out.  tris: cd_cl_pack_triangles's float records. */
 cd_host_bind_plan *cd_host_bind_plan_create(const float *tris, const int32_t *tri_vertices, int32_t triangle_count);
+/* The same with `slots` slots (6 .. CD_BIND_SLOTS); cd_host_bind_plan_create
+ * takes cd_host_bind_plan_slots(), which fit this CPU's L1 data cache. */
+cd_host_bind_plan *cd_host_bind_plan_create_with(const float *tris, const int32_t *tri_vertices, int32_t triangle_count,
+                                                 int32_t slots);
+int32_t cd_host_bind_plan_slots(void);
 void cd_host_bind_plan_destroy(cd_host_bind_plan *plan);
 typedef struct {
     const cd_host_bind_plan *plan;
