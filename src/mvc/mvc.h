@@ -14,8 +14,17 @@ typedef struct cd_tri_geom {
     int32_t v[3];
 } cd_tri_geom;
 
+/* What a bind keeps with its geometry for the next bind with it (a
+ * streamed bind's tiles): the host kernel's plan of the cage (NULL until
+ * made), freed by cd_geometry_free with free_host_plan. */
+typedef struct cd_geometry_cache {
+    void *host_plan;
+    void (*free_host_plan)(void *);
+} cd_geometry_cache;
+
 typedef struct cd_cage_geometry {
     int32_t vertex_count, triangle_count;
+    cd_geometry_cache *cache; /* never NULL after cd_geometry_build */
     cd_tri_geom *tris;
     double snap;         /* distance below which a point is on the surface */
     double near;         /* distance below which a point is "extremely close" (warned about) */

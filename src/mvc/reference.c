@@ -45,7 +45,11 @@ cd_status cd_geometry_build(cd_context *ctx, const double *vertices, int32_t ver
     assert(vertices && triangles && vertex_count > 0 && triangle_count > 0); /* a cage checked by the caller */
     memset(out, 0, sizeof *out);
     out->tris = cd_malloc_array((size_t)triangle_count, sizeof *out->tris);
-    if (!out->tris) return cd_fail_alloc(ctx, "the cage geometry", (size_t)triangle_count, sizeof *out->tris);
+    out->cache = calloc(1, sizeof *out->cache);
+    if (!out->tris || !out->cache) {
+        cd_geometry_free(out);
+        return cd_fail_alloc(ctx, "the cage geometry", (size_t)triangle_count, sizeof *out->tris);
+    }
     double lo[3], hi[3];
     double diag = cd_bbox(vertices, vertex_count, lo, hi);
     for (int32_t t = 0; t < triangle_count; t++) {
@@ -82,6 +86,9 @@ void cd_geometry_free(cd_cage_geometry *g)
     if (!g) return;
     free(g->tris);
     g->tris = NULL;
+    if (g->cache && g->cache->host_plan) g->cache->free_host_plan(g->cache->host_plan);
+    free(g->cache);
+    g->cache = NULL;
 }
 
 static double dot3(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }

@@ -341,9 +341,18 @@ done:
 /* The host kernel chunk by chunk (progress and cancellation on the calling
  * thread between chunks), the careful path tile by tile inside it
  * (careful_tile). */
+static void free_host_plan(void *plan) { cd_host_bind_plan_destroy(plan); }
+
 static cd_status run_host_chunks(bind_job *j)
 {
-    cd_host_bind_plan *plan = cd_host_bind_plan_create(j->tris, j->tri_vertices, j->g->triangle_count);
+    /* made once for the geometry (a streamed bind's 30-odd tiles of Igea
+     * in the 11,264-triangle cage made it 2-4 ms each) */
+    cd_geometry_cache *cache = j->g->cache;
+    if (!cache->host_plan) {
+        cache->host_plan = cd_host_bind_plan_create(j->tris, j->tri_vertices, j->g->triangle_count);
+        cache->free_host_plan = free_host_plan;
+    }
+    cd_host_bind_plan *plan = cache->host_plan;
     if (!plan) return cd_fail_alloc(j->ctx, "the host bind's plan of the cage", (size_t)j->g->triangle_count, 64);
     cd_host_bind_job hj = {
         plan,         j->pts, j->g->vertex_count,     j->b->point_count, j->b->weights, j->flags, j->final_flags,
@@ -359,7 +368,6 @@ static cd_status run_host_chunks(bind_job *j)
     }
     j->careful_pairs = stats.careful_pairs;
     j->careful_seconds = stats.careful_seconds;
-    cd_host_bind_plan_destroy(plan);
     return status;
 }
 
