@@ -695,6 +695,65 @@ static void test_bind_buffer_forged(void)
     cd_context_destroy(ref);
 }
 
+/* Bind buffers of several of the loader's 1 MB blocks with a partial last
+ * tile, in both precisions: read back weight for weight; a weight made NaN
+ * (the checksum fixed) in the first block, in a later one and at the last
+ * point is refused, naming its point and vertex. */
+static void test_bind_buffer_blocks(void)
+{
+    test_mesh m = geom_icosphere(2); /* 162 vertices: 10 KB a float tile, 101 tiles a block */
+    enum { N = 3 * 1616 + 5 };
+    double *pts = malloc(sizeof(double) * 3 * N);
+    unsigned seed = 11;
+    for (int i = 0; i < 3 * N; i++) pts[i] = geom_random(&seed, -0.5, 0.5);
+    for (int dbl = 0; dbl < 2; dbl++) {
+        cd_context_options o;
+        cd_context_options_init(&o);
+        o.backend = CD_BACKEND_REFERENCE;
+        o.precision = dbl ? CD_PRECISION_DOUBLE : CD_PRECISION_SINGLE;
+        cd_context *ctx = NULL;
+        cd_cage *cage = NULL;
+        cd_binding *b = NULL, *back = NULL;
+        CHECK(cd_context_create(&o, &ctx, NULL, 0) == CD_OK);
+        CHECK(cd_cage_create(ctx, m.v, m.nv, m.t, m.nt, &cage, NULL) == CD_OK);
+        CHECK(cd_bind(ctx, cage, pts, N, &b) == CD_OK);
+        const size_t size = (size_t)cd_binding_serialized_size(b), ws = dbl ? 8 : 4;
+        unsigned char *buf = malloc(size), *bad = malloc(size);
+        CHECK(buf && bad && cd_binding_serialize(ctx, b, buf, size) == CD_OK);
+        CHECK(cd_binding_deserialize(ctx, buf, size, &back) == CD_OK);
+        double *r1 = malloc(sizeof(double) * (size_t)m.nv), *r2 = malloc(sizeof(double) * (size_t)m.nv);
+        int same = back != NULL;
+        for (int i = 0; same && i < N; i++) {
+            cd_binding_weights(NULL, b, i, r1, (size_t)m.nv);
+            cd_binding_weights(NULL, back, i, r2, (size_t)m.nv);
+            same &= memcmp(r1, r2, sizeof(double) * (size_t)m.nv) == 0;
+        }
+        CHECK(same);
+        const size_t weights = 64 + (size_t)m.nv * 24 + (size_t)m.nt * 12 + (size_t)N * 24;
+        const int forged[][2] = {{3, 0}, {1700, 77}, {N - 1, 161}};
+        for (int c = 0; buf && bad && c < 3; c++) {
+            memcpy(bad, buf, size);
+            const double nan_d = NAN;
+            const float nan_f = NAN;
+            memcpy(bad + weights + ((size_t)forged[c][0] * (size_t)m.nv + (size_t)forged[c][1]) * ws,
+                   dbl ? (const void *)&nan_d : (const void *)&nan_f, ws);
+            set_checksum(bad, size);
+            cd_binding *f = NULL;
+            CHECK(cd_binding_deserialize(ctx, bad, size, &f) == CD_ERR_INPUT && f == NULL);
+            char want[64];
+            snprintf(want, sizeof want, "weight %d of point %d is not finite", forged[c][1], forged[c][0]);
+            CHECK(strstr(cd_last_error(ctx), want) != NULL);
+            cd_binding_destroy(f);
+        }
+        free(r1), free(r2), free(buf), free(bad);
+        cd_binding_destroy(b), cd_binding_destroy(back);
+        cd_cage_destroy(cage);
+        cd_context_destroy(ctx);
+    }
+    free(pts);
+    geom_free(&m);
+}
+
 /* KNOWN BUG (src/bindfile.c, load_common): a checksum-valid file with a
  * non-finite rest-cage coordinate or weight is accepted; apply then fails
  * only when writing (cd_write_obj: CD_ERR_ARGUMENT, exit 2). */
@@ -754,5 +813,6 @@ void register_robust_tests(void)
     test_register("robust: writes over the file size limit", test_write_failure_file_size);
     test_register("robust: bind buffer truncations and bit errors", test_bind_buffer_corruption);
     test_register("robust: forged bind buffers", test_bind_buffer_forged);
+    test_register("robust: bind buffers of many load blocks", test_bind_buffer_blocks);
     test_register("robust known bug: non-finite values in a bind file", test_known_bug_nonfinite_bind);
 }

@@ -16,6 +16,7 @@
  * All little-endian. */
 #include "bind/binding.h"
 #include "bind/bindfile_io.h"
+#include "host/host.h"
 #ifdef __SSE__
 #include <xmmintrin.h>
 #endif
@@ -83,6 +84,57 @@ static void untile_double(const double *restrict tile, int32_t m, int lanes, dou
 {
     for (int32_t v = 0; v < m; v++)
         for (int l = 0; l < lanes; l++) rows[(size_t)l * (size_t)m + (size_t)v] = tile[(size_t)v * CD_TILE + (size_t)l];
+}
+
+/* The inverse of untile_float: 16 rows of m (the file's) into a tile's
+ * 16 lanes x m vertices, lanes past `lanes` zero.  Returns non-zero if a
+ * value is not finite (the exponent's bits all set), tested on the way. */
+static int tile_float(const float *restrict rows, int32_t m, int lanes, float *restrict tile)
+{
+    int32_t v = 0;
+    int bad = 0;
+#ifdef __SSE2__
+    if (lanes == CD_TILE) {
+        const __m128i exponent = _mm_set1_epi32(0x7f800000);
+        __m128i any = _mm_setzero_si128();
+#define CD_NOT_FINITE(r) _mm_cmpeq_epi32(_mm_and_si128(_mm_castps_si128(r), exponent), exponent)
+        for (; v + 4 <= m; v += 4)
+            for (int l = 0; l < CD_TILE; l += 4) {
+                const float *r = rows + (size_t)l * (size_t)m + (size_t)v;
+                __m128 r0 = _mm_loadu_ps(r), r1 = _mm_loadu_ps(r + m);
+                __m128 r2 = _mm_loadu_ps(r + 2 * (size_t)m), r3 = _mm_loadu_ps(r + 3 * (size_t)m);
+                any = _mm_or_si128(any, _mm_or_si128(_mm_or_si128(CD_NOT_FINITE(r0), CD_NOT_FINITE(r1)),
+                                                     _mm_or_si128(CD_NOT_FINITE(r2), CD_NOT_FINITE(r3))));
+                _MM_TRANSPOSE4_PS(r0, r1, r2, r3);
+                float *t = tile + (size_t)v * CD_TILE + (size_t)l;
+                _mm_storeu_ps(t, r0);
+                _mm_storeu_ps(t + CD_TILE, r1);
+                _mm_storeu_ps(t + 2 * CD_TILE, r2);
+                _mm_storeu_ps(t + 3 * CD_TILE, r3);
+            }
+#undef CD_NOT_FINITE
+        bad = _mm_movemask_epi8(any) != 0;
+    }
+#endif
+    for (; v < m; v++)
+        for (int l = 0; l < CD_TILE; l++) {
+            const float x = l < lanes ? rows[(size_t)l * (size_t)m + (size_t)v] : 0.0f;
+            bad |= !isfinite(x);
+            tile[(size_t)v * CD_TILE + (size_t)l] = x;
+        }
+    return bad;
+}
+
+static int tile_double(const double *restrict rows, int32_t m, int lanes, double *restrict tile)
+{
+    int bad = 0;
+    for (int32_t v = 0; v < m; v++)
+        for (int l = 0; l < CD_TILE; l++) {
+            const double x = l < lanes ? rows[(size_t)l * (size_t)m + (size_t)v] : 0.0;
+            bad |= !isfinite(x);
+            tile[(size_t)v * CD_TILE + (size_t)l] = x;
+        }
+    return bad;
 }
 
 void cd_binding_emit_head(cd_bind_sink *s, const double *rest_cage, int32_t m, const int32_t *cage_triangles, int32_t t,
@@ -205,32 +257,94 @@ static cd_status check_header(cd_context *ctx, const char *name, const unsigned 
 }
 
 /* The payload into b, then the checksum. */
-static cd_status read_payload(cd_context *ctx, const char *name, const header *h, cd_bind_source *src, cd_binding *b)
+/* The first weight of rows (count rows of m, as in the file) that is not
+ * finite: its row into *row, its vertex into *vertex. */
+static void find_not_finite(const unsigned char *rows, int64_t count, int32_t m, size_t ws, int64_t *row,
+                            int32_t *vertex)
+{
+    for (int64_t i = 0; i < count; i++)
+        for (int32_t v = 0; v < m; v++) {
+            const unsigned char *at = rows + ((size_t)i * (size_t)m + (size_t)v) * ws;
+            double w;
+            if (ws == 8) memcpy(&w, at, sizeof w);
+            else {
+                float f;
+                memcpy(&f, at, sizeof f);
+                w = f;
+            }
+            if (!isfinite(w)) {
+                *row = i, *vertex = v;
+                return;
+            }
+        }
+    *row = 0, *vertex = 0;
+}
+
+/* The first weight read that is not finite (point -1: none). */
+typedef struct {
+    int64_t point;
+    int32_t vertex;
+} not_finite;
+
+/* The weights, a block of whole tiles at a time (about 1 MB): read and
+ * hashed as the file's rows, then each tile's rows checked finite and put
+ * in the binding's tiled layout.  (Row by row, with a copy and a scatter a
+ * weight and a second pass to check them, a 3 GB file took 3 s of
+ * user time.)  The binding's fresh pages are faulted in first on all
+ * cores. */
+static cd_status read_weights(cd_context *ctx, const char *name, const header *h, cd_bind_source *src, cd_binding *b,
+                              not_finite *bad)
+{
+    const size_t ws = h->word12 ? 8 : 4, tile_bytes = (size_t)CD_TILE * (size_t)h->m * ws;
+    const int64_t block_tiles = tile_bytes >= ((size_t)1 << 20) ? 1 : (int64_t)(((size_t)1 << 20) / tile_bytes);
+    unsigned char *rows = cd_malloc_array((size_t)block_tiles, tile_bytes);
+    if (!rows) return cd_fail_alloc(ctx, "a block of weight rows", (size_t)block_tiles, tile_bytes);
+    cd_host_prefault(cd_context_pool(ctx), b->weights, (size_t)b->tile_count * tile_bytes);
+    cd_status st = CD_OK;
+    for (int64_t t0 = 0; t0 < b->tile_count && st == CD_OK; t0 += block_tiles) {
+        const int64_t first = t0 * CD_TILE,
+                      count = h->n - first < block_tiles * CD_TILE ? h->n - first : block_tiles * CD_TILE;
+        if (!cd_bind_get(src, rows, (size_t)count * (size_t)h->m * ws)) {
+            st = cd_fail(ctx, CD_ERR_IO, "%s: read error or unexpected end of file", name);
+            break;
+        }
+        for (int64_t t = 0; t * CD_TILE < count; t++) {
+            const int lanes = count - t * CD_TILE < CD_TILE ? (int)(count - t * CD_TILE) : CD_TILE;
+            const unsigned char *r = rows + (size_t)t * tile_bytes;
+            char *tile = (char *)b->weights + (size_t)(t0 + t) * tile_bytes;
+            const int not_finite_found = ws == 8 ? tile_double((const double *)r, h->m, lanes, (double *)tile)
+                                                 : tile_float((const float *)r, h->m, lanes, (float *)tile);
+            if (not_finite_found && bad->point < 0) { /* told after the checksum and the other checks */
+                int64_t row;
+                find_not_finite(r, lanes, h->m, ws, &row, &bad->vertex);
+                bad->point = first + t * CD_TILE + row;
+            }
+        }
+    }
+    free(rows);
+    return st;
+}
+
+static cd_status read_payload(cd_context *ctx, const char *name, const header *h, cd_bind_source *src, cd_binding *b,
+                              not_finite *bad)
 {
     const size_t ws = h->word12 ? 8 : 4;
-    unsigned char *row = cd_malloc_array((size_t)h->m, ws);
     if (h->f) b->model_triangles = cd_malloc_array((size_t)h->f * 3, sizeof(int32_t));
     b->model_triangle_count = h->f;
-    if (!row || (h->f && !b->model_triangles)) {
-        free(row);
-        return cd_fail(ctx, CD_ERR_MEMORY, "%s: out of memory allocating a row of %d weights and %lld model triangles",
-                       name, (int)h->m, (long long)h->f);
-    }
+    if (h->f && !b->model_triangles)
+        return cd_fail(ctx, CD_ERR_MEMORY, "%s: out of memory allocating %lld model triangles", name, (long long)h->f);
     int ok = cd_bind_get(src, b->rest_cage, sizeof(double) * 3 * (size_t)h->m) &&
              cd_bind_get(src, b->cage_triangles, sizeof(int32_t) * 3 * (size_t)h->t) &&
              cd_bind_get(src, b->rest_points, sizeof(double) * 3 * (size_t)h->n) &&
              (!h->f || cd_bind_get(src, b->model_triangles, sizeof(int32_t) * 3 * (size_t)h->f));
-    for (int64_t i = 0; ok && i < h->n; i++) {
-        ok = cd_bind_get(src, row, (size_t)h->m * ws);
-        for (int32_t v = 0; ok && v < h->m; v++)
-            memcpy((char *)b->weights + cd_weight_index(i, v, h->m) * ws, row + (size_t)v * ws, ws);
-    }
-    free(row);
+    if (!ok) return cd_fail(ctx, CD_ERR_IO, "%s: read error or unexpected end of file", name);
+    cd_status st = read_weights(ctx, name, h, src, b, bad);
+    if (st != CD_OK) return st;
     unsigned char pad[8];
     uint64_t used = (uint64_t)h->m * 24 + (uint64_t)h->t * 12 + (uint64_t)h->n * 24 + (uint64_t)h->f * 12 +
                     (uint64_t)h->n * (uint64_t)h->m * ws;
-    if (ok) ok = cd_bind_get(src, pad, (size_t)(h->payload - used));
-    if (!ok) return cd_fail(ctx, CD_ERR_IO, "%s: read error or unexpected end of file", name);
+    if (!cd_bind_get(src, pad, (size_t)(h->payload - used)))
+        return cd_fail(ctx, CD_ERR_IO, "%s: read error or unexpected end of file", name);
     uint64_t sum = cd_bind_source_checksum(src);
     if (sum != h->checksum)
         return cd_fail(ctx, CD_ERR_INPUT, "%s is corrupted: checksum %016llx, expected %016llx", name,
@@ -239,9 +353,9 @@ static cd_status read_payload(cd_context *ctx, const char *name, const header *h
 }
 
 /* Structural checks after the checksum (a valid checksum on bad data means a bad writer). */
-static cd_status check_contents(cd_context *ctx, const char *name, const header *h, cd_binding *b)
+static cd_status check_contents(cd_context *ctx, const char *name, const header *h, const cd_binding *b,
+                                const not_finite *bad)
 {
-    const size_t ws = h->word12 ? 8 : 4;
     for (int32_t i = 0; i < 3 * h->t; i++)
         if (b->cage_triangles[i] < 0 || b->cage_triangles[i] >= h->m)
             return cd_fail(ctx, CD_ERR_INPUT, "%s: cage triangle %d has an index out of range", name, i / 3);
@@ -255,21 +369,9 @@ static cd_status check_contents(cd_context *ctx, const char *name, const header 
     for (int32_t i = 0; i < 3 * h->m; i++)
         if (!isfinite(b->rest_cage[i]))
             return cd_fail(ctx, CD_ERR_INPUT, "%s: cage vertex %d is not finite", name, i / 3);
-    for (int64_t i = 0; i < h->n; i++)
-        for (int32_t v = 0; v < h->m; v++) {
-            const char *at = (const char *)b->weights + cd_weight_index(i, v, h->m) * ws;
-            double w;
-            if (h->word12) memcpy(&w, at, sizeof w);
-            else {
-                float f;
-                memcpy(&f, at, sizeof f);
-                w = f;
-            }
-            if (!isfinite(w))
-                return cd_fail(ctx, CD_ERR_INPUT, "%s: weight %d of point %lld is not finite", name, v, (long long)i);
-        }
-    for (int64_t i = h->n; i < b->tile_count * CD_TILE; i++)
-        for (int32_t v = 0; v < h->m; v++) memset((char *)b->weights + cd_weight_index(i, v, h->m) * ws, 0, ws);
+    if (bad->point >= 0)
+        return cd_fail(ctx, CD_ERR_INPUT, "%s: weight %d of point %lld is not finite", name, (int)bad->vertex,
+                       (long long)bad->point);
     return CD_OK;
 }
 
@@ -283,8 +385,9 @@ static cd_status load_common(cd_context *ctx, const char *name, const unsigned c
     cd_binding *b;
     st = cd_binding_alloc(ctx, h.n, h.m, h.t, h.word12 ? CD_PRECISION_DOUBLE : CD_PRECISION_SINGLE, &b);
     if (st != CD_OK) return st;
-    st = read_payload(ctx, name, &h, src, b);
-    if (st == CD_OK) st = check_contents(ctx, name, &h, b);
+    not_finite bad = {-1, 0};
+    st = read_payload(ctx, name, &h, src, b, &bad);
+    if (st == CD_OK) st = check_contents(ctx, name, &h, b, &bad);
     if (st != CD_OK) {
         cd_binding_destroy(b);
         return st;

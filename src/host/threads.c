@@ -58,3 +58,26 @@ void cd_host_parallel(cd_host_pool *pool, int count, void (*fn)(void *arg, int i
     run_job(&jobs[0]);
     for (int t = 1; t <= started; t++) pthread_join(tid[t], NULL);
 }
+
+typedef struct {
+    char *p;
+    size_t bytes;
+} prefault_job;
+
+#define PREFAULT_CHUNK ((size_t)8 << 20) /* whole 2 MB pages, many chunks a thread */
+
+static void prefault_chunk(void *arg, int index, int thread)
+{
+    const prefault_job *j = arg;
+    (void)thread;
+    const size_t start = (size_t)index * PREFAULT_CHUNK;
+    const size_t end = j->bytes - start < PREFAULT_CHUNK ? j->bytes : start + PREFAULT_CHUNK;
+    for (size_t at = start; at < end; at += 4096) j->p[at] = 0;
+}
+
+void cd_host_prefault(cd_host_pool *pool, void *p, size_t bytes)
+{
+    prefault_job j = {p, bytes};
+    const size_t chunks = (bytes + PREFAULT_CHUNK - 1) / PREFAULT_CHUNK;
+    if (chunks > 1) cd_host_parallel(pool, chunks < INT32_MAX ? (int)chunks : INT32_MAX, prefault_chunk, &j);
+}
