@@ -381,7 +381,7 @@ static void test_host_bind_plan(void)
     test_mesh c = geom_icosphere(4);
     const int64_t shared = check_plan(c.t, c.nt, 0);
     fprintf(stderr, "    [host bind plan] icosphere(4), %d triangles, %d slots: %.2f edge records per triangle\n", c.nt,
-            cd_host_bind_plan_slots(), (double)shared / c.nt);
+            CD_BIND_PLAN_SLOTS, (double)shared / c.nt);
     CHECK(shared >= 3 * (int64_t)c.nt / 2 && shared < 2 * (int64_t)c.nt);
     /* more slots keep more records: never more edges computed */
     CHECK(check_plan(c.t, c.nt, CD_BIND_SLOTS) <= shared);

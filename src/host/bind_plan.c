@@ -10,15 +10,13 @@
  * rule, the fewest recomputations for the slots there are).  So an edge is
  * computed once where its two triangles come near each other in the order,
  * and the slots can be few enough to stay in the L1 cache with the
- * triangles' records and the weight row's lines
- * (cd_host_bind_plan_slots).  A chunk ends where a triangle's records would
- * not fit beside those the chunk's triangles read. */
+ * triangles' records and the weight row's lines (CD_BIND_PLAN_SLOTS).  A
+ * chunk ends where a triangle's records would not fit beside those the
+ * chunk's triangles read. */
 #include "host/bind_plan.h"
 #include "host/host.h"
-#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <unistd.h>
 
 /* The cage's distinct edges (unordered vertex pairs) by open addressing. */
 typedef struct {
@@ -224,35 +222,6 @@ static void add_triangle(cd_host_bind_plan *p, planner *s, const float *T, const
     }
 }
 
-/* 1 where the cores run two hardware threads each (Linux's SMT switch):
- * two of the bind's threads may then share one L1 cache. */
-static int smt_active(void)
-{
-    FILE *f = fopen("/sys/devices/system/cpu/smt/active", "r");
-    const int c = f ? fgetc(f) : EOF;
-    if (f) fclose(f);
-    return c == '1';
-}
-
-int32_t cd_host_bind_plan_slots(void)
-{
-    /* five sixths of the L1 data cache a thread has (48 KB: 160 slots; 32
-     * KB: 104; halved where two hardware threads share a core), the rest
-     * for the triangles' records, the weight row's lines and the edge
-     * pass's rows.  Single-thread kernel, ticks a pair, dragon-11264:
-     * 5.15-5.19 with 128-160 slots, 5.34 with 192, 5.47 with 384 (96 KB:
-     * L2); the plan before this one (separate vertex and edge slots, every
-     * record freed at the end of its chunk, 96 KB) 5.8. */
-    long l1 = -1;
-#ifdef _SC_LEVEL1_DCACHE_SIZE
-    l1 = sysconf(_SC_LEVEL1_DCACHE_SIZE);
-#endif
-    if (l1 <= 0) l1 = 32 * 1024;
-    if (smt_active()) l1 /= 2;
-    long slots = l1 * 5 / 6 / (CD_BIND_SLOT_ROWS * CD_TILE * (long)sizeof(float)) / 8 * 8;
-    return slots < 48 ? 48 : slots > CD_BIND_SLOTS ? CD_BIND_SLOTS : (int32_t)slots;
-}
-
 cd_host_bind_plan *cd_host_bind_plan_create_with(const float *tris, const int32_t *tri_vertices, int32_t triangle_count,
                                                  int32_t slots)
 {
@@ -307,7 +276,7 @@ done:
 
 cd_host_bind_plan *cd_host_bind_plan_create(const float *tris, const int32_t *tri_vertices, int32_t triangle_count)
 {
-    return cd_host_bind_plan_create_with(tris, tri_vertices, triangle_count, cd_host_bind_plan_slots());
+    return cd_host_bind_plan_create_with(tris, tri_vertices, triangle_count, CD_BIND_PLAN_SLOTS);
 }
 
 void cd_host_bind_plan_destroy(cd_host_bind_plan *p)

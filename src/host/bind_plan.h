@@ -10,9 +10,21 @@
 
 /* Slots: a tile's results, CD_TILE floats a row.  A vertex's slot holds a
  * = p - x (3 rows) and |a|^2, an edge's c = a x e (3 rows) and theta /
- * |c|; one pool of at most CD_BIND_SLOTS (96 KB for a tile), of which a
- * plan uses cd_host_bind_plan_slots (a part of the L1 cache). */
+ * |c|; one pool of at most CD_BIND_SLOTS (96 KB for a tile).
+ *
+ * A plan uses CD_BIND_PLAN_SLOTS (26 KB): within any L1 data cache of 32
+ * KB or more beside the triangles' records, the weight row's lines and the
+ * edge pass's rows.  A constant, not the CPU's cache size: the plan decides
+ * which triangle computes an edge's record, so the weights' last bits
+ * depend on it, and they are the same on every machine of an instruction
+ * set.  Single-thread kernel, ticks a pair (one process, alternating
+ * plans): 104, 128 and 160 slots within 3% of each other on dragon-11264,
+ * animal-808, smpl-woman-704, smpl-248, horse-98 and cactus-68;
+ * dragon-11264 5.2-5.3 against 5.7-5.8 with the previous plan (separate
+ * vertex and edge slots, 96 KB, every record freed at the end of its
+ * chunk) and 5.47 with 384 slots. */
 #define CD_BIND_SLOTS 384
+#define CD_BIND_PLAN_SLOTS 104
 #define CD_BIND_SLOT_ROWS 4
 
 /* A vertex record: its position (relative to the cage centre) and slot,

@@ -54,15 +54,15 @@ typedef struct {
  * |c|^2 < 2e38) stay finite: points farther than ~1e9 cage sizes away take
  * the OpenCL kernel. */
 #define CD_HOST_BIND_MAX_COORDINATE 1e9
-/* The cage as the host kernel reads it (bind_plan.h): built once per bind. */
+/* The cage as the host kernel reads it (bind_plan.h): made once per cage
+ * geometry (cd_geometry_cache). */
 typedef struct cd_host_bind_plan cd_host_bind_plan;
 /* NULL if memory ran out.  tris: cd_cl_pack_triangles's float records. */
 cd_host_bind_plan *cd_host_bind_plan_create(const float *tris, const int32_t *tri_vertices, int32_t triangle_count);
-/* The same with `slots` slots (6 .. CD_BIND_SLOTS); cd_host_bind_plan_create
- * takes cd_host_bind_plan_slots(), which fit this CPU's L1 data cache. */
+/* The same with `slots` slots (6 .. CD_BIND_SLOTS; cd_host_bind_plan_create
+ * takes CD_BIND_PLAN_SLOTS). */
 cd_host_bind_plan *cd_host_bind_plan_create_with(const float *tris, const int32_t *tri_vertices, int32_t triangle_count,
                                                  int32_t slots);
-int32_t cd_host_bind_plan_slots(void);
 void cd_host_bind_plan_destroy(cd_host_bind_plan *plan);
 typedef struct {
     const cd_host_bind_plan *plan;
