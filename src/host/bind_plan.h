@@ -1,6 +1,6 @@
 /* The host bind kernel's plan of a cage (bind_plan.c): the triangles in
  * chunks, each chunk with the vertex and edge records its first passes
- * compute into slots that its triangles read, so that a vertex's a = p - x
+ * compute into slots that its triangles and later chunks' read, so that a vertex's a = p - x
  * and |a|^2 are computed once for all its edges and triangles, and each
  * edge's angle (the costly part of a pair: a reciprocal square root and an
  * arctangent polynomial) once for both triangles that share it. */
@@ -34,8 +34,8 @@ typedef struct {
     int32_t slot;
 } cd_host_vertex;
 
-/* An edge record, from vertex a to vertex b of the chunk's first triangle
- * that runs it: e = p_b - p_a and the slots of a, b and of the edge. */
+/* An edge record, from vertex a to vertex b as the triangle that needed it
+ * runs the edge: e = p_b - p_a and the slots of a, b and of the edge. */
 typedef struct {
     float e[3];
     int32_t a, b, slot;
