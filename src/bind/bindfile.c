@@ -20,6 +20,9 @@
 #ifdef __SSE__
 #include <xmmintrin.h>
 #endif
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 #include <errno.h>
 #include <math.h>
 #include <stdint.h>
@@ -256,7 +259,6 @@ static cd_status check_header(cd_context *ctx, const char *name, const unsigned 
     return cd_bind_check_size(ctx, name, h, payload_bytes(h->n, h->m, h->t, h->f, h->word12), total);
 }
 
-/* The payload into b, then the checksum. */
 /* The first weight of rows (count rows of m, as in the file) that is not
  * finite: its row into *row, its vertex into *vertex. */
 static void find_not_finite(const unsigned char *rows, int64_t count, int32_t m, size_t ws, int64_t *row,
@@ -325,6 +327,7 @@ static cd_status read_weights(cd_context *ctx, const char *name, const header *h
     return st;
 }
 
+/* The payload into b, then the checksum. */
 static cd_status read_payload(cd_context *ctx, const char *name, const header *h, cd_bind_source *src, cd_binding *b,
                               not_finite *bad)
 {

@@ -22,8 +22,8 @@ int cd_host_threads(void);
 void cd_host_parallel(cd_host_pool *pool, int count, void (*fn)(void *arg, int index, int thread), void *arg);
 
 /* Writes a zero every 4 KB over bytes at p on cd_host_parallel's threads,
- * so that fresh pages fault in (the kernel zeroing them) on every core at
- * once instead of on the one thread that fills them next. */
+ * so that fresh pages fault in (the operating system zeroing them) on
+ * every core at once instead of on the one thread that fills them next. */
 void cd_host_prefault(cd_host_pool *pool, void *p, size_t bytes);
 
 /* Batched interpolation of a single-precision binding, out [frame][point][xyz]

@@ -338,11 +338,11 @@ done:
     return status;
 }
 
+static void free_host_plan(void *plan) { cd_host_bind_plan_destroy(plan); }
+
 /* The host kernel chunk by chunk (progress and cancellation on the calling
  * thread between chunks), the careful path tile by tile inside it
  * (careful_tile). */
-static void free_host_plan(void *plan) { cd_host_bind_plan_destroy(plan); }
-
 static cd_status run_host_chunks(bind_job *j)
 {
     /* made once for the geometry (a streamed bind's 30-odd tiles of Igea
