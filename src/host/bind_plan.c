@@ -34,14 +34,13 @@ typedef struct {
     int32_t *tri_edge; /* per triangle: its edges' items, edge k from corner k to k + 1 */
     int32_t *slot;     /* per item: the slot holding its record, or -1 */
     int32_t *from;     /* per edge item: the corner its latest record starts at */
-    /* per slot: its item (-1: free), the last chunk whose triangles read
-     * it, and the triangle that reads it next */
-    int32_t holder[CD_BIND_SLOTS], read_by[CD_BIND_SLOTS], next_read[CD_BIND_SLOTS];
-    int32_t evictable[CD_BIND_SLOTS]; /* next_read, -1 where the open chunk reads it: what eviction scans */
+    /* per slot: its item (-1: free), the triangle that reads it next, and
+     * the same but -1 where the open chunk reads it (pinned: what eviction
+     * scans) */
+    int32_t holder[CD_BIND_SLOTS], next_read[CD_BIND_SLOTS], evictable[CD_BIND_SLOTS];
     int32_t free_slots[CD_BIND_SLOTS], free_count;
     int32_t done_slots[CD_BIND_SLOTS], done_count; /* records read for the last time by the open chunk */
     int32_t slots;                                 /* the budget */
-    int32_t chunk;                                 /* the open chunk */
     int32_t pinned_count;                          /* slots whose records the open chunk's triangles read */
 } planner;
 
@@ -140,7 +139,6 @@ static int32_t take_slot(planner *s, int32_t i)
     }
     s->holder[slot] = i;
     s->slot[i] = slot;
-    s->read_by[slot] = s->chunk;
     s->evictable[slot] = -1;
     s->pinned_count++;
     return slot;
@@ -157,7 +155,6 @@ static void close_chunk(cd_host_bind_plan *p, planner *s, int32_t first_tri)
         s->free_slots[s->free_count++] = slot;
     }
     for (int32_t k = 0; k < s->slots; k++) s->evictable[k] = s->next_read[k];
-    s->chunk++;
     s->pinned_count = 0;
     p->chunk_tri[p->chunk_count] = first_tri;
     p->chunk_vertex[p->chunk_count] = (int32_t)p->vertex_records;
@@ -172,7 +169,7 @@ static int pin_resident(planner *s, const int32_t *item, int n)
     for (int i = 0; i < n; i++) {
         const int32_t slot = s->slot[item[i]];
         if (slot < 0) missing++;
-        else if (s->read_by[slot] != s->chunk) s->read_by[slot] = s->chunk, s->evictable[slot] = -1, s->pinned_count++;
+        else if (s->evictable[slot] >= 0) s->evictable[slot] = -1, s->pinned_count++;
     }
     return missing;
 }
@@ -254,10 +251,9 @@ cd_host_bind_plan *cd_host_bind_plan_create_with(const float *tris, const int32_
     }
     memset(s->slot, 0xff, items * sizeof *s->slot);
     for (int32_t k = 0; k < s->slots; k++) {
-        s->holder[k] = s->read_by[k] = s->next_read[k] = s->evictable[k] = -1;
+        s->holder[k] = s->next_read[k] = s->evictable[k] = -1;
         s->free_slots[s->free_count++] = s->slots - 1 - k;
     }
-    s->chunk = -1;
     for (size_t t = 0; t < nt; t++) add_triangle(p, s, tris + t * CD_TRI_STRIDE, tri_vertices + 3 * t, (int32_t)t);
     p->chunk_tri[p->chunk_count] = (int32_t)nt;
     p->chunk_vertex[p->chunk_count] = (int32_t)p->vertex_records;
