@@ -47,12 +47,13 @@ static void test_angle_matches_atan2(void)
 /* Point x's normalised weights from every triangle's pair, by cd_mvc_pair
  * alone (careful = 0) or by cd_mvc_pair_regular with cd_mvc_pair where it
  * declines (as the careful path does); counts the regular pairs. */
-static void point_weights(const cd_cage_geometry *g, const double x[3], int careful, double *row, int *regular)
+static void point_weights(const cd_cage_geometry *g, const double x[3], int careful, double min_elevation, double *row,
+                          int *regular)
 {
     for (int32_t v = 0; v < g->vertex_count; v++) row[v] = 0;
     for (int32_t t = 0; t < g->triangle_count; t++) {
         double w[3];
-        if (careful && cd_mvc_pair_regular(g, t, x, w)) ++*regular;
+        if (careful && cd_mvc_pair_regular(g, t, x, min_elevation, w)) ++*regular;
         else cd_mvc_pair(g, t, x, w);
         for (int k = 0; k < 3; k++) row[g->tris[t].v[k]] += w[k];
     }
@@ -84,8 +85,8 @@ static void test_weights_as_good_as_libm(void)
         for (int k = 0; k < 3; k++) x[k] *= r / len;
         if (mvcq_weights(cage.v, cage.nv, cage.t, cage.nt, x, 0, quad, NULL, NULL, NULL) != MVCQ_REGULAR) continue;
         points++;
-        point_weights(&g, x, 1, mine, &regular);
-        point_weights(&g, x, 0, libm, &regular);
+        point_weights(&g, x, 1, CD_QUAD_ELEVATION, mine, &regular);
+        point_weights(&g, x, 0, CD_QUAD_ELEVATION, libm, &regular);
         double e_mine = 0, e_libm = 0;
         for (int32_t v = 0; v < cage.nv; v++) {
             e_mine = fmax(e_mine, fabs(mine[v] - quad[v]));
@@ -103,9 +104,12 @@ static void test_weights_as_good_as_libm(void)
         in_plane[k] = tg->p[0][k] + 2.0 * tg->edge[0][k] - 1.0 * tg->edge[2][k];
         far[k] = 1e6 * (tg->p[0][k] + tg->normal[k]);
     }
-    CHECK(!cd_mvc_pair_regular(&g, 0, in_plane, w) && w[0] == 7);
-    CHECK(!cd_mvc_pair_regular(&g, 0, far, w));
-    CHECK(!cd_mvc_pair_regular(&g, 0, tg->p[1], w));
+    for (int single = 0; single < 2; single++) {
+        const double min_elevation = single ? CD_CAREFUL_ELEVATION_SINGLE : CD_QUAD_ELEVATION;
+        CHECK(!cd_mvc_pair_regular(&g, 0, in_plane, min_elevation, w) && w[0] == 7);
+        CHECK(!cd_mvc_pair_regular(&g, 0, far, min_elevation, w));
+        CHECK(!cd_mvc_pair_regular(&g, 0, tg->p[1], min_elevation, w));
+    }
     fprintf(stderr,
             "    %d points, %d regular pairs: largest weight error to quad %.2g (libm's atan2: %.2g); worst excess "
             "over 4x libm's %.2g\n",
@@ -148,15 +152,17 @@ static void test_batch_same_bits(void)
                 for (int k = 0; k < 3; k++) {
                     const double in_plane = tg->p[0][k] + u * tg->edge[0][k] - v * tg->edge[2][k];
                     x[3 * l + k] = kind == 0   ? geom_random(&seed, -0.9, 0.9)
-                                   : kind == 1 ? in_plane + 1e-6 * tg->normal[k] * off
+                                   : kind == 1 ? in_plane + (b % 3 ? 1e-6 : 1e-5) * tg->normal[k] * off
                                    : kind == 2 ? in_plane
                                                : 200 * geom_random(&seed, -1, 1);
                 }
             }
-            cd_mvc_pair_batch_on(isa, &g, count, tri, x, w, reg);
+            /* both elevation limits, and kinds 1 and 2 also at elevations between them */
+            const double min_elevation = b % 2 ? CD_CAREFUL_ELEVATION_SINGLE : CD_QUAD_ELEVATION;
+            cd_mvc_pair_batch_on(isa, &g, count, tri, x, min_elevation, w, reg);
             for (int l = 0; l < count; l++) {
                 double want[3];
-                const int want_regular = cd_mvc_pair_regular(&g, tri[l], x + 3 * l, want);
+                const int want_regular = cd_mvc_pair_regular(&g, tri[l], x + 3 * l, min_elevation, want);
                 const int want_plane = cd_pair_near_plane(&g, tri[l], x + 3 * l);
                 regular += want_regular, irregular += !want_regular, near_plane += want_plane;
                 if (!(reg[l] & CD_PAIR_BATCH_REGULAR) != !want_regular ||
@@ -182,7 +188,7 @@ static void test_batch_same_bits(void)
             for (int k = 0; k < 3; k++) {
                 int reg;
                 g.near = nears[k];
-                cd_mvc_pair_batch_on(isa, &g, 1, &t, x, w, &reg);
+                cd_mvc_pair_batch_on(isa, &g, 1, &t, x, CD_QUAD_ELEVATION, w, &reg);
                 boundary += !(reg & CD_PAIR_BATCH_NEAR_PLANE) != !cd_pair_near_plane(&g, t, x);
             }
             g.near = saved;
@@ -198,9 +204,63 @@ static void test_batch_same_bits(void)
     geom_free(&cage);
 }
 
+/* Points near a face's plane, at elevations over it between
+ * CD_CAREFUL_ELEVATION_SINGLE and CD_QUAD_ELEVATION, above and below, over
+ * the face and beside it: with the single-precision limit the careful
+ * pairs take the double formula there, and the points' weights stay within
+ * 1e-9 of cd_mvc_pair's (double-double), far below a float's rounding
+ * (6e-8); with the double limit those pairs are declined.  Below the
+ * single limit they are declined too. */
+static void test_single_elevation_accurate(void)
+{
+    test_mesh cage = geom_icosphere(1);
+    cd_cage_geometry g;
+    CHECK(cd_geometry_build(NULL, cage.v, cage.nv, cage.t, cage.nt, &g) == CD_OK);
+    double *mine = malloc(sizeof(double) * (size_t)cage.nv), *exact = malloc(sizeof(double) * (size_t)cage.nv);
+    unsigned seed = 21;
+    int taken = 0, declined_double = 0, declined_below = 0, regular = 0;
+    double worst = 0;
+    for (int i = 0; i < 400; i++) {
+        const int32_t t = i % cage.nt;
+        const cd_tri_geom *tg = &g.tris[t];
+        const double u = geom_random(&seed, -0.4, 1.2), v = geom_random(&seed, -0.4, 1.2 - (u > 0 ? u : 0));
+        const double elevation = pow(10, geom_random(&seed, -5.9, -4.1)) * (i % 2 ? 1 : -1);
+        double base[3], x[3], dmin = INFINITY;
+        for (int k = 0; k < 3; k++) base[k] = tg->p[0][k] + u * tg->edge[0][k] - v * tg->edge[2][k];
+        for (int c = 0; c < 3; c++) {
+            double d2 = 0;
+            for (int k = 0; k < 3; k++) d2 += (tg->p[c][k] - base[k]) * (tg->p[c][k] - base[k]);
+            dmin = fmin(dmin, sqrt(d2));
+        }
+        for (int k = 0; k < 3; k++) x[k] = base[k] + 1.2 * elevation * dmin * tg->normal[k] / tg->normal_length;
+        double w[3];
+        const int single = cd_mvc_pair_regular(&g, t, x, CD_CAREFUL_ELEVATION_SINGLE, w);
+        taken += single;
+        declined_double += !cd_mvc_pair_regular(&g, t, x, CD_QUAD_ELEVATION, w);
+        point_weights(&g, x, 1, CD_CAREFUL_ELEVATION_SINGLE, mine, &regular);
+        point_weights(&g, x, 0, CD_CAREFUL_ELEVATION_SINGLE, exact, &regular);
+        for (int32_t c = 0; c < cage.nv; c++) worst = fmax(worst, fabs(mine[c] - exact[c]));
+        /* a tenth of the single limit: declined */
+        for (int k = 0; k < 3; k++)
+            x[k] = base[k] + 0.1 * CD_CAREFUL_ELEVATION_SINGLE * dmin * tg->normal[k] / tg->normal_length;
+        declined_below += !cd_mvc_pair_regular(&g, t, x, CD_CAREFUL_ELEVATION_SINGLE, w);
+    }
+    fprintf(stderr,
+            "    400 points: %d pairs near their face taken at the single limit (%d declined at the double one), %d "
+            "below it declined; largest weight difference to double-double %.2g\n",
+            taken, declined_double, declined_below, worst);
+    CHECK(taken >= 390 && declined_double == 400 && declined_below == 400);
+    CHECK(worst <= 1e-9);
+    free(mine);
+    free(exact);
+    cd_geometry_free(&g);
+    geom_free(&cage);
+}
+
 void register_careful_pair_tests(void)
 {
     test_register("careful_pair/angle_matches_atan2", test_angle_matches_atan2);
     test_register("careful_pair/weights_as_good_as_libm", test_weights_as_good_as_libm);
     test_register("careful_pair/batch_same_bits", test_batch_same_bits);
+    test_register("careful_pair/single_elevation_accurate", test_single_elevation_accurate);
 }

@@ -36,7 +36,7 @@ ATTR static inline __attribute__((always_inline)) void NAME(angle)(int V, const 
 /* Lanes first .. first+V*LANES-1 of in: w[i][l] and regular[l] (the
  * CD_PAIR_BATCH_ flags). */
 ATTR static inline __attribute__((always_inline)) void NAME(pairs_of)(int V, const pair_lanes *in, int first,
-                                                                      double snap, double near,
+                                                                      double snap, double near, double min_elevation,
                                                                       double w[3][CD_PAIR_BATCH], int *regular)
 {
 #define IN(field) LD(&in->field[first + v * LANES])
@@ -51,7 +51,7 @@ ATTR static inline __attribute__((always_inline)) void NAME(pairs_of)(int V, con
         EACH dmin2[v] = MIN(
             dmin2[v], ADD(ADD(MUL(a[v][k][0], a[v][k][0]), MUL(a[v][k][1], a[v][k][1])), MUL(a[v][k][2], a[v][k][2])));
     EACH dmin[v] = SQRT(dmin2[v]);
-    EACH ok[v] = MAND(MAND(GT(height[v], SET1(snap)), GE(height[v], MUL(SET1(CD_QUAD_ELEVATION), dmin[v]))),
+    EACH ok[v] = MAND(MAND(GT(height[v], SET1(snap)), GE(height[v], MUL(SET1(min_elevation), dmin[v]))),
                       LE(MUL(dmin[v], dmin[v]), MUL(SET1(CD_QUAD_FAR2), IN(max_edge2))));
     EACH
     {
@@ -97,14 +97,14 @@ ATTR static inline __attribute__((always_inline)) void NAME(pairs_of)(int V, con
 }
 #undef EACH
 
-ATTR static void NAME(pairs1)(const pair_lanes *in, int first, double snap, double near, double w[3][CD_PAIR_BATCH],
-                              int *regular)
+ATTR static void NAME(pairs1)(const pair_lanes *in, int first, double snap, double near, double min_elevation,
+                              double w[3][CD_PAIR_BATCH], int *regular)
 {
-    NAME(pairs_of)(1, in, first, snap, near, w, regular);
+    NAME(pairs_of)(1, in, first, snap, near, min_elevation, w, regular);
 }
 
-ATTR static void NAME(pairs2)(const pair_lanes *in, int first, double snap, double near, double w[3][CD_PAIR_BATCH],
-                              int *regular)
+ATTR static void NAME(pairs2)(const pair_lanes *in, int first, double snap, double near, double min_elevation,
+                              double w[3][CD_PAIR_BATCH], int *regular)
 {
-    NAME(pairs_of)(2, in, first, snap, near, w, regular);
+    NAME(pairs_of)(2, in, first, snap, near, min_elevation, w, regular);
 }

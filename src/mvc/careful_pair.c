@@ -53,7 +53,7 @@ static inline double angle(double s, double d)
 
 double cd_mvc_angle(double s, double d) { return angle(s, d); }
 
-int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3], double w[3])
+int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3], double min_elevation, double w[3])
 {
     const cd_tri_geom *tg = &g->tris[t];
     double a[3][3], c[3][3], gk[3];
@@ -66,8 +66,7 @@ int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3],
     double dmin2 = INFINITY;
     for (int k = 0; k < 3; k++) dmin2 = fmin(dmin2, a[k][0] * a[k][0] + a[k][1] * a[k][1] + a[k][2] * a[k][2]);
     const double dmin = sqrt(dmin2);
-    if (!(height > g->snap && height >= CD_QUAD_ELEVATION * dmin && dmin * dmin <= CD_QUAD_FAR2 * tg->max_edge2))
-        return 0;
+    if (!(height > g->snap && height >= min_elevation * dmin && dmin * dmin <= CD_QUAD_FAR2 * tg->max_edge2)) return 0;
     /* formula.h in double */
     for (int k = 0; k < 3; k++) {
         const double *ak = a[k], *ek = tg->edge[k], *an = a[k == 2 ? 0 : k + 1];
@@ -184,8 +183,8 @@ int cd_mvc_pair_batch_isa(void)
 #endif
 }
 
-void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const int32_t *tri, const double *x, double *w,
-                          int *regular)
+void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const int32_t *tri, const double *x,
+                          double min_elevation, double *w, int *regular)
 {
     if (count < 1) return;
 #ifdef HAVE_LANES
@@ -207,8 +206,9 @@ void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const i
         /* two vectors at a time where there are two */
         for (int first = 0; first < used; first += 2 * lanes) {
             const int two = used - first > lanes;
-            if (avx512) (two ? pairs2_avx512 : pairs1_avx512)(&in, first, g->snap, g->near, out, lanes_regular);
-            else (two ? pairs2_avx2 : pairs1_avx2)(&in, first, g->snap, g->near, out, lanes_regular);
+            if (avx512)
+                (two ? pairs2_avx512 : pairs1_avx512)(&in, first, g->snap, g->near, min_elevation, out, lanes_regular);
+            else (two ? pairs2_avx2 : pairs1_avx2)(&in, first, g->snap, g->near, min_elevation, out, lanes_regular);
         }
         for (int l = 0; l < count; l++) {
             regular[l] = lanes_regular[l];
@@ -219,12 +219,12 @@ void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const i
 #endif
     (void)isa;
     for (int l = 0; l < count; l++)
-        regular[l] = (cd_mvc_pair_regular(g, tri[l], x + 3 * l, w + 3 * l) ? CD_PAIR_BATCH_REGULAR : 0) |
+        regular[l] = (cd_mvc_pair_regular(g, tri[l], x + 3 * l, min_elevation, w + 3 * l) ? CD_PAIR_BATCH_REGULAR : 0) |
                      (cd_pair_near_plane(g, tri[l], x + 3 * l) ? CD_PAIR_BATCH_NEAR_PLANE : 0);
 }
 
-void cd_mvc_pair_batch(const cd_cage_geometry *g, int count, const int32_t *tri, const double *x, double *w,
-                       int *regular)
+void cd_mvc_pair_batch(const cd_cage_geometry *g, int count, const int32_t *tri, const double *x, double min_elevation,
+                       double *w, int *regular)
 {
-    cd_mvc_pair_batch_on(cd_mvc_pair_batch_isa(), g, count, tri, x, w, regular);
+    cd_mvc_pair_batch_on(cd_mvc_pair_batch_isa(), g, count, tri, x, min_elevation, w, regular);
 }

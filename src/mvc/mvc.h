@@ -50,9 +50,11 @@ enum { CD_PAIR_REGULAR = 0, CD_PAIR_ON_SURFACE = 1 };
 int cd_mvc_pair(const cd_cage_geometry *g, int32_t t, const double x[3], double w[3]);
 /* cd_mvc_pair for the careful path (careful_pair.c): 1 and w as
  * cd_mvc_pair's double formula where the pair is regular (clear of the
- * surface and of the triangle's plane, not far), with an arctangent of its
- * own; 0 (w untouched) where the pair needs cd_mvc_pair. */
-int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3], double w[3]);
+ * surface, at an elevation over the triangle's plane of min_elevation or
+ * more, not far), with an arctangent of its own; 0 (w untouched) where the
+ * pair needs cd_mvc_pair.  min_elevation: CD_QUAD_ELEVATION (cd_mvc_pair's
+ * own) for weights kept in double, CD_CAREFUL_ELEVATION_SINGLE for float. */
+int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3], double min_elevation, double w[3]);
 /* cd_mvc_pair's pairs near the triangle's plane (below CD_QUAD_ELEVATION,
  * not far) in double-double (near_plane.c): 1 and w, or 0 (w untouched)
  * for the pairs it leaves to quad. */
@@ -67,18 +69,25 @@ int cd_mvc_pair_near_plane(const cd_tri_geom *tg, const double x[3], double w[3]
  * raise the inexact or overflow flag). */
 #define CD_PAIR_BATCH 16
 enum { CD_PAIR_BATCH_REGULAR = 1, CD_PAIR_BATCH_NEAR_PLANE = 2 };
-void cd_mvc_pair_batch(const cd_cage_geometry *g, int count, const int32_t *tri, const double *x, double *w,
-                       int *regular);
+void cd_mvc_pair_batch(const cd_cage_geometry *g, int count, const int32_t *tri, const double *x, double min_elevation,
+                       double *w, int *regular);
 /* The variant cd_mvc_pair_batch runs here (2 AVX-512F, 1 AVX2, 0 scalar),
  * and the batch on a given one (up to this CPU's; tests). */
 int cd_mvc_pair_batch_isa(void);
-void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const int32_t *tri, const double *x, double *w,
-                          int *regular);
+void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const int32_t *tri, const double *x,
+                          double min_elevation, double *w, int *regular);
 /* atan2(s, d) for s >= 0 in double (Cephes' atan; careful_pair.c). */
 double cd_mvc_angle(double s, double d);
 /* Below this sine of the elevation of x over a triangle's plane the double
  * formula loses more than ~1e-12 (its error grows as eps / elevation). */
 #define CD_QUAD_ELEVATION 1e-4
+/* The careful path's min_elevation for single-precision weights: the
+ * double formula's error there, about eps / elevation = 2e-10 of the
+ * weights, is 300 times below a float's rounding (6e-8), so the pairs
+ * between this and CD_QUAD_ELEVATION (0.5% of a tight published cage's hard
+ * pairs, each 40 times dearer in double-double) stay in the vectorised
+ * batch. */
+#define CD_CAREFUL_ELEVATION_SINGLE 1e-6
 /* Seen from afar a triangle's edge terms cancel (error ~ eps (d / edge)^2):
  * beyond this distance-to-edge ratio, squared, the pair is done in quad. */
 #define CD_QUAD_FAR2 (64.0 * 64.0)

@@ -228,7 +228,7 @@ static void careful_pairs(bind_job *j, const hard_pair *pairs, int n)
         tri[l] = pairs[l].tri;
         memcpy(x + 3 * l, j->b->rest_points + 3 * (size_t)pairs[l].point, 3 * sizeof(double));
     }
-    cd_mvc_pair_batch(j->g, n, tri, x, w, regular);
+    cd_mvc_pair_batch(j->g, n, tri, x, j->dbl ? CD_QUAD_ELEVATION : CD_CAREFUL_ELEVATION_SINGLE, w, regular);
     for (int l = 0; l < n; l++)
         careful_pair(j, &pairs[l], regular[l] & CD_PAIR_BATCH_REGULAR ? w + 3 * l : NULL,
                      regular[l] & CD_PAIR_BATCH_NEAR_PLANE);
