@@ -1,9 +1,13 @@
 /* Batched interpolation equals frame-by-frame evaluation. */
 #include "cagedeform.h"
 #include "geometry.h"
+#include "host/host.h"
+#include "internal.h"
 #include "test.h"
 #include <math.h>
+#include <stdint.h>
 #include <stdlib.h>
+#include <string.h>
 
 static void batch_case(cd_backend backend, cd_precision precision)
 {
@@ -151,6 +155,65 @@ static void test_host_batch_variants(void)
     }
 }
 
+/* The single frame's epilogues on the host (cd_host_interpolate_on 2 and 3:
+ * AVX2 and AVX-512F, which interleave and add the rest points in registers)
+ * give the same bits as the compiler-vectorised one (1), into double and
+ * float output, for a threaded frame with an odd and a partial tile and for
+ * one past the streaming threshold, each into output aligned to 64 bytes
+ * and to 16 only (where the streaming stores fall back). */
+static void test_host_interpolation_variants(void)
+{
+    cd_context *ctx = opencl_context(1);
+    if (!ctx) {
+        test_skip("no OpenCL device");
+        return;
+    }
+    const int sizes[2] = {4100, 60000};
+    int compared = 0, differing = 0;
+    for (int k = 0; k < 2; k++) {
+        const int n = sizes[k];
+        test_mesh m = geom_icosphere(2);
+        cd_cage *cage;
+        CHECK(cd_cage_create(ctx, m.v, m.nv, m.t, m.nt, &cage, NULL) == CD_OK);
+        unsigned s = 5;
+        double *p = malloc(sizeof(double) * 3 * (size_t)n), *deformed = malloc(sizeof(double) * 3 * (size_t)m.nv);
+        for (int i = 0; i < 3 * n; i++) p[i] = geom_random(&s, -0.6, 0.6);
+        for (int i = 0; i < 3 * m.nv; i++) deformed[i] = 1.1 * m.v[i] + geom_random(&s, -0.05, 0.05);
+        cd_binding *b = NULL;
+        CHECK(cd_bind(ctx, cage, p, n, &b) == CD_OK);
+        const size_t len = 3 * (size_t)n;
+        char *block = NULL;
+        CHECK(posix_memalign((void **)&block, 64, 4 * (len * sizeof(double) + 64)) == 0);
+        double *want = (double *)block, *got[2] = {(double *)(block + len * sizeof(double) + 64),
+                                                   (double *)(block + 2 * (len * sizeof(double) + 64) + 16)};
+        float *want_f = (float *)(block + 3 * (len * sizeof(double) + 64)), *got_f = want_f + len;
+        CHECK(b && cd_host_interpolate_on(1, cd_context_pool(ctx), b, deformed, want, NULL) == 0);
+        CHECK(b && cd_host_interpolate_on(1, cd_context_pool(ctx), b, deformed, NULL, want_f) == 0);
+        for (int isa = 2; isa <= 3 && b; isa++) {
+            for (int a = 0; a < 2; a++) { /* aligned to 64 bytes, to 16 */
+                memset(got[a], 0, len * sizeof(double));
+                CHECK(cd_host_interpolate_on(isa, cd_context_pool(ctx), b, deformed, got[a], NULL) == 0);
+                differing += memcmp(got[a], want, len * sizeof(double)) != 0;
+                compared++;
+            }
+            memset(got_f, 0, len * sizeof(float));
+            CHECK(cd_host_interpolate_on(isa, cd_context_pool(ctx), b, deformed, NULL, got_f) == 0);
+            differing += memcmp(got_f, want_f, len * sizeof(float)) != 0;
+            compared++;
+        }
+        free(block);
+        free(p);
+        free(deformed);
+        cd_binding_destroy(b);
+        cd_cage_destroy(cage);
+        geom_free(&m);
+    }
+    fprintf(stderr, "    %d outputs of the register epilogues compared with the compiler-vectorised one's: %d differ\n",
+            compared, differing);
+    CHECK(compared == 12 && differing == 0);
+    cd_context_destroy(ctx);
+}
+
 static void test_batch_opencl_single(void) { batch_case(CD_BACKEND_OPENCL, CD_PRECISION_SINGLE); }
 static void test_batch_opencl_double(void) { batch_case(CD_BACKEND_OPENCL, CD_PRECISION_DOUBLE); }
 static void test_batch_reference(void) { batch_case(CD_BACKEND_REFERENCE, CD_PRECISION_DOUBLE); }
@@ -163,4 +226,5 @@ void register_batch_tests(void)
     test_register("batch/host_kernels_match_opencl", test_host_kernels_match_opencl);
     test_register("batch/host_kernels_match_opencl_large", test_host_kernels_match_opencl_large);
     test_register("batch/host_batch_variants", test_host_batch_variants);
+    test_register("batch/host_interpolation_variants", test_host_interpolation_variants);
 }

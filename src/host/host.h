@@ -36,6 +36,12 @@ int cd_host_batch(cd_host_pool *pool, const cd_binding *b, int32_t frames, const
  * NULL): the same results as the OpenCL kernel mvc_interpolate plus the
  * rest points in double.  Returns non-zero if memory ran out. */
 int cd_host_interpolate(cd_host_pool *pool, const cd_binding *b, const double *deformed, double *out_d, float *out_f);
+/* The same with the variant given (tests): 0 the baseline code; 1 the AVX2
+ * kernels with the compiler-vectorised epilogue (add_rest); 2 and 3 those
+ * kernels with the epilogue in AVX2 or AVX-512F registers (the same bits as
+ * 1).  Where this CPU lacks AVX2 it runs 0; where it lacks AVX-512F, 3 is 2. */
+int cd_host_interpolate_on(int isa, cd_host_pool *pool, const cd_binding *b, const double *deformed, double *out_d,
+                           float *out_f);
 /* Which variant cd_host_batch runs on this CPU, and on how many threads. */
 const char *cd_host_batch_path(void);
 /* The MVC bind on the host (bind_kernel.c): kernels/mvc.cl's mvc_bind for

@@ -7,9 +7,12 @@
  * What makes it fast (bench_core, same-process A/B): two tiles at once (two
  * weight streams and twelve independent FMA chains per thread: one tile's
  * six chains of 4-cycle FMAs do not keep enough loads in flight), the
- * epilogue vectorised (the xyz interleave in float, then one convert-and-add
- * pass in double), and streaming stores for outputs that do not stay in the
- * caches anyway (no read for ownership: a third less traffic for the output). */
+ * epilogue vectorised (for double output widened, interleaved and added to
+ * the rest points in registers, AVX2 or AVX-512F: 1.01-1.03x over the
+ * compiler's vectorisation through buffers, cd_host_interpolate_on 3 against
+ * 1, medians of 1000 alternating frames), and streaming stores for outputs
+ * that do not stay in the caches anyway (no read for ownership: a third
+ * less traffic for the output). */
 #include "host/host.h"
 #include <stdint.h>
 #include <stdlib.h>
@@ -106,6 +109,56 @@ ADD_REST(add_rest_avx2, __attribute__((target("avx2,fma"))))
 #pragma GCC pop_options
 #endif
 #define HAVE_AVX2_VARIANT 1
+#include <immintrin.h>
+
+/* ADD_REST and the store of a whole tile in one pass, for double output:
+ * the displacements widened, interleaved x y z in registers, the rest
+ * points added (the same operation, so the same bits) and the tile stored
+ * (streaming where stream; v must then be aligned to the vector).  The
+ * three passes through buffers on the stack had been a quarter of a
+ * 24-vertex cage's frame (dragon200k-44). */
+__attribute__((target("avx2"))) static void finish_full_avx2(const float *o, const double *r, double *v, int stream)
+{
+    for (int l = 0; l < CD_TILE; l += 4) {
+        const __m256d x = _mm256_cvtps_pd(_mm_loadu_ps(o + l)), y = _mm256_cvtps_pd(_mm_loadu_ps(o + CD_TILE + l));
+        const __m256d z = _mm256_cvtps_pd(_mm_loadu_ps(o + 2 * CD_TILE + l));
+        const __m256d xy = _mm256_unpacklo_pd(x, y);     /* x0 y0 x2 y2 */
+        const __m256d zx = _mm256_shuffle_pd(z, x, 0xA); /* z0 x1 z2 x3 */
+        const __m256d yz = _mm256_shuffle_pd(y, z, 0xF); /* y1 z1 y3 z3 */
+        const __m256d part[3] = {_mm256_permute2f128_pd(xy, zx, 0x20), _mm256_permute2f128_pd(yz, xy, 0x30),
+                                 _mm256_permute2f128_pd(zx, yz, 0x31)};
+        for (int i = 0; i < 3; i++) {
+            const __m256d sum = _mm256_add_pd(_mm256_loadu_pd(r + 3 * l + 4 * i), part[i]);
+            if (stream) _mm256_stream_pd(v + 3 * l + 4 * i, sum);
+            else _mm256_storeu_pd(v + 3 * l + 4 * i, sum);
+        }
+    }
+}
+
+__attribute__((target("avx512f"))) static void finish_full_avx512(const float *o, const double *r, double *v,
+                                                                  int stream)
+{
+    /* out0 = x0 y0 z0 x1 y1 z1 x2 y2, out1 = z2 x3 y3 z3 x4 y4 z4 x5, out2 = y5 z5 x6 y6 z6 x7 y7 z7: x and y
+     * by two-source permutes (y from 8 on), z merged into its lanes */
+    const __m512i xy_index[3] = {_mm512_setr_epi64(0, 8, 0, 1, 9, 0, 2, 10),
+                                 _mm512_setr_epi64(0, 3, 11, 0, 4, 12, 0, 5),
+                                 _mm512_setr_epi64(13, 0, 6, 14, 0, 7, 15, 0)};
+    const __m512i z_index[3] = {_mm512_setr_epi64(0, 0, 0, 0, 0, 1, 0, 0), _mm512_setr_epi64(2, 0, 0, 3, 0, 0, 4, 0),
+                                _mm512_setr_epi64(0, 5, 0, 0, 6, 0, 0, 7)};
+    const __mmask8 z_lanes[3] = {0x24, 0x49, 0x92};
+    for (int l = 0; l < CD_TILE; l += 8) {
+        const __m512d x = _mm512_cvtps_pd(_mm256_loadu_ps(o + l)),
+                      y = _mm512_cvtps_pd(_mm256_loadu_ps(o + CD_TILE + l));
+        const __m512d z = _mm512_cvtps_pd(_mm256_loadu_ps(o + 2 * CD_TILE + l));
+        for (int i = 0; i < 3; i++) {
+            const __m512d part = _mm512_mask_permutexvar_pd(_mm512_permutex2var_pd(x, xy_index[i], y), z_lanes[i],
+                                                            z_index[i], z);
+            const __m512d sum = _mm512_add_pd(_mm512_loadu_pd(r + 3 * l + 8 * i), part);
+            if (stream) _mm512_stream_pd(v + 3 * l + 8 * i, sum);
+            else _mm512_storeu_pd(v + 3 * l + 8 * i, sum);
+        }
+    }
+}
 #endif
 PAIR_KERNEL(pair_generic, )
 TILE_KERNEL(tile_generic, )
@@ -114,6 +167,7 @@ ADD_REST(add_rest_generic, )
 typedef void (*pair_fn)(const float *, const float *, const float *, int32_t, float *, float *);
 typedef void (*tile_fn)(const float *, const float *, int32_t, float *);
 typedef void (*add_rest_fn)(const float *, const double *, double *);
+typedef void (*finish_full_fn)(const float *, const double *, double *, int);
 
 typedef struct {
     const cd_binding *b;
@@ -124,7 +178,9 @@ typedef struct {
     tile_fn tile;
     int64_t tiles_per_job, jobs, next_job;
     add_rest_fn add_rest;
-    int stream; /* streaming stores (the output is 16-byte aligned and larger than the caches) */
+    int stream;                 /* streaming stores (the output is 16-byte aligned and larger than the caches) */
+    finish_full_fn finish_full; /* whole tiles of double output (NULL: add_rest and store_tile) */
+    size_t finish_align;        /* the alignment finish_full's streaming stores need */
 } interp_job;
 
 /* A whole tile's 48 values into out (double or float), streaming or not. */
@@ -152,6 +208,11 @@ static void finish_tile(const interp_job *j, int64_t t, const float *o)
 {
     const int64_t n = j->b->point_count, first = t * CD_TILE;
     const double *r = j->b->rest_points + 3 * (size_t)first;
+    if (n - first >= CD_TILE && j->finish_full && j->out_d &&
+        (!j->stream || ((uintptr_t)(j->out_d + 3 * (size_t)first) & (j->finish_align - 1)) == 0)) {
+        j->finish_full(o, r, j->out_d + 3 * (size_t)first, j->stream);
+        return;
+    }
     if (n - first >= CD_TILE) {
         double v[3 * CD_TILE];
         j->add_rest(o, r, v);
@@ -221,19 +282,30 @@ static int use_stream_stores(const cd_binding *b, const void *out, size_t out_by
 
 int cd_host_interpolate(cd_host_pool *pool, const cd_binding *b, const double *deformed, double *out_d, float *out_f)
 {
+    return cd_host_interpolate_on(3, pool, b, deformed, out_d, out_f);
+}
+
+int cd_host_interpolate_on(int isa, cd_host_pool *pool, const cd_binding *b, const double *deformed, double *out_d,
+                           float *out_f)
+{
     const int32_t m = b->cage_vertex_count;
     float *d = malloc(sizeof(float) * 3 * (size_t)(m > 0 ? m : 1));
     if (!d) return -1;
     for (int32_t i = 0; i < 3 * m; i++) d[i] = (float)(deformed[i] - b->rest_cage[i]);
-    interp_job j = {b, d, out_d, out_f, pair_generic, tile_generic, 0, 0, 0, add_rest_generic, 0};
+    interp_job j = {b, d, out_d, out_f, pair_generic, tile_generic, 0, 0, 0, add_rest_generic, 0, NULL, 1};
 #ifdef HAVE_STREAM_STORES
     const size_t out_bytes = 3 * (size_t)b->point_count * (out_d ? sizeof(double) : sizeof(float));
     j.stream = use_stream_stores(b, out_d ? (const void *)out_d : (const void *)out_f, out_bytes);
 #endif
 #ifdef HAVE_AVX2_VARIANT
     __builtin_cpu_init();
-    if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))
+    if (isa >= 1 && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) {
         j.pair = pair_avx2, j.tile = tile_avx2, j.add_rest = add_rest_avx2;
+        if (isa >= 2) j.finish_full = finish_full_avx2, j.finish_align = 32;
+        if (isa >= 3 && __builtin_cpu_supports("avx512f")) j.finish_full = finish_full_avx512, j.finish_align = 64;
+    }
+#else
+    (void)isa;
 #endif
     const size_t tile_bytes = (size_t)m * CD_TILE * sizeof(float), bytes = (size_t)b->tile_count * tile_bytes;
     j.tiles_per_job = (int64_t)(JOB_BYTES / (tile_bytes ? tile_bytes : 1));
