@@ -13,8 +13,8 @@
 
 ATTR static inline __attribute__((always_inline)) void NAME(angle)(int V, const VD *s, const VD *d, VD *out)
 {
-    VD ad[2], small[2], big[2], x[2], z[2], p[2], q[2], a[2];
-    MASK s_big[2], reduce[2];
+    VD ad[6], small[6], big[6], x[6], z[6], p[6], q[6], a[6];
+    MASK s_big[6], reduce[6];
     EACH ad[v] = ABS(d[v]);
     EACH s_big[v] = GT(s[v], ad[v]);
     EACH small[v] = BLEND(s_big[v], ad[v], s[v]);
@@ -33,6 +33,34 @@ ATTR static inline __attribute__((always_inline)) void NAME(angle)(int V, const 
     EACH out[v] = BLEND(LT(d[v], SET1(0)), ADD(SUB(SET1(2 * CD_ATAN_PIO2), a[v]), SET1(2 * CD_ATAN_MOREBITS)), a[v]);
 }
 
+/* Lanes first .. first+LANES-1 of the batch into in (lanes past count
+ * repeat the first pair): each lane's triangle fields and point loaded as
+ * rows and transposed in registers, then stored as whole vectors.
+ * (Copying them one double at a time had cost a third of the batch: and
+ * the arithmetic's vector loads then waited for those scalar stores to
+ * reach the cache, as a store is forwarded only to a load it covers.) */
+ATTR static void NAME(stage)(const cd_tri_geom *tris, const int32_t *tri, const double *x, int count, int first,
+                             pair_lanes *in)
+{
+    VD rows[LANES];
+    double *const fields = &in->p[0][0][0];
+    for (int block = 0; block * LANES < CD_TRI_GEOM_BATCH_FIELDS; block++) {
+        for (int l = 0; l < LANES; l++) {
+            const int from = first + l < count ? first + l : 0;
+            rows[l] = LD((const double *)&tris[tri[from]] + block * LANES);
+        }
+        TRANSPOSE(rows);
+        for (int f = 0; f < LANES && block * LANES + f < CD_TRI_GEOM_BATCH_FIELDS; f++)
+            ST(fields + (size_t)(block * LANES + f) * CD_PAIR_BATCH + first, rows[f]);
+    }
+    for (int l = 0; l < LANES; l++) {
+        const int from = first + l < count ? first + l : 0;
+        rows[l] = LOAD3(x + 3 * from);
+    }
+    TRANSPOSE(rows);
+    for (int j = 0; j < 3; j++) ST(&in->x[j][first], rows[j]);
+}
+
 /* Lanes first .. first+V*LANES-1 of in: w[i][l] and regular[l] (the
  * CD_PAIR_BATCH_ flags). */
 ATTR static inline __attribute__((always_inline)) void NAME(pairs_of)(int V, const pair_lanes *in, int first,
@@ -40,7 +68,7 @@ ATTR static inline __attribute__((always_inline)) void NAME(pairs_of)(int V, con
                                                                       double w[3][CD_PAIR_BATCH], int *regular)
 {
 #define IN(field) LD(&in->field[first + v * LANES])
-    VD a[2][3][3], c[2][3][3], g[2][3], det[2], height[2], dmin2[2], dmin[2], divisor[2];
+    VD a[2][3][3], c[2][3][3], g[2][3], det[2], height[2], dmin2[2], divisor[2];
     MASK ok[2];
     for (int k = 0; k < 3; k++)
         for (int j = 0; j < 3; j++) EACH a[v][k][j] = SUB(IN(p[k][j]), IN(x[j]));
@@ -50,9 +78,9 @@ ATTR static inline __attribute__((always_inline)) void NAME(pairs_of)(int V, con
     for (int k = 0; k < 3; k++)
         EACH dmin2[v] = MIN(
             dmin2[v], ADD(ADD(MUL(a[v][k][0], a[v][k][0]), MUL(a[v][k][1], a[v][k][1])), MUL(a[v][k][2], a[v][k][2])));
-    EACH dmin[v] = SQRT(dmin2[v]);
-    EACH ok[v] = MAND(MAND(GT(height[v], SET1(snap)), GE(height[v], MUL(SET1(min_elevation), dmin[v]))),
-                      LE(MUL(dmin[v], dmin[v]), MUL(SET1(CD_QUAD_FAR2), IN(max_edge2))));
+    EACH ok[v] = MAND(MAND(GT(height[v], SET1(snap)),
+                           GE(MUL(height[v], height[v]), MUL(SET1(min_elevation * min_elevation), dmin2[v]))),
+                      LE(dmin2[v], MUL(SET1(CD_QUAD_FAR2), IN(max_edge2))));
     EACH
     {
         /* cd_pair_near_plane's test, the same expression: lanes beyond it are not near */
@@ -62,25 +90,31 @@ ATTR static inline __attribute__((always_inline)) void NAME(pairs_of)(int V, con
                                              ((beyond >> l) & 1 ? 0 : CD_PAIR_BATCH_NEAR_PLANE);
     }
     EACH divisor[v] = BLEND(ok[v], det[v], SET1(1)); /* det = 0 only where the scalar code stops */
+    /* the three edges of the V vectors as 3 V chains side by side (edge
+     * k of vector v is chain 3 v + k): the scheduler then holds all of
+     * them at once, where a loop over the edges had left one edge's
+     * divisions waiting on the last */
+    VD s[6], dot[6], theta[6];
     for (int k = 0; k < 3; k++) {
         const int k1 = k == 2 ? 0 : k + 1;
-        VD e[2][3], s[2], dot[2], theta[2];
+        VD e[2][3];
         for (int j = 0; j < 3; j++) EACH e[v][j] = SUB(IN(p[k1][j]), IN(p[k][j]));
         EACH c[v][k][0] = SUB(MUL(a[v][k][1], e[v][2]), MUL(a[v][k][2], e[v][1]));
         EACH c[v][k][1] = SUB(MUL(a[v][k][2], e[v][0]), MUL(a[v][k][0], e[v][2]));
         EACH c[v][k][2] = SUB(MUL(a[v][k][0], e[v][1]), MUL(a[v][k][1], e[v][0]));
-        EACH s[v] = SQRT(
+        EACH s[3 * v + k] = SQRT(
             ADD(ADD(MUL(c[v][k][0], c[v][k][0]), MUL(c[v][k][1], c[v][k][1])), MUL(c[v][k][2], c[v][k][2])));
-        EACH dot[v] = ADD(ADD(MUL(a[v][k][0], a[v][k1][0]), MUL(a[v][k][1], a[v][k1][1])),
-                          MUL(a[v][k][2], a[v][k1][2]));
-        NAME(angle)(V, s, dot, theta);
-        EACH
-        {
-            const MASK s_pos = GT(s[v], SET1(0)), dot_pos = GT(dot[v], SET1(0));
-            g[v][k] = DIV(BLEND(s_pos, theta[v], BLEND(dot_pos, SET1(1), SET1(0))),
-                          BLEND(s_pos, s[v], BLEND(dot_pos, dot[v], SET1(1))));
-        }
+        EACH dot[3 * v + k] = ADD(ADD(MUL(a[v][k][0], a[v][k1][0]), MUL(a[v][k][1], a[v][k1][1])),
+                                  MUL(a[v][k][2], a[v][k1][2]));
     }
+    NAME(angle)(3 * V, s, dot, theta);
+    for (int k = 0; k < 3; k++) EACH
+        {
+            const int e = 3 * v + k;
+            const MASK s_pos = GT(s[e], SET1(0)), dot_pos = GT(dot[e], SET1(0));
+            g[v][k] = DIV(BLEND(s_pos, theta[e], BLEND(dot_pos, SET1(1), SET1(0))),
+                          BLEND(s_pos, s[e], BLEND(dot_pos, dot[e], SET1(1))));
+        }
     EACH
     {
         VD m[3];

@@ -19,11 +19,14 @@
 
 /* No contraction into fused multiply-adds, whatever the build's flags
  * (-std=gnu99 lets GCC fuse, clang fuses by default): the scalar and the
- * vector code must round alike (careful_pair/batch_same_bits). */
+ * vector code must round alike (careful_pair/batch_same_bits).  GCC at -O3
+ * (no change to the arithmetic): it unrolls the lanes' loops over corners,
+ * edges and coordinates and keeps their arrays in registers, where -O2 kept
+ * them on the stack (the batch 1.1x faster, hot, in one process). */
 #if defined(__clang__)
 #pragma STDC FP_CONTRACT OFF
 #elif defined(__GNUC__)
-#pragma GCC optimize("fp-contract=off")
+#pragma GCC optimize("O3", "fp-contract=off")
 #endif
 
 #define CD_ATAN_PIO2 1.57079632679489661923
@@ -62,11 +65,15 @@ int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3],
     /* cd_mvc_pair's decisions, the same expressions */
     const double det = a[0][0] * tg->normal[0] + a[0][1] * tg->normal[1] + a[0][2] * tg->normal[2];
     const double height = fabs(det) / tg->normal_length;
-    /* the nearest corner's distance, one square root (the same value: sqrt is monotonic and correctly rounded) */
+    /* the nearest corner's squared distance: the elevation test squared
+     * (height^2 and dmin^2 both of the size squared, as a's own squares; no
+     * square root: the same decisions but for rounding at their boundaries,
+     * where either side is as accurate) */
     double dmin2 = INFINITY;
     for (int k = 0; k < 3; k++) dmin2 = fmin(dmin2, a[k][0] * a[k][0] + a[k][1] * a[k][1] + a[k][2] * a[k][2]);
-    const double dmin = sqrt(dmin2);
-    if (!(height > g->snap && height >= min_elevation * dmin && dmin * dmin <= CD_QUAD_FAR2 * tg->max_edge2)) return 0;
+    const double min_elevation2 = min_elevation * min_elevation;
+    if (!(height > g->snap && height * height >= min_elevation2 * dmin2 && dmin2 <= CD_QUAD_FAR2 * tg->max_edge2))
+        return 0;
     /* formula.h in double */
     for (int k = 0; k < 3; k++) {
         const double *ak = a[k], *ek = tg->edge[k], *an = a[k == 2 ? 0 : k + 1];
@@ -92,15 +99,49 @@ int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3],
 /* ---- CD_PAIR_BATCH pairs at once (careful_lanes.h per instruction set) */
 
 /* The batch's inputs lane by lane (structure of arrays), gathered from the
- * cage geometry: the arithmetic then runs on whole vectors. */
+ * cage geometry: the arithmetic then runs on whole vectors.  The fields
+ * in cd_tri_geom's order (p, normal, normal_length, max_edge2), so that
+ * field f of the triangle is row f here, then the points' coordinates. */
 typedef struct {
     double p[3][3][CD_PAIR_BATCH], n[3][CD_PAIR_BATCH], nlen[CD_PAIR_BATCH], max_edge2[CD_PAIR_BATCH],
         x[3][CD_PAIR_BATCH];
 } pair_lanes; /* the edges p[k+1] - p[k] are worked out in the lanes (cd_tri_geom.edge, the same bits) */
+#include <stddef.h>
+_Static_assert(offsetof(cd_tri_geom, normal) == 9 * sizeof(double) &&
+                   offsetof(cd_tri_geom, normal_length) == 12 * sizeof(double) &&
+                   offsetof(cd_tri_geom, max_edge2) == 13 * sizeof(double) &&
+                   sizeof(cd_tri_geom) >= 16 * sizeof(double),
+               "cd_tri_geom: the batch's fields first, two rows of 8 doubles");
+_Static_assert(offsetof(pair_lanes, n) == 9 * CD_PAIR_BATCH * sizeof(double) &&
+                   offsetof(pair_lanes, x) == CD_TRI_GEOM_BATCH_FIELDS * CD_PAIR_BATCH * sizeof(double),
+               "pair_lanes: cd_tri_geom's fields as rows, then x");
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
 #define HAVE_LANES 1
+
+/* r[f][l] = r[l][f]: an 8 x 8 transpose of doubles in 24 shuffles */
+__attribute__((target("avx512f"))) static inline void transpose_avx512(__m512d r[8])
+{
+    const __m512i pairs_lo = _mm512_setr_epi64(0, 1, 8, 9, 4, 5, 12, 13),
+                  pairs_hi = _mm512_setr_epi64(2, 3, 10, 11, 6, 7, 14, 15);
+    const __m512i halves_lo = _mm512_setr_epi64(0, 1, 2, 3, 8, 9, 10, 11),
+                  halves_hi = _mm512_setr_epi64(4, 5, 6, 7, 12, 13, 14, 15);
+    __m512d t[8], u[8];
+    for (int i = 0; i < 4; i++) { /* t[2i]: rows 2i, 2i+1 at even fields; t[2i+1] at odd */
+        t[2 * i] = _mm512_unpacklo_pd(r[2 * i], r[2 * i + 1]);
+        t[2 * i + 1] = _mm512_unpackhi_pd(r[2 * i], r[2 * i + 1]);
+    }
+    for (int h = 0; h < 2; h++) /* u[4h + f]: rows 4h..4h+3 of fields f and f+4 (f = 0..3) */
+        for (int odd = 0; odd < 2; odd++) {
+            u[4 * h + odd] = _mm512_permutex2var_pd(t[4 * h + odd], pairs_lo, t[4 * h + 2 + odd]);
+            u[4 * h + 2 + odd] = _mm512_permutex2var_pd(t[4 * h + odd], pairs_hi, t[4 * h + 2 + odd]);
+        }
+    for (int f = 0; f < 4; f++) {
+        r[f] = _mm512_permutex2var_pd(u[f], halves_lo, u[4 + f]);
+        r[f + 4] = _mm512_permutex2var_pd(u[f], halves_hi, u[4 + f]);
+    }
+}
 
 #define LANES 8
 #define ATTR __attribute__((target("avx512f")))
@@ -124,6 +165,8 @@ typedef struct {
 #define MAND(a, b) ((__mmask8)((a) & (b)))
 #define BLEND(m, yes, no) _mm512_mask_blend_pd(m, no, yes)
 #define MASKBITS(m) ((unsigned)(m))
+#define TRANSPOSE transpose_avx512
+#define LOAD3(p) _mm512_maskz_loadu_pd(0x07, p)
 #include "mvc/careful_lanes.h"
 #undef LANES
 #undef ATTR
@@ -147,6 +190,19 @@ typedef struct {
 #undef MAND
 #undef BLEND
 #undef MASKBITS
+#undef TRANSPOSE
+#undef LOAD3
+
+/* the same for 4 x 4 in 8 */
+__attribute__((target("avx2"))) static inline void transpose_avx2(__m256d r[4])
+{
+    const __m256d t0 = _mm256_unpacklo_pd(r[0], r[1]), t1 = _mm256_unpackhi_pd(r[0], r[1]);
+    const __m256d t2 = _mm256_unpacklo_pd(r[2], r[3]), t3 = _mm256_unpackhi_pd(r[2], r[3]);
+    r[0] = _mm256_permute2f128_pd(t0, t2, 0x20);
+    r[1] = _mm256_permute2f128_pd(t1, t3, 0x20);
+    r[2] = _mm256_permute2f128_pd(t0, t2, 0x31);
+    r[3] = _mm256_permute2f128_pd(t1, t3, 0x31);
+}
 
 #define LANES 4
 #define ATTR __attribute__((target("avx2")))
@@ -170,6 +226,8 @@ typedef struct {
 #define MAND _mm256_and_pd
 #define BLEND(m, yes, no) _mm256_blendv_pd(no, yes, m)
 #define MASKBITS(m) ((unsigned)_mm256_movemask_pd(m))
+#define TRANSPOSE transpose_avx2
+#define LOAD3(p) _mm256_maskload_pd(p, _mm256_setr_epi64x(-1, -1, -1, 0))
 #include "mvc/careful_lanes.h"
 #endif
 
@@ -192,15 +250,9 @@ void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const i
     if (avx512 || avx2) {
         const int lanes = avx512 ? 8 : 4, used = (count + lanes - 1) / lanes * lanes; /* whole vectors */
         pair_lanes in;
-        for (int l = 0; l < used; l++) { /* lanes past count repeat the first pair */
-            const int from = l < count ? l : 0;
-            const cd_tri_geom *tg = &g->tris[tri[from]];
-            for (int k = 0; k < 3; k++)
-                for (int j = 0; j < 3; j++) in.p[k][j][l] = tg->p[k][j];
-            for (int j = 0; j < 3; j++) in.n[j][l] = tg->normal[j], in.x[j][l] = x[3 * from + j];
-            in.nlen[l] = tg->normal_length;
-            in.max_edge2[l] = tg->max_edge2;
-        }
+        for (int first = 0; first < used; first += lanes)
+            if (avx512) stage_avx512(g->tris, tri, x, count, first, &in);
+            else stage_avx2(g->tris, tri, x, count, first, &in);
         double out[3][CD_PAIR_BATCH];
         int lanes_regular[CD_PAIR_BATCH];
         /* two vectors at a time where there are two */

@@ -6,13 +6,16 @@
 
 /* Per-triangle data precomputed from the cage. */
 typedef struct cd_tri_geom {
-    double p[3][3];    /* corners */
-    double edge[3][3]; /* p[k+1] - p[k] */
-    double normal[3];  /* (p1 - p0) x (p2 - p0) */
+    /* the careful batch's fields first, in this order: it loads them as
+     * two rows of 8 doubles (CD_TRI_GEOM_BATCH_FIELDS) */
+    double p[3][3];   /* corners */
+    double normal[3]; /* (p1 - p0) x (p2 - p0) */
     double normal_length;
-    double max_edge2; /* longest edge, squared */
+    double max_edge2;  /* longest edge, squared */
+    double edge[3][3]; /* p[k+1] - p[k] */
     int32_t v[3];
 } cd_tri_geom;
+#define CD_TRI_GEOM_BATCH_FIELDS 14
 
 /* What a bind keeps with its geometry for the next bind with it (a
  * streamed bind's tiles): the host kernel's plan of the cage (NULL until
