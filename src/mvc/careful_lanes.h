@@ -5,10 +5,11 @@
  * careful_pair.c's scalar code (IEEE: the same bits), selects for its
  * branches. */
 
-/* V (1 or 2) independent vectors at a time, statement by statement: each
- * vector's chain of divisions and square roots is long (about 150 cycles),
- * so the core overlaps two chains where it waited on one.  V is a
- * constant where these are inlined (pairs_of). */
+/* V independent vectors at a time, statement by statement (1 or 2 pairs'
+ * vectors; angle takes their 3 V edges, up to 6): each chain of divisions
+ * and square roots is long (about 150 cycles), so the core overlaps the
+ * chains where it waited on one.  V is a constant where these are inlined
+ * (pairs_of). */
 #define EACH for (int v = 0; v < V; v++)
 
 ATTR static inline __attribute__((always_inline)) void NAME(angle)(int V, const VD *s, const VD *d, VD *out)
