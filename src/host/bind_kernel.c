@@ -253,10 +253,39 @@ typedef struct {
     float *slots[64]; /* each thread's slot rows (bind_body.h) */
 } bind_run;
 
-static void bind_tile(bind_run *r, int64_t tile, host_pairs *list, float *slots, int64_t next_tile)
+/* The tiles a thread has bound whose hard pairs wait for the careful path
+ * (their rows still in cache), so that it takes several tiles' pairs in
+ * full batches at a time. */
+#define PENDING_TILES 4
+#define PENDING_BYTES ((size_t)256 << 10) /* rows held at most */
+typedef struct {
+    int64_t tile[PENDING_TILES];
+    int count, limit;
+} pending_tiles;
+
+/* The careful path for the pending tiles' pairs (the list holds theirs
+ * alone), then their normalisation with their flags. */
+static void flush_pending(bind_run *r, host_pairs *list, pending_tiles *pending)
 {
     const cd_host_bind_job *job = r->job;
-    const size_t first_pair = list->count;
+    if (!pending->count) return;
+    const uint64_t started = host_ticks();
+    job->careful(job->careful_arg, pending->tile, pending->count, list->pairs, list->count);
+    list->careful_ticks += host_ticks() - started;
+    list->careful_pairs += (int64_t)list->count;
+    list->count = 0;
+    for (int i = 0; i < pending->count; i++) {
+        const int64_t tile = pending->tile[i];
+        cd_host_normalize_tile(r->isa, job->weights + (size_t)tile * (size_t)job->vertex_count * CD_TILE,
+                               job->vertex_count, job->flags + tile * CD_TILE, job->final_flags + tile * CD_TILE);
+    }
+    pending->count = 0;
+}
+
+static void bind_tile(bind_run *r, int64_t tile, host_pairs *list, float *slots, int64_t next_tile,
+                      pending_tiles *pending)
+{
+    const cd_host_bind_job *job = r->job;
     list->tile_hard = 0;
 #ifdef HAVE_X86_VARIANTS
     if (r->isa == CD_HOST_ISA_AVX512) bind_tile_avx512(job, tile, list, slots, next_tile);
@@ -266,18 +295,13 @@ static void bind_tile(bind_run *r, int64_t tile, host_pairs *list, float *slots,
 #endif
     int any = list->tile_hard > 0;
     for (int l = 0; l < CD_TILE && !any; l++) any = job->flags[tile * CD_TILE + l] != 0;
-    float *w = job->weights + (size_t)tile * (size_t)job->vertex_count * CD_TILE;
-    int32_t *final_flags = job->final_flags + tile * CD_TILE;
     if (!any) { /* no hard pair: normalised now, while the row is in cache */
-        cd_host_normalize_tile(r->isa, w, job->vertex_count, NULL, final_flags);
+        cd_host_normalize_tile(r->isa, job->weights + (size_t)tile * (size_t)job->vertex_count * CD_TILE,
+                               job->vertex_count, NULL, job->final_flags + tile * CD_TILE);
         return;
     }
-    const uint64_t started = host_ticks();
-    job->careful(job->careful_arg, tile, list->pairs + first_pair, list->count - first_pair);
-    list->careful_ticks += host_ticks() - started;
-    list->careful_pairs += (int64_t)(list->count - first_pair);
-    list->count = first_pair; /* done with: the list holds one tile's at a time */
-    cd_host_normalize_tile(r->isa, w, job->vertex_count, job->flags + tile * CD_TILE, final_flags);
+    pending->tile[pending->count++] = tile;
+    if (pending->count == pending->limit || list->count >= 4 * CD_PAIR_BATCH) flush_pending(r, list, pending);
 }
 
 /* One thread: runs of tiles taken from a shared counter, so a thread
@@ -291,6 +315,9 @@ static void bind_worker(void *arg, int index, int thread)
 {
     bind_run *r = arg;
     (void)index;
+    const size_t row_bytes = (size_t)r->job->vertex_count * CD_TILE * sizeof(float);
+    pending_tiles pending = {{0}, 0, PENDING_BYTES / row_bytes < 1 ? 1 : PENDING_BYTES / row_bytes};
+    if (pending.limit > PENDING_TILES) pending.limit = PENDING_TILES;
     int64_t run = __atomic_fetch_add(&r->next, r->grab, __ATOMIC_RELAXED);
     while (run < r->count) {
         const int64_t end = run + r->grab < r->count ? run + r->grab : r->count;
@@ -298,10 +325,12 @@ static void bind_worker(void *arg, int index, int thread)
         for (int64_t k = run; k < end; k++) {
             if (k + 1 == end) next_run = __atomic_fetch_add(&r->next, r->grab, __ATOMIC_RELAXED);
             const int64_t next = k + 1 < end ? k + 1 : next_run;
-            bind_tile(r, r->first + k, &r->lists[thread], r->slots[thread], next < r->count ? r->first + next : -1);
+            bind_tile(r, r->first + k, &r->lists[thread], r->slots[thread], next < r->count ? r->first + next : -1,
+                      &pending);
         }
         run = next_run;
     }
+    flush_pending(r, &r->lists[thread], &pending);
 }
 
 int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t first, int64_t count,

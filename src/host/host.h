@@ -78,11 +78,12 @@ typedef struct {
     float *weights;       /* the binding's tiled weights */
     int32_t *flags;       /* set to 1: the point's list ran out of memory, recompute it whole */
     int32_t *final_flags; /* mvc_normalize's flags of every tile, normalised in place */
-    /* The careful path for a tile's hard pairs (per point in triangle order),
-     * run by the thread that bound the tile while its row is in cache; the
-     * tile is then normalised with its flags (flags_in of
-     * cd_host_normalize_tile: 2 leaves a point alone). */
-    void (*careful)(void *arg, int64_t tile, const cd_hard_pair *pairs, size_t count);
+    /* The careful path for the hard pairs of tiles[0 .. tile_count-1] (a
+     * thread's, in increasing order; the pairs tile by tile, per point in
+     * triangle order), run by the thread that bound them while their rows
+     * are in cache; the tiles are then normalised with their flags
+     * (flags_in of cd_host_normalize_tile: 2 leaves a point alone). */
+    void (*careful)(void *arg, const int64_t *tiles, int tile_count, const cd_hard_pair *pairs, size_t count);
     void *careful_arg;
     cd_host_pool *pool; /* the context's workers (may be NULL) */
 } cd_host_bind_job;

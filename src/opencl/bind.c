@@ -278,22 +278,27 @@ static void careful_slice(void *arg, int slice, int thread)
     free(row);
 }
 
-/* The careful path for one tile's hard pairs, called by the host kernel's
- * thread that bound the tile, while its row is in cache (before it
- * normalises it); the tile's points are this thread's alone. */
-static void careful_tile(void *arg, int64_t tile, const cd_hard_pair *pairs, size_t count)
+/* The careful path for a few tiles' hard pairs, called by the host
+ * kernel's thread that bound the tiles, while their rows are in cache
+ * (before it normalises them): the pairs in full batches across the tiles,
+ * then the tiles' flagged points; the tiles' points are this thread's
+ * alone. */
+static void careful_tiles(void *arg, const int64_t *tiles, int tile_count, const cd_hard_pair *pairs, size_t count)
 {
     bind_job *j = arg;
     for (size_t first = 0; first < count; first += CD_PAIR_BATCH)
         careful_pairs(j, pairs + first, count - first < CD_PAIR_BATCH ? (int)(count - first) : CD_PAIR_BATCH);
-    const int64_t end = (tile + 1) * CD_TILE < j->b->point_count ? (tile + 1) * CD_TILE : j->b->point_count;
     double *row = NULL;
     int wanted = 0;
-    for (int64_t p = tile * CD_TILE; p < end; p++)
-        if (j->flags[p]) {
-            if (!wanted) row = cd_malloc_array((size_t)j->b->cage_vertex_count, sizeof(double)), wanted = 1;
-            careful_point(j, p, row);
-        }
+    for (int i = 0; i < tile_count; i++) {
+        const int64_t tile = tiles[i];
+        const int64_t end = (tile + 1) * CD_TILE < j->b->point_count ? (tile + 1) * CD_TILE : j->b->point_count;
+        for (int64_t p = tile * CD_TILE; p < end; p++)
+            if (j->flags[p]) {
+                if (!wanted) row = cd_malloc_array((size_t)j->b->cage_vertex_count, sizeof(double)), wanted = 1;
+                careful_point(j, p, row);
+            }
+    }
     free(row);
 }
 
@@ -341,8 +346,8 @@ done:
 static void free_host_plan(void *plan) { cd_host_bind_plan_destroy(plan); }
 
 /* The host kernel chunk by chunk (progress and cancellation on the calling
- * thread between chunks), the careful path tile by tile inside it
- * (careful_tile). */
+ * thread between chunks), the careful path a few tiles at a time inside it
+ * (careful_tiles). */
 static cd_status run_host_chunks(bind_job *j)
 {
     /* made once for the geometry (a streamed bind's 30-odd tiles of Igea
@@ -355,8 +360,8 @@ static cd_status run_host_chunks(bind_job *j)
     cd_host_bind_plan *plan = cache->host_plan;
     if (!plan) return cd_fail_alloc(j->ctx, "the host bind's plan of the cage", (size_t)j->g->triangle_count, 64);
     cd_host_bind_job hj = {
-        plan,         j->pts, j->g->vertex_count,     j->b->point_count, j->b->weights, j->flags, j->final_flags,
-        careful_tile, j,      cd_context_pool(j->ctx)};
+        plan,          j->pts, j->g->vertex_count,     j->b->point_count, j->b->weights, j->flags, j->final_flags,
+        careful_tiles, j,      cd_context_pool(j->ctx)};
     cd_host_bind_stats stats = {0, 0};
     cd_status status = CD_OK;
     for (int64_t first = 0; first < j->tiles && status == CD_OK; first += j->chunk) {
