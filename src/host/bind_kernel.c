@@ -5,8 +5,10 @@
  * Variants chosen at run time: AVX-512F (16 lanes, one tile at a time) and
  * AVX2 + FMA (8 lanes, half a tile); without them the OpenCL kernel runs.
  * Tiles are shared out over cd_host_parallel's threads; a tile's weight row
- * stays in L2 while it is accumulated, its hard pairs take the careful path
- * (job->careful) and it is normalised right away (the row still in cache). */
+ * stays in L2 while it is accumulated and is normalised right away (the row
+ * still in cache); a tile with hard pairs waits for a few more of the
+ * thread's (flush_pending) so that the careful path (job->careful) takes
+ * their pairs in full batches, then is normalised. */
 #include "host/host.h"
 #include "host/bind_plan.h"
 #include <stdlib.h>
