@@ -432,9 +432,10 @@ bench_limits_t bench_read_limits(const char *path)
 
 double bench_read_limit_at(const bench_limits_t *l, double mb)
 {
+    double best = 0;
     for (int i = 0; i < l->curve_n; i++)
-        if (l->curve_mb[i] >= mb) return l->curve_gbs[i];
-    return l->read_gbs;
+        if (l->curve_mb[i] >= mb) best = fmax(best, l->curve_gbs[i]);
+    return best > 0 ? best : l->read_gbs;
 }
 
 double bench_read_gbs(int threads, size_t bytes, int trials, double *median_out)

@@ -195,9 +195,13 @@ typedef struct {
  * "threads", "read_curve": [[MB, GB/s], ...]). */
 bench_limits_t bench_read_limits(const char *path);
 
-/* Read bandwidth measured for the smallest buffer at least `mb` large (the
- * largest buffer's when none is): the fair limit for a working set that
- * partly fits in the caches. */
+/* Read bandwidth for a working set of `mb` (that may partly fit in the
+ * caches): the best measured for the buffers at least that large (the
+ * largest buffer's when none is).  A buffer streams no faster than a
+ * smaller one, so each larger buffer's figure is one the working set can
+ * reach too; the best of them, not the next size's alone, since any one
+ * may have been measured while another tenant took bandwidth (a 676 MB
+ * frame once read 32.3 GB/s against 30.8 measured for 1 GB and 32.0 for 2 GB). */
 double bench_read_limit_at(const bench_limits_t *l, double mb);
 
 /* Best-of-trials read bandwidth (GB/s) over `bytes` with `threads` threads

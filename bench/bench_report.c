@@ -341,7 +341,8 @@ int main(int argc, char **argv)
             bind_path, 187.0 /* BENCH_BIND_FLOP_PER_PAIR, bench_common.h */);
         out("\nInterpolation GB/s count every byte a frame moves: the weights, the rest points read (3 doubles a "
             "point) "
-            "and the output written (3 doubles a point); the read bandwidth is measured for a buffer of that size.\n"
+            "and the output written (3 doubles a point); the read bandwidth is the best measured for a buffer of that "
+            "size or larger.\n"
             "Single frames are timed in the steady state of an animation, after up to 100 untimed frames (150 ms): "
             "a frame that\nfollows other work, the read probe included, runs up to 3x slower until the caches hold "
             "it again; the probe's\nfigure is likewise its best trial. The cases run with OPENBLAS_NUM_THREADS=1, "
