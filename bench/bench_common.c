@@ -500,7 +500,7 @@ double bench_limit_now(char kind, int threads, double bytes)
         close(fd[0]);
         if (kind == 'r') {
             double b = fmin(fmax(bytes, 1048576.0), 1024.0 * 1048576);
-            v = bench_read_gbs(threads, (size_t)b, 3, NULL);
+            v = bench_read_gbs(threads, (size_t)b, 5, NULL);
         } else v = bench_fma_gflops(threads, 5, NULL);
         ssize_t w = write(fd[1], &v, sizeof v);
         _exit(w == (ssize_t)sizeof v ? 0 : 1);

@@ -219,8 +219,9 @@ bench_limits_t bench_measure_limits_forked(int threads, int full);
 
 /* A limit measured right now, in a child process (its buffer does not count
  * in this process's peak memory): kind 'r' = read bandwidth (GB/s, best of
- * 3) over `bytes` (clamped to 1 MB .. 1 GB), kind 'f' = FMA peak (GFLOP/s,
- * best of 5).  0 if it could not be measured.  Callers measure before and
+ * 5: with 3 a 19 MB probe had stayed 2% below what the interpolation read
+ * just after) over `bytes` (clamped to 1 MB .. 1 GB), kind 'f' = FMA peak
+ * (GFLOP/s, best of 5).  0 if it could not be measured.  Callers measure before and
  * after a kernel and take the better: another tenant can only lower it. */
 double bench_limit_now(char kind, int threads, double bytes);
 
