@@ -406,6 +406,39 @@ static void test_host_bind_plan(void)
     free(fan);
 }
 
+/* The points packed into float tiles for the bind kernels by the vector
+ * variants (whole tiles deinterleaved in registers) and by the scalar loop:
+ * the same bits and the same largest |coordinate|, for a partial last tile,
+ * large and tiny coordinates and negative zeros, on every variant this CPU
+ * has; a NaN coordinate is left out of the largest by all of them. */
+static void test_packed_points(void)
+{
+    const int64_t n = 1000, tiles = (n + CD_TILE - 1) / CD_TILE;
+    double *p = malloc(sizeof(double) * 3 * (size_t)n);
+    unsigned s = 17;
+    for (int64_t i = 0; i < 3 * n; i++)
+        p[i] = i % 97 == 0 ? -0.0 : i % 89 == 0 ? 1e30 * geom_random(&s, -1, 1) : geom_random(&s, -3, 3);
+    const double center[3] = {0.25, -1.5, 3}, scale = 0.125;
+    int differ = 0;
+    for (int nan = 0; nan < 2; nan++) {
+        if (nan) p[3 * 517 + 1] = NAN;
+        double want_largest = 0;
+        float *want = cd_cl_pack_points_on(0, NULL, p, n, tiles, 0, center, scale, &want_largest);
+        for (int isa = 1; isa <= 2 && want; isa++) {
+            double largest = -1;
+            float *got = cd_cl_pack_points_on(isa, NULL, p, n, tiles, 0, center, scale, &largest);
+            differ += !got || memcmp(got, want, sizeof(float) * 3 * CD_TILE * (size_t)tiles) != 0 ||
+                      largest != want_largest;
+            free(got);
+        }
+        CHECK(want && isfinite(want_largest) && want_largest > 1e28 * scale);
+        free(want);
+    }
+    fprintf(stderr, "    packed points: %d variants differ from the scalar loop\n", differ);
+    CHECK(differ == 0);
+    free(p);
+}
+
 void register_host_bind_tests(void)
 {
     test_register("host_bind/icosphere_matches_opencl_and_double", test_host_bind_icosphere);
@@ -414,4 +447,5 @@ void register_host_bind_tests(void)
     test_register("host_bind/isa_none_runs_opencl", test_host_bind_none);
     test_register("host_bind/scrambled_cage_matches_opencl", test_host_bind_scrambled);
     test_register("host_bind/plan_shares_edges_within_chunks", test_host_bind_plan);
+    test_register("host_bind/packed_points_same_bits", test_packed_points);
 }

@@ -95,6 +95,11 @@ const size_t *cd_cl_group_size(const struct cd_cl_state *cl);
 struct cd_host_pool;
 void *cd_cl_pack_points(struct cd_host_pool *pool, const double *pts, int64_t n, int64_t tiles, int dbl,
                         const double center[3], double scale, double *largest);
+/* The same with whole float tiles packed by the variant given (tests): 2
+ * AVX-512F, 1 AVX2, 0 the scalar loop (one this CPU lacks: the next below;
+ * the same bits). */
+void *cd_cl_pack_points_on(int isa, struct cd_host_pool *pool, const double *pts, int64_t n, int64_t tiles, int dbl,
+                           const double center[3], double scale, double *largest);
 void *cd_cl_pack_triangles(const struct cd_cage_geometry *g, int dbl, double tau);
 /* A cl_int result under the library's cleanup convention (CD_TRY,
  * internal.h): anything but CL_SUCCESS sets status to CD_ERR_DEVICE with a
