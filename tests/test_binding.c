@@ -2,6 +2,7 @@
 #include "cagedeform.h"
 #include "geometry.h"
 #include "test.h"
+#include "bind/binding.h"
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -459,6 +460,35 @@ static void test_every_value_checked(void)
     geom_free(&cage);
 }
 
+/* The points' copy and check in its vector variants (cd_copy_points_on 1
+ * and 2) and its scalar loop: the same copy, the same largest |value| and
+ * the same verdict, for lengths around the vectors' and a NaN, an infinity
+ * or the largest value at every position. */
+static void test_point_copy_variants(void)
+{
+    enum { MAX = 3 * 14 };
+    double in[MAX], out[3][MAX];
+    unsigned s = 29;
+    int differ = 0, cases = 0;
+    for (int n = 1; 3 * n <= MAX; n++)
+        for (int at = -1; at < 3 * n; at++)
+            for (int kind = 0; kind < 3; kind++) {
+                for (int i = 0; i < 3 * n; i++) in[i] = geom_random(&s, -2, 2);
+                if (at >= 0) in[at] = kind == 0 ? NAN : kind == 1 ? -INFINITY : -7.5;
+                int ok[3];
+                double largest[3];
+                for (int isa = 0; isa < 3; isa++)
+                    ok[isa] = cd_copy_points_on(isa, NULL, out[isa], in, NULL, n, &largest[isa]);
+                for (int isa = 1; isa < 3; isa++)
+                    differ += ok[isa] != ok[0] || (ok[0] && (largest[isa] != largest[0] ||
+                                                             memcmp(out[isa], out[0], sizeof(double) * 3 * (size_t)n)));
+                cases++;
+                differ += ok[0] != !(at >= 0 && kind < 2) || (ok[0] && at >= 0 && largest[0] != 7.5);
+            }
+    fprintf(stderr, "    %d copies, %d differ from the scalar loop or the expected verdict\n", cases, differ);
+    CHECK(cases > 900 && differ == 0);
+}
+
 void register_binding_tests(void)
 {
     test_register("binding/bindfile_round_trip", test_bindfile_round_trip);
@@ -470,4 +500,5 @@ void register_binding_tests(void)
     test_register("binding/api_errors", test_api_errors);
     test_register("binding/far_points", test_far_points);
     test_register("binding/every_value_checked", test_every_value_checked);
+    test_register("binding/point_copy_variants", test_point_copy_variants);
 }

@@ -138,6 +138,7 @@ typedef struct {
     int64_t values;
     int bad;           /* set by a slice with a non-finite value */
     uint64_t max_bits; /* the largest |value|'s bits (non-negative doubles order as their bits) */
+    int isa;           /* 2 AVX-512F, 1 AVX2, 0 the scalar loop alone */
 } copy_job;
 
 /* out[i] = in[i] for i in first .. end-1 (T: double or float), the
@@ -172,16 +173,69 @@ typedef struct {
         }                                                                            \
     } while (0)
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define HAVE_COPY_VARIANTS 1
+/* COPY_VALUES(double) on whole vectors from first on (returns where the
+ * scalar loop takes over): the same copy, largest |value| (a NaN left out,
+ * as there) and non-finite test (by the exponent's bits).  (The scalar loop
+ * ran at 8 GB/s on two threads: 1.3 ms of dragon-44's 22 ms bind.) */
+__attribute__((target("avx512f"))) static int64_t copy_doubles_avx512(const double *restrict in, double *restrict out,
+                                                                      int64_t first, int64_t end, double *m, int *bad)
+{
+    const __m512i exponent = _mm512_set1_epi64(0x7ff0000000000000);
+    __m512d big = _mm512_setzero_pd();
+    __mmask8 not_finite = 0;
+    int64_t i = first;
+    for (; i + 8 <= end; i += 8) {
+        const __m512d v = _mm512_loadu_pd(in + i);
+        _mm512_storeu_pd(out + i, v);
+        big = _mm512_max_pd(_mm512_abs_pd(v), big);
+        not_finite |= _mm512_cmpeq_epi64_mask(_mm512_and_si512(_mm512_castpd_si512(v), exponent), exponent);
+    }
+    *m = _mm512_reduce_max_pd(big);
+    *bad = not_finite != 0;
+    return i;
+}
+
+__attribute__((target("avx2"))) static int64_t copy_doubles_avx2(const double *restrict in, double *restrict out,
+                                                                 int64_t first, int64_t end, double *m, int *bad)
+{
+    const __m256i exponent = _mm256_set1_epi64x(0x7ff0000000000000);
+    const __m256d sign = _mm256_set1_pd(-0.0);
+    __m256d big = _mm256_setzero_pd();
+    __m256i not_finite = _mm256_setzero_si256();
+    int64_t i = first;
+    for (; i + 4 <= end; i += 4) {
+        const __m256d v = _mm256_loadu_pd(in + i);
+        _mm256_storeu_pd(out + i, v);
+        big = _mm256_max_pd(_mm256_andnot_pd(sign, v), big);
+        not_finite = _mm256_or_si256(not_finite,
+                                     _mm256_cmpeq_epi64(_mm256_and_si256(_mm256_castpd_si256(v), exponent), exponent));
+    }
+    double lanes[4];
+    _mm256_storeu_pd(lanes, big);
+    *m = fmax(fmax(lanes[0], lanes[1]), fmax(lanes[2], lanes[3]));
+    *bad = !_mm256_testz_si256(not_finite, not_finite);
+    return i;
+}
+#endif
+
 static void copy_slice(void *arg, int slice, int thread)
 {
     copy_job *c = arg;
     (void)thread;
-    const int64_t first = (int64_t)slice * COPY_SLICE_VALUES;
+    int64_t first = (int64_t)slice * COPY_SLICE_VALUES;
     const int64_t end = first + COPY_SLICE_VALUES < c->values ? first + COPY_SLICE_VALUES : c->values;
     double *restrict out = c->out;
     const void *from = c->pd ? (const void *)c->pd : (const void *)c->pf;
     double m0 = 0, m1 = 0, m2 = 0, m3 = 0;
     int b0 = 0, b1 = 0, b2 = 0, b3 = 0;
+#ifdef HAVE_COPY_VARIANTS
+    if (c->pd && c->isa) /* whole vectors, the rest below */
+        first = c->isa == 2 ? copy_doubles_avx512(c->pd, out, first, end, &m1, &b1)
+                            : copy_doubles_avx2(c->pd, out, first, end, &m1, &b1);
+#endif
     if (c->pd) COPY_VALUES(double);
     else COPY_VALUES(float);
     m0 = m1 > m0 ? m1 : m0, m2 = m3 > m2 ? m3 : m2, m0 = m2 > m0 ? m2 : m0;
@@ -195,13 +249,25 @@ static void copy_slice(void *arg, int slice, int thread)
 #undef COPY_ONE
 #undef COPY_VALUES
 
-static int copy_points(cd_context *ctx, double *out, const double *pd, const float *pf, int64_t n, double *max_abs)
+int cd_copy_points_on(int isa, cd_host_pool *pool, double *out, const double *pd, const float *pf, int64_t n,
+                      double *max_abs)
 {
-    copy_job c = {out, pd, pf, 3 * n, 0, 0};
+    copy_job c = {out, pd, pf, 3 * n, 0, 0, 0};
+#ifdef HAVE_COPY_VARIANTS
+    __builtin_cpu_init();
+    c.isa = isa >= 2 && __builtin_cpu_supports("avx512f") ? 2 : isa >= 1 && __builtin_cpu_supports("avx2") ? 1 : 0;
+#else
+    (void)isa;
+#endif
     const int64_t slices = (c.values + COPY_SLICE_VALUES - 1) / COPY_SLICE_VALUES; /* n < 2^31: an int */
-    cd_host_parallel(cd_context_pool(ctx), (int)slices, copy_slice, &c);           /* one slice: no thread */
+    cd_host_parallel(pool, (int)slices, copy_slice, &c);                           /* one slice: no thread */
     memcpy(max_abs, &c.max_bits, sizeof *max_abs);
     return !c.bad;
+}
+
+static int copy_points(cd_context *ctx, double *out, const double *pd, const float *pf, int64_t n, double *max_abs)
+{
+    return cd_copy_points_on(2, cd_context_pool(ctx), out, pd, pf, n, max_abs);
 }
 
 static cd_status bind_common(cd_context *ctx, const cd_cage *cage, const double *pd, const float *pf, int64_t n,

@@ -30,6 +30,15 @@ struct cd_binding {
 
 enum { CD_SIDE_UNKNOWN = 0, CD_SIDE_INSIDE = 1, CD_SIDE_OUTSIDE = 2 };
 
+/* The bound points copied into out (3 n values, from pd in double or pf
+ * in float) on the pool's threads, checked on the way: 0 if some value is
+ * not finite, else 1 and *max_abs the largest |value|.  isa (tests): 2
+ * AVX-512F, 1 AVX2, 0 the scalar loop (one this CPU lacks: the next below);
+ * the binds take 2. */
+struct cd_host_pool;
+int cd_copy_points_on(int isa, struct cd_host_pool *pool, double *out, const double *pd, const float *pf, int64_t n,
+                      double *max_abs);
+
 static inline size_t cd_weight_index(int64_t point, int32_t vertex, int32_t vertex_count)
 {
     return ((size_t)(point / CD_TILE) * (size_t)vertex_count + (size_t)vertex) * CD_TILE + (size_t)(point % CD_TILE);

@@ -463,24 +463,41 @@ static cd_status finish_weights(bind_job *j)
  * on one thread with the counts, had taken 0.6-0.8 ms of a 35 ms bind. */
 #define SUMMARY_SLICE ((int64_t)1 << 16)
 
-static void summarize_slice(void *arg, int slice, int thread)
+/* One pass, branch-free, in blocks the compiler vectorises at -O3 (at -O2
+ * two scalar passes had taken 0.6 ms of dragon-44's 22 ms bind). */
+#if defined(__GNUC__) && !defined(__clang__)
+#define VECTORISED __attribute__((optimize("O3")))
+#else
+#define VECTORISED
+#endif
+VECTORISED static void summarize_slice(void *arg, int slice, int thread)
 {
     bind_job *j = arg;
     (void)thread;
     const int64_t first = (int64_t)slice * SUMMARY_SLICE, n = j->b->point_count;
     const int64_t end = first + SUMMARY_SLICE < n ? first + SUMMARY_SLICE : n;
-    const int32_t *flags = j->flags;
-    unsigned char *side = j->b->side;
-    int64_t recomputed = 0, far = 0;
-    for (int64_t p = first; p < end; p++) {
-        recomputed += flags[p] == 2 || flags[p] == 4;
-        far += flags[p] == 4;
-    }
-    for (int64_t p = first; side && p < end; p++)
-        side[p] = flags[p] == 0 ? CD_SIDE_INSIDE : flags[p] == CD_FLAG_SIDE_OUTSIDE ? CD_SIDE_OUTSIDE : CD_SIDE_UNKNOWN;
-    if (recomputed) __atomic_add_fetch(&j->b->timings.recomputed_points, recomputed, __ATOMIC_RELAXED);
-    if (far) __atomic_add_fetch(&j->far_outside_count, far, __ATOMIC_RELAXED);
+    const int32_t *restrict flags = j->flags;
+    unsigned char *restrict side = j->b->side;
+    int32_t recomputed = 0, far = 0; /* a slice's counts fit */
+    if (side)
+        for (int64_t p = first; p < end; p++) {
+            const int32_t f = flags[p];
+            recomputed += (f == 2) | (f == 4);
+            far += f == 4;
+            side[p] = (unsigned char)(f == 0                      ? CD_SIDE_INSIDE
+                                      : f == CD_FLAG_SIDE_OUTSIDE ? CD_SIDE_OUTSIDE
+                                                                  : CD_SIDE_UNKNOWN);
+        }
+    else
+        for (int64_t p = first; p < end; p++) {
+            const int32_t f = flags[p];
+            recomputed += (f == 2) | (f == 4);
+            far += f == 4;
+        }
+    if (recomputed) __atomic_add_fetch(&j->b->timings.recomputed_points, (int64_t)recomputed, __ATOMIC_RELAXED);
+    if (far) __atomic_add_fetch(&j->far_outside_count, (int64_t)far, __ATOMIC_RELAXED);
 }
+#undef VECTORISED
 
 static void summarize_points(bind_job *j)
 {
