@@ -15,6 +15,7 @@
  * formula's own error where the careful path keeps it (1e-12). */
 #include "mvc/mvc.h"
 #include <math.h>
+#include <stddef.h>
 #include <stdint.h>
 
 /* No contraction into fused multiply-adds, whatever the build's flags
@@ -62,7 +63,7 @@ int cd_mvc_pair_regular(const cd_cage_geometry *g, int32_t t, const double x[3],
     double a[3][3], c[3][3], gk[3];
     for (int k = 0; k < 3; k++)
         for (int j = 0; j < 3; j++) a[k][j] = tg->p[k][j] - x[j];
-    /* cd_mvc_pair's decisions, the same expressions */
+    /* cd_mvc_pair's decisions (its height, its bounds) */
     const double det = a[0][0] * tg->normal[0] + a[0][1] * tg->normal[1] + a[0][2] * tg->normal[2];
     const double height = fabs(det) / tg->normal_length;
     /* the nearest corner's squared distance: the elevation test squared
@@ -106,7 +107,6 @@ typedef struct {
     double p[3][3][CD_PAIR_BATCH], n[3][CD_PAIR_BATCH], nlen[CD_PAIR_BATCH], max_edge2[CD_PAIR_BATCH],
         x[3][CD_PAIR_BATCH];
 } pair_lanes; /* the edges p[k+1] - p[k] are worked out in the lanes (cd_tri_geom.edge, the same bits) */
-#include <stddef.h>
 _Static_assert(offsetof(cd_tri_geom, normal) == 9 * sizeof(double) &&
                    offsetof(cd_tri_geom, normal_length) == 12 * sizeof(double) &&
                    offsetof(cd_tri_geom, max_edge2) == 13 * sizeof(double) &&
