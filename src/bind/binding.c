@@ -253,12 +253,7 @@ int cd_copy_points_on(int isa, cd_host_pool *pool, double *out, const double *pd
                       double *max_abs)
 {
     copy_job c = {out, pd, pf, 3 * n, 0, 0, 0};
-#ifdef HAVE_COPY_VARIANTS
-    __builtin_cpu_init();
-    c.isa = isa >= 2 && __builtin_cpu_supports("avx512f") ? 2 : isa >= 1 && __builtin_cpu_supports("avx2") ? 1 : 0;
-#else
-    (void)isa;
-#endif
+    c.isa = cd_host_vector_isa(isa);
     const int64_t slices = (c.values + COPY_SLICE_VALUES - 1) / COPY_SLICE_VALUES; /* n < 2^31: an int */
     cd_host_parallel(pool, (int)slices, copy_slice, &c);                           /* one slice: no thread */
     memcpy(max_abs, &c.max_bits, sizeof *max_abs);

@@ -7,6 +7,20 @@
 #include "host/pool.h"
 #include "opencl/runtime.h"
 
+/* The vector variant asked for (2 AVX-512F, 1 AVX2, 0 none), or the next
+ * below it that this CPU has: for the loops that take a variant (tests
+ * force the lower ones). */
+static inline int cd_host_vector_isa(int asked)
+{
+#if defined(__x86_64__) && defined(__GNUC__)
+    __builtin_cpu_init();
+    return asked >= 2 && __builtin_cpu_supports("avx512f") ? 2 : asked >= 1 && __builtin_cpu_supports("avx2") ? 1 : 0;
+#else
+    (void)asked;
+    return 0;
+#endif
+}
+
 /* Threads the host kernels use: POCL_MAX_PTHREAD_COUNT when set (the same
  * count as the OpenCL CPU device), else the cores the process may run on
  * (its CPU affinity); 1 .. 64.  The

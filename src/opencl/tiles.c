@@ -137,7 +137,7 @@ static void pack_slice(void *arg, int slice, int thread)
 void *cd_cl_pack_points(cd_host_pool *pool, const double *pts, int64_t n, int64_t tiles, int dbl,
                         const double center[3], double scale, double *largest)
 {
-    return cd_cl_pack_points_on(3, pool, pts, n, tiles, dbl, center, scale, largest);
+    return cd_cl_pack_points_on(2, pool, pts, n, tiles, dbl, center, scale, largest);
 }
 
 void *cd_cl_pack_points_on(int isa, cd_host_pool *pool, const double *pts, int64_t n, int64_t tiles, int dbl,
@@ -147,12 +147,7 @@ void *cd_cl_pack_points_on(int isa, cd_host_pool *pool, const double *pts, int64
     pack_job p = {pts, n,      tiles, PACK_SLICE_TILES,
                   dbl, center, scale, cd_malloc_large(count, dbl ? sizeof(double) : sizeof(float)),
                   {0}, 0};
-#ifdef HAVE_PACK_VARIANTS
-    __builtin_cpu_init();
-    p.isa = isa >= 2 && __builtin_cpu_supports("avx512f") ? 2 : isa >= 1 && __builtin_cpu_supports("avx2") ? 1 : 0;
-#else
-    (void)isa;
-#endif
+    p.isa = cd_host_vector_isa(isa);
     if (!p.buf) return NULL;
     if (tiles / p.slice_tiles > 65536) p.slice_tiles = tiles / 65536 + 1; /* an int count of slices */
     cd_host_parallel(pool, (int)((tiles + p.slice_tiles - 1) / p.slice_tiles), pack_slice, &p); /* one: no thread */
