@@ -3,7 +3,7 @@
  *   VF, VM (float vector, lane mask), LANES, NAME(x) (the variant's names),
  *   B(p) (broadcast *p), C(k) (constant), LOAD, STORE, ADD, SUB, MUL,
  *   FMADD(a,b,c) = a*b+c, FMSUB(a,b,c) = a*b-c, FNMADD(a,b,c) = c-a*b, MIN, MAX, ABS,
- *   DIV, SQRT, RSQRT (an approximation of at least 11 bits), LT, GT, EQ, NLT_INF (not
+ *   DIV, SQRT, RSQRT (an approximation of RSQRT_BITS >= 11 bits), LT, GT, EQ, NLT_INF (not
  *   below +inf: NaN or inf), MOR, BLEND(m, f, t) (t where m), BITS(m) (lane l -> bit l),
  *   XOR (bitwise), ANDNOT_MASK(a, b) (lanes of b not in a).
  * It is kernels/mvc.cl's mvc_bind, pair for pair: the same formula (mean
@@ -106,11 +106,20 @@ ATTR static inline unsigned NAME(edge_geometry)(const cd_host_edge *E, float *re
     return tiny;
 }
 
-/* 1/sqrt(x) for normal x: the approximation and one Newton step (~2 ulp). */
+/* 1/sqrt(x) for normal x: the approximation y refined with r = 1 - x y^2.
+ * A Newton step, y (1 + r/2), leaves 3r^2/8: 1e-8 after rsqrt14's 14 bits,
+ * but up to 2e-7 (2-3 ulp) after rsqrtps' 12, which on AMD Zen 3's table put
+ * the weights at a face's plane at 1.0e-5 (the tests' tolerance); there the
+ * second-order step y (1 + r/2 + 3r^2/8) (~1 ulp, one more FMA). */
 ATTR static inline VF NAME(rsqrt_refined)(VF x)
 {
     const VF y = RSQRT(x);
+#if RSQRT_BITS >= 14
     return MUL(MUL(C(0.5f), y), FNMADD(MUL(x, y), y, C(3.0f)));
+#else
+    const VF r = FNMADD(MUL(x, y), y, C(1.0f));
+    return FMADD(MUL(y, r), FMADD(C(0.375f), r, C(0.5f)), y);
+#endif
 }
 
 /* Step 2 of theta / |c| for theta = atan2(|c|, d), reduced to atan(lo /

@@ -116,6 +116,7 @@ static inline __attribute__((always_inline)) void normalize_flags(unsigned lost,
 #define DIV _mm256_div_ps
 #define SQRT _mm256_sqrt_ps
 #define RSQRT _mm256_rsqrt_ps
+#define RSQRT_BITS 12
 #define FMADD _mm256_fmadd_ps
 #define FMSUB _mm256_fmsub_ps
 #define FNMADD _mm256_fnmadd_ps
@@ -137,8 +138,8 @@ static inline __attribute__((always_inline)) void normalize_flags(unsigned lost,
 #pragma GCC pop_options
 #endif
 
-/* ---- AVX-512F: 16 lanes (one tile), __mmask16 masks.  Not run on the
- * development machine (no AVX-512): compiled and selectable. */
+/* ---- AVX-512F: 16 lanes (one tile), __mmask16 masks.  Chosen where the
+ * CPU has it (the Intel Xeon machines); compiled everywhere. */
 #ifndef __clang__
 #pragma GCC push_options
 #pragma GCC target("avx512f,prfchw")
@@ -159,6 +160,7 @@ static inline __attribute__((always_inline)) void normalize_flags(unsigned lost,
 #define DIV _mm512_div_ps
 #define SQRT _mm512_sqrt_ps
 #define RSQRT _mm512_rsqrt14_ps
+#define RSQRT_BITS 14
 #define FMADD _mm512_fmadd_ps
 #define FMSUB _mm512_fmsub_ps
 #define FNMADD _mm512_fnmadd_ps

@@ -14,6 +14,7 @@
 #undef DIV
 #undef SQRT
 #undef RSQRT
+#undef RSQRT_BITS
 #undef FMADD
 #undef FMSUB
 #undef FNMADD
