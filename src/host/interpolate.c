@@ -6,7 +6,8 @@
  *
  * What makes it fast (bench_core, same-process A/B): two tiles at once (two
  * weight streams and twelve independent FMA chains per thread: one tile's
- * six chains of 4-cycle FMAs do not keep enough loads in flight), the
+ * six chains of 4-cycle FMAs do not keep enough loads in flight), each
+ * weight vector loaded once (IN_REGISTER_AVX), the
  * epilogue vectorised (for double output widened, interleaved and added to
  * the rest points in registers, AVX2 or AVX-512F: 1.01-1.03x over the
  * compiler's vectorisation through buffers, cd_host_interpolate_on 3 against
@@ -40,24 +41,46 @@
 
 typedef float v8f __attribute__((vector_size(32), aligned(32)));
 
+/* Keeps a just-loaded weight vector in a register.  With only 16 vector
+ * registers (AVX2) the compiler otherwise folds each weight load into the
+ * three FMAs that use it: three loads of every weight vector (15 loads for
+ * 12 FMAs a cage vertex instead of 7), which on AMD Zen 3 made the load
+ * ports, not the FMAs, the bound: the kernel alone over 1-10 MB of weights
+ * 1.16-1.30x faster this way, whole frames 1.00-1.02x (their epilogue's
+ * rest points and output cost as much as the weights there). */
+#define IN_REGISTER_AVX(v) __asm__("" : "+x"(v)) /* in a target("avx2") function only */
+#define IN_REGISTER_ANY(v) (void)(v)
+
+/* One weight vector at p (held by keep) times the vertex's displacement
+ * (bx, by, bz) into the accumulators X, Y, Z. */
+#define WEIGHT_FMA(keep, p, X, Y, Z) \
+    do {                             \
+        v8f a_;                      \
+        memcpy(&a_, p, 32);          \
+        keep(a_);                    \
+        X += a_ * bx;                \
+        Y += a_ * by;                \
+        Z += a_ * bz;                \
+    } while (0)
+
 /* o = W_tile d and o2 = W_tile2 d for the 16 points of two tiles (dx[16]
- * dy[16] dz[16] each), the two tiles' FMAs interleaved. */
-#define PAIR_KERNEL(name, attr)                                                                                  \
+ * dy[16] dz[16] each): 12 accumulators, the vertex's 3 broadcasts and one
+ * weight vector at a time, the 16 registers of AVX2. */
+#define PAIR_KERNEL(name, attr, keep)                                                                            \
     attr static void name(const float *restrict w, const float *restrict w2, const float *restrict d, int32_t m, \
                           float *restrict o, float *restrict o2)                                                 \
     {                                                                                                            \
         v8f x0 = {0}, x1 = {0}, y0 = {0}, y1 = {0}, z0 = {0}, z1 = {0};                                          \
         v8f X0 = {0}, X1 = {0}, Y0 = {0}, Y1 = {0}, Z0 = {0}, Z1 = {0};                                          \
         for (int32_t v = 0; v < m; v++) {                                                                        \
-            v8f a0, a1, b0, b1;                                                                                  \
-            memcpy(&a0, w + 16 * (size_t)v, 32);                                                                 \
-            memcpy(&a1, w + 16 * (size_t)v + 8, 32);                                                             \
-            memcpy(&b0, w2 + 16 * (size_t)v, 32);                                                                \
-            memcpy(&b1, w2 + 16 * (size_t)v + 8, 32);                                                            \
             const float *dv = d + 3 * (size_t)v;                                                                 \
-            x0 += a0 * dv[0], x1 += a1 * dv[0], X0 += b0 * dv[0], X1 += b1 * dv[0];                              \
-            y0 += a0 * dv[1], y1 += a1 * dv[1], Y0 += b0 * dv[1], Y1 += b1 * dv[1];                              \
-            z0 += a0 * dv[2], z1 += a1 * dv[2], Z0 += b0 * dv[2], Z1 += b1 * dv[2];                              \
+            const v8f bx = {dv[0], dv[0], dv[0], dv[0], dv[0], dv[0], dv[0], dv[0]};                             \
+            const v8f by = {dv[1], dv[1], dv[1], dv[1], dv[1], dv[1], dv[1], dv[1]};                             \
+            const v8f bz = {dv[2], dv[2], dv[2], dv[2], dv[2], dv[2], dv[2], dv[2]};                             \
+            WEIGHT_FMA(keep, w + 16 * (size_t)v, x0, y0, z0);                                                    \
+            WEIGHT_FMA(keep, w + 16 * (size_t)v + 8, x1, y1, z1);                                                \
+            WEIGHT_FMA(keep, w2 + 16 * (size_t)v, X0, Y0, Z0);                                                   \
+            WEIGHT_FMA(keep, w2 + 16 * (size_t)v + 8, X1, Y1, Z1);                                               \
         }                                                                                                        \
         memcpy(o, &x0, 32), memcpy(o + 8, &x1, 32), memcpy(o + 16, &y0, 32);                                     \
         memcpy(o + 24, &y1, 32), memcpy(o + 32, &z0, 32), memcpy(o + 40, &z1, 32);                               \
@@ -66,18 +89,17 @@ typedef float v8f __attribute__((vector_size(32), aligned(32)));
     }
 
 /* o = W_tile d for the 16 points of one tile. */
-#define TILE_KERNEL(name, attr)                                                                           \
+#define TILE_KERNEL(name, attr, keep)                                                                     \
     attr static void name(const float *restrict w, const float *restrict d, int32_t m, float *restrict o) \
     {                                                                                                     \
         v8f x0 = {0}, x1 = {0}, y0 = {0}, y1 = {0}, z0 = {0}, z1 = {0};                                   \
         for (int32_t v = 0; v < m; v++) {                                                                 \
-            v8f a0, a1;                                                                                   \
-            memcpy(&a0, w + 16 * (size_t)v, 32);                                                          \
-            memcpy(&a1, w + 16 * (size_t)v + 8, 32);                                                      \
             const float *dv = d + 3 * (size_t)v;                                                          \
-            x0 += a0 * dv[0], x1 += a1 * dv[0];                                                           \
-            y0 += a0 * dv[1], y1 += a1 * dv[1];                                                           \
-            z0 += a0 * dv[2], z1 += a1 * dv[2];                                                           \
+            const v8f bx = {dv[0], dv[0], dv[0], dv[0], dv[0], dv[0], dv[0], dv[0]};                      \
+            const v8f by = {dv[1], dv[1], dv[1], dv[1], dv[1], dv[1], dv[1], dv[1]};                      \
+            const v8f bz = {dv[2], dv[2], dv[2], dv[2], dv[2], dv[2], dv[2], dv[2]};                      \
+            WEIGHT_FMA(keep, w + 16 * (size_t)v, x0, y0, z0);                                             \
+            WEIGHT_FMA(keep, w + 16 * (size_t)v + 8, x1, y1, z1);                                         \
         }                                                                                                 \
         memcpy(o, &x0, 32), memcpy(o + 8, &x1, 32), memcpy(o + 16, &y0, 32);                              \
         memcpy(o + 24, &y1, 32), memcpy(o + 32, &z0, 32), memcpy(o + 40, &z1, 32);                        \
@@ -102,8 +124,8 @@ typedef float v8f __attribute__((vector_size(32), aligned(32)));
 #pragma GCC push_options
 #pragma GCC optimize("O3", "fp-contract=fast")
 #endif
-PAIR_KERNEL(pair_avx2, __attribute__((target("avx2,fma"))))
-TILE_KERNEL(tile_avx2, __attribute__((target("avx2,fma"))))
+PAIR_KERNEL(pair_avx2, __attribute__((target("avx2,fma"))), IN_REGISTER_AVX)
+TILE_KERNEL(tile_avx2, __attribute__((target("avx2,fma"))), IN_REGISTER_AVX)
 ADD_REST(add_rest_avx2, __attribute__((target("avx2,fma"))))
 #ifndef __clang__
 #pragma GCC pop_options
@@ -160,8 +182,8 @@ __attribute__((target("avx512f"))) static void finish_full_avx512(const float *o
     }
 }
 #endif
-PAIR_KERNEL(pair_generic, )
-TILE_KERNEL(tile_generic, )
+PAIR_KERNEL(pair_generic, , IN_REGISTER_ANY)
+TILE_KERNEL(tile_generic, , IN_REGISTER_ANY)
 ADD_REST(add_rest_generic, )
 
 typedef void (*pair_fn)(const float *, const float *, const float *, int32_t, float *, float *);
