@@ -133,6 +133,23 @@ ADD_REST(add_rest_avx2, __attribute__((target("avx2,fma"))))
 #define HAVE_AVX2_VARIANT 1
 #include <immintrin.h>
 
+/* Four points' x y z (float, CD_TILE apart) widened, interleaved and added
+ * to their rest points: whole statements, no array of the three results
+ * and the store chosen outside the loop (through a stack array with the
+ * streaming test per store, GCC's code took 24 ns a tile from L1 against
+ * 6-11 ns). */
+#define FINISH_FOUR_AVX2(store)                                                                                     \
+    for (int l = 0; l < CD_TILE; l += 4) {                                                                          \
+        const __m256d x = _mm256_cvtps_pd(_mm_loadu_ps(o + l)), y = _mm256_cvtps_pd(_mm_loadu_ps(o + CD_TILE + l)); \
+        const __m256d z = _mm256_cvtps_pd(_mm_loadu_ps(o + 2 * CD_TILE + l));                                       \
+        const __m256d xy = _mm256_unpacklo_pd(x, y);     /* x0 y0 x2 y2 */                                          \
+        const __m256d zx = _mm256_shuffle_pd(z, x, 0xA); /* z0 x1 z2 x3 */                                          \
+        const __m256d yz = _mm256_shuffle_pd(y, z, 0xF); /* y1 z1 y3 z3 */                                          \
+        store(v + 3 * l, _mm256_add_pd(_mm256_loadu_pd(r + 3 * l), _mm256_permute2f128_pd(xy, zx, 0x20)));          \
+        store(v + 3 * l + 4, _mm256_add_pd(_mm256_loadu_pd(r + 3 * l + 4), _mm256_permute2f128_pd(yz, xy, 0x30)));  \
+        store(v + 3 * l + 8, _mm256_add_pd(_mm256_loadu_pd(r + 3 * l + 8), _mm256_permute2f128_pd(zx, yz, 0x31)));  \
+    }
+
 /* ADD_REST and the store of a whole tile in one pass, for double output:
  * the displacements widened, interleaved x y z in registers, the rest
  * points added (the same operation, so the same bits) and the tile stored
@@ -141,45 +158,38 @@ ADD_REST(add_rest_avx2, __attribute__((target("avx2,fma"))))
  * 24-vertex cage's frame (dragon200k-44). */
 __attribute__((target("avx2"))) static void finish_full_avx2(const float *o, const double *r, double *v, int stream)
 {
-    for (int l = 0; l < CD_TILE; l += 4) {
-        const __m256d x = _mm256_cvtps_pd(_mm_loadu_ps(o + l)), y = _mm256_cvtps_pd(_mm_loadu_ps(o + CD_TILE + l));
-        const __m256d z = _mm256_cvtps_pd(_mm_loadu_ps(o + 2 * CD_TILE + l));
-        const __m256d xy = _mm256_unpacklo_pd(x, y);     /* x0 y0 x2 y2 */
-        const __m256d zx = _mm256_shuffle_pd(z, x, 0xA); /* z0 x1 z2 x3 */
-        const __m256d yz = _mm256_shuffle_pd(y, z, 0xF); /* y1 z1 y3 z3 */
-        const __m256d part[3] = {_mm256_permute2f128_pd(xy, zx, 0x20), _mm256_permute2f128_pd(yz, xy, 0x30),
-                                 _mm256_permute2f128_pd(zx, yz, 0x31)};
-        for (int i = 0; i < 3; i++) {
-            const __m256d sum = _mm256_add_pd(_mm256_loadu_pd(r + 3 * l + 4 * i), part[i]);
-            if (stream) _mm256_stream_pd(v + 3 * l + 4 * i, sum);
-            else _mm256_storeu_pd(v + 3 * l + 4 * i, sum);
-        }
-    }
+    if (stream) FINISH_FOUR_AVX2(_mm256_stream_pd)
+    else FINISH_FOUR_AVX2(_mm256_storeu_pd)
 }
+
+/* out0 = x0 y0 z0 x1 y1 z1 x2 y2, out1 = z2 x3 y3 z3 x4 y4 z4 x5, out2 = y5
+ * z5 x6 y6 z6 x7 y7 z7: x and y by two-source permutes (y from 8 on), z
+ * merged into its lanes.  Whole statements with constant indices and
+ * masks, the store chosen outside the loop: from arrays and a loop, GCC
+ * copied the six index vectors to the stack on every call. */
+#define XY_INDEX_0 _mm512_setr_epi64(0, 8, 0, 1, 9, 0, 2, 10)
+#define XY_INDEX_1 _mm512_setr_epi64(0, 3, 11, 0, 4, 12, 0, 5)
+#define XY_INDEX_2 _mm512_setr_epi64(13, 0, 6, 14, 0, 7, 15, 0)
+#define Z_INDEX_0 _mm512_setr_epi64(0, 0, 0, 0, 0, 1, 0, 0)
+#define Z_INDEX_1 _mm512_setr_epi64(2, 0, 0, 3, 0, 0, 4, 0)
+#define Z_INDEX_2 _mm512_setr_epi64(0, 5, 0, 0, 6, 0, 0, 7)
+#define PART_AVX512(i, lanes) \
+    _mm512_mask_permutexvar_pd(_mm512_permutex2var_pd(x, XY_INDEX_##i, y), lanes, Z_INDEX_##i, z)
+#define FINISH_EIGHT_AVX512(store)                                                                   \
+    for (int l = 0; l < CD_TILE; l += 8) {                                                           \
+        const __m512d x = _mm512_cvtps_pd(_mm256_loadu_ps(o + l));                                   \
+        const __m512d y = _mm512_cvtps_pd(_mm256_loadu_ps(o + CD_TILE + l));                         \
+        const __m512d z = _mm512_cvtps_pd(_mm256_loadu_ps(o + 2 * CD_TILE + l));                     \
+        store(v + 3 * l, _mm512_add_pd(_mm512_loadu_pd(r + 3 * l), PART_AVX512(0, 0x24)));           \
+        store(v + 3 * l + 8, _mm512_add_pd(_mm512_loadu_pd(r + 3 * l + 8), PART_AVX512(1, 0x49)));   \
+        store(v + 3 * l + 16, _mm512_add_pd(_mm512_loadu_pd(r + 3 * l + 16), PART_AVX512(2, 0x92))); \
+    }
 
 __attribute__((target("avx512f"))) static void finish_full_avx512(const float *o, const double *r, double *v,
                                                                   int stream)
 {
-    /* out0 = x0 y0 z0 x1 y1 z1 x2 y2, out1 = z2 x3 y3 z3 x4 y4 z4 x5, out2 = y5 z5 x6 y6 z6 x7 y7 z7: x and y
-     * by two-source permutes (y from 8 on), z merged into its lanes */
-    const __m512i xy_index[3] = {_mm512_setr_epi64(0, 8, 0, 1, 9, 0, 2, 10),
-                                 _mm512_setr_epi64(0, 3, 11, 0, 4, 12, 0, 5),
-                                 _mm512_setr_epi64(13, 0, 6, 14, 0, 7, 15, 0)};
-    const __m512i z_index[3] = {_mm512_setr_epi64(0, 0, 0, 0, 0, 1, 0, 0), _mm512_setr_epi64(2, 0, 0, 3, 0, 0, 4, 0),
-                                _mm512_setr_epi64(0, 5, 0, 0, 6, 0, 0, 7)};
-    const __mmask8 z_lanes[3] = {0x24, 0x49, 0x92};
-    for (int l = 0; l < CD_TILE; l += 8) {
-        const __m512d x = _mm512_cvtps_pd(_mm256_loadu_ps(o + l)),
-                      y = _mm512_cvtps_pd(_mm256_loadu_ps(o + CD_TILE + l));
-        const __m512d z = _mm512_cvtps_pd(_mm256_loadu_ps(o + 2 * CD_TILE + l));
-        for (int i = 0; i < 3; i++) {
-            const __m512d part = _mm512_mask_permutexvar_pd(_mm512_permutex2var_pd(x, xy_index[i], y), z_lanes[i],
-                                                            z_index[i], z);
-            const __m512d sum = _mm512_add_pd(_mm512_loadu_pd(r + 3 * l + 8 * i), part);
-            if (stream) _mm512_stream_pd(v + 3 * l + 8 * i, sum);
-            else _mm512_storeu_pd(v + 3 * l + 8 * i, sum);
-        }
-    }
+    if (stream) FINISH_EIGHT_AVX512(_mm512_stream_pd)
+    else FINISH_EIGHT_AVX512(_mm512_storeu_pd)
 }
 #endif
 PAIR_KERNEL(pair_generic, , IN_REGISTER_ANY)
