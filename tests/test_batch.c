@@ -160,7 +160,8 @@ static void test_host_batch_variants(void)
  * give the same bits as the compiler-vectorised one (1), into double and
  * float output, for a threaded frame with an odd and a partial tile and for
  * one past the streaming threshold, each into output aligned to 64 bytes
- * and to 16 only (where the streaming stores fall back). */
+ * and to 16 only (where the streaming stores fall back), float output also
+ * to 16 and to 4 only. */
 static void test_host_interpolation_variants(void)
 {
     cd_context *ctx = opencl_context(1);
@@ -183,7 +184,7 @@ static void test_host_interpolation_variants(void)
         CHECK(cd_bind(ctx, cage, p, n, &b) == CD_OK);
         const size_t len = 3 * (size_t)n;
         char *block = NULL;
-        CHECK(posix_memalign((void **)&block, 64, 4 * (len * sizeof(double) + 64)) == 0);
+        CHECK(posix_memalign((void **)&block, 64, 4 * (len * sizeof(double) + 64) + 64) == 0);
         double *want = (double *)block, *got[2] = {(double *)(block + len * sizeof(double) + 64),
                                                    (double *)(block + 2 * (len * sizeof(double) + 64) + 16)};
         float *want_f = (float *)(block + 3 * (len * sizeof(double) + 64)), *got_f = want_f + len;
@@ -196,10 +197,12 @@ static void test_host_interpolation_variants(void)
                 differing += memcmp(got[a], want, len * sizeof(double)) != 0;
                 compared++;
             }
-            memset(got_f, 0, len * sizeof(float));
-            CHECK(cd_host_interpolate_on(isa, cd_context_pool(ctx), b, deformed, NULL, got_f) == 0);
-            differing += memcmp(got_f, want_f, len * sizeof(float)) != 0;
-            compared++;
+            for (int a = 0; a < 2; a++) { /* aligned to 16 bytes, to 4 */
+                memset(got_f + a, 0, len * sizeof(float));
+                CHECK(cd_host_interpolate_on(isa, cd_context_pool(ctx), b, deformed, NULL, got_f + a) == 0);
+                differing += memcmp(got_f + a, want_f, len * sizeof(float)) != 0;
+                compared++;
+            }
         }
         free(block);
         free(p);
@@ -210,7 +213,7 @@ static void test_host_interpolation_variants(void)
     }
     fprintf(stderr, "    %d outputs of the register epilogues compared with the compiler-vectorised one's: %d differ\n",
             compared, differing);
-    CHECK(compared == 12 && differing == 0);
+    CHECK(compared == 16 && differing == 0);
     cd_context_destroy(ctx);
 }
 

@@ -7,13 +7,13 @@
  * What makes it fast (bench_core, same-process A/B): two tiles at once (two
  * weight streams and twelve independent FMA chains per thread: one tile's
  * six chains of 4-cycle FMAs do not keep enough loads in flight), each
- * weight vector loaded once (IN_REGISTER_AVX), the
- * epilogue vectorised (for double output widened, interleaved and added to
- * the rest points in registers, AVX2 or AVX-512F: 1.01-1.03x over the
- * compiler's vectorisation through buffers, cd_host_interpolate_on 3 against
- * 1, medians of 1000 alternating frames), and streaming stores for outputs
- * that do not stay in the caches anyway (no read for ownership: a third
- * less traffic for the output). */
+ * weight vector loaded once (IN_REGISTER_AVX), the epilogue in registers
+ * (widened, interleaved and added to the rest points, AVX2 or AVX-512F, for
+ * double and float output: on AMD Zen 3 1.09-1.36x over the first version of
+ * it, which went through the stack, and 1.15-1.18x over the compiler's
+ * vectorisation through buffers for float output), and streaming stores
+ * for outputs that do not stay in the caches anyway (no read for
+ * ownership: a third less traffic for the output). */
 #include "host/host.h"
 #include <stdint.h>
 #include <stdlib.h>
@@ -138,17 +138,23 @@ ADD_REST(add_rest_avx2, __attribute__((target("avx2,fma"))))
  * and the store chosen outside the loop (through a stack array with the
  * streaming test per store, GCC's code took 24 ns a tile from L1 against
  * 6-11 ns). */
-#define FINISH_FOUR_AVX2(store)                                                                                     \
-    for (int l = 0; l < CD_TILE; l += 4) {                                                                          \
-        const __m256d x = _mm256_cvtps_pd(_mm_loadu_ps(o + l)), y = _mm256_cvtps_pd(_mm_loadu_ps(o + CD_TILE + l)); \
-        const __m256d z = _mm256_cvtps_pd(_mm_loadu_ps(o + 2 * CD_TILE + l));                                       \
-        const __m256d xy = _mm256_unpacklo_pd(x, y);     /* x0 y0 x2 y2 */                                          \
-        const __m256d zx = _mm256_shuffle_pd(z, x, 0xA); /* z0 x1 z2 x3 */                                          \
-        const __m256d yz = _mm256_shuffle_pd(y, z, 0xF); /* y1 z1 y3 z3 */                                          \
-        store(v + 3 * l, _mm256_add_pd(_mm256_loadu_pd(r + 3 * l), _mm256_permute2f128_pd(xy, zx, 0x20)));          \
-        store(v + 3 * l + 4, _mm256_add_pd(_mm256_loadu_pd(r + 3 * l + 4), _mm256_permute2f128_pd(yz, xy, 0x30)));  \
-        store(v + 3 * l + 8, _mm256_add_pd(_mm256_loadu_pd(r + 3 * l + 8), _mm256_permute2f128_pd(zx, yz, 0x31)));  \
+#define FINISH_FOUR_AVX2(store)                                                                                \
+    for (int l = 0; l < CD_TILE; l += 4) {                                                                     \
+        const __m256d x = _mm256_cvtps_pd(_mm_loadu_ps(o + l));                                                \
+        const __m256d y = _mm256_cvtps_pd(_mm_loadu_ps(o + CD_TILE + l));                                      \
+        const __m256d z = _mm256_cvtps_pd(_mm_loadu_ps(o + 2 * CD_TILE + l));                                  \
+        const __m256d xy = _mm256_unpacklo_pd(x, y);     /* x0 y0 x2 y2 */                                     \
+        const __m256d zx = _mm256_shuffle_pd(z, x, 0xA); /* z0 x1 z2 x3 */                                     \
+        const __m256d yz = _mm256_shuffle_pd(y, z, 0xF); /* y1 z1 y3 z3 */                                     \
+        store(3 * l, _mm256_add_pd(_mm256_loadu_pd(r + 3 * l), _mm256_permute2f128_pd(xy, zx, 0x20)));         \
+        store(3 * l + 4, _mm256_add_pd(_mm256_loadu_pd(r + 3 * l + 4), _mm256_permute2f128_pd(yz, xy, 0x30))); \
+        store(3 * l + 8, _mm256_add_pd(_mm256_loadu_pd(r + 3 * l + 8), _mm256_permute2f128_pd(zx, yz, 0x31))); \
     }
+/* the stores: 4 doubles at v + i, or 4 floats (rounded as (float)) at f + i */
+#define STORE_D(i, sum) _mm256_storeu_pd(v + (i), sum)
+#define STREAM_D(i, sum) _mm256_stream_pd(v + (i), sum)
+#define STORE_F(i, sum) _mm_storeu_ps(f + (i), _mm256_cvtpd_ps(sum))
+#define STREAM_F(i, sum) _mm_stream_ps(f + (i), _mm256_cvtpd_ps(sum))
 
 /* ADD_REST and the store of a whole tile in one pass, for double output:
  * the displacements widened, interleaved x y z in registers, the rest
@@ -158,8 +164,16 @@ ADD_REST(add_rest_avx2, __attribute__((target("avx2,fma"))))
  * 24-vertex cage's frame (dragon200k-44). */
 __attribute__((target("avx2"))) static void finish_full_avx2(const float *o, const double *r, double *v, int stream)
 {
-    if (stream) FINISH_FOUR_AVX2(_mm256_stream_pd)
-    else FINISH_FOUR_AVX2(_mm256_storeu_pd)
+    if (stream) FINISH_FOUR_AVX2(STREAM_D)
+    else FINISH_FOUR_AVX2(STORE_D)
+}
+
+/* The same for float output: the sum in double rounded to float, as
+ * add_rest and store_tile round it (f aligned to 16 bytes where stream). */
+__attribute__((target("avx2"))) static void finish_float_avx2(const float *o, const double *r, float *f, int stream)
+{
+    if (stream) FINISH_FOUR_AVX2(STREAM_F)
+    else FINISH_FOUR_AVX2(STORE_F)
 }
 
 /* out0 = x0 y0 z0 x1 y1 z1 x2 y2, out1 = z2 x3 y3 z3 x4 y4 z4 x5, out2 = y5
@@ -200,6 +214,7 @@ typedef void (*pair_fn)(const float *, const float *, const float *, int32_t, fl
 typedef void (*tile_fn)(const float *, const float *, int32_t, float *);
 typedef void (*add_rest_fn)(const float *, const double *, double *);
 typedef void (*finish_full_fn)(const float *, const double *, double *, int);
+typedef void (*finish_float_fn)(const float *, const double *, float *, int);
 
 typedef struct {
     const cd_binding *b;
@@ -210,9 +225,11 @@ typedef struct {
     tile_fn tile;
     int64_t tiles_per_job, jobs, next_job;
     add_rest_fn add_rest;
-    int stream;                 /* streaming stores (the output is 16-byte aligned and larger than the caches) */
-    finish_full_fn finish_full; /* whole tiles of double output (NULL: add_rest and store_tile) */
-    size_t finish_align;        /* the alignment finish_full's streaming stores need */
+    int stream;                   /* streaming stores (the output is 16-byte aligned and larger than the caches) */
+    finish_full_fn finish_full;   /* whole tiles of double output (NULL: add_rest and store_tile) */
+    size_t finish_align;          /* the alignment finish_full's streaming stores need */
+    finish_float_fn finish_float; /* whole tiles of float output (NULL: add_rest and store_tile); its
+                                     streaming stores need 16 bytes */
 } interp_job;
 
 /* A whole tile's 48 values into out (double or float), streaming or not. */
@@ -243,6 +260,11 @@ static void finish_tile(const interp_job *j, int64_t t, const float *o)
     if (n - first >= CD_TILE && j->finish_full && j->out_d &&
         (!j->stream || ((uintptr_t)(j->out_d + 3 * (size_t)first) & (j->finish_align - 1)) == 0)) {
         j->finish_full(o, r, j->out_d + 3 * (size_t)first, j->stream);
+        return;
+    }
+    if (n - first >= CD_TILE && j->finish_float && j->out_f &&
+        (!j->stream || ((uintptr_t)(j->out_f + 3 * (size_t)first) & 15) == 0)) {
+        j->finish_float(o, r, j->out_f + 3 * (size_t)first, j->stream);
         return;
     }
     if (n - first >= CD_TILE) {
@@ -324,7 +346,7 @@ int cd_host_interpolate_on(int isa, cd_host_pool *pool, const cd_binding *b, con
     float *d = malloc(sizeof(float) * 3 * (size_t)(m > 0 ? m : 1));
     if (!d) return -1;
     for (int32_t i = 0; i < 3 * m; i++) d[i] = (float)(deformed[i] - b->rest_cage[i]);
-    interp_job j = {b, d, out_d, out_f, pair_generic, tile_generic, 0, 0, 0, add_rest_generic, 0, NULL, 1};
+    interp_job j = {b, d, out_d, out_f, pair_generic, tile_generic, 0, 0, 0, add_rest_generic, 0, NULL, 1, NULL};
 #ifdef HAVE_STREAM_STORES
     const size_t out_bytes = 3 * (size_t)b->point_count * (out_d ? sizeof(double) : sizeof(float));
     j.stream = use_stream_stores(b, out_d ? (const void *)out_d : (const void *)out_f, out_bytes);
@@ -333,7 +355,7 @@ int cd_host_interpolate_on(int isa, cd_host_pool *pool, const cd_binding *b, con
     __builtin_cpu_init();
     if (isa >= 1 && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) {
         j.pair = pair_avx2, j.tile = tile_avx2, j.add_rest = add_rest_avx2;
-        if (isa >= 2) j.finish_full = finish_full_avx2, j.finish_align = 32;
+        if (isa >= 2) j.finish_full = finish_full_avx2, j.finish_align = 32, j.finish_float = finish_float_avx2;
         if (isa >= 3 && __builtin_cpu_supports("avx512f")) j.finish_full = finish_full_avx512, j.finish_align = 64;
     }
 #else
