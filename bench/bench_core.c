@@ -288,14 +288,17 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     cpu_seconds cpu_before_bind = {0, 0}, cpu_after_bind = {0, 0}; /* summed over the binds alone */
     double step_kernel[128], step_careful[128], step_rest[128];    /* each bind's steps (cd_binding_timings) */
     int64_t careful_pairs = 0;
+    double paired[128]; /* each bind's GFLOP/s over an FMA probe run just before it */
     for (int r = 0; r < bind_reps; r++) {
         cd_binding_destroy(b);
         b = NULL;
+        const double probe = bench_fma_gflops(threads, 1, NULL);
         const cpu_seconds cpu0 = cpu_now();
         double t0 = bench_now();
         if (cd_bind(ocl, cage, c.points, n, &b) != CD_OK) bench_die(ocl, "cd_bind");
         t[r] = bench_now() - t0;
         const cpu_seconds cpu1 = cpu_now();
+        paired[r] = (double)n * T * BENCH_BIND_FLOP_PER_PAIR / t[r] / 1e9 / probe;
         cd_bind_timings tm;
         memset(&tm, 0, sizeof tm);
         tm.struct_size = sizeof tm;
@@ -338,6 +341,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     const autovec_result av = measure_autovec(&c, b, threads, R.bind, full ? 1e8 : 3e7);
     const double fma_bind_limit = fmax(fmax(fma_bind, fma_bind_after), lim.fma_gflops);
     const double bind_gflops = pairs / bind.median * BENCH_BIND_FLOP_PER_PAIR / 1e9;
+    const double paired_fraction = bench_stats(paired, bind_reps).median;
     printf("   bind: %.1f M pairs/s (%.1f-%.1f), %.3f s, %.0f GFLOP/s = %s of the FMA peak (measured around it or at "
            "the start); reference %.2f M pairs/s (%lld "
            "points): %.1fx; max |dw| %.2g; sample outside the cage: %lld of %lld\n",
@@ -345,6 +349,9 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
            bench_pct(bind_gflops, fma_bind_limit), ref_mps, (long long)nref, pairs / bind.median / 1e6 / ref_mps, dw,
            (long long)outside, (long long)nref);
     printf("   bind path: %s; FMA peak measured around it %.0f GFLOP/s\n", bind_path, fma_bind_limit);
+    printf("   bind against an FMA probe run just before each bind (one trial, the same threads; median of the "
+           "binds' ratios): %s\n",
+           bench_pct(paired_fraction, 1));
     const bind_split ft = split_bind(cpu_before_bind, cpu_after_bind, bind.median, pairs);
     printf("   the binds' CPU time: %.0f%% system time (page faults: the kernel zeroing fresh memory, mostly the first "
            "bind's %.0f MB of weights; the later binds reuse them); the "
@@ -501,6 +508,8 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
                 pairs / bind.median / 1e6, pairs / bind.max / 1e6, pairs / bind.min / 1e6, ref_mps,
                 pairs / bind.median / 1e6 / ref_mps, dw, bind_gflops);
         bench_json_fraction(js, "fraction_of_fma_peak", bind_gflops, fma_bind_limit);
+        fprintf(js, ", ");
+        bench_json_fraction(js, "fraction_of_fma_peak_paired", paired_fraction, 1);
         fprintf(js, ", \"fma_peak_gflops\": %.3f, ", fma_bind_limit);
         fprintf(js, "\"system_time_share\": %.3f, \"first_bind_mpairs_s\": %.2f, ", ft.system_share,
                 pairs / first_bind_s / 1e6);

@@ -299,7 +299,8 @@ int main(int argc, char **argv)
         cJSON *c0 = cJSON_GetArrayItem(cases, 0);
         out("### Cases (%s threads)\n\n", bench_grouped(bench_json_num(c0, "threads")));
         out("| case | points used / model vertices | cage triangles (vertices) | bind M pairs/s | bind, of the FMA "
-            "peak (measured around it) | the bind's steps, ms: MVC pass (of the FMA peak) / careful path (its share of "
+            "peak (measured around it; against a probe just before each bind) | the bind's steps, ms: MVC pass (of the "
+            "FMA peak) / careful path (its share of "
             "the pairs) / the rest | the binds' system time (page faults, mostly of the first one's fresh "
             "weights), share of their CPU time; the user time, of the FMA peak | the first bind (fresh weights) M "
             "pairs/s | gcc-vectorised C M pairs/s (ours / it) | scalar reference "
@@ -307,7 +308,8 @@ int main(int argc, char **argv)
             "|\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
         for (int i = 0; i < nc; i++) {
             cJSON *c = cJSON_GetArrayItem(cases, i);
-            out("| %s%s | %s / %s | %s (%s) | %s (%s-%s) | %s | %s (%s) / %s (%s%%) / %s | %s; %s | %s | %s (%sx) | %s "
+            out("| %s%s | %s / %s | %s (%s) | %s (%s-%s) | %s; %s | %s (%s) / %s (%s%%) / %s | %s; %s | %s | %s (%sx) "
+                "| %s "
                 "(%sx) | %s "
                 "| %s | %s |\n",
                 bench_json_text(c, "case"), cJSON_IsTrue(cJSON_GetObjectItem(c, "real_data")) ? "" : " (generated)",
@@ -315,8 +317,8 @@ int main(int argc, char **argv)
                 bench_grouped(bench_json_num(c, "cage_triangles")), bench_grouped(bench_json_num(c, "cage_vertices")),
                 sig(bench_json_num(c, "bind.mpairs_s.median")), sig(bench_json_num(c, "bind.mpairs_s.min")),
                 sig(bench_json_num(c, "bind.mpairs_s.max")), pct(c, "bind.fraction_of_fma_peak"),
-                sig(bench_json_num(c, "bind.steps_ms.mvc_pass")), pct(c, "bind.mvc_pass_fraction_of_fma_peak"),
-                sig(bench_json_num(c, "bind.steps_ms.careful")),
+                pct(c, "bind.fraction_of_fma_peak_paired"), sig(bench_json_num(c, "bind.steps_ms.mvc_pass")),
+                pct(c, "bind.mvc_pass_fraction_of_fma_peak"), sig(bench_json_num(c, "bind.steps_ms.careful")),
                 sig(100.0 * bench_json_num(c, "bind.careful_pairs") /
                     (bench_json_num(c, "points") * bench_json_num(c, "cage_triangles"))),
                 sig(bench_json_num(c, "bind.steps_ms.rest")), pct(c, "bind.system_time_share"),
