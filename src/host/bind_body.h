@@ -332,14 +332,19 @@ ATTR static void NAME(normalize_row)(float *restrict w, int32_t m, const int32_t
 {
     float scale[CD_TILE] __attribute__((aligned(64)));
     unsigned lost = 0, sure = 0, positive = 0;
-    for (int h = 0; h < CD_TILE; h += LANES) {
-        VF s = C(0.0f), a = C(0.0f);
-        for (int32_t v = 0; v < m; v++) {
-            const VF x = LOAD(w + (size_t)v * CD_TILE + h);
-            s = ADD(s, x);
-            a = ADD(a, ABS(x));
+    /* the tile's vectors side by side: their sums are independent chains
+     * (one at a time, each waited for its additions' latency) */
+    VF sum[CD_TILE / LANES], abs_sum[CD_TILE / LANES];
+    for (int k = 0; k < CD_TILE / LANES; k++) sum[k] = abs_sum[k] = C(0.0f);
+    for (int32_t v = 0; v < m; v++)
+        for (int k = 0; k < CD_TILE / LANES; k++) {
+            const VF x = LOAD(w + (size_t)v * CD_TILE + k * LANES);
+            sum[k] = ADD(sum[k], x);
+            abs_sum[k] = ADD(abs_sum[k], ABS(x));
         }
-        const VF as = ABS(s), as8 = MUL(C(8.0f), as);
+    for (int k = 0; k < CD_TILE / LANES; k++) {
+        const int h = k * LANES;
+        const VF s = sum[k], a = abs_sum[k], as = ABS(s), as8 = MUL(C(8.0f), as);
         lost |= BITS(GT(a, MUL(C(16.0f), as))) << h;
         sure |= (BITS(MOR(GT(as8, a), EQ(as8, a))) & BITS(GT(a, C(0.0f)))) << h;
         positive |= BITS(GT(s, C(0.0f))) << h;
