@@ -221,12 +221,16 @@ static void careful_pair(bind_job *j, const hard_pair *h, const double *regular_
  * takes it (the same sums as one at a time). */
 static void careful_pairs(bind_job *j, const hard_pair *pairs, int n)
 {
-    int32_t tri[CD_PAIR_BATCH] = {0}; /* all set below; zeroed for the compiler, which cannot tell */
+    int32_t tri[CD_PAIR_BATCH];
     int regular[CD_PAIR_BATCH];
-    double x[3 * CD_PAIR_BATCH] = {0}, w[3 * CD_PAIR_BATCH];
-    for (int l = 0; l < n; l++) {
-        tri[l] = pairs[l].tri;
-        memcpy(x + 3 * l, j->b->rest_points + 3 * (size_t)pairs[l].point, 3 * sizeof(double));
+    double x[3 * CD_PAIR_BATCH], w[3 * CD_PAIR_BATCH];
+    /* every lane set, those past n to pair 0 (the batch leaves them out):
+     * the compiler then sees the arrays initialised without zeroing them
+     * first, which had been an eighth of this function's time */
+    for (int l = 0; l < CD_PAIR_BATCH; l++) {
+        const hard_pair *h = &pairs[l < n ? l : 0];
+        tri[l] = h->tri;
+        memcpy(x + 3 * l, j->b->rest_points + 3 * (size_t)h->point, 3 * sizeof(double));
     }
     cd_mvc_pair_batch(j->g, n, tri, x, j->dbl ? CD_QUAD_ELEVATION : CD_CAREFUL_ELEVATION_SINGLE, w, regular);
     for (int l = 0; l < n; l++)
