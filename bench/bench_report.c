@@ -331,7 +331,8 @@ int main(int argc, char **argv)
         const char *bind_path = bench_json_text(cJSON_GetObjectItemCaseSensitive(c0, "bind"), "path");
         out("\nBind path: %s. Bind FLOP rate: %.0f FLOP per pair counted from kernels/mvc.cl (an FMA counts 2; the "
             "OpenCL kernel has 7 divisions and 3 square roots per pair, the host kernel one division a\ntriangle "
-            "and one reciprocal square root an edge, refined by a Newton step), the same count for either path: the "
+            "and one reciprocal square root an edge, refined by a Newton or second-order step), the same count for "
+            "either path: the "
             "formula's work per\npair, not what runs. The host kernel computes each vertex's a = p - x once and each "
             "edge's angle once for the two\ntriangles that share it (1.5-1.9 edge records per triangle instead of 3), "
             "so it executes about 120-135 FLOP per pair.\n"
