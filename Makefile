@@ -93,7 +93,8 @@ $(BUILD)/test_runner: $(TEST_OBJ) $(CLI_LIB_OBJ) $(BUILD)/libcagedeform-internal
 $(BUILD)/short_cage: tests/programs/short_cage.c $(BUILD)/libcagedeform.a
 	$(CC) $(CPPFLAGS) $(CFLAGS) $(LDFLAGS) -o $@ $< $(BUILD)/libcagedeform.a $(LIBS)
 # benchmarks: native code for the machine-limit loops (bench/limits.h) and the
-# gcc-vectorised C peer (bench/autovec_mvc.h: a sqrtf that may set errno is not vectorised)
+# gcc-vectorised C peer (bench/autovec_mvc.h: a sqrtf that may set errno is not vectorised;
+# the header adds -fno-trapping-math for its loop)
 $(BUILD)/bench_%: bench/bench_%.c $(BUILD)/libcagedeform-internal.a $(wildcard bench/*.h) bench/bench_common.c \
     tests/geometry.c
 	$(CC) $(CPPFLAGS) $(CFLAGS) -O3 -march=native -ffp-contract=fast -fno-math-errno -o $@ $< bench/bench_common.c \

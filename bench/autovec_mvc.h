@@ -4,9 +4,12 @@
  * coordinates, every branch a select, the kernel's atan2 polynomial inline
  * (a libm call stops the vectoriser), compiled like the benchmarks with
  * -O3 -march=native -fno-math-errno (a sqrtf that may set errno is not
- * vectorised either); no careful path and no normalisation (the sums are
- * normalised for the check).  On the threads of the run, points split in
- * equal ranges. */
+ * vectorised either) and, for its three functions, -fno-trapping-math:
+ * without AVX-512's masks GCC keeps the selects after comparisons that may
+ * trap as branches and vectorised nothing (AVX2: "control flow in loop",
+ * 48-60 M pairs/s on 2 cores, the loop scalar); no careful path and no
+ * normalisation (the sums are normalised for the check).  On the threads
+ * of the run, points split in equal ranges. */
 #ifndef BENCH_AUTOVEC_MVC_H
 #define BENCH_AUTOVEC_MVC_H
 #include <math.h>
@@ -28,6 +31,11 @@ typedef struct {
     float *w; /* cage vertices x points (vertex-major: the point loop writes in order) */
     int64_t stride;
 } autovec_job;
+
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC push_options
+#pragma GCC optimize("no-trapping-math")
+#endif
 
 /* atan2(s, d) for s >= 0: kernels/mvc.cl's angle(). */
 static inline float autovec_angle(float s, float d)
@@ -82,6 +90,10 @@ static void autovec_points(const autovec_tri *t, const float *restrict x, const 
         w2[i] += (mx * c0x + my * c0y + mz * c0z) * inv;
     }
 }
+
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC pop_options
+#endif
 
 static void *autovec_thread(void *arg)
 {
