@@ -288,6 +288,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     cpu_seconds cpu_before_bind = {0, 0}, cpu_after_bind = {0, 0}; /* summed over the binds alone */
     double step_kernel[128], step_careful[128], step_rest[128];    /* each bind's steps (cd_binding_timings) */
     int64_t careful_pairs = 0;
+    const double pairs = (double)n * T;
     double paired[128]; /* each bind's GFLOP/s over an FMA probe run just before it */
     for (int r = 0; r < bind_reps; r++) {
         cd_binding_destroy(b);
@@ -298,7 +299,7 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
         if (cd_bind(ocl, cage, c.points, n, &b) != CD_OK) bench_die(ocl, "cd_bind");
         t[r] = bench_now() - t0;
         const cpu_seconds cpu1 = cpu_now();
-        paired[r] = (double)n * T * BENCH_BIND_FLOP_PER_PAIR / t[r] / 1e9 / probe;
+        paired[r] = pairs * BENCH_BIND_FLOP_PER_PAIR / t[r] / 1e9 / probe;
         cd_bind_timings tm;
         memset(&tm, 0, sizeof tm);
         tm.struct_size = sizeof tm;
@@ -321,7 +322,6 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
     bstats bind = bench_stats(t, bind_reps);
     const bind_steps steps = split_steps(step_kernel, step_careful, step_rest, bind_reps, careful_pairs);
     const double fma_bind_after = bench_limit_now('f', threads, 0);
-    const double pairs = (double)n * T;
     int64_t nref = (int64_t)(R.ref_pairs / T);
     if (nref > 2000) nref = 2000;
     if (nref < 16) nref = 16;
