@@ -133,15 +133,9 @@ void bench_fit_cage(test_mesh *cage, const char *spec, const double lo[3], const
         c[j] = 0.5 * (lo[j] + hi[j]);
         h[j] = fmax(0.5 * (hi[j] - lo[j]), 1e-9);
     }
-    int a = 0;
-    for (int j = 1; j < 3; j++)
-        if (h[j] > h[a]) a = j;
-    int b = (a + 1) % 3, d = (a + 2) % 3;
-    double s[3];
     if (!strcmp(spec, "cube")) {
-        for (int j = 0; j < 3; j++) s[j] = 1.05 * h[j];
         for (int32_t i = 0; i < cage->nv; i++)
-            for (int j = 0; j < 3; j++) cage->v[3 * i + j] = c[j] + s[j] * cage->v[3 * i + j];
+            for (int j = 0; j < 3; j++) cage->v[3 * i + j] = c[j] + 1.05 * h[j] * cage->v[3 * i + j];
         return;
     }
     if (!strncmp(spec, "ico", 3)) {
@@ -151,7 +145,21 @@ void bench_fit_cage(test_mesh *cage, const char *spec, const double lo[3], const
             for (int j = 0; j < 3; j++) cage->v[3 * i + j] = c[j] + r * cage->v[3 * i + j];
         return;
     }
-    double k = 1.05 * sqrt(2.0) / cos(M_PI / 11);
+    (void)bench_fit_prism(cage, 11, lo, hi);
+}
+
+int bench_fit_prism(test_mesh *cage, int sides, const double lo[3], const double hi[3])
+{
+    double c[3], h[3], s[3];
+    for (int j = 0; j < 3; j++) {
+        c[j] = 0.5 * (lo[j] + hi[j]);
+        h[j] = fmax(0.5 * (hi[j] - lo[j]), 1e-9);
+    }
+    int a = 0;
+    for (int j = 1; j < 3; j++)
+        if (h[j] > h[a]) a = j;
+    const int b = (a + 1) % 3, d = (a + 2) % 3;
+    const double k = 1.05 * sqrt(2.0) / cos(M_PI / sides);
     s[b] = k * h[b];
     s[d] = k * h[d];
     s[a] = 1.05 * h[a];
@@ -161,6 +169,7 @@ void bench_fit_cage(test_mesh *cage, const char *spec, const double lo[3], const
         cage->v[3 * i + d] = c[d] + s[d] * y;
         cage->v[3 * i + a] = c[a] + s[a] * z;
     }
+    return a;
 }
 
 double *bench_points_in(const char *spec, int64_t n, unsigned seed)
@@ -219,7 +228,8 @@ const bench_case_def bench_cases[] = {
      2, 1, 437645, "prism4",
      "the 44-triangle prism subdivided 4 times; vertex subsample (weights of all 437,645 vertices: 9.9 GB)"},
     {"dragon200k-44", "dragon res2 (202,520 triangles), 44-triangle cage", "models/stanford_dragon_vrip_res2.obj",
-     "prism0", NULL, 1, 1, 1, 100250, "prism0", "the paper's ~200k-triangle model in a 44-triangle cage"},
+     "prism0", NULL, 1, 1, 1, 100250, "prism0",
+     "a ~200k-triangle model in a 44-triangle cage (the paper's dragon at its size: bench_paper)"},
     {"igea-44", "Igea, 44-triangle cage", "models/igea.obj", "prism0", NULL, 1, 1, 1, 134345, "prism0",
      "generated enclosing 11-sided prism"},
     {"igea-11264", "Igea, 11,264-triangle cage", "models/igea.obj", "prism4", NULL, 8, 2, 0, 134345, "prism4",

@@ -107,6 +107,11 @@ test_mesh bench_unit_cage(const char *spec);
  * sphere.  Returns the time taken in ms. */
 void bench_fit_cage(test_mesh *cage, const char *spec, const double lo[3], const double hi[3]);
 
+/* The same for a unit prism of `sides` sides (geom_prism_cage, radius 1, half
+ * height 1, maybe subdivided): inscribed radius cos(pi / sides).  Returns
+ * the prism's axis (0, 1, 2: the box's longest side). */
+int bench_fit_prism(test_mesh *cage, int sides, const double lo[3], const double hi[3]);
+
 /* n points uniformly inside the unit cage `spec` (prism, cube or icosphere:
  * a squashed ball), deterministic. */
 double *bench_points_in(const char *spec, int64_t n, unsigned seed);
@@ -250,11 +255,6 @@ void bench_device(cd_context *ocl, char *dev, size_t size);
 
 /* ------------------------------------------------------------------ */
 /* Reading results (bench_report, bench_headline)                      */
-
-/* Yoo, "Shape Deformation of Triangular Net" (2007), as the project was told
- * (the paper's Table 1 itself was not available). */
-#define PAPER_SOLVE_S 12.5 /* per frame, 11,264-triangle cage */
-#define PAPER_DEFORM_S 2.0 /* per frame, ~200k-triangle model in a 44-triangle cage */
 
 struct cJSON;
 /* The JSON file at path (cJSON_Delete it), or NULL with a message on stderr. */

@@ -138,24 +138,23 @@ static void peer_rows(buffer *b, const cJSON *peers)
     if (!isnan(us)) put(b, "| one `cd_evaluate` call, tiny binding (its fixed cost) | %.2g us | | |\n", us);
 }
 
-/* The paper's Table 1: the cage solve and a whole deformation per frame. */
-static void paper_rows(buffer *b, const cJSON *cases)
+/* The paper's Table 1 at its sizes (bench_paper): cage and model deformation per frame. */
+static void paper_rows(buffer *b, const cJSON *table1)
 {
-    const cJSON *c = find_case(cases, "dragon-11264");
-    double solve = bench_json_num(c, "solver.solve_ms.median"), factor = bench_json_num(c, "solver.factor_ms.median");
-    if (c && !isnan(solve))
+    const cJSON *r;
+    cJSON_ArrayForEach(r, cJSON_GetObjectItemCaseSensitive(table1, "rows"))
+    {
+        const double solve = bench_json_num(r, "solve_ms.median"), frame = bench_json_num(r, "frame_ms.median");
+        const double pc = bench_json_num(r, "paper.cage_s_per_frame"),
+                     pm = bench_json_num(r, "paper.model_s_per_frame");
+        if (isnan(solve) || isnan(frame)) continue;
         put(b,
-            "| cage solve per frame, %s-triangle cage | %.3g ms (factored once: %.3g ms) | the paper, Pentium IV "
-            "3 GHz: %.3g s | %.0fx |\n",
-            bench_grouped(bench_json_num(c, "cage_triangles")), solve, factor, PAPER_SOLVE_S,
-            PAPER_SOLVE_S * 1e3 / solve);
-    c = find_case(cases, "dragon200k-44");
-    double frame = bench_json_num(c, "end_to_end.frame_ms.median");
-    if (c && !isnan(frame))
-        put(b,
-            "| deform a %.0fk-triangle model in a 44-triangle cage, per frame (solve + interpolation) | %.3g ms | "
-            "the paper: %.3g s | %.0fx |\n",
-            bench_json_num(c, "model_triangles") / 1e3, frame, PAPER_DEFORM_S, PAPER_DEFORM_S * 1e3 / frame);
+            "| the paper's %s, its size (%s points), %s-triangle cage: cage + model deformation per frame | %.3g + "
+            "%.3g ms | the paper, Pentium IV 3 GHz: %.3g + %.3g s | %.0fx |\n",
+            bench_json_text(r, "model"), bench_grouped(bench_json_num(r, "points")),
+            bench_grouped(bench_json_num(r, "cage_triangles")), solve, frame, pc, pm,
+            (pc + pm) * 1e3 / (solve + frame));
+    }
 }
 
 /* Beyond memory (bench_scale.sh full): the whole dragon in the 11,264-triangle cage. */
@@ -281,7 +280,7 @@ int main(int argc, char **argv)
     bind_rows(&table, cases);
     frame_rows(&table, cases);
     peer_rows(&table, cJSON_GetObjectItemCaseSensitive(results, "peers"));
-    paper_rows(&table, cases);
+    paper_rows(&table, cJSON_GetObjectItemCaseSensitive(results, "table1"));
     if (scale) scale_rows(&table, scale);
     int rc = write_readme(argv[2], readme, &table);
     if (!rc) printf("bench_headline: wrote the speed table of %s\n", argv[2]);

@@ -167,7 +167,8 @@ int main(int argc, char **argv)
     qsort(names, (size_t)count, sizeof *names, cmp_name);
 
     cJSON *all = cJSON_CreateObject(), *limits = cJSON_CreateArray(), *cases = cJSON_CreateArray(),
-          *threads = cJSON_CreateArray(), *peers = cJSON_CreateArray(), *run = NULL, *size = NULL, *limits_end = NULL;
+          *threads = cJSON_CreateArray(), *peers = cJSON_CreateArray(), *run = NULL, *size = NULL, *limits_end = NULL,
+          *table1 = NULL;
     int wrong = 0, bad_files = 0;
     for (int i = 0; i < count; i++) {
         snprintf(path, sizeof path, "%s/raw/%s", dir, names[i].name);
@@ -186,6 +187,7 @@ int main(int argc, char **argv)
         else if (!strncmp(n, "threads-", 8)) cJSON_AddItemToArray(threads, j);
         else if (!strncmp(n, "peers-", 6)) cJSON_AddItemToArray(peers, j);
         else if (!strcmp(n, "size.json")) size = j;
+        else if (!strcmp(n, "paper.json")) table1 = j;
         else cJSON_Delete(j);
     }
     free(names);
@@ -208,15 +210,13 @@ int main(int argc, char **argv)
     cJSON_AddItemToObject(all, "threads", threads);
     cJSON_AddItemToObject(all, "peers", peers);
     if (size) cJSON_AddItemToObject(all, "size", size);
+    if (table1) cJSON_AddItemToObject(all, "table1", table1);
     cJSON *paper = cJSON_AddObjectToObject(all, "paper");
     cJSON_AddStringToObject(
         paper, "reference",
         "Yoo, D.-J., Shape Deformation of Triangular Net, 2007 (koreascience.kr JAKO200735822318554)");
-    cJSON_AddStringToObject(paper, "hardware", "Pentium IV 3 GHz");
-    cJSON_AddStringToObject(paper, "table1",
-                            "not available (only the abstract was found); figures below as the project was told");
-    cJSON_AddNumberToObject(paper, "cage_solve_11264_s_per_frame", PAPER_SOLVE_S);
-    cJSON_AddNumberToObject(paper, "deform_200k_tris_44_cage_s_per_frame", PAPER_DEFORM_S);
+    cJSON_AddStringToObject(paper, "hardware", "Pentium IV 3 GHz, 512 MB");
+    cJSON_AddStringToObject(paper, "table1", "../shared/PAPER.md; rows at the paper's sizes: table1 (bench_paper)");
     cJSON_AddNumberToObject(paper, "manual_cage_dragon_s", 600);
     cJSON_AddNumberToObject(paper, "manual_cage_body_s", 1120);
     cJSON_AddNumberToObject(paper, "manual_cage_igea_s", 1730);
@@ -418,34 +418,42 @@ int main(int argc, char **argv)
     }
 
     /* the paper */
-    cJSON *c11k = NULL, *c200k = NULL, *cdragon = NULL, *cigea = NULL, *cbody = NULL, *c;
+    cJSON *cdragon = NULL, *cigea = NULL, *cbody = NULL, *c;
     cJSON_ArrayForEach(c, cases)
     {
         const char *n = bench_json_text(c, "case");
-        if (!c11k && bench_json_num(c, "cage_triangles") == 11264) c11k = c;
-        if (!strcmp(n, "dragon200k-44")) c200k = c;
         if (!strcmp(n, "dragon-44")) cdragon = c;
         if (!strcmp(n, "igea-44")) cigea = c;
         if (!strcmp(n, "smpl-248")) cbody = c;
     }
-    out("### Against the paper\n\nYoo, \"Shape Deformation of Triangular Net\" (2007), on a Pentium IV 3 GHz.  The "
-        "paper's Table 1 was not "
-        "available (only its abstract was found); these are the per-frame figures the project was given.\n\n");
-    out("| | paper | this run |\n|---|---|---|\n");
-    if (c11k)
-        out("| cage solve per frame, 11,264-triangle cage | %.1f s | %s ms (%s; factorisation once: %s ms) |\n",
-            PAPER_SOLVE_S, sig(bench_json_num(c11k, "solver.solve_ms.median")), bench_json_text(c11k, "case"),
-            sig(bench_json_num(c11k, "solver.factor_ms.median")));
-    if (c200k)
-        out("| model deformation per frame, ~200k-triangle model, 44-triangle cage | %.0f s | %s ms interpolation, %s "
-            "ms solve + "
-            "interpolation (%s: %s vertices, %s triangles) |\n",
-            PAPER_DEFORM_S, sig(bench_json_num(c200k, "interpolate.ms.median")),
-            sig(bench_json_num(c200k, "end_to_end.frame_ms.median")), bench_json_text(c200k, "case"),
-            bench_grouped(bench_json_num(c200k, "points")), bench_grouped(bench_json_num(c200k, "model_triangles")));
-    out("| cage design | by hand: dragon 600 s, body 1,120 s, Igea 1,730 s | generated enclosing prism: %s ms "
-        "(dragon), %s ms (Igea); "
-        "body: published cage read in %s ms (not designed cages: not comparable in quality) |\n\n",
+    out("### Against the paper\n\nYoo, \"Shape Deformation of Triangular Net\" (2007), Table 1, on a Pentium IV 3 GHz "
+        "with 512 MB.  Each row runs at the paper's size (`bench/bench_paper.c`): the public model's vertices, thinned "
+        "or topped up with points on its triangles, to the paper's vertex count (F / 2 + 2 for F triangles), in a "
+        "generated prism of the paper's cage triangle count fitted around it; cage deformation is a CHOLMOD solve "
+        "(factored once, 12 handles), model deformation one `cd_evaluate` with the weights held.  The last column "
+        "computes the weights again for the frame (bind + frame), as 512 MB forced for the paper's Igea (4.8 GB of "
+        "weights).\n\n");
+    out("| model (paper's triangles: points here) | cage | cage deformation per frame: paper / this run | model "
+        "deformation per frame: paper / this run | both, ratio | weights computed again: bind + frame |\n"
+        "|---|---|---|---|---|---|\n");
+    cJSON *row;
+    cJSON_ArrayForEach(row, cJSON_GetObjectItemCaseSensitive(table1, "rows"))
+    {
+        const double solve = bench_json_num(row, "solve_ms.median"), frame = bench_json_num(row, "frame_ms.median");
+        const double pc = bench_json_num(row, "paper.cage_s_per_frame"),
+                     pm = bench_json_num(row, "paper.model_s_per_frame");
+        const double again = bench_json_num(row, "bind_s.median") + frame / 1e3;
+        out("| %s (%s: %s; %s) | %s triangles | %s s / %s ms | %s s / %s ms (%s MB of weights) | %.0fx | %s s "
+            "(%.1fx) |\n",
+            bench_json_text(row, "model"), bench_grouped(bench_json_num(row, "paper_triangles")),
+            bench_grouped(bench_json_num(row, "points")), bench_json_text(row, "points_from"),
+            bench_grouped(bench_json_num(row, "cage_triangles")), sig(pc), sig(solve), sig(pm), sig(frame),
+            sig(bench_json_num(row, "weights_mb")), (pc + pm) * 1e3 / (solve + frame), sig(again), pm / again);
+    }
+    if (!table1) out("| (bench_paper did not run) | | | | | |\n");
+    out("\nCage design: by hand in the paper, dragon 600 s, body 1,120 s, Igea 1,730 s; here a generated enclosing "
+        "prism in %s ms (dragon), %s ms (Igea); body: a published cage read in %s ms (not designed cages: not "
+        "comparable in quality; `cagedeform autocage` makes tight ones, docs/autocage.md).\n\n",
         cdragon ? sig(bench_json_num(cdragon, "cage_ms")) : "-", cigea ? sig(bench_json_num(cigea, "cage_ms")) : "-",
         cbody ? sig(bench_json_num(cbody, "cage_ms")) : "-");
 

@@ -17,7 +17,7 @@
  *   bench_scale write-rate BYTES FRAMES PATH OUT.jsonl
  *       writes BYTES in FRAMES pwrite calls to PATH and fsyncs (what a PC2
  *       writer does), appends {"name": "raw-write", "seconds", "bytes_per_s"} */
-#include "../tests/geometry.h"
+#include "bench/bench_common.h"
 #include <fcntl.h>
 #include <math.h>
 #include <stdint.h>
@@ -70,30 +70,10 @@ static int obj_bbox(const char *path, double lo[3], double hi[3])
     return n > 0;
 }
 
-/* The prism's axis along the box's longest side, the 11-gon's inscribed circle stretched around the box's
- * cross-section (radius factor sqrt(2) / cos(pi/11)), 5% margin: bench_fit_cage's fit. */
+/* The prism fitted around the box as the bench cases fit it; returns its axis. */
 static int fit_axis(test_mesh *cage, const double lo[3], const double hi[3])
 {
-    double c[3], h[3], s[3];
-    for (int j = 0; j < 3; j++) {
-        c[j] = 0.5 * (lo[j] + hi[j]);
-        h[j] = fmax(0.5 * (hi[j] - lo[j]), 1e-9);
-    }
-    int a = 0;
-    for (int j = 1; j < 3; j++)
-        if (h[j] > h[a]) a = j;
-    int b = (a + 1) % 3, d = (a + 2) % 3;
-    double k = 1.05 * sqrt(2.0) / cos(M_PI / 11);
-    s[b] = k * h[b];
-    s[d] = k * h[d];
-    s[a] = 1.05 * h[a];
-    for (int32_t i = 0; i < cage->nv; i++) {
-        double x = cage->v[3 * i], y = cage->v[3 * i + 1], z = cage->v[3 * i + 2];
-        cage->v[3 * i + b] = c[b] + s[b] * x;
-        cage->v[3 * i + d] = c[d] + s[d] * y;
-        cage->v[3 * i + a] = c[a] + s[a] * z;
-    }
-    return a;
+    return bench_fit_prism(cage, 11, lo, hi);
 }
 
 static int write_obj(const char *path, const double *v, int32_t nv, const int32_t *t, int32_t nt)

@@ -8,6 +8,7 @@
 #                 for every thread count, and again at the end
 #   bench_core    one process per case (real models from ../shared/data or
 #                 $CD_BENCH_DATA when present, generated stand-ins otherwise)
+#   bench_paper   the paper's Table 1 at its sizes
 #   bench_scaling threads, one process per thread count; and size
 #   bench_peers   OpenBLAS sgemm on the same matrices, per thread count
 #   bench_solver  the cage solver table (log only)
@@ -30,7 +31,7 @@ ROOT=$PWD
 OUT=$BUILD/bench
 RAW=$OUT/raw
 LOG=$OUT/logs
-for b in bench_limits bench_core bench_scaling bench_peers bench_report bench_headline bench_solver; do
+for b in bench_limits bench_core bench_paper bench_scaling bench_peers bench_report bench_headline bench_solver; do
     if [ ! -x "$BUILD/$b" ]; then echo "bench/run.sh: $BUILD/$b is missing: run make all first" >&2; exit 2; fi
 done
 rm -rf "$RAW" "$LOG"
@@ -95,6 +96,8 @@ for c in $CASES; do
     step "case-$c" env OPENBLAS_NUM_THREADS=1 "$BUILD/bench_core" "$MODE" --case "$c" \
         --json "$RAW/case-$(printf %02d $i)-$c.json" --limits "$LIMITS"
 done
+# the paper's Table 1 at its sizes (stand-ins of the paper's vertex and cage triangle counts)
+step paper env OPENBLAS_NUM_THREADS=1 "$BUILD/bench_paper" "$MODE" "$RAW/paper.json"
 step solver "$BUILD/bench_solver" $([ "$MODE" = quick ] && echo quick)
 cp "$LOG/solver.log" "$OUT/solver.txt" 2>/dev/null
 
