@@ -103,6 +103,19 @@ static void bind_rows(buffer *b, const cJSON *cases)
     }
 }
 
+/* The bind through the command line, end to end (bench_cli_bind.sh). */
+static void cli_row(buffer *b, const cJSON *c)
+{
+    const double rate = bench_json_num(c, "median.end_to_end_mpairs_s");
+    if (isnan(rate)) return;
+    put(b,
+        "| `cagedeform bind`, %s (%s points), 11,264-triangle cage, end to end (minus the 44-triangle run) | %.0f M "
+        "pairs/s (bind phase %.0f) | writing its %.1f GB file alone: %.2f s | |\n",
+        bench_json_text(c, "model"), bench_grouped(bench_json_num(c, "points")), rate,
+        bench_json_num(c, "median.bind_phase_mpairs_s"), bench_json_num(c, "file_bytes") / 1e9,
+        bench_json_num(c, "median.raw_write_s"));
+}
+
 /* One frame: time against the reference, and the share of the read bandwidth. */
 static void frame_rows(buffer *b, const cJSON *cases)
 {
@@ -278,6 +291,7 @@ int main(int argc, char **argv)
     intro(&table, results);
     put(&table, "| task (model, cage) | cagedeform | peer | ratio |\n|---|---|---|---|\n");
     bind_rows(&table, cases);
+    cli_row(&table, cJSON_GetObjectItemCaseSensitive(results, "cli_bind"));
     frame_rows(&table, cases);
     peer_rows(&table, cJSON_GetObjectItemCaseSensitive(results, "peers"));
     paper_rows(&table, cJSON_GetObjectItemCaseSensitive(results, "table1"));

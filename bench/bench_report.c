@@ -168,7 +168,7 @@ int main(int argc, char **argv)
 
     cJSON *all = cJSON_CreateObject(), *limits = cJSON_CreateArray(), *cases = cJSON_CreateArray(),
           *threads = cJSON_CreateArray(), *peers = cJSON_CreateArray(), *run = NULL, *size = NULL, *limits_end = NULL,
-          *table1 = NULL;
+          *table1 = NULL, *cli_bind = NULL;
     int wrong = 0, bad_files = 0;
     for (int i = 0; i < count; i++) {
         snprintf(path, sizeof path, "%s/raw/%s", dir, names[i].name);
@@ -188,6 +188,7 @@ int main(int argc, char **argv)
         else if (!strncmp(n, "peers-", 6)) cJSON_AddItemToArray(peers, j);
         else if (!strcmp(n, "size.json")) size = j;
         else if (!strcmp(n, "paper.json")) table1 = j;
+        else if (!strcmp(n, "cli-bind.json")) cli_bind = j;
         else cJSON_Delete(j);
     }
     free(names);
@@ -211,6 +212,7 @@ int main(int argc, char **argv)
     cJSON_AddItemToObject(all, "peers", peers);
     if (size) cJSON_AddItemToObject(all, "size", size);
     if (table1) cJSON_AddItemToObject(all, "table1", table1);
+    if (cli_bind) cJSON_AddItemToObject(all, "cli_bind", cli_bind);
     cJSON *paper = cJSON_AddObjectToObject(all, "paper");
     cJSON_AddStringToObject(
         paper, "reference",
@@ -415,6 +417,27 @@ int main(int argc, char **argv)
             bench_grouped(bench_json_num(pmax, "threads")), sig(bench_json_num(pmax, "per_call.evaluate_us")),
             sig(bench_json_num(pmax, "per_call.evaluate_f_us")), sig(bench_json_num(pmax, "per_call.device_path_us")),
             sig(bench_json_num(pmax, "per_call.new_context_ms")));
+    }
+
+    /* the command line's bind */
+    if (cli_bind && !isnan(bench_json_num(cli_bind, "median.end_to_end_mpairs_s"))) {
+        out("### The bind through the command line\n\n`cagedeform bind` of %s (%s points) into `%s`, in the "
+            "11,264-triangle "
+            "prism minus the same run in the 44-triangle prism (the fixed costs cancel), alternately, %d rounds after "
+            "one not counted (`bench/bench_cli_bind.sh`): **%s M pairs/s end to end** (the median; the rounds: ",
+            bench_json_text(cli_bind, "model"), bench_grouped(bench_json_num(cli_bind, "points")),
+            bench_json_text(cli_bind, "directory"), (int)bench_json_num(cli_bind, "rounds"),
+            sig(bench_json_num(cli_bind, "median.end_to_end_mpairs_s")));
+        const cJSON *x;
+        int k = 0;
+        cJSON_ArrayForEach(x, cJSON_GetObjectItemCaseSensitive(cli_bind, "end_to_end_mpairs_s"))
+            out("%s%s", k++ ? ", " : "", sig(x->valuedouble));
+        out("; target 400); the bind phase alone %s M pairs/s.  Writing the %s GB bind file is part of it: the same "
+            "bytes "
+            "written alone into the same directory took %s s (%s GB/s).\n\n",
+            sig(bench_json_num(cli_bind, "median.bind_phase_mpairs_s")),
+            sig(bench_json_num(cli_bind, "file_bytes") / 1e9), sig(bench_json_num(cli_bind, "median.raw_write_s")),
+            sig(bench_json_num(cli_bind, "median.raw_write_gb_s")));
     }
 
     /* the paper */

@@ -3,7 +3,8 @@
  *
  *   bench_scale setup DIR MODEL.obj   DIR/cage.obj (the 44-triangle 11-sided
  *       prism subdivided 4 times: 11,264 triangles, fitted around the model
- *       as bench_common.h does), DIR/deformed.obj (a bent and twisted copy),
+ *       as bench_common.h does), DIR/cage44.obj (the prism itself, fitted the
+ *       same way), DIR/deformed.obj (a bent and twisted copy),
  *       DIR/handles.txt (12 handles: 6 on each end cap; targets of the
  *       bent pose), DIR/scene.json and DIR/scene_arap.json (240 frames to a
  *       PC2 cache, the far end bending over the shot)
@@ -145,11 +146,14 @@ static int setup(const char *dir, const char *model)
     if (!obj_bbox(model, lo, hi)) return die("cannot read the model's vertices");
     test_mesh base = geom_prism_cage(11, 1.0, 1.0);
     test_mesh cage = geom_subdivide(base, 4);
-    geom_free(&base);
     int a = fit_axis(&cage, lo, hi);
+    (void)fit_axis(&base, lo, hi);
     char path[4096];
     snprintf(path, sizeof path, "%s/cage.obj", dir);
     if (!write_obj(path, cage.v, cage.nv, cage.t, cage.nt)) return die("cannot write cage.obj");
+    snprintf(path, sizeof path, "%s/cage44.obj", dir);
+    if (!write_obj(path, base.v, base.nv, base.t, base.nt)) return die("cannot write cage44.obj");
+    geom_free(&base);
     double clo = HUGE_VAL, chi = -HUGE_VAL;
     for (int32_t i = 0; i < cage.nv; i++) {
         clo = fmin(clo, cage.v[3 * i + a]);

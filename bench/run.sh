@@ -12,6 +12,8 @@
 #   bench_scaling threads, one process per thread count; and size
 #   bench_peers   OpenBLAS sgemm on the same matrices, per thread count
 #   bench_solver  the cage solver table (log only)
+#   bench_cli_bind.sh  `cagedeform bind` end to end: Igea in 11,264 minus 44
+#                 triangles, against a raw write of the bind file's bytes
 #   bench_scale.sh  streamed evaluation and handle-space bindings at scale
 #                 (full: the whole dragon, a 1M-vertex tube; quick: the cost
 #                 of streaming on a subsample): BUILD/bench/scale.json, .md
@@ -118,6 +120,7 @@ step size "$BUILD/bench_scaling" size "$MODE" "$RAW/size.json" --limits "$LIMITS
 step autocage "$BUILD/bench_autocage" quick
 step animate bash bench/bench_animate.sh "$BUILD" "$OUT"
 step scale bash bench/bench_scale.sh "$BUILD" "$OUT" "$MODE"
+step cli-bind bash bench/bench_cli_bind.sh "$BUILD" "$RAW/cli-bind.json" $([ "$MODE" = full ] && echo 5 || echo 3)
 step limits-end "$BUILD/bench_limits" "$MODE" "$RAW/limits-end.json"
 
 SECS=$(( $(date +%s) - START ))
