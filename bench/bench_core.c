@@ -72,7 +72,33 @@ static double max_abs_diff_d(const double *a, const double *b, size_t n)
 typedef struct {
     bstats interp;
     double weights_mb, rest_mb, output_mb, moved_mb, gbs, read_limit, read_curve, tref, e_interp, e_sample;
+    double paired; /* frames beyond the caches: over a probe just before each group of them (NAN otherwise) */
 } interp_result;
+
+enum { PAIRED_GROUPS = 5, PAIRED_FRAMES = 3 };
+
+/* A frame beyond the caches against the read bandwidth of its moment: in
+ * PAIRED_GROUPS groups, a probe of the frame's size (a child process) and
+ * just after it PAIRED_FRAMES frames; each group's GB/s (its median frame)
+ * over its probe; the median of those ratios.  The 2-core virtual machine's
+ * DRAM bandwidth moves between about 30 and 53 GB/s within minutes, so the
+ * best probe of the run and the frames' median may come from different
+ * moments (as for the bind's paired figure). */
+static double paired_fraction(cd_context *ocl, const cd_binding *b, const double *dc, double *out, int64_t n,
+                              double moved_mb, int threads)
+{
+    double ratio[PAIRED_GROUPS], t[PAIRED_FRAMES];
+    for (int g = 0; g < PAIRED_GROUPS; g++) {
+        const double probe = bench_limit_now('r', threads, 1e6 * moved_mb);
+        for (int k = 0; k < PAIRED_FRAMES; k++) {
+            const double t0 = bench_now();
+            if (cd_evaluate(ocl, b, dc, CAGE_LEN(b), out, 3 * (size_t)n) != CD_OK) bench_die(ocl, "cd_evaluate");
+            t[k] = bench_now() - t0;
+        }
+        ratio[g] = probe > 0 ? moved_mb / 1e3 / bench_stats(t, PAIRED_FRAMES).median / probe : NAN;
+    }
+    return bench_stats(ratio, PAIRED_GROUPS).median;
+}
 
 static interp_result measure_interpolation(const bench_case *c, int reps, bench_limits_t lim, cd_context *ocl,
                                            cd_context *ref, const cd_binding *b, const cd_binding *bref,
@@ -119,6 +145,7 @@ static interp_result measure_interpolation(const bench_case *c, int reps, bench_
     r.read_limit = fmax(fmax(read_now, read_after), r.read_curve); /* the best seen: others only lower it */
     const int dram = 1e6 * r.moved_mb > bench_dram_bytes();
     const double dram_limit = dram ? fmax(lim.read_gbs, r.read_limit) : lim.read_gbs; /* as in json_interpolation */
+    r.paired = dram ? paired_fraction(ocl, b, dc, out, n, r.moved_mb, threads) : NAN;
     printf("   interpolation (%s cage): %.3f ms (%.3f-%.3f), %.2f G weights/s, %.1f GB/s moved (%.0f MB of weights + "
            "%.0f MB of rest points + %.0f MB of output = %.0f MB a frame; the weights alone %.1f GB/s)",
            c->deformed ? "published deformed" : "solved", 1e3 * r.interp.median, 1e3 * r.interp.min, 1e3 * r.interp.max,
@@ -128,6 +155,9 @@ static interp_result measure_interpolation(const bench_case *c, int reps, bench_
            "GB/s; at the start %.1f GB/s; %s of %.1f GB/s from DRAM)",
            bench_pct(r.gbs, r.read_limit), r.read_limit, r.read_curve,
            dram ? bench_pct(r.gbs, dram_limit) : "in cache: not limited by", dram_limit);
+    if (dram)
+        printf("; against a probe just before each of %d groups of %d frames (median of the groups' ratios): %s",
+               PAIRED_GROUPS, PAIRED_FRAMES, bench_pct(r.paired, 1));
     printf("; reference %.1f ms (%.1fx); max error %.2g (sample vs double bind %.2g)\n", 1e3 * r.tref,
            r.tref / r.interp.median, r.e_interp, r.e_sample);
     return r;
@@ -159,6 +189,8 @@ static void json_interpolation(FILE *js, const interp_result *r, int64_t n, int3
     if (1e6 * r->moved_mb > bench_dram_bytes()) {
         fprintf(js, ", ");
         bench_json_fraction(js, "fraction_of_dram_bandwidth", r->gbs, fmax(lim.read_gbs, r->read_limit));
+        fprintf(js, ", ");
+        bench_json_fraction(js, "fraction_of_read_bandwidth_paired", r->paired, 1);
     }
     fprintf(js, "},\n");
 }

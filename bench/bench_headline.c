@@ -124,12 +124,14 @@ static void frame_rows(buffer *b, const cJSON *cases)
         const cJSON *c = find_case(cases, names[i]);
         double ms = bench_json_num(c, "interpolate.ms.median"), ref = bench_json_num(c, "interpolate.reference_ms");
         if (!c || isnan(ms)) continue;
-        char p[32];
+        char p[32], q[32], paired[64] = "";
+        const double fp = bench_json_num(c, "interpolate.fraction_of_read_bandwidth_paired");
+        if (!isnan(fp)) snprintf(paired, sizeof paired, " (against a probe just before: %s)", percent(fp, q, sizeof q));
         put(b,
-            "| one frame, %s (%.0f MB of weights) | %.3g ms = %s of the read bandwidth | scalar double reference: "
+            "| one frame, %s (%.0f MB of weights) | %.3g ms = %s of the read bandwidth%s | scalar double reference: "
             "%.3g ms | %.1fx |\n",
             bench_json_text(c, "label"), bench_json_num(c, "interpolate.weights_mb"), ms,
-            percent(bench_json_num(c, "interpolate.fraction_of_read_bandwidth"), p, sizeof p), ref, ref / ms);
+            percent(bench_json_num(c, "interpolate.fraction_of_read_bandwidth"), p, sizeof p), paired, ref, ref / ms);
     }
 }
 

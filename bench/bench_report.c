@@ -347,7 +347,8 @@ int main(int argc, char **argv)
         out("\nInterpolation GB/s count every byte a frame moves: the weights, the rest points read (3 doubles a "
             "point) "
             "and the output written (3 doubles a point); the read bandwidth is the best measured for a buffer of that "
-            "size or larger.\n"
+            "size or larger.\nFrames beyond the caches also have a paired figure: in 5 groups, a read probe of the "
+            "frame's size and just after it 3 frames; the median of the groups' ratios.\n"
             "Single frames are timed in the steady state of an animation, after up to 100 untimed frames (150 ms): "
             "a frame that\nfollows other work, the read probe included, runs up to 3x slower until the caches hold "
             "it again; the probe's\nfigure is likewise its best trial. The cases run with OPENBLAS_NUM_THREADS=1, "
@@ -359,13 +360,16 @@ int main(int argc, char **argv)
             bench_grouped(bench_json_num(c0, "batch.frames")));
         for (int i = 0; i < nc; i++) {
             cJSON *c = cJSON_GetArrayItem(cases, i);
-            out("| %s | %s (%s) | %s (%s-%s) | %s | %s (%s of %s) | %s (%sx) | %s (%s) | %s (%s) |\n",
+            char paired[64] = "";
+            if (bench_json_at(c, "interpolate.fraction_of_read_bandwidth_paired"))
+                snprintf(paired, sizeof paired, "; %s paired", pct(c, "interpolate.fraction_of_read_bandwidth_paired"));
+            out("| %s | %s (%s) | %s (%s-%s) | %s | %s (%s of %s%s) | %s (%sx) | %s (%s) | %s (%s) |\n",
                 bench_json_text(c, "case"), bench_grouped(bench_json_num(c, "interpolate.weights_mb")),
                 sig(bench_json_num(c, "interpolate.moved_mb")), sig(bench_json_num(c, "interpolate.ms.median")),
                 sig(bench_json_num(c, "interpolate.ms.min")), sig(bench_json_num(c, "interpolate.ms.max")),
                 sig(bench_json_num(c, "interpolate.gweights_s")), sig(bench_json_num(c, "interpolate.gbs.median")),
                 pct(c, "interpolate.fraction_of_read_bandwidth"), sig(bench_json_num(c, "interpolate.read_limit_gbs")),
-                sig(bench_json_num(c, "interpolate.reference_ms")),
+                paired, sig(bench_json_num(c, "interpolate.reference_ms")),
                 sig(bench_json_num(c, "interpolate.speedup_vs_reference")), sig(bench_json_num(c, "batch.gflops")),
                 pct(c, "batch.fraction_of_fma_peak"), sig(bench_json_num(c, "end_to_end.fps")),
                 sig(bench_json_num(c, "end_to_end.batched_fps")));
