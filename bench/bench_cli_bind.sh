@@ -75,14 +75,19 @@ function median(s,   a, k, i, j, x) {
 BEGIN {
     split(t44, s, /, */); split(tbig, b, /, */)
     rates = ""
-    for (i = 1; i <= rounds; i++) rates = rates (i > 1 ? ", " : "") sprintf("%.1f", n * (11264 - 44) / (b[i] - s[i]) / 1e6)
+    for (i = 1; i <= rounds; i++)
+        rates = rates (i > 1 ? ", " : "") sprintf("%.1f", n * (11264 - 44) / (b[i] - s[i]) / 1e6)
     e2e = median(rates); ph = median(phase); rw = median(raw)
     sub(/^\/dev\/shm\/.*/, "/dev/shm", dir)
-    printf "{\"model\": \"Igea\", \"points\": %d, \"cage_triangles\": [44, 11264], \"directory\": \"%s\", ", n, dir > out
-    printf "\"rounds\": %d, \"seconds_44\": [%s], \"seconds_11264\": [%s], \"end_to_end_mpairs_s\": [%s], ", rounds, t44, tbig, rates > out
-    printf "\"bind_phase_mpairs_s\": [%s], \"write_s\": [%s], \"raw_write_s\": [%s], \"file_bytes\": %.0f, ", phase, write, raw, bytes > out
-    printf "\"median\": {\"end_to_end_mpairs_s\": %.1f, \"bind_phase_mpairs_s\": %.1f, \"raw_write_s\": %.3f, ", e2e, ph, rw > out
-    printf "\"raw_write_gb_s\": %.3f}, \"first_round\": %s, \"target_mpairs_s\": 400}\n", bytes / rw / 1e9, first > out
-    printf "cagedeform bind, Igea (%d points), 11,264 minus 44 triangles, into %s: %.0f M pairs/s end to end ", n, dir, e2e
-    printf "(rounds: %s; target 400); bind phase %.0f M pairs/s; the %.2f GB file written alone: %.2f s (%.2f GB/s)\n", rates, ph, bytes / 1e9, rw, bytes / rw / 1e9
+    printf "{\"model\": \"Igea\", \"points\": %d, \"cage_triangles\": [44, 11264], ", n > out
+    printf "\"directory\": \"%s\", \"rounds\": %d, ", dir, rounds > out
+    printf "\"seconds_44\": [%s], \"seconds_11264\": [%s], ", t44, tbig > out
+    printf "\"end_to_end_mpairs_s\": [%s], \"bind_phase_mpairs_s\": [%s], ", rates, phase > out
+    printf "\"write_s\": [%s], \"raw_write_s\": [%s], \"file_bytes\": %.0f, ", write, raw, bytes > out
+    printf "\"median\": {\"end_to_end_mpairs_s\": %.1f, \"bind_phase_mpairs_s\": %.1f, ", e2e, ph > out
+    printf "\"raw_write_s\": %.3f, \"raw_write_gb_s\": %.3f}, ", rw, bytes / rw / 1e9 > out
+    printf "\"first_round\": %s, \"target_mpairs_s\": 400}\n", first > out
+    printf "cagedeform bind, Igea (%d points), 11,264 minus 44 triangles, into %s: ", n, dir
+    printf "%.0f M pairs/s end to end (rounds: %s; target 400); bind phase %.0f M pairs/s; ", e2e, rates, ph
+    printf "the %.2f GB file written alone: %.2f s (%.2f GB/s)\n", bytes / 1e9, rw, bytes / rw / 1e9
 }'
