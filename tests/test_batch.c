@@ -61,7 +61,8 @@ static void batch_case(cd_backend backend, cd_precision precision)
 
 /* CPU devices run host kernels (src/host) for float interpolation; the
  * OpenCL kernels they replace (CAGEDEFORM_HOST_KERNELS=0) must give the
- * same results, on a binding large enough for the threaded paths. */
+ * same results, on a binding large enough for the threaded paths; the host
+ * batch gives the same bits into output 4 bytes off its alignment. */
 static cd_context *opencl_context(int host_kernels)
 {
     cd_context_options o;
@@ -118,6 +119,12 @@ static void host_kernels_match_case(int n, int cage_level)
         ef = fmax(ef, fabs((double)of[0][i] - (double)of[1][i]));
     }
     for (size_t i = 0; i < blen; i++) eb = fmax(eb, fabs((double)ob[0][i] - (double)ob[1][i]));
+    /* the host batch into output one float off the allocation's alignment:
+     * every frame's runs then start and end inside 64-byte lines, the same bits */
+    float *shifted = malloc(sizeof(float) * (blen + 1));
+    CHECK(cd_evaluate_batch(host, b, frames, cages, 3 * (size_t)m.nv * (size_t)frames, shifted + 1, blen) == CD_OK);
+    CHECK(memcmp(shifted + 1, ob[0], sizeof(float) * blen) == 0);
+    free(shifted);
     CHECK(ed < 1e-6);
     CHECK(ef < 1e-6);
     CHECK(eb < 2e-6);

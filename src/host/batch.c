@@ -8,7 +8,10 @@
  * - AVX2 + FMA, else the same code for the baseline ISA: a 16 x 6 block of
  *   C in 12 vector registers (AVX2: 2 x 6 ymm, plus 2 loads and a broadcast
  *   = 15 of 16 registers), K blocked so the tile's slice stays in L1 and
- *   D's panels in L2. */
+ *   D's panels in L2; a job's tiles (up to 16) staged, then each frame's
+ *   run of them streamed out in whole lines (dragon-44, 64 frames, on AMD
+ *   Zen 3: 80 -> 53 ms; written a tile at a time, each 192-byte piece left
+ *   partial lines to the streaming stores). */
 #include "host/host.h"
 #include <stdint.h>
 #include <stdlib.h>
@@ -18,9 +21,10 @@
 #define HAVE_STREAM_STORES 1
 #endif
 
-#define COLS 6     /* columns of C per micro-kernel: 2 frames x xyz */
-#define KBLOCK 256 /* at most this many cage vertices per K block: 16 KB of the tile's weights */
-#define TILES_PER_JOB 4
+#define COLS 6                          /* columns of C per micro-kernel: 2 frames x xyz */
+#define KBLOCK 256                      /* at most this many cage vertices per K block: 16 KB of the tile's weights */
+#define TILES_PER_JOB 16                /* at most; fewer where the staging area would outgrow L2 */
+#define STAGE_BYTES ((size_t)256 << 10) /* a job's staging area: frames x tiles x 192 bytes */
 
 typedef float v8f __attribute__((vector_size(32), aligned(32)));
 
@@ -93,26 +97,34 @@ typedef struct {
     float *out;
     micro_fn micro;
     assemble_fn assemble;
+    int tiles_per_job; /* a job's output of a frame: one run of tiles_per_job x 192 bytes */
 } batch_job;
 
-/* count floats of row into out: streaming stores (no read for ownership:
- * the output is written once and is often larger than the caches) where
- * out is 16-byte aligned, plain copies otherwise. */
-static void store_run(float *out, const float *row, size_t count)
+/* count floats of src into dst: the 64-byte lines dst covers whole by
+ * streaming stores (no read for ownership: the output is written once and
+ * is often larger than the caches), the partial ones at the ends (shared
+ * with the neighbouring jobs' runs) by plain copies.  A tile's 192 bytes of
+ * a frame start anywhere in a line: streamed a tile at a time, their partial
+ * lines went to memory in pieces. */
+static void store_run(float *dst, const float *src, size_t count)
 {
 #ifdef HAVE_STREAM_STORES
-    size_t i = 0;
-    if (((uintptr_t)out & 15) == 0) {
-        for (; i + 4 <= count; i += 4) _mm_stream_ps(out + i, _mm_loadu_ps(row + i));
+    if (((uintptr_t)dst & 3) == 0) { /* on a float's alignment (else its lines never start on a float) */
+        size_t head = (((uintptr_t)0 - (uintptr_t)dst) & 63) / sizeof(float), i;
+        if (head > count) head = count;
+        memcpy(dst, src, head * sizeof(float));
+        for (i = head; i + 16 <= count; i += 16)
+            for (int q = 0; q < 16; q += 4) _mm_stream_ps(dst + i + q, _mm_loadu_ps(src + i + q));
+        memcpy(dst + i, src + i, (count - i) * sizeof(float));
+        return;
     }
-    memcpy(out + i, row + i, (count - i) * sizeof(float));
-#else
-    memcpy(out, row, count * sizeof(float));
 #endif
+    memcpy(dst, src, count * sizeof(float));
 }
 
-/* C for one tile (all panels), then rest + C into out. */
-static void batch_tile(const batch_job *j, int64_t tile, float *c)
+/* C for one tile (all panels) into c, then rest + C, frame by frame, into
+ * the job's staging area (frame f at stage + f * stride). */
+static void batch_tile(const batch_job *j, int64_t tile, float *c, float *stage, size_t stride)
 {
     const cd_binding *b = j->b;
     const int32_t m = b->cage_vertex_count;
@@ -131,13 +143,24 @@ static void batch_tile(const batch_job *j, int64_t tile, float *c)
     for (int32_t f = 0; f < j->frames; f++) {
         /* frame f is columns 3f .. 3f+2: panel f / 2, columns 3 (f % 2) .. */
         const float *cc = c + ((size_t)(f / 2) * COLS + (size_t)(3 * (f % 2))) * CD_TILE;
-        float row[3 * CD_TILE];
+        float *row = stage + (size_t)f * stride;
         if (lanes == CD_TILE) j->assemble(cc, r, row);
         else
             for (int l = 0; l < lanes; l++)
                 for (int k = 0; k < 3; k++) row[3 * l + k] = r[3 * l + k] + cc[k * CD_TILE + l];
-        store_run(j->out + ((size_t)f * (size_t)n + (size_t)first) * 3, row, 3 * (size_t)lanes);
     }
+}
+
+/* Tiles first .. first+count-1: each into the staging area, then each
+ * frame's run of the job's points into the output. */
+static void batch_job_tiles(const batch_job *j, int64_t first, int count, float *c, float *stage)
+{
+    const size_t stride = (size_t)j->tiles_per_job * 3 * CD_TILE;
+    for (int t = 0; t < count; t++) batch_tile(j, first + t, c, stage + (size_t)t * 3 * CD_TILE, stride);
+    const int64_t n = j->b->point_count, p0 = first * CD_TILE;
+    const int64_t points = n - p0 < (int64_t)count * CD_TILE ? n - p0 : (int64_t)count * CD_TILE;
+    for (int32_t f = 0; f < j->frames; f++)
+        store_run(j->out + ((size_t)f * (size_t)n + (size_t)p0) * 3, stage + (size_t)f * stride, 3 * (size_t)points);
 }
 
 typedef struct {
@@ -146,17 +169,19 @@ typedef struct {
     int64_t tiles, next_job;
 } batch_ctx;
 
-/* One thread: takes the next TILES_PER_JOB tiles until none is left (the
- * threads finish together even where another process takes a core). */
+/* One thread: takes the next job's tiles until none is left (the threads
+ * finish together even where another process takes a core). */
 static void batch_worker(void *arg, int index, int thread)
 {
     batch_ctx *x = arg;
-    float *c = x->scratch[thread];
+    float *c = x->scratch[thread], *stage = c + (size_t)x->job->panels * COLS * CD_TILE;
+    const int per = x->job->tiles_per_job;
     (void)index;
     for (;;) {
-        const int64_t first = TILES_PER_JOB * __atomic_fetch_add(&x->next_job, 1, __ATOMIC_RELAXED);
+        const int64_t first = per * __atomic_fetch_add(&x->next_job, 1, __ATOMIC_RELAXED);
         if (first >= x->tiles) break;
-        for (int64_t t = first; t < x->tiles && t < first + TILES_PER_JOB; t++) batch_tile(x->job, t, c);
+        const int64_t left = x->tiles - first;
+        batch_job_tiles(x->job, first, left < per ? (int)left : per, c, stage);
     }
 #ifdef HAVE_STREAM_STORES
     _mm_sfence(); /* the streaming stores visible before the thread is joined */
@@ -168,8 +193,8 @@ static void batch_worker(void *arg, int index, int thread)
  * of D per 24 FMAs.  The blocks are finished in registers (rest added, xyz
  * interleaved) into a small staging area, then copied to the output in
  * whole 64-byte lines with streaming stores (a tile's 192 bytes of a frame
- * start anywhere in a line: written a tile at a time, as the AVX2 code
- * does, memcpy and partial lines were 42% of dragon-44's profile). */
+ * start anywhere in a line: written a tile at a time, memcpy and partial
+ * lines were 42% of dragon-44's profile). */
 #ifdef HAVE_AVX2_VARIANT
 #define HAVE_AVX512_VARIANT 1
 #define ZCOLS 12               /* columns of C per micro-kernel: 4 frames x xyz */
@@ -463,7 +488,13 @@ int cd_host_batch(cd_host_pool *pool, const cd_binding *b, int32_t frames, const
     float *packed = calloc((size_t)panels * (size_t)m * (size_t)cols, sizeof(float));
     const int threads = cd_host_threads();
     float *scratch[64] = {NULL};
-    size_t scratch_floats = (size_t)panels * COLS * CD_TILE;
+    /* AVX2 and baseline: up to TILES_PER_JOB tiles a job, their staging area
+     * within STAGE_BYTES, at least 8 jobs a thread where the tiles allow */
+    int per = (int)(STAGE_BYTES / ((size_t)(frames > 0 ? frames : 1) * 3 * CD_TILE * sizeof(float)));
+    per = per < 1 ? 1 : per > TILES_PER_JOB ? TILES_PER_JOB : per;
+    while (per > 1 && b->tile_count < (int64_t)per * 8 * threads) per /= 2;
+    /* a tile's C, and the staging area of a job's output */
+    size_t scratch_floats = (size_t)panels * COLS * CD_TILE + (size_t)frames * (size_t)per * 3 * CD_TILE;
 #ifdef HAVE_AVX512_VARIANT
     const int32_t zkblock = kblock_of(m, ZKBLOCK);
     zjob job512 = {b, frames, panels, zkblock, packed, out, zkblock < m ? ZTILES_PER_JOB : ZTILES_ONE_BLOCK};
@@ -487,7 +518,7 @@ int cd_host_batch(cd_host_pool *pool, const cd_binding *b, int32_t frames, const
     } else
 #endif
         if (ok) {
-        batch_job job = {b, frames, panels, kblock_of(m, KBLOCK), packed, out, micro_generic, assemble_generic};
+        batch_job job = {b, frames, panels, kblock_of(m, KBLOCK), packed, out, micro_generic, assemble_generic, per};
 #ifdef HAVE_AVX2_VARIANT
         if (isa == ISA_AVX2) job.micro = micro_avx2, job.assemble = assemble_avx2;
 #endif
@@ -496,7 +527,7 @@ int cd_host_batch(cd_host_pool *pool, const cd_binding *b, int32_t frames, const
         x.job = &job;
         x.tiles = b->tile_count;
         memcpy(x.scratch, scratch, sizeof scratch);
-        const int64_t jobs = (b->tile_count + TILES_PER_JOB - 1) / TILES_PER_JOB;
+        const int64_t jobs = (b->tile_count + per - 1) / per;
         cd_host_parallel(pool, jobs < threads ? (int)jobs : threads, batch_worker, &x);
     }
     for (int t = 0; t < threads; t++) free(scratch[t]);
