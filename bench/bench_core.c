@@ -75,28 +75,35 @@ typedef struct {
     double paired; /* frames beyond the caches: over a probe just before each group of them (NAN otherwise) */
 } interp_result;
 
-enum { PAIRED_GROUPS = 5, PAIRED_FRAMES = 3 };
+enum { PAIRED_GROUPS = 7, PAIRED_FRAMES = 3 };
 
-/* A frame beyond the caches against the read bandwidth of its moment: in
- * PAIRED_GROUPS groups, a probe of the frame's size (a child process) and
- * just after it PAIRED_FRAMES frames; each group's GB/s (its median frame)
- * over its probe; the median of those ratios.  The 2-core virtual machine's
- * DRAM bandwidth moves between about 30 and 53 GB/s within minutes, so the
- * best probe of the run and the frames' median may come from different
- * moments (as for the bind's paired figure). */
-static double paired_fraction(cd_context *ocl, const cd_binding *b, const double *dc, double *out, int64_t n,
-                              double moved_mb, int threads)
+/* A frame beyond the caches against the read bandwidth of its moment: a
+ * read probe's buffer of the frame's size (up to 1 GB) made once, then in
+ * PAIRED_GROUPS groups a probe trial and just after it PAIRED_FRAMES
+ * frames; each group's GB/s (its median frame) over its probe; the median
+ * of those ratios.  The 2-core virtual machine's DRAM bandwidth moves
+ * between about 30 and 53 GB/s within a minute, so the best probe of the
+ * run and the frames' median may come from different moments (as for the
+ * bind's paired figure).  In this process (a probe in a child process
+ * faults its buffer in afresh each time, and the frames after it ran
+ * slower): called after the case's peak memory is read.  NAN if the
+ * buffer cannot be had. */
+static double frame_paired_fraction(cd_context *ocl, const cd_binding *b, const double *dc, double *out, int64_t n,
+                                    double moved_mb, int threads)
 {
+    bench_read_probe probe;
+    if (!bench_read_probe_open(&probe, threads, (size_t)fmin(1e6 * moved_mb, 1024.0 * 1048576))) return NAN;
     double ratio[PAIRED_GROUPS], t[PAIRED_FRAMES];
     for (int g = 0; g < PAIRED_GROUPS; g++) {
-        const double probe = bench_limit_now('r', threads, 1e6 * moved_mb);
+        const double read = bench_read_probe_trial(&probe);
         for (int k = 0; k < PAIRED_FRAMES; k++) {
             const double t0 = bench_now();
             if (cd_evaluate(ocl, b, dc, CAGE_LEN(b), out, 3 * (size_t)n) != CD_OK) bench_die(ocl, "cd_evaluate");
             t[k] = bench_now() - t0;
         }
-        ratio[g] = probe > 0 ? moved_mb / 1e3 / bench_stats(t, PAIRED_FRAMES).median / probe : NAN;
+        ratio[g] = moved_mb / 1e3 / bench_stats(t, PAIRED_FRAMES).median / read;
     }
+    bench_read_probe_close(&probe);
     return bench_stats(ratio, PAIRED_GROUPS).median;
 }
 
@@ -145,7 +152,7 @@ static interp_result measure_interpolation(const bench_case *c, int reps, bench_
     r.read_limit = fmax(fmax(read_now, read_after), r.read_curve); /* the best seen: others only lower it */
     const int dram = 1e6 * r.moved_mb > bench_dram_bytes();
     const double dram_limit = dram ? fmax(lim.read_gbs, r.read_limit) : lim.read_gbs; /* as in json_interpolation */
-    r.paired = dram ? paired_fraction(ocl, b, dc, out, n, r.moved_mb, threads) : NAN;
+    r.paired = NAN;                                                                   /* run_case measures it last */
     printf("   interpolation (%s cage): %.3f ms (%.3f-%.3f), %.2f G weights/s, %.1f GB/s moved (%.0f MB of weights + "
            "%.0f MB of rest points + %.0f MB of output = %.0f MB a frame; the weights alone %.1f GB/s)",
            c->deformed ? "published deformed" : "solved", 1e3 * r.interp.median, 1e3 * r.interp.min, 1e3 * r.interp.max,
@@ -155,9 +162,6 @@ static interp_result measure_interpolation(const bench_case *c, int reps, bench_
            "GB/s; at the start %.1f GB/s; %s of %.1f GB/s from DRAM)",
            bench_pct(r.gbs, r.read_limit), r.read_limit, r.read_curve,
            dram ? bench_pct(r.gbs, dram_limit) : "in cache: not limited by", dram_limit);
-    if (dram)
-        printf("; against a probe just before each of %d groups of %d frames (median of the groups' ratios): %s",
-               PAIRED_GROUPS, PAIRED_FRAMES, bench_pct(r.paired, 1));
     printf("; reference %.1f ms (%.1fx); max error %.2g (sample vs double bind %.2g)\n", 1e3 * r.tref,
            r.tref / r.interp.median, r.e_interp, r.e_sample);
     return r;
@@ -509,6 +513,12 @@ static void run_case(const bench_case_def *def, int full, bench_limits_t lim, FI
            "frames/s; "
            "peak memory %.0f MB\n",
            1e3 * e2e.median, 1 / e2e.median, 1 / e2e.max, 1 / e2e.min, FRAMES, FRAMES / tb_e2e, peak);
+    if (1e6 * ir.moved_mb > bench_dram_bytes()) { /* after the peak: its probe buffer is not the case's memory */
+        ir.paired = frame_paired_fraction(ocl, b, dc, out, n, ir.moved_mb, threads);
+        printf("   interpolation against a read probe just before each of %d groups of %d frames (median of the "
+               "groups' ratios): %s\n",
+               PAIRED_GROUPS, PAIRED_FRAMES, bench_pct(ir.paired, 1));
+    }
 
     int wrong = bench_failures - failures_before;
     if (js) {

@@ -205,46 +205,78 @@ static double bench_fma_gflops(int threads, int trials, double *median)
     return best;
 }
 
-/* Read bandwidth in GB/s with `threads` threads over `bytes` (faulted in
- * first): the threads take 4 MB chunks (fewer for small buffers: at least
- * four a thread) from a shared counter; the passes per trial grow for small
- * buffers so a trial reads ~2 GB.  Best of `trials`; *median (may be NULL)
- * the median.  0 when the buffer cannot be allocated.  (Fixed halves per
- * thread measured twice the slower core: 27.8 GB/s on a virtual machine
- * where the interpolation, taking jobs dynamically, read 31.3.) */
+/* A read probe's buffer (faulted in) and its chunking: the threads take 4
+ * MB chunks (fewer for small buffers: at least four a thread) from a shared
+ * counter; the passes per trial grow for small buffers so a trial reads
+ * ~2 GB.  (Fixed halves per thread measured twice the slower core: 27.8
+ * GB/s on a virtual machine where the interpolation, taking jobs
+ * dynamically, read 31.3.) */
+typedef struct {
+    bench_isa isa;
+    int threads, reps;
+    float *data;
+    size_t per, chunks, total;
+} bench_read_probe;
+
+/* 0 when the buffer cannot be allocated. */
+static int bench_read_probe_open(bench_read_probe *p, int threads, size_t bytes)
+{
+    memset(p, 0, sizeof *p);
+    p->isa = bench_detect_isa();
+    p->threads = threads > 64 ? 64 : threads;
+    const size_t block = 8 * 64 / sizeof(float); /* 8 zmm-sized vectors */
+    p->per = ((size_t)4 << 20) / sizeof(float);  /* floats of a chunk */
+    if (p->per * 4 * (size_t)p->threads > bytes / sizeof(float))
+        p->per = bytes / sizeof(float) / 4 / (size_t)p->threads;
+    p->per = p->per / block * block;
+    if (p->per == 0) return 0;
+    p->chunks = bytes / sizeof(float) / p->per;
+    p->total = p->per * p->chunks * sizeof(float);
+    if (posix_memalign((void **)&p->data, 2 << 20, p->total) != 0) return 0;
+#ifdef MADV_HUGEPAGE
+    madvise(p->data, p->total, MADV_HUGEPAGE); /* fewer TLB misses, as for any large buffer the kernels read */
+#endif
+    memset(p->data, 0, p->total); /* faulted in before timing */
+    p->reps = (int)(((size_t)2 << 30) / p->total);
+    if (p->reps < 1) p->reps = 1;
+    return 1;
+}
+
+/* One trial: 1, 2 and 4 streams a thread, the best, in GB/s. */
+static double bench_read_probe_trial(const bench_read_probe *p)
+{
+    bench_job jobs[64];
+    double best = 0;
+    for (int streams = 0; streams < 3; streams++) {
+        size_t next = 0;
+        for (int t = 0; t < p->threads; t++)
+            jobs[t] = (bench_job){p->isa, 0, p->data, p->per, p->reps, 0, p->chunks, &next, streams};
+        const double s = bench_run_threads(p->threads, bench_read_thread, jobs);
+        if (p->reps * (double)p->total / s / 1e9 > best) best = p->reps * (double)p->total / s / 1e9;
+    }
+    return best;
+}
+
+static void bench_read_probe_close(bench_read_probe *p)
+{
+    free(p->data);
+    p->data = NULL;
+}
+
+/* Read bandwidth in GB/s with `threads` threads over `bytes`: the best of
+ * `trials` probe trials; *median (may be NULL) the median.  0 when the
+ * buffer cannot be allocated. */
 static double bench_read_gbs_isa(int threads, size_t bytes, int trials, double *median)
 {
-    bench_isa isa = bench_detect_isa();
-    if (threads > 64) threads = 64;
-    const size_t block = 8 * 64 / sizeof(float);    /* 8 zmm-sized vectors */
-    size_t per = ((size_t)4 << 20) / sizeof(float); /* floats of a chunk */
-    if (per * 4 * (size_t)threads > bytes / sizeof(float)) per = bytes / sizeof(float) / 4 / (size_t)threads;
-    per = per / block * block;
-    if (per == 0) return 0;
-    const size_t chunks = bytes / sizeof(float) / per;
-    size_t total = per * chunks * sizeof(float);
-    float *data;
-    if (posix_memalign((void **)&data, 2 << 20, total) != 0) return 0;
-#ifdef MADV_HUGEPAGE
-    madvise(data, total, MADV_HUGEPAGE); /* fewer TLB misses, as for any large buffer the kernels read */
-#endif
-    memset(data, 0, total); /* faulted in before timing */
-    int reps = (int)(((size_t)2 << 30) / total);
-    if (reps < 1) reps = 1;
-    bench_job jobs[64];
+    bench_read_probe p;
+    if (!bench_read_probe_open(&p, threads, bytes)) return 0;
     double g[32], best = 0;
     if (trials > 32) trials = 32;
-    for (int r = 0; r < trials; r++) { /* each trial: 1, 2 and 4 streams, the best */
-        g[r] = 0;
-        for (int streams = 0; streams < 3; streams++) {
-            size_t next = 0;
-            for (int t = 0; t < threads; t++) jobs[t] = (bench_job){isa, 0, data, per, reps, 0, chunks, &next, streams};
-            const double s = bench_run_threads(threads, bench_read_thread, jobs);
-            if (reps * (double)total / s / 1e9 > g[r]) g[r] = reps * (double)total / s / 1e9;
-        }
+    for (int r = 0; r < trials; r++) {
+        g[r] = bench_read_probe_trial(&p);
         if (g[r] > best) best = g[r];
     }
-    free(data);
+    bench_read_probe_close(&p);
     if (median) {
         for (int i = 1; i < trials; i++)
             for (int k = i; k > 0 && g[k] < g[k - 1]; k--) {
