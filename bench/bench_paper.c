@@ -15,9 +15,10 @@
  *
  * Measured per row, medians: cage deformation per frame (a CHOLMOD solve,
  * factored once, 12 spread handles), model deformation per frame (one
- * cd_evaluate, the weights held), the bind (once); the bind plus a frame is
- * a frame whose weights are computed again, as the paper's 512 MB forced
- * for Igea (4.8 GB of float weights).  Checked: an affine map of the cage
+ * cd_evaluate, the weights held), the bind (after a first one into fresh
+ * memory, timed apart); the bind plus a frame is a frame whose weights are
+ * computed again, as the paper's 512 MB forced for Igea (4.8 GB of float
+ * weights).  Checked: an affine map of the cage
  * moves the points by the same map (linear precision).  Times never fail anything. */
 #include "bench/bench_common.h"
 
@@ -152,10 +153,15 @@ static void run_row(const paper_row *row, int full, cd_context *ocl, cd_context 
     double *deformed = bench_alloc(sizeof(double) * 3 * (size_t)m);
     const bstats solve = time_solves(ref, s, cage_mesh.v, handles, diag, m, deformed);
 
-    /* the bind, once (the largest weights are gigabytes: one binding at a time) */
+    /* the bind: the first into fresh memory, then again into the memory the
+     * destroyed binding leaves its context (as weights computed for every
+     * frame would be); one binding at a time (the largest weights are GB) */
     const int binds = full && (double)n * m < 1e9 ? 3 : 1;
     double tb[3];
     cd_binding *b = NULL;
+    t0 = bench_now();
+    if (cd_bind(ocl, cage, points, n, &b) != CD_OK) bench_die(ocl, "cd_bind");
+    const double first_bind_s = bench_now() - t0;
     for (int r = 0; r < binds; r++) {
         cd_binding_destroy(b);
         b = NULL;
@@ -190,9 +196,10 @@ static void run_row(const paper_row *row, int full, cd_context *ocl, cd_context 
     const bstats frame = bench_stats(tf, reps);
     const double weights_mb = (double)cd_binding_bytes(n, m, CD_PRECISION_SINGLE) / 1e6;
     printf("   cage deformation %.3f ms/frame (factored once: %.1f ms; paper %.1f s); model deformation %.3f ms/frame "
-           "(%.0f MB of weights; paper %.0f s); bind %.2f s; affine map reproduced to %.2g of the diagonal\n",
+           "(%.0f MB of weights; paper %.0f s); bind %.2f s (the first, into fresh memory, %.2f s); affine map "
+           "reproduced to %.2g of the diagonal\n",
            1e3 * solve.median, 1e3 * factor_s, row->paper_cage_s, 1e3 * frame.median, weights_mb, row->paper_model_s,
-           bind.median, err / diag);
+           bind.median, first_bind_s, err / diag);
 
     fprintf(js, "{\"row\": \"%s\", ", row->name);
     bench_json_str(js, "model", row->label);
@@ -209,7 +216,7 @@ static void run_row(const paper_row *row, int full, cd_context *ocl, cd_context 
     bench_json_stats(js, "frame_ms", frame, 1e3);
     fprintf(js, ", ");
     bench_json_stats(js, "bind_s", bind, 1);
-    fprintf(js, ", \"affine_error_over_diagonal\": %.3g}", err / diag);
+    fprintf(js, ", \"first_bind_s\": %.4f, \"affine_error_over_diagonal\": %.3g}", first_bind_s, err / diag);
 
     free(out);
     free(deformed);

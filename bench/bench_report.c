@@ -459,8 +459,9 @@ int main(int argc, char **argv)
         "or topped up with points on its triangles, to the paper's vertex count (F / 2 + 2 for F triangles), in a "
         "generated prism of the paper's cage triangle count fitted around it; cage deformation is a CHOLMOD solve "
         "(factored once, 12 handles), model deformation one `cd_evaluate` with the weights held.  The last column "
-        "computes the weights again for the frame (bind + frame), as 512 MB forced for the paper's Igea (4.8 GB of "
-        "weights).\n\n");
+        "computes the weights again for the frame (bind + frame; the bind into the memory of the binding before it, as "
+        "for every frame; the first bind into fresh memory is in the JSON, first_bind_s), as 512 MB forced for the "
+        "paper's Igea (4.8 GB of weights).\n\n");
     out("| model (paper's triangles: points here) | cage | cage deformation per frame: paper / this run | model "
         "deformation per frame: paper / this run | both, ratio | weights computed again: bind + frame |\n"
         "|---|---|---|---|---|---|\n");
