@@ -126,13 +126,19 @@ test_mesh bench_unit_cage(const char *spec)
     return m;
 }
 
-void bench_fit_cage(test_mesh *cage, const char *spec, const double lo[3], const double hi[3])
+/* The box lo..hi's centre c and half sizes h (at least 1e-9). */
+static void box_centre(const double lo[3], const double hi[3], double c[3], double h[3])
 {
-    double c[3], h[3];
     for (int j = 0; j < 3; j++) {
         c[j] = 0.5 * (lo[j] + hi[j]);
         h[j] = fmax(0.5 * (hi[j] - lo[j]), 1e-9);
     }
+}
+
+void bench_fit_cage(test_mesh *cage, const char *spec, const double lo[3], const double hi[3])
+{
+    double c[3], h[3];
+    box_centre(lo, hi, c, h);
     if (!strcmp(spec, "cube")) {
         for (int32_t i = 0; i < cage->nv; i++)
             for (int j = 0; j < 3; j++) cage->v[3 * i + j] = c[j] + 1.05 * h[j] * cage->v[3 * i + j];
@@ -151,10 +157,7 @@ void bench_fit_cage(test_mesh *cage, const char *spec, const double lo[3], const
 int bench_fit_prism(test_mesh *cage, int sides, const double lo[3], const double hi[3])
 {
     double c[3], h[3], s[3];
-    for (int j = 0; j < 3; j++) {
-        c[j] = 0.5 * (lo[j] + hi[j]);
-        h[j] = fmax(0.5 * (hi[j] - lo[j]), 1e-9);
-    }
+    box_centre(lo, hi, c, h);
     int a = 0;
     for (int j = 1; j < 3; j++)
         if (h[j] > h[a]) a = j;
@@ -174,14 +177,28 @@ int bench_fit_prism(test_mesh *cage, int sides, const double lo[3], const double
 
 double *bench_points_in(const char *spec, int64_t n, unsigned seed)
 {
+    if (!strncmp(spec, "prism", 5)) return bench_points_in_prism(11, n, seed);
     double *p = bench_alloc(sizeof(double) * 3 * (size_t)n);
-    int prism = !strncmp(spec, "prism", 5), cube = !strcmp(spec, "cube");
-    double r = 0.9 * cos(M_PI / 11);
+    const int cube = !strcmp(spec, "cube");
     for (int64_t i = 0; i < n;) {
         double x = geom_random(&seed, -1, 1), y = geom_random(&seed, -1, 1), z = geom_random(&seed, -1, 1);
-        if (prism && (x * x + y * y > r * r || fabs(z) > 0.95)) continue;
         if (cube && (fabs(x) > 0.95 || fabs(y) > 0.95 || fabs(z) > 0.95)) continue;
-        if (!prism && !cube && x * x + y * y + z * z > 0.6) continue; /* inside the level-0 icosahedron */
+        if (!cube && x * x + y * y + z * z > 0.6) continue; /* inside the level-0 icosahedron */
+        p[3 * i] = x;
+        p[3 * i + 1] = y;
+        p[3 * i + 2] = z;
+        i++;
+    }
+    return p;
+}
+
+double *bench_points_in_prism(int sides, int64_t n, unsigned seed)
+{
+    double *p = bench_alloc(sizeof(double) * 3 * (size_t)n);
+    const double r = 0.9 * cos(M_PI / sides);
+    for (int64_t i = 0; i < n;) {
+        double x = geom_random(&seed, -1, 1), y = geom_random(&seed, -1, 1), z = geom_random(&seed, -1, 1);
+        if (x * x + y * y > r * r || fabs(z) > 0.95) continue;
         p[3 * i] = x;
         p[3 * i + 1] = y;
         p[3 * i + 2] = z;

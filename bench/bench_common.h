@@ -115,6 +115,8 @@ int bench_fit_prism(test_mesh *cage, int sides, const double lo[3], const double
 /* n points uniformly inside the unit cage `spec` (prism, cube or icosphere:
  * a squashed ball), deterministic. */
 double *bench_points_in(const char *spec, int64_t n, unsigned seed);
+/* The same inside the unit prism of `sides` sides (what "prism" specs use, 11 sides). */
+double *bench_points_in_prism(int sides, int64_t n, unsigned seed);
 
 /* Farthest-point sampling from vertex 0: h well spread handle vertices. */
 void bench_spread_handles(const double *v, int32_t n, int h, int32_t *handles);

@@ -27,14 +27,14 @@ typedef struct {
     int64_t paper_triangles;
     int sides, levels; /* the cage: a prism of `sides` sides subdivided `levels` times */
     int paper_cage_triangles;
-    double paper_cage_s, paper_model_s, paper_design_s; /* Table 1, per frame; cage design by hand */
+    double paper_cage_s, paper_model_s; /* Table 1, seconds per frame */
 } paper_row;
 
 static const paper_row rows[] = {
-    {"dragon", "Dragon", "models/stanford_dragon_vrip.obj.gz", 254392, 11, 0, 44, 0.1, 2, 600},
-    {"body-20", "Male body", "models/smpl_human_man.obj", 610848, 5, 0, 20, 0.5, 8, 1120},
-    {"body-88", "Male body", "models/smpl_human_man.obj", 610848, 22, 0, 88, 0.5, 8, 1120},
-    {"igea", "Igea", "models/igea.obj", 426846, 11, 4, 11264, 12.5, 40, 1730},
+    {"dragon", "Dragon", "models/stanford_dragon_vrip.obj.gz", 254392, 11, 0, 44, 0.1, 2},
+    {"body-20", "Male body", "models/smpl_human_man.obj", 610848, 5, 0, 20, 0.5, 8},
+    {"body-88", "Male body", "models/smpl_human_man.obj", 610848, 22, 0, 88, 0.5, 8},
+    {"igea", "Igea", "models/igea.obj", 426846, 11, 4, 11264, 12.5, 40},
 };
 enum { ROW_COUNT = sizeof rows / sizeof rows[0], HANDLES = 12, FRAMES = 20 };
 
@@ -67,21 +67,6 @@ static double *stand_in_points(const cd_mesh *mesh, int64_t n, char *desc, size_
         }
     }
     snprintf(desc, desc_size, "its %lld vertices and %lld points on its triangles", (long long)nv, (long long)extra);
-    return p;
-}
-
-/* n points inside the unit prism of `sides` sides (its inscribed cylinder, shrunk by 10%). */
-static double *generated_points(int sides, int64_t n)
-{
-    double *p = bench_alloc(sizeof(double) * 3 * (size_t)n);
-    const double r = 0.9 * cos(M_PI / sides);
-    unsigned seed = 777u;
-    for (int64_t i = 0; i < n;) {
-        double x = geom_random(&seed, -r, r), y = geom_random(&seed, -r, r), z = geom_random(&seed, -0.9, 0.9);
-        if (x * x + y * y > r * r) continue;
-        p[3 * i] = x, p[3 * i + 1] = y, p[3 * i + 2] = z;
-        i++;
-    }
     return p;
 }
 
@@ -130,7 +115,7 @@ static void run_row(const paper_row *row, int full, cd_context *ocl, cd_context 
         bench_bbox(points, n, lo, hi);
         bench_fit_prism(&cage_mesh, row->sides, lo, hi);
     } else {
-        points = generated_points(row->sides, n);
+        points = bench_points_in_prism(row->sides, n, 777u);
         snprintf(desc, sizeof desc, "generated: %lld points inside the prism (no data directory)", (long long)n);
     }
     const int32_t m = cage_mesh.nv;
@@ -207,10 +192,10 @@ static void run_row(const paper_row *row, int full, cd_context *ocl, cd_context 
     bench_json_str(js, "points_from", desc);
     fprintf(js,
             ", \"paper_triangles\": %lld, \"points\": %lld, \"cage_triangles\": %d, \"cage_vertices\": %d, "
-            "\"weights_mb\": %.1f, \"paper\": {\"cage_s_per_frame\": %g, \"model_s_per_frame\": %g, "
-            "\"cage_design_s\": %g}, \"factor_ms\": %.3f, ",
+            "\"weights_mb\": %.1f, \"paper\": {\"cage_s_per_frame\": %g, \"model_s_per_frame\": %g}, "
+            "\"factor_ms\": %.3f, ",
             (long long)row->paper_triangles, (long long)n, cage_mesh.nt, m, weights_mb, row->paper_cage_s,
-            row->paper_model_s, row->paper_design_s, 1e3 * factor_s);
+            row->paper_model_s, 1e3 * factor_s);
     bench_json_stats(js, "solve_ms", solve, 1e3);
     fprintf(js, ", ");
     bench_json_stats(js, "frame_ms", frame, 1e3);

@@ -71,12 +71,6 @@ static int obj_bbox(const char *path, double lo[3], double hi[3])
     return n > 0;
 }
 
-/* The prism fitted around the box as the bench cases fit it; returns its axis. */
-static int fit_axis(test_mesh *cage, const double lo[3], const double hi[3])
-{
-    return bench_fit_prism(cage, 11, lo, hi);
-}
-
 static int write_obj(const char *path, const double *v, int32_t nv, const int32_t *t, int32_t nt)
 {
     FILE *f = fopen(path, "w");
@@ -146,8 +140,8 @@ static int setup(const char *dir, const char *model)
     if (!obj_bbox(model, lo, hi)) return die("cannot read the model's vertices");
     test_mesh base = geom_prism_cage(11, 1.0, 1.0);
     test_mesh cage = geom_subdivide(base, 4);
-    int a = fit_axis(&cage, lo, hi);
-    (void)fit_axis(&base, lo, hi);
+    const int a = bench_fit_prism(&cage, 11, lo, hi); /* as the bench cases fit it */
+    (void)bench_fit_prism(&base, 11, lo, hi);
     char path[4096];
     snprintf(path, sizeof path, "%s/cage.obj", dir);
     if (!write_obj(path, cage.v, cage.nv, cage.t, cage.nt)) return die("cannot write cage.obj");
