@@ -11,7 +11,9 @@
 # (reading the model, the device) cancel.  Beside it: the bind phase's own
 # rate (the command's timing line) and a raw write of the same number of
 # bytes into the same directory, since writing the 2.9 GB bind file is part
-# of the end-to-end time.  The files go to /dev/shm when it has room for two
+# of the end-to-end time; and `cagedeform apply` of the file, its load
+# (the read phase of its timing line: the file checked and its weights in
+# memory, fresh pages faulted in included).  The files go to /dev/shm when it has room for two
 # of them (a disk's speed is not what this measures), else to $TMPDIR.
 # Writes OUT.json; prints a summary.
 set -u
@@ -47,7 +49,7 @@ bind() {
     [ "$rc" = 0 ] || { echo "bench_cli_bind: cagedeform bind failed (exit $rc): $(tail -n 1 "$2")" >&2; exit 2; }
     awk -v a="$t0" -v b="$(now)" 'BEGIN { printf "%.3f", b - a }'
 }
-T44="" TBIG="" PHASE="" WRITE="" RAW="" BYTES=0 FIRST=""
+T44="" TBIG="" PHASE="" WRITE="" RAW="" LOAD="" BYTES=0 FIRST=""
 for r in $(seq 0 "$ROUNDS"); do
     if [ "$r" = 0 ]; then # not counted
         a=$(bind "$T/cage44.obj" "$T/small.log") || exit 2
@@ -60,13 +62,16 @@ for r in $(seq 0 "$ROUNDS"); do
     PHASE="$PHASE${PHASE:+, }$(sed -n 's/^bind [0-9.]* s (\([0-9.]*\) M pairs\/s).*/\1/p' "$T/big.log")"
     WRITE="$WRITE${WRITE:+, }$(sed -n 's/^bind .*; write \([0-9.]*\) s; total.*/\1/p' "$T/big.log")"
     BYTES=$(stat -c %s "$DIR/model.cgb")
-    rm -f "$DIR/model.cgb"
+    "$CLI" apply "$DIR/model.cgb" "$T/cage.obj" -o "$DIR/applied.obj" > "$T/apply.log" 2>&1 ||
+        { echo "bench_cli_bind: cagedeform apply failed: $(tail -n 1 "$T/apply.log")" >&2; exit 2; }
+    LOAD="$LOAD${LOAD:+, }$(sed -n 's/^set-up [0-9.]* s: read \([0-9.]*\),.*/\1/p' "$T/apply.log")"
+    rm -f "$DIR/model.cgb" "$DIR/applied.obj"
     "$TOOL" write-rate "$BYTES" $((BYTES / 8388608 + 1)) "$DIR/raw.bin" "$T/raw.jsonl" > /dev/null || exit 2
     RAW="$RAW${RAW:+, }$(tail -n 1 "$T/raw.jsonl" | sed 's/.*"seconds": \([0-9.]*\),.*/\1/')"
 done
 # medians: of the rounds' end-to-end rates, and of each list
 awk -v n="$N" -v t44="$T44" -v tbig="$TBIG" -v phase="$PHASE" -v write="$WRITE" -v raw="$RAW" -v bytes="$BYTES" \
-    -v dir="$DIR" -v rounds="$ROUNDS" -v first="$FIRST" -v out="$OUT" '
+    -v load="$LOAD" -v dir="$DIR" -v rounds="$ROUNDS" -v first="$FIRST" -v out="$OUT" '
 function median(s,   a, k, i, j, x) {
     k = split(s, a, /, */)
     for (i = 2; i <= k; i++) { x = a[i]; for (j = i - 1; j >= 1 && a[j] > x; j--) a[j + 1] = a[j]; a[j + 1] = x }
@@ -77,7 +82,7 @@ BEGIN {
     rates = ""
     for (i = 1; i <= rounds; i++)
         rates = rates (i > 1 ? ", " : "") sprintf("%.1f", n * (11264 - 44) / (b[i] - s[i]) / 1e6)
-    e2e = median(rates); ph = median(phase); rw = median(raw)
+    e2e = median(rates); ph = median(phase); rw = median(raw); ld = median(load)
     sub(/^\/dev\/shm\/.*/, "/dev/shm", dir)
     printf "{\"model\": \"Igea\", \"points\": %d, \"cage_triangles\": [44, 11264], ", n > out
     printf "\"directory\": \"%s\", \"rounds\": %d, ", dir, rounds > out
@@ -85,9 +90,12 @@ BEGIN {
     printf "\"end_to_end_mpairs_s\": [%s], \"bind_phase_mpairs_s\": [%s], ", rates, phase > out
     printf "\"write_s\": [%s], \"raw_write_s\": [%s], \"file_bytes\": %.0f, ", write, raw, bytes > out
     printf "\"median\": {\"end_to_end_mpairs_s\": %.1f, \"bind_phase_mpairs_s\": %.1f, ", e2e, ph > out
-    printf "\"raw_write_s\": %.3f, \"raw_write_gb_s\": %.3f}, ", rw, bytes / rw / 1e9 > out
+    printf "\"raw_write_s\": %.3f, \"raw_write_gb_s\": %.3f, ", rw, bytes / rw / 1e9 > out
+    printf "\"apply_load_s\": %.3f, \"apply_load_gb_s\": %.3f}, ", ld, bytes / ld / 1e9 > out
+    printf "\"apply_load_s\": [%s], ", load > out
     printf "\"first_round\": %s, \"target_mpairs_s\": 400}\n", first > out
     printf "cagedeform bind, Igea (%d points), 11,264 minus 44 triangles, into %s: ", n, dir
     printf "%.0f M pairs/s end to end (rounds: %s; target 400); bind phase %.0f M pairs/s; ", e2e, rates, ph
-    printf "the %.2f GB file written alone: %.2f s (%.2f GB/s)\n", bytes / 1e9, rw, bytes / rw / 1e9
+    printf "the %.2f GB file written alone: %.2f s (%.2f GB/s); ", bytes / 1e9, rw, bytes / rw / 1e9
+    printf "loaded by cagedeform apply in %.2f s (%.2f GB/s)\n", ld, bytes / ld / 1e9
 }'

@@ -114,6 +114,12 @@ static void cli_row(buffer *b, const cJSON *c)
         bench_json_text(c, "model"), bench_grouped(bench_json_num(c, "points")), rate,
         bench_json_num(c, "median.bind_phase_mpairs_s"), bench_json_num(c, "file_bytes") / 1e9,
         bench_json_num(c, "median.raw_write_s"));
+    const double load = bench_json_num(c, "median.apply_load_s");
+    if (!isnan(load))
+        put(b,
+            "| `cagedeform apply` of that file: its load (checked, weights into fresh memory) | %.2f s (%.2f GB/s) | | "
+            "|\n",
+            load, bench_json_num(c, "median.apply_load_gb_s"));
 }
 
 /* One frame: time against the reference, and the share of the read bandwidth. */

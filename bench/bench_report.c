@@ -439,10 +439,16 @@ int main(int argc, char **argv)
             out("%s%s", k++ ? ", " : "", sig(x->valuedouble));
         out("; target 400); the bind phase alone %s M pairs/s.  Writing the %s GB bind file is part of it: the same "
             "bytes "
-            "written alone into the same directory took %s s (%s GB/s).\n\n",
+            "written alone into the same directory took %s s (%s GB/s).",
             sig(bench_json_num(cli_bind, "median.bind_phase_mpairs_s")),
             sig(bench_json_num(cli_bind, "file_bytes") / 1e9), sig(bench_json_num(cli_bind, "median.raw_write_s")),
             sig(bench_json_num(cli_bind, "median.raw_write_gb_s")));
+        if (!isnan(bench_json_num(cli_bind, "median.apply_load_s")))
+            out("  `cagedeform apply` loads the file (checked, its weights into fresh memory) in %s s (%s GB/s; the "
+                "median of the rounds).",
+                sig(bench_json_num(cli_bind, "median.apply_load_s")),
+                sig(bench_json_num(cli_bind, "median.apply_load_gb_s")));
+        out("\n\n");
     }
 
     /* the paper */

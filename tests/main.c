@@ -96,6 +96,7 @@ int main(int argc, char **argv)
     register_near_plane_tests();
     register_large_alloc_tests();
     register_block_cache_tests();
+    register_bindfile_load_tests();
     int passed = 0, failed = 0, skipped = 0;
     for (int i = 0; i < test_count; i++) {
         if (argc > 1 && !strstr(tests[i].name, argv[1])) continue;

@@ -57,4 +57,5 @@ void register_careful_pair_tests(void);
 void register_near_plane_tests(void);
 void register_large_alloc_tests(void);
 void register_block_cache_tests(void);
+void register_bindfile_load_tests(void);
 #endif

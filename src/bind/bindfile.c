@@ -16,6 +16,7 @@
  * All little-endian. */
 #include "bind/binding.h"
 #include "bind/bindfile_io.h"
+#include "bind/hash_behind.h"
 #include "host/host.h"
 #ifdef __SSE__
 #include <xmmintrin.h>
@@ -288,25 +289,34 @@ typedef struct {
     int32_t vertex;
 } not_finite;
 
-/* The weights, a block of whole tiles at a time (about 1 MB): read and
- * hashed as the file's rows, then each tile's rows checked finite and put
- * in the binding's tiled layout.  (Row by row, with a copy and a scatter a
- * weight and a second pass to check them, a 3 GB file took 3 s of
- * user time.)  The binding's fresh pages are faulted in first on all
- * cores. */
+#define HASH_BEHIND_BYTES ((size_t)64 << 20) /* below, a thread's start costs more than it saves */
+
+/* The weights, a block of whole tiles at a time (about 1 MB): read as the
+ * file's rows, then each tile's rows checked finite and put in the
+ * binding's tiled layout, while a thread of its own hashes the block before
+ * (hash_behind.h; 3.0 GB: 0.5 core-seconds of hashing beside 0.5 of reading
+ * and tiling).  (Row by row, with a copy and a scatter a weight and a second
+ * pass to check them, a 3 GB file took 3 s of user time.)  The binding's
+ * fresh pages are faulted in first on all cores. */
 static cd_status read_weights(cd_context *ctx, const char *name, const header *h, cd_bind_source *src, cd_binding *b,
                               not_finite *bad)
 {
     const size_t ws = h->word12 ? 8 : 4, tile_bytes = (size_t)CD_TILE * (size_t)h->m * ws;
     const int64_t block_tiles = tile_bytes >= ((size_t)1 << 20) ? 1 : (int64_t)(((size_t)1 << 20) / tile_bytes);
-    unsigned char *rows = cd_malloc_array((size_t)block_tiles, tile_bytes);
-    if (!rows) return cd_fail_alloc(ctx, "a block of weight rows", (size_t)block_tiles, tile_bytes);
+    const size_t weight_bytes = (size_t)h->n * (size_t)h->m * ws;
+    cd_hash_behind *hasher = weight_bytes >= HASH_BEHIND_BYTES
+                                 ? cd_hash_behind_start(&src->hash, (size_t)block_tiles * tile_bytes)
+                                 : NULL;
+    unsigned char *own_rows = hasher ? NULL : cd_malloc_array((size_t)block_tiles, tile_bytes);
+    if (!hasher && !own_rows) return cd_fail_alloc(ctx, "a block of weight rows", (size_t)block_tiles, tile_bytes);
     cd_host_prefault(cd_context_pool(ctx), b->weights, (size_t)b->tile_count * tile_bytes);
     cd_status st = CD_OK;
     for (int64_t t0 = 0; t0 < b->tile_count && st == CD_OK; t0 += block_tiles) {
         const int64_t first = t0 * CD_TILE,
                       count = h->n - first < block_tiles * CD_TILE ? h->n - first : block_tiles * CD_TILE;
-        if (!cd_bind_get(src, rows, (size_t)count * (size_t)h->m * ws)) {
+        const size_t block_bytes = (size_t)count * (size_t)h->m * ws;
+        unsigned char *rows = hasher ? cd_hash_behind_buffer(hasher) : own_rows;
+        if (!(hasher ? cd_bind_get_unhashed(src, rows, block_bytes) : cd_bind_get(src, rows, block_bytes))) {
             st = cd_fail(ctx, CD_ERR_IO, "%s: read error or unexpected end of file", name);
             break;
         }
@@ -322,8 +332,10 @@ static cd_status read_weights(cd_context *ctx, const char *name, const header *h
                 bad->point = first + t * CD_TILE + row;
             }
         }
+        if (hasher) cd_hash_behind_submit(hasher, block_bytes);
     }
-    free(rows);
+    cd_hash_behind_finish(hasher);
+    free(own_rows);
     return st;
 }
 

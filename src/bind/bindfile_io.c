@@ -65,15 +65,18 @@ void cd_bind_commit(cd_bind_sink *s, const void *reserved, size_t len)
     else s->pos += len;
 }
 
+int cd_bind_get_unhashed(cd_bind_source *src, void *out, size_t len)
+{
+    if (src->file) return fread(out, 1, len, src->file) == len;
+    if (src->pos + len > src->mem_size) return 0;
+    memcpy(out, src->mem + src->pos, len);
+    src->pos += len;
+    return 1;
+}
+
 int cd_bind_get(cd_bind_source *src, void *out, size_t len)
 {
-    if (src->file) {
-        if (fread(out, 1, len, src->file) != len) return 0;
-    } else {
-        if (src->pos + len > src->mem_size) return 0;
-        memcpy(out, src->mem + src->pos, len);
-        src->pos += len;
-    }
+    if (!cd_bind_get_unhashed(src, out, len)) return 0;
     cd_bind_hash(&src->hash, out, len);
     return 1;
 }

@@ -79,6 +79,9 @@ void *cd_bind_reserve(cd_bind_sink *s, size_t len);
 void cd_bind_commit(cd_bind_sink *s, const void *reserved, size_t len);
 /* 1 on success, 0 at the end of the data or on a read error. */
 int cd_bind_get(cd_bind_source *src, void *out, size_t len);
+/* The same without hashing: the caller hashes the bytes into src->hash in
+ * their order (hash_behind.h). */
+int cd_bind_get_unhashed(cd_bind_source *src, void *out, size_t len);
 /* The checksum of everything read so far (a partial last word padded with zeros). */
 uint64_t cd_bind_source_checksum(cd_bind_source *src);
 #endif
