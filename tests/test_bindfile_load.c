@@ -115,7 +115,4 @@ static void test_large_load(void)
     cd_context_destroy(ctx);
 }
 
-void register_bindfile_load_tests(void)
-{
-    test_register("bindfile_load/large_hashed_behind", test_large_load);
-}
+void register_bindfile_load_tests(void) { test_register("bindfile_load/large_hashed_behind", test_large_load); }

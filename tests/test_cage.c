@@ -2,6 +2,7 @@
 #include "cagedeform.h"
 #include "geometry.h"
 #include "test.h"
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -45,6 +46,38 @@ static void test_valid_cube(void)
     CHECK(cd_cage_vertex_count(cage) == 8 && cd_cage_triangle_count(cage) == 12);
     CHECK(memcmp(cd_cage_triangles(cage), m.t, sizeof(int32_t) * 36) == 0);
     cd_cage_destroy(cage);
+    cd_context_destroy(ctx);
+    geom_free(&m);
+}
+
+/* Orientation and volume do not depend on where the cage is: an outward
+ * icosphere moved far from the origin, and a tiny one near 1, stays as it
+ * is with the volume it has at the origin (the volume summed in place
+ * coordinates cancelled: at 1e6 the sphere came out inward and was flipped). */
+static void test_far_from_origin(void)
+{
+    test_mesh m = geom_icosphere(2);
+    cd_context *ctx = reference_context();
+    cd_cage *cage = NULL;
+    cd_cage_report at_origin = {.struct_size = sizeof at_origin};
+    CHECK(cd_cage_create(ctx, m.v, m.nv, m.t, m.nt, &cage, &at_origin) == CD_OK && !at_origin.flipped);
+    cd_cage_destroy(cage);
+    const double scales[] = {1, 1, 1, 1, 1e-6, 1e-6}, shifts[] = {1e4, 1e6, -3e7, 1e9, 1.0, -25.0};
+    double *v = malloc(sizeof(double) * 3 * (size_t)m.nv);
+    for (int k = 0; v && k < 6; k++) {
+        for (int i = 0; i < 3 * m.nv; i++) v[i] = m.v[i] * scales[k] + shifts[k] * (i % 3 == 1 ? -0.7 : 1.0);
+        cd_cage_report r = {.struct_size = sizeof r};
+        cage = NULL;
+        CHECK(cd_cage_create(ctx, v, m.nv, m.t, m.nt, &cage, &r) == CD_OK);
+        const double expect = at_origin.volume * scales[k] * scales[k] * scales[k];
+        if (r.flipped || fabs(r.volume - expect) > 1e-5 * expect)
+            fprintf(stderr, "    shift %g, scale %g: flipped %d, volume %.9g (expected %.9g)\n", shifts[k], scales[k],
+                    r.flipped, r.volume, expect);
+        CHECK(!r.flipped && fabs(r.volume - expect) <= 1e-5 * expect);
+        CHECK(cage && memcmp(cd_cage_triangles(cage), m.t, sizeof(int32_t) * 3 * (size_t)m.nt) == 0);
+        cd_cage_destroy(cage);
+    }
+    free(v);
     cd_context_destroy(ctx);
     geom_free(&m);
 }
@@ -181,6 +214,7 @@ void register_cage_tests(void)
 {
     test_register("cage/valid_cube", test_valid_cube);
     test_register("cage/inward_is_flipped", test_inward_cage_is_flipped);
+    test_register("cage/far_from_origin", test_far_from_origin);
     test_register("cage/open", test_open_cage);
     test_register("cage/non_manifold_edge", test_non_manifold_edge);
     test_register("cage/inconsistent_orientation", test_inconsistent_orientation);

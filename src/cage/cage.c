@@ -130,6 +130,7 @@ cd_status cd_cage_create(cd_context *ctx, const double *verts, int64_t vertex_co
     double diag = cd_bbox(verts, nv, lo, hi);
     if (!(diag > 0) || !isfinite(diag))
         return cd_fail(ctx, CD_ERR_INPUT, "the cage has no extent (all vertices coincide or are huge)");
+    const double centre[3] = {0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])};
     double volume6 = 0, min_edge = INFINITY;
     for (int32_t t = 0; t < nt; t++) {
         const int32_t *f = tris + 3 * t;
@@ -147,8 +148,9 @@ cd_status cd_cage_create(cd_context *ctx, const double *verts, int64_t vertex_co
         if (area2 <= 1e-12 * diag * diag)
             return cd_fail(ctx, CD_ERR_INPUT, "cage triangle %d (vertices %d %d %d) has zero area", t, f[0], f[1],
                            f[2]);
-        volume6 += a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) +
-                   a[2] * (b[0] * c[1] - b[1] * c[0]);
+        /* about the box's centre: det(a, b, c) in place coordinates cancels catastrophically for a cage far from
+         * the origin (a unit sphere at 1e6 came out inward and was flipped) */
+        volume6 += (a[0] - centre[0]) * n[0] + (a[1] - centre[1]) * n[1] + (a[2] - centre[2]) * n[2];
         for (int k = 0; k < 3; k++) {
             const double *p = verts + 3 * f[k], *q = verts + 3 * f[(k + 1) % 3];
             double l = sqrt((p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) +
