@@ -136,8 +136,11 @@ static int64_t careful_pairs(cd_context *ctx, const cd_binding *b)
 }
 
 /* One cage, scaled by scale about the origin: every variant against the
- * OpenCL kernel and the reference.  Returns the host variants that ran. */
-static int check_cage(test_mesh c, const char *name, double scale)
+ * OpenCL kernel and the reference.  Returns the host variants that ran.
+ * plane_tolerance: for the points outside in face planes and on edge lines
+ * (1e-5; those of the sliver cube reach 6 cage sizes out, where the far
+ * points' cancellation sets in). */
+static int check_cage_within(test_mesh c, const char *name, double scale, double plane_tolerance)
 {
     for (int i = 0; i < 3 * c.nv; i++) c.v[i] *= scale;
     bind_log hlog = {0}, olog = {0};
@@ -160,6 +163,8 @@ static int check_cage(test_mesh c, const char *name, double scale)
     CHECK(olog.host_runs == 0); /* CAGEDEFORM_HOST_KERNELS=0: the OpenCL kernel */
     double eo[KIND_COUNT], uo, lo;
     compare(bocl, bref, &c, scale, p, kind, n, eo, &uo, &lo);
+    for (int k = 0; k < KIND_COUNT; k++)
+        CHECK(eo[k] <= (k == KIND_FAR ? 2e-3 : k == KIND_PLANE ? plane_tolerance : 1e-5));
     const char *isas[2] = {"avx2", "avx512"};
     const cd_host_isa ids[2] = {CD_HOST_ISA_AVX2, CD_HOST_ISA_AVX512};
     for (int v = 0; v < 2; v++) {
@@ -191,7 +196,7 @@ static int check_cage(test_mesh c, const char *name, double scale)
          * conditioned; far points lose digits to the normalisation in both */
         for (int k = 0; k < KIND_COUNT; k++) {
             CHECK(e[k] <= 4 * eo[k] + 1e-7);
-            CHECK(e[k] <= (k == KIND_FAR ? 2e-3 : 1e-5));
+            CHECK(e[k] <= (k == KIND_FAR ? 2e-3 : k == KIND_PLANE ? plane_tolerance : 1e-5));
         }
         CHECK(unity < 1e-5);
         CHECK(linear < 1e-5);
@@ -212,6 +217,8 @@ out:
     geom_free(&c);
     return variants;
 }
+
+static int check_cage(test_mesh c, const char *name, double scale) { return check_cage_within(c, name, scale, 1e-5); }
 
 static void test_host_bind_icosphere(void) { check_cage(geom_icosphere(2), "icosphere(2)", 1); }
 
@@ -235,6 +242,36 @@ static void test_host_bind_cube(void)
     test_mesh cube = geom_cube();
     check_cage(geom_subdivide(cube, 2), "cube/4", 1);
     geom_free(&cube);
+}
+
+/* The cube [-1,1]^3 with its top face fanned around (0, -1 + h, 1): a
+ * sliver of height h on the edge y = -1 (|N| / longest edge^2 = h / 2).
+ * Single precision cannot resolve the sliver's spherical triangle: its edge
+ * terms cancel to its area, below a float's rounding of them, and the
+ * kernels sent it nothing careful (the point is far from its plane); interior
+ * weights came out 0.8 off at h = 1e-8 (1.6e-5 at h = 2e-3).  Such
+ * triangles have every pair taken carefully (cd_is_sliver). */
+static test_mesh sliver_cube(double h)
+{
+    test_mesh m = geom_cube();
+    static const int32_t top[4][3] = {{4, 5, 8}, {5, 7, 8}, {7, 6, 8}, {6, 4, 8}};
+    test_mesh s = {9, 14, malloc(sizeof(double) * 27), malloc(sizeof(int32_t) * 42)};
+    memcpy(s.v, m.v, sizeof(double) * 24);
+    s.v[24] = 0, s.v[25] = -1 + h, s.v[26] = 1;
+    int32_t k = 0;
+    for (int32_t t = 0; t < m.nt; t++)
+        if (!(m.v[3 * m.t[3 * t] + 2] > 0 && m.v[3 * m.t[3 * t + 1] + 2] > 0 && m.v[3 * m.t[3 * t + 2] + 2] > 0))
+            memcpy(s.t + 3 * k++, m.t + 3 * t, sizeof(int32_t) * 3);
+    memcpy(s.t + 3 * k, top, sizeof top);
+    geom_free(&m);
+    return s;
+}
+
+static void test_host_bind_slivers(void)
+{
+    const double heights[3] = {2e-3, 2e-5, 2e-7};
+    const char *names[3] = {"cube with a 2e-3 sliver", "cube with a 2e-5 sliver", "cube with a 2e-7 sliver"};
+    for (int i = 0; i < 3; i++) check_cage_within(sliver_cube(heights[i]), names[i], 1, 1e-4);
 }
 
 /* CAGEDEFORM_HOST_BIND_ISA=none: the OpenCL kernel, with the host kernels on. */
@@ -443,6 +480,7 @@ void register_host_bind_tests(void)
 {
     test_register("host_bind/icosphere_matches_opencl_and_double", test_host_bind_icosphere);
     test_register("host_bind/cube_matches_opencl_and_double", test_host_bind_cube);
+    test_register("host_bind/slivers_match_double", test_host_bind_slivers);
     test_register("host_bind/huge_and_tiny_cages_match_opencl", test_host_bind_cage_scale);
     test_register("host_bind/isa_none_runs_opencl", test_host_bind_none);
     test_register("host_bind/scrambled_cage_matches_opencl", test_host_bind_scrambled);

@@ -39,6 +39,19 @@ typedef struct cd_cage_geometry {
                             out divided by it (normalised ones are the same) */
 } cd_cage_geometry;
 
+/* The kernels' elevation test (det^2 < tau^2 |N|^2 min_k |a_k|^2: pairs
+ * near the triangle's plane go to the careful path) bounds the error of the
+ * pairs it leaves to the fast formula on well-shaped triangles.  On a sliver
+ * the formula's three edge terms cancel to the triangle's small solid angle
+ * wherever the point is, and its error grows as longest edge^2 / |N| at any
+ * elevation: a cube's sliver of |N| = 1e-7 edge^2 left interior float
+ * weights 0.8 off, one of 1e-3 edge^2 1.6e-5.  Triangles with |N| below
+ * CD_SLIVER_SHAPE x longest edge^2 therefore have every pair taken
+ * carefully (an infinite elevation threshold).  The published cages' least
+ * shape is 0.013 (`barral_human`, `navdeep`), most triangles' 0.1 to 0.5. */
+#define CD_SLIVER_SHAPE 0.01
+static inline int cd_is_sliver(const cd_tri_geom *t) { return t->normal_length < CD_SLIVER_SHAPE * t->max_edge2; }
+
 cd_status cd_geometry_build(cd_context *ctx, const double *vertices, int32_t vertex_count, const int32_t *triangles,
                             int32_t triangle_count, cd_cage_geometry *out);
 void cd_geometry_free(cd_cage_geometry *g);

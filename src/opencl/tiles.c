@@ -159,7 +159,8 @@ void *cd_cl_pack_points_on(int isa, cd_host_pool *pool, const double *pts, int64
 }
 
 /* The triangles' records (corners relative to the centre, edges, normal,
- * tau^2 |N|^2), lengths times g->kernel_scale (exact) as the points'. */
+ * tau^2 |N|^2 of the elevation test, infinite for a sliver: cd_is_sliver),
+ * lengths times g->kernel_scale (exact) as the points'. */
 void *cd_cl_pack_triangles(const cd_cage_geometry *g, int dbl, double tau)
 {
     void *buf = cd_malloc_array((size_t)g->triangle_count * CD_TRI_STRIDE, dbl ? sizeof(double) : sizeof(float));
@@ -175,7 +176,7 @@ void *cd_cl_pack_triangles(const cd_cage_geometry *g, int dbl, double tau)
             }
         for (int j = 0; j < 3; j++) rec[18 + j] = tg->normal[j] * s * s;
         const double normal_length = tg->normal_length * s * s;
-        rec[21] = tau * tau * normal_length * normal_length;
+        rec[21] = cd_is_sliver(tg) ? INFINITY : tau * tau * normal_length * normal_length;
         for (int k = 0; k < CD_TRI_STRIDE; k++) {
             if (dbl) ((double *)buf)[(size_t)t * CD_TRI_STRIDE + k] = rec[k];
             else ((float *)buf)[(size_t)t * CD_TRI_STRIDE + k] = (float)rec[k];
