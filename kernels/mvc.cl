@@ -55,7 +55,7 @@ __kernel void mvc_bind(__global const real *points,  /* tiles: x[16] y[16] z[16]
                        const int triangle_count, const int vertex_count,
                        __global realv *weights, const int tile_offset,
                        volatile __global int *hard_count, __global int2 *hard, const int hard_capacity,
-                       __global int *point_flags)
+                       __global int *point_flags, const real near_vertex2)
 {
     const int tile = tile_offset + (int)get_global_id(0);
     __global const real *pt = points + (size_t)tile * 3 * CD_TILE;
@@ -93,10 +93,11 @@ __kernel void mvc_bind(__global const real *points,  /* tiles: x[16] y[16] z[16]
         realv w0 = (mx * cx1 + my * cy1 + mz * cz1) * inv;
         realv w1 = (mx * cx2 + my * cy2 + mz * cz2) * inv;
         realv w2 = (mx * cx0 + my * cy0 + mz * cz0) * inv;
-        /* hard: near the plane (this includes every point on the triangle), on
-         * a vertex (r2 = 0 with det rounding away from 0), or anything that did
-         * not come out finite */
-        const maskv is_hard = isless(det * det, T[21] * r2) | (det == 0) | (r2 == 0) |
+        /* hard: near the plane (this includes every point on the triangle), at
+         * or near a vertex (r2 below near_vertex2: within the near-surface
+         * distance, where the elevation test passes along the vertex's normal),
+         * or anything that did not come out finite */
+        const maskv is_hard = isless(det * det, T[21] * r2) | (det == 0) | (r2 == 0) | isless(r2, near_vertex2) |
                               isnotequal(w0 + w1 + w2, w0 + w1 + w2) | isinf(w0 + w1 + w2);
         if (any(is_hard)) {
             w0 = select(w0, (realv)(0), is_hard);

@@ -55,14 +55,15 @@ static cd_context *make_context(cd_backend backend, cd_precision precision, cons
     return ctx;
 }
 
-enum { KIND_INSIDE, KIND_NEAR, KIND_ON, KIND_FAR, KIND_PLANE, KIND_COUNT };
-static const char *kind_names[KIND_COUNT] = {"inside", "near surface", "on surface", "far", "face plane / edge line"};
+enum { KIND_INSIDE, KIND_NEAR, KIND_ON, KIND_FAR, KIND_PLANE, KIND_NEAR_VERTEX, KIND_COUNT };
+static const char *kind_names[KIND_COUNT] = {"inside", "near surface",           "on surface",
+                                             "far",    "face plane / edge line", "near a vertex"};
 
 /* Points of every kind around the cage (an icosphere or cube of radius
  * about size). */
 static int make_points(const test_mesh *c, double size, double **out, int **kind)
 {
-    const int per = 1200, n = 5 * per;
+    const int per = 1200, n = KIND_COUNT * per;
     double *p = malloc(sizeof(double) * 3 * (size_t)n);
     int *k = malloc(sizeof(int) * (size_t)n);
     unsigned s = 77;
@@ -86,6 +87,16 @@ static int make_points(const test_mesh *c, double size, double **out, int **kind
         for (int j = 0; j < 3; j++) p[3 * i + j] = q[j] * scale + off * nrm[j] / nl;
         if (kd == KIND_ON && i % 3 == 0)
             for (int j = 0; j < 3; j++) p[3 * i + j] = a[j]; /* a cage vertex */
+        if (kd == KIND_NEAR_VERTEX) { /* 1e-3 .. 1e-9 of size from a corner, any direction (the near-surface
+                                         distance is 1e-6 of the diagonal) */
+            double dir[3], len = 0;
+            for (int j = 0; j < 3; j++) {
+                dir[j] = geom_random(&s, -1, 1);
+                len += dir[j] * dir[j];
+            }
+            const double r = pow(10, -geom_random(&s, 3, 9)) * size / sqrt(len);
+            for (int j = 0; j < 3; j++) p[3 * i + j] = a[j] + r * dir[j];
+        }
         if (kd == KIND_PLANE) {
             /* outside the cage in a face's plane, or on the line of an edge */
             const double g = geom_random(&s, 1.2, 3);
@@ -165,6 +176,10 @@ static int check_cage_within(test_mesh c, const char *name, double scale, double
     compare(bocl, bref, &c, scale, p, kind, n, eo, &uo, &lo);
     for (int k = 0; k < KIND_COUNT; k++)
         CHECK(eo[k] <= (k == KIND_FAR ? 2e-3 : k == KIND_PLANE ? plane_tolerance : 1e-5));
+    if (cd_binding_near_surface_count(bocl) != cd_binding_near_surface_count(bref))
+        fprintf(stderr, "    %s: near the surface: OpenCL kernel %lld, reference %lld\n", name,
+                (long long)cd_binding_near_surface_count(bocl), (long long)cd_binding_near_surface_count(bref));
+    CHECK(cd_binding_near_surface_count(bocl) == cd_binding_near_surface_count(bref));
     const char *isas[2] = {"avx2", "avx512"};
     const cd_host_isa ids[2] = {CD_HOST_ISA_AVX2, CD_HOST_ISA_AVX512};
     for (int v = 0; v < 2; v++) {
@@ -202,6 +217,7 @@ static int check_cage_within(test_mesh c, const char *name, double scale, double
         CHECK(linear < 1e-5);
         CHECK(careful_pairs(host, b) == careful_pairs(ocl, bocl));
         CHECK(cd_binding_near_surface_count(b) == cd_binding_near_surface_count(bocl));
+        CHECK(cd_binding_near_surface_count(b) == cd_binding_near_surface_count(bref));
         cd_binding_destroy(b);
     }
     if (variants == 0) test_skip("no host bind variant on this CPU and device");

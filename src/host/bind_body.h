@@ -208,10 +208,12 @@ ATTR static void NAME(edge_pass)(const cd_host_bind_plan *plan, int32_t e0, int3
 }
 
 /* Pass 3, step 1, triangle R: det = a_0 . N, set to 0 for near pairs
- * (det^2 < tau^2 |N|^2 min_k |a_k|^2, det == 0, or min_k |a_k|^2 == 0: the
- * kernel's elevation test), which makes their weights non-finite; -1/2 /
- * det (the mean vector's -1/2 folded in) into inv. */
-ATTR static inline void NAME(triangle_det)(const cd_host_tri *R, const float *restrict slots, float *restrict inv)
+ * (det^2 < tau^2 |N|^2 min_k |a_k|^2, det == 0, min_k |a_k|^2 == 0 or below
+ * near_vertex2: the kernel's elevation and near-vertex tests), which makes
+ * their weights non-finite; -1/2 / det (the mean vector's -1/2 folded in)
+ * into inv. */
+ATTR static inline void NAME(triangle_det)(const cd_host_tri *R, const float *restrict slots, VF near_vertex2,
+                                           float *restrict inv)
 {
     const float *A0 = slots + R->vslot[0], *A1 = slots + R->vslot[1], *A2 = slots + R->vslot[2];
     const VF nx = B(R->normal), ny = B(R->normal + 1), nz = B(R->normal + 2), near2 = B(&R->near2);
@@ -220,7 +222,8 @@ ATTR static inline void NAME(triangle_det)(const cd_host_tri *R, const float *re
     for (int h = 0; h < CD_TILE; h += LANES) {
         VF det = FMADD(ROW(A0, SLOT_AX), nx, FMADD(ROW(A0, SLOT_AY), ny, MUL(ROW(A0, SLOT_AZ), nz)));
         const VF r2 = MIN(MIN(ROW(A0, SLOT_R2), ROW(A1, SLOT_R2)), ROW(A2, SLOT_R2));
-        const VM near = MOR(MOR(LT(MUL(det, det), MUL(near2, r2)), EQ(det, C(0.0f))), EQ(r2, C(0.0f)));
+        const VM near = MOR(MOR(LT(MUL(det, det), MUL(near2, r2)), EQ(det, C(0.0f))),
+                            MOR(EQ(r2, C(0.0f)), LT(r2, near_vertex2)));
         det = BLEND(near, det, C(0.0f));
         STORE(inv + h, DIV(C(-0.5f), det));
     }
@@ -274,12 +277,13 @@ ATTR static void NAME(triangle_pass)(const cd_host_bind_job *job, host_pairs *li
                                      int32_t t1, const float *restrict slots, float *w, float *next, int32_t triangles)
 {
     const cd_host_tri *tris = job->plan->tris;
+    const VF near_vertex2 = B(&job->near_vertex2);
     float inv[TRI_GROUP][CD_TILE] __attribute__((aligned(64)));
     for (int32_t g = t0; g < t1; g += TRI_GROUP) {
         const int n = t1 - g < TRI_GROUP ? (int)(t1 - g) : TRI_GROUP;
         for (int i = 0; i < n; i++) {
             MCA_BEGIN("det");
-            NAME(triangle_det)(tris + g + i, slots, inv[i]);
+            NAME(triangle_det)(tris + g + i, slots, near_vertex2, inv[i]);
             MCA_END("det");
         }
         if (next) /* this group's share of the next row's lines, spread evenly over the tile's triangles */

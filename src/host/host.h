@@ -100,6 +100,7 @@ typedef struct {
     void (*careful)(void *arg, const int64_t *tiles, int tile_count, const cd_hard_pair *pairs, size_t count);
     void *careful_arg;
     cd_host_pool *pool; /* the context's workers (may be NULL) */
+    float near_vertex2; /* the kernel's: pairs within sqrt of it of a corner are hard */
 } cd_host_bind_job;
 
 /* What cd_host_bind_tiles adds up of the careful path. */

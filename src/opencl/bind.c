@@ -40,6 +40,7 @@ typedef struct {
     double unscale;            /* 1 / g->kernel_scale: careful weights into the kernel's units */
     int64_t far_outside_count; /* points flagged 4: recomputed in double by finish_weights */
     double largest_coordinate; /* of the packed points (cd_cl_pack_points) */
+    double near_vertex2;       /* (g->near / tau x kernel_scale)^2: pairs nearer a corner are hard */
     cd_host_isa host_isa;      /* not NONE: the host kernels run (no device objects) */
     int32_t *final_flags;      /* host: the flags of the host kernel's normalisation (flags keeps
                                  the careful path's until careful_on_host has read them) */
@@ -75,6 +76,13 @@ static cd_status prepare_inputs(bind_job *j)
     j->pts = cd_cl_pack_points(cd_context_pool(j->ctx), j->b->rest_points, j->b->point_count, j->tiles, j->dbl,
                                j->g->center, j->g->kernel_scale, &j->largest_coordinate);
     j->tris = cd_cl_pack_triangles(j->g, j->dbl, j->dbl ? CD_HARD_ELEVATION_DOUBLE : CD_HARD_ELEVATION_FLOAT);
+    /* a point within the near-surface distance of the surface passes the elevation test (elevation below tau
+     * times the nearest corner's distance) only if it is within that distance / tau of a corner: such pairs are
+     * hard too, so that the careful path counts every near point and computes it in double (the float formula
+     * had weights at 1e-8 of the diagonal from a corner 1.3e-5 off) */
+    const double tau = j->dbl ? CD_HARD_ELEVATION_DOUBLE : CD_HARD_ELEVATION_FLOAT,
+                 near_vertex = j->g->near / tau * j->g->kernel_scale;
+    j->near_vertex2 = near_vertex * near_vertex;
     j->flags = cd_calloc_array((size_t)j->npad, sizeof *j->flags);
     j->tri_vertices = cd_malloc_array((size_t)nt * 3, sizeof *j->tri_vertices);
     j->near_mark = cd_calloc_array((size_t)j->npad, 1);
@@ -127,6 +135,10 @@ static cd_status create_device_objects(bind_job *j, cl_program prog)
     CD_CL_SET_ARGS(ctx, j->kbind, "mvc_bind", 0, CD_ARG(j->mpts), CD_ARG(j->mtris), CD_ARG(j->mverts), CD_ARG(a_nt),
                    CD_ARG(a_m), CD_ARG(j->mw));
     CD_CL_SET_ARGS(ctx, j->kbind, "mvc_bind", 7, CD_ARG(j->mcount), CD_ARG(j->mhard), CD_ARG(a_cap), CD_ARG(j->mflags));
+    cl_float near_f = (cl_float)j->near_vertex2;
+    cl_double near_d = j->near_vertex2;
+    if (j->dbl) CD_CL_SET_ARGS(ctx, j->kbind, "mvc_bind", 11, CD_ARG(near_d));
+    else CD_CL_SET_ARGS(ctx, j->kbind, "mvc_bind", 11, CD_ARG(near_f));
     CD_CL_SET_ARGS(ctx, j->knorm, "mvc_normalize", 0, CD_ARG(j->mw), CD_ARG(a_m), CD_ARG(j->mflags));
 done:
     return status;
@@ -364,8 +376,8 @@ static cd_status run_host_chunks(bind_job *j)
     cd_host_bind_plan *plan = cache->host_plan;
     if (!plan) return cd_fail_alloc(j->ctx, "the host bind's plan of the cage", (size_t)j->g->triangle_count, 64);
     cd_host_bind_job hj = {
-        plan,          j->pts, j->g->vertex_count,     j->b->point_count, j->b->weights, j->flags, j->final_flags,
-        careful_tiles, j,      cd_context_pool(j->ctx)};
+        plan,          j->pts, j->g->vertex_count,      j->b->point_count,     j->b->weights, j->flags, j->final_flags,
+        careful_tiles, j,      cd_context_pool(j->ctx), (float)j->near_vertex2};
     cd_host_bind_stats stats = {0, 0};
     cd_status status = CD_OK;
     for (int64_t first = 0; first < j->tiles && status == CD_OK; first += j->chunk) {
