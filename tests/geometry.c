@@ -18,6 +18,22 @@ test_mesh geom_cube(void)
     return m;
 }
 
+test_mesh geom_sliver_cube(double h)
+{
+    test_mesh m = geom_cube();
+    static const int32_t top[4][3] = {{4, 5, 8}, {5, 7, 8}, {7, 6, 8}, {6, 4, 8}};
+    test_mesh s = {9, 14, malloc(sizeof(double) * 27), malloc(sizeof(int32_t) * 42)};
+    memcpy(s.v, m.v, sizeof(double) * 24);
+    s.v[24] = 0, s.v[25] = -1 + h, s.v[26] = 1;
+    int32_t k = 0;
+    for (int32_t t = 0; t < m.nt; t++)
+        if (!(m.v[3 * m.t[3 * t] + 2] > 0 && m.v[3 * m.t[3 * t + 1] + 2] > 0 && m.v[3 * m.t[3 * t + 2] + 2] > 0))
+            memcpy(s.t + 3 * k++, m.t + 3 * t, sizeof(int32_t) * 3);
+    memcpy(s.t + 3 * k, top, sizeof top);
+    geom_free(&m);
+    return s;
+}
+
 static int32_t midpoint(test_mesh *m, int32_t *keys, int32_t *vals, int32_t *count, int32_t a, int32_t b)
 {
     int32_t lo = a < b ? a : b, hi = a < b ? b : a;

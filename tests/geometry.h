@@ -11,6 +11,10 @@ typedef struct test_mesh {
 
 /* Axis-aligned cube [-1,1]^3, 8 vertices, 12 outward triangles. */
 test_mesh geom_cube(void);
+/* The cube with its top face fanned around (0, -1 + h, 1): triangle 10,
+ * (4, 5, 8), is a sliver of height h on the edge y = -1 (|N| / longest
+ * edge^2 = h / 2); 9 vertices, 14 triangles. */
+test_mesh geom_sliver_cube(double h);
 /* Unit icosphere subdivided `levels` times (20 * 4^levels triangles). */
 test_mesh geom_icosphere(int levels);
 /* A closed prism cage: `sides`-gon walls, fan caps (sides = 11: 24 vertices, 44 triangles). */

@@ -260,34 +260,16 @@ static void test_host_bind_cube(void)
     geom_free(&cube);
 }
 
-/* The cube [-1,1]^3 with its top face fanned around (0, -1 + h, 1): a
- * sliver of height h on the edge y = -1 (|N| / longest edge^2 = h / 2).
- * Single precision cannot resolve the sliver's spherical triangle: its edge
- * terms cancel to its area, below a float's rounding of them, and the
- * kernels sent it nothing careful (the point is far from its plane); interior
- * weights came out 0.8 off at h = 1e-8 (1.6e-5 at h = 2e-3).  Such
- * triangles have every pair taken carefully (cd_is_sliver). */
-static test_mesh sliver_cube(double h)
-{
-    test_mesh m = geom_cube();
-    static const int32_t top[4][3] = {{4, 5, 8}, {5, 7, 8}, {7, 6, 8}, {6, 4, 8}};
-    test_mesh s = {9, 14, malloc(sizeof(double) * 27), malloc(sizeof(int32_t) * 42)};
-    memcpy(s.v, m.v, sizeof(double) * 24);
-    s.v[24] = 0, s.v[25] = -1 + h, s.v[26] = 1;
-    int32_t k = 0;
-    for (int32_t t = 0; t < m.nt; t++)
-        if (!(m.v[3 * m.t[3 * t] + 2] > 0 && m.v[3 * m.t[3 * t + 1] + 2] > 0 && m.v[3 * m.t[3 * t + 2] + 2] > 0))
-            memcpy(s.t + 3 * k++, m.t + 3 * t, sizeof(int32_t) * 3);
-    memcpy(s.t + 3 * k, top, sizeof top);
-    geom_free(&m);
-    return s;
-}
-
+/* A sliver (geom_sliver_cube): single precision cannot resolve its
+ * spherical triangle, whose edge terms cancel to its area below a float's
+ * rounding of them, and the kernels sent it nothing careful (the point is far
+ * from its plane); interior weights came out 0.8 off at h = 1e-8 (1.6e-5 at
+ * h = 2e-3).  Such triangles have every pair taken carefully (cd_is_sliver). */
 static void test_host_bind_slivers(void)
 {
     const double heights[3] = {2e-3, 2e-5, 2e-7};
     const char *names[3] = {"cube with a 2e-3 sliver", "cube with a 2e-5 sliver", "cube with a 2e-7 sliver"};
-    for (int i = 0; i < 3; i++) check_cage_within(sliver_cube(heights[i]), names[i], 1, 1e-4);
+    for (int i = 0; i < 3; i++) check_cage_within(geom_sliver_cube(heights[i]), names[i], 1, 1e-4);
 }
 
 /* CAGEDEFORM_HOST_BIND_ISA=none: the OpenCL kernel, with the host kernels on. */

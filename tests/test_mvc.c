@@ -17,6 +17,7 @@
  * normalisation and the mean-vector form's (distance / triangle size)^2
  * growth for points outside; measured, not a looser check of the method).
  * The tables printed to stderr give the measured errors per category. */
+#include "geometry.h"
 #include "test.h"
 #include "cagedeform.h"
 #include "mvc_independent.h"
@@ -1294,6 +1295,51 @@ static void test_surface_ref(void) { check_surface(B_REF); }
 static void test_surface_clf(void) { check_surface(B_CLF); }
 static void test_surface_cld(void) { check_surface(B_CLD); }
 
+/* Points on a sliver (geom_sliver_cube's triangle 10) get its barycentric
+ * weights: the snap test's closest point had come from products of dot
+ * products, which lost eps |p - x|^4 / |N|^2, so a point on a sliver of
+ * height 1e-6 was 3e-6 off it, not snapped, and got the long edge's weights
+ * (0.5, 0.5 and 0 for the apex), in every backend. */
+static void check_sliver_surface(int b)
+{
+    cd_context *ctx = backend_context(b);
+    if (!ctx) return;
+    const double heights[3] = {1e-4, 1e-6, 1e-8}, bary[3][3] = {{0.25, 0.25, 0.5}, {0.6, 0.3, 0.1}, {0.1, 0.1, 0.8}};
+    double worst = 0;
+    for (int k = 0; k < 3; k++) {
+        test_mesh c = geom_sliver_cube(heights[k]);
+        cd_cage *cage = NULL;
+        CHECK(cd_cage_create(ctx, c.v, c.nv, c.t, c.nt, &cage, NULL) == CD_OK);
+        const int32_t *tri = c.t + 3 * 10;
+        double x[9];
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                x[3 * i + j] = bary[i][0] * c.v[3 * tri[0] + j] + bary[i][1] * c.v[3 * tri[1] + j] +
+                               bary[i][2] * c.v[3 * tri[2] + j];
+        cd_binding *bind = NULL;
+        CHECK(cage && cd_bind(ctx, cage, x, 3, &bind) == CD_OK);
+        for (int i = 0; bind && i < 3; i++) {
+            double w[9];
+            CHECK(cd_binding_weights(NULL, bind, i, w, 9) == CD_OK);
+            for (int v = 0; v < 9; v++) {
+                double expect = 0;
+                for (int q = 0; q < 3; q++) expect += tri[q] == v ? bary[i][q] : 0;
+                worst = fmax(worst, fabs(w[v] - expect));
+            }
+        }
+        cd_binding_destroy(bind);
+        cd_cage_destroy(cage);
+        geom_free(&c);
+    }
+    fprintf(stderr, "    [%s] points on slivers of height 1e-4 .. 1e-8: max |w - barycentric| %.2g\n", backends[b].name,
+            worst);
+    CHECK(worst < 1e-6);
+}
+
+static void test_sliver_surface_ref(void) { check_sliver_surface(B_REF); }
+static void test_sliver_surface_clf(void) { check_sliver_surface(B_CLF); }
+static void test_sliver_surface_cld(void) { check_sliver_surface(B_CLD); }
+
 /* ------------------------------------------------------------------ */
 /* 6. OpenCL float against the reference double                         */
 
@@ -1799,6 +1845,9 @@ void register_mvc_tests(void)
     test_register("mvc/ref_double/surface_is_piecewise_linear", test_surface_ref);
     test_register("mvc/cl_float/surface_is_piecewise_linear", test_surface_clf);
     test_register("mvc/cl_double/surface_is_piecewise_linear", test_surface_cld);
+    test_register("mvc/ref_double/sliver_surface_points", test_sliver_surface_ref);
+    test_register("mvc/cl_float/sliver_surface_points", test_sliver_surface_clf);
+    test_register("mvc/cl_double/sliver_surface_points", test_sliver_surface_cld);
     test_register("mvc/cl_float_vs_ref_double", test_float_vs_double);
     test_register("mvc/ref_double/continuity", test_continuity_ref);
     test_register("mvc/cl_float/continuity", test_continuity_clf);

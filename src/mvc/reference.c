@@ -93,64 +93,54 @@ void cd_geometry_free(cd_cage_geometry *g)
 
 static double dot3(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 
-/* Closest point of the triangle to x, as barycentric weights (Ericson,
- * Real-Time Collision Detection 5.1.5); returns the squared distance. */
+static void cross3(const double *a, const double *b, double *out)
+{
+    out[0] = a[1] * b[2] - a[2] * b[1];
+    out[1] = a[2] * b[0] - a[0] * b[2];
+    out[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+/* Closest point of the triangle to x, as barycentric weights; returns the
+ * squared distance.  Inside (x's projection in the triangle) the weights
+ * are the signed areas of (p_j - x, p_k - x) along the normal over |N|^2:
+ * their error is eps |p - x|^2 / |N|.  (Ericson's region tests, from
+ * products of dot products, lose eps |p - x|^4 / |N|^2: on a sliver of |N| =
+ * 1e-6 edge^2 a point on it came out 3e-6 away and was not snapped.)
+ * Outside, the nearest point of the nearest edge. */
 static double closest_on_triangle(const cd_tri_geom *tg, const double x[3], double bary[3])
 {
-    const double *a = tg->p[0], *b = tg->p[1], *c = tg->p[2];
-    double ab[3], ac[3], ap[3], bp[3], cp[3];
-    for (int j = 0; j < 3; j++) {
-        ab[j] = b[j] - a[j];
-        ac[j] = c[j] - a[j];
-        ap[j] = x[j] - a[j];
-        bp[j] = x[j] - b[j];
-        cp[j] = x[j] - c[j];
+    const double *n = tg->normal, n2 = dot3(n, n);
+    double a[3][3], area[3];
+    for (int k = 0; k < 3; k++)
+        for (int j = 0; j < 3; j++) a[k][j] = tg->p[k][j] - x[j];
+    for (int k = 0; k < 3; k++) {
+        double c[3];
+        cross3(a[(k + 1) % 3], a[(k + 2) % 3], c);
+        area[k] = dot3(c, n);
     }
-    double d1 = dot3(ab, ap), d2 = dot3(ac, ap), d3 = dot3(ab, bp), d4 = dot3(ac, bp);
-    double d5 = dot3(ab, cp), d6 = dot3(ac, cp);
-    double u, v, w;
-    if (d1 <= 0 && d2 <= 0) {
-        u = 1;
-        v = 0;
-        w = 0;
-    } else if (d3 >= 0 && d4 <= d3) {
-        u = 0;
-        v = 1;
-        w = 0;
-    } else if (d6 >= 0 && d5 <= d6) {
-        u = 0;
-        v = 0;
-        w = 1;
-    } else {
-        double vc = d1 * d4 - d3 * d2, vb = d5 * d2 - d1 * d6, va = d3 * d6 - d5 * d4;
-        if (vc <= 0 && d1 >= 0 && d3 <= 0) {
-            v = d1 / (d1 - d3);
-            u = 1 - v;
-            w = 0;
-        } else if (vb <= 0 && d2 >= 0 && d6 <= 0) {
-            w = d2 / (d2 - d6);
-            u = 1 - w;
-            v = 0;
-        } else if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-            w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-            v = 1 - w;
-            u = 0;
-        } else {
-            double denom = 1 / (va + vb + vc);
-            v = vb * denom;
-            w = vc * denom;
-            u = 1 - v - w;
+    if (area[0] >= 0 && area[1] >= 0 && area[2] >= 0) {
+        const double sum = area[0] + area[1] + area[2], height = dot3(a[0], n);
+        for (int k = 0; k < 3; k++) bary[k] = sum > 0 ? area[k] / sum : 1.0 / 3;
+        return height * height / n2;
+    }
+    double best = INFINITY;
+    for (int k = 0; k < 3; k++) {
+        const double *e = tg->edge[k], e2 = dot3(e, e); /* p[k+1] - p[k] */
+        double t = e2 > 0 ? -dot3(a[k], e) / e2 : 0;    /* x - p[k] = -a[k] */
+        t = t < 0 ? 0 : t > 1 ? 1 : t;
+        double d2 = 0;
+        for (int j = 0; j < 3; j++) {
+            const double q = a[k][j] + t * e[j]; /* p[k] + t e - x */
+            d2 += q * q;
+        }
+        if (d2 < best) {
+            best = d2;
+            bary[k] = 1 - t;
+            bary[(k + 1) % 3] = t;
+            bary[(k + 2) % 3] = 0;
         }
     }
-    bary[0] = u;
-    bary[1] = v;
-    bary[2] = w;
-    double dist2 = 0;
-    for (int j = 0; j < 3; j++) {
-        double q = u * a[j] + v * b[j] + w * c[j] - x[j];
-        dist2 += q * q;
-    }
-    return dist2;
+    return best;
 }
 
 int cd_mvc_pair(const cd_cage_geometry *g, int32_t t, const double x[3], double w[3])
