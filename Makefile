@@ -82,9 +82,10 @@ $(BUILD)/libcagedeform.so: $(LIB_OBJ) $(BUILD)/exports.map
 	ln -sf libcagedeform.so.$(VERSION) $(BUILD)/libcagedeform.so.$(SOVERSION)
 	ln -sf libcagedeform.so.$(VERSION) $@
 
-# the command line uses the public API, plus the library's output-path rule
-# (src/core/output_path.c, plain POSIX), which it links itself
-CLI_SHARED_OBJ := $(BUILD)/obj/src/core/output_path.o
+# the command line uses the public API, plus the library's output-path and
+# input-file rules (src/core/output_path.c, input_file.c, plain POSIX), which
+# it links itself
+CLI_SHARED_OBJ := $(BUILD)/obj/src/core/output_path.o $(BUILD)/obj/src/core/input_file.o
 $(BUILD)/cagedeform: $(CLI_OBJ) $(CLI_SHARED_OBJ) $(BUILD)/libcagedeform.a
 	$(CC) $(LDFLAGS) -o $@ $(CLI_OBJ) $(CLI_SHARED_OBJ) $(BUILD)/libcagedeform.a $(LIBS)
 $(BUILD)/test_runner: $(TEST_OBJ) $(CLI_LIB_OBJ) $(BUILD)/libcagedeform-internal.a

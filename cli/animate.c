@@ -371,6 +371,7 @@ int cmd_pc2_merge(int argc, char **argv)
     int npos;
     if (cli_parse(argc, argv, &o, &npos) < 0) return EXIT_USAGE;
     if (npos < 2) return cli_usage_error("expected: cagedeform pc2-merge OUT.pc2 PART.pc2...");
+    if (!argv[0][0]) return cli_usage_error("pc2-merge: the merged cache names no file (an empty path)");
     {
         cli_paths p;
         cli_paths_init(&p);

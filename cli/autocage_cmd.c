@@ -138,8 +138,10 @@ static cd_status read_point_cloud(cd_context *ctx, const char *path, double **ou
 {
     *out = NULL;
     *count = 0;
-    FILE *f = fopen(path, "rb");
-    if (!f) return CD_ERR_IO;
+    char why[1024];
+    int code = 0;
+    FILE *f = cli_open_input(path, &code, why, sizeof why);
+    if (!f) return code == 1 ? CD_ERR_INPUT : CD_ERR_IO;
     size_t cap = 0, n = 0;
     double *v = NULL;
     char line[4096];

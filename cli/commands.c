@@ -169,7 +169,8 @@ int cmd_bind(int argc, char **argv)
     NEED_POSITIONAL(2, "cagedeform bind MODEL.obj CAGE.obj -o MODEL.cgb [--handles HANDLES.txt]");
     if (!o.output) return cli_usage_error("bind: -o MODEL.cgb is required");
     {
-        const char *in[] = {"the model", argv[0], "the cage", argv[1], NULL}, *out[] = {"-o", o.output, NULL};
+        const char *in[] = {"the model", argv[0], "the cage", argv[1], "the handle file", o.handles_path, NULL},
+                   *out[] = {"-o", o.output, NULL};
         int c = cli_check_command_files("bind", in, out);
         if (c) return c;
     }

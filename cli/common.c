@@ -1,6 +1,8 @@
 /* Command-line plumbing: options, context, messages, progress, cage loading. */
 #include "common.h"
 #include "outputs.h"
+#include "core/input_file.h"
+#include <errno.h>
 #include <limits.h>
 #include "timings.h"
 #include <math.h>
@@ -9,6 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 #include <unistd.h>
 
 const char *cli_program = "cagedeform";
@@ -490,6 +493,19 @@ cd_status cli_bind_model_timed(cd_context *ctx, const cli_options *o, const cd_c
     return st;
 }
 
+FILE *cli_open_input(const char *path, int *code, char *err, size_t err_size)
+{
+    int why = 0;
+    const int fd = cd_input_open(path, &why, err, err_size);
+    FILE *f = fd >= 0 ? fdopen(fd, "rb") : NULL;
+    if (fd >= 0 && !f) {
+        snprintf(err, err_size, "cannot open %s: %s", path, strerror(errno));
+        close(fd);
+    }
+    *code = why == CD_INPUT_NOT_REGULAR ? 1 : 2;
+    return f;
+}
+
 int cli_check_command_files(const char *cmd, const char *const *inputs, const char *const *outputs)
 {
     cli_paths p;
@@ -502,7 +518,10 @@ int cli_check_command_files(const char *cmd, const char *const *inputs, const ch
             code = EXIT_RESOURCE;
         }
     for (int i = 0; outputs && outputs[i] && !code; i += 2)
-        if (outputs[i + 1] && cli_paths_output(&p, outputs[i], outputs[i + 1], INT_MIN, 1, err, sizeof err))
+        if (outputs[i + 1] && !outputs[i + 1][0]) {
+            snprintf(err, sizeof err, "%s names no file (an empty path)", outputs[i]);
+            code = EXIT_USAGE;
+        } else if (outputs[i + 1] && cli_paths_output(&p, outputs[i], outputs[i + 1], INT_MIN, 1, err, sizeof err))
             code = EXIT_RESOURCE;
     if (!code && cli_paths_check(&p, err, sizeof err)) code = EXIT_USAGE;
     if (code) fprintf(stderr, "%s: %s: %s\n", cli_program, cmd, err);

@@ -1,5 +1,6 @@
 /* Handle file reader with line-numbered errors. */
 #include "handles.h"
+#include "common.h"
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>
@@ -128,11 +129,9 @@ int handles_parse(const char *name, const char *text, size_t len, int32_t nv, ha
 int handles_read(const char *path, int32_t nv, handle_set *out, char *err, size_t err_size)
 {
     memset(out, 0, sizeof *out);
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        snprintf(err, err_size, "cannot open %s: %s", path, strerror(errno));
-        return 2;
-    }
+    int code = 0;
+    FILE *f = cli_open_input(path, &code, err, err_size);
+    if (!f) return code;
     size_t cap = 1 << 16, len = 0;
     char *text = malloc(cap);
     size_t got;

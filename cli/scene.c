@@ -691,11 +691,9 @@ done:
 int scene_load(const char *path, scene *sc, char *err, size_t err_size)
 {
     memset(sc, 0, sizeof *sc);
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        snprintf(err, err_size, "cannot open %s: %s", path, strerror(errno));
-        return 2;
-    }
+    int code = 0;
+    FILE *f = cli_open_input(path, &code, err, err_size);
+    if (!f) return code;
     size_t cap = 1 << 16, len = 0, got;
     char *text = malloc(cap);
     while (text && (got = fread(text + len, 1, cap - len, f)) > 0) {
@@ -776,9 +774,10 @@ static int check_readable(parser *p, const char *path, const char *file)
 {
     struct stat st;
     if (stat(file, &st) != 0) return failf(p, path, "cannot read %s: %s", file, strerror(errno));
-    if (S_ISDIR(st.st_mode)) return failf(p, path, "cannot read %s: it is a directory", file);
-    FILE *f = fopen(file, "rb");
-    if (!f) return failf(p, path, "cannot read %s: %s", file, strerror(errno));
+    char why[2048];
+    int code = 0;
+    FILE *f = cli_open_input(file, &code, why, sizeof why);
+    if (!f) return failf(p, path, "%s", why);
     fclose(f);
     return 0;
 }

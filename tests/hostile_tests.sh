@@ -102,6 +102,14 @@ scene s_fifo.json '"pc2": "fifo"'
 expect 4 "fifo: it is a FIFO" "" -- timeout 20 "$CLI" animate s_fifo.json -q --backend reference
 expect 3 "fifo: not a regular file .a FIFO" "" -- timeout 20 "$CLI" pc2-info fifo
 expect 3 "fifo: not a regular file" x.pc2 -- timeout 20 "$CLI" pc2-merge x.pc2 fifo
+# inputs are regular files: a FIFO is not waited on (no writer: its open would block), a device not read
+expect 3 "fifo: not a regular file .a FIFO" "" -- timeout 20 "$CLI" check fifo
+expect 3 "fifo: not a regular file" o.obj -- timeout 20 "$CLI" deform model.obj fifo deformed.obj -o o.obj
+expect 3 "fifo: not a regular file" o.obj -- timeout 20 "$CLI" apply fifo deformed.obj -o o.obj
+expect 3 "fifo: not a regular file" o.obj -- timeout 20 "$CLI" cage cage.obj fifo -o o.obj
+expect 3 "fifo: not a regular file" "" -- timeout 20 "$CLI" animate fifo
+expect 3 "/dev/zero: not a regular file .a character device" o.obj -- timeout 20 "$CLI" cage cage.obj /dev/zero -o o.obj
+expect 4 "cannot read \.: it is a directory" o.obj -- timeout 20 "$CLI" apply . deformed.obj -o o.obj
 [ -p fifo ] && ok || bad "the FIFO was replaced"
 
 # ---------------------------------------------------------------- aliasing on the command line
@@ -127,6 +135,12 @@ same model.obj model.orig "render -o = input"
 expect 2 "the same file" "" -- "$CLI" autocage model.obj -o ./model.obj
 expect 2 "the handle file .handles.txt.*same file|same file.*handles.txt" "" -- \
     "$CLI" cage cage.obj handles.txt -o ./handles.txt
+cp handles.txt handles_kept.txt
+expect 2 "-o .handles.txt. and the handle file .handles.txt. are the same file" "" -- \
+    "$CLI" bind model.obj cage.obj --handles handles.txt -o handles.txt --backend reference
+same handles.txt handles_kept.txt "bind --handles H -o H"
+expect 2 "-o names no file" "" -- "$CLI" deform model.obj cage.obj deformed.obj -o ''
+expect 2 "names no file" "" -- "$CLI" pc2-merge '' handles.txt
 # a symbolic link output is written through: the link stays, its target is replaced
 cp model.obj target.obj; ln -s target.obj out_link.obj
 expect 0 "" "" -- "$CLI" apply m.cgb deformed.obj -o out_link.obj -q --backend reference

@@ -416,8 +416,9 @@ cd_status cd_binding_load(cd_context *ctx, const char *path, cd_binding **out)
     if (!out) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_load: out is NULL");
     *out = NULL;
     if (!path) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_binding_load: path is NULL");
-    FILE *f = fopen(path, "rb");
-    if (!f) return cd_fail(ctx, CD_ERR_IO, "cannot open %s: %s", path, strerror(errno));
+    cd_status st;
+    FILE *f = cd_bind_open_input(ctx, path, &st);
+    if (!f) return st;
     setvbuf(f, NULL, _IOFBF, 1 << 20);
     unsigned char hdr[CD_HEADER_BYTES] = {0};
     size_t got = fread(hdr, 1, sizeof hdr, f);
@@ -427,7 +428,6 @@ cd_status cd_binding_load(cd_context *ctx, const char *path, cd_binding **out)
         total = end > 0 ? (uint64_t)end : 0;
     }
     if (got < sizeof hdr) total = got;
-    cd_status st;
     if (fseek(f, CD_HEADER_BYTES, SEEK_SET) != 0 && total >= CD_HEADER_BYTES)
         st = cd_fail(ctx, CD_ERR_IO, "cannot read %s", path);
     else {

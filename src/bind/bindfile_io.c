@@ -2,6 +2,7 @@
 #include "bind/bindfile_io.h"
 #include "core/atomic_file.h"
 #include "core/direct_write.h"
+#include "core/input_file.h"
 #include <errno.h>
 #include <string.h>
 #include <unistd.h>
@@ -63,6 +64,20 @@ void cd_bind_commit(cd_bind_sink *s, const void *reserved, size_t len)
     cd_bind_hash(s, reserved, len);
     if (s->direct) cd_direct_commit(s->direct, len);
     else s->pos += len;
+}
+
+FILE *cd_bind_open_input(cd_context *ctx, const char *path, cd_status *status)
+{
+    char err[1024];
+    int why = 0;
+    const int fd = cd_input_open(path, &why, err, sizeof err);
+    FILE *f = fd >= 0 ? fdopen(fd, "rb") : NULL;
+    if (fd >= 0 && !f) {
+        snprintf(err, sizeof err, "cannot open %s: %s", path, strerror(errno));
+        close(fd);
+    }
+    if (!f) *status = cd_fail(ctx, why == CD_INPUT_NOT_REGULAR ? CD_ERR_INPUT : CD_ERR_IO, "%s", err);
+    return f;
 }
 
 int cd_bind_get_unhashed(cd_bind_source *src, void *out, size_t len)

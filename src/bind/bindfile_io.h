@@ -77,6 +77,10 @@ void cd_bind_put(cd_bind_sink *s, const void *data, size_t len);
  * never copied); NULL if not (then cd_bind_put them). */
 void *cd_bind_reserve(cd_bind_sink *s, size_t len);
 void cd_bind_commit(cd_bind_sink *s, const void *reserved, size_t len);
+/* A bind file opened for reading (core/input_file.h: a regular file, a FIFO
+ * not waited on), or NULL with the error in ctx: CD_ERR_IO, or CD_ERR_INPUT
+ * for a file that is not a regular one. */
+FILE *cd_bind_open_input(cd_context *ctx, const char *path, cd_status *status);
 /* 1 on success, 0 at the end of the data or on a read error. */
 int cd_bind_get(cd_bind_source *src, void *out, size_t len);
 /* The same without hashing: the caller hashes the bytes into src->hash in

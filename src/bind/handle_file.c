@@ -209,10 +209,11 @@ cd_status cd_handle_binding_load(cd_context *ctx, const char *path, cd_handle_bi
     if (!out) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_handle_binding_load: out is NULL");
     *out = NULL;
     if (!path) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_handle_binding_load: path is NULL");
-    FILE *f = fopen(path, "rb");
-    if (!f) return cd_fail(ctx, CD_ERR_IO, "cannot open %s: %s", path, strerror(errno));
+    cd_status st;
+    FILE *f = cd_bind_open_input(ctx, path, &st);
+    if (!f) return st;
     setvbuf(f, NULL, _IOFBF, 1 << 20);
-    cd_status st = read_file(ctx, path, f, out);
+    st = read_file(ctx, path, f, out);
     fclose(f);
     return st;
 }
@@ -220,13 +221,14 @@ cd_status cd_handle_binding_load(cd_context *ctx, const char *path, cd_handle_bi
 cd_status cd_bind_file_kind(cd_context *ctx, const char *path, cd_bind_kind *kind)
 {
     if (!path || !kind) return cd_fail(ctx, CD_ERR_ARGUMENT, "cd_bind_file_kind: NULL argument");
-    FILE *f = fopen(path, "rb");
-    if (!f) return cd_fail(ctx, CD_ERR_IO, "cannot open %s: %s", path, strerror(errno));
+    cd_status st;
+    FILE *f = cd_bind_open_input(ctx, path, &st);
+    if (!f) return st;
     unsigned char hdr[CD_HEADER_BYTES] = {0};
     size_t got = fread(hdr, 1, sizeof hdr, f);
     fclose(f);
     cd_bind_header h;
-    cd_status st = cd_bind_decode_header(ctx, path, hdr, got, &h);
+    st = cd_bind_decode_header(ctx, path, hdr, got, &h);
     if (st != CD_OK) return st;
     if (h.version == 1) *kind = CD_BIND_KIND_WEIGHTS;
     else if (h.version == CD_HANDLE_FILE_VERSION && h.word12 == CD_HANDLE_FILE_KIND) *kind = CD_BIND_KIND_HANDLES;

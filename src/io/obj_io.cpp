@@ -58,6 +58,7 @@
 #endif
 
 #include "io/obj_io.h"
+#include "core/input_file.h"
 
 #include <cerrno>
 #include <cmath>
@@ -616,25 +617,14 @@ cd_status read_whole_file(const char *path, char **out, size_t *out_len, char *e
     char ebuf[256];
     *out = NULL;
     *out_len = 0;
-    int fd;
-    do {
-        fd = open(path, O_RDONLY | O_CLOEXEC);
-    } while (fd < 0 && errno == EINTR);
-    if (fd < 0) {
-        int e = errno;
-        std::snprintf(err, err_size, "cannot open %s: %s", path, errno_text(e, ebuf, sizeof ebuf));
-        return CD_ERR_IO;
-    }
+    int why = 0;
+    int fd = cd_input_open(path, &why, err, err_size); /* a regular file: no FIFO waited on, no device */
+    if (fd < 0) return why == CD_INPUT_NOT_REGULAR ? CD_ERR_INPUT : CD_ERR_IO;
     struct stat stt;
     if (fstat(fd, &stt) != 0) {
         int e = errno;
         close(fd);
         std::snprintf(err, err_size, "cannot read %s: %s", path, errno_text(e, ebuf, sizeof ebuf));
-        return CD_ERR_IO;
-    }
-    if (S_ISDIR(stt.st_mode)) {
-        close(fd);
-        std::snprintf(err, err_size, "cannot read %s: it is a directory", path);
         return CD_ERR_IO;
     }
     // Room for the whole file, its terminating NUL and the read that sees
