@@ -639,10 +639,10 @@ static void test_refused_inputs(void)
     CHECK(strstr(cd_last_error(ctx), test_tmpdir()) != NULL);
     CHECK(cd_mesh_load_obj(ctx, NULL, &m) == CD_ERR_ARGUMENT);
     CHECK(cd_mesh_load_obj(ctx, path, NULL) == CD_ERR_ARGUMENT);
-    /* endless binary data stops at once */
+    /* a device (endless data) is not read: inputs are regular files */
     if (access("/dev/zero", R_OK) == 0) {
         CHECK(cd_mesh_load_obj(ctx, "/dev/zero", &m) == CD_ERR_INPUT);
-        CHECK(strstr(cd_last_error(ctx), "line 1") && strstr(cd_last_error(ctx), "binary"));
+        CHECK(strstr(cd_last_error(ctx), "/dev/zero: not a regular file (a character device)"));
     }
     /* random bytes */
     char junk[4096];
