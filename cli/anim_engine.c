@@ -77,7 +77,7 @@ static int check_loaded_binding(anim *a, int i)
             if (fabs(mv[k] - bv[k]) > 1e-6 * (fabs(bv[k]) + 1)) {
                 fprintf(stderr,
                         "%s: %s: %s: vertex %lld of %s is not where it was when %s was bound: not the bound model\n",
-                        cli_program, sc->file, path, (long long)(k / 3 + 1), am->sm->path, am->sm->bind);
+                        cli_program, sc->file, path, (long long)(k / 3), am->sm->path, am->sm->bind);
                 return EXIT_INPUT;
             }
     }

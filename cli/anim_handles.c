@@ -82,7 +82,7 @@ static int check_model(anim *a, int i, const char *path)
             fprintf(stderr,
                     "%s: %s: %s: vertex %lld of %s is not where it was when %s was bound: not the bound "
                     "model\n",
-                    cli_program, a->sc->file, path, (long long)(k / 3 + 1), am->sm->path, am->sm->bind);
+                    cli_program, a->sc->file, path, (long long)(k / 3), am->sm->path, am->sm->bind);
             return EXIT_INPUT;
         }
     return EXIT_OK;

@@ -169,9 +169,9 @@ static int overflowed(const anim *a, const batch_buf *b, int *frame, char *msg, 
         *frame = b->frame + (int)(i / (int64_t)per);
         int64_t v = i % (int64_t)per;
         snprintf(msg, n,
-                 "vertex %lld of model %s is not finite (coordinate %d overflows float): the deformed cage "
+                 "vertex %lld of model %s is not finite (coordinate %c overflows float): the deformed cage "
                  "is too large",
-                 (long long)(v / 3 + 1), a->models[mi].sm->name, (int)(v % 3) + 1);
+                 (long long)(v / 3), a->models[mi].sm->name, "xyz"[v % 3]);
         return 1;
     }
     return 0;

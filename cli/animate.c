@@ -389,7 +389,9 @@ int cmd_pc2_merge(int argc, char **argv)
         }
     }
     char err[4096];
+    cli_hold_signals(); /* the merged cache is written whole or not at all */
     int rc = pc2_merge(argv[0], (const char *const *)(argv + 1), npos - 1, err, sizeof err);
+    cli_release_signals();
     if (rc) {
         fprintf(stderr, "%s: pc2-merge: %s\n", cli_program, err);
         return rc == 2 ? EXIT_RESOURCE : EXIT_INPUT;

@@ -233,10 +233,10 @@ static int evaluate_and_write(cd_context *ctx, const cli_options *o, const cd_bi
     int64_t bad = cli_first_nonfinite(pos, 3 * (size_t)n);
     if (bad >= 0) {
         fprintf(stderr,
-                "%s: %s: vertex %lld of the deformed model is not finite (coordinate %d overflows%s): the "
+                "%s: %s: vertex %lld of the deformed model is not finite (coordinate %c overflows%s): the "
                 "deformed cage is too large\n",
-                cli_program, o->output, (long long)(bad / 3 + 1), (int)(bad % 3) + 1,
-                o->ctx.backend == CD_BACKEND_REFERENCE ? "" : " float, the OpenCL backend's precision");
+                cli_program, o->output, (long long)(bad / 3), "xyz"[bad % 3],
+                o -> ctx.backend == CD_BACKEND_REFERENCE ? "" : " float, the OpenCL backend's precision");
         free(pos);
         return EXIT_INPUT;
     }
@@ -276,9 +276,9 @@ static int stream_and_write(cd_context *ctx, const cli_options *o, const cd_cage
     int64_t bad = cli_first_nonfinite(pos, 3 * (size_t)n);
     if (bad >= 0) {
         fprintf(stderr,
-                "%s: %s: vertex %lld of the deformed model is not finite (coordinate %d overflows): the "
+                "%s: %s: vertex %lld of the deformed model is not finite (coordinate %c overflows): the "
                 "deformed cage is too large\n",
-                cli_program, o->output, (long long)(bad / 3 + 1), (int)(bad % 3) + 1);
+                cli_program, o->output, (long long)(bad / 3), "xyz"[bad % 3]);
         free(pos);
         return EXIT_INPUT;
     }
@@ -393,7 +393,7 @@ int cmd_apply(int argc, char **argv)
         for (int32_t i = 0; i < 3 * n; i++)
             if (fabs(mv[i] - bv[i]) > 1e-6 * (fabs(bv[i]) + 1)) {
                 fprintf(stderr, "%s: vertex %d of %s is not where it was when %s was bound: not the bound model\n",
-                        cli_program, i / 3 + 1, o.model_path, argv[0]);
+                        cli_program, i / 3, o.model_path, argv[0]);
                 code = EXIT_INPUT;
                 goto out;
             }

@@ -66,19 +66,34 @@ double cli_now(void)
     return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
 }
 
-static sigset_t held_previous;
+static const int caught_signals[3] = {SIGINT, SIGTERM, SIGHUP};
+
+/* A handler for the process, not a blocked mask: a mask is the calling
+ * thread's, and PoCL's, OpenBLAS's and the pool's threads, started before,
+ * took the signal and its default action, leaving the temporary behind. */
+static volatile sig_atomic_t held_signal;
+static struct sigaction held_previous[3];
+static void on_held_signal(int sig)
+{
+    if (!held_signal) held_signal = sig;
+}
 
 void cli_hold_signals(void)
 {
-    sigset_t set;
-    sigemptyset(&set);
-    sigaddset(&set, SIGINT);
-    sigaddset(&set, SIGTERM);
-    sigaddset(&set, SIGHUP);
-    sigprocmask(SIG_BLOCK, &set, &held_previous);
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = on_held_signal;
+    sa.sa_flags = SA_RESTART | SA_RESETHAND; /* a second signal: the default action */
+    sigemptyset(&sa.sa_mask);
+    held_signal = 0;
+    for (int i = 0; i < 3; i++) sigaction(caught_signals[i], &sa, &held_previous[i]);
 }
 
-void cli_release_signals(void) { sigprocmask(SIG_SETMASK, &held_previous, NULL); }
+void cli_release_signals(void)
+{
+    for (int i = 0; i < 3; i++) sigaction(caught_signals[i], &held_previous[i], NULL);
+    if (held_signal) raise(held_signal);
+}
 
 static volatile sig_atomic_t interrupt_caught;
 static void on_interrupt(int sig)
@@ -86,8 +101,6 @@ static void on_interrupt(int sig)
     (void)sig;
     interrupt_caught = 1;
 }
-
-static const int caught_signals[3] = {SIGINT, SIGTERM, SIGHUP};
 
 void cli_catch_interrupts(cli_options *o, struct sigaction *old)
 {

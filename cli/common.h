@@ -57,7 +57,9 @@ void cli_note(const cli_options *o, const char *fmt, ...);
 double cli_now(void);
 /* Holds SIGINT/SIGTERM/SIGHUP while an output file is written (a few
  * seconds at most), so an interrupt cannot leave a temporary behind: the
- * signal takes effect when cli_release_signals restores the mask. */
+ * first signal is recorded and takes effect (raised again) when
+ * cli_release_signals restores the previous handlers; a second one in
+ * between ends the process at once. */
 void cli_hold_signals(void);
 void cli_release_signals(void);
 /* For work too long to hold signals over: SIGINT/SIGTERM/SIGHUP set

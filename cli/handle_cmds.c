@@ -61,7 +61,7 @@ static int check_model(const cd_handle_binding *hb, const cd_mesh *model, const 
     for (int32_t i = 0; i < 3 * n; i++)
         if (fabs(mv[i] - bv[i]) > 1e-6 * (fabs(bv[i]) + 1)) {
             fprintf(stderr, "%s: vertex %d of %s is not where it was when %s was bound: not the bound model\n",
-                    cli_program, i / 3 + 1, model_path, bind_path);
+                    cli_program, i / 3, model_path, bind_path);
             return EXIT_INPUT;
         }
     return EXIT_OK;
@@ -88,9 +88,9 @@ static int pose_and_write(cd_context *ctx, const cli_options *o, const cd_handle
     int64_t bad = cli_first_nonfinite(pos, 3 * (size_t)n);
     if (bad >= 0) {
         fprintf(stderr,
-                "%s: %s: vertex %lld of the posed model is not finite (coordinate %d overflows): the targets "
+                "%s: %s: vertex %lld of the posed model is not finite (coordinate %c overflows): the targets "
                 "are too far\n",
-                cli_program, o->output, (long long)(bad / 3 + 1), (int)(bad % 3) + 1);
+                cli_program, o->output, (long long)(bad / 3), "xyz"[bad % 3]);
         free(pos);
         return EXIT_INPUT;
     }

@@ -3,6 +3,7 @@
 #include "scene.h"
 #include "autocage_cmd.h"
 #include "process.h"
+#include <errno.h>
 #include <string.h>
 
 static const char *help =
@@ -87,6 +88,12 @@ int main(int argc, char **argv)
 {
     cli_process_init(argv);
     int code = run(argc, argv);
+    /* what a command printed must have reached its reader (pc2-info > /dev/full, a closed stdout) */
+    errno = 0;
+    if (fflush(stdout) != 0 || ferror(stdout)) {
+        fprintf(stderr, "%s: cannot write the standard output: %s\n", cli_program, strerror(errno ? errno : EIO));
+        if (code == EXIT_OK) code = EXIT_RESOURCE;
+    }
     cli_process_done();
     return code;
 }

@@ -428,7 +428,7 @@ static int encode_png(FILE *f, const unsigned char *rgb, int w, int h, png_failu
     return 0;
 }
 
-int render_write_png(const char *path, const unsigned char *rgb, int w, int h, char *err, size_t n)
+static int write_png(const char *path, const unsigned char *rgb, int w, int h, char *err, size_t n)
 {
     char *tmp = NULL, *target = NULL;
     int direct = 0;
@@ -481,5 +481,13 @@ int render_write_png(const char *path, const unsigned char *rgb, int w, int h, c
     }
     free(tmp);
     free(target);
+    return bad;
+}
+
+int render_write_png(const char *path, const unsigned char *rgb, int w, int h, char *err, size_t n)
+{
+    cli_hold_signals(); /* the picture is written whole or not at all */
+    const int bad = write_png(path, rgb, w, h, err, n);
+    cli_release_signals();
     return bad;
 }

@@ -102,6 +102,9 @@ scene s_fifo.json '"pc2": "fifo"'
 expect 4 "fifo: it is a FIFO" "" -- timeout 20 "$CLI" animate s_fifo.json -q --backend reference
 expect 3 "fifo: not a regular file .a FIFO" "" -- timeout 20 "$CLI" pc2-info fifo
 expect 3 "fifo: not a regular file" x.pc2 -- timeout 20 "$CLI" pc2-merge x.pc2 fifo
+# what a command prints must reach its reader
+expect 4 "cannot write the standard output" "" -- sh -c '"$0" --help > /dev/full' "$CLI"
+expect 4 "cannot write the standard output" "" -- sh -c '"$0" check cage.obj >&-' "$CLI"
 # inputs are regular files: a FIFO is not waited on (no writer: its open would block), a device not read
 expect 3 "fifo: not a regular file .a FIFO" "" -- timeout 20 "$CLI" check fifo
 expect 3 "fifo: not a regular file" o.obj -- timeout 20 "$CLI" deform model.obj fifo deformed.obj -o o.obj
@@ -281,15 +284,15 @@ expect 3 "bind far.obj: point 1 .*cage diagonals from the cage" out/far.obj -- \
 
 # ---------------------------------------------------------------- results that overflow float
 { echo "$V" | awk '{print $1, $2*1e300, $3*1e300, $4*1e300}'; echo "$F"; } > huge.obj
-expect 3 "vertex 1 of the deformed model is not finite .*overflows float" out/inf.obj -- \
+expect 3 "vertex 0 of the deformed model is not finite .coordinate x overflows float" out/inf.obj -- \
     "$CLI" apply m.cgb huge.obj -o out/inf.obj
-expect 3 "vertex 1 of the deformed model is not finite" out/inf2.obj -- \
+expect 3 "vertex 0 of the deformed model is not finite" out/inf2.obj -- \
     "$CLI" deform model.obj cage.obj huge.obj -o out/inf2.obj
 printf '{%s, "groups": [{"vertices": [0, 1]}, {"vertices": [6, 7], "keys": [%s]}], %s}' "$HEAD" \
     '{"frame": 1, "translate": [0, 0, 0]}, {"frame": 4, "translate": [1e39, 1e39, 1e39]}' \
     '"outputs": {"pc2": "inf/m.pc2", "obj": "inf/m_{frame}.obj"}' > s_over.json
 for e in direct affine; do
-    msg="frame [0-9]+ failed: vertex [0-9]+ of model m is not finite .coordinate [0-9] overflows float"
+    msg="frame [0-9]+ failed: vertex [0-9]+ of model m is not finite .coordinate [xyz] overflows float"
     expect 3 "$msg" inf/m.pc2 -- \
         "$CLI" animate s_over.json -q --evaluation $e --backend reference
     grep -rl "inf" inf 2>/dev/null | grep -q . && bad "an output holds inf" || ok

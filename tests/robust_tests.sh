@@ -287,7 +287,7 @@ expect 3 "cage.obj has 8 vertices|not the bound model" out/nb.obj -- \
 { echo "$V" | awk '{print $1, $2*0.5, $3*0.5, $4*0.5}'; echo "v 0 0 0"; echo "$F"; } > model9.obj
 expect 3 "model9.obj has 9 vertices but m.cgb was bound with 8: not the bound model" out/nb9.obj -- \
     "$CLI" apply m.cgb deformed.obj --model model9.obj -o out/nb9.obj
-expect 3 "vertex 1 of rich.obj is not where it was" out/nbr.obj -- \
+expect 3 "vertex 0 of rich.obj is not where it was" out/nbr.obj -- \
     "$CLI" apply m.cgb deformed.obj --model rich.obj -o out/nbr.obj
 expect 0 "" "" -- "$CLI" apply m.cgb deformed.obj --model model.obj -o out/good_apply.obj -q
 [ -s out/good_apply.obj ] && ok || bad "apply --model wrote nothing"

@@ -296,6 +296,47 @@ static void test_progress_and_cancel(void)
     geom_free(&m);
 }
 
+/* A cancel asked for at the last moment, after the payload is written (the
+ * progress report before the commit), leaves no file: the bind used to
+ * commit what it had written. */
+static int cancel_when_saving(void *user, const char *what, double fraction)
+{
+    (void)what, (void)fraction;
+    return *(int *)user;
+}
+
+static void test_cancel_before_commit(void)
+{
+    test_mesh m = geom_cube();
+    int cancel = 0;
+    cd_context_options o;
+    cd_context_options_init(&o);
+    o.backend = CD_BACKEND_REFERENCE;
+    o.progress = cancel_when_saving;
+    o.progress_user = &cancel;
+    cd_context *ctx;
+    CHECK(cd_context_create(&o, &ctx, NULL, 0) == CD_OK);
+    cd_cage *cage;
+    CHECK(cd_cage_create(ctx, m.v, m.nv, m.t, m.nt, &cage, NULL) == CD_OK);
+    double *p = random_points(100, 0.5, 2);
+    cd_binding *b = NULL;
+    CHECK(cd_bind(ctx, cage, p, 100, &b) == CD_OK);
+    cancel = 1; /* from the save's one report on: the whole payload is written first */
+    const char *path = tmp_path("cancelled.cgb");
+    CHECK(cd_binding_save(ctx, b, path) == CD_ERR_CANCELLED);
+    CHECK(test_file_size(path) < 0);
+    CHECK(cd_bind_save_streamed(ctx, cage, p, 100, NULL, 0, path, NULL) == CD_ERR_CANCELLED);
+    CHECK(test_file_size(path) < 0);
+    cancel = 0;
+    CHECK(cd_binding_save(ctx, b, path) == CD_OK && test_file_size(path) > 0);
+    remove(path);
+    free(p);
+    cd_binding_destroy(b);
+    cd_cage_destroy(cage);
+    cd_context_destroy(ctx);
+    geom_free(&m);
+}
+
 static void test_api_errors(void)
 {
     cd_context *ctx = NULL;
@@ -497,6 +538,7 @@ void register_binding_tests(void)
     test_register("binding/evaluators_agree", test_evaluators_agree);
     test_register("binding/check_cage", test_check_cage);
     test_register("binding/progress_and_cancel", test_progress_and_cancel);
+    test_register("binding/cancel_before_commit", test_cancel_before_commit);
     test_register("binding/api_errors", test_api_errors);
     test_register("binding/far_points", test_far_points);
     test_register("binding/every_value_checked", test_every_value_checked);

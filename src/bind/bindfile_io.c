@@ -190,6 +190,10 @@ cd_status cd_bind_save_file(cd_context *ctx, const char *path, const cd_bind_hea
         s.direct = NULL;
         if (derr && !s.failed) s.failed = 1, err = derr;
     }
+    /* a cancel asked for after the payload's last progress report (the writer's flush of the last tiles, up to
+     * 0.4 s for 1 GB) still stops the commit: nothing written */
+    if (st == CD_OK && !s.failed && cd_report_progress(ctx, "bind", 1.0))
+        st = cd_fail(ctx, CD_ERR_CANCELLED, "cancelled before %s was written", path);
     if (st != CD_OK) {
         cd_atomic_abort(&af);
         return st;
