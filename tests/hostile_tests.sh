@@ -102,6 +102,10 @@ scene s_fifo.json '"pc2": "fifo"'
 expect 4 "fifo: it is a FIFO" "" -- timeout 20 "$CLI" animate s_fifo.json -q --backend reference
 expect 3 "fifo: not a regular file .a FIFO" "" -- timeout 20 "$CLI" pc2-info fifo
 expect 3 "fifo: not a regular file" x.pc2 -- timeout 20 "$CLI" pc2-merge x.pc2 fifo
+# PoCL crashes on a negative or huge thread count: refused before any OpenCL call
+expect 4 "POCL_MAX_PTHREAD_COUNT=-1 is not a thread count" "" -- env POCL_MAX_PTHREAD_COUNT=-1 "$CLI" devices
+expect 4 "POCL_MAX_PTHREAD_COUNT=65536 is not a thread count" o.obj -- \
+    env POCL_MAX_PTHREAD_COUNT=65536 "$CLI" deform model.obj cage.obj deformed.obj -o o.obj
 # what a command prints must reach its reader
 expect 4 "cannot write the standard output" "" -- sh -c '"$0" --help > /dev/full' "$CLI"
 expect 4 "cannot write the standard output" "" -- sh -c '"$0" check cage.obj >&-' "$CLI"

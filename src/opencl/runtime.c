@@ -3,6 +3,7 @@
 #include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <errno.h>
 #include <string.h>
 
 extern const char cd_kernel_mvc[];         /* kernels/mvc.cl, embedded at build time */
@@ -191,10 +192,34 @@ static cd_status put_text(cd_context *ctx, const char *fn, const char *text, cha
     return CD_OK;
 }
 
+/* PoCL's CPU device reads POCL_MAX_PTHREAD_COUNT as it starts and crashes on
+ * a negative or huge value (-1 and 999999999 a segmentation fault, 65536 an
+ * abort): such a value is refused before any OpenCL call.  An empty or
+ * non-numeric one PoCL ignores. */
+#define POCL_THREADS_MAX 4096
+static cd_status check_pocl_threads(cd_context *ctx)
+{
+    const char *v = getenv("POCL_MAX_PTHREAD_COUNT");
+    if (!v || !*v) return CD_OK;
+    char *end = NULL;
+    errno = 0;
+    const long long n = strtoll(v, &end, 10);
+    if (end == v || *end) return CD_OK;
+    if (errno == ERANGE || n < 0 || n > POCL_THREADS_MAX)
+        return cd_fail(ctx, CD_ERR_DEVICE,
+                       "POCL_MAX_PTHREAD_COUNT=%.64s is not a thread count PoCL can start with (0 to %d; it crashes "
+                       "on others): unset it or give one in range",
+                       v, POCL_THREADS_MAX);
+    return CD_OK;
+}
+
 cd_status cd_list_devices(cd_context *ctx, char *buf, size_t buf_size, size_t *needed, int *count)
 {
     if (buf && buf_size) buf[0] = 0;
     if (needed) *needed = 1;
+    if (count) *count = 0;
+    cd_status bad_env = check_pocl_threads(ctx);
+    if (bad_env != CD_OK) return bad_env;
     device_entry *list;
     int n;
     cl_int rc = enumerate(&list, &n);
@@ -259,7 +284,8 @@ cd_status cd_cl_ensure(cd_context *ctx, struct cd_cl_state **out)
         return CD_OK;
     }
     const double started = cd_now();
-    cd_status room = cd_cl_check_headroom(ctx);
+    cd_status room = check_pocl_threads(ctx);
+    if (room == CD_OK) room = cd_cl_check_headroom(ctx);
     if (room != CD_OK) return room;
     device_entry *list;
     int n;
