@@ -108,6 +108,11 @@ int anim_open(anim *a, scene *sc, cd_context *ctx, cli_options *o, int eval, con
         /* --autocage N: the cage is made from the first model (deterministic,
          * so `cagedeform autocage --triangles N` shows the vertex numbers that
          * the scene's groups refer to) */
+        if (sc->cage) { /* the scene's groups number the vertices of its own cage */
+            fprintf(stderr, "%s: %s: the scene has its cage (%s): --autocage is for scenes without \"cage\"\n",
+                    cli_program, sc->file, sc->cage);
+            return EXIT_USAGE;
+        }
         if (!sc->models[0].path) {
             fprintf(stderr, "%s: %s: --autocage needs models[0].path (a mesh to make the cage from)\n", cli_program,
                     sc->file);

@@ -202,7 +202,8 @@ static int parse_solver(parser *p, const cJSON *v, cd_solver_options *o)
     }
     if ((c = cJSON_GetObjectItemCaseSensitive(v, "weight"))) {
         if (get_number(p, "solver.weight", c, &o->weight)) return 1;
-        if (o->weight <= 0) return failf(p, "solver.weight", "must be positive");
+        if (!(o->weight > 0) || !(o->weight * o->weight > 0) || !isfinite(o->weight * o->weight))
+            return failf(p, "solver.weight", "must be positive, with a finite square (%g)", o->weight);
     }
     if ((c = cJSON_GetObjectItemCaseSensitive(v, "exact"))) {
         if (!cJSON_IsBool(c)) return failf(p, "solver.exact", "expected true or false, found %s", type_name(c));
@@ -229,6 +230,38 @@ static char *default_name(const char *path)
         r[n] = 0;
     }
     return r;
+}
+
+/* 1 if s is valid UTF-8 (no overlong forms, surrogates or code points past U+10FFFF). */
+static int valid_utf8(const unsigned char *s)
+{
+    while (*s) {
+        const unsigned c = *s++;
+        const int more = c < 0x80 ? 0 : (c & 0xE0) == 0xC0 ? 1 : (c & 0xF0) == 0xE0 ? 2 : (c & 0xF8) == 0xF0 ? 3 : -1;
+        if (more < 0 || (more == 1 && c < 0xC2)) return 0;
+        unsigned cp = more == 1 ? c & 0x1F : more == 2 ? c & 0x0F : c & 0x07;
+        for (int k = 0; k < more; k++, s++) {
+            if ((*s & 0xC0) != 0x80) return 0;
+            cp = (cp << 6) | (*s & 0x3F);
+        }
+        if ((more == 2 && (cp < 0x800 || (cp >= 0xD800 && cp <= 0xDFFF))) ||
+            (more == 3 && (cp < 0x10000 || cp > 0x10FFFF)))
+            return 0;
+    }
+    return 1;
+}
+
+/* A model's name goes into file names ({model}): one path component of
+ * printable UTF-8, not "." or "..", no '/' or braces. */
+static int check_model_name(parser *p, const char *path, const char *s)
+{
+    if (!strcmp(s, ".") || !strcmp(s, ".."))
+        return failf(p, path, "\"%s\" cannot be a model's name: it would name a folder in file names", s);
+    for (const char *q = s; *q; q++)
+        if (*q == '/' || *q == '{' || *q == '}' || (unsigned char)*q < 32 || *q == 127)
+            return failf(p, path, "\"%s\" cannot be used in file names (no '/', '{', '}' or control characters)", s);
+    if (!valid_utf8((const unsigned char *)s)) return failf(p, path, "the name is not valid UTF-8");
+    return 0;
 }
 
 static int parse_models(parser *p, const cJSON *v, scene *sc)
@@ -268,10 +301,7 @@ static int parse_models(parser *p, const cJSON *v, scene *sc)
             if (!md->path && !md->bind) return failf(p, path, "needs \"path\" (an OBJ file) or \"bind\" (a .cgb file)");
             if ((c = cJSON_GetObjectItemCaseSensitive(m, "name"))) {
                 join_path(sub, sizeof sub, path, "name");
-                if (get_string(p, sub, c, &s)) return 1;
-                for (const char *q = s; *q; q++)
-                    if (*q == '/' || *q == '{' || *q == '}' || (unsigned char)*q < 32)
-                        return failf(p, sub, "\"%s\" cannot be used in file names (no '/', '{', '}')", s);
+                if (get_string(p, sub, c, &s) || check_model_name(p, sub, s)) return 1;
                 md->name = dupstr(s);
             } else {
                 c = cJSON_GetObjectItemCaseSensitive(m, md->path ? "path" : "bind");
@@ -279,6 +309,7 @@ static int parse_models(parser *p, const cJSON *v, scene *sc)
             }
         }
         if ((md->path == NULL && md->bind == NULL) || !md->name) return failf(p, path, "out of memory");
+        if (check_model_name(p, path, md->name)) return 1; /* a name taken from the file's (an explicit one: above) */
         for (int j = 0; j < i; j++)
             if (!strcmp(sc->models[j].name, md->name))
                 return failf(p, path, "models[%d] already has the name \"%s\": give each model a different \"name\"", j,

@@ -122,6 +122,10 @@ expect 3 'needs "cage"' "$T/auto.pc2" -- "$CLI" animate "$T/auto_scene.json"
 expect 0 "" "" -- "$CLI" animate "$T/auto_scene.json" --autocage 60 -q
 [ "$(stat -c %s "$T/auto.pc2" 2>/dev/null)" = $((32 + 3 * 12 * $(grep -c '^v ' "$D/model.obj"))) ] && ok ||
     bad "animate --autocage: PC2 size wrong"
+# a scene with its own cage: its groups number that cage's vertices, --autocage is refused
+sed "s|\"frames\": 3,|\"frames\": 3, \"cage\": \"$D/cage.obj\",|" "$T/auto_scene.json" > "$T/caged_scene.json"
+expect 2 "the scene has its cage .*--autocage is for scenes without" "" -- \
+    "$CLI" animate "$T/caged_scene.json" --autocage 60 -q
 
 echo "$pass passed, $fail failed"
 [ "$fail" = 0 ]

@@ -124,6 +124,16 @@ static void test_scene_errors(void)
         {"{" BASE ", \"groups\": [{\"vertices\": [0], \"keys\": [{\"frame\": \"1\", \"scale\": 1}]}]}",
          "groups[0].keys[0].frame: expected a number, found a string"},
         {"{" BASE ", \"groups\": [{\"vertices\": [0, 1.5]}]}", "groups[0].vertices[1]: expected an integer, found 1.5"},
+        /* a model's name is one path component of a file name ({model}) */
+        {"{\"frames\": 2, \"cage\": \"c.obj\", \"models\": [{\"path\": \"m.obj\", \"name\": \"..\"}], "
+         "\"groups\": [{\"vertices\": [0]}]}",
+         "models[0].name: \"..\" cannot be a model's name"},
+        {"{\"frames\": 2, \"cage\": \"c.obj\", \"models\": [{\"path\": \"m.obj\", \"name\": \"a/b\"}], "
+         "\"groups\": [{\"vertices\": [0]}]}",
+         "models[0].name: \"a/b\" cannot be used in file names"},
+        {"{\"frames\": 2, \"cage\": \"c.obj\", \"models\": [{\"path\": \"m.obj\", \"name\": \"m\xff\"}], "
+         "\"groups\": [{\"vertices\": [0]}]}",
+         "models[0].name: the name is not valid UTF-8"},
         {"{" BASE ", \"groups\": [{\"vertices\": [0, -1]}]}", "groups[0].vertices[1]: -1 is out of range"},
         {"{" BASE ", \"groups\": [{\"vertices\": []}]}", "groups[0].vertices: the group has no vertices"},
         {"{" BASE ", \"groups\": []}", "scene.json: groups: at least one group"},
