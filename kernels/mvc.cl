@@ -124,13 +124,20 @@ __kernel void mvc_bind(__global const real *points,  /* tiles: x[16] y[16] z[16]
 
 /* Divides every weight by its point's sum; points whose flag is 2 were
  * computed (normalised) on the host and are left alone.  Where the sum
- * cancels (sum |w| > 16 |sum w|: points well outside the cage) single
- * precision has lost too much: flag 4 asks the host to recompute.  The
+ * cancels (sum |w| > CD_CANCEL_RATIO |sum w|: points outside the cage)
+ * single precision has lost too much: flag 4 asks the host to recompute.  The
  * sign of the sum tells the side of the cage (src/bind/outside.c; these
  * weights carry the mean vector's -1/2, so the sum is negative inside):
  * where it is beyond doubt (8 |sum w| >= sum |w|) a positive sum is
  * flagged 8 (outside), a negative one left 0 (inside); the other points get
  * 16 (side unknown) unless flagged 4. */
+/* sum |w| > CD_CANCEL_RATIO |sum w| (normalised: sum |w| > 2, points outside
+ * the cage, some a few triangle sizes out): the float sum has lost about
+ * that ratio squared of its digits, 8.6e-6 of the weights at a ratio of 2
+ * and 1.6e-3 at 16 (the limit this was) against an independent quad
+ * evaluation; such points are recomputed in double.  Points inside
+ * published cages reach 1.64 (cactus). src/host/host.h has the same. */
+#define CD_CANCEL_RATIO 2
 __kernel void mvc_normalize(__global realv *weights, const int vertex_count, __global int *point_flags)
 {
     const int tile = (int)get_global_id(0);
@@ -142,14 +149,14 @@ __kernel void mvc_normalize(__global realv *weights, const int vertex_count, __g
     }
     real scale[CD_TILE], lost[CD_TILE], side[CD_TILE];
     vstore16(1 / sum, 0, scale);
-    vstore16(select((realv)(0), (realv)(1), isgreater(asum, (real)16 * fabs(sum))), 0, lost);
+    vstore16(select((realv)(0), (realv)(1), isgreater(asum, (real)CD_CANCEL_RATIO * fabs(sum))), 0, lost);
     const maskv sure = isgreaterequal((real)8 * fabs(sum), asum) & isgreater(asum, (real)0);
     vstore16(select((realv)(16), select((realv)(0), (realv)(8), isgreater(sum, (real)0)), sure), 0, side);
     for (int l = 0; l < CD_TILE; l++) {
         __global int *flag = point_flags + tile * CD_TILE + l;
         if (*flag == 2) scale[l] = 1;
 #if !CD_DOUBLE
-        else if (lost[l] != 0) *flag = 4;
+        else if (lost[l] != 0) *flag = side[l] == 16 ? 4 : side[l] == 8 ? 12 : 5; /* with the side, if sure */
 #endif
         else *flag = (int)side[l];
     }

@@ -148,10 +148,10 @@ static int64_t careful_pairs(cd_context *ctx, const cd_binding *b)
 
 /* One cage, scaled by scale about the origin: every variant against the
  * OpenCL kernel and the reference.  Returns the host variants that ran.
- * plane_tolerance: for the points outside in face planes and on edge lines
- * (1e-5; those of the sliver cube reach 6 cage sizes out, where the far
- * points' cancellation sets in). */
-static int check_cage_within(test_mesh c, const char *name, double scale, double plane_tolerance)
+ * All kinds of points within 1e-5, also those outside (far ones were 3e-4
+ * off, 2e-3 allowed, before points whose float sum cancels went to double:
+ * CD_CANCEL_RATIO). */
+static int check_cage(test_mesh c, const char *name, double scale)
 {
     for (int i = 0; i < 3 * c.nv; i++) c.v[i] *= scale;
     bind_log hlog = {0}, olog = {0};
@@ -174,8 +174,7 @@ static int check_cage_within(test_mesh c, const char *name, double scale, double
     CHECK(olog.host_runs == 0); /* CAGEDEFORM_HOST_KERNELS=0: the OpenCL kernel */
     double eo[KIND_COUNT], uo, lo;
     compare(bocl, bref, &c, scale, p, kind, n, eo, &uo, &lo);
-    for (int k = 0; k < KIND_COUNT; k++)
-        CHECK(eo[k] <= (k == KIND_FAR ? 2e-3 : k == KIND_PLANE ? plane_tolerance : 1e-5));
+    for (int k = 0; k < KIND_COUNT; k++) CHECK(eo[k] <= 1e-5);
     if (cd_binding_near_surface_count(bocl) != cd_binding_near_surface_count(bref))
         fprintf(stderr, "    %s: near the surface: OpenCL kernel %lld, reference %lld\n", name,
                 (long long)cd_binding_near_surface_count(bocl), (long long)cd_binding_near_surface_count(bref));
@@ -207,11 +206,10 @@ static int check_cage_within(test_mesh c, const char *name, double scale, double
         fprintf(stderr, " |sum w - 1| %.2g; |sum w v - x|/diag %.2g; careful pairs %lld / %lld\n", unity, linear,
                 (long long)careful_pairs(host, b), (long long)careful_pairs(ocl, bocl));
         /* the float kernel's accuracy: within 4x the OpenCL kernel's error, and
-         * 1e-5 (the cl_float tests' tolerance) where the weights are well
-         * conditioned; far points lose digits to the normalisation in both */
+         * 1e-5 (the cl_float tests' tolerance) */
         for (int k = 0; k < KIND_COUNT; k++) {
             CHECK(e[k] <= 4 * eo[k] + 1e-7);
-            CHECK(e[k] <= (k == KIND_FAR ? 2e-3 : k == KIND_PLANE ? plane_tolerance : 1e-5));
+            CHECK(e[k] <= 1e-5);
         }
         CHECK(unity < 1e-5);
         CHECK(linear < 1e-5);
@@ -233,8 +231,6 @@ out:
     geom_free(&c);
     return variants;
 }
-
-static int check_cage(test_mesh c, const char *name, double scale) { return check_cage_within(c, name, scale, 1e-5); }
 
 static void test_host_bind_icosphere(void) { check_cage(geom_icosphere(2), "icosphere(2)", 1); }
 
@@ -269,7 +265,7 @@ static void test_host_bind_slivers(void)
 {
     const double heights[3] = {2e-3, 2e-5, 2e-7};
     const char *names[3] = {"cube with a 2e-3 sliver", "cube with a 2e-5 sliver", "cube with a 2e-7 sliver"};
-    for (int i = 0; i < 3; i++) check_cage_within(geom_sliver_cube(heights[i]), names[i], 1, 1e-4);
+    for (int i = 0; i < 3; i++) check_cage(geom_sliver_cube(heights[i]), names[i], 1);
 }
 
 /* CAGEDEFORM_HOST_BIND_ISA=none: the OpenCL kernel, with the host kernels on. */

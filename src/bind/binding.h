@@ -121,8 +121,14 @@ cd_status cd_evaluate_reference(cd_context *ctx, const cd_binding *b, const doub
 cd_status cd_evaluate_opencl(cd_context *ctx, const cd_binding *b, const double *deformed, double *out_d, float *out_f);
 cd_status cd_evaluate_batch_opencl(cd_context *ctx, const cd_binding *b, int32_t frames, const double *cages,
                                    float *out);
-/* How the normalising kernel flags a point's side (kernels/mvc.cl). */
+/* How the normalising kernel flags a point (kernels/mvc.cl): 0 inside, 8
+ * outside, 16 side unknown; a point to recompute in double (its sum
+ * cancelled) has bit 4, with its side where the float sum still tells it:
+ * 5 inside, 12 outside, 4 unknown. */
 #define CD_FLAG_SIDE_OUTSIDE 8
+#define CD_FLAG_RECOMPUTE 4
+#define CD_FLAG_RECOMPUTE_INSIDE 5
+#define CD_FLAG_RECOMPUTE_OUTSIDE 12
 cd_status cd_winding_opencl(cd_context *ctx, const cd_cage_geometry *g, const double *points, int64_t point_count,
                             double *winding);
 #endif

@@ -349,7 +349,7 @@ ATTR static void NAME(normalize_row)(float *restrict w, int32_t m, const int32_t
     for (int k = 0; k < CD_TILE / LANES; k++) {
         const int h = k * LANES;
         const VF s = sum[k], a = abs_sum[k], as = ABS(s), as8 = MUL(C(8.0f), as);
-        lost |= BITS(GT(a, MUL(C(16.0f), as))) << h;
+        lost |= BITS(GT(a, MUL(C(CD_CANCEL_RATIO), as))) << h;
         sure |= (BITS(MOR(GT(as8, a), EQ(as8, a))) & BITS(GT(a, C(0.0f)))) << h;
         positive |= BITS(GT(s, C(0.0f))) << h;
         STORE(scale + h, DIV(C(1.0f), s));

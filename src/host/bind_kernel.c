@@ -73,7 +73,7 @@ static inline __attribute__((always_inline)) void host_pairs_add(const cd_host_b
 
 /* mvc_normalize's flags of a tile's lanes from its tests (bit l for lane
  * l): flag 2 points left alone (scale 1), flag 4 where the sum cancels
- * (lost: sum |w| > 16 |sum w|), else the side flag (0 inside, 8 outside: sure,
+ * (lost: sum |w| > CD_CANCEL_RATIO |sum w|), else the side flag (0 inside, 8 outside: sure,
  * 8 |sum w| >= sum |w| > 0, and positive, sum w > 0; 16 not sure).  flags_in
  * NULL: all 0.  Inlined into each ISA's code (a call from AVX-512 code into
  * SSE code without a vzeroupper cost a merge per instruction: 5% of a bind). */
@@ -86,7 +86,10 @@ static inline __attribute__((always_inline)) void normalize_flags(unsigned lost,
         if (flags_in && flags_in[l] == 2) {
             scale[l] = 1;
             flags_out[l] = 2;
-        } else flags_out[l] = lost & bit ? 4 : !(sure & bit) ? 16 : positive & bit ? 8 : 0;
+        } else {
+            const int32_t side = !(sure & bit) ? 16 : positive & bit ? 8 : 0;
+            flags_out[l] = !(lost & bit) ? side : side == 16 ? 4 : side == 8 ? 12 : 5;
+        }
     }
 }
 
@@ -238,7 +241,7 @@ void cd_host_normalize_tile(cd_host_isa isa, float *w, int32_t m, const int32_t 
     unsigned lost = 0, sure = 0, positive = 0;
     for (int l = 0; l < CD_TILE; l++) {
         const float as = sum[l] < 0 ? -sum[l] : sum[l];
-        lost |= (unsigned)(asum[l] > 16.0f * as) << l;
+        lost |= (unsigned)(asum[l] > CD_CANCEL_RATIO * as) << l;
         sure |= (unsigned)(8.0f * as >= asum[l] && asum[l] > 0) << l;
         positive |= (unsigned)(sum[l] > 0) << l;
         scale[l] = 1.0f / sum[l];

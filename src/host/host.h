@@ -113,6 +113,9 @@ typedef struct {
  * (counted into *stats).  Returns non-zero if memory ran out. */
 int cd_host_bind_tiles(const cd_host_bind_job *job, cd_host_isa isa, int64_t first, int64_t count,
                        cd_host_bind_stats *stats);
+/* kernels/mvc.cl's CD_CANCEL_RATIO: a point whose float weights have sum |w|
+ * above this times |sum w| is recomputed in double (flag 4). */
+#define CD_CANCEL_RATIO 2.0f
 /* mvc_normalize on one tile's row (vectorised for isa), the same float arithmetic: flags_in 2 is
  * left alone (flags_in NULL: all 0), otherwise flags_out gets 4 (sum cancels) or the side flag. */
 void cd_host_normalize_tile(cd_host_isa isa, float *w, int32_t m, const int32_t *flags_in, int32_t *flags_out);

@@ -17,6 +17,7 @@
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <string.h>
 
 /* No contraction into fused multiply-adds, whatever the build's flags
  * (-std=gnu99 lets GCC fuse, clang fuses by default): the scalar and the
@@ -279,4 +280,33 @@ void cd_mvc_pair_batch(const cd_cage_geometry *g, int count, const int32_t *tri,
                        double *w, int *regular)
 {
     cd_mvc_pair_batch_on(cd_mvc_pair_batch_isa(), g, count, tri, x, min_elevation, w, regular);
+}
+
+int cd_mvc_point_batched(const cd_cage_geometry *g, const double x[3], double min_elevation, double *row)
+{
+    memset(row, 0, sizeof(double) * (size_t)g->vertex_count);
+    int32_t tri[CD_PAIR_BATCH];
+    double xs[3 * CD_PAIR_BATCH], w[3 * CD_PAIR_BATCH];
+    int regular[CD_PAIR_BATCH];
+    for (int l = 0; l < CD_PAIR_BATCH; l++) memcpy(xs + 3 * l, x, sizeof(double) * 3);
+    for (int32_t t0 = 0; t0 < g->triangle_count; t0 += CD_PAIR_BATCH) {
+        const int count = g->triangle_count - t0 < CD_PAIR_BATCH ? (int)(g->triangle_count - t0) : CD_PAIR_BATCH;
+        for (int l = 0; l < count; l++) tri[l] = t0 + l;
+        cd_mvc_pair_batch(g, count, tri, xs, min_elevation, w, regular);
+        for (int l = 0; l < count; l++) {
+            const cd_tri_geom *tg = &g->tris[t0 + l];
+            double *wl = w + 3 * l;
+            if (!(regular[l] & CD_PAIR_BATCH_REGULAR) && cd_mvc_pair(g, t0 + l, x, wl) == CD_PAIR_ON_SURFACE) {
+                memset(row, 0, sizeof(double) * (size_t)g->vertex_count);
+                for (int k = 0; k < 3; k++) row[tg->v[k]] += wl[k];
+                return 1;
+            }
+            for (int k = 0; k < 3; k++) row[tg->v[k]] += wl[k];
+        }
+    }
+    double sum = 0;
+    for (int32_t i = 0; i < g->vertex_count; i++) sum += row[i];
+    const double inv = 1 / sum;
+    for (int32_t i = 0; i < g->vertex_count; i++) row[i] *= inv;
+    return 0;
 }

@@ -92,6 +92,11 @@ void cd_mvc_pair_batch(const cd_cage_geometry *g, int count, const int32_t *tri,
 int cd_mvc_pair_batch_isa(void);
 void cd_mvc_pair_batch_on(int isa, const cd_cage_geometry *g, int count, const int32_t *tri, const double *x,
                           double min_elevation, double *w, int *regular);
+/* cd_mvc_point (reference.c) with the regular pairs through cd_mvc_pair_batch
+ * (min_elevation as there), the others through cd_mvc_pair: a whole point
+ * in double at the careful path's speed (the single-precision bind's
+ * recomputed points, whose float sum cancelled).  Returns 1 on the surface. */
+int cd_mvc_point_batched(const cd_cage_geometry *g, const double x[3], double min_elevation, double *row);
 /* atan2(s, d) for s >= 0 in double (Cephes' atan; careful_pair.c). */
 double cd_mvc_angle(double s, double d);
 /* Below this sine of the elevation of x over a triangle's plane the double

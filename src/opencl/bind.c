@@ -442,22 +442,50 @@ done:
     return status;
 }
 
-/* Ill-conditioned normalisations (well outside the cage) recomputed with the
- * reference; the padding lanes zeroed so saved files are deterministic. */
+/* The points flagged 4, a slice of them on each thread. */
+typedef struct {
+    bind_job *j;
+    const int64_t *points;
+    int64_t count;
+    int slices;
+    int out_of_memory;
+} recompute_job;
+
+static void recompute_slice(void *arg, int index, int thread)
+{
+    recompute_job *r = arg;
+    (void)thread;
+    const cd_cage_geometry *g = r->j->g;
+    double *row = cd_malloc_array((size_t)g->vertex_count, sizeof *row);
+    if (!row) {
+        __atomic_store_n(&r->out_of_memory, 1, __ATOMIC_RELAXED);
+        return;
+    }
+    for (int64_t k = r->count * index / r->slices; k < r->count * (index + 1) / r->slices; k++) {
+        cd_mvc_point_batched(g, r->j->b->rest_points + 3 * r->points[k], CD_CAREFUL_ELEVATION_SINGLE, row);
+        set_row(r->j->b, r->points[k], row);
+    }
+    free(row);
+}
+
+/* Ill-conditioned normalisations (points outside the cage, CD_CANCEL_RATIO)
+ * recomputed with the reference on every thread; the padding lanes zeroed so
+ * saved files are deterministic. */
 static cd_status finish_weights(bind_job *j)
 {
     cd_binding *b = j->b;
     const int32_t m = j->g->vertex_count;
     int64_t recomputed = 0;
-    double *row = cd_malloc_array((size_t)m, sizeof *row);
-    if (!row) return cd_fail_alloc(j->ctx, "a row of weights", (size_t)m, sizeof *row);
-    for (int64_t p = 0; j->far_outside_count && p < b->point_count; p++)
-        if (j->flags[p] == 4) {
-            cd_mvc_point(j->g, b->rest_points + 3 * p, row, NULL);
-            set_row(b, p, row);
-            recomputed++;
-        }
-    free(row);
+    if (j->far_outside_count) {
+        int64_t *points = cd_malloc_array((size_t)j->far_outside_count, sizeof *points);
+        if (!points) return cd_fail_alloc(j->ctx, "the list of points to recompute", (size_t)j->far_outside_count, 8);
+        for (int64_t p = 0; p < b->point_count && recomputed < j->far_outside_count; p++)
+            if (j->flags[p] & CD_FLAG_RECOMPUTE) points[recomputed++] = p;
+        recompute_job r = {j, points, recomputed, (int)(recomputed < 256 ? 1 : 64), 0};
+        cd_host_parallel(cd_context_pool(j->ctx), r.slices, recompute_slice, &r);
+        free(points);
+        if (r.out_of_memory) return cd_fail_alloc(j->ctx, "a row of weights", (size_t)m, sizeof(double));
+    }
     if (recomputed)
         cd_log(j->ctx, CD_LOG_INFO, "bind: %lld points outside the cage recomputed in double", (long long)recomputed);
     for (int64_t p = b->point_count; p < j->npad; p++)
@@ -498,17 +526,17 @@ VECTORISED static void summarize_slice(void *arg, int slice, int thread)
     if (side)
         for (int64_t p = first; p < end; p++) {
             const int32_t f = flags[p];
-            recomputed += (f == 2) | (f == 4);
-            far += f == 4;
-            side[p] = (unsigned char)(f == 0                      ? CD_SIDE_INSIDE
-                                      : f == CD_FLAG_SIDE_OUTSIDE ? CD_SIDE_OUTSIDE
-                                                                  : CD_SIDE_UNKNOWN);
+            recomputed += (f == 2) | ((f & CD_FLAG_RECOMPUTE) != 0);
+            far += (f & CD_FLAG_RECOMPUTE) != 0;
+            side[p] = (unsigned char)(f == 0 || f == CD_FLAG_RECOMPUTE_INSIDE                       ? CD_SIDE_INSIDE
+                                      : f == CD_FLAG_SIDE_OUTSIDE || f == CD_FLAG_RECOMPUTE_OUTSIDE ? CD_SIDE_OUTSIDE
+                                                                                                    : CD_SIDE_UNKNOWN);
         }
     else
         for (int64_t p = first; p < end; p++) {
             const int32_t f = flags[p];
-            recomputed += (f == 2) | (f == 4);
-            far += f == 4;
+            recomputed += (f == 2) | ((f & CD_FLAG_RECOMPUTE) != 0);
+            far += (f & CD_FLAG_RECOMPUTE) != 0;
         }
     if (recomputed) __atomic_add_fetch(&j->b->timings.recomputed_points, (int64_t)recomputed, __ATOMIC_RELAXED);
     if (far) __atomic_add_fetch(&j->far_outside_count, (int64_t)far, __ATOMIC_RELAXED);
