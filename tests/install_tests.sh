@@ -72,9 +72,10 @@ for lib in "$P/lib/libcagedeform.so.$VERSION" "$P/lib/libcagedeform.a"; do
     [ -z "$missing" ] && ok || bad "declared in cagedeform.h but not defined in $(basename "$lib"): $missing"
 done
 # the CLI uses only the public API: its objects call no other cd_ function but
-# the library's output-path rule, which it links itself (Makefile CLI_SHARED_OBJ)
-shared=$(nm --defined-only "$BUILD"/obj/src/core/output_path.o | awk '$2 == "T" {print $3}')
-[ -n "$shared" ] && ok || bad "$BUILD/obj/src/core/output_path.o defines no function"
+# the library's output-path and input-file rules, which it links itself (Makefile CLI_SHARED_OBJ)
+shared=$(nm --defined-only "$BUILD"/obj/src/core/output_path.o "$BUILD"/obj/src/core/input_file.o 2>/dev/null |
+    awk '$2 == "T" {print $3}')
+[ -n "$shared" ] && ok || bad "$BUILD/obj/src/core/output_path.o and input_file.o define no function"
 cli_private=$(nm -u "$BUILD"/obj/cli/*.o 2>/dev/null | awk '{print $2}' | grep '^cd_' | sort -u |
     comm -23 - <(printf '%s\n' $decl $shared | sort -u) | tr '\n' ' ')
 [ -z "$cli_private" ] && ok || bad "the CLI calls functions that are not in cagedeform.h: $cli_private"
