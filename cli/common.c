@@ -78,15 +78,21 @@ static void on_held_signal(int sig)
     if (!held_signal) held_signal = sig;
 }
 
-void cli_hold_signals(void)
+/* handler for SIGINT, SIGTERM and SIGHUP, once: a second signal has the default action */
+static void catch_once(void (*handler)(int), struct sigaction *old)
 {
     struct sigaction sa;
     memset(&sa, 0, sizeof sa);
-    sa.sa_handler = on_held_signal;
-    sa.sa_flags = SA_RESTART | SA_RESETHAND; /* a second signal: the default action */
+    sa.sa_handler = handler;
+    sa.sa_flags = SA_RESTART | SA_RESETHAND;
     sigemptyset(&sa.sa_mask);
+    for (int i = 0; i < 3; i++) sigaction(caught_signals[i], &sa, &old[i]);
+}
+
+void cli_hold_signals(void)
+{
     held_signal = 0;
-    for (int i = 0; i < 3; i++) sigaction(caught_signals[i], &sa, &held_previous[i]);
+    catch_once(on_held_signal, held_previous);
 }
 
 void cli_release_signals(void)
@@ -104,14 +110,9 @@ static void on_interrupt(int sig)
 
 void cli_catch_interrupts(cli_options *o, struct sigaction *old)
 {
-    struct sigaction sa;
-    memset(&sa, 0, sizeof sa);
-    sa.sa_handler = on_interrupt;
-    sa.sa_flags = SA_RESTART | SA_RESETHAND; /* a second signal: the default action */
-    sigemptyset(&sa.sa_mask);
     interrupt_caught = 0;
     o->interrupted = &interrupt_caught;
-    for (int i = 0; i < 3; i++) sigaction(caught_signals[i], &sa, &old[i]);
+    catch_once(on_interrupt, old);
 }
 
 void cli_release_interrupts(const struct sigaction *old)

@@ -266,6 +266,19 @@ static void test_check_cage(void)
     geom_free(&m);
 }
 
+/* A reference context reporting to fn(user). */
+static cd_context *progress_context(cd_progress_fn fn, void *user)
+{
+    cd_context_options o;
+    cd_context_options_init(&o);
+    o.backend = CD_BACKEND_REFERENCE;
+    o.progress = fn;
+    o.progress_user = user;
+    cd_context *ctx = NULL;
+    CHECK(cd_context_create(&o, &ctx, NULL, 0) == CD_OK);
+    return ctx;
+}
+
 static int cancel_at_half(void *user, const char *what, double fraction)
 {
     (void)what;
@@ -277,13 +290,7 @@ static void test_progress_and_cancel(void)
 {
     test_mesh m = geom_cube();
     int calls = 0;
-    cd_context_options o;
-    cd_context_options_init(&o);
-    o.backend = CD_BACKEND_REFERENCE;
-    o.progress = cancel_at_half;
-    o.progress_user = &calls;
-    cd_context *ctx;
-    CHECK(cd_context_create(&o, &ctx, NULL, 0) == CD_OK);
+    cd_context *ctx = progress_context(cancel_at_half, &calls);
     cd_cage *cage;
     CHECK(cd_cage_create(ctx, m.v, m.nv, m.t, m.nt, &cage, NULL) == CD_OK);
     double *p = random_points(5000, 0.5, 2);
@@ -309,13 +316,7 @@ static void test_cancel_before_commit(void)
 {
     test_mesh m = geom_cube();
     int cancel = 0;
-    cd_context_options o;
-    cd_context_options_init(&o);
-    o.backend = CD_BACKEND_REFERENCE;
-    o.progress = cancel_when_saving;
-    o.progress_user = &cancel;
-    cd_context *ctx;
-    CHECK(cd_context_create(&o, &ctx, NULL, 0) == CD_OK);
+    cd_context *ctx = progress_context(cancel_when_saving, &cancel);
     cd_cage *cage;
     CHECK(cd_cage_create(ctx, m.v, m.nv, m.t, m.nt, &cage, NULL) == CD_OK);
     double *p = random_points(100, 0.5, 2);
