@@ -11,9 +11,9 @@
 # (reading the model, the device) cancel.  Beside it: the bind phase's own
 # rate (the command's timing line) and a raw write of the same number of
 # bytes into the same directory, since writing the 2.9 GB bind file is part
-# of the end-to-end time; and `cagedeform apply` of the file, its load
-# (the read phase of its timing line: the file checked and its weights in
-# memory, fresh pages faulted in included).  The files go to /dev/shm when it has room for two
+# of the end-to-end time; and, after the rounds, `cagedeform apply` of the
+# file three times, its load (the read phase of its timing line: the file
+# checked and its weights in memory, fresh pages faulted in included).  The files go to /dev/shm when it has room for two
 # of them (a disk's speed is not what this measures), else to $TMPDIR.
 # Writes OUT.json; prints a summary.
 set -u
@@ -62,13 +62,20 @@ for r in $(seq 0 "$ROUNDS"); do
     PHASE="$PHASE${PHASE:+, }$(sed -n 's/^bind [0-9.]* s (\([0-9.]*\) M pairs\/s).*/\1/p' "$T/big.log")"
     WRITE="$WRITE${WRITE:+, }$(sed -n 's/^bind .*; write \([0-9.]*\) s; total.*/\1/p' "$T/big.log")"
     BYTES=$(stat -c %s "$DIR/model.cgb")
-    "$CLI" apply "$DIR/model.cgb" "$T/cage.obj" -o "$DIR/applied.obj" > "$T/apply.log" 2>&1 ||
-        { echo "bench_cli_bind: cagedeform apply failed: $(tail -n 1 "$T/apply.log")" >&2; exit 2; }
-    LOAD="$LOAD${LOAD:+, }$(sed -n 's/^set-up [0-9.]* s: read \([0-9.]*\),.*/\1/p' "$T/apply.log")"
-    rm -f "$DIR/model.cgb" "$DIR/applied.obj"
+    rm -f "$DIR/model.cgb"
     "$TOOL" write-rate "$BYTES" $((BYTES / 8388608 + 1)) "$DIR/raw.bin" "$T/raw.jsonl" > /dev/null || exit 2
     RAW="$RAW${RAW:+, }$(tail -n 1 "$T/raw.jsonl" | sed 's/.*"seconds": \([0-9.]*\),.*/\1/')"
 done
+# apply's load, after the rounds (its 3 GB of weights, faulted in and freed,
+# would slow the next round's fresh pages): 3 loads of one more bind's file
+bind "$T/cage.obj" "$T/big.log" > /dev/null || exit 2
+for r in 1 2 3; do
+    "$CLI" apply "$DIR/model.cgb" "$T/cage.obj" -o "$DIR/applied.obj" > "$T/apply.log" 2>&1 ||
+        { echo "bench_cli_bind: cagedeform apply failed: $(tail -n 1 "$T/apply.log")" >&2; exit 2; }
+    LOAD="$LOAD${LOAD:+, }$(sed -n 's/^set-up [0-9.]* s: read \([0-9.]*\),.*/\1/p' "$T/apply.log")"
+    rm -f "$DIR/applied.obj"
+done
+rm -f "$DIR/model.cgb"
 # medians: of the rounds' end-to-end rates, and of each list
 awk -v n="$N" -v t44="$T44" -v tbig="$TBIG" -v phase="$PHASE" -v write="$WRITE" -v raw="$RAW" -v bytes="$BYTES" \
     -v load="$LOAD" -v dir="$DIR" -v rounds="$ROUNDS" -v first="$FIRST" -v out="$OUT" '
