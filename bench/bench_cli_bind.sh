@@ -13,8 +13,9 @@
 # bytes into the same directory, since writing the 2.9 GB bind file is part
 # of the end-to-end time; and, after the rounds, `cagedeform apply` of the
 # file three times, its load (the read phase of its timing line: the file
-# checked and its weights in memory, fresh pages faulted in included).  The files go to /dev/shm when it has room for two
-# of them (a disk's speed is not what this measures), else to $TMPDIR.
+# checked and its weights in memory, fresh pages faulted in included).  The
+# files go to /dev/shm when it has room for two of them (a disk's speed is
+# not what this measures), else to $TMPDIR.
 # Writes OUT.json; prints a summary.
 set -u
 BUILD=${1:-build}

@@ -445,7 +445,7 @@ int main(int argc, char **argv)
             sig(bench_json_num(cli_bind, "median.raw_write_gb_s")));
         if (!isnan(bench_json_num(cli_bind, "median.apply_load_s")))
             out("  `cagedeform apply` loads the file (checked, its weights into fresh memory) in %s s (%s GB/s; the "
-                "median of the rounds).",
+                "median of three loads of one more bind's file, after the rounds).",
                 sig(bench_json_num(cli_bind, "median.apply_load_s")),
                 sig(bench_json_num(cli_bind, "median.apply_load_gb_s")));
         out("\n\n");
