@@ -1,6 +1,7 @@
 /* `cagedeform autocage MODEL.obj -o CAGE.obj [--triangles N] [--margin M]
  * [--resolution R] [--closing C]` and the --autocage option of `deform`. */
 #include "autocage_cmd.h"
+#include "input.h"
 #include "outputs.h"
 #include <errno.h>
 #include <math.h>

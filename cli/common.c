@@ -1,7 +1,6 @@
 /* Command-line plumbing: options, context, messages, progress, cage loading. */
 #include "common.h"
 #include "outputs.h"
-#include "core/input_file.h"
 #include <errno.h>
 #include <limits.h>
 #include "timings.h"
@@ -505,19 +504,6 @@ cd_status cli_bind_model_timed(cd_context *ctx, const cli_options *o, const cd_c
         *out = NULL;
     }
     return st;
-}
-
-FILE *cli_open_input(const char *path, int *code, char *err, size_t err_size)
-{
-    int why = 0;
-    const int fd = cd_input_open(path, &why, err, err_size);
-    FILE *f = fd >= 0 ? fdopen(fd, "rb") : NULL;
-    if (fd >= 0 && !f) {
-        snprintf(err, err_size, "cannot open %s: %s", path, strerror(errno));
-        close(fd);
-    }
-    *code = why == CD_INPUT_NOT_REGULAR ? 1 : 2;
-    return f;
 }
 
 int cli_check_command_files(const char *cmd, const char *const *inputs, const char *const *outputs)

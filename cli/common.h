@@ -25,12 +25,6 @@ enum {
     EXIT_CANCELLED = 6
 };
 
-/* An input file opened for reading by the library's rule (src/core/input_file.h:
- * a regular file; a FIFO is not waited on, a device not read): the FILE, or NULL
- * with the message in err and *code 2 (cannot open it, a directory) or 1 (not a
- * regular file: bad input). */
-FILE *cli_open_input(const char *path, int *code, char *err, size_t err_size);
-
 typedef struct cli_options {
     const char *output;
     const char *model_path;   /* apply --model */

@@ -1,6 +1,6 @@
 /* Handle file reader with line-numbered errors. */
 #include "handles.h"
-#include "common.h"
+#include "input.h"
 #include <errno.h>
 #include <math.h>
 #include <stdio.h>

@@ -3,6 +3,7 @@
  * "scene.json: groups[1].keys[0].rotate: expected an array of 3 numbers". */
 #include "scene.h"
 #include "common.h"
+#include "input.h"
 #include <cjson/cJSON.h>
 #include <ctype.h>
 #include <errno.h>

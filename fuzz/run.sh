@@ -40,7 +40,8 @@ make -s BUILD=$B CC="$CLANG $QUAD" CXX="$CLANGXX" OPT=-O1 SAN="-fsanitize=fuzzer
 CPPFLAGS="-Iinclude -Isrc -I. -I/usr/include/suitesparse -D_POSIX_C_SOURCE=200809L -DCL_TARGET_OPENCL_VERSION=120"
 LIBS="-lOpenCL -lcholmod -lsuitesparseconfig -lcjson -lpng -lquadmath -lm -lpthread"
 # target -> extra sources (front-end files that are not in the library)
-declare -A EXTRA=([obj]="" [handles]="cli/handles.c" [bindfile]="" [handle_bindfile]="" [scene]="cli/scene.c" \
+declare -A EXTRA=([obj]="" [handles]="cli/handles.c cli/input.c" [bindfile]="" [handle_bindfile]="" \
+    [scene]="cli/scene.c cli/input.c" \
     [pc2]="cli/pc2.c cli/outputs.c")
 
 built=()
