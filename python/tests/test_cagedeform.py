@@ -177,38 +177,47 @@ def test_two_threads_evaluate_in_parallel():
 
 
 def test_library_calls_release_the_gil(tmp_path):
-    """Deterministic, no timing: a thread's cd_binding_load blocks inside the
-    library opening a FIFO until this thread opens the other end, which this
-    thread can only do while the other holds no GIL."""
+    """Deterministic, no timing: a thread's cd_write_obj blocks inside the
+    library opening a FIFO for writing (an output written in place) until this
+    thread opens the other end, which this thread can only do while the other
+    holds no GIL.  (Inputs are regular files, so a reader cannot be made to
+    wait.)"""
     # should the GIL be held, nothing in Python could end the wait: a watchdog without the GIL ends the run
     faulthandler.dump_traceback_later(300, exit=True)
-    fifo = tmp_path / "bind.fifo"
+    fifo = tmp_path / "mesh.fifo"
     os.mkfifo(fifo)
+    v, t = box(), BOX_TRIANGLES
     entered, outcome = threading.Event(), {}
 
-    def reader():
+    def writer():
         entered.set()
         try:
-            outcome["binding"] = cd.Binding.load(fifo)
-        except cd.Error as e:  # a FIFO cannot seek: an error is fine, returning is what counts
+            cd.write_obj(fifo, v, t)
+            outcome["written"] = True
+        except cd.Error as e:
             outcome["error"] = e
 
-    th = threading.Thread(target=reader, daemon=True)
+    th = threading.Thread(target=writer, daemon=True)
     th.start()
     assert entered.wait(60)
-    fd = None
-    while fd is None and th.is_alive():
+    fd = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)  # never waits; the writer's open then returns
+    data = b""
+    while True:
         try:
-            fd = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)  # ENXIO until the reader has it open
-        except OSError:
+            chunk = os.read(fd, 65536)
+        except BlockingIOError:  # the writer is connected, nothing to read yet
+            chunk = None
+        if chunk:
+            data += chunk
+        elif not th.is_alive():
+            break
+        else:
             threading.Event().wait(0.001)
-    if fd is None:
-        pytest.skip("cd_binding_load returned without opening the FIFO: %s" % outcome)
-    os.write(fd, b"not a bind file")
     os.close(fd)
     th.join(60)
     faulthandler.cancel_dump_traceback_later()
-    assert not th.is_alive() and outcome
+    assert outcome == {"written": True}, outcome
+    assert sum(line.startswith("v ") for line in data.decode().splitlines()) == len(v), data[:200]
 
 
 def test_struct_layouts_match_the_header():
