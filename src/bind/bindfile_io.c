@@ -70,12 +70,7 @@ FILE *cd_bind_open_input(cd_context *ctx, const char *path, cd_status *status)
 {
     char err[1024];
     int why = 0;
-    const int fd = cd_input_open(path, &why, err, sizeof err);
-    FILE *f = fd >= 0 ? fdopen(fd, "rb") : NULL;
-    if (fd >= 0 && !f) {
-        snprintf(err, sizeof err, "cannot open %s: %s", path, strerror(errno));
-        close(fd);
-    }
+    FILE *f = cd_input_fopen(path, &why, err, sizeof err);
     if (!f) *status = cd_fail(ctx, why == CD_INPUT_NOT_REGULAR ? CD_ERR_INPUT : CD_ERR_IO, "%s", err);
     return f;
 }

@@ -53,3 +53,15 @@ int cd_input_open(const char *path, int *why, char *err, size_t err_size)
     }
     return fd;
 }
+
+FILE *cd_input_fopen(const char *path, int *why, char *err, size_t err_size)
+{
+    const int fd = cd_input_open(path, why, err, err_size);
+    FILE *f = fd >= 0 ? fdopen(fd, "rb") : NULL;
+    if (fd >= 0 && !f) {
+        snprintf(err, err_size, "cannot open %s: %s", path, strerror(errno));
+        close(fd);
+        *why = CD_INPUT_CANNOT_OPEN;
+    }
+    return f;
+}

@@ -8,6 +8,7 @@
 #ifndef CD_INPUT_FILE_H
 #define CD_INPUT_FILE_H
 #include <stddef.h>
+#include <stdio.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -19,6 +20,8 @@ enum { CD_INPUT_CANNOT_OPEN = 1, CD_INPUT_DIRECTORY = 2, CD_INPUT_NOT_REGULAR = 
  * *why one of the codes above and a message naming path in err: the system's
  * reason, "it is a directory", or "not a regular file (a FIFO)" and so on. */
 int cd_input_open(const char *path, int *why, char *err, size_t err_size);
+/* The same as a FILE ("rb"), or NULL with *why and err as above. */
+FILE *cd_input_fopen(const char *path, int *why, char *err, size_t err_size);
 
 #ifdef __cplusplus
 }
